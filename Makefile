@@ -1,0 +1,36 @@
+# frontier4d: two commands do everything (see README "Quickstart").
+#   make demo   set up .venv and explore the built-in generated map, writing demo_out/
+#   make test   set up .venv and run the default test suite
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+# The CPU build of PyTorch; override e.g. `make TORCH_SPEC="torch==2.13.0 --index-url ..."`.
+TORCH_SPEC ?= torch==2.13.0
+
+.PHONY: setup demo test lint bench clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet $(TORCH_SPEC)
+	$(PY) -m pip install --quiet -e ".[dev]"
+	touch $@
+
+setup: $(VENV)/.installed
+
+demo: setup
+	$(VENV)/bin/frontier4d demo --out demo_out
+
+test: setup
+	$(PY) -m pytest -q
+
+lint: setup
+	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/ruff format --check src tests
+
+bench: setup
+	$(VENV)/bin/frontier4d bench sim --json
+	$(VENV)/bin/frontier4d bench state --json
+
+clean:
+	rm -rf $(VENV) demo_out .pytest_cache

@@ -1,0 +1,13 @@
+"""frontier4d: learned frontier-based robot exploration with 4D point-cloud observations.
+
+Implements (and extends) Li et al., "Learning Robot Exploration Strategy with 4D Point-Clouds-like
+Information as Observations": a HouseExpo-style simulator, the modified Dijkstra state (Algorithm 1),
+a DGCNN Q-network trained with double DQN, classical baselines and the paper's evaluation protocol.
+
+Data flows one way: ``maps -> sim -> mapping -> agents -> planning -> sim``.
+"""
+
+from frontier4d.errors import Frontier4DError, MapError
+
+__version__ = "0.1.0"
+__all__ = ["Frontier4DError", "MapError", "__version__"]

@@ -1,0 +1,53 @@
+"""The ``frontier4d`` command line.
+
+Each subsystem contributes its subcommands through a ``register(subparsers)`` function in its own
+module (listed in ``_COMMAND_MODULES``); every registered subcommand sets ``func`` to a callable taking
+the parsed ``argparse.Namespace`` and returning an exit code. Errors derived from
+:class:`frontier4d.errors.Frontier4DError` are printed as one line, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from frontier4d import __version__
+from frontier4d.errors import Frontier4DError
+
+_COMMAND_MODULES: tuple[str, ...] = ()
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one clear line, exit code 2
+        self.print_usage(sys.stderr)
+        self.exit(2, f"frontier4d: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="frontier4d", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"frontier4d {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in _COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except Frontier4DError as exc:
+        print(f"frontier4d: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("frontier4d: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

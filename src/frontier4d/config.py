@@ -1,0 +1,146 @@
+"""Frozen configuration dataclasses. Defaults are the paper's Table 1 (Li et al.) unless stated.
+
+Units are part of every field name (``_m``, ``_deg``, ``_m2``). Configs are immutable; derive variants
+with :func:`dataclasses.replace`. :func:`to_dict` / :func:`from_dict` give the JSON form saved with runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from frontier4d.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The HouseExpo / PseudoSLAM simulator settings (paper Table 1, "HouseExpo" column)."""
+
+    meter2pixel: int = 16
+    """Simulator resolution in cells per metre (Table 1: 16). Cell size = 1 / meter2pixel metres."""
+    robot_radius_m: float = 0.15
+    """Radius of the robot's disc (Table 1: 0.15 m); a move that would put it into an obstacle is refused."""
+    linear_step_m: float = 0.3
+    """Length of one forward command (Table 1: 0.3 m)."""
+    angular_step_deg: float = 15.0
+    """Size of one rotate command (Table 1: 15 degrees)."""
+    laser_range_m: float = 2.0
+    """Maximum laser range (Table 1: 2 m)."""
+    laser_fov_deg: float = 180.0
+    """Laser field of view, centred on the heading (Table 1: 180 degrees)."""
+    laser_resolution_deg: float = 1.0
+    """Angle between consecutive beams (HouseExpo default: 1 degree)."""
+    laser_noise_sigma_m: float = 0.02
+    """Standard deviation of the Gaussian range noise (paper Sec. V-A: 0.02 m)."""
+    start_rotation_scan: bool = True
+    """Rotate 360 degrees at the start pose, scanning after every angular step (paper Sec. V-A)."""
+    outer_pad_cells: int = 1
+    """Obstacle ring the simulator adds around every ground-truth grid so rays and robot stay inside."""
+
+    @property
+    def resolution_m(self) -> float:
+        """Cell size in metres."""
+        return 1.0 / self.meter2pixel
+
+    @property
+    def angular_step_rad(self) -> float:
+        return math.radians(self.angular_step_deg)
+
+    def validate(self) -> SimConfig:
+        _positive(self, "meter2pixel", "robot_radius_m", "linear_step_m", "angular_step_deg",
+                  "laser_range_m", "laser_fov_deg", "laser_resolution_deg")
+        if self.laser_noise_sigma_m < 0:
+            raise ConfigError(f"laser_noise_sigma_m must be >= 0, got {self.laser_noise_sigma_m}")
+        if self.laser_fov_deg > 360:
+            raise ConfigError(f"laser_fov_deg must be <= 360, got {self.laser_fov_deg}")
+        return self
+
+
+@dataclass(frozen=True)
+class StateConfig:
+    """How the belief map becomes the 4D point cloud (paper Sec. IV-B, Algorithm 1)."""
+
+    inflate_obstacles: bool = True
+    """Walkable = belief-free and at least robot_radius_m from every belief-occupied cell (C-space)."""
+    voxel_size_m: float | None = None
+    """Optional voxel down-sampling of the cloud (metres per voxel); None = every contour cell (paper)."""
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    """A* + path tracking that carries out one frontier decision (paper Sec. V-A)."""
+
+    replan_distance_m: float = 0.5
+    """Replan when the robot is farther than this from the nearest unvisited path point."""
+    goal_tolerance_m: float = 0.3
+    """The goal counts as reached when the robot centre is within this distance of it."""
+    heading_tolerance_deg: float = 7.5
+    """Rotate (in angular steps) until the heading error is at most this, then step forward."""
+    map_change_stop_m2: float = 1.0
+    """The paper's stop rule: end a decision once this much new area (m^2) has been discovered."""
+    max_steps_per_decision: int = 400
+    """Primitive-command budget of one decision."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Paper Eq. 4-5: r = w_area * r_area + w_frontier * r_frontier + r_action * n_commands."""
+
+    area_weight_per_m2: float = 0.1
+    """Reward per square metre of newly discovered area (r_area)."""
+    frontier_weight: float = 1.0
+    """Reward when the number of frontier groups dropped (r_frontier, Eq. 5)."""
+    action_penalty: float = -0.02
+    """Reward added for every primitive movement command (r_action)."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The decision-level exploration environment (one action = one frontier choice)."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    state: StateConfig = field(default_factory=StateConfig)
+    nav: NavConfig = field(default_factory=NavConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    explored_ratio_goal: float = 0.95
+    """An episode terminates once this fraction of the reachable free space is known (paper: 95%)."""
+    max_decisions: int = 300
+    """Truncate an episode after this many frontier decisions."""
+    max_points: int = 8192
+    """N_max: size of the padded point array in the observation; exceeding it is an error."""
+
+
+def _positive(cfg: Any, *names: str) -> None:
+    for n in names:
+        v = getattr(cfg, n)
+        if not v > 0:
+            raise ConfigError(f"{type(cfg).__name__}.{n} must be > 0, got {v!r}")
+
+
+def to_dict(cfg: Any) -> dict:
+    """A JSON-serialisable dict of a (nested) config dataclass."""
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(cls: type, data: dict) -> Any:
+    """Rebuild a (nested) config dataclass from :func:`to_dict` output; unknown keys are an error."""
+    kwargs = {}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key, value in data.items():
+        if key not in fields:
+            raise ConfigError(f"unknown {cls.__name__} field {key!r}")
+        ftype = fields[key].type
+        sub = _NESTED.get((cls.__name__, key))
+        kwargs[key] = from_dict(sub, value) if sub is not None and isinstance(value, dict) else value
+        del ftype
+    return cls(**kwargs)
+
+
+_NESTED = {
+    ("EnvConfig", "sim"): SimConfig,
+    ("EnvConfig", "state"): StateConfig,
+    ("EnvConfig", "nav"): NavConfig,
+    ("EnvConfig", "reward"): RewardConfig,
+}

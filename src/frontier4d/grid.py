@@ -1,0 +1,39 @@
+"""Cell codes and grid <-> metre conversions shared by every module.
+
+Conventions (used everywhere in frontier4d):
+
+* Grids are 2-D numpy arrays indexed ``[row, col]``.
+* Ground truth: ``uint8``, ``1`` = obstacle, ``0`` = free (``OccupancyMap.grid``).
+* Belief map: ``uint8`` with the codes below (``FREE``, ``OCCUPIED``, ``UNKNOWN``).
+* Metric "world" frame of a grid: ``x`` along columns, ``y`` along rows, in metres; cell ``(r, c)``
+  covers ``[c*res, (c+1)*res) x [r*res, (r+1)*res)`` and its centre is ``((c+0.5)*res, (r+0.5)*res)``.
+  Headings ``theta`` are radians from +x towards +y (as in PseudoSLAM, whose y axis points down the image).
+* The robot-start frame (paper Fig. 1b) is the world frame moved to the start position and rotated so
+  that +x is the start heading; see :mod:`frontier4d.sim.frames`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FREE: int = 0
+OCCUPIED: int = 1
+UNKNOWN: int = 2
+
+
+def world_to_grid(x_m, y_m, resolution_m: float):
+    """Metres -> (row, col) integer cell indices (floor). Works on scalars and arrays."""
+    col = np.floor(np.asarray(x_m) / resolution_m).astype(np.int64)
+    row = np.floor(np.asarray(y_m) / resolution_m).astype(np.int64)
+    if col.ndim == 0:
+        return int(row), int(col)
+    return row, col
+
+
+def grid_to_world(row, col, resolution_m: float):
+    """(row, col) cell indices -> metres of the cell centre. Works on scalars and arrays."""
+    x = (np.asarray(col, dtype=np.float64) + 0.5) * resolution_m
+    y = (np.asarray(row, dtype=np.float64) + 0.5) * resolution_m
+    if x.ndim == 0:
+        return float(x), float(y)
+    return x, y
