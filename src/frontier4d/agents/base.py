@@ -1,0 +1,62 @@
+"""One protocol for every exploration policy (random, greedy, cost, weight, dgcnn, cnn).
+
+A policy is bound to an environment episode by ``reset(env, seed)`` and then answers ``act(obs)`` with an
+action: for the frontier environment, the index of a row of ``obs["points"]`` whose ``frontier_mask`` is 1.
+Policies that need more than the observation (the cost method's information gain reads the belief map)
+read it from ``env.unwrapped`` after ``reset``; the evaluation harness treats every policy identically.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Protocol, runtime_checkable
+
+from frontier4d.errors import ConfigError
+
+
+@runtime_checkable
+class Policy(Protocol):
+    name: str
+
+    def reset(self, env: Any = None, seed: int | None = None) -> None:
+        """Start a new episode (bind to ``env``; reseed any internal randomness)."""
+
+    def act(self, obs: Any) -> int:
+        """Choose an action for the observation."""
+
+
+_REGISTRY: dict[str, Callable[..., Policy]] = {}
+
+
+def register_policy(name: str) -> Callable[[Callable[..., Policy]], Callable[..., Policy]]:
+    """Decorator: make a policy factory available to :func:`make_policy` under ``name``."""
+
+    def deco(factory: Callable[..., Policy]) -> Callable[..., Policy]:
+        _REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def available_policies() -> list[str]:
+    _load_builtin()
+    return sorted(_REGISTRY)
+
+
+def make_policy(name: str, **kwargs: Any) -> Policy:
+    """Build the policy registered as ``name`` (e.g. ``"greedy"``); unknown names are a ConfigError."""
+    _load_builtin()
+    if name not in _REGISTRY:
+        raise ConfigError(f"unknown policy {name!r}; available: {', '.join(sorted(_REGISTRY))}")
+    return _REGISTRY[name](**kwargs)
+
+
+_BUILTIN_MODULES = (
+    "frontier4d.agents.classic",
+)
+
+
+def _load_builtin() -> None:
+    import importlib
+
+    for mod in _BUILTIN_MODULES:
+        importlib.import_module(mod)
