@@ -1,0 +1,93 @@
+"""Named configurations of the DGCNN frontier Q-network (paper Sec. IV-C, Fig. 3).
+
+``"paper"`` is the faithful architecture: four EdgeConv layers of width 64 with a dynamic kNN graph
+recomputed in feature space in every layer (as in DGCNN, Wang et al. 2019), a 1024-wide global
+descriptor and a 256-256-128 head. ``"default"`` is the fast variant measured in
+``frontier4d bench net`` and NOTES-performance.md: 32x4 EdgeConv, global 128, head 64-32, one spatial kNN
+graph on (x, y) shared by every layer, and the observation voxel-down-sampled to 0.125 m before the
+network sees it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from frontier4d.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    """Architecture of :class:`frontier4d.nets.FrontierQNet`; every field is saved with checkpoints."""
+
+    k: int = 20
+    """Neighbours per point in each EdgeConv graph (DGCNN default 20); fewer valid points is fine."""
+    edge_widths: tuple[int, ...] = (32, 32, 32, 32)
+    """Output width of each EdgeConv layer (paper: 4 layers of 64)."""
+    global_width: int = 128
+    """Width of the MLP before the max-pool that makes the 1-D global descriptor (paper: 1024)."""
+    head_widths: tuple[int, ...] = (64, 32)
+    """Hidden widths of the per-frontier-point head; a final linear layer gives one Q-value."""
+    dynamic_graph: bool = False
+    """True: recompute kNN in each layer's input feature space (DGCNN); False: one (x, y) graph for all."""
+    max_identity: bool = True
+    """Evaluate EdgeConv through the exact max identity (project first, gather after); False = naive."""
+    negative_slope: float = 0.2
+    """LeakyReLU slope after every linear layer except the last (DGCNN: 0.2)."""
+    coord_scale_m: float = 8.0
+    """Coordinates and distances are divided by this many metres before the first layer."""
+    voxel_size_m: float | None = 0.125
+    """Voxel down-sampling applied to the observation before the net (None = every contour cell)."""
+
+    def validate(self) -> NetConfig:
+        if self.k < 1:
+            raise ConfigError(f"NetConfig.k must be >= 1, got {self.k}")
+        if len(self.edge_widths) < 1 or min(self.edge_widths) < 1:
+            raise ConfigError(f"NetConfig.edge_widths must be positive widths, got {self.edge_widths}")
+        if self.global_width < 1 or (self.head_widths and min(self.head_widths) < 1):
+            raise ConfigError("NetConfig.global_width and head_widths must be positive")
+        if not self.coord_scale_m > 0:
+            raise ConfigError(f"NetConfig.coord_scale_m must be > 0, got {self.coord_scale_m}")
+        if self.voxel_size_m is not None and not self.voxel_size_m > 0:
+            raise ConfigError(f"NetConfig.voxel_size_m must be > 0 or None, got {self.voxel_size_m}")
+        if not 0 <= self.negative_slope < 1:
+            raise ConfigError(f"NetConfig.negative_slope must be in [0, 1), got {self.negative_slope}")
+        return self
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["edge_widths"] = list(self.edge_widths)
+        d["head_widths"] = list(self.head_widths)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> NetConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ConfigError(f"unknown NetConfig field(s): {', '.join(sorted(unknown))}")
+        kw = dict(data)
+        for key in ("edge_widths", "head_widths"):
+            if key in kw:
+                kw[key] = tuple(int(v) for v in kw[key])
+        return cls(**kw).validate()
+
+
+NET_CONFIGS: dict[str, NetConfig] = {
+    "paper": NetConfig(
+        k=20,
+        edge_widths=(64, 64, 64, 64),
+        global_width=1024,
+        head_widths=(256, 256, 128),
+        dynamic_graph=True,
+        voxel_size_m=None,
+    ),
+    "default": NetConfig(),
+}
+
+
+def get_net_config(name: str) -> NetConfig:
+    """The named configuration (``"paper"`` or ``"default"``); unknown names are a ConfigError."""
+    if name not in NET_CONFIGS:
+        raise ConfigError(f"unknown net config {name!r}; available: {', '.join(sorted(NET_CONFIGS))}")
+    return NET_CONFIGS[name]
