@@ -1,0 +1,27 @@
+"""The evaluation harness (paper Sec. V-B): every policy on the same seeded starts, streamed results,
+summary tables and figures. See :func:`evaluate`, :func:`summarize`, :func:`make_figures`."""
+
+from frontier4d.eval.figures import make_figures
+from frontier4d.eval.harness import Backend, Job, build_jobs, evaluate, run_episode
+from frontier4d.eval.records import COLUMNS, EvaluationError, read_episodes
+from frontier4d.eval.seeding import TrialSeeds, map_hash, trial_seeds
+from frontier4d.eval.summary import SUMMARY_COLUMNS, SummaryRow, summarize, summarize_rows
+
+__all__ = [
+    "COLUMNS",
+    "SUMMARY_COLUMNS",
+    "Backend",
+    "EvaluationError",
+    "Job",
+    "SummaryRow",
+    "TrialSeeds",
+    "build_jobs",
+    "evaluate",
+    "make_figures",
+    "map_hash",
+    "read_episodes",
+    "run_episode",
+    "summarize",
+    "summarize_rows",
+    "trial_seeds",
+]

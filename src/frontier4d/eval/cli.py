@@ -1,0 +1,119 @@
+"""``frontier4d evaluate`` (run the harness, then write the summary and figures) and
+``frontier4d evaluate-report DIR`` (rewrite the summary and figures of an existing run)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import inspect
+import sys
+import time
+from pathlib import Path
+
+from frontier4d.config import EnvConfig
+from frontier4d.errors import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="evaluate policies on maps from the same seeded starts (paper Sec. V-B)",
+        description="Run every policy --trials times on every map from the same seeded start poses; write "
+        "DIR/episodes.csv (streamed, resumable), DIR/summary.csv, DIR/summary.md and DIR/figures/.",
+    )
+    p.add_argument("--maps", nargs="+", required=True, metavar="MAP",
+                   help="map files, folders, generated:SEED, or list files of HouseExpo ids")
+    p.add_argument("--policies", default="greedy,cost,random",
+                   help="comma-separated policy names (default: greedy,cost,random)")
+    p.add_argument("--trials", type=int, default=100, help="start poses per map (paper: 100)")
+    p.add_argument("--seed", type=int, default=0, help="run seed: fixes the start poses and noise")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="[POLICY=]PATH",
+                   help="checkpoint for the learned policies (every selected policy taking a `checkpoint` "
+                   "argument), or for one policy with POLICY=PATH; repeatable")
+    p.add_argument("--max-decisions", type=int, default=None, metavar="N",
+                   help=f"end an episode (a failure) after N decisions (default {EnvConfig().max_decisions})")
+    p.add_argument("--trace-trials", type=int, default=None, metavar="N",
+                   help="keep trajectories/curves only for trials below N (default: all)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.set_defaults(func=_run_evaluate)
+
+    r = sub.add_parser("evaluate-report", help="rewrite summary.csv/.md and figures of an evaluation folder")
+    r.add_argument("out", type=Path, metavar="DIR")
+    r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.set_defaults(func=_run_report)
+
+
+def _accepts_checkpoint(name: str) -> bool:
+    """Whether the registered factory of policy ``name`` takes a ``checkpoint`` keyword."""
+    from frontier4d.agents import base
+
+    base._load_builtin()
+    factory = base._REGISTRY.get(name)
+    if factory is None:
+        return False
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return False
+    return "checkpoint" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
+    """``--checkpoint`` values -> per-policy keyword arguments."""
+    out: dict[str, dict] = {}
+    for v in values:
+        name, sep, path = v.partition("=")
+        if sep and name in policies:
+            targets = [name]
+        elif sep and name and "/" not in name and not Path(v).exists():
+            raise ConfigError(
+                f"--checkpoint {v}: policy {name!r} is not among --policies {','.join(policies)}"
+            )
+        else:
+            path = v
+            targets = [p for p in policies if _accepts_checkpoint(p)]
+            if not targets:
+                raise ConfigError(f"--checkpoint given but none of {','.join(policies)} takes a checkpoint")
+        for t in targets:
+            out.setdefault(t, {})["checkpoint"] = path
+    return out
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from frontier4d.eval import evaluate
+    from frontier4d.eval.harness import _policy_list
+
+    policies = _policy_list(args.policies)
+    env_config = EnvConfig()
+    if args.max_decisions is not None:
+        if args.max_decisions < 1:
+            raise ConfigError(f"--max-decisions must be >= 1, got {args.max_decisions}")
+        env_config = dataclasses.replace(env_config, max_decisions=args.max_decisions)
+    t0 = time.perf_counter()
+    out = evaluate(
+        args.maps, policies, args.trials, args.seed, workers=args.workers, out_dir=args.out,
+        env_config=env_config, policy_kwargs=checkpoint_kwargs(policies, args.checkpoint),
+        progress=not args.no_progress, trace_trials=args.trace_trials,
+    )
+    _report(out, args.no_figures)
+    print(f"evaluate: done in {time.perf_counter() - t0:.1f} s -> {out}", file=sys.stderr)
+    return 0
+
+
+def _report(out: Path, no_figures: bool) -> None:
+    from frontier4d.eval import make_figures, summarize
+    from frontier4d.eval.summary import summary_markdown
+
+    summary = summarize(out)
+    print(summary_markdown(summary), end="")
+    if not no_figures:
+        for f in make_figures(out):
+            print(f"figure: {f}", file=sys.stderr)
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    _report(args.out, args.no_figures)
+    return 0

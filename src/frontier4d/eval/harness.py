@@ -1,0 +1,578 @@
+"""The evaluation harness: every policy on the same seeded starts of every map (paper Sec. V-B).
+
+:func:`evaluate` builds the job list (map x trial x policy), draws each trial's start pose from
+:mod:`frontier4d.eval.seeding` (so it depends only on the run seed, the map and the trial), runs the
+episodes in worker processes (``spawn`` context; each worker builds one environment, one policy object
+per policy name, and loads each map once), and streams one row per finished episode to
+``out_dir/episodes.csv`` (see :mod:`frontier4d.eval.records`). Re-running with the same ``out_dir``
+skips the episodes already recorded; the run's seed and environment configuration are kept in
+``out_dir/run.json`` and a rerun with different ones is refused (:class:`EvaluationError`), while new
+maps, policies or more trials may be added to an existing run.
+
+An episode ends when the environment terminates (95% explored, or no reachable frontier left), when it
+truncates, or after ``env_config.max_decisions`` decisions; every ending is recorded (``success`` is
+whether the explored-ratio goal was reached). An exception inside one episode is recorded as a failure
+with its ``error`` message and the evaluation goes on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from frontier4d.config import EnvConfig, to_dict
+from frontier4d.errors import ConfigError, MapError
+from frontier4d.eval.records import (
+    EPISODES_CSV,
+    RUN_JSON,
+    EpisodeWriter,
+    EvaluationError,
+    episode_key,
+    read_episodes,
+    save_map_grid,
+    save_trace,
+    trace_path,
+)
+from frontier4d.eval.seeding import trial_seeds
+
+# --------------------------------------------------------------------------------------------- backend
+
+
+def _real_make_env(env_config: EnvConfig) -> Any:
+    from frontier4d.env import ExploreEnv
+
+    return ExploreEnv(config=env_config)
+
+
+def _real_load_map(spec: str, meter2pixel: int) -> Any:
+    from frontier4d.maps import load_map
+
+    return load_map(spec, meter2pixel=meter2pixel)
+
+
+def _real_resolve_specs(specs: list[str]) -> list[str]:
+    from frontier4d.maps import resolve_map_specs
+
+    return resolve_map_specs(specs)
+
+
+def _real_sample_start(occ_map: Any, sim_config: Any, rng: Any) -> tuple[float, float, float]:
+    from frontier4d.env import sample_start_pose
+
+    return sample_start_pose(occ_map, sim_config, rng)
+
+
+def _real_make_policy(name: str, kwargs: dict) -> Any:
+    from frontier4d.agents import make_policy
+
+    return make_policy(name, **kwargs)
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where the harness gets its environment, maps, start poses and policies.
+
+    The default is the real :mod:`frontier4d.env`, :mod:`frontier4d.maps` and :mod:`frontier4d.agents`;
+    tests substitute small fakes. Every field must be a module-level callable (it is pickled by reference
+    into the ``spawn``-ed workers).
+    """
+
+    make_env: Callable[[EnvConfig], Any] = _real_make_env
+    load_map: Callable[[str, int], Any] = _real_load_map
+    resolve_specs: Callable[[list[str]], list[str]] = _real_resolve_specs
+    sample_start: Callable[[Any, Any, Any], tuple[float, float, float]] = _real_sample_start
+    make_policy: Callable[[str, dict], Any] = _real_make_policy
+
+
+# ------------------------------------------------------------------------------------------------ jobs
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode: ``policy`` from trial ``trial``'s start on map ``map_name``."""
+
+    map_name: str
+    map_key: str
+    policy: str
+    trial: int
+    seed: int
+    start_pose: tuple[float, float, float]
+    env_seed: int
+    policy_seed: int
+    save_trace: bool
+
+
+@dataclass
+class _MapEntry:
+    key: str  # spec string (or "<object:name>" for an OccupancyMap passed in directly)
+    name: str
+    occ_map: Any
+    spec: str | None
+
+
+def _policy_list(policies: str | Sequence[str]) -> list[str]:
+    if isinstance(policies, str):
+        policies = policies.split(",")
+    out: list[str] = []
+    for p in policies:
+        p = str(p).strip()
+        if not p:
+            continue
+        if p not in out:
+            out.append(p)
+    if not out:
+        raise ConfigError("no policy given (e.g. --policies greedy,cost,random)")
+    return out
+
+
+def _check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def _load_maps(maps: Iterable[Any], env_config: EnvConfig, backend: Backend) -> list[_MapEntry]:
+    items = list(maps) if not isinstance(maps, (str, Path)) else [maps]
+    if not items:
+        raise MapError("no map given (e.g. --maps generated:0)")
+    objects = [m for m in items if not isinstance(m, (str, Path))]
+    specs = [str(m) for m in items if isinstance(m, (str, Path))]
+    entries: list[_MapEntry] = []
+    for spec in backend.resolve_specs(specs) if specs else []:
+        occ = backend.load_map(spec, env_config.sim.meter2pixel)
+        entries.append(_MapEntry(key=spec, name=occ.name or Path(spec).stem, occ_map=occ, spec=spec))
+    for occ in objects:
+        if not hasattr(occ, "grid"):
+            raise MapError(f"not a map specification or OccupancyMap: {occ!r}")
+        name = occ.name or "map"
+        entries.append(_MapEntry(key=f"<object:{name}>", name=name, occ_map=occ, spec=None))
+    seen: dict[str, str] = {}
+    for e in entries:
+        if e.name in seen:
+            raise MapError(f"two maps share the name {e.name!r} ({seen[e.name]} and {e.key}); "
+                           "map names key the results")
+        seen[e.name] = e.key
+    return entries
+
+
+def _normalise_policy_kwargs(
+    policies: list[str], policy_kwargs: Mapping[str, Mapping] | None
+) -> dict[str, dict]:
+    policy_kwargs = dict(policy_kwargs or {})
+    unknown = [k for k in policy_kwargs if k not in policies]
+    if unknown:
+        raise ConfigError(f"policy_kwargs for policies not evaluated: {', '.join(unknown)}")
+    out = {}
+    for p in policies:
+        kw = policy_kwargs.get(p) or {}
+        if not isinstance(kw, Mapping):
+            raise ConfigError(f"policy_kwargs[{p!r}] must be a mapping of keyword arguments, got {kw!r}")
+        out[p] = {k: (str(v) if isinstance(v, Path) else v) for k, v in kw.items()}
+    return out
+
+
+def build_jobs(
+    entries: list[_MapEntry],
+    policies: list[str],
+    trials: int,
+    seed: int,
+    env_config: EnvConfig,
+    backend: Backend,
+    trace_trials: int | None = None,
+) -> list[Job]:
+    """All episodes of a run, trial-major (trial 0 of every map and policy first), so a run cut short
+    still compares every policy on the same starts."""
+    starts: dict[tuple[str, int], tuple] = {}
+    jobs = []
+    for t in range(trials):
+        for e in entries:
+            ts = trial_seeds(seed, e.name, t)
+            if (e.name, t) not in starts:
+                pose = backend.sample_start(e.occ_map, env_config.sim, ts.start_rng())
+                starts[(e.name, t)] = tuple(float(v) for v in pose)
+            for p in policies:
+                jobs.append(
+                    Job(
+                        map_name=e.name,
+                        map_key=e.key,
+                        policy=p,
+                        trial=t,
+                        seed=seed,
+                        start_pose=starts[(e.name, t)],  # type: ignore[arg-type]
+                        env_seed=ts.env_seed,
+                        policy_seed=ts.policy_seed,
+                        save_trace=trace_trials is None or t < trace_trials,
+                    )
+                )
+    return jobs
+
+
+# ---------------------------------------------------------------------------------------------- worker
+
+
+@dataclass
+class _Worker:
+    """The per-process state: one env, one policy object per name, a cache of loaded maps."""
+
+    backend: Backend
+    env_config: EnvConfig
+    policy_kwargs: dict[str, dict]
+    out_dir: Path
+    map_specs: dict[str, str | None]
+    maps: dict[str, Any] = field(default_factory=dict)
+    env: Any = None
+    policies: dict[str, Any] = field(default_factory=dict)
+
+    def _map(self, key: str) -> Any:
+        if key not in self.maps:
+            spec = self.map_specs[key]
+            if spec is None:
+                raise MapError(f"map {key} is not available in this worker")
+            self.maps[key] = self.backend.load_map(spec, self.env_config.sim.meter2pixel)
+        return self.maps[key]
+
+    def _policy(self, name: str) -> Any:
+        if name not in self.policies:
+            self.policies[name] = self.backend.make_policy(name, self.policy_kwargs.get(name, {}))
+        return self.policies[name]
+
+    def run(self, job: Job) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        row = _blank_row(job)
+        try:
+            if self.env is None:
+                self.env = self.backend.make_env(self.env_config)
+            result, trace = run_episode(self.env, self._policy(job.policy), self._map(job.map_key), job,
+                                        self.env_config)
+            row.update(result)
+            if job.save_trace:
+                save_trace(trace_path(self.out_dir, job.map_name, job.policy, job.trial), **trace)
+        except Exception as exc:  # one failing episode is a recorded failure, never a crash
+            row.update(success=False, termination="error", error=_error_text(exc))
+            self.env = None  # the env may be in a broken state: rebuild it for the next episode
+            self.policies.pop(job.policy, None)
+        row["wall_s"] = round(time.perf_counter() - t0, 4)
+        return row
+
+
+def _error_text(exc: BaseException) -> str:
+    where = traceback.extract_tb(exc.__traceback__)
+    loc = f" [{Path(where[-1].filename).name}:{where[-1].lineno}]" if where else ""
+    return f"{type(exc).__name__}: {exc}"[:400] + loc
+
+
+def _blank_row(job: Job) -> dict[str, Any]:
+    x, y, th = job.start_pose
+    return {
+        "map": job.map_name,
+        "policy": job.policy,
+        "trial": job.trial,
+        "seed": job.seed,
+        "start_x_m": x,
+        "start_y_m": y,
+        "start_theta_rad": th,
+        "success": False,
+        "path_length_m": None,
+        "explored_ratio": None,
+        "decisions": None,
+        "steps": None,
+        "collisions": None,
+        "wall_s": None,
+        "total_path_m": None,
+        "env_seed": job.env_seed,
+        "policy_seed": job.policy_seed,
+        "termination": None,
+        "error": None,
+    }
+
+
+def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvConfig) -> tuple[dict, dict]:
+    """Run one episode of ``policy`` from ``job.start_pose``; return (row fields, trace arrays).
+
+    The episode ends when the env terminates or truncates, or after ``env_config.max_decisions``
+    decisions (the harness's own guard). ``path_length_m`` is ``info["path_at_goal_m"]``, the path length
+    when the explored-ratio goal was first reached (None when it never was).
+    """
+    obs, info = env.reset(seed=job.env_seed, options={"map": occ_map, "start_pose": job.start_pose})
+    policy.reset(env, seed=job.policy_seed)
+    goal = env_config.explored_ratio_goal
+    terminated = truncated = bool(float(info.get("explored_ratio", 0.0)) >= goal)
+    n = 0
+    hit_limit = False
+    while not (terminated or truncated):
+        if n >= env_config.max_decisions:
+            hit_limit = True
+            break
+        obs, _reward, terminated, truncated, info = env.step(policy.act(obs))
+        n += 1
+    explored = float(info.get("explored_ratio", 0.0))
+    total_path = float(info.get("path_length_m", 0.0))
+    if "path_at_goal_m" in info:
+        at_goal = info["path_at_goal_m"]
+    else:  # an env without the key: the goal counts when the final ratio reaches it
+        at_goal = total_path if explored >= goal else None
+    success = at_goal is not None
+    if success:
+        termination = "goal"
+    elif hit_limit:
+        termination = "decision_limit"
+    elif truncated:
+        termination = "truncated"
+    else:
+        termination = "no_frontier"
+    fields = {
+        "success": success,
+        "path_length_m": None if at_goal is None else float(at_goal),
+        "explored_ratio": explored,
+        "decisions": int(info.get("decisions", n)),
+        "steps": int(info.get("steps", 0)),
+        "collisions": int(info.get("collisions", 0)),
+        "total_path_m": total_path,
+        "termination": termination,
+    }
+    trace = {
+        "trajectory": info.get("trajectory"),
+        "decision_points": info.get("decision_points"),
+        "explored_curve": info.get("explored_curve"),
+        "start_pose": job.start_pose,
+    }
+    return fields, trace
+
+
+_WORKER: _Worker | None = None
+
+
+def _init_worker(worker: _Worker) -> None:
+    global _WORKER
+    # one BLAS/torch thread per worker process: the workers are the parallelism
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+    _WORKER = worker
+
+
+def _run_job(job: Job) -> dict[str, Any]:
+    assert _WORKER is not None, "worker not initialised"
+    return _WORKER.run(job)
+
+
+# -------------------------------------------------------------------------------------------- run.json
+
+
+def _git_revision() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                             text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    return out.stdout.strip() or None
+
+
+def _jsonable(x: Any) -> Any:
+    return json.loads(json.dumps(x, default=str))
+
+
+def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: list[_MapEntry],
+                    policies: list[str], trials: int, policy_kwargs: dict[str, dict]) -> None:
+    """Create ``run.json`` or check that this run is compatible with the one recorded there."""
+    from frontier4d import __version__
+
+    path = out_dir / RUN_JSON
+    cfg = _jsonable(to_dict(env_config))
+    maps = {e.name: e.spec for e in entries}
+    kwargs = _jsonable(policy_kwargs)
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+        if old.get("seed") != seed:
+            raise EvaluationError(
+                f"{out_dir} holds results for --seed {old.get('seed')}, not {seed}; "
+                "use the same seed to resume or another --out folder"
+            )
+        if old.get("env_config") != cfg:
+            diff = _first_difference(old.get("env_config"), cfg)
+            raise EvaluationError(f"{out_dir} holds results for another environment configuration ({diff}); "
+                                  "use another --out folder")
+        for name, spec in maps.items():
+            prev = old.get("maps", {}).get(name)
+            if name in old.get("maps", {}) and prev != spec:
+                raise EvaluationError(
+                    f"{out_dir}: map {name!r} was recorded from {prev!r}, now given as {spec!r}"
+                )
+        for p, kw in kwargs.items():
+            if p in old.get("policy_kwargs", {}) and old["policy_kwargs"][p] != kw:
+                raise EvaluationError(f"{out_dir}: policy {p!r} was recorded with {old['policy_kwargs'][p]}, "
+                                      f"now {kw}; use another --out folder")
+        maps = {**old.get("maps", {}), **maps}
+        kwargs = {**old.get("policy_kwargs", {}), **kwargs}
+        policies = list(old.get("policies", [])) + [p for p in policies if p not in old.get("policies", [])]
+        trials = max(trials, int(old.get("trials", 0)))
+    record = {
+        "seed": seed,
+        "trials": trials,
+        "maps": maps,
+        "policies": policies,
+        "policy_kwargs": kwargs,
+        "env_config": cfg,
+        "frontier4d_version": __version__,
+        "git_revision": _git_revision(),
+    }
+    tmp = path.with_name(RUN_JSON + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            if a.get(k) != b.get(k):
+                return _first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
+    return f"{prefix.rstrip('.')}: {a!r} then, {b!r} now"
+
+
+# -------------------------------------------------------------------------------------------- evaluate
+
+
+def evaluate(
+    maps: Iterable[Any],
+    policies: str | Sequence[str],
+    trials: int,
+    seed: int,
+    workers: int = 1,
+    out_dir: str | Path = "eval_out",
+    env_config: EnvConfig = EnvConfig(),  # noqa: B008  (frozen dataclass)
+    policy_kwargs: Mapping[str, Mapping] | None = None,
+    progress: bool = True,
+    *,
+    trace_trials: int | None = None,
+    backend: Backend | None = None,
+) -> Path:
+    """Run every policy ``trials`` times on every map from the same seeded starts; stream the results.
+
+    Args:
+        maps: map specifications (files, folders, ``generated:SEED``, id-list files; anything
+            :func:`frontier4d.maps.resolve_map_specs` takes) and/or ``OccupancyMap`` objects.
+        policies: policy names (``["greedy", "cost"]`` or ``"greedy,cost"``), see
+            :func:`frontier4d.agents.available_policies`.
+        trials: episodes per map and policy (paper: 100), >= 1.
+        seed: run seed (>= 0); trial ``t`` on map ``m`` starts from a pose that depends only on
+            ``(seed, m, t)`` (see :mod:`frontier4d.eval.seeding`).
+        workers: worker processes (>= 1); 1 runs in this process.
+        out_dir: result folder (created); an existing one from the same seed is resumed.
+        env_config: environment settings (``max_decisions`` bounds every episode).
+        policy_kwargs: keyword arguments per policy name, e.g. ``{"dgcnn": {"checkpoint": "q.safetensors"}}``.
+        progress: show a tqdm progress bar on stderr.
+        trace_trials: keep traces (trajectory, decision points, explored curve) for trials below this
+            number only; None keeps every trial's.
+        backend: where env, maps and policies come from (tests use fakes).
+
+    Returns:
+        ``out_dir`` as a Path; it holds ``episodes.csv``, ``run.json``, ``traces/`` and ``maps/``.
+    """
+    backend = backend or Backend()
+    trials = _check_int("trials", trials, 1)
+    workers = _check_int("workers", workers, 1)
+    seed = _check_int("seed", seed, 0)
+    if trace_trials is not None:
+        trace_trials = _check_int("trace_trials", trace_trials, 0)
+    if not isinstance(env_config, EnvConfig):
+        raise ConfigError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
+    _check_int("max_decisions", env_config.max_decisions, 1)
+    env_config.sim.validate()
+    policy_list = _policy_list(policies)
+    kwargs = _normalise_policy_kwargs(policy_list, policy_kwargs)
+    for p in policy_list:  # unknown names / bad checkpoints fail here, once, before any episode runs
+        backend.make_policy(p, kwargs[p])
+    entries = _load_maps(maps, env_config, backend)
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"{out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    _check_run_json(out, seed, env_config, entries, policy_list, trials, kwargs)
+    for e in entries:
+        save_map_grid(out, e.name, e.occ_map.grid, e.occ_map.resolution_m)
+
+    done = {episode_key(r) for r in read_episodes(out / EPISODES_CSV, repair=True)}
+    jobs = [j for j in build_jobs(entries, policy_list, trials, seed, env_config, backend, trace_trials)
+            if (j.map_name, j.policy, j.trial) not in done]
+    worker = _Worker(backend=backend, env_config=env_config, policy_kwargs=kwargs, out_dir=out,
+                     map_specs={e.key: e.spec for e in entries})
+    if not jobs:
+        return out
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, desc="evaluate", unit="episode",
+               dynamic_ncols=True)
+    n_fail = 0
+    try:
+        with EpisodeWriter(out / EPISODES_CSV) as writer:
+
+            def record(row: dict[str, Any]) -> None:
+                nonlocal n_fail
+                writer.write(row)
+                n_fail += not row["success"]
+                bar.update(1)
+                bar.set_postfix(failures=n_fail, refresh=False)
+
+            n_proc = min(workers, len(jobs))
+            if n_proc == 1:
+                worker.maps.update({e.key: e.occ_map for e in entries})
+                for job in jobs:
+                    record(worker.run(job))
+            else:
+                # maps given as objects cannot be reloaded from a spec: ship them to the workers
+                worker.maps.update({e.key: e.occ_map for e in entries if e.spec is None})
+                _run_pool(worker, jobs, n_proc, record)
+    finally:
+        bar.close()
+    return out
+
+
+def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[dict], None]) -> None:
+    ctx = mp.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(max_workers=n_proc, mp_context=ctx, initializer=_init_worker,
+                                  initargs=(worker,))
+    pending: set[cf.Future] = set()
+    it = iter(jobs)
+    try:
+        while True:
+            while len(pending) < 2 * n_proc:  # a short queue: an interrupt leaves little work in flight
+                job = next(it, None)
+                if job is None:
+                    break
+                pending.add(pool.submit(_run_job, job))
+            if not pending:
+                break
+            finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                try:
+                    record(fut.result())
+                except cf.process.BrokenProcessPool:
+                    raise EvaluationError(
+                        "a worker process died (out of memory?); the episodes finished so far are saved, "
+                        "run the same command again to resume"
+                    ) from None
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+__all__ = ["Backend", "EvaluationError", "Job", "build_jobs", "evaluate", "run_episode"]

@@ -1,0 +1,220 @@
+"""On-disk records of an evaluation: ``episodes.csv`` (one row per episode, streamed) and the traces.
+
+``episodes.csv`` is appended one flushed row at a time as episodes finish, so an interrupted run loses at
+most the episodes that were still running. :func:`read_episodes` repairs a file whose last line was cut
+off mid-write (it is dropped, and the file truncated to its last complete line) so a rerun appends
+cleanly after it.
+
+Traces (``traces/<map>__<policy>__<trial>.npz``) hold what the figures need of one episode: the
+trajectory ``[T, 3]`` (x_m, y_m, theta_rad in the unpadded map frame), the decision points ``[D, 2]`` and
+the explored curve ``[K, 2]`` (path_length_m, explored_ratio after each primitive step), as float32.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frontier4d.errors import Frontier4DError
+
+EPISODES_CSV = "episodes.csv"
+SUMMARY_CSV = "summary.csv"
+SUMMARY_MD = "summary.md"
+RUN_JSON = "run.json"
+TRACES_DIR = "traces"
+MAPS_DIR = "maps"
+FIGURES_DIR = "figures"
+
+COLUMNS: tuple[str, ...] = (
+    "map",
+    "policy",
+    "trial",
+    "seed",
+    "start_x_m",
+    "start_y_m",
+    "start_theta_rad",
+    "success",
+    "path_length_m",
+    "explored_ratio",
+    "decisions",
+    "steps",
+    "collisions",
+    "wall_s",
+    "total_path_m",
+    "env_seed",
+    "policy_seed",
+    "termination",
+    "error",
+)
+"""Columns of ``episodes.csv``. ``path_length_m`` is the path length when the explored-ratio goal (95%)
+was first reached, empty when it never was; ``total_path_m`` is the path length at the end of the
+episode; ``explored_ratio`` is the final explored ratio; ``termination`` is ``goal``, ``no_frontier``,
+``truncated``, ``decision_limit`` or ``error``; ``error`` holds ``ExceptionType: message`` when the
+episode raised (it then counts as a failure)."""
+
+
+class EvaluationError(Frontier4DError):
+    """An evaluation output folder that cannot be used (foreign file, different run settings, dead worker)."""
+
+
+def episode_key(row: dict[str, Any]) -> tuple[str, str, int]:
+    """The identity of an episode within one run: (map, policy, trial)."""
+    return (str(row["map"]), str(row["policy"]), int(row["trial"]))
+
+
+def _one_line(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        return repr(value)
+    return re.sub(r"[\r\n]+", " ", str(value))
+
+
+def format_row(row: dict[str, Any]) -> list[str]:
+    """The CSV cells of an episode row (floats at full precision, booleans as 1/0, None as empty)."""
+    missing = [c for c in COLUMNS if c not in row]
+    if missing:
+        raise ValueError(f"episode row lacks columns {missing}")
+    return [_one_line(row[c]) for c in COLUMNS]
+
+
+def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
+    """Rows of an ``episodes.csv`` as string dicts; a cut-off last line is dropped.
+
+    Args:
+        path: the CSV file (a missing or empty file gives ``[]``).
+        repair: also truncate the file to its last complete line, so appending continues cleanly.
+
+    Raises:
+        EvaluationError: the header is not this harness's :data:`COLUMNS`.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    if not data:
+        return []
+    if not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        data = data[:cut]
+        if repair:
+            with open(path, "r+b") as f:
+                f.truncate(cut)
+    if not data:
+        return []
+    reader = csv.reader(io.StringIO(data.decode("utf-8"), newline=""))
+    header = next(reader, None)
+    if header is None:
+        return []
+    if tuple(header) != COLUMNS:
+        raise EvaluationError(
+            f"{path}: not an episodes file of this frontier4d version (columns {header[:4]}...); "
+            "use another output folder"
+        )
+    rows = []
+    for line in reader:
+        if len(line) != len(COLUMNS):  # a damaged line (e.g. a crash during an earlier repair): skip it
+            continue
+        rows.append(dict(zip(COLUMNS, line, strict=True)))
+    return rows
+
+
+class EpisodeWriter:
+    """Appends episode rows to ``episodes.csv``, flushing and syncing each one."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        self._f = open(self.path, "a", newline="", encoding="utf-8")
+        self._w = csv.writer(self._f, lineterminator="\n")
+        if new:
+            self._w.writerow(COLUMNS)
+            self._sync()
+
+    def _sync(self) -> None:
+        self._f.flush()
+        os.fsync(self._f.fileno())
+
+    def write(self, row: dict[str, Any]) -> None:
+        self._w.writerow(format_row(row))
+        self._sync()
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> EpisodeWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def safe_name(name: str) -> str:
+    """A file-name-safe version of a map or policy name."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name) or "_"
+
+
+def trace_path(out_dir: Path, map_name: str, policy: str, trial: int) -> Path:
+    return Path(out_dir) / TRACES_DIR / f"{safe_name(map_name)}__{safe_name(policy)}__{int(trial)}.npz"
+
+
+def _as_array(values: Any, width: int) -> np.ndarray:
+    arr = np.asarray(values if values is not None else [], dtype=np.float32)
+    if arr.size == 0:
+        return np.zeros((0, width), dtype=np.float32)
+    return arr.reshape(-1, width)
+
+
+def save_trace(
+    path: Path,
+    *,
+    trajectory: Any,
+    decision_points: Any,
+    explored_curve: Any,
+    start_pose: tuple[float, float, float],
+) -> None:
+    """Write one episode's trace atomically (temporary file + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(
+        tmp,
+        trajectory=_as_array(trajectory, 3),
+        decision_points=_as_array(decision_points, 2),
+        explored_curve=_as_array(explored_curve, 2),
+        start_pose=np.asarray(start_pose, dtype=np.float64),
+    )
+    os.replace(tmp, path)
+
+
+def load_trace(path: Path) -> dict[str, np.ndarray]:
+    """The arrays written by :func:`save_trace`."""
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def save_map_grid(out_dir: Path, name: str, grid: np.ndarray, resolution_m: float) -> Path:
+    """Keep the ground truth of an evaluated map next to the results (for the trajectory figures)."""
+    path = Path(out_dir) / MAPS_DIR / f"{safe_name(name)}.npz"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, grid=np.asarray(grid, dtype=np.uint8), resolution_m=float(resolution_m))
+        os.replace(tmp, path)
+    return path
+
+
+def load_map_grid(out_dir: Path, name: str) -> tuple[np.ndarray, float] | None:
+    path = Path(out_dir) / MAPS_DIR / f"{safe_name(name)}.npz"
+    if not path.exists():
+        return None
+    with np.load(path) as z:
+        return z["grid"], float(z["resolution_m"])

@@ -1,0 +1,142 @@
+"""Per-map, per-policy statistics of ``episodes.csv`` (paper Sec. V-B: average, minimum and variance of
+the path length at 95% explored), written as ``summary.csv`` and ``summary.md``.
+
+Path statistics are over the successful episodes only (a failed episode has no path length at 95%);
+``success_rate`` says how many that is. ``std_path_m`` / ``var_path_m`` are sample statistics
+(``ddof = 1``), empty when fewer than two episodes succeeded.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from frontier4d.eval.records import EPISODES_CSV, SUMMARY_CSV, SUMMARY_MD, EvaluationError, read_episodes
+
+SUMMARY_COLUMNS: tuple[str, ...] = (
+    "map",
+    "policy",
+    "n",
+    "n_success",
+    "n_error",
+    "success_rate",
+    "mean_path_m",
+    "min_path_m",
+    "max_path_m",
+    "std_path_m",
+    "var_path_m",
+    "mean_explored_ratio",
+    "mean_decisions",
+    "mean_wall_s",
+)
+
+
+@dataclass(frozen=True)
+class SummaryRow:
+    map: str
+    policy: str
+    n: int
+    n_success: int
+    n_error: int
+    success_rate: float
+    mean_path_m: float | None
+    min_path_m: float | None
+    max_path_m: float | None
+    std_path_m: float | None
+    var_path_m: float | None
+    mean_explored_ratio: float
+    mean_decisions: float
+    mean_wall_s: float
+
+
+def _float(s: str) -> float | None:
+    return float(s) if s not in ("", None) else None
+
+
+def summarize_rows(rows: list[dict[str, str]]) -> list[SummaryRow]:
+    """Statistics per (map, policy), in first-appearance order of maps and policies."""
+    groups: dict[tuple[str, str], list[dict[str, str]]] = {}
+    map_order: list[str] = []
+    policy_order: list[str] = []
+    for r in rows:
+        groups.setdefault((r["map"], r["policy"]), []).append(r)
+        if r["map"] not in map_order:
+            map_order.append(r["map"])
+        if r["policy"] not in policy_order:
+            policy_order.append(r["policy"])
+    out = []
+    for m in map_order:
+        for p in policy_order:
+            g = groups.get((m, p))
+            if not g:
+                continue
+            success = [r for r in g if r["success"] == "1"]
+            paths = np.array([float(r["path_length_m"]) for r in success], dtype=np.float64)
+            n_ok = len(paths)
+            out.append(
+                SummaryRow(
+                    map=m,
+                    policy=p,
+                    n=len(g),
+                    n_success=n_ok,
+                    n_error=sum(1 for r in g if r["error"]),
+                    success_rate=n_ok / len(g),
+                    mean_path_m=float(paths.mean()) if n_ok else None,
+                    min_path_m=float(paths.min()) if n_ok else None,
+                    max_path_m=float(paths.max()) if n_ok else None,
+                    std_path_m=float(paths.std(ddof=1)) if n_ok >= 2 else None,
+                    var_path_m=float(paths.var(ddof=1)) if n_ok >= 2 else None,
+                    mean_explored_ratio=float(np.mean([_float(r["explored_ratio"]) or 0.0 for r in g])),
+                    mean_decisions=float(np.mean([_float(r["decisions"]) or 0.0 for r in g])),
+                    mean_wall_s=float(np.mean([_float(r["wall_s"]) or 0.0 for r in g])),
+                )
+            )
+    return out
+
+
+def _cell(v: object, digits: int = 4) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.{digits}f}"
+    return str(v)
+
+
+def summary_markdown(summary: list[SummaryRow]) -> str:
+    """The summary as a Markdown table (path lengths in metres, 2 decimals)."""
+    head = ["map", "policy", "n", "success", "mean path (m)", "min (m)", "max (m)", "std (m)", "var (m²)",
+            "explored", "decisions", "s/episode"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in summary:
+        cells = [
+            s.map, s.policy, str(s.n),
+            f"{s.n_success}/{s.n}" + (f" ({s.n_error} errors)" if s.n_error else ""),
+            _cell(s.mean_path_m, 2), _cell(s.min_path_m, 2), _cell(s.max_path_m, 2), _cell(s.std_path_m, 2),
+            _cell(s.var_path_m, 2), _cell(s.mean_explored_ratio, 3), _cell(s.mean_decisions, 1),
+            _cell(s.mean_wall_s, 2),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summarize(out_dir: str | Path) -> list[SummaryRow]:
+    """Read ``out_dir/episodes.csv``, write ``summary.csv`` and ``summary.md`` there, return the rows."""
+    out_dir = Path(out_dir)
+    path = out_dir / EPISODES_CSV
+    if not path.exists():
+        raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")
+    summary = summarize_rows(read_episodes(path))
+    with open(out_dir / SUMMARY_CSV, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(SUMMARY_COLUMNS)
+        for s in summary:
+            w.writerow([_cell(getattr(s, c), 6) if isinstance(getattr(s, c), float) or getattr(s, c) is None
+                        else getattr(s, c) for c in SUMMARY_COLUMNS])
+    title = ("# Evaluation summary\n\n"
+             "Path length (m) when 95% of the map was explored, over successful episodes.\n\n")
+    (out_dir / SUMMARY_MD).write_text(title + summary_markdown(summary), encoding="utf-8")
+    return summary
