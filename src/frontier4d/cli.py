@@ -15,7 +15,7 @@ import sys
 from frontier4d import __version__
 from frontier4d.errors import Frontier4DError
 
-_COMMAND_MODULES: tuple[str, ...] = ("frontier4d.bench.cli",)
+_COMMAND_MODULES: tuple[str, ...] = ("frontier4d.bench.cli", "frontier4d.maps.cli", "frontier4d.eval.cli")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,16 @@
+"""Maps: the ground-truth :class:`OccupancyMap`, loaders for every supported format, the procedural
+floor-plan generator and map-spec resolution (paper Sec. V-A: HouseExpo at 16 px/m)."""
+
+from frontier4d.maps.generator import generate_floorplan
+from frontier4d.maps.loaders import (
+    KINDS,
+    data_dir,
+    infer_kind,
+    load_map,
+    resample_obstacles,
+    resolve_map_specs,
+)
+from frontier4d.maps.occupancy import OccupancyMap
+
+__all__ = ["KINDS", "OccupancyMap", "data_dir", "generate_floorplan", "infer_kind", "load_map",
+           "resample_obstacles", "resolve_map_specs"]
