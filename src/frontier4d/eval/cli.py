@@ -58,7 +58,7 @@ def _accepts_checkpoint(name: str) -> bool:
         params = inspect.signature(factory).parameters
     except (TypeError, ValueError):
         return False
-    return "checkpoint" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+    return "checkpoint" in params  # an explicit parameter: a factory swallowing **kwargs does not count
 
 
 def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:

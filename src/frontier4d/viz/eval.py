@@ -55,6 +55,10 @@ def plot_path_boxplot(
         positions = [i + 1 for i, d in enumerate(data) if d.size]
         if positions:
             ax.boxplot([d for d in data if d.size], positions=positions, widths=0.6, showmeans=True)
+        else:
+            ax.text(0.5, 0.5, "no episode\nreached the goal", ha="center", va="center",
+                    transform=ax.transAxes, color="0.4")
+            ax.set_yticks([])
         labels = []
         for p in policies:
             rate = (success_rates or {}).get(m, {}).get(p)

@@ -1,0 +1,62 @@
+"""``frontier4d evaluate``: bad arguments are one clear line; --checkpoint routing."""
+
+from __future__ import annotations
+
+import pytest
+
+from frontier4d.cli import main
+from frontier4d.errors import ConfigError
+from frontier4d.eval import cli as eval_cli
+
+
+def _err(capsys, argv):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    return rc, err
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--trials", "0"], "trials must be an integer >= 1"),
+        (["--workers", "0"], "workers must be an integer >= 1"),
+        (["--seed", "-1"], "seed must be"),
+        (["--max-decisions", "0"], "--max-decisions must be >= 1"),
+        (["--policies", ","], "no policy given"),
+    ],
+)
+def test_bad_numbers_are_one_line(tmp_path, capsys, extra, needle):
+    rc, err = _err(capsys, ["evaluate", "--maps", "generated:0", "--policies", "greedy", "--trials", "1",
+                            "--out", str(tmp_path / "o"), "--no-progress", *extra])
+    assert rc == 1 and len(err) == 1 and needle in err[0] and err[0].startswith("frontier4d: error:")
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_policy_is_one_line(tmp_path, capsys):
+    rc, err = _err(capsys, ["evaluate", "--maps", "generated:0", "--policies", "greedy,nope", "--trials", "1",
+                            "--out", str(tmp_path / "o"), "--no-progress"])
+    assert rc == 1 and len(err) == 1 and "unknown policy 'nope'" in err[0]
+
+
+def test_missing_map_is_one_line(tmp_path, capsys):
+    rc, err = _err(capsys, ["evaluate", "--maps", str(tmp_path / "nothere.png"), "--policies", "greedy",
+                            "--trials", "1", "--out", str(tmp_path / "o"), "--no-progress"])
+    assert rc == 1 and len(err) == 1 and "nothere.png" in err[0]
+
+
+def test_checkpoint_routing(monkeypatch):
+    monkeypatch.setattr(eval_cli, "_accepts_checkpoint", lambda name: name in ("dgcnn", "weight"))
+    assert eval_cli.checkpoint_kwargs(["greedy", "dgcnn", "weight"], ["q.pt"]) == {
+        "dgcnn": {"checkpoint": "q.pt"}, "weight": {"checkpoint": "q.pt"}}
+    assert eval_cli.checkpoint_kwargs(["dgcnn", "weight"], ["weight=w.pt", "dgcnn=d.pt"]) == {
+        "dgcnn": {"checkpoint": "d.pt"}, "weight": {"checkpoint": "w.pt"}}
+    with pytest.raises(ConfigError, match="none of greedy"):
+        eval_cli.checkpoint_kwargs(["greedy"], ["q.pt"])
+    with pytest.raises(ConfigError, match="'cnn' is not among"):
+        eval_cli.checkpoint_kwargs(["dgcnn"], ["cnn=c.pt"])
+    assert eval_cli.checkpoint_kwargs(["greedy"], []) == {}
+
+
+def test_real_greedy_does_not_claim_a_checkpoint():
+    assert not eval_cli._accepts_checkpoint("greedy")
+    assert not eval_cli._accepts_checkpoint("no-such-policy")
