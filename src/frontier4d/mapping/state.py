@@ -1,0 +1,232 @@
+"""The state X_t: the 4D point cloud (paper Sec. III-B / IV-B, Fig. 4d).
+
+Every contour cell of the free space reachable by the robot (Algorithm 1, :mod:`.dijkstra`) becomes a
+point ``(x, y, b, d)``: ``x, y`` = the cell centre in the robot-start frame (metres, paper Fig. 1b),
+``b = 1`` for a frontier cell and ``0`` for an obstacle (boundary) cell, ``d`` = the geodesic distance
+(metres) from the robot to the cell without collision. Rows are ordered as the network expects
+(``F_t`` then ``O_t``): all frontier points first, then all obstacle points; within each set by
+increasing ``d``, ties by flat cell index (row-major), so the order is deterministic.
+
+Optional voxel down-sampling (``StateConfig.voxel_size_m``): the grid is cut into square voxels of that
+size, axis-aligned with the grid (voxel of a cell = ``floor(centre_m / voxel_size_m)`` in the grid's
+metric frame); in every voxel one representative per class (frontier / obstacle) is kept: the cell with
+the smallest distance (ties by flat index). ``cells`` keeps each kept point's cell, so an action (a
+frontier row) always maps back to a cell of the map. Frontier groups are always counted on the full
+frontier set, before down-sampling.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from frontier4d.config import StateConfig
+from frontier4d.errors import ActionError, ConfigError
+from frontier4d.mapping.dijkstra import (
+    DijkstraResult,
+    frontier_flags,
+    label_cells,
+    modified_dijkstra,
+    walk_parents,
+)
+from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_belief, walkable_map
+
+
+def frame_function(frame: Any) -> Callable[[np.ndarray], np.ndarray]:
+    """Normalise ``frame`` to a function ``world xy (N, 2) -> start-frame xy (N, 2)``.
+
+    Accepted: an object with ``world_to_start(xy)`` (e.g. ``frontier4d.sim.frames.Frame2D``), a callable,
+    a 3x3 homogeneous matrix mapping world to start-frame coordinates, or ``None`` (identity: the world
+    frame itself).
+    """
+    if frame is None:
+        return lambda xy: np.asarray(xy, dtype=np.float64)
+    fn = getattr(frame, "world_to_start", None)
+    if callable(fn):
+        return fn
+    if callable(frame):
+        return frame
+    m = np.asarray(frame, dtype=np.float64)
+    if m.shape != (3, 3) or not np.all(np.isfinite(m)):
+        raise ConfigError("frame must have world_to_start(xy), be a callable, a finite 3x3 homogeneous "
+                          f"matrix or None; got {type(frame).__name__} of shape {m.shape}")
+    rot = m[:2, :2].copy()
+    t = m[:2, 2].copy()
+    return lambda xy: np.asarray(xy, dtype=np.float64) @ rot.T + t
+
+
+@dataclass
+class FrontierState:
+    """One observation X_t and what is needed to act on it.
+
+    Attributes:
+        points: ``float32 [N, 4]`` rows ``(x, y, b, d)``: start-frame metres, frontier flag, geodesic metres;
+            rows ``0 .. n_frontier-1`` are frontier points, the rest obstacle points.
+        n_frontier: number of frontier rows.
+        cells: ``int64 [N, 2]`` ``(row, col)`` of each point's cell.
+        n_frontier_groups: number of 8-connected groups of frontier cells (on the full frontier set).
+        frontier_group_of_point: ``int64 [N]`` group of each frontier row, ``-1`` for obstacle rows.
+        walkable: ``bool [H, W]`` the walkable (C-space) map used.
+        dist_cells: ``float64 [H, W]`` geodesic distance field in cells (``inf`` = unreachable);
+            :attr:`dist` gives it in metres.
+        parent: ``int64 [H * W]`` Dijkstra parents (flat indices, -1 = source / unreachable).
+        robot_rc: the robot's cell as given.
+        source_rc: the cell the search started from (``robot_rc`` unless that was not walkable).
+        resolution_m: metres per cell.
+        frontier_cells: ``int64 [F, 2]`` every frontier cell before down-sampling (same order rule).
+        obstacle_cells: ``int64 [O, 2]`` every obstacle-set cell before down-sampling.
+        frontier_groups: ``int64 [F]`` group of each row of ``frontier_cells``.
+    """
+
+    points: np.ndarray
+    n_frontier: int
+    cells: np.ndarray
+    n_frontier_groups: int
+    frontier_group_of_point: np.ndarray
+    walkable: np.ndarray
+    dist_cells: np.ndarray
+    parent: np.ndarray
+    robot_rc: tuple[int, int]
+    source_rc: tuple[int, int]
+    resolution_m: float
+    frontier_cells: np.ndarray
+    obstacle_cells: np.ndarray
+    frontier_groups: np.ndarray
+    _dist_m: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def n_obstacle(self) -> int:
+        return self.n_points - self.n_frontier
+
+    @property
+    def dist(self) -> np.ndarray:
+        """``float64 [H, W]`` geodesic distance from the robot in metres (``inf`` = unreachable)."""
+        if self._dist_m is None:
+            self._dist_m = self.dist_cells * self.resolution_m
+        return self._dist_m
+
+    @property
+    def reachable_cells(self) -> int:
+        return int(np.isfinite(self.dist_cells).sum())
+
+    def path_to(self, row: int, col: int) -> np.ndarray:
+        """Cells ``int64 [L, 2]`` of a shortest walkable path from :attr:`source_rc` (the robot cell, or the
+        nearest walkable cell to it) to ``(row, col)``, read back from the Dijkstra parents (no search)."""
+        h, w = self.dist_cells.shape
+        row, col = int(row), int(col)
+        if not (0 <= row < h and 0 <= col < w):
+            raise ActionError(f"cell {(row, col)} is outside the {h}x{w} grid")
+        if not np.isfinite(self.dist_cells[row, col]):
+            raise ActionError(f"cell {(row, col)} is not reachable from the robot cell {self.source_rc}")
+        return walk_parents(self.parent, row * w + col, w)
+
+    def point_path(self, index: int) -> np.ndarray:
+        """:meth:`path_to` the cell of point row ``index``."""
+        if not 0 <= int(index) < self.n_points:
+            raise ActionError(f"point index {index} outside 0..{self.n_points - 1}")
+        r, c = self.cells[int(index)]
+        return self.path_to(int(r), int(c))
+
+
+def _order(flat: np.ndarray, dist_flat: np.ndarray) -> np.ndarray:
+    """Permutation sorting cells by (distance, flat index)."""
+    return np.lexsort((flat, dist_flat[flat]))
+
+
+def _voxel_keep(flat: np.ndarray, dist_flat: np.ndarray, width: int, resolution_m: float,
+                voxel_size_m: float) -> np.ndarray:
+    """Indices into ``flat`` of one representative per voxel: smallest distance, ties by flat index."""
+    if flat.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    rows = flat // width
+    cols = flat - rows * width
+    scale = resolution_m / voxel_size_m
+    vr = np.floor((rows + 0.5) * scale).astype(np.int64)
+    vc = np.floor((cols + 0.5) * scale).astype(np.int64)
+    key = vr * (int(np.floor(width * scale)) + 2) + vc
+    order = np.lexsort((flat, dist_flat[flat], key))
+    k_sorted = key[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = k_sorted[1:] != k_sorted[:-1]
+    return order[first]
+
+
+def build_state(belief: np.ndarray, robot_rc: tuple[int, int], frame: Any, resolution_m: float,
+                state_cfg: StateConfig | None = None, robot_radius_m: float = 0.15,
+                max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS) -> FrontierState:
+    """Belief map -> :class:`FrontierState` (paper Sec. IV-B): C-space map, Algorithm 1, the frontier /
+    obstacle split, frontier groups and the 4D point cloud.
+
+    Args:
+        belief: ``uint8 [H, W]`` belief codes.
+        robot_rc: the robot's ``(row, col)``.
+        frame: world -> robot-start frame (see :func:`frame_function`).
+        resolution_m: metres per cell.
+        state_cfg: :class:`~frontier4d.config.StateConfig` (inflation on/off, voxel size).
+        robot_radius_m: robot radius for the C-space inflation (Table 1: 0.15 m).
+        max_start_offset_cells: how far to look for a walkable start if the robot cell is not walkable.
+    """
+    cfg = state_cfg if state_cfg is not None else StateConfig()
+    if not (resolution_m > 0 and np.isfinite(resolution_m)):
+        raise ConfigError(f"resolution_m must be > 0, got {resolution_m!r}")
+    if not (robot_radius_m >= 0 and np.isfinite(robot_radius_m)):
+        raise ConfigError(f"robot_radius_m must be >= 0, got {robot_radius_m!r}")
+    if cfg.voxel_size_m is not None and not (cfg.voxel_size_m > 0 and np.isfinite(cfg.voxel_size_m)):
+        raise ConfigError(f"StateConfig.voxel_size_m must be > 0 or None, got {cfg.voxel_size_m!r}")
+    to_start = frame_function(frame)
+    b = check_belief(belief)
+    radius_cells = float(robot_radius_m) / float(resolution_m) if cfg.inflate_obstacles else 0.0
+    walk = walkable_map(b, radius_cells)
+    res: DijkstraResult = modified_dijkstra(walk, robot_rc, max_start_offset_cells)
+    h, w = b.shape
+    dist_flat = res.dist.reshape(-1)
+    contour = res.contour
+    is_f = frontier_flags(b, contour)
+    f_all = contour[is_f]
+    o_all = contour[~is_f]
+    f_all = f_all[_order(f_all, dist_flat)]
+    o_all = o_all[_order(o_all, dist_flat)]
+    groups_all, n_groups = label_cells(f_all, w)
+
+    if cfg.voxel_size_m is not None:
+        kf = np.sort(_voxel_keep(f_all, dist_flat, w, resolution_m, cfg.voxel_size_m))
+        ko = np.sort(_voxel_keep(o_all, dist_flat, w, resolution_m, cfg.voxel_size_m))
+        f_kept, g_kept = f_all[kf], groups_all[kf]
+        o_kept = o_all[ko]
+    else:
+        f_kept, g_kept, o_kept = f_all, groups_all, o_all
+
+    flat = np.concatenate([f_kept, o_kept])
+    rows = flat // w
+    cols = flat - rows * w
+    n = flat.size
+    points = np.empty((n, 4), dtype=np.float32)
+    if n:
+        world = np.stack([(cols + 0.5) * resolution_m, (rows + 0.5) * resolution_m], axis=1)
+        xy = np.asarray(to_start(world), dtype=np.float64)
+        if xy.shape != (n, 2):
+            raise ConfigError(f"frame.world_to_start returned shape {xy.shape}, expected {(n, 2)}")
+        points[:, :2] = xy
+    points[:, 2] = 0.0
+    points[: f_kept.size, 2] = 1.0
+    points[:, 3] = dist_flat[flat] * resolution_m
+    group_of_point = np.full(n, -1, dtype=np.int64)
+    group_of_point[: f_kept.size] = g_kept
+
+    def _rc(fl: np.ndarray) -> np.ndarray:
+        r = fl // w
+        return np.stack([r, fl - r * w], axis=1).astype(np.int64)
+
+    return FrontierState(
+        points=points, n_frontier=int(f_kept.size), cells=np.stack([rows, cols], axis=1).astype(np.int64),
+        n_frontier_groups=n_groups, frontier_group_of_point=group_of_point, walkable=walk,
+        dist_cells=res.dist, parent=res.parent, robot_rc=(int(robot_rc[0]), int(robot_rc[1])),
+        source_rc=res.source_rc, resolution_m=float(resolution_m), frontier_cells=_rc(f_all),
+        obstacle_cells=_rc(o_all), frontier_groups=groups_all)
