@@ -3,8 +3,8 @@
 :func:`evaluate` builds the job list (map x trial x policy), draws each trial's start pose from
 :mod:`frontier4d.eval.seeding` (so it depends only on the run seed, the map and the trial), runs the
 episodes in worker processes (``spawn`` context; each worker builds one environment, one policy object
-per policy name, and loads each map once), and streams one row per finished episode to
-``out_dir/episodes.csv`` (see :mod:`frontier4d.eval.records`). Re-running with the same ``out_dir``
+per policy name, and receives each map once, loaded by the parent), and streams one row per finished
+episode to ``out_dir/episodes.csv`` (see :mod:`frontier4d.eval.records`). Re-running with the same ``out_dir``
 skips the episodes already recorded; the run's seed and environment configuration are kept in
 ``out_dir/run.json`` and a rerun with different ones is refused (:class:`EvaluationError`), while new
 maps, policies or more trials may be added to an existing run.
@@ -531,14 +531,14 @@ def evaluate(
                 bar.update(1)
                 bar.set_postfix(failures=n_fail, refresh=False)
 
+            # the maps loaded here go to every worker (pickled once per process): no reloading, and
+            # every worker is certain to explore exactly the map the start poses were drawn on
+            worker.maps.update({e.key: e.occ_map for e in entries})
             n_proc = min(workers, len(jobs))
             if n_proc == 1:
-                worker.maps.update({e.key: e.occ_map for e in entries})
                 for job in jobs:
                     record(worker.run(job))
             else:
-                # maps given as objects cannot be reloaded from a spec: ship them to the workers
-                worker.maps.update({e.key: e.occ_map for e in entries if e.spec is None})
                 _run_pool(worker, jobs, n_proc, record)
     finally:
         bar.close()
