@@ -52,6 +52,7 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
 
 _BUILTIN_MODULES = (
     "frontier4d.agents.classic",
+    "frontier4d.agents.dgcnn",
 )
 
 

@@ -1,0 +1,92 @@
+"""The learned ``dgcnn`` policy: argmax of the DGCNN frontier Q-network over the frontier rows.
+
+``make_policy("dgcnn")`` loads the shipped weights ``frontier4d/weights/dgcnn.safetensors`` (+ the
+``dgcnn.json`` sidecar naming its :class:`~frontier4d.nets.NetConfig`); ``checkpoint=`` may name another
+``.safetensors`` file (with its sidecar), a training run folder (its final ``dgcnn.safetensors``, else its
+latest checkpoint) or a checkpoint folder. The observation is voxel-down-sampled exactly as in training
+(``NetConfig.voxel_size_m``) and the chosen compact frontier index is mapped back to its observation row.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from frontier4d.agents.base import register_policy
+from frontier4d.agents.dqn import load_policy_weights, resolve_device
+from frontier4d.errors import ActionError, CheckpointError
+from frontier4d.nets import collate, compact_from_obs, obs_action
+
+SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "dgcnn.safetensors"
+
+
+def resolve_checkpoint(checkpoint: str | Path | None) -> Path:
+    """The ``.safetensors`` file a checkpoint argument names (see the module docstring)."""
+    if checkpoint is None:
+        if not SHIPPED_WEIGHTS.is_file():
+            raise CheckpointError(
+                f"no trained dgcnn weights are shipped ({SHIPPED_WEIGHTS} does not exist); train one with "
+                "`frontier4d train --out RUN` and pass checkpoint=RUN/dgcnn.safetensors "
+                "(--checkpoint on the command line)")
+        return SHIPPED_WEIGHTS
+    p = Path(checkpoint)
+    if p.is_dir():
+        if (p / "dgcnn.safetensors").is_file():
+            return p / "dgcnn.safetensors"
+        if (p / "model.safetensors").is_file():
+            return p / "model.safetensors"
+        latest = p / "checkpoints" / "latest.json"
+        if latest.is_file():
+            try:
+                name = json.loads(latest.read_text())["checkpoint"]
+            except (ValueError, KeyError) as exc:
+                raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
+            return p / "checkpoints" / name / "model.safetensors"
+        raise CheckpointError(f"{p} holds no dgcnn weights (dgcnn.safetensors, model.safetensors or "
+                              "checkpoints/latest.json)")
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {p} does not exist")
+    return p
+
+
+class DGCNNPolicy:
+    """Greedy policy of a trained frontier Q-network (paper: ``f* = argmax_f Q(X_t, f)``)."""
+
+    name = "dgcnn"
+
+    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu") -> None:
+        self.device = resolve_device(device)
+        self.checkpoint = resolve_checkpoint(checkpoint)
+        self.net = load_policy_weights(self.checkpoint, self.device)
+        self.config = self.net.config
+
+    def reset(self, env: Any = None, seed: int | None = None) -> None:
+        """Nothing to reset: the policy is deterministic and reads only the observation."""
+
+    @torch.no_grad()
+    def q_values(self, obs: dict) -> np.ndarray:
+        """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows)."""
+        cloud = compact_from_obs(obs, self.config.voxel_size_m)
+        out = np.full(len(np.asarray(obs["valid_mask"])), -np.inf, dtype=np.float32)
+        if cloud.n_frontier == 0:
+            return out
+        q = self.net(*collate([(cloud.points, cloud.n_frontier)], self.device))[0, : cloud.n_frontier]
+        out[cloud.rows[: cloud.n_frontier]] = q.cpu().numpy()
+        return out
+
+    @torch.no_grad()
+    def act(self, obs: dict) -> int:
+        cloud = compact_from_obs(obs, self.config.voxel_size_m)
+        if cloud.n_frontier == 0:
+            raise ActionError("dgcnn: the observation has no frontier point to choose")
+        q = self.net(*collate([(cloud.points, cloud.n_frontier)], self.device))[0, : cloud.n_frontier]
+        return obs_action(cloud, int(q.argmax()))
+
+
+@register_policy("dgcnn")
+def make_dgcnn(checkpoint: str | None = None, device: str = "cpu") -> DGCNNPolicy:
+    return DGCNNPolicy(checkpoint=checkpoint, device=device)

@@ -1,0 +1,553 @@
+"""Double DQN for the frontier Q-network (paper Sec. IV-D, Eq. 7-8, Table 1), one readable file.
+
+Implementation details (paper -> code):
+
+1. TD target, Eq. 8 (double DQN): ``G = r + gamma^n * Q(X', argmax_f Q(X', f; theta); theta')``: the online
+   net picks the next frontier, the target net values it. The bootstrap is cut only when the episode
+   *terminated* (95 % explored / no reachable frontier), never on truncation (the decision limit).
+2. Eq. 7 update: Adam (lr 1e-3) on the Huber loss of ``G - Q(X, f; theta)`` (``loss="mse"`` for the
+   plain squared error), gradients clipped to ``max_grad_norm``.
+3. Target network ``theta' = theta`` every ``target_update_steps`` = 4,000 environment steps (Table 1).
+4. Epsilon annealed linearly from ``epsilon_start`` to ``epsilon_end`` over 15,000 steps (Table 1);
+   learning starts at 3,000 steps (Table 1); replay buffer 50,000 (Table 1).
+5. Updates: ``paper_updates=True`` does what the paper did ("updated 32 times with a batch size equal to
+   1" per step). The default samples the same 32 transitions per step as *one* padded minibatch (each
+   batch padded to its own largest cloud, with masks), ~10-20x more transitions per second.
+6. Sample efficiency (options): ``n_step`` returns (default 1 = the paper; n > 1 propagates the sparse
+   frontier reward faster but is biased off-policy), and a teacher warm start: while the buffer fills
+   (the first ``learning_starts`` steps, whose actions the paper takes uniformly at random) each action
+   comes from the greedy nearest-frontier teacher (least ``d`` among the frontier rows, computable from
+   the observation) with probability ``prefill_teacher_prob``. On by default (0.5): the 3,000 warm-up
+   decisions are the most expensive data in the run, and a half-teacher, half-random buffer shows the
+   learner long, productive exploration trajectories as well as the bad actions it must learn to avoid.
+   Set it to 0 for the paper's pure random warm-up.
+
+Checkpoints are taken at episode boundaries (so a resumed run continues exactly, every episode being
+reset with the seed ``seed * 1_000_003 + episode``) and written atomically: a new folder
+``checkpoints/step_XXXXXXXX`` is written under a temporary name and renamed, then ``latest.json`` is
+replaced. It holds weights (safetensors), the Adam state (torch.save of tensors, read back with
+``weights_only=True``), the replay buffer (npz, no pickle), the python / numpy / torch RNG states and
+the counters.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import os
+import random
+import shutil
+import subprocess
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+
+from frontier4d.agents.replay import ReplayBuffer, Sample
+from frontier4d.errors import CheckpointError, ConfigError
+from frontier4d.nets import CompactCloud, FrontierQNet, NetConfig, collate, compact_from_obs, obs_action
+
+WEIGHTS_FORMAT = "frontier4d-dgcnn-v1"
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Double-DQN hyper-parameters; defaults are the paper's Table 1 unless stated."""
+
+    total_steps: int = 90_000
+    """Environment steps (frontier decisions) to train for (paper: 90,000 update steps)."""
+    buffer_size: int = 50_000
+    """Replay buffer capacity in transitions (Table 1: 50,000)."""
+    gamma: float = 0.99
+    """Discount factor (Table 1: 0.99)."""
+    learning_rate: float = 1e-3
+    """Adam learning rate (Table 1: 0.001)."""
+    target_update_steps: int = 4_000
+    """Copy the online net into the target net every this many environment steps (Table 1: 4,000)."""
+    epsilon_start: float = 1.0
+    """Initial exploration rate."""
+    epsilon_end: float = 0.05
+    """Final exploration rate (not given in the paper; CleanRL's default)."""
+    exploration_steps: int = 15_000
+    """Environment steps over which epsilon is annealed linearly (Table 1: 15,000)."""
+    learning_starts: int = 3_000
+    """Environment steps before the first update (Table 1: 3,000)."""
+    batch_size: int = 32
+    """Transitions per update in batched mode; with paper_updates, the number of batch-1 updates."""
+    updates_per_step: int = 1
+    """Batched updates per environment step (batched mode only)."""
+    paper_updates: bool = False
+    """True: 32 (batch_size) updates of batch size 1 per environment step, as the paper did."""
+    n_step: int = 1
+    """n of the n-step return (1 = the paper's one-step target)."""
+    prefill_teacher_prob: float = 0.5
+    """Before learning_starts, take the greedy nearest-frontier teacher's action with this probability
+    (else a uniform random frontier); 0 = the paper's random warm-up."""
+    loss: str = "huber"
+    """TD loss: "huber" (smooth L1) or "mse"."""
+    max_grad_norm: float = 10.0
+    """Gradient-norm clip (<= 0 disables)."""
+    replay_dtype: str = "float32"
+    """Storage type of replay clouds: "float32" or "float16" (half the memory, ~1 cm error at 64 m)."""
+    log_every: int = 100
+    """Write a training-metrics line every this many environment steps."""
+    checkpoint_every: int = 2_000
+    """Checkpoint at the first episode end after this many environment steps since the last one."""
+    keep_checkpoints: int = 2
+    """How many checkpoint folders to keep."""
+    deterministic: bool = True
+    """torch.use_deterministic_algorithms(True) and one CPU thread during training (bit-exact runs)."""
+
+    def validate(self) -> DQNConfig:
+        for name in ("total_steps", "buffer_size", "target_update_steps", "batch_size", "updates_per_step",
+                     "n_step", "log_every", "checkpoint_every", "keep_checkpoints"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"DQNConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0 or self.exploration_steps < 0:
+            raise ConfigError("DQNConfig.learning_starts and exploration_steps must be >= 0")
+        if not 0 < self.gamma <= 1 or not self.learning_rate > 0:
+            raise ConfigError("DQNConfig.gamma must be in (0, 1] and learning_rate > 0")
+        for name in ("epsilon_start", "epsilon_end", "prefill_teacher_prob"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ConfigError(f"DQNConfig.{name} must be in [0, 1], got {getattr(self, name)}")
+        if self.loss not in ("huber", "mse"):
+            raise ConfigError(f"DQNConfig.loss must be 'huber' or 'mse', got {self.loss!r}")
+        if self.replay_dtype not in ("float32", "float16"):
+            raise ConfigError(f"DQNConfig.replay_dtype must be float32 or float16, got {self.replay_dtype!r}")
+        return self
+
+    @classmethod
+    def from_dict(cls, data: dict) -> DQNConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ConfigError(f"unknown DQNConfig field(s): {', '.join(sorted(unknown))}")
+        return cls(**data).validate()
+
+
+def linear_epsilon(step: int, cfg: DQNConfig) -> float:
+    """Linear annealing from epsilon_start to epsilon_end over exploration_steps (CleanRL schedule)."""
+    if cfg.exploration_steps == 0:
+        return cfg.epsilon_end
+    frac = min(1.0, step / cfg.exploration_steps)
+    return cfg.epsilon_start + frac * (cfg.epsilon_end - cfg.epsilon_start)
+
+
+def teacher_action(cloud: CompactCloud) -> int:
+    """The greedy nearest-frontier teacher: the frontier row of least path distance d."""
+    return int(np.argmin(cloud.points[: cloud.n_frontier, 3]))
+
+
+def resolve_device(device: str) -> torch.device:
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device not in ("cpu", "cuda") and not device.startswith("cuda:"):
+        raise ConfigError(f"device must be auto, cpu or cuda, got {device!r}")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ConfigError("device cuda requested but torch.cuda.is_available() is False")
+    return torch.device(device)
+
+
+class DQNLearner:
+    """Online / target :class:`FrontierQNet`, Adam, replay buffer and the double-DQN update."""
+
+    def __init__(self, net_config: NetConfig, config: DQNConfig, seed: int = 0,
+                 device: str | torch.device = "cpu") -> None:
+        self.net_config = net_config.validate()
+        self.config = config.validate()
+        self.device = torch.device(device)
+        torch.manual_seed(seed)
+        self.q = FrontierQNet(self.net_config).to(self.device)
+        self.target = copy.deepcopy(self.q).requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.q.parameters(), lr=config.learning_rate)
+        self.buffer = ReplayBuffer(config.buffer_size, config.replay_dtype)
+        self.rng = np.random.default_rng(seed)
+        self.updates = 0
+
+    # ---- acting ----
+    @torch.no_grad()
+    def q_values(self, cloud: CompactCloud) -> np.ndarray:
+        pts, valid, front = collate([(cloud.points, cloud.n_frontier)], self.device)
+        return self.q(pts, valid, front)[0, : cloud.n_frontier].cpu().numpy()
+
+    def act(self, cloud: CompactCloud, epsilon: float, teacher_prob: float = 0.0) -> int:
+        """Epsilon-greedy over the frontier rows; an exploratory action is the teacher's with
+        probability ``teacher_prob``."""
+        if self.rng.random() < epsilon:
+            if teacher_prob > 0 and self.rng.random() < teacher_prob:
+                return teacher_action(cloud)
+            return int(self.rng.integers(cloud.n_frontier))
+        return int(np.argmax(self.q_values(cloud)))
+
+    # ---- learning ----
+    def td_loss(self, batch: Sample) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, Q(X, f)) of a sampled batch (Eq. 7-8, double DQN)."""
+        dev = self.device
+        pts, valid, front = collate(batch.obs, dev)
+        actions = torch.from_numpy(batch.actions).to(dev)
+        q_sa = self.q(pts, valid, front).gather(1, actions.unsqueeze(1)).squeeze(1)
+        with torch.no_grad():
+            npts, nvalid, nfront = collate(batch.next_obs, dev)
+            a_star = self.q(npts, nvalid, nfront).argmax(dim=1, keepdim=True)          # online selects
+            q_next = self.target(npts, nvalid, nfront).gather(1, a_star).squeeze(1)    # target evaluates
+            has_next = nfront.any(dim=1) & ~torch.from_numpy(batch.terminated).to(dev)
+            q_next = torch.where(has_next, q_next, torch.zeros_like(q_next))
+            g = (torch.from_numpy(batch.rewards).to(dev)
+                 + torch.from_numpy(batch.discounts).to(dev) * q_next)
+        if self.config.loss == "huber":
+            loss = torch.nn.functional.smooth_l1_loss(q_sa, g)
+        else:
+            loss = torch.nn.functional.mse_loss(q_sa, g)
+        return loss, q_sa.detach()
+
+    def update_once(self, batch_size: int) -> tuple[float, float]:
+        loss, q_sa = self.td_loss(self.buffer.sample(batch_size, self.rng))
+        self.optimizer.zero_grad()
+        loss.backward()
+        if self.config.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.q.parameters(), self.config.max_grad_norm)
+        self.optimizer.step()
+        self.updates += 1
+        return float(loss.item()), float(q_sa.mean().item())
+
+    def train_step(self) -> tuple[float, float, int]:
+        """The updates of one environment step: (mean loss, mean Q, transitions used)."""
+        cfg = self.config
+        if cfg.paper_updates:
+            res = [self.update_once(1) for _ in range(cfg.batch_size)]
+            used = cfg.batch_size
+        else:
+            res = [self.update_once(cfg.batch_size) for _ in range(cfg.updates_per_step)]
+            used = cfg.batch_size * cfg.updates_per_step
+        return float(np.mean([r[0] for r in res])), float(np.mean([r[1] for r in res])), used
+
+    def sync_target(self) -> None:
+        self.target.load_state_dict(self.q.state_dict())
+
+
+class NStepAccumulator:
+    """Turns one episode's (X, f, r) stream into n-step transitions ``(X_t, f_t, sum gamma^i r, X_t+n)``."""
+
+    def __init__(self, n: int, gamma: float) -> None:
+        self.n, self.gamma = n, gamma
+        self.queue: deque = deque()
+
+    def push(self, cloud: CompactCloud, action: int, reward: float, next_cloud: CompactCloud,
+             terminated: bool, episode_over: bool) -> list[tuple]:
+        self.queue.append((cloud, action, reward))
+        out = []
+        if len(self.queue) >= self.n:
+            out.append(self._emit(next_cloud, terminated))
+        if episode_over:
+            while self.queue:
+                out.append(self._emit(next_cloud, terminated))
+        return out
+
+    def _emit(self, next_cloud: CompactCloud, terminated: bool) -> tuple:
+        g = 0.0
+        for i, (_, _, r) in enumerate(self.queue):
+            g += (self.gamma ** i) * r
+        disc = self.gamma ** len(self.queue)
+        cloud, action, _ = self.queue.popleft()
+        return cloud, action, g, next_cloud, terminated, (0.0 if terminated else disc)
+
+
+# ------------------------------------------------------------------ run folder, checkpoints, loop
+def git_revision() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=10)
+        rev = out.stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=Path(__file__).resolve().parent, capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+        return (rev + ("-dirty" if dirty else "")) if rev else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def save_policy_weights(net: FrontierQNet, path: str | Path) -> None:
+    """Weights as ``path`` (.safetensors) + a sidecar ``.json`` naming the net config (``dgcnn`` reads it)."""
+    path = Path(path)
+    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(state, str(tmp), metadata={"format": WEIGHTS_FORMAT})
+    os.replace(tmp, path)
+    _atomic_write_text(path.with_suffix(".json"), json.dumps(
+        {"format": WEIGHTS_FORMAT, "net_config": net.config.to_dict()}, indent=2))
+
+
+def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") -> FrontierQNet:
+    """Rebuild the net from :func:`save_policy_weights` output; every problem is a CheckpointError."""
+    path = Path(path)
+    side = path.with_suffix(".json")
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    if not side.is_file():
+        raise CheckpointError(f"checkpoint {path} has no sidecar {side.name} naming its net config")
+    try:
+        meta = json.loads(side.read_text())
+        cfg = NetConfig.from_dict(meta["net_config"])
+    except (ValueError, KeyError, TypeError, ConfigError) as exc:
+        raise CheckpointError(f"checkpoint sidecar {side} is unreadable: {exc}") from exc
+    if meta.get("format") != WEIGHTS_FORMAT:
+        raise CheckpointError(f"checkpoint {path}: format {meta.get('format')!r}, "
+                              f"expected {WEIGHTS_FORMAT!r}")
+    net = FrontierQNet(cfg)
+    try:
+        state = load_file(str(path))
+    except Exception as exc:  # safetensors raises its own error types
+        raise CheckpointError(f"checkpoint {path} is not a readable safetensors file: {exc}") from exc
+    try:
+        net.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()
+        raise CheckpointError(f"checkpoint {path} does not match its net config (wrong architecture): "
+                              f"{' '.join(first[:3])}") from exc
+    return net.to(torch.device(device)).eval()
+
+
+@dataclass
+class TrainState:
+    """Counters kept across checkpoints."""
+
+    env_steps: int = 0
+    episodes: int = 0
+    last_checkpoint_step: int = 0
+    metrics_bytes: int = 0
+
+
+def _rng_states(learner: DQNLearner) -> dict:
+    py = random.getstate()
+    return {"python": [py[0], list(py[1]), py[2]], "numpy": learner.rng.bit_generator.state}
+
+
+def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int) -> Path:
+    ckdir = run / "checkpoints"
+    ckdir.mkdir(parents=True, exist_ok=True)
+    final = ckdir / f"step_{state.env_steps:08d}"
+    tmp = ckdir / f".tmp_step_{state.env_steps:08d}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    save_policy_weights(learner.q, tmp / "model.safetensors")
+    save_file({k: v.detach().cpu().contiguous() for k, v in learner.target.state_dict().items()},
+              str(tmp / "target.safetensors"))
+    torch.save(learner.optimizer.state_dict(), tmp / "optimizer.pt")
+    rng_t = {"torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        rng_t["cuda"] = torch.cuda.get_rng_state()
+    save_file(rng_t, str(tmp / "torch_rng.safetensors"))
+    learner.buffer.save(tmp / "replay.npz")
+    (tmp / "state.json").write_text(json.dumps(
+        {"counters": dataclasses.asdict(state), "updates": learner.updates, "rng": _rng_states(learner)}))
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    _atomic_write_text(ckdir / "latest.json", json.dumps({"checkpoint": final.name}))
+    olds = sorted(p for p in ckdir.iterdir() if p.is_dir() and p.name.startswith("step_"))
+    for old in olds[:-keep]:
+        shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
+    latest = run / "checkpoints" / "latest.json"
+    if not latest.is_file():
+        raise CheckpointError(f"--resume: {run} has no checkpoint yet (no checkpoints/latest.json)")
+    try:
+        ck = run / "checkpoints" / json.loads(latest.read_text())["checkpoint"]
+        meta = json.loads((ck / "state.json").read_text())
+    except (OSError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"--resume: cannot read the latest checkpoint of {run}: {exc}") from exc
+    net = load_policy_weights(ck / "model.safetensors", learner.device)
+    if net.config != learner.net_config:
+        raise CheckpointError(f"checkpoint {ck} has a different net config than the run's config.json")
+    learner.q.load_state_dict(net.state_dict())
+    try:
+        learner.target.load_state_dict(load_file(str(ck / "target.safetensors")))
+        learner.optimizer.load_state_dict(torch.load(ck / "optimizer.pt", weights_only=True,
+                                                     map_location=learner.device))
+        rng_t = load_file(str(ck / "torch_rng.safetensors"))
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint {ck} is damaged: {exc}") from exc
+    torch.set_rng_state(rng_t["torch"])
+    if "cuda" in rng_t and torch.cuda.is_available():
+        torch.cuda.set_rng_state(rng_t["cuda"])
+    learner.buffer = ReplayBuffer.load(ck / "replay.npz")
+    py = meta["rng"]["python"]
+    random.setstate((py[0], tuple(py[1]), py[2]))
+    learner.rng.bit_generator.state = meta["rng"]["numpy"]
+    learner.updates = int(meta["updates"])
+    return TrainState(**meta["counters"])
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    return (seed * 1_000_003 + episode) % (2**63)
+
+
+def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: NetConfig,
+          config: DQNConfig, seed: int = 0, device: str = "cpu", resume: bool = False,
+          run_info: dict | None = None, stop_at_step: int | None = None,
+          progress: Callable[[dict], None] | None = None) -> dict:
+    """Train a double-DQN frontier policy on the environments ``env_factory()`` builds.
+
+    ``out_dir`` receives ``config.json`` (resolved net / DQN config, seed, git revision, ``run_info``),
+    ``metrics.jsonl`` (one JSON object per line, ``"kind": "train"`` every ``log_every`` steps and
+    ``"kind": "episode"`` per episode), ``checkpoints/``, the final ``dgcnn.safetensors`` + ``.json`` and
+    ``learning_curve.png``. ``resume=True`` continues from the latest checkpoint (the saved configuration
+    is used; ``config.total_steps`` may extend it). ``stop_at_step`` ends the loop abruptly at that step,
+    without a checkpoint (tests use it to simulate a killed run). Returns a summary dict.
+    """
+    run = Path(out_dir)
+    cfg_path = run / "config.json"
+    if resume:
+        if not cfg_path.is_file():
+            raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
+        saved = json.loads(cfg_path.read_text())
+        net_config = NetConfig.from_dict(saved["net_config"])
+        config = dataclasses.replace(DQNConfig.from_dict(saved["dqn_config"]),
+                                     total_steps=config.total_steps)
+        seed = int(saved["seed"])
+    else:
+        if cfg_path.exists():
+            raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
+        run.mkdir(parents=True, exist_ok=True)
+        meta = {"net_config": net_config.to_dict(), "dqn_config": dataclasses.asdict(config.validate()),
+                "seed": seed, "device": device, "git_revision": git_revision(), **(run_info or {})}
+        _atomic_write_text(cfg_path, json.dumps(meta, indent=2))
+    config = config.validate()
+    dev = resolve_device(device)
+    prev = (torch.are_deterministic_algorithms_enabled(), torch.get_num_threads())
+    if config.deterministic:
+        torch.use_deterministic_algorithms(True)
+        if dev.type == "cpu":
+            torch.set_num_threads(1)
+    try:
+        return _train_loop(env_factory, run, net_config, config, seed, dev, resume, stop_at_step, progress)
+    finally:
+        torch.use_deterministic_algorithms(prev[0])
+        torch.set_num_threads(prev[1])
+
+
+def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig, config: DQNConfig,
+                seed: int, dev: torch.device, resume: bool, stop_at_step: int | None,
+                progress: Callable[[dict], None] | None) -> dict:
+    random.seed(seed)
+    learner = DQNLearner(net_config, config, seed=seed, device=dev)
+    metrics_path = run / "metrics.jsonl"
+    state = TrainState()
+    if resume:
+        state = load_checkpoint(run, learner)
+        if metrics_path.exists():                     # drop lines written after the checkpoint
+            with open(metrics_path, "r+b") as fh:
+                fh.truncate(state.metrics_bytes)
+    elif metrics_path.exists():
+        metrics_path.unlink()
+
+    env = env_factory()
+    voxel = net_config.voxel_size_m
+    nstep = NStepAccumulator(config.n_step, config.gamma)
+    t_log, steps_log, updates_log = time.perf_counter(), state.env_steps, learner.updates
+    t_upd = 0.0
+    losses: list[float] = []
+    qs: list[float] = []
+    killed = False
+    with open(metrics_path, "a") as mfile:
+        def log(rec: dict) -> None:
+            mfile.write(json.dumps(rec) + "\n")
+            mfile.flush()
+            if progress is not None:
+                progress(rec)
+
+        while state.env_steps < config.total_steps and not killed:
+            obs, info = env.reset(seed=episode_seed(seed, state.episodes))
+            cloud = compact_from_obs(obs, voxel)
+            ep_return, ep_len, term, trunc = 0.0, 0, False, False
+            while cloud.n_frontier > 0:
+                warm = state.env_steps < config.learning_starts
+                eps = 1.0 if warm else linear_epsilon(state.env_steps, config)
+                a = learner.act(cloud, eps, config.prefill_teacher_prob if warm else 0.0)
+                obs, reward, term, trunc, info = env.step(obs_action(cloud, a))
+                next_cloud = compact_from_obs(obs, voxel)
+                state.env_steps += 1
+                ep_return += float(reward)
+                ep_len += 1
+                over = term or trunc or next_cloud.n_frontier == 0 or state.env_steps >= config.total_steps
+                for c, act_i, g, nc, te, disc in nstep.push(cloud, a, float(reward), next_cloud, bool(term),
+                                                             over):
+                    learner.buffer.add(c.points, c.n_frontier, act_i, g, nc.points, nc.n_frontier, te, disc)
+                if state.env_steps >= config.learning_starts and len(learner.buffer) > 0:
+                    t0 = time.perf_counter()
+                    loss, mq, _ = learner.train_step()
+                    t_upd += time.perf_counter() - t0
+                    losses.append(loss)
+                    qs.append(mq)
+                if state.env_steps % config.target_update_steps == 0:
+                    learner.sync_target()
+                if state.env_steps % config.log_every == 0:
+                    now = time.perf_counter()
+                    dt = max(now - t_log, 1e-9)
+                    log({"kind": "train", "step": state.env_steps, "updates": learner.updates,
+                         "loss": float(np.mean(losses)) if losses else None,
+                         "mean_q": float(np.mean(qs)) if qs else None,
+                         "epsilon": eps, "buffer": len(learner.buffer),
+                         "mean_points": learner.buffer.mean_points(),
+                         "env_steps_per_s": (state.env_steps - steps_log) / dt,
+                         "updates_per_s": ((learner.updates - updates_log) / t_upd) if t_upd else None})
+                    t_log, steps_log, updates_log, t_upd = now, state.env_steps, learner.updates, 0.0
+                    losses, qs = [], []
+                if stop_at_step is not None and state.env_steps >= stop_at_step:
+                    killed = True
+                    break
+                if over:
+                    break
+                cloud = next_cloud
+            if killed:
+                break
+            log({"kind": "episode", "step": state.env_steps, "episode": state.episodes,
+                 "return": ep_return, "decisions": ep_len, "terminated": bool(term), "truncated": bool(trunc),
+                 **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m", "collisions")}})
+            state.episodes += 1
+            done = state.env_steps >= config.total_steps
+            if done or state.env_steps - state.last_checkpoint_step >= config.checkpoint_every:
+                state.last_checkpoint_step = state.env_steps
+                mfile.flush()
+                state.metrics_bytes = metrics_path.stat().st_size
+                save_checkpoint(run, learner, state, config.keep_checkpoints)
+    if hasattr(env, "close"):
+        env.close()
+    if not killed:
+        save_policy_weights(learner.q, run / "dgcnn.safetensors")
+        try:
+            from frontier4d.viz.training import plot_learning_curve
+
+            plot_learning_curve(metrics_path, run / "learning_curve.png")
+        except ImportError:  # matplotlib missing: the metrics file is still there
+            pass
+    return {"env_steps": state.env_steps, "episodes": state.episodes, "updates": learner.updates,
+            "killed": killed, "run": str(run)}
+
+
+def _num(v: Any) -> float | None:
+    if v is None:
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None

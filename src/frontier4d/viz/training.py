@@ -1,0 +1,74 @@
+"""Learning-curve figure of a training run (reads the run's ``metrics.jsonl``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def read_metrics(path: str | Path) -> tuple[list[dict], list[dict]]:
+    """(train records, episode records) of a ``metrics.jsonl`` file."""
+    train, episodes = [], []
+    for line in Path(path).read_text().splitlines():
+        if not line.strip():
+            continue
+        rec = json.loads(line)
+        (train if rec.get("kind") == "train" else episodes).append(rec)
+    return train, episodes
+
+
+def _smooth(values: list[float], window: int) -> list[float]:
+    out, acc = [], []
+    for v in values:
+        acc.append(v)
+        if len(acc) > window:
+            acc.pop(0)
+        out.append(sum(acc) / len(acc))
+    return out
+
+
+def plot_learning_curve(metrics_path: str | Path, out_path: str | Path, window: int = 20) -> Path:
+    """Four panels against environment steps: episode return, episode path length and explored ratio
+    (raw and a ``window``-episode running mean), TD loss, and mean Q / epsilon. Returns ``out_path``."""
+    train, eps = read_metrics(metrics_path)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    ax = axes[0, 0]
+    xs = [e["step"] for e in eps]
+    ret = [e["return"] for e in eps]
+    ax.plot(xs, ret, ".", alpha=0.3, color="C0")
+    ax.plot(xs, _smooth(ret, window), color="C0")
+    ax.set(title="episode return", xlabel="env step")
+    ax = axes[0, 1]
+    pl = [(e["step"], e["path_length_m"]) for e in eps if e.get("path_length_m") is not None]
+    if pl:
+        ax.plot([p[0] for p in pl], _smooth([p[1] for p in pl], window), color="C1", label="path length (m)")
+    ax.set(title="episode path length / explored ratio", xlabel="env step", ylabel="m")
+    er = [(e["step"], e["explored_ratio"]) for e in eps if e.get("explored_ratio") is not None]
+    if er:
+        ax2 = ax.twinx()
+        ax2.plot([p[0] for p in er], _smooth([p[1] for p in er], window), color="C2")
+        ax2.set_ylabel("explored ratio", color="C2")
+    ax = axes[1, 0]
+    lo = [(t["step"], t["loss"]) for t in train if t.get("loss") is not None]
+    if lo:
+        ax.plot([p[0] for p in lo], [p[1] for p in lo], color="C3")
+        ax.set_yscale("log")
+    ax.set(title="TD loss", xlabel="env step")
+    ax = axes[1, 1]
+    mq = [(t["step"], t["mean_q"]) for t in train if t.get("mean_q") is not None]
+    if mq:
+        ax.plot([p[0] for p in mq], [p[1] for p in mq], color="C4", label="mean Q")
+    ax.set(title="mean Q(X, f) and epsilon", xlabel="env step")
+    if train:
+        ax3 = ax.twinx()
+        ax3.plot([t["step"] for t in train], [t["epsilon"] for t in train], color="0.5", ls="--")
+        ax3.set_ylabel("epsilon")
+    out = Path(out_path)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -1,0 +1,199 @@
+"""Double-DQN learner: identity task learned, deterministic losses, kill + resume, targets, replay."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+from test_dqn_toyenv import MaxXEnv
+
+from frontier4d.agents.dqn import (
+    DQNConfig,
+    DQNLearner,
+    NStepAccumulator,
+    linear_epsilon,
+    load_policy_weights,
+    save_policy_weights,
+    teacher_action,
+    train,
+)
+from frontier4d.agents.replay import ReplayBuffer
+from frontier4d.errors import CheckpointError, ConfigError
+from frontier4d.nets import CompactCloud, FrontierQNet, NetConfig, collate, compact_from_obs
+
+TINY = NetConfig(k=8, edge_widths=(16, 16), global_width=32, head_widths=(32,), voxel_size_m=None)
+FAST = DQNConfig(total_steps=300, learning_starts=48, exploration_steps=120, target_update_steps=50,
+                 gamma=0.5, learning_rate=3e-3, batch_size=32, log_every=10, checkpoint_every=10**6,
+                 buffer_size=5000)
+
+
+def _losses(run: Path) -> list[float]:
+    return [json.loads(line)["loss"] for line in (run / "metrics.jsonl").read_text().splitlines()
+            if json.loads(line)["kind"] == "train" and json.loads(line)["loss"] is not None]
+
+
+def test_identity_task_is_learned(tmp_path: Path) -> None:
+    """Reward 1 for the frontier point of largest x: after 300 decisions the greedy policy is right far
+    above chance (chance = mean 1/n_frontier ~ 0.19)."""
+    res = train(MaxXEnv, tmp_path, net_config=TINY, config=FAST, seed=0)
+    assert res["env_steps"] == 300 and not res["killed"]
+    assert (tmp_path / "learning_curve.png").is_file() and (tmp_path / "config.json").is_file()
+    net = load_policy_weights(tmp_path / "dgcnn.safetensors")
+    env = MaxXEnv()
+    obs, _ = env.reset(seed=987)
+    hits, chance, n = 0, 0.0, 300
+    for _ in range(n):
+        c = compact_from_obs(obs)
+        with torch.no_grad():
+            a = int(net(*collate([(c.points, c.n_frontier)]))[0].argmax())
+        hits += a == env.best_action()
+        chance += 1.0 / c.n_frontier
+        obs, _, term, _, _ = env.step(a)
+        if term:
+            obs, _ = env.reset()
+    assert hits / n > 0.5 > 2 * chance / n
+
+
+def test_same_seed_same_losses(tmp_path: Path) -> None:
+    cfg = DQNConfig(total_steps=60, learning_starts=20, exploration_steps=40, target_update_steps=15,
+                    batch_size=8, log_every=5, checkpoint_every=10**6, buffer_size=100)
+    train(MaxXEnv, tmp_path / "a", net_config=TINY, config=cfg, seed=7)
+    train(MaxXEnv, tmp_path / "b", net_config=TINY, config=cfg, seed=7)
+    train(MaxXEnv, tmp_path / "c", net_config=TINY, config=cfg, seed=8)
+    la, lb, lc = _losses(tmp_path / "a"), _losses(tmp_path / "b"), _losses(tmp_path / "c")
+    assert len(la) == 9 and la == lb
+    assert la != lc
+
+
+def test_kill_and_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
+    cfg = DQNConfig(total_steps=66, learning_starts=12, exploration_steps=30, target_update_steps=20,
+                    batch_size=4, log_every=3, checkpoint_every=15, buffer_size=40, n_step=2)
+    full = train(MaxXEnv, tmp_path / "full", net_config=TINY, config=cfg, seed=3)
+    killed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=3, stop_at_step=40)
+    assert killed["killed"] and killed["env_steps"] == 40
+    assert not (tmp_path / "k" / "dgcnn.safetensors").exists()
+    latest = json.loads((tmp_path / "k" / "checkpoints" / "latest.json").read_text())["checkpoint"]
+    assert latest == "step_00000030"           # episode ends (3-step episodes) >= 15 steps apart: 15, 30
+    seen: list[dict] = []
+    resumed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=3, resume=True,
+                    progress=seen.append)
+    assert seen[0]["step"] == 33               # counters continue from the checkpoint, not from 0
+    assert resumed["env_steps"] == full["env_steps"] == 66
+    assert resumed["episodes"] == full["episodes"] == 22
+    assert resumed["updates"] == full["updates"]
+    assert _losses(tmp_path / "k") == _losses(tmp_path / "full")
+    wa = load_file(str(tmp_path / "full" / "dgcnn.safetensors"))
+    wb = load_file(str(tmp_path / "k" / "dgcnn.safetensors"))
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    # only the last keep_checkpoints folders remain, no temporary ones
+    names = sorted(p.name for p in (tmp_path / "k" / "checkpoints").iterdir())
+    assert names == ["latest.json", "step_00000060", "step_00000066"]
+
+
+def test_run_folder_errors(tmp_path: Path) -> None:
+    cfg = DQNConfig(total_steps=6, learning_starts=3, batch_size=2, log_every=3)
+    with pytest.raises(CheckpointError, match="no config.json"):
+        train(MaxXEnv, tmp_path / "none", net_config=TINY, config=cfg, resume=True)
+    train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg, seed=0, stop_at_step=2)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg, resume=True)
+    with pytest.raises(ConfigError, match="already holds a run"):
+        train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg)
+    meta = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert meta["seed"] == 0 and meta["git_revision"] and meta["net_config"]["k"] == 8
+
+
+def _cloud(points: list[list[float]], nf: int) -> CompactCloud:
+    p = np.array(points, dtype=np.float32)
+    return CompactCloud(points=p, n_frontier=nf, rows=np.arange(len(p)))
+
+
+def test_double_dqn_target_by_hand() -> None:
+    """G = r + gamma^n * Q_target(X', argmax_f Q_online(X', f)); no bootstrap when terminated."""
+    cfg = DQNConfig(loss="mse", buffer_size=10, gamma=0.9)
+    lr = DQNLearner(TINY, cfg, seed=0)
+    with torch.no_grad():                      # make the target net differ from the online net
+        for p in lr.target.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    s = _cloud([[0, 0, 1, 1], [1, 0, 1, 2], [0, 1, 0, 3]], 2)
+    s2 = _cloud([[0, 0, 1, 1], [2, 0, 1, 2], [1, 1, 1, 2], [0, 2, 0, 3]], 3)
+    lr.buffer.add(s.points, 2, 1, 0.5, s2.points, 3, False, 0.81)
+    lr.buffer.add(s.points, 2, 0, 2.0, s2.points, 3, True, 0.0)
+    batch = lr.buffer.sample(2, np.random.default_rng(0))
+    loss, q_sa = lr.td_loss(batch)
+    with torch.no_grad():
+        q_on = lr.q(*collate([(s2.points, 3)]))[0, :3]
+        q_tg = lr.target(*collate([(s2.points, 3)]))[0, :3]
+        q_s = lr.q(*collate([(s.points, 2)]))[0, :2]
+    want = []
+    for a, r, term in zip(batch.actions, batch.rewards, batch.terminated, strict=True):
+        g = r + (0.0 if term else 0.81 * float(q_tg[int(q_on.argmax())]))
+        want.append((float(q_s[a]) - g) ** 2)
+    assert loss.item() == pytest.approx(np.mean(want), rel=1e-5)
+    assert q_sa.tolist() == pytest.approx([float(q_s[a]) for a in batch.actions], rel=1e-5)
+
+
+def test_nstep_returns_by_hand() -> None:
+    acc = NStepAccumulator(2, 0.5)
+    c = [_cloud([[i, 0, 1, 1]], 1) for i in range(4)]
+    assert acc.push(c[0], 0, 1.0, c[1], False, False) == []
+    out = acc.push(c[1], 0, 2.0, c[2], False, False)
+    assert len(out) == 1 and out[0][0] is c[0] and out[0][2] == 2.0 and out[0][3] is c[2]
+    assert out[0][5] == 0.25 and not out[0][4]
+    out = acc.push(c[2], 0, 4.0, c[3], True, True)          # terminal: flush, no bootstrap
+    assert [o[2] for o in out] == [2.0 + 2.0, 4.0]
+    assert all(o[4] and o[5] == 0.0 and o[3] is c[3] for o in out)
+
+
+def test_replay_roundtrip_and_dtype(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(3, "float16")
+    for i in range(5):                                     # wraps around
+        n = i + 2
+        buf.add(rng.normal(size=(n, 4)), 1, 0, float(i), rng.normal(size=(n + 1, 4)), 1, i == 4, 0.99)
+    assert len(buf) == 3 and buf.pos == 2
+    buf.save(tmp_path / "r.npz")
+    back = ReplayBuffer.load(tmp_path / "r.npz")
+    a = buf.sample(6, np.random.default_rng(1))
+    b = back.sample(6, np.random.default_rng(1))
+    assert a.rewards.tolist() == b.rewards.tolist() and back.dtype == np.float16
+    assert all(np.array_equal(x[0], y[0]) for x, y in zip(a.obs, b.obs, strict=True))
+    assert sorted(set(a.rewards.tolist())) <= [2.0, 3.0, 4.0]
+    with pytest.raises(ConfigError):
+        buf.add(np.zeros((2, 4)), 1, 1, 0.0, np.zeros((2, 4)), 1, False, 0.9)
+    (tmp_path / "bad.npz").write_bytes(b"not an npz")
+    with pytest.raises(CheckpointError):
+        ReplayBuffer.load(tmp_path / "bad.npz")
+
+
+def test_epsilon_schedule_and_teacher() -> None:
+    cfg = DQNConfig(exploration_steps=100, epsilon_start=1.0, epsilon_end=0.1)
+    assert linear_epsilon(0, cfg) == 1.0
+    assert linear_epsilon(50, cfg) == pytest.approx(0.55)
+    assert linear_epsilon(10**6, cfg) == pytest.approx(0.1)
+    assert teacher_action(_cloud([[0, 0, 1, 5], [1, 0, 1, 2], [2, 0, 1, 3], [0, 0, 0, 0.1]], 3)) == 1
+    with pytest.raises(ConfigError):
+        DQNConfig(loss="l1").validate()
+
+
+def test_wrong_architecture_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
+    net = FrontierQNet(TINY)
+    save_policy_weights(net, tmp_path / "w.safetensors")
+    assert load_policy_weights(tmp_path / "w.safetensors").config == TINY
+    side = json.loads((tmp_path / "w.json").read_text())
+    side["net_config"]["edge_widths"] = [16, 16, 16]
+    (tmp_path / "w.json").write_text(json.dumps(side))
+    with pytest.raises(CheckpointError, match="wrong architecture"):
+        load_policy_weights(tmp_path / "w.safetensors")
+    (tmp_path / "w.json").unlink()
+    with pytest.raises(CheckpointError, match="sidecar"):
+        load_policy_weights(tmp_path / "w.safetensors")
+    (tmp_path / "x.safetensors").write_bytes(b"garbage")
+    (tmp_path / "x.json").write_text(json.dumps({"format": "frontier4d-dgcnn-v1",
+                                                 "net_config": TINY.to_dict()}))
+    with pytest.raises(CheckpointError, match="safetensors"):
+        load_policy_weights(tmp_path / "x.safetensors")
