@@ -8,7 +8,8 @@ read it from ``env.unwrapped`` after ``reset``; the evaluation harness treats ev
 
 from __future__ import annotations
 
-from typing import Any, Callable, Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
 
 from frontier4d.errors import ConfigError
 

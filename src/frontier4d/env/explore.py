@@ -1,0 +1,256 @@
+"""The decision-level exploration environment: one action = one frontier choice (paper Sec. III-B, IV).
+
+Each ``step(action)`` takes the index of a frontier point of the 4D cloud, plans to it (A* / Dijkstra
+parents), tracks the path in primitive commands on the simulator until the paper's stop rule fires, and
+returns the new cloud. Reward (paper Eq. 4-5, weights in :class:`frontier4d.config.RewardConfig`)::
+
+    r_t = w_area * (newly known free area, m^2)
+        + w_frontier * [number of frontier groups dropped]
+        + r_action * (number of primitive movement commands)
+
+``terminated`` when the explored ratio reaches ``EnvConfig.explored_ratio_goal`` (0.95) or no reachable
+frontier is left; ``truncated`` after ``EnvConfig.max_decisions`` decisions. The observation is a
+fixed-shape float32 dict (padded points + masks); exceeding ``EnvConfig.max_points`` is an error, never
+a silent crop.
+
+Every random choice (map, start pose, laser noise) comes from ``self.np_random``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from frontier4d.config import EnvConfig
+from frontier4d.errors import ActionError, ConfigError
+from frontier4d.mapping import FrontierState, build_state
+from frontier4d.maps import OccupancyMap, load_map
+from frontier4d.planning.follower import execute_decision
+from frontier4d.sim import Simulator
+
+OBS_BOUND = 1.0e5
+"""Bound of the point coordinates in the observation space (metres; far beyond any real building)."""
+
+DEFAULT_MAPS: tuple[str, ...] = tuple(f"generated:{i}" for i in range(16))
+"""Built-in training/demo maps when none are given: procedurally generated floor plans."""
+
+
+class FrontierActionSpace(spaces.Discrete):
+    """``Discrete(N_max)`` whose :meth:`sample` draws only valid actions (frontier rows) of the current
+    observation; :meth:`contains` is the plain range check, validity is checked by the env."""
+
+    def __init__(self, n: int, seed: int | None = None):
+        super().__init__(n, seed=seed)
+        self.current_mask: np.ndarray | None = None
+
+    def sample(self, mask: np.ndarray | None = None, probability: np.ndarray | None = None) -> np.int64:
+        if mask is None and probability is None and self.current_mask is not None and self.current_mask.any():
+            mask = self.current_mask
+        return super().sample(mask=mask, probability=probability)
+
+
+class ExploreEnv(gym.Env):
+    """Frontier-selection exploration (``frontier4d/Explore-v0``).
+
+    Args:
+        maps: map specs (anything :func:`frontier4d.maps.load_map` takes) or :class:`OccupancyMap`\\ s; one
+            is drawn uniformly at every reset. ``None`` uses :data:`DEFAULT_MAPS`.
+        config: the environment configuration (simulator, state, navigation, reward).
+        render_mode: ``"rgb_array"`` or ``None``.
+
+    Reset options:
+        ``map``: a spec or :class:`OccupancyMap` to use for this episode (pins the map).
+        ``start_pose``: ``(x_m, y_m, theta_rad)`` in the map's metric frame (pins the start).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        maps: list[str | OccupancyMap] | tuple | None = None,
+        config: EnvConfig | None = None,
+        render_mode: str | None = None,
+    ):
+        self.config = config if config is not None else EnvConfig()
+        self.config.sim.validate()
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
+        self.render_mode = render_mode
+        self._map_specs = list(maps) if maps is not None else list(DEFAULT_MAPS)
+        if not self._map_specs:
+            raise ConfigError("ExploreEnv needs at least one map")
+        self._map_cache: dict[str, OccupancyMap] = {}
+        n = self.config.max_points
+        self.observation_space = spaces.Dict(
+            {
+                "points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n, 4), dtype=np.float32),
+                "frontier_mask": spaces.MultiBinary(n),
+                "valid_mask": spaces.MultiBinary(n),
+            }
+        )
+        self.action_space = FrontierActionSpace(n)
+        self.sim: Simulator | None = None
+        self.state: FrontierState | None = None
+        self.occ_map: OccupancyMap | None = None
+
+    # ------------------------------------------------------------------ maps
+    def _get_map(self, spec: str | OccupancyMap) -> OccupancyMap:
+        if isinstance(spec, OccupancyMap):
+            return spec
+        if spec not in self._map_cache:
+            self._map_cache[spec] = load_map(spec, meter2pixel=self.config.sim.meter2pixel)
+        return self._map_cache[spec]
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "map" in options and options["map"] is not None:
+            self.occ_map = self._get_map(options["map"])
+        else:
+            idx = int(self.np_random.integers(len(self._map_specs)))
+            self.occ_map = self._get_map(self._map_specs[idx])
+        sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
+        self.sim = Simulator(self.occ_map, self.config.sim, sim_rng)
+        self.sim.reset(start_pose=options.get("start_pose"))
+        self._decisions = 0
+        self._decision_points: list[tuple[float, float]] = []
+        self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
+        self._path_at_goal: float | None = None
+        self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
+        self._update_state()
+        self._check_goal_reached()
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if self.sim is None or self.state is None:
+            raise ActionError("call reset() before step()")
+        a = self._validate_action(action)
+        state = self.state
+        goal_rc = tuple(int(v) for v in state.cells[a])
+        groups_before = state.n_frontier_groups
+        known_before = self.sim.known_free_cells()
+        x, y, _ = self.sim.pose
+        self._decision_points.append(self.sim.sim_to_map(x, y))
+        result = execute_decision(
+            self.sim,
+            goal_rc,
+            state.path_to(*goal_rc),
+            self.config.nav,
+            self.config.state,
+            explored_goal=self.config.explored_ratio_goal,
+            on_step=self._on_primitive_step,
+        )
+        self._decisions += 1
+        self._update_state()
+        new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
+        rc = self.config.reward
+        r_frontier = 1.0 if self.state.n_frontier_groups < groups_before else 0.0
+        reward = (
+            rc.area_weight_per_m2 * new_free_m2
+            + rc.frontier_weight * r_frontier
+            + rc.action_penalty * result.steps
+        )
+        terminated = self._check_goal_reached() or self.state.n_frontier == 0
+        truncated = (not terminated) and self._decisions >= self.config.max_decisions
+        info = self._info()
+        info["decision_end"] = result.reason
+        return self._obs(), float(reward), bool(terminated), bool(truncated), info
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        return belief_rgb(self.sim.belief, self.sim.robot_cell)
+
+    # ------------------------------------------------------------------ internals
+    def _on_primitive_step(self, sim: Simulator) -> None:
+        ratio = sim.explored_ratio()
+        self._curve.append((float(sim.path_length_m), float(ratio)))
+        if self._path_at_goal is None and ratio >= self.config.explored_ratio_goal:
+            self._path_at_goal = float(sim.path_length_m)
+
+    def _check_goal_reached(self) -> bool:
+        done = self.sim.explored_ratio() >= self.config.explored_ratio_goal
+        if done and self._path_at_goal is None:
+            self._path_at_goal = float(self.sim.path_length_m)
+        return done
+
+    def _update_state(self) -> None:
+        sim = self.sim
+        self.state = build_state(
+            sim.belief,
+            sim.robot_cell,
+            sim.start_frame,
+            sim.resolution_m,
+            self.config.state,
+            self.config.sim.robot_radius_m,
+        )
+        n = len(self.state.points)
+        if n > self.config.max_points:
+            raise ConfigError(
+                f"the state has {n} points, more than EnvConfig.max_points={self.config.max_points}; "
+                "raise max_points or enable StateConfig.voxel_size_m"
+            )
+
+    def _validate_action(self, action) -> int:
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ActionError(f"action must be an integer frontier index, got {action!r}") from None
+        if np.ndim(action) not in (0,) and np.size(action) != 1:
+            raise ActionError(f"action must be a single integer, got shape {np.shape(action)}")
+        nf = self.state.n_frontier
+        if nf == 0:
+            raise ActionError("no frontier left to choose: the episode has ended; call reset()")
+        if not 0 <= a < nf:
+            raise ActionError(f"action {a} is not a frontier index: valid actions are 0..{nf - 1}")
+        return a
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        n_max = self.config.max_points
+        pts = self.state.points
+        n = len(pts)
+        points = np.zeros((n_max, 4), dtype=np.float32)
+        points[:n] = pts
+        frontier = np.zeros(n_max, dtype=np.int8)
+        frontier[: self.state.n_frontier] = 1
+        valid = np.zeros(n_max, dtype=np.int8)
+        valid[:n] = 1
+        self.action_space.current_mask = frontier.copy()
+        return {"points": points, "frontier_mask": frontier, "valid_mask": valid}
+
+    def _info(self) -> dict[str, Any]:
+        sim = self.sim
+        traj = [sim.sim_to_map_pose(p) for p in sim.trajectory]
+        return {
+            "map_name": self.occ_map.name,
+            "start_pose": tuple(float(v) for v in self._start_pose_map),
+            "explored_ratio": float(sim.explored_ratio()),
+            "path_length_m": float(sim.path_length_m),
+            "path_at_goal_m": self._path_at_goal,
+            "n_frontier_points": int(self.state.n_frontier),
+            "n_frontier_groups": int(self.state.n_frontier_groups),
+            "n_points": int(len(self.state.points)),
+            "steps": int(sim.steps),
+            "collisions": int(sim.collisions),
+            "decisions": int(self._decisions),
+            "trajectory": np.asarray(traj, dtype=np.float64).reshape(-1, 3),
+            "decision_points": np.asarray(self._decision_points, dtype=np.float64).reshape(-1, 2),
+            "explored_curve": np.asarray(self._curve, dtype=np.float64).reshape(-1, 2),
+        }
+
+
+def belief_rgb(belief: np.ndarray, robot_rc: tuple[int, int] | None = None) -> np.ndarray:
+    """An RGB uint8 image of a belief map (unknown grey, free white, occupied black, robot red)."""
+    from frontier4d.grid import FREE, OCCUPIED
+
+    img = np.full(belief.shape + (3,), 128, dtype=np.uint8)
+    img[belief == FREE] = 255
+    img[belief == OCCUPIED] = 0
+    if robot_rc is not None:
+        r, c = robot_rc
+        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
+    return img

@@ -1,0 +1,107 @@
+"""The decision-level environment: Gymnasium contract, determinism, errors, rewards."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from frontier4d.config import EnvConfig
+from frontier4d.env import ExploreEnv, register_envs
+from frontier4d.errors import ActionError
+from frontier4d.maps import OccupancyMap
+
+
+def two_rooms() -> OccupancyMap:
+    """Two 2.5 m x 2.5 m rooms joined by a 1 m door (1/16 m cells)."""
+    g = np.ones((50, 90), dtype=np.uint8)
+    g[5:45, 5:45] = 0
+    g[5:45, 49:85] = 0
+    g[17:33, 45:49] = 0  # door
+    return OccupancyMap(g, 1 / 16, name="two-rooms")
+
+
+def small_env(**kw) -> ExploreEnv:
+    return ExploreEnv(maps=[two_rooms()], config=EnvConfig(max_points=2048, **kw))
+
+
+def test_registered_and_check_env():
+    assert "frontier4d/Explore-v0" in register_envs()
+    env = gym.make("frontier4d/Explore-v0", maps=[two_rooms()], config=EnvConfig(max_points=2048))
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_observation_layout_frontier_first():
+    env = small_env()
+    obs, info = env.reset(seed=3)
+    assert obs["points"].dtype == np.float32 and obs["points"].shape == (2048, 4)
+    nf = int(obs["frontier_mask"].sum())
+    nv = int(obs["valid_mask"].sum())
+    assert nf == info["n_frontier_points"] > 0 and nv >= nf
+    pts = obs["points"]
+    assert np.all(pts[:nf, 2] == 1) and np.all(pts[nf:nv, 2] == 0)
+    assert np.all(pts[nv:] == 0)
+    assert np.all(pts[:nv, 3] >= 0)
+    assert env.observation_space.contains(obs)
+
+
+def test_same_seed_same_rollout():
+    def rollout():
+        env = small_env()
+        obs, _ = env.reset(seed=11)
+        rewards, ratios = [], []
+        for _ in range(4):
+            a = int(np.argmin(obs["points"][: int(obs["frontier_mask"].sum()), 3]))
+            obs, r, term, trunc, info = env.step(a)
+            rewards.append(r)
+            ratios.append(info["explored_ratio"])
+            if term or trunc:
+                break
+        return rewards, ratios, info["trajectory"], obs["points"]
+
+    a, b = rollout(), rollout()
+    assert a[0] == b[0] and a[1] == b[1]
+    np.testing.assert_array_equal(a[2], b[2])
+    np.testing.assert_array_equal(a[3], b[3])
+
+
+def test_invalid_actions_are_clear_errors():
+    env = small_env()
+    obs, info = env.reset(seed=0)
+    nf = info["n_frontier_points"]
+    for bad in (nf, -1, 10**6):
+        with pytest.raises(ActionError, match="not a frontier index"):
+            env.step(bad)
+    with pytest.raises(ActionError, match="integer"):
+        env.step("left")
+
+
+def test_pinned_start_pose_and_pickle():
+    env = small_env()
+    obs, info = env.reset(seed=0, options={"start_pose": (1.5, 1.5, 0.0)})
+    assert info["start_pose"] == pytest.approx((1.5, 1.5, 0.0), abs=1e-9)
+    env2 = pickle.loads(pickle.dumps(env))
+    a = int(np.argmin(obs["points"][: info["n_frontier_points"], 3]))
+    o1, r1, *_ = env.step(a)
+    o2, r2, *_ = env2.step(a)
+    assert r1 == r2
+    np.testing.assert_array_equal(o1["points"], o2["points"])
+
+
+def test_greedy_episode_terminates_at_goal():
+    env = small_env()
+    obs, info = env.reset(seed=5)
+    term = trunc = False
+    total = 0.0
+    while not (term or trunc):
+        a = int(np.argmin(obs["points"][: info["n_frontier_points"], 3]))
+        obs, r, term, trunc, info = env.step(a)
+        total += r
+    assert term and not trunc
+    assert info["explored_ratio"] >= 0.95
+    assert info["path_at_goal_m"] is not None and info["path_at_goal_m"] > 0
+    assert info["collisions"] == 0
+    assert total > 0
