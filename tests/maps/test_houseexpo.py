@@ -63,3 +63,17 @@ def test_real_png_100ppm_sizes_match_index(data_dir):
         assert m.metadata["kind"] == "houseexpo-png"
         assert m.shape == (int(r["pseudoslam16_height_px"]), int(r["pseudoslam16_width_px"])), r["id"]
         assert 0.3 < (m.grid == 0).mean() < 1.0
+
+
+def test_png_kind_inferred_from_content(data_dir, tmp_path):
+    from PIL import Image
+
+    from frontier4d.maps import infer_kind
+
+    map_id = "1f99717550c31ae321ca2313edceedcc"
+    src = data_dir / "houseexpo" / "json" / f"{map_id}.json"
+    verts = np.asarray(json.loads(src.read_text())["verts"])
+    png = tmp_path / "render.png"
+    Image.fromarray(rasterize_houseexpo(verts, 100, 25).astype(np.uint8) * 255).save(png)
+    assert infer_kind(png) == "houseexpo-png"
+    np.testing.assert_array_equal(load_map(str(png)).grid, load_map(str(src)).grid)
