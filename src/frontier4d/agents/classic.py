@@ -17,6 +17,7 @@ from scipy.cluster.vq import kmeans2
 from frontier4d.agents.base import register_policy
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.grid import OCCUPIED, UNKNOWN
+from frontier4d.sim.raycast import ray_capacity, trace_ray
 
 
 def frontier_rows(obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -61,34 +62,28 @@ class GreedyPolicy:
 
 
 @numba.njit(cache=True)
-def _visible_unknown(belief, r0, c0, range_cells, n_rays):
-    """Count distinct UNKNOWN cells a 360-degree scan from cell (r0, c0) would see on the belief map.
+def _visible_unknown(blocked, unknown, r0, c0, range_cells, n_rays, buf_r, buf_c, buf_t):
+    """Count distinct UNKNOWN cells a 360-degree scan from the centre of cell (r0, c0) would see.
 
-    Rays are marched in steps of 0.5 cell; OCCUPIED cells stop a ray, unknown cells do not (optimistic,
-    as in Gonzalez-Banos & Latombe's "area of the unknown space to be explored").
+    Rays use the simulator's exact grid traversal (:func:`frontier4d.sim.raycast.trace_ray`) and stop at
+    belief-OCCUPIED cells; unknown cells do not stop them (optimistic, as in Gonzalez-Banos & Latombe's
+    "area of the unknown space to be explored").
     """
-    h, w = belief.shape
-    seen = np.zeros((2 * range_cells + 3, 2 * range_cells + 3), dtype=np.uint8)
+    size = 2 * range_cells + 3
+    seen = np.zeros((size, size), dtype=np.uint8)
     count = 0
-    n_samples = int(2 * range_cells)
     for k in range(n_rays):
         ang = 2.0 * math.pi * k / n_rays
-        dr = math.sin(ang) * 0.5
-        dc = math.cos(ang) * 0.5
-        for s in range(1, n_samples + 1):
-            rf = r0 + 0.5 + dr * s
-            cf = c0 + 0.5 + dc * s
-            r = int(math.floor(rf))
-            c = int(math.floor(cf))
-            if r < 0 or c < 0 or r >= h or c >= w:
-                break
-            v = belief[r, c]
-            if v == OCCUPIED:
-                break
-            if v == UNKNOWN:
+        n = trace_ray(
+            blocked, c0 + 0.5, r0 + 0.5, math.cos(ang), math.sin(ang), float(range_cells), buf_r, buf_c, buf_t
+        )[0]
+        for i in range(n):
+            r = buf_r[i]
+            c = buf_c[i]
+            if unknown[r, c]:
                 lr = r - r0 + range_cells + 1
                 lc = c - c0 + range_cells + 1
-                if seen[lr, lc] == 0:
+                if 0 <= lr < size and 0 <= lc < size and seen[lr, lc] == 0:
                     seen[lr, lc] = 1
                     count += 1
     return count
@@ -98,9 +93,17 @@ def information_gain(
     belief: np.ndarray, cells: np.ndarray, range_cells: int, n_rays: int = 180
 ) -> np.ndarray:
     """Unknown cells visible from each cell in ``cells`` (``int [K, 2]``) within ``range_cells``."""
-    belief = np.ascontiguousarray(belief, dtype=np.uint8)
+    blocked = np.ascontiguousarray(belief == OCCUPIED, dtype=np.uint8)
+    unknown = np.ascontiguousarray(belief == UNKNOWN)
+    cap = ray_capacity(float(range_cells))
+    buf_r = np.empty(cap, dtype=np.int64)
+    buf_c = np.empty(cap, dtype=np.int64)
+    buf_t = np.empty(cap, dtype=np.float64)
     return np.array(
-        [_visible_unknown(belief, int(r), int(c), int(range_cells), n_rays) for r, c in cells],
+        [
+            _visible_unknown(blocked, unknown, int(r), int(c), int(range_cells), n_rays, buf_r, buf_c, buf_t)
+            for r, c in cells
+        ],
         dtype=np.float64,
     )
 
@@ -112,7 +115,8 @@ class CostConfig:
     weight: float = 0.5
     """w in Eq. 6 (paper: fixed to 0.5)."""
     points_per_cluster: int = 30
-    """k = clip(ceil(n_frontier / points_per_cluster), 1, k_max) k-means centres."""
+    """k = clip(max(ceil(n_frontier / points_per_cluster), n_groups), 1, min(k_max, n_frontier)) centres,
+    so every frontier group can get a centre of its own."""
     k_max: int = 12
     """Upper bound on the number of frontier centres."""
     n_rays: int = 180
@@ -133,7 +137,7 @@ class CostPolicy:
     """The cost method: k-means frontier centres, information gain by ray casting, Eq. 6 with w = 0.5.
 
     * Frontier points (x, y in metres) are clustered with k-means (``scipy.cluster.vq.kmeans2``, k-means++
-      init, seeded), k = clip(ceil(n / points_per_cluster), 1, k_max).
+      init, seeded), k = clip(max(ceil(n / points_per_cluster), n_groups), 1, min(k_max, n)).
     * Each centre is snapped to its nearest frontier point, so the goal is reachable and has a geodesic
       distance d (from the Dijkstra field in the observation).
     * Information gain g = number of unknown cells a 360-degree scan of laser range from that cell would
@@ -170,7 +174,9 @@ class CostPolicy:
         env = self._env.unwrapped
         pts = frontier_rows(obs).astype(np.float64)
         n = len(pts)
-        k = int(min(max(1, math.ceil(n / self.config.points_per_cluster)), self.config.k_max, n))
+        n_groups = int(env.state.n_frontier_groups)
+        k = max(1, math.ceil(n / self.config.points_per_cluster), n_groups)
+        k = int(min(k, self.config.k_max, n))
         if k == 1:
             centres = pts[:, :2].mean(axis=0, keepdims=True)
         else:
