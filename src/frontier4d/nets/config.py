@@ -4,7 +4,7 @@
 recomputed in feature space in every layer (as in DGCNN, Wang et al. 2019), a 1024-wide global
 descriptor and a 256-256-128 head. ``"default"`` is the fast variant measured in
 ``frontier4d bench net`` and NOTES-performance.md: 32x4 EdgeConv, global 128, head 64-32, one spatial kNN
-graph on (x, y) shared by every layer, and the observation voxel-down-sampled to 0.125 m before the
+graph on (x, y) shared by every layer, and the observation voxel-down-sampled to 0.25 m before the
 network sees it.
 """
 
@@ -36,7 +36,7 @@ class NetConfig:
     """LeakyReLU slope after every linear layer except the last (DGCNN: 0.2)."""
     coord_scale_m: float = 8.0
     """Coordinates and distances are divided by this many metres before the first layer."""
-    voxel_size_m: float | None = 0.125
+    voxel_size_m: float | None = 0.25
     """Voxel down-sampling applied to the observation before the net (None = every contour cell)."""
 
     def validate(self) -> NetConfig:

@@ -15,25 +15,29 @@ def knn(features: torch.Tensor, valid: torch.Tensor, k: int) -> tuple[torch.Tens
 
     Returns:
         ``idx`` ``[B, N, k']`` (long, indices into dim 1, ``k' = min(k, N)``) ordered by distance, and
-        ``nbr_valid`` ``[B, N, k']`` bool: False where a cloud has fewer than ``k'`` valid points and the
-        slot was filled with a padding row. Padding rows are never a valid neighbour; the rows of padding
-        points themselves are meaningless (callers mask them).
+        ``nbr_valid`` ``[B, N, k']`` bool: False where a cloud has fewer than ``k'`` valid points; such a
+        slot holds the point's own index (a duplicate of the self slot, harmless under a max). Padding
+        rows are never a neighbour of a valid point; the rows of padding points themselves are
+        meaningless (callers mask them).
     """
     if features.dim() != 3 or valid.shape != features.shape[:2]:
         raise ValueError(f"knn: features [B, N, C] and valid [B, N] expected, got {tuple(features.shape)} "
                          f"and {tuple(valid.shape)}")
-    n = features.shape[1]
+    b, n, _ = features.shape
     kk = min(int(k), n)
-    # squared distances via |a|^2 - 2 a.b + |b|^2 (one matmul, as DGCNN); clamp the rounding below zero
-    sq = (features * features).sum(-1)
-    d2 = sq.unsqueeze(2) - 2.0 * torch.bmm(features, features.transpose(1, 2)) + sq.unsqueeze(1)
-    d2 = d2.clamp_min(0.0)
-    # a point is always its own nearest neighbour (exactly zero), whatever the rounding
-    eye = torch.eye(n, dtype=torch.bool, device=features.device).unsqueeze(0)
-    d2 = d2.masked_fill(eye, -1.0)
-    d2 = d2.masked_fill(~valid.unsqueeze(1), float("inf"))
+    # low-dimensional (spatial) graphs: exact differences, so a point's distance to itself is exactly 0;
+    # feature-space graphs (DGCNN's dynamic graph, C >> 3): the faster |a|^2 - 2ab + |b|^2 matmul form
+    mode = "donot_use_mm_for_euclid_dist" if features.shape[-1] <= 4 else "use_mm_for_euclid_dist"
+    d2 = torch.cdist(features, features, compute_mode=mode)
+    if not bool(valid.all()):
+        d2 = d2.masked_fill_(~valid.unsqueeze(1), float("inf"))
     dist, idx = torch.topk(d2, kk, dim=-1, largest=False, sorted=True)
     nbr_valid = torch.isfinite(dist)
+    if not bool(nbr_valid.all()):
+        # fewer valid points than k: fill the empty slots with the point itself, which is always among its
+        # own neighbours, so a max over the slots equals the max over the valid neighbours
+        self_idx = torch.arange(n, device=features.device).view(1, n, 1).expand(b, n, kk)
+        idx = torch.where(nbr_valid, idx, self_idx)
     return idx, nbr_valid
 
 

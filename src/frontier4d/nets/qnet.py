@@ -77,11 +77,11 @@ class EdgeConv(nn.Module):
             proj = x @ w2.T                                           # W2 x_j for every point
             centre = x @ (w1 - w2).T + self.lin.bias                  # (W1 - W2) x_i + c
             nbr = gather_neighbours(proj, idx)                        # [B, N, k, D_out]
-            return act(centre + masked_max(nbr, nbr_valid, dim=2), self.negative_slope)
+            return act(centre + nbr.max(dim=2).values, self.negative_slope)
         xj = gather_neighbours(x, idx)                                # [B, N, k, D_in]
         xi = x.unsqueeze(2).expand_as(xj)
         edge = act(self.lin(torch.cat([xi, xj - xi], dim=-1)), self.negative_slope)
-        return masked_max(edge, nbr_valid, dim=2)
+        return masked_max(edge, nbr_valid, dim=2)     # reference form: explicit mask
 
 
 def normalise_points(points: torch.Tensor, valid: torch.Tensor, scale_m: float) -> torch.Tensor:

@@ -1,0 +1,160 @@
+"""``frontier4d train``: double-DQN training of the DGCNN frontier policy on HouseExpo train maps.
+
+Default maps: the HouseExpo *train-split* maps in ``data_dir()/houseexpo`` (the 63 train PNGs and 3 train
+JSONs of ``index.csv``), else the generated floor plans ``generated:0`` .. ``generated:15``. Maps of the
+official HouseExpo test split are refused. ``--config paper`` is the faithful setup (paper net, 32
+batch-1 updates per step, random warm-up); ``--config default`` the fast one (narrow net, one spatial
+graph, 0.25 m voxels, batched updates, half-teacher warm-up).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+from frontier4d.errors import ConfigError, MapError
+
+_HEX = re.compile(r"[0-9a-f]{32}")
+
+
+def run_configs(name: str):
+    """(NetConfig, DQNConfig) of a named training setup (``paper`` or ``default``)."""
+    from frontier4d.agents.dqn import DQNConfig
+    from frontier4d.nets import get_net_config
+
+    net = get_net_config(name)
+    if name == "paper":
+        return net, DQNConfig(paper_updates=True, prefill_teacher_prob=0.0)
+    return net, DQNConfig()
+
+
+def _houseexpo_index(data: Path) -> list[dict]:
+    idx = data / "houseexpo" / "index.csv"
+    if not idx.is_file():
+        return []
+    with open(idx, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def default_train_maps() -> list[str]:
+    """HouseExpo train-split PNG + JSON maps when the data folder exists, else 16 generated maps."""
+    from frontier4d.maps import data_dir
+
+    d = data_dir()
+    rows = _houseexpo_index(d) if d is not None else []
+    maps = [str(d / "houseexpo" / r["file"]) for r in rows
+            if r.get("in_map_id_train") == "1" and r.get("format") in ("png_100ppm", "json")]
+    return maps if maps else [f"generated:{i}" for i in range(16)]
+
+
+def test_split_ids() -> set[str]:
+    """HouseExpo ids of the official test split (``splits/map_id_test.txt`` and ``index.csv``)."""
+    from frontier4d.maps import data_dir
+
+    d = data_dir()
+    if d is None:
+        return set()
+    ids = {r["id"] for r in _houseexpo_index(d) if r.get("in_map_id_test") == "1"}
+    split = d / "houseexpo" / "splits" / "map_id_test.txt"
+    if split.is_file():
+        ids |= {line.strip() for line in split.read_text().splitlines() if line.strip()}
+    return ids
+
+
+def check_not_test_split(specs: list[str]) -> None:
+    """MapError naming every spec that is a HouseExpo test-split map."""
+    test = test_split_ids()
+    bad = []
+    for s in specs:
+        stem = Path(s).stem if not s.startswith("generated") else ""
+        hexes = set(_HEX.findall(stem.lower())) | ({s.lower()} if _HEX.fullmatch(s.lower()) else set())
+        if hexes & test:
+            bad.append(s)
+    if bad:
+        raise MapError(f"refusing to train on HouseExpo test-split map(s): {', '.join(bad[:5])}"
+                       + (f" and {len(bad) - 5} more" if len(bad) > 5 else ""))
+
+
+def make_env_factory(maps: list[str]):
+    """A factory for :class:`frontier4d.env.ExploreEnv` on ``maps`` (paper Table 1 environment)."""
+    from frontier4d.config import EnvConfig
+
+    try:
+        from frontier4d.env import ExploreEnv
+    except ImportError as exc:
+        raise ConfigError(f"the exploration environment cannot be imported ({exc})") from exc
+
+    def factory():
+        return ExploreEnv(maps=maps, config=EnvConfig())
+
+    return factory
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the DGCNN frontier policy with double DQN")
+    p.add_argument("--out", required=True, help="run folder (config, metrics, checkpoints, weights)")
+    p.add_argument("--config", default="default", choices=["default", "paper"], help="training setup")
+    p.add_argument("--maps", nargs="+", default=None,
+                   help="map specs (files, folders, id lists, generated:SEED); default: HouseExpo train maps")
+    p.add_argument("--total-steps", type=int, default=None, help="environment steps (frontier decisions)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--device", default="auto", help="auto | cpu | cuda")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a DQNConfig field, e.g. --set n_step=3 (JSON values)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_run)
+
+
+def _overrides(cfg, items: list[str]):
+    fields = {f.name for f in dataclasses.fields(cfg)}
+    kw = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        if k not in fields:
+            raise ConfigError(f"--set: unknown DQNConfig field {k!r}")
+        try:
+            kw[k] = json.loads(v)
+        except ValueError:
+            kw[k] = v
+    return dataclasses.replace(cfg, **kw).validate()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from frontier4d.agents.dqn import train
+    from frontier4d.maps import resolve_map_specs
+
+    net_cfg, dqn_cfg = run_configs(args.config)
+    dqn_cfg = _overrides(dqn_cfg, args.set)
+    if args.total_steps is not None:
+        if args.total_steps < 1:
+            raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
+        dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
+    out = Path(args.out)
+    if args.resume and (out / "config.json").is_file():
+        maps = json.loads((out / "config.json").read_text()).get("maps") or default_train_maps()
+    else:
+        maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
+    if not maps:
+        raise MapError("no training maps")
+    check_not_test_split(maps)
+
+    def progress(rec: dict) -> None:
+        if args.quiet:
+            return
+        if rec["kind"] == "episode":
+            print(f"[episode {rec['episode']}] step {rec['step']} return {rec['return']:.2f} "
+                  f"explored {rec.get('explored_ratio') or 0:.2f} path {rec.get('path_length_m') or 0:.1f} m",
+                  flush=True)
+
+    res = train(make_env_factory(maps), out, net_config=net_cfg, config=dqn_cfg, seed=args.seed,
+                device=args.device, resume=args.resume, progress=progress,
+                run_info={"maps": maps, "setup": args.config})
+    print(json.dumps(res))
+    return 0

@@ -1,0 +1,173 @@
+"""``frontier4d bench net``: Q-network forward / decision time and batched vs batch-1 training throughput.
+
+The state comes from a generated 256x256 floor plan (``generate_floorplan(seed, (256, 256))``) with a
+partially explored belief: free cells within the median geodesic distance of the start are known, plus
+the walls touching them; the rest is unknown. ``build_state`` turns it into the 4D cloud (the same code
+the environment runs). If the mapping / maps packages are missing, a contour-like synthetic cloud is used
+and ``state_source`` says so. Everything runs on one CPU thread.
+
+``decision_ms`` = build_state + observation -> compact (voxel) cloud + forward pass, i.e. what one
+decision of the ``dgcnn`` policy costs. Training: the same default net and the same replayed clouds,
+``transitions per second`` of the default batched update (batch 32, padded to the batch's own largest
+cloud) vs the paper's batch-1 updates.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import numpy as np
+import torch
+
+
+def _belief_state(seed: int = 3):
+    from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+    from frontier4d.mapping import build_state
+    from frontier4d.maps import generate_floorplan
+
+    occ = generate_floorplan(seed, size=(256, 256))
+    gt = occ.grid
+    free = gt == 0
+    h, w = gt.shape
+    rr, cc = np.nonzero(free)
+    centre = np.argmin((rr - h / 2) ** 2 + (cc - w / 2) ** 2)
+    start = (int(rr[centre]), int(cc[centre]))
+    dist = np.full(gt.shape, -1, dtype=np.int64)
+    dist[start] = 0
+    q = deque([start])
+    while q:
+        r, c = q.popleft()
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < h and 0 <= nc < w and free[nr, nc] and dist[nr, nc] < 0:
+                dist[nr, nc] = dist[r, c] + 1
+                q.append((nr, nc))
+    reach = dist >= 0
+    known = reach & (dist <= np.median(dist[reach]))
+    belief = np.full(gt.shape, UNKNOWN, dtype=np.uint8)
+    belief[known] = FREE
+    grown = known.copy()
+    grown[1:] |= known[:-1]
+    grown[:-1] |= known[1:]
+    grown[:, 1:] |= grown[:, :-1].copy()
+    grown[:, :-1] |= grown[:, 1:].copy()
+    belief[grown & ~free] = OCCUPIED
+
+    def build():
+        return build_state(belief, start, None, occ.resolution_m)
+
+    return build, float(known.sum() / reach.sum())
+
+
+def _synthetic_state(rng: np.random.Generator):
+    """A contour-like cloud: points along the walls of a 16 m room grid plus an arc of frontier."""
+    t = np.arange(0, 16, 1 / 16)
+    walls = [np.c_[t, np.full_like(t, y)] for y in (0.0, 5.0, 10.0)]
+    walls += [np.c_[np.full_like(t[:160], x), t[:160]] for x in (0.0, 6.0, 12.0)]
+    obst = np.concatenate(walls)
+    ang = np.linspace(0, np.pi, 300)
+    front = np.c_[8 + 3 * np.cos(ang), 5 + 3 * np.sin(ang)]
+    pts = np.zeros((len(front) + len(obst), 4), np.float32)
+    pts[:, :2] = np.concatenate([front, obst])
+    pts[: len(front), 2] = 1
+    pts[:, 3] = np.linalg.norm(pts[:, :2] - [8, 5], axis=1) * 1.2 + rng.uniform(0, 0.5, len(pts))
+    return pts, len(front)
+
+
+def _obs(points: np.ndarray, nf: int) -> dict:
+    n = len(points)
+    return {"points": points, "frontier_mask": np.r_[np.ones(nf, np.int8), np.zeros(n - nf, np.int8)],
+            "valid_mask": np.ones(n, np.int8)}
+
+
+def _median_ms(fn, reps: int) -> float:
+    fn()
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e3)
+
+
+def run(quick: bool = False) -> dict:
+    from frontier4d.agents.dqn import DQNConfig, DQNLearner
+    from frontier4d.nets import FrontierQNet, collate, compact_from_obs, get_net_config
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    try:
+        build, explored = _belief_state()
+        st = build()
+        points, nf = np.asarray(st.points, np.float32), int(st.n_frontier)
+        source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
+        state_ms = _median_ms(build, 3 if quick else 10)
+    except ImportError as exc:
+        points, nf = _synthetic_state(rng)
+        source = f"synthetic contour-like cloud (mapping/maps unavailable: {exc})"
+        state_ms = None
+    obs = _obs(points, nf)
+    reps = 3 if quick else 15
+    cases = []
+    variants = [("default", get_net_config("default")), ("paper", get_net_config("paper")),
+                ("default-no-voxel", None)]
+    for name, cfg in variants:
+        if cfg is None:
+            import dataclasses
+
+            cfg = dataclasses.replace(get_net_config("default"), voxel_size_m=None)
+        torch.manual_seed(0)
+        net = FrontierQNet(cfg).eval()
+        cloud = compact_from_obs(obs, cfg.voxel_size_m)
+        batch = collate([(cloud.points, cloud.n_frontier)])
+
+        def fwd(net=net, batch=batch):
+            with torch.no_grad():
+                net(*batch)
+
+        def prep(cfg=cfg):
+            compact_from_obs(obs, cfg.voxel_size_m)
+
+        fwd_ms = _median_ms(fwd, reps)
+        prep_ms = _median_ms(prep, reps)
+        cases.append({"config": name, "n_points": cloud.n_points, "n_frontier": cloud.n_frontier,
+                      "forward_ms": round(fwd_ms, 3), "prepare_ms": round(prep_ms, 3),
+                      "state_ms": None if state_ms is None else round(state_ms, 3),
+                      "decision_ms": None if state_ms is None else round(state_ms + prep_ms + fwd_ms, 3)})
+
+    # training throughput: same net, same replayed clouds, batched vs batch-1
+    cfg = get_net_config("default")
+    cloud = compact_from_obs(obs, cfg.voxel_size_m)
+    lr = DQNLearner(cfg, DQNConfig(buffer_size=256, batch_size=32), seed=0)
+    for _ in range(64):
+        keep = rng.random(cloud.n_points) > 0.1
+        keep[0] = True
+        p = cloud.points[keep]
+        nfk = int(keep[: cloud.n_frontier].sum())
+        lr.buffer.add(p, nfk, int(rng.integers(nfk)), float(rng.normal()), cloud.points, cloud.n_frontier,
+                      False, 0.99)
+    n_batched = 3 if quick else 10
+    lr.update_once(32)
+    t0 = time.perf_counter()
+    for _ in range(n_batched):
+        lr.update_once(32)
+    batched = n_batched * 32 / (time.perf_counter() - t0)
+    n_single = 32 if quick else 96
+    t0 = time.perf_counter()
+    for _ in range(n_single):
+        lr.update_once(1)
+    single = n_single / (time.perf_counter() - t0)
+    torch.set_num_threads(threads)
+    return {
+        "benchmark": "net",
+        "state_source": source,
+        "threads": 1,
+        "cases": cases,
+        "training": {"n_points": cloud.n_points, "batch_size": 32,
+                     "batched_transitions_per_s": round(batched, 2),
+                     "batch1_transitions_per_s": round(single, 2),
+                     "ratio": round(batched / single, 2)},
+        "targets": {"decision_ms_default_max": 25.0, "training_ratio_min": 10.0},
+    }
