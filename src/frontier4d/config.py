@@ -106,7 +106,7 @@ class EnvConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     explored_ratio_goal: float = 0.95
     """An episode terminates once this fraction of the reachable free space is known (paper: 95%)."""
-    max_decisions: int = 300
+    max_decisions: int = 1500
     """Truncate an episode after this many frontier decisions."""
     max_points: int = 8192
     """N_max: size of the padded point array in the observation; exceeding it is an error."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from frontier4d.env.explore import DEFAULT_MAPS, ExploreEnv, FrontierActionSpace, belief_rgb
+from frontier4d.env.explore import DEFAULT_MAPS, ExploreEnv, FrontierActionSpace
 from frontier4d.env.starts import sample_start_pose
 
 ENV_IDS: dict[str, str] = {
@@ -27,7 +27,6 @@ __all__ = [
     "ENV_IDS",
     "ExploreEnv",
     "FrontierActionSpace",
-    "belief_rgb",
     "register_envs",
     "sample_start_pose",
 ]

@@ -163,7 +163,12 @@ class ExploreEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
-        return belief_rgb(self.sim.belief, self.sim.robot_cell)
+        from frontier4d.viz.sim import belief_image
+
+        img = belief_image(self.sim.belief)
+        r, c = self.sim.robot_cell
+        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
+        return img
 
     # ------------------------------------------------------------------ internals
     def _on_primitive_step(self, sim: Simulator) -> None:
@@ -241,16 +246,3 @@ class ExploreEnv(gym.Env):
             "decision_points": np.asarray(self._decision_points, dtype=np.float64).reshape(-1, 2),
             "explored_curve": np.asarray(self._curve, dtype=np.float64).reshape(-1, 2),
         }
-
-
-def belief_rgb(belief: np.ndarray, robot_rc: tuple[int, int] | None = None) -> np.ndarray:
-    """An RGB uint8 image of a belief map (unknown grey, free white, occupied black, robot red)."""
-    from frontier4d.grid import FREE, OCCUPIED
-
-    img = np.full(belief.shape + (3,), 128, dtype=np.uint8)
-    img[belief == FREE] = 255
-    img[belief == OCCUPIED] = 0
-    if robot_rc is not None:
-        r, c = robot_rc
-        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
-    return img

@@ -1,0 +1,75 @@
+"""``frontier4d demo``: explore one map with one policy and draw the result (the README's main job)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from frontier4d.config import EnvConfig
+
+
+def default_policy() -> str:
+    """The shipped learned policy when its weights are present, else the greedy baseline."""
+    from frontier4d.agents.base import available_policies
+
+    if "dgcnn" in available_policies():
+        from frontier4d.agents import dgcnn
+
+        if dgcnn.SHIPPED_WEIGHTS.is_file():
+            return "dgcnn"
+    return "greedy"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="explore one map (default: a built-in generated floor plan) and draw it")
+    p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--map", default="generated:0", help="map spec (default: generated:0)")
+    p.add_argument("--policy", default=None, help="policy name (default: dgcnn if shipped, else greedy)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (start pose, laser noise)")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from frontier4d.agents import make_policy
+    from frontier4d.env import ExploreEnv
+    from frontier4d.viz.sim import draw_belief
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = args.policy or default_policy()
+    config = EnvConfig()
+    env = ExploreEnv(maps=[args.map], config=config)
+    policy = make_policy(name)
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=args.seed)
+    policy.reset(env, seed=args.seed)
+    done = info["explored_ratio"] >= config.explored_ratio_goal or info["n_frontier_points"] == 0
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        done = terminated or truncated
+    wall = time.perf_counter() - t0
+    png = draw_belief(
+        env.sim,
+        out / "exploration.png",
+        ground_truth=True,
+        title=f"{info['map_name']} - {name}: {info['explored_ratio']:.1%} explored, "
+        f"{info['path_length_m']:.1f} m",
+    )
+    summary = {
+        "map": info["map_name"],
+        "policy": name,
+        "seed": args.seed,
+        "explored_ratio": info["explored_ratio"],
+        "path_at_95_m": info["path_at_goal_m"],
+        "path_length_m": info["path_length_m"],
+        "decisions": info["decisions"],
+        "steps": info["steps"],
+        "collisions": info["collisions"],
+        "wall_s": round(wall, 3),
+    }
+    (out / "episode.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary))
+    print(f"wrote {png} and {out / 'episode.json'}")
+    return 0
