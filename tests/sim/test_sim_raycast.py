@@ -68,21 +68,21 @@ def test_traversal_is_exact_partition_of_the_segment(u0, v0, ang, max_t):
     """On an empty grid the visited cells are consecutive neighbours, their entry distances increase, and
     the midpoint of each cell's [entry, next entry] piece of the ray lies inside that cell (every cell the
     ray passes is visited, in order, and no other)."""
-    g = np.zeros((45, 45), np.uint8)
+    g = np.zeros((50, 50), np.uint8)
     dx, dy = math.cos(ang), math.sin(ang)
-    cells, ts, kind, _, _, _ = _trace(g, u0 + 10, v0 + 10, dx, dy, max_t)
+    cells, ts, kind, _, _, _ = _trace(g, u0 + 15, v0 + 15, dx, dy, max_t)
     assert kind == RAY_FREE
     # the start cell is always visited; its piece has length 0 only when the origin is on a grid line
-    uu, vv = u0 + 10, v0 + 10
+    uu, vv = u0 + 15, v0 + 15
     on_line = uu == math.floor(uu) or vv == math.floor(vv)
     assert ts[0] == 0.0 and np.all(np.diff(ts[1:]) > 0) and (len(ts) < 2 or ts[1] > 0 or on_line)
     ends = np.append(ts[1:], max_t)
     assert ends[-1] >= ts[-1]
     for (r, c), a, b in zip(cells, ts, ends, strict=True):
-        if b == a:
+        if b - a < 1e-9:  # zero-length piece where the segment starts or ends on a grid line
             continue
         m = 0.5 * (a + b)
-        assert math.floor(u0 + 10 + m * dx) == c and math.floor(v0 + 10 + m * dy) == r
+        assert math.floor(uu + m * dx) == c and math.floor(vv + m * dy) == r
     steps = np.abs(np.diff(np.array(cells), axis=0))
     assert np.all(steps.max(axis=1) == 1)
 
