@@ -121,3 +121,18 @@ def test_greedy_exploration_of_two_rooms_has_no_collisions():
         execute_decision(sim, goal, state.path_to(*goal), NavConfig(), StateConfig())
     assert sim.explored_ratio() >= 0.95
     assert sim.collisions == 0
+
+
+def test_goal_within_tolerance_only_turns_to_face_it():
+    grid = _two_rooms()
+    sim = _sim(grid, (0.5, 0.5, 0.0), laser_range_m=0.1, start_rotation_scan=False)
+    belief = np.pad(np.where(grid == 1, OCCUPIED, FREE).astype(np.uint8), 1, constant_values=OCCUPIED)
+    r, c = sim.robot_cell
+    goal = (r + 3, c)  # 3 cells (0.19 m) away, straight "below" the robot (bearing +90 degrees)
+    belief[r + 4:r + 6, c - 1:c + 2] = UNKNOWN
+    sim.belief[...] = belief
+    result = execute_decision(sim, goal, None, NO_STOP, StateConfig(), explored_goal=2.0)
+    assert result.reason == "reached"
+    assert "F" not in result.commands and result.path_length_m == 0.0
+    # turned from heading 0 towards +90 degrees in 15-degree steps, within the tolerance
+    assert set(result.commands) <= {"+"} and 5 <= len(result.commands) <= 6

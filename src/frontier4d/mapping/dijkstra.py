@@ -82,8 +82,8 @@ def _dijkstra_kernel(walk, s, dr8, dc8):  # pragma: no cover - numba
     dist = np.full(n_cells, np.inf)
     parent = np.full(n_cells, -1, dtype=np.int64)
     keys = np.empty(n_cells, dtype=np.float64)
-    vals = np.empty(n_cells, dtype=np.int64)
-    pos = np.empty(n_cells, dtype=np.int64)
+    vals = np.empty(n_cells, dtype=np.int32)
+    pos = np.empty(n_cells, dtype=np.int32)
     contour = np.empty(n_cells, dtype=np.int64)  # untouched pages cost nothing
     n_contour = 0
     sqrt2 = np.sqrt(2.0)
@@ -190,6 +190,8 @@ def modified_dijkstra(walkable: np.ndarray, start_rc: tuple[int, int],
     w = check_walkable(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
+    if h * wd >= 2**31:
+        raise MapError(f"grid of {h}x{wd} cells is too large (at most 2^31 - 1 cells)")
     dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], _DR, _DC)
     return DijkstraResult(dist=dist.reshape(h, wd), parent=parent, contour=contour, source_rc=src,
                           requested_rc=(int(start_rc[0]), int(start_rc[1])))

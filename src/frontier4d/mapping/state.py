@@ -136,8 +136,20 @@ class FrontierState:
 
 
 def _order(flat: np.ndarray, dist_flat: np.ndarray) -> np.ndarray:
-    """Permutation sorting cells by (distance, flat index)."""
-    return np.lexsort((flat, dist_flat[flat]))
+    """Permutation sorting cells by (distance, flat index).
+
+    Contour cells come in Dijkstra closing order (non-decreasing distance), so only runs of equal
+    distance need sorting by flat index: one stable sort of ``run_id * n_cells + flat`` (fast on such
+    nearly sorted keys); a general lexsort otherwise.
+    """
+    d = dist_flat[flat]
+    if flat.size < 2:
+        return np.arange(flat.size)
+    step = d[1:] != d[:-1]
+    if np.any(d[1:] < d[:-1]):
+        return np.lexsort((flat, d))
+    run = np.concatenate([[0], np.cumsum(step)])
+    return np.argsort(run * dist_flat.size + flat, kind="stable")
 
 
 def _voxel_keep(flat: np.ndarray, dist_flat: np.ndarray, width: int, resolution_m: float,

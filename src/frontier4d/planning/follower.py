@@ -20,7 +20,8 @@ forward step (0.3 m) spans ~5 cells of 1/16 m, so it aims at a *look-ahead* poin
    robot heads for the look-ahead point anyway (the simulator refuses a colliding move).
 3. Rotate (``sim.rotate(+1 | -1)``, towards the target bearing) while the heading error is above the
    tolerance, else ``sim.forward()``. After a refused move the robot replans; after
-   ``MAX_CONSECUTIVE_COLLISIONS`` refused moves in a row the decision ends as ``"stuck"``.
+   ``MAX_CONSECUTIVE_COLLISIONS`` refused moves in a row, or more rotations in a row than a full turn plus
+   two (the target keeps switching sides), the decision ends as ``"stuck"``.
 
 A decision ends (``DecisionResult.reason``), checked after every primitive command, when:
 ``"explored"`` — ``sim.explored_ratio() >= explored_goal``; ``"reached"`` — the robot centre is within
@@ -255,6 +256,8 @@ def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None
     commands: list[str] = []
     new_known = 0
     consecutive = 0
+    turning = 0  # rotations in a row; more than a full turn plus two means the tracker is oscillating
+    max_turning = int(math.ceil(2.0 * math.pi / tr.ang)) + 2
 
     def result(reason: str) -> DecisionResult:
         return DecisionResult(reason=reason, steps=len(commands), collisions=int(sim.collisions) - coll_start,
@@ -317,9 +320,12 @@ def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None
         x, y, theta = sim.pose
         bearing = tr.choose_bearing()
         err = _wrap(bearing - theta)
+        replan_now = False
         if abs(err) > tr.tol:
             out = issue("+" if err > 0 else "-")
+            turning += 1
         else:
+            turning = 0
             out = issue("F")
             if out.collided:
                 px, py, pth = sim.pose
@@ -327,10 +333,7 @@ def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None
                     tr.refused, tr.refused_at = [], (px, py)
                 tr.refused.append(pth)
                 consecutive += 1
-                if consecutive >= MAX_CONSECUTIVE_COLLISIONS:
-                    return result("stuck")
-                if not tr.replan():
-                    return result("unreachable")
+                replan_now = True
             else:
                 consecutive = 0
         if out.new_known_cells:
@@ -338,6 +341,9 @@ def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None
         reason = ended()
         if reason is not None:
             return result(reason)
-
+        if consecutive >= MAX_CONSECUTIVE_COLLISIONS or turning > max_turning:
+            return result("stuck")
+        if replan_now and not tr.replan():
+            return result("unreachable")
 
 __all__ = ["DecisionResult", "MAX_CONSECUTIVE_COLLISIONS", "REASONS", "execute_decision"]
