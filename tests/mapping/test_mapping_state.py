@@ -154,3 +154,13 @@ def test_state_errors():
         s.path_to(0, 0)
     with pytest.raises(ActionError):
         s.point_path(s.n_points)
+
+
+def test_bench_belief_maps_are_part_known_and_give_both_sets():
+    from frontier4d.bench.state import make_belief
+
+    belief, start = make_belief((160, 128), seed=3)
+    assert belief.shape == (162, 130)
+    assert {FREE, OCCUPIED, UNKNOWN} <= set(np.unique(belief).tolist())
+    s = build_state(belief, start, None, RES, StateConfig(), 0.15)
+    assert s.n_frontier > 0 and s.n_obstacle > 0 and s.reachable_cells > 100
