@@ -42,6 +42,9 @@ def test_axis_ray_exact_cells():
     g[1, 3] = 1
     cells, ts, kind, t_hit, h1, _ = _trace(g, 0.5, 1.5, 1.0, 0.0, 3.2)
     assert cells == [(1, 0), (1, 1), (1, 2)] and kind == RAY_HIT and h1 == (1, 3) and t_hit == 2.5
+    # a subnormal direction component counts as 0 (1 / d would overflow into inf * 0 = nan)
+    tiny = _trace(g, 0.5, 1.0, 1.0, -2.2e-313, 3.2)
+    assert tiny[0] == [(1, 0), (1, 1), (1, 2)] and tiny[3] == 2.5
 
 
 def test_diagonal_ray_steps_through_corners_and_corner_rule():

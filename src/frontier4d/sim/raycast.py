@@ -40,6 +40,10 @@ from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 CORNER_EPS: float = 1e-9
 """Two crossing distances closer than this (cells) count as passing exactly through a corner."""
 
+DIR_EPS: float = 1e-12
+"""Direction components smaller than this in magnitude are treated as exactly 0 (the ray then never
+crosses that axis' grid lines; 1 / d would overflow for subnormal components)."""
+
 RAY_FREE, RAY_HIT, RAY_CORNER, RAY_OUT = 0, 1, 2, 3
 
 
@@ -52,6 +56,10 @@ def ray_capacity(max_t: float) -> int:
 def _dda_init(u0, v0, dx, dy):
     cx = int(math.floor(u0))
     cy = int(math.floor(v0))
+    if abs(dx) < DIR_EPS:
+        dx = 0.0
+    if abs(dy) < DIR_EPS:
+        dy = 0.0
     if dx > 0:
         sx = 1
         tdx = 1.0 / dx

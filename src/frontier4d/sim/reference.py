@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
-from frontier4d.sim.raycast import CORNER_EPS, RAY_CORNER, RAY_FREE, RAY_HIT, RAY_OUT, ray_capacity
+from frontier4d.sim.raycast import CORNER_EPS, DIR_EPS, RAY_CORNER, RAY_FREE, RAY_HIT, RAY_OUT, ray_capacity
 
 
 def trace_rays_numpy(grid: np.ndarray, u0: float, v0: float, dx: np.ndarray, dy: np.ndarray, max_t: float):
@@ -22,6 +22,8 @@ def trace_rays_numpy(grid: np.ndarray, u0: float, v0: float, dx: np.ndarray, dy:
     """
     dx = np.asarray(dx, dtype=np.float64)
     dy = np.asarray(dy, dtype=np.float64)
+    dx = np.where(np.abs(dx) < DIR_EPS, 0.0, dx)
+    dy = np.where(np.abs(dy) < DIR_EPS, 0.0, dy)
     n = dx.shape[0]
     h, w = grid.shape
     cap = ray_capacity(max_t)
