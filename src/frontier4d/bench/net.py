@@ -91,8 +91,38 @@ def _median_ms(fn, reps: int) -> float:
     return float(np.median(times) * 1e3)
 
 
-def run(quick: bool = False) -> dict:
+def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict:
+    """Transitions per second of batch-32 updates vs batch-1 updates (default net, replayed clouds)."""
     from frontier4d.agents.dqn import DQNConfig, DQNLearner
+    from frontier4d.nets import get_net_config
+
+    lr = DQNLearner(get_net_config("default"), DQNConfig(buffer_size=256, batch_size=32), seed=0,
+                    device=device)
+    for _ in range(64):
+        keep = rng.random(cloud.n_points) > 0.1
+        keep[0] = True
+        nfk = int(keep[: cloud.n_frontier].sum())
+        lr.buffer.add(cloud.points[keep], nfk, int(rng.integers(nfk)), float(rng.normal()), cloud.points,
+                      cloud.n_frontier, False, 0.99)
+    sync = torch.cuda.synchronize if device == "cuda" else (lambda: None)
+
+    def rate(batch: int, n_updates: int) -> float:
+        lr.update_once(batch)
+        sync()
+        t0 = time.perf_counter()
+        for _ in range(n_updates):
+            lr.update_once(batch)
+        sync()
+        return n_updates * batch / (time.perf_counter() - t0)
+
+    batched = rate(32, 3 if quick else 10)
+    single = rate(1, 32 if quick else 96)
+    return {"device": device, "n_points": cloud.n_points, "batch_size": 32,
+            "batched_transitions_per_s": round(batched, 2), "batch1_transitions_per_s": round(single, 2),
+            "ratio": round(batched / single, 2)}
+
+
+def run(quick: bool = False) -> dict:
     from frontier4d.nets import FrontierQNet, collate, compact_from_obs, get_net_config
 
     threads = torch.get_num_threads()
@@ -140,34 +170,15 @@ def run(quick: bool = False) -> dict:
     # training throughput: same net, same replayed clouds, batched vs batch-1
     cfg = get_net_config("default")
     cloud = compact_from_obs(obs, cfg.voxel_size_m)
-    lr = DQNLearner(cfg, DQNConfig(buffer_size=256, batch_size=32), seed=0)
-    for _ in range(64):
-        keep = rng.random(cloud.n_points) > 0.1
-        keep[0] = True
-        p = cloud.points[keep]
-        nfk = int(keep[: cloud.n_frontier].sum())
-        lr.buffer.add(p, nfk, int(rng.integers(nfk)), float(rng.normal()), cloud.points, cloud.n_frontier,
-                      False, 0.99)
-    n_batched = 3 if quick else 10
-    lr.update_once(32)
-    t0 = time.perf_counter()
-    for _ in range(n_batched):
-        lr.update_once(32)
-    batched = n_batched * 32 / (time.perf_counter() - t0)
-    n_single = 32 if quick else 96
-    t0 = time.perf_counter()
-    for _ in range(n_single):
-        lr.update_once(1)
-    single = n_single / (time.perf_counter() - t0)
+    training = _training(cloud, "cpu", quick, rng)
+    training_cuda = _training(cloud, "cuda", quick, rng) if torch.cuda.is_available() else None
     torch.set_num_threads(threads)
     return {
         "benchmark": "net",
         "state_source": source,
         "threads": 1,
         "cases": cases,
-        "training": {"n_points": cloud.n_points, "batch_size": 32,
-                     "batched_transitions_per_s": round(batched, 2),
-                     "batch1_transitions_per_s": round(single, 2),
-                     "ratio": round(batched / single, 2)},
+        "training": training,
+        "training_cuda": training_cuda,
         "targets": {"decision_ms_default_max": 25.0, "training_ratio_min": 10.0},
     }
