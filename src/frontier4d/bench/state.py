@@ -7,7 +7,8 @@ corridors) padded with the simulator's one-cell obstacle ring; the ground truth 
 inside a disc around a free cell near the map centre (radius 0.35 x the longer side) and everything else
 is UNKNOWN, so the state has both frontier and obstacle points. Targets (issue): <= 5 ms at 256x256 and
 time growing no faster than the number of reachable cells (``ms_per_mcell`` = ms per million reachable
-cells should stay roughly flat).
+cells should stay roughly flat). ``ms`` is the median wall-clock time, ``cpu_ms`` the median process CPU
+time (the fair figure on a shared machine).
 """
 
 from __future__ import annotations
@@ -44,13 +45,16 @@ def make_belief(shape: tuple[int, int], seed: int = 0) -> tuple[np.ndarray, tupl
     return belief, (int(start[0]), int(start[1]))
 
 
-def _median_ms(fn, repeats: int) -> float:
-    times = []
+def _median_ms(fn, repeats: int) -> tuple[float, float]:
+    """Median wall-clock and process-CPU milliseconds of ``fn()`` (CPU time is robust to a shared,
+    loaded machine; every kernel here is single-threaded)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return float(np.median(times))
+        wall.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
+    return float(np.median(wall)), float(np.median(cpu))
 
 
 def run(quick: bool = False) -> dict:
@@ -67,11 +71,15 @@ def run(quick: bool = False) -> dict:
         state = build_state(belief, start, None, RESOLUTION_M, cfg, ROBOT_RADIUS_M)
         cells = shape[0] * shape[1]
         repeats = (5 if quick else 30) if cells <= 300_000 else (2 if quick else 7)
-        ms = _median_ms(lambda b=belief, s=start: build_state(b, s, None, RESOLUTION_M, cfg, ROBOT_RADIUS_M),
-                        repeats)
+        def ours(b=belief, s=start):
+            return build_state(b, s, None, RESOLUTION_M, cfg, ROBOT_RADIUS_M)
+
+        def ref(b=belief, s=start):
+            return reference_state(b, s, RESOLUTION_M, ROBOT_RADIUS_M)
+
+        ms, cpu_ms = _median_ms(ours, repeats)
         ref_repeats = 1 if (quick or cells > 300_000) else 3
-        ref_ms = _median_ms(lambda b=belief, s=start: reference_state(b, s, RESOLUTION_M, ROBOT_RADIUS_M),
-                            ref_repeats)
+        ref_ms, ref_cpu_ms = _median_ms(ref, ref_repeats)
         reach = state.reachable_cells
         cases.append({
             "map": f"{shape[0]}x{shape[1]}",
@@ -82,8 +90,11 @@ def run(quick: bool = False) -> dict:
             "reachable_cells": reach,
             "ms": round(ms, 3),
             "reference_ms": round(ref_ms, 3),
+            "cpu_ms": round(cpu_ms, 3),
+            "reference_cpu_ms": round(ref_cpu_ms, 3),
             "speedup": round(ref_ms / ms, 2) if ms > 0 else None,
             "ms_per_mcell": round(ms / (reach / 1e6), 2) if reach else None,
+            "cpu_ms_per_mcell": round(cpu_ms / (reach / 1e6), 2) if reach else None,
             "repeats": repeats,
             "reference_repeats": ref_repeats,
         })
