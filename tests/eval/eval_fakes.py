@@ -30,9 +30,11 @@ def fake_resolve(specs: list[str]) -> list[str]:
 
 
 def fake_load_map(spec: str, meter2pixel: int) -> OccupancyMap:
-    grid = np.zeros((8, 10), dtype=np.uint8)
+    """``kind:N`` -> map ``kind-N``; a suffix ``#alias`` names the same map, ``#big`` a different grid."""
+    base, _, variant = spec.partition("#")
+    grid = np.zeros((9 if variant == "big" else 8, 10), dtype=np.uint8)
     grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = 1
-    return OccupancyMap(grid=grid, resolution_m=1.0 / meter2pixel, name=spec.replace(":", "-"), source=spec)
+    return OccupancyMap(grid=grid, resolution_m=1.0 / meter2pixel, name=base.replace(":", "-"), source=spec)
 
 
 def fake_sample_start(occ_map: OccupancyMap, sim_config, rng: np.random.Generator):

@@ -174,7 +174,11 @@ def test_other_seed_or_config_in_same_dir_is_refused(tmp_path):
         _run(tmp_path, trials=1, seed=8)
     with pytest.raises(EvaluationError, match="max_decisions"):
         _run(tmp_path, trials=1, env_config=dataclasses.replace(CFG, max_decisions=5))
+    _run(tmp_path, maps=("ok:1#alias", "ok:2"), trials=1)  # the same maps under other specs: fine
+    with pytest.raises(EvaluationError, match="different grid"):
+        _run(tmp_path, maps=("ok:1#big",), trials=1)
     run = json.loads((tmp_path / "run.json").read_text())
+    assert run["maps"]["ok-1"]["spec"] == "ok:1#alias" and run["maps"]["ok-1"]["shape"] == [8, 10]
     assert run["seed"] == 7 and run["env_config"]["max_decisions"] == 20
     (tmp_path / "episodes.csv").write_text("a,b,c\n1,2,3\n")
     with pytest.raises(EvaluationError, match="not an episodes file"):

@@ -25,10 +25,13 @@ import subprocess
 import sys
 import time
 import traceback
+import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from frontier4d.config import EnvConfig, to_dict
 from frontier4d.errors import ConfigError, MapError
@@ -392,7 +395,7 @@ def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: li
 
     path = out_dir / RUN_JSON
     cfg = _jsonable(to_dict(env_config))
-    maps = {e.name: e.spec for e in entries}
+    maps = {e.name: _map_record(e) for e in entries}
     kwargs = _jsonable(policy_kwargs)
     if path.exists():
         try:
@@ -408,11 +411,12 @@ def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: li
             diff = _first_difference(old.get("env_config"), cfg)
             raise EvaluationError(f"{out_dir} holds results for another environment configuration ({diff}); "
                                   "use another --out folder")
-        for name, spec in maps.items():
+        for name, rec in maps.items():
             prev = old.get("maps", {}).get(name)
-            if name in old.get("maps", {}) and prev != spec:
+            if isinstance(prev, dict) and prev.get("grid_crc32") != rec["grid_crc32"]:
                 raise EvaluationError(
-                    f"{out_dir}: map {name!r} was recorded from {prev!r}, now given as {spec!r}"
+                    f"{out_dir}: map {name!r} was recorded from {prev.get('spec')!r} with a different grid "
+                    f"than {rec['spec']!r} gives now; use another --out folder"
                 )
         for p, kw in kwargs.items():
             if p in old.get("policy_kwargs", {}) and old["policy_kwargs"][p] != kw:
@@ -435,6 +439,19 @@ def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: li
     tmp = path.with_name(RUN_JSON + ".tmp")
     tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, path)
+
+
+def _map_record(e: _MapEntry) -> dict[str, Any]:
+    """What ``run.json`` keeps of a map: where it came from and a fingerprint of its grid (a resumed run
+    may name the same map differently, e.g. by HouseExpo id instead of path, but not change it)."""
+    grid = np.ascontiguousarray(e.occ_map.grid, dtype=np.uint8)
+    return {
+        "spec": e.spec,
+        "shape": list(grid.shape),
+        "resolution_m": float(e.occ_map.resolution_m),
+        "grid_crc32": zlib.crc32(repr((grid.shape, float(e.occ_map.resolution_m))).encode()
+                                 + grid.tobytes()),
+    }
 
 
 def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
