@@ -122,7 +122,8 @@ class Simulator:
         if cs_sizes.size == 0:
             raise MapError(f"map {occ_map.name or occ_map.source or ''!r} has no cell where the robot's disc "
                            f"(radius {config.robot_radius_m} m) fits")
-        self._start_cells = np.flatnonzero(cs_labels.reshape(-1) == int(np.argmax(cs_sizes)))
+        start_cells = np.flatnonzero(cs_labels.reshape(-1) == int(np.argmax(cs_sizes)))
+        self._start_cells = start_cells.astype(np.int32) if gt.size < 2**31 else start_cells
         n_beams = int(round(config.laser_fov_deg / config.laser_resolution_deg))
         if config.laser_fov_deg < 360.0 - 1e-9:
             n_beams += 1
