@@ -1,5 +1,6 @@
-"""The ``frontier4d`` command line.
+"""frontier4d: learned frontier-based robot exploration (simulate, evaluate, train, benchmark).
 
+The ``frontier4d`` command line.
 Each subsystem contributes its subcommands through a ``register(subparsers)`` function in its own
 module (listed in ``_COMMAND_MODULES``); every registered subcommand sets ``func`` to a callable taking
 the parsed ``argparse.Namespace`` and returning an exit code. Errors derived from
