@@ -21,6 +21,7 @@ import concurrent.futures as cf
 import json
 import multiprocessing as mp
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -357,6 +358,8 @@ _WORKER: _Worker | None = None
 
 def _init_worker(worker: _Worker) -> None:
     global _WORKER
+    # Ctrl-C is the parent's to handle (it terminates the workers); a worker must not die mid-row
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # one BLAS/torch thread per worker process: the workers are the parallelism
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
@@ -586,8 +589,13 @@ def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[d
                         "a worker process died (out of memory?); the episodes finished so far are saved, "
                         "run the same command again to resume"
                     ) from None
-    except BaseException:
+    except BaseException:  # Ctrl-C, a dead worker, a full disk: stop the workers now, keep what is saved
+        procs = list(getattr(pool, "_processes", {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(timeout=5)
         raise
     pool.shutdown(wait=True)
 
