@@ -1,41 +1,19 @@
-"""A binary min-heap on two parallel arrays (float64 keys, int64 values) for numba kernels.
+"""An indexed binary min-heap with decrease-key for numba kernels (Dijkstra, A*).
 
-Lazy deletion: a cell may be pushed several times; the caller skips stale entries when popping.
-Functions return the new heap size (numba cannot mutate a scalar in place) and :func:`heap_push`
-returns possibly re-allocated arrays when the heap is full.
+Three parallel arrays of length ``n_cells``: ``keys`` (float64), ``vals`` (cell index) and ``pos`` (heap
+slot of each cell). Every cell is in the heap at most once, so the arrays never grow (re-allocating inside
+the loop costs numba ~2x). ``pos[v]`` is only read for cells that are in the heap, so it needs no
+initialisation. The functions return the new heap size (numba cannot mutate a scalar in place).
 """
 
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 
-@numba.njit(cache=True, inline="always")
-def heap_push(keys, vals, n, key, val):  # pragma: no cover - numba
-    if n == keys.shape[0]:
-        new_keys = np.empty(2 * n, dtype=np.float64)
-        new_vals = np.empty(2 * n, dtype=np.int64)
-        new_keys[:n] = keys
-        new_vals[:n] = vals
-        keys = new_keys
-        vals = new_vals
-    i = n
-    while i > 0:
-        p = (i - 1) >> 1
-        if keys[p] <= key:
-            break
-        keys[i] = keys[p]
-        vals[i] = vals[p]
-        i = p
-    keys[i] = key
-    vals[i] = val
-    return keys, vals, n + 1
-
-
-@numba.njit(cache=True, inline="always")
-def heap_pop(keys, vals, n):  # pragma: no cover - numba
-    """Remove the minimum; returns (key, val, new_n). Requires n > 0."""
+@numba.njit(cache=True)
+def iheap_pop(keys, vals, pos, n):  # pragma: no cover - numba
+    """Remove the minimum; returns ``(key, val, new_n)``. Requires ``n > 0``."""
     top_k = keys[0]
     top_v = vals[0]
     n -= 1
@@ -54,7 +32,32 @@ def heap_pop(keys, vals, n):  # pragma: no cover - numba
                 break
             keys[i] = keys[child]
             vals[i] = vals[child]
+            pos[vals[i]] = i
             i = child
         keys[i] = key
         vals[i] = val
+        pos[val] = i
     return top_k, top_v, n
+
+
+@numba.njit(cache=True)
+def iheap_push_or_decrease(keys, vals, pos, n, in_heap, key, val):  # pragma: no cover - numba
+    """Insert ``val`` with ``key`` (``in_heap`` False) or lower its key (``in_heap`` True, the new key
+    must not be larger); returns the new heap size."""
+    if in_heap:
+        i = pos[val]
+    else:
+        i = n
+        n += 1
+    while i > 0:
+        p = (i - 1) >> 1
+        if keys[p] <= key:
+            break
+        keys[i] = keys[p]
+        vals[i] = vals[p]
+        pos[vals[i]] = i
+        i = p
+    keys[i] = key
+    vals[i] = val
+    pos[val] = i
+    return n

@@ -20,7 +20,8 @@ from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_walkab
 
 @numba.njit(cache=True)
 def _astar_kernel(walk, s, g_idx, dr8, dc8):  # pragma: no cover - numba
-    # Indexed binary heap on f = g + h with decrease-key (each cell at most once in the heap).
+    # Indexed binary heap on f = g + h with decrease-key (each cell at most once in the heap), written
+    # inline like the Dijkstra kernel's: factored into shared njit helpers it measured ~25% slower.
     h, w = walk.shape
     n_cells = h * w
     gr = g_idx // w
