@@ -229,7 +229,8 @@ class ExploreEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         sim = self.sim
-        traj = [sim.sim_to_map_pose(p) for p in sim.trajectory]
+        traj = np.asarray(sim.trajectory, dtype=np.float64).reshape(-1, 3)
+        traj[:, 0], traj[:, 1] = sim.sim_to_map(traj[:, 0], traj[:, 1])
         return {
             "map_name": self.occ_map.name,
             "start_pose": tuple(float(v) for v in self._start_pose_map),
@@ -242,7 +243,7 @@ class ExploreEnv(gym.Env):
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(self._decisions),
-            "trajectory": np.asarray(traj, dtype=np.float64).reshape(-1, 3),
+            "trajectory": traj,
             "decision_points": np.asarray(self._decision_points, dtype=np.float64).reshape(-1, 2),
             "explored_curve": np.asarray(self._curve, dtype=np.float64).reshape(-1, 2),
         }
