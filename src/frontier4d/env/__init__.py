@@ -9,6 +9,7 @@ from frontier4d.env.starts import sample_start_pose
 
 ENV_IDS: dict[str, str] = {
     "frontier4d/Explore-v0": "frontier4d.env.explore:ExploreEnv",
+    "frontier4d/LocalExplore-v0": "frontier4d.env.local:LocalExploreEnv",
 }
 
 

@@ -1,0 +1,274 @@
+"""The local-observation exploration environment ``frontier4d/LocalExplore-v0`` (HouseExpo style).
+
+This is the setting of the paper's *baseline* (Li et al. 2019, HouseExpo's ``RobotExploration-v0``): the
+policy sees only a robot-centred, robot-aligned crop of the belief map and answers with a primitive
+movement command; there is no frontier, planner or path follower in the loop.
+
+* **Observation.** ``uint8 [S, S]`` belief codes (``FREE`` / ``OCCUPIED`` / ``UNKNOWN`` of
+  :mod:`frontier4d.grid`), ``S = round(crop_size_m * crop_px_per_m)`` (4 m at 16 px/m = 64 px by
+  default). The robot sits at the centre of the crop and faces *up* (towards row 0); column index grows
+  towards the robot's ``theta + 90 deg`` side, which :meth:`Simulator.rotate` ``(+1)`` turns towards
+  (with the y-down image convention of :mod:`frontier4d.grid` that is the robot's right hand). Pixel
+  ``(i, j)`` shows the belief cell containing the world point at ``forward = (S/2 - i - 0.5) / px_per_m``,
+  ``right = (j + 0.5 - S/2) / px_per_m`` metres from the robot (nearest-neighbour sampling); points
+  outside the simulator grid read as ``OCCUPIED``.
+* **Actions.** ``Discrete(3)``: :data:`FORWARD` (0, move ``linear_step_m``), :data:`ROTATE_LEFT` (1,
+  ``sim.rotate(-1)``), :data:`ROTATE_RIGHT` (2, ``sim.rotate(+1)``), each followed by a laser scan.
+* **Reward.** ``area_reward_per_m2 * (newly known free area, m^2) - collision_penalty * [the forward move
+  was refused]``.
+* **Episode end.** ``terminated`` once the explored ratio reaches ``explored_ratio_goal`` (0.95);
+  ``truncated`` after ``max_steps`` commands.
+
+``info`` has the keys of :class:`frontier4d.env.ExploreEnv` (``explored_ratio``, ``path_length_m``,
+``path_at_goal_m``, ``steps``, ``collisions``, ``decisions`` = commands issued, ...). The per-episode
+arrays ``trajectory``, ``decision_points`` (always empty: there are no frontier decisions) and
+``explored_curve`` are built only at ``reset`` and when the episode ends, because rebuilding them after
+every one of thousands of commands would make an episode quadratic in its length.
+
+Every random choice (map, start pose, laser noise) comes from ``self.np_random``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from frontier4d.config import EnvConfig, SimConfig
+from frontier4d.errors import ActionError, ConfigError
+from frontier4d.grid import OCCUPIED, UNKNOWN
+from frontier4d.maps import OccupancyMap, load_map
+from frontier4d.sim import Simulator
+
+FORWARD, ROTATE_LEFT, ROTATE_RIGHT = 0, 1, 2
+ACTION_NAMES: tuple[str, ...] = ("forward", "rotate_left", "rotate_right")
+
+LOCAL_ENV_ID = "frontier4d/LocalExplore-v0"
+
+
+@dataclass(frozen=True)
+class LocalEnvConfig:
+    """Settings of :class:`LocalExploreEnv` (simulator = the paper's Table 1, as in ExploreEnv)."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    crop_size_m: float = 4.0
+    """Side of the square, robot-centred observation window (HouseExpo-style local map)."""
+    crop_px_per_m: int = 16
+    """Observation pixels per metre (16 = the simulator resolution: one pixel per cell)."""
+    area_reward_per_m2: float = 1.0
+    """Reward per square metre of newly known free space."""
+    collision_penalty: float = 1.0
+    """Subtracted from the reward when a forward command is refused (the robot would hit a wall)."""
+    explored_ratio_goal: float = 0.95
+    """The episode terminates once this fraction of the reachable free space is known (paper: 95%)."""
+    max_steps: int = 4000
+    """Truncate after this many primitive commands (greedy frontier exploration of a HouseExpo test map
+    needs ~550-1,250 commands to reach 95%, the random frontier method 2,000-6,000)."""
+
+    @property
+    def crop_px(self) -> int:
+        return int(round(self.crop_size_m * self.crop_px_per_m))
+
+    def validate(self) -> LocalEnvConfig:
+        self.sim.validate()
+        if not self.crop_size_m > 0 or int(self.crop_px_per_m) < 1 or self.crop_px < 2:
+            raise ConfigError(f"LocalEnvConfig: crop_size_m={self.crop_size_m} at crop_px_per_m="
+                              f"{self.crop_px_per_m} must give a crop of at least 2 px")
+        if not 0 < self.explored_ratio_goal <= 1:
+            raise ConfigError(f"LocalEnvConfig.explored_ratio_goal must be in (0, 1], "
+                              f"got {self.explored_ratio_goal}")
+        if int(self.max_steps) < 1:
+            raise ConfigError(f"LocalEnvConfig.max_steps must be >= 1, got {self.max_steps}")
+        if self.collision_penalty < 0:
+            raise ConfigError(f"LocalEnvConfig.collision_penalty must be >= 0, got {self.collision_penalty}")
+        return self
+
+    @classmethod
+    def from_env_config(cls, env_config: EnvConfig, **overrides: Any) -> LocalEnvConfig:
+        """The local env matching a frontier-env configuration: same simulator and explored-ratio goal."""
+        return cls(sim=env_config.sim, explored_ratio_goal=env_config.explored_ratio_goal,
+                   **overrides).validate()
+
+
+def crop_offsets(size_px: int, px_per_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(forward_m, right_m) of every crop pixel centre, ``float64 [S, S]`` each (module docstring)."""
+    idx = np.arange(size_px, dtype=np.float64)
+    fwd = (size_px / 2.0 - idx - 0.5) / px_per_m
+    right = (idx + 0.5 - size_px / 2.0) / px_per_m
+    return np.repeat(fwd[:, None], size_px, axis=1), np.repeat(right[None, :], size_px, axis=0)
+
+
+def local_crop(belief: np.ndarray, pose: tuple[float, float, float], resolution_m: float,
+               offsets: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The robot-centred, robot-aligned crop of ``belief`` (``uint8 [S, S]``) at ``pose`` (padded metres).
+
+    Pixel centres are rotated into the world frame (``forward`` along the heading, ``right`` along
+    ``theta + 90 deg``) and read from the cell that contains them; outside the grid reads ``OCCUPIED``.
+    """
+    fwd, right = offsets
+    x, y, th = pose
+    c, s = np.cos(th), np.sin(th)
+    wx = x + fwd * c - right * s
+    wy = y + fwd * s + right * c
+    col = np.floor(wx / resolution_m).astype(np.int64)
+    row = np.floor(wy / resolution_m).astype(np.int64)
+    h, w = belief.shape
+    inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+    out = np.full(fwd.shape, OCCUPIED, dtype=np.uint8)
+    out[inside] = belief[row[inside], col[inside]]
+    return out
+
+
+class LocalExploreEnv(gym.Env):
+    """Primitive-command exploration from a local belief crop (``frontier4d/LocalExplore-v0``).
+
+    Args:
+        maps: map specs or :class:`OccupancyMap`\\ s, one drawn uniformly per reset (``None``: the
+            generated floor plans of :data:`frontier4d.env.DEFAULT_MAPS`).
+        config: :class:`LocalEnvConfig`.
+        render_mode: ``"rgb_array"`` or ``None``.
+
+    Reset options (as ExploreEnv): ``map`` pins the map, ``start_pose`` ``(x_m, y_m, theta_rad)`` in the
+    map's metric frame pins the start.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, maps: list[str | OccupancyMap] | tuple | None = None,
+                 config: LocalEnvConfig | None = None, render_mode: str | None = None):
+        from frontier4d.env.explore import DEFAULT_MAPS
+
+        self.config = (config if config is not None else LocalEnvConfig()).validate()
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
+        self.render_mode = render_mode
+        self._map_specs = list(maps) if maps is not None else list(DEFAULT_MAPS)
+        if not self._map_specs:
+            raise ConfigError("LocalExploreEnv needs at least one map")
+        self._map_cache: dict[str, OccupancyMap] = {}
+        s = self.config.crop_px
+        self.observation_space = spaces.Box(0, UNKNOWN, shape=(s, s), dtype=np.uint8)
+        self.action_space = spaces.Discrete(3)
+        self._offsets = crop_offsets(s, float(self.config.crop_px_per_m))
+        self.sim: Simulator | None = None
+        self.occ_map: OccupancyMap | None = None
+
+    @property
+    def max_steps(self) -> int:
+        """Commands per episode before truncation (the evaluation harness uses it as its step guard)."""
+        return int(self.config.max_steps)
+
+    def _get_map(self, spec: str | OccupancyMap) -> OccupancyMap:
+        if isinstance(spec, OccupancyMap):
+            return spec
+        if spec not in self._map_cache:
+            self._map_cache[spec] = load_map(spec, meter2pixel=self.config.sim.meter2pixel)
+        return self._map_cache[spec]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if options.get("map") is not None:
+            self.occ_map = self._get_map(options["map"])
+        else:
+            self.occ_map = self._get_map(self._map_specs[int(self.np_random.integers(len(self._map_specs)))])
+        sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
+        self.sim = Simulator(self.occ_map, self.config.sim, sim_rng)
+        self.sim.reset(start_pose=options.get("start_pose"))
+        self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
+        self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
+        self._path_at_goal: float | None = None
+        self._check_goal()
+        return self.observation(), self._info(full=True)
+
+    def step(self, action):
+        if self.sim is None:
+            raise ActionError("call reset() before step()")
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ActionError(f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), "
+                              f"got {action!r}") from None
+        if np.size(action) != 1 or not 0 <= a < 3:
+            raise ActionError(f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), "
+                              f"got {action!r}")
+        sim = self.sim
+        known_before = sim.known_free_cells()
+        if a == FORWARD:
+            res = sim.forward()
+        else:
+            res = sim.rotate(-1 if a == ROTATE_LEFT else 1)
+        cfg = self.config
+        new_m2 = (sim.known_free_cells() - known_before) * sim.resolution_m**2
+        reward = cfg.area_reward_per_m2 * new_m2 - (cfg.collision_penalty if res.collided else 0.0)
+        ratio = sim.explored_ratio()
+        self._curve.append((float(sim.path_length_m), float(ratio)))
+        terminated = self._check_goal()
+        truncated = (not terminated) and sim.steps >= cfg.max_steps
+        info = self._info(full=terminated or truncated)
+        info["collided"] = bool(res.collided)
+        return self.observation(), float(reward), bool(terminated), bool(truncated), info
+
+    def observation(self) -> np.ndarray:
+        """The current local crop (see the module docstring)."""
+        return local_crop(self.sim.belief, self.sim.pose, self.sim.resolution_m, self._offsets)
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        from frontier4d.viz.sim import belief_image
+
+        img = belief_image(self.sim.belief)
+        r, c = self.sim.robot_cell
+        img[max(r - 1, 0): r + 2, max(c - 1, 0): c + 2] = (220, 30, 30)
+        return img
+
+    def _check_goal(self) -> bool:
+        done = self.sim.explored_ratio() >= self.config.explored_ratio_goal
+        if done and self._path_at_goal is None:
+            self._path_at_goal = float(self.sim.path_length_m)
+        return done
+
+    def _info(self, full: bool) -> dict[str, Any]:
+        sim = self.sim
+        info: dict[str, Any] = {
+            "map_name": self.occ_map.name,
+            "start_pose": tuple(float(v) for v in self._start_pose_map),
+            "explored_ratio": float(sim.explored_ratio()),
+            "path_length_m": float(sim.path_length_m),
+            "path_at_goal_m": self._path_at_goal,
+            "steps": int(sim.steps),
+            "collisions": int(sim.collisions),
+            "decisions": int(sim.steps),
+        }
+        if full:
+            traj = [sim.sim_to_map_pose(p) for p in sim.trajectory]
+            info["trajectory"] = np.asarray(traj, dtype=np.float64).reshape(-1, 3)
+            info["decision_points"] = np.zeros((0, 2), dtype=np.float64)
+            info["explored_curve"] = np.asarray(self._curve, dtype=np.float64).reshape(-1, 2)
+        return info
+
+
+def make_env_from_id(env_id: str, env_config: EnvConfig, **kwargs: Any) -> gym.Env:
+    """An evaluation environment by id, configured from the run's :class:`EnvConfig`.
+
+    ``frontier4d/Explore-v0`` -> ``ExploreEnv(config=env_config)``; ``frontier4d/LocalExplore-v0`` ->
+    ``LocalExploreEnv`` with the same simulator and explored-ratio goal (other settings: the
+    :class:`LocalEnvConfig` defaults, or ``local_config=`` overrides as a dict).
+    """
+    from frontier4d.env.explore import ExploreEnv
+
+    if env_id == "frontier4d/Explore-v0":
+        return ExploreEnv(config=env_config, **kwargs)
+    if env_id == LOCAL_ENV_ID:
+        overrides = dict(kwargs.pop("local_config", None) or {})
+        names = {f.name for f in dataclasses.fields(LocalEnvConfig)} - {"sim", "explored_ratio_goal"}
+        bad = set(overrides) - names
+        if bad:
+            raise ConfigError(f"unknown LocalEnvConfig field(s): {', '.join(sorted(bad))}")
+        return LocalExploreEnv(config=LocalEnvConfig.from_env_config(env_config, **overrides), **kwargs)
+    raise ConfigError(f"unknown environment id {env_id!r}; available: frontier4d/Explore-v0, {LOCAL_ENV_ID}")
