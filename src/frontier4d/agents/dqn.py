@@ -22,6 +22,11 @@ Implementation details (paper -> code):
    learner long, productive exploration trajectories as well as the bad actions it must learn to avoid.
    Set it to 0 for the paper's pure random warm-up.
 
+Other networks / action sets (the ``weight`` and ``cnn`` baselines) reuse this loop and its checkpoints
+by subclassing :class:`DQNLearner` and passing ``learner_cls`` to :func:`train`: the learner owns how
+an observation becomes a stored state (``encode``), how many actions a state has (``n_actions``), how an
+action index becomes an environment action (``env_action``), its network, replay buffer and weight files.
+
 Checkpoints are taken at episode boundaries (so a resumed run continues exactly, every episode being
 reset with the seed ``seed * 1_000_003 + episode``) and written atomically: a new folder
 ``checkpoints/step_XXXXXXXX`` is written under a temporary name and renamed, then ``latest.json`` is
@@ -157,7 +162,16 @@ def resolve_device(device: str) -> torch.device:
 
 
 class DQNLearner:
-    """Online / target :class:`FrontierQNet`, Adam, replay buffer and the double-DQN update."""
+    """Online / target :class:`FrontierQNet`, Adam, replay buffer and the double-DQN update.
+
+    The hooks below (``build_net`` .. ``load_weights``) are what a subclass replaces to train another
+    network or action set with the same loop and checkpoints; here the actions are the frontier rows.
+    """
+
+    algo = "dgcnn"
+    """Name recorded in a run's config.json (a resumed run must use the same learner)."""
+    weights_file = "dgcnn.safetensors"
+    """File name of the final weights in the run folder."""
 
     def __init__(self, net_config: NetConfig, config: DQNConfig, seed: int = 0,
                  device: str | torch.device = "cpu") -> None:
@@ -165,12 +179,50 @@ class DQNLearner:
         self.config = config.validate()
         self.device = torch.device(device)
         torch.manual_seed(seed)
-        self.q = FrontierQNet(self.net_config).to(self.device)
+        self.q = self.build_net(self.net_config).to(self.device)
         self.target = copy.deepcopy(self.q).requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.q.parameters(), lr=config.learning_rate)
-        self.buffer = ReplayBuffer(config.buffer_size, config.replay_dtype)
+        self.buffer = self.build_buffer()
         self.rng = np.random.default_rng(seed)
         self.updates = 0
+
+    # ---- hooks (network, action set, storage) ----
+    def build_net(self, net_config: Any) -> torch.nn.Module:
+        return FrontierQNet(net_config)
+
+    def build_buffer(self) -> Any:
+        return ReplayBuffer(self.config.buffer_size, self.config.replay_dtype)
+
+    @classmethod
+    def net_config_from_dict(cls, data: dict) -> Any:
+        return NetConfig.from_dict(data)
+
+    def encode(self, obs: Any) -> CompactCloud:
+        """Observation -> the state stored in the replay buffer and fed to the network."""
+        return compact_from_obs(obs, self.net_config.voxel_size_m)
+
+    def n_actions(self, state: CompactCloud) -> int:
+        """Number of valid actions in ``state`` (0 ends the episode)."""
+        return int(state.n_frontier)
+
+    def env_action(self, state: CompactCloud, action: int) -> Any:
+        """Action index -> what ``env.step`` takes."""
+        return obs_action(state, action)
+
+    def teacher(self, state: CompactCloud) -> int:
+        """The warm-up teacher's action (see ``prefill_teacher_prob``)."""
+        return teacher_action(state)
+
+    def store(self, state: CompactCloud, action: int, ret: float, next_state: CompactCloud,
+              terminated: bool, discount: float) -> None:
+        self.buffer.add(state.points, state.n_frontier, action, ret, next_state.points,
+                        next_state.n_frontier, terminated, discount)
+
+    def save_weights(self, path: str | Path) -> None:
+        save_policy_weights(self.q, path)
+
+    def load_weights(self, path: str | Path) -> torch.nn.Module:
+        return load_policy_weights(path, self.device)
 
     # ---- acting ----
     @torch.no_grad()
@@ -183,8 +235,8 @@ class DQNLearner:
         probability ``teacher_prob``."""
         if self.rng.random() < epsilon:
             if teacher_prob > 0 and self.rng.random() < teacher_prob:
-                return teacher_action(cloud)
-            return int(self.rng.integers(cloud.n_frontier))
+                return self.teacher(cloud)
+            return int(self.rng.integers(self.n_actions(cloud)))
         return int(np.argmax(self.q_values(cloud)))
 
     # ---- learning ----
@@ -344,7 +396,7 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir()
-    save_policy_weights(learner.q, tmp / "model.safetensors")
+    learner.save_weights(tmp / "model.safetensors")
     save_file({k: v.detach().cpu().contiguous() for k, v in learner.target.state_dict().items()},
               str(tmp / "target.safetensors"))
     torch.save(learner.optimizer.state_dict(), tmp / "optimizer.pt")
@@ -374,7 +426,7 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
         meta = json.loads((ck / "state.json").read_text())
     except (OSError, ValueError, KeyError) as exc:
         raise CheckpointError(f"--resume: cannot read the latest checkpoint of {run}: {exc}") from exc
-    net = load_policy_weights(ck / "model.safetensors", learner.device)
+    net = learner.load_weights(ck / "model.safetensors")
     if net.config != learner.net_config:
         raise CheckpointError(f"checkpoint {ck} has a different net config than the run's config.json")
     learner.q.load_state_dict(net.state_dict())
@@ -388,7 +440,7 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     torch.set_rng_state(rng_t["torch"])
     if "cuda" in rng_t and torch.cuda.is_available():
         torch.cuda.set_rng_state(rng_t["cuda"])
-    learner.buffer = ReplayBuffer.load(ck / "replay.npz")
+    learner.buffer = type(learner.buffer).load(ck / "replay.npz")
     py = meta["rng"]["python"]
     random.setstate((py[0], tuple(py[1]), py[2]))
     learner.rng.bit_generator.state = meta["rng"]["numpy"]
@@ -403,7 +455,8 @@ def episode_seed(seed: int, episode: int) -> int:
 def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: NetConfig,
           config: DQNConfig, seed: int = 0, device: str = "cpu", resume: bool = False,
           run_info: dict | None = None, stop_at_step: int | None = None,
-          progress: Callable[[dict], None] | None = None) -> dict:
+          progress: Callable[[dict], None] | None = None,
+          learner_cls: type[DQNLearner] = DQNLearner) -> dict:
     """Train a double-DQN frontier policy on the environments ``env_factory()`` builds.
 
     ``out_dir`` receives ``config.json`` (resolved net / DQN config, seed, git revision, ``run_info``),
@@ -411,7 +464,9 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
     ``"kind": "episode"`` per episode), ``checkpoints/``, the final ``dgcnn.safetensors`` + ``.json`` and
     ``learning_curve.png``. ``resume=True`` continues from the latest checkpoint (the saved configuration
     is used; ``config.total_steps`` may extend it). ``stop_at_step`` ends the loop abruptly at that step,
-    without a checkpoint (tests use it to simulate a killed run). Returns a summary dict.
+    without a checkpoint (tests use it to simulate a killed run). ``learner_cls`` is a
+    :class:`DQNLearner` subclass for another network / action set (its ``weights_file`` replaces
+    ``dgcnn.safetensors``). Returns a summary dict.
     """
     run = Path(out_dir)
     cfg_path = run / "config.json"
@@ -419,7 +474,10 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
         if not cfg_path.is_file():
             raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
         saved = json.loads(cfg_path.read_text())
-        net_config = NetConfig.from_dict(saved["net_config"])
+        if saved.get("algo", "dgcnn") != learner_cls.algo:
+            raise CheckpointError(f"--resume: {run} was trained with --algo {saved.get('algo', 'dgcnn')}, "
+                                  f"not {learner_cls.algo}")
+        net_config = learner_cls.net_config_from_dict(saved["net_config"])
         config = dataclasses.replace(DQNConfig.from_dict(saved["dqn_config"]),
                                      total_steps=config.total_steps)
         seed = int(saved["seed"])
@@ -428,7 +486,8 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
             raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
         run.mkdir(parents=True, exist_ok=True)
         meta = {"net_config": net_config.to_dict(), "dqn_config": dataclasses.asdict(config.validate()),
-                "seed": seed, "device": device, "git_revision": git_revision(), **(run_info or {})}
+                "seed": seed, "device": device, "git_revision": git_revision(), "algo": learner_cls.algo,
+                **(run_info or {})}
         _atomic_write_text(cfg_path, json.dumps(meta, indent=2))
     config = config.validate()
     dev = resolve_device(device)
@@ -438,7 +497,8 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
         if dev.type == "cpu":
             torch.set_num_threads(1)
     try:
-        return _train_loop(env_factory, run, net_config, config, seed, dev, resume, stop_at_step, progress)
+        return _train_loop(env_factory, run, net_config, config, seed, dev, resume, stop_at_step, progress,
+                           learner_cls)
     finally:
         torch.use_deterministic_algorithms(prev[0])
         torch.set_num_threads(prev[1])
@@ -446,9 +506,9 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
 
 def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig, config: DQNConfig,
                 seed: int, dev: torch.device, resume: bool, stop_at_step: int | None,
-                progress: Callable[[dict], None] | None) -> dict:
+                progress: Callable[[dict], None] | None, learner_cls: type[DQNLearner] = DQNLearner) -> dict:
     random.seed(seed)
-    learner = DQNLearner(net_config, config, seed=seed, device=dev)
+    learner = learner_cls(net_config, config, seed=seed, device=dev)
     metrics_path = run / "metrics.jsonl"
     state = TrainState()
     if resume:
@@ -460,7 +520,6 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
         metrics_path.unlink()
 
     env = env_factory()
-    voxel = net_config.voxel_size_m
     nstep = NStepAccumulator(config.n_step, config.gamma)
     t_log, steps_log, updates_log = time.perf_counter(), state.env_steps, learner.updates
     t_upd = 0.0
@@ -476,21 +535,22 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
 
         while state.env_steps < config.total_steps and not killed:
             obs, info = env.reset(seed=episode_seed(seed, state.episodes))
-            cloud = compact_from_obs(obs, voxel)
+            cloud = learner.encode(obs)
             ep_return, ep_len, term, trunc = 0.0, 0, False, False
-            while cloud.n_frontier > 0:
+            while learner.n_actions(cloud) > 0:
                 warm = state.env_steps < config.learning_starts
                 eps = 1.0 if warm else linear_epsilon(state.env_steps, config)
                 a = learner.act(cloud, eps, config.prefill_teacher_prob if warm else 0.0)
-                obs, reward, term, trunc, info = env.step(obs_action(cloud, a))
-                next_cloud = compact_from_obs(obs, voxel)
+                obs, reward, term, trunc, info = env.step(learner.env_action(cloud, a))
+                next_cloud = learner.encode(obs)
                 state.env_steps += 1
                 ep_return += float(reward)
                 ep_len += 1
-                over = term or trunc or next_cloud.n_frontier == 0 or state.env_steps >= config.total_steps
+                over = (term or trunc or learner.n_actions(next_cloud) == 0
+                        or state.env_steps >= config.total_steps)
                 for c, act_i, g, nc, te, disc in nstep.push(cloud, a, float(reward), next_cloud, bool(term),
                                                              over):
-                    learner.buffer.add(c.points, c.n_frontier, act_i, g, nc.points, nc.n_frontier, te, disc)
+                    learner.store(c, act_i, g, nc, te, disc)
                 if state.env_steps >= config.learning_starts and len(learner.buffer) > 0:
                     t0 = time.perf_counter()
                     loss, mq, _ = learner.train_step()
@@ -532,7 +592,7 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
     if hasattr(env, "close"):
         env.close()
     if not killed:
-        save_policy_weights(learner.q, run / "dgcnn.safetensors")
+        learner.save_weights(run / learner.weights_file)
         try:
             from frontier4d.viz.training import plot_learning_curve
 
