@@ -68,10 +68,10 @@ import numba
 import numpy as np
 
 from frontier4d.config import EnvConfig, SimConfig, to_dict
-from frontier4d.errors import ConfigError, MapError
+from frontier4d.errors import ConfigError
 from frontier4d.eval.records import EPISODES_CSV, EvaluationError, read_episodes
 from frontier4d.grid import FREE
-from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, ray_capacity, trace_ray
+from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
 
 METHODS: tuple[str, ...] = ("setcover", "costaware")
 ORACLE_CSV = "oracle.csv"
@@ -588,3 +588,328 @@ def oracle_tour(occ_map: Any, start_pose: Any, sim_config: SimConfig = SimConfig
         start_coverage=float(p.base.sum()) / p.n_ids,
         reached=covered >= p.target,
     )
+
+
+# ---------------------------------------------------------------------------------- batch: oracle.csv
+
+ORACLE_COLUMNS: tuple[str, ...] = (
+    "map", "trial", "seed", "start_x_m", "start_y_m", "start_theta_rad", "success", "length_m", "coverage",
+    "start_coverage", "n_viewpoints", "n_candidates", "method", "setcover_m", "costaware_m", "spacing_m",
+    "wall_s", "error",
+)
+"""Columns of ``oracle.csv``: one row per (map, trial); ``success`` = the target coverage was reached,
+``length_m`` the bound (the shorter variant, named by ``method``), ``setcover_m`` / ``costaware_m`` the
+length of each variant; the start pose is the one ``frontier4d evaluate`` uses for (seed, map, trial)."""
+
+
+def _read_rows(path: Path, columns: tuple[str, ...], *, repair: bool = False) -> list[dict[str, str]]:
+    """Rows of a streamed CSV; a torn last line is dropped (and cut off the file with ``repair``)."""
+    if not path.exists() or path.stat().st_size == 0:
+        return []
+    data = path.read_bytes()
+    if not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        data = data[:cut]
+        if repair:
+            with open(path, "r+b") as f:
+                f.truncate(cut)
+    lines = list(csv.reader(data.decode("utf-8").splitlines()))
+    if not lines:
+        return []
+    if tuple(lines[0]) != columns:
+        raise EvaluationError(f"{path}: unexpected columns {lines[0][:4]}...; use another output folder")
+    return [dict(zip(columns, ln, strict=True)) for ln in lines[1:] if len(ln) == len(columns)]
+
+
+def read_oracle(path: str | Path) -> list[dict[str, str]]:
+    """Rows of an ``oracle.csv`` (string dicts; a torn last line is dropped)."""
+    return _read_rows(Path(path), ORACLE_COLUMNS)
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v).replace("\n", " ").replace("\r", " ")
+
+
+@dataclass(frozen=True)
+class _OracleJob:
+    map_name: str
+    trial: int
+    seed: int
+    start_pose: tuple[float, float, float]
+
+
+def _oracle_row(occ_map: Any, job: _OracleJob, sim_config: SimConfig, coverage: float,
+                spacing_m: float, tours_dir: str | None) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    x, y, th = job.start_pose
+    row: dict[str, Any] = {c: None for c in ORACLE_COLUMNS}
+    row.update(map=job.map_name, trial=job.trial, seed=job.seed, start_x_m=x, start_y_m=y,
+               start_theta_rad=th, success=False, spacing_m=float(spacing_m))
+    try:
+        tour = oracle_tour(occ_map, job.start_pose, sim_config, coverage=coverage, spacing_m=spacing_m)
+        row.update(success=tour.reached, length_m=tour.length_m, coverage=tour.coverage,
+                   start_coverage=tour.start_coverage, n_viewpoints=len(tour.order),
+                   n_candidates=tour.n_candidates, method=tour.method,
+                   setcover_m=tour.lengths_m.get("setcover"), costaware_m=tour.lengths_m.get("costaware"))
+        if tours_dir is not None:
+            from frontier4d.eval.records import safe_name
+
+            path = Path(tours_dir) / f"{safe_name(job.map_name)}__{job.trial}.npz"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(path.name + ".tmp.npz")
+            np.savez_compressed(tmp, tour_xy=tour.tour_xy.astype(np.float32),
+                                start_pose=np.asarray(job.start_pose, dtype=np.float64))
+            os.replace(tmp, path)
+    except Exception as exc:  # one failing start is a recorded failure, never a crash of the batch
+        row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:400])
+    row["wall_s"] = round(time.perf_counter() - t0, 4)
+    return row
+
+
+def _oracle_worker(args: tuple) -> dict[str, Any]:
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    return _oracle_row(*args)
+
+
+def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
+    path = out / ORACLE_JSON
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+        for key in ("seed", "coverage", "spacing_m", "sim_config"):
+            if old.get(key) != record[key]:
+                raise EvaluationError(f"{out} holds oracle tours for {key}={old.get(key)!r}, not "
+                                      f"{record[key]!r}; use the same settings to resume or another --out")
+        for name, fp in record["maps"].items():
+            prev = old.get("maps", {}).get(name)
+            if prev is not None and prev != fp:
+                raise EvaluationError(f"{out}: map {name!r} was recorded with a different grid; "
+                                      "use another --out folder")
+        record = {**record, "maps": {**old.get("maps", {}), **record["maps"]},
+                  "trials": max(int(old.get("trials", 0)), record["trials"])}
+    tmp = path.with_name(ORACLE_JSON + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def run_oracle(maps: Iterable[Any], trials: int, seed: int, workers: int = 1,
+               out_dir: str | Path = "oracle_out", sim_config: SimConfig = SimConfig(),  # noqa: B008
+               coverage: float = 0.95, spacing_m: float = DEFAULT_SPACING_M, progress: bool = True, *,
+               backend: Any = None) -> Path:
+    """The oracle tour of every (map, trial) start of an evaluation run; streams ``out_dir/oracle.csv``.
+
+    Start poses are exactly those of :func:`frontier4d.eval.evaluate` with the same ``seed``, maps and
+    simulator settings (the harness's own job builder and start sampler draw them). Re-running with the
+    same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
+    simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
+    """
+    from frontier4d.eval.harness import Backend, _check_int, _load_maps, _map_record, build_jobs
+
+    backend = backend or Backend()
+    trials = _check_int("trials", trials, 1)
+    workers = _check_int("workers", workers, 1)
+    seed = _check_int("seed", seed, 0)
+    _check_args(coverage, spacing_m, sim_config)
+    env_config = EnvConfig(sim=sim_config)
+    entries = _load_maps(maps, env_config, backend)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"{out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    _check_oracle_json(out, {
+        "seed": seed, "trials": trials, "coverage": float(coverage), "spacing_m": float(spacing_m),
+        "sim_config": json.loads(json.dumps(to_dict(sim_config))),
+        "maps": {e.name: _map_record(e)["grid_crc32"] for e in entries},
+    })
+    csv_path = out / ORACLE_CSV
+    done = {(r["map"], int(r["trial"])) for r in _read_rows(csv_path, ORACLE_COLUMNS, repair=True)}
+    occ = {e.name: e.occ_map for e in entries}
+    jobs = [_OracleJob(j.map_name, j.trial, seed, j.start_pose)
+            for j in build_jobs(entries, ["oracle"], trials, seed, env_config, backend)
+            if (j.map_name, j.trial) not in done]
+    if not jobs:
+        return out
+    from tqdm import tqdm
+
+    tours = str(out / "tours")
+    args = [(occ[j.map_name], j, sim_config, float(coverage), float(spacing_m), tours) for j in jobs]
+    new = not csv_path.exists() or csv_path.stat().st_size == 0
+    bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, desc="oracle", unit="tour")
+    with open(csv_path, "a", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        if new:
+            w.writerow(ORACLE_COLUMNS)
+
+        def record(row: dict[str, Any]) -> None:
+            w.writerow([_cell(row[c]) for c in ORACLE_COLUMNS])
+            f.flush()
+            os.fsync(f.fileno())
+            bar.update(1)
+
+        try:
+            if workers == 1 or len(jobs) == 1:
+                for a in args:
+                    record(_oracle_row(*a))
+            else:
+                ctx = mp.get_context("spawn")
+                with cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+                    for row in pool.map(_oracle_worker, args):
+                        record(row)
+        finally:
+            bar.close()
+    return out
+
+
+# ----------------------------------------------------------------------------------------- ratio table
+
+RATIO_COLUMNS: tuple[str, ...] = ("map", "policy", "n", "mean", "median", "p10", "p90", "min", "max")
+"""Columns of ``oracle_ratio.csv``: statistics of path_length_m / oracle length_m over the episodes that
+reached the goal and whose start has a successful oracle tour; ``map`` = ``ALL`` pools every map."""
+
+
+@dataclass(frozen=True)
+class RatioRow:
+    map: str
+    policy: str
+    n: int
+    mean: float
+    median: float
+    p10: float
+    p90: float
+    min: float
+    max: float
+
+
+def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str, str], list[float]]:
+    """``{(map, policy): [path / oracle, ...]}`` joined on (map, trial), in episode order.
+
+    Raises:
+        EvaluationError: no episodes / no oracle rows, or an episode and its oracle row started from
+            different poses (the two runs used different seeds or maps).
+    """
+    eval_dir, oracle_dir = Path(eval_dir), Path(oracle_dir)
+    episodes = read_episodes(eval_dir / EPISODES_CSV)
+    if not episodes:
+        raise EvaluationError(f"{eval_dir / EPISODES_CSV}: no episodes recorded")
+    oracle = {(r["map"], int(r["trial"])): r for r in read_oracle(oracle_dir / ORACLE_CSV)}
+    if not oracle:
+        raise EvaluationError(f"{oracle_dir / ORACLE_CSV}: no oracle tours recorded "
+                              "(run `frontier4d oracle` first)")
+    out: dict[tuple[str, str], list[float]] = {}
+    for e in episodes:
+        o = oracle.get((e["map"], int(e["trial"])))
+        if o is None:
+            continue
+        for k in ("start_x_m", "start_y_m"):
+            if abs(float(e[k]) - float(o[k])) > 1e-6:
+                raise EvaluationError(
+                    f"map {e['map']!r} trial {e['trial']}: the evaluation started at {k}={e[k]} but the "
+                    f"oracle at {o[k]}; run both with the same --seed and maps")
+        if e["success"] != "1" or o["success"] != "1" or not float(o["length_m"]) > 0:
+            continue
+        out.setdefault((e["map"], e["policy"]), []).append(float(e["path_length_m"]) / float(o["length_m"]))
+    return out
+
+
+def _stats(m: str, p: str, v: list[float]) -> RatioRow:
+    a = np.asarray(v, dtype=np.float64)
+    return RatioRow(m, p, int(a.size), float(a.mean()), float(np.median(a)), float(np.percentile(a, 10)),
+                    float(np.percentile(a, 90)), float(a.min()), float(a.max()))
+
+
+def ratio_table(eval_dir: str | Path, oracle_dir: str | Path, out_dir: str | Path | None = None,
+                figure: bool = True) -> list[RatioRow]:
+    """Per map and policy (and pooled over maps, ``map = ALL``): mean / median / p10 / p90 of
+    path length / oracle tour length on the same start. Writes ``oracle_ratio.csv``, ``oracle_ratio.md``
+    and ``figures/oracle_ratio.png`` (distribution per policy) to ``out_dir`` (default ``oracle_dir``)."""
+    values = ratio_values(eval_dir, oracle_dir)
+    out = Path(out_dir) if out_dir is not None else Path(oracle_dir)
+    maps: list[str] = []
+    policies: list[str] = []
+    for m, p in values:
+        maps += [m] if m not in maps else []
+        policies += [p] if p not in policies else []
+    rows = [_stats(m, p, values[(m, p)]) for m in maps for p in policies if (m, p) in values]
+    pooled = {p: [x for (m, q), v in values.items() if q == p for x in v] for p in policies}
+    rows += [_stats("ALL", p, pooled[p]) for p in policies if pooled[p]]
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / RATIO_CSV, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(RATIO_COLUMNS)
+        for r in rows:
+            w.writerow([_cell(getattr(r, c)) for c in RATIO_COLUMNS])
+    (out / RATIO_MD).write_text(ratio_markdown(rows), encoding="utf-8")
+    if figure and rows:
+        from frontier4d.viz.scalability import plot_ratio_distribution
+
+        plot_ratio_distribution(pooled, out / "figures" / "oracle_ratio.png")
+    return rows
+
+
+def ratio_markdown(rows: list[RatioRow]) -> str:
+    """The ratio table as Markdown (2 decimals)."""
+    head = ["map", "policy", "n", "mean", "median", "p10", "p90", "min", "max"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append("| " + " | ".join([r.map, r.policy, str(r.n)] + [f"{getattr(r, c):.2f}" for c in
+                                                                      head[3:]]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------------------------ CLI
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "oracle",
+        help="full-knowledge oracle tour for every evaluation start (near-lower bound on the path)",
+        description="Plan, for every (map, trial) start that `frontier4d evaluate --seed S` uses, a short "
+        "tour from which the laser sees the target coverage of the free space, knowing the map in advance "
+        "(greedy / cost-aware set cover + 2-opt). Writes DIR/oracle.csv (streamed, resumable).",
+    )
+    p.add_argument("--maps", nargs="+", required=True, metavar="MAP",
+                   help="map files, folders, generated:SEED, or list files of HouseExpo ids")
+    p.add_argument("--trials", type=int, default=100, help="start poses per map (as in evaluate)")
+    p.add_argument("--seed", type=int, default=0, help="run seed (the same as evaluate's gives its starts)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
+    p.add_argument("--coverage", type=float, default=0.95, help="target explored ratio (default 0.95)")
+    p.add_argument("--spacing", type=float, default=DEFAULT_SPACING_M, metavar="M",
+                   help=f"viewpoint lattice spacing in metres (default {DEFAULT_SPACING_M})")
+    p.add_argument("--eval", type=Path, default=None, metavar="EVAL_DIR",
+                   help="also write the path/oracle ratio table against this evaluation folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run_cli)
+
+    r = sub.add_parser("oracle-ratio", help="path length / oracle tour length per map and policy",
+                       description="Join EVAL_DIR/episodes.csv with ORACLE_DIR/oracle.csv by (map, trial) "
+                       "and write ORACLE_DIR/oracle_ratio.csv, .md and figures/oracle_ratio.png.")
+    r.add_argument("eval_dir", type=Path, metavar="EVAL_DIR")
+    r.add_argument("oracle_dir", type=Path, metavar="ORACLE_DIR")
+    r.add_argument("--no-figures", action="store_true", help="skip the figure")
+    r.set_defaults(func=_run_ratio_cli)
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    out = run_oracle(args.maps, args.trials, args.seed, workers=args.workers, out_dir=args.out,
+                     coverage=args.coverage, spacing_m=args.spacing, progress=not args.no_progress)
+    rows = read_oracle(out / ORACLE_CSV)
+    ok = [r for r in rows if r["success"] == "1"]
+    print(f"oracle: {len(ok)}/{len(rows)} tours reached the target -> {out / ORACLE_CSV}", file=sys.stderr)
+    if args.eval is not None:
+        print(ratio_markdown(ratio_table(args.eval, out)), end="")
+    return 0
+
+
+def _run_ratio_cli(args: argparse.Namespace) -> int:
+    print(ratio_markdown(ratio_table(args.eval_dir, args.oracle_dir, figure=not args.no_figures)), end="")
+    return 0
