@@ -148,7 +148,8 @@ def test_visibility_sets_match_the_numpy_reference_scan(seed, n_view):
     free = np.argwhere(grid == 0)
     if len(free) == 0:
         return
-    cfg = SimConfig(laser_range_m=float(rng.uniform(0.3, 2.0)), laser_resolution_deg=float(rng.choice([1, 5])))
+    cfg = SimConfig(laser_range_m=float(rng.uniform(0.3, 2.0)),
+                    laser_resolution_deg=float(rng.choice([1, 5])))
     reach = grid == 0  # any mask works: count every free cell
     ids = np.full(grid.shape, -1, np.int32)
     ids[reach] = np.arange(int(reach.sum()), dtype=np.int32)
@@ -166,7 +167,8 @@ def test_visibility_sets_match_the_numpy_reference_scan(seed, n_view):
 
 def _brute_open_path(d: np.ndarray) -> float:
     n = d.shape[0]
-    return min(sum(d[a, b] for a, b in itertools.pairwise((0, *p))) for p in itertools.permutations(range(1, n)))
+    return min(sum(d[a, b] for a, b in itertools.pairwise((0, *p)))
+               for p in itertools.permutations(range(1, n)))
 
 
 @settings(max_examples=40, deadline=None)
@@ -264,8 +266,8 @@ def test_ratio_table_exact_values(tmp_path):
                         "start_y_m": 2.0, "start_theta_rad": 0.0, "success": "0" if path is None else "1",
                         "path_length_m": "" if path is None else path})
     _write_csv(ev / "episodes.csv", COLUMNS, eps)
-    orows = [{"map": "m", "trial": t, "start_x_m": 1.0 + t, "start_y_m": 2.0, "success": "1", "length_m": 10.0}
-             for t in range(3)]
+    orows = [{"map": "m", "trial": t, "start_x_m": 1.0 + t, "start_y_m": 2.0, "success": "1",
+              "length_m": 10.0} for t in range(3)]
     _write_csv(orc / ORACLE_CSV, ORACLE_COLUMNS, orows)
     rows = {(r.map, r.policy): r for r in ratio_table(ev, orc, figure=False)}
     g = rows[("m", "greedy")]
