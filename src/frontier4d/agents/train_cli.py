@@ -1,5 +1,9 @@
 """``frontier4d train``: double-DQN training of the DGCNN frontier policy on HouseExpo train maps.
 
+``--algo`` picks the learner: ``dgcnn`` (default, this module), ``weight`` (the weight method,
+:mod:`frontier4d.agents.weight`) or ``cnn`` (the HouseExpo local-observation baseline,
+:mod:`frontier4d.agents.cnn`); each of those modules provides ``training_setup(setup, maps)``.
+
 Default maps: the HouseExpo *train-split* maps in ``data_dir()/houseexpo`` (the 63 train PNGs and 3 train
 JSONs of ``index.csv``), else the generated floor plans ``generated:0`` .. ``generated:15``. Maps of the
 official HouseExpo test split are refused. ``--config paper`` is the faithful setup (paper net, 32
@@ -95,8 +99,10 @@ def make_env_factory(maps: list[str]):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train the DGCNN frontier policy with double DQN")
+    p = sub.add_parser("train", help="train the DGCNN frontier policy (or --algo weight|cnn) with double DQN")
     p.add_argument("--out", required=True, help="run folder (config, metrics, checkpoints, weights)")
+    p.add_argument("--algo", default="dgcnn", choices=["dgcnn", "weight", "cnn"],
+                   help="what to train: the DGCNN frontier policy, the weight method or the cnn baseline")
     p.add_argument("--config", default="default", choices=["default", "paper"], help="training setup")
     p.add_argument("--maps", nargs="+", default=None,
                    help="map specs (files, folders, id lists, generated:SEED); default: HouseExpo train maps")
@@ -130,20 +136,34 @@ def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents.dqn import train
     from frontier4d.maps import resolve_map_specs
 
-    net_cfg, dqn_cfg = run_configs(args.config)
-    dqn_cfg = _overrides(dqn_cfg, args.set)
-    if args.total_steps is not None:
-        if args.total_steps < 1:
-            raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
-        dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
+    algo = getattr(args, "algo", "dgcnn")
     out = Path(args.out)
     if args.resume and (out / "config.json").is_file():
-        maps = json.loads((out / "config.json").read_text()).get("maps") or default_train_maps()
+        saved = json.loads((out / "config.json").read_text())
+        maps = saved.get("maps") or default_train_maps()
+        if saved.get("algo", "dgcnn") != algo:
+            raise ConfigError(f"--resume: {out} was trained with --algo {saved.get('algo', 'dgcnn')}, "
+                              f"not {algo}")
     else:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     if not maps:
         raise MapError("no training maps")
     check_not_test_split(maps)
+    if algo == "dgcnn":
+        from frontier4d.agents.dqn import DQNLearner
+
+        net_cfg, dqn_cfg = run_configs(args.config)
+        learner_cls, env_factory = DQNLearner, make_env_factory(maps)
+    else:
+        import importlib
+
+        setup = importlib.import_module(f"frontier4d.agents.{algo}").training_setup
+        learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
+    dqn_cfg = _overrides(dqn_cfg, args.set)
+    if args.total_steps is not None:
+        if args.total_steps < 1:
+            raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
+        dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
 
     def progress(rec: dict) -> None:
         if args.quiet:
@@ -153,8 +173,8 @@ def _run(args: argparse.Namespace) -> int:
                   f"explored {rec.get('explored_ratio') or 0:.2f} path {rec.get('path_length_m') or 0:.1f} m",
                   flush=True)
 
-    res = train(make_env_factory(maps), out, net_config=net_cfg, config=dqn_cfg, seed=args.seed,
+    res = train(env_factory, out, net_config=net_cfg, config=dqn_cfg, seed=args.seed,
                 device=args.device, resume=args.resume, progress=progress,
-                run_info={"maps": maps, "setup": args.config})
+                run_info={"maps": maps, "setup": args.config}, learner_cls=learner_cls)
     print(json.dumps(res))
     return 0

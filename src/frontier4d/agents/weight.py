@@ -1,0 +1,285 @@
+"""The learned ``weight`` method (after Niroui et al. 2019; paper Sec. V-B): a network picks w of Eq. 6.
+
+At every decision the network :class:`frontier4d.nets.weightnet.WeightQNet` reads the 4-D cloud and
+gives a Q-value to each candidate weight ``w`` in ``WeightNetConfig.weights`` (default 0, 0.1, ..., 1);
+the cost method (:class:`frontier4d.agents.classic.CostPolicy`: k-means frontier centres, information
+gain by ray casting, ``cost = w d + (1 - w)(1 - g)``) then picks the frontier with that ``w``.
+
+Training (``frontier4d train --algo weight``) is the double DQN of :mod:`frontier4d.agents.dqn` with
+:class:`WeightLearner`: the action is the index of ``w``, the environment is
+:class:`WeightActionEnv` (``ExploreEnv`` whose action is a weight index), and reward, discount, replay,
+target network and checkpoints are exactly the dgcnn learner's. Warm-up teacher
+(``prefill_teacher_prob``): the paper's cost method, ``w = 0.5``.
+
+Weights: ``frontier4d/weights/weight.safetensors`` + ``weight.json`` (format ``frontier4d-weight-v1``);
+none are shipped until a real training run has produced them, and ``make_policy("weight")`` then raises
+a :class:`~frontier4d.errors.CheckpointError` that says how to train and pass ``checkpoint=``.
+
+This module also holds the small weight-file helpers shared with :mod:`frontier4d.agents.cnn`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from safetensors.torch import load_file, save_file
+
+from frontier4d.agents.base import register_policy
+from frontier4d.agents.classic import CostPolicy, choose_by_cost
+from frontier4d.agents.dqn import DQNConfig, DQNLearner, resolve_device
+from frontier4d.agents.replay import ReplayBuffer
+from frontier4d.errors import ActionError, CheckpointError, ConfigError
+from frontier4d.nets import CompactCloud, collate, compact_from_obs
+from frontier4d.nets.weightnet import WEIGHT_NET_CONFIGS, WeightNetConfig, WeightQNet
+
+WEIGHT_FORMAT = "frontier4d-weight-v1"
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+SHIPPED_WEIGHTS = WEIGHTS_DIR / "weight.safetensors"
+
+
+# ------------------------------------------------------------------ weight files (shared with cnn.py)
+def save_net_weights(net: torch.nn.Module, path: str | Path, fmt: str) -> None:
+    """``path`` (.safetensors, written atomically) + sidecar ``.json`` with ``fmt`` and ``net.config``."""
+    path = Path(path)
+    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(state, str(tmp), metadata={"format": fmt})
+    os.replace(tmp, path)
+    side = path.with_suffix(".json")
+    tmp = side.with_name(side.name + ".tmp")
+    tmp.write_text(json.dumps({"format": fmt, "net_config": net.config.to_dict()}, indent=2))
+    os.replace(tmp, side)
+
+
+def load_net_weights(path: str | Path, fmt: str, net_cls: type, config_cls: type,
+                     device: str | torch.device = "cpu") -> torch.nn.Module:
+    """Rebuild ``net_cls(config)`` from :func:`save_net_weights` output; any problem: CheckpointError."""
+    path = Path(path)
+    side = path.with_suffix(".json")
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    if not side.is_file():
+        raise CheckpointError(f"checkpoint {path} has no sidecar {side.name} naming its net config")
+    try:
+        meta = json.loads(side.read_text())
+        fmt_found = meta.get("format")
+        if fmt_found != fmt:
+            raise CheckpointError(f"checkpoint {path}: format {fmt_found!r}, expected {fmt!r}")
+        cfg = config_cls.from_dict(meta["net_config"])
+    except (ValueError, KeyError, TypeError, AttributeError, ConfigError) as exc:
+        raise CheckpointError(f"checkpoint sidecar {side} is unreadable: {exc}") from exc
+    net = net_cls(cfg)
+    try:
+        state = load_file(str(path))
+    except Exception as exc:  # safetensors raises its own error types
+        raise CheckpointError(f"checkpoint {path} is not a readable safetensors file: {exc}") from exc
+    try:
+        net.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        first = " ".join(str(exc).strip().splitlines()[:3])
+        raise CheckpointError(f"checkpoint {path} does not match its net config (wrong architecture): "
+                              f"{first}") from exc
+    return net.to(torch.device(device)).eval()
+
+
+def resolve_weights(checkpoint: str | Path | None, shipped: Path, final_name: str, algo: str) -> Path:
+    """The ``.safetensors`` file a ``checkpoint`` argument names: None = the shipped weights; a run
+    folder (its final ``final_name``, else its latest checkpoint); a checkpoint folder; or a file."""
+    if checkpoint is None:
+        if not shipped.is_file():
+            raise CheckpointError(
+                f"no trained weights of the {algo} policy are shipped ({shipped} does not exist); "
+                f"train them with `frontier4d train --algo {algo} --out RUN` and pass "
+                f"checkpoint=RUN/{final_name} (--checkpoint on the command line)")
+        return shipped
+    p = Path(checkpoint)
+    if p.is_dir():
+        for name in (final_name, "model.safetensors"):
+            if (p / name).is_file():
+                return p / name
+        latest = p / "checkpoints" / "latest.json"
+        if latest.is_file():
+            try:
+                name = json.loads(latest.read_text())["checkpoint"]
+            except (ValueError, KeyError) as exc:
+                raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
+            return p / "checkpoints" / name / "model.safetensors"
+        raise CheckpointError(f"{p} holds no {algo} weights ({final_name}, model.safetensors or "
+                              "checkpoints/latest.json)")
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {p} does not exist")
+    return p
+
+
+# ------------------------------------------------------------------ weight -> frontier
+def frontier_for_weight(cost: CostPolicy, obs: dict, weight: float) -> int:
+    """The observation row the cost method (Eq. 6) picks with weight ``weight`` (cost must be reset)."""
+    idx, d, g = cost.candidates(obs)
+    best, _ = choose_by_cost(d, g, float(weight))
+    return int(idx[best])
+
+
+class WeightActionEnv(gym.Wrapper):
+    """``ExploreEnv`` whose action is an index into ``weights``: the cost method with that ``w`` chooses
+    the frontier, then the wrapped env executes it. Observation, reward and episode ends are the wrapped
+    env's. The cost method's k-means seed is drawn from the wrapped env's ``np_random`` at every reset."""
+
+    def __init__(self, env: gym.Env, weights: tuple[float, ...]) -> None:
+        super().__init__(env)
+        self.weights = tuple(float(w) for w in weights)
+        self.action_space = spaces.Discrete(len(self.weights))
+        self._cost = CostPolicy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._cost.reset(self.env, seed=int(self.env.unwrapped.np_random.integers(2**31 - 1)))
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        k = int(action)
+        if not 0 <= k < len(self.weights):
+            raise ActionError(f"weight index {action!r} outside 0..{len(self.weights) - 1}")
+        if getattr(self, "_obs", None) is None:
+            raise ActionError("call reset() before step()")
+        row = frontier_for_weight(self._cost, self._obs, self.weights[k])
+        obs, reward, terminated, truncated, info = self.env.step(row)
+        self._obs = obs
+        info["weight"] = self.weights[k]
+        return obs, reward, terminated, truncated, info
+
+
+# ------------------------------------------------------------------ learner
+class _WeightReplay(ReplayBuffer):
+    """The compact-cloud replay buffer whose action is a weight index (not a frontier row)."""
+
+    def add(self, obs: np.ndarray, obs_nf: int, action: int, reward: float, next_obs: np.ndarray,
+            next_nf: int, terminated: bool, discount: float) -> None:
+        i = self.pos
+        self._obs[i] = np.ascontiguousarray(obs, dtype=self.dtype)
+        self._next[i] = np.ascontiguousarray(next_obs, dtype=self.dtype)
+        self._obs_nf[i], self._next_nf[i] = obs_nf, next_nf
+        self._actions[i], self._rewards[i] = action, reward
+        self._terminated[i], self._discounts[i] = terminated, discount
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+
+class WeightLearner(DQNLearner):
+    """Double DQN over the weight set (the dgcnn loop, TD loss and checkpoints; a :class:`WeightQNet`)."""
+
+    algo = "weight"
+    weights_file = "weight.safetensors"
+
+    def build_net(self, net_config: WeightNetConfig) -> WeightQNet:
+        return WeightQNet(net_config)
+
+    def build_buffer(self) -> _WeightReplay:
+        return _WeightReplay(self.config.buffer_size, self.config.replay_dtype)
+
+    @classmethod
+    def net_config_from_dict(cls, data: dict) -> WeightNetConfig:
+        return WeightNetConfig.from_dict(data)
+
+    def n_actions(self, state: CompactCloud) -> int:
+        return len(self.net_config.weights) if state.n_frontier > 0 else 0
+
+    def env_action(self, state: CompactCloud, action: int) -> int:
+        return int(action)
+
+    def teacher(self, state: CompactCloud) -> int:
+        """The cost method's fixed ``w = 0.5`` (the nearest weight in the set)."""
+        return int(np.argmin(np.abs(np.asarray(self.net_config.weights) - 0.5)))
+
+    def store(self, state, action, ret, next_state, terminated, discount) -> None:
+        if not 0 <= action < len(self.net_config.weights):
+            raise ConfigError(f"replay: weight index {action} outside the weight set")
+        super().store(state, action, ret, next_state, terminated, discount)
+
+    @torch.no_grad()
+    def q_values(self, cloud: CompactCloud) -> np.ndarray:
+        return self.q(*collate([(cloud.points, cloud.n_frontier)], self.device))[0].cpu().numpy()
+
+    def save_weights(self, path: str | Path) -> None:
+        save_net_weights(self.q, path, WEIGHT_FORMAT)
+
+    def load_weights(self, path: str | Path) -> WeightQNet:
+        return load_net_weights(path, WEIGHT_FORMAT, WeightQNet, WeightNetConfig, self.device)
+
+
+def training_setup(setup: str, maps: list) -> tuple[type[DQNLearner], WeightNetConfig, DQNConfig, Any]:
+    """(learner class, net config, DQN config, env factory) of ``frontier4d train --algo weight``.
+
+    ``setup``: ``default`` (narrow net on 0.25 m voxels, batched updates, half-teacher warm-up) or
+    ``paper`` (paper-width net, 32 batch-1 updates per step, random warm-up); both Table 1 otherwise.
+    """
+    from frontier4d.config import EnvConfig
+    from frontier4d.env import ExploreEnv
+
+    if setup not in WEIGHT_NET_CONFIGS:
+        raise ConfigError(f"unknown training setup {setup!r}; available: {', '.join(WEIGHT_NET_CONFIGS)}")
+    net = WEIGHT_NET_CONFIGS[setup]
+    dqn = DQNConfig(paper_updates=True, prefill_teacher_prob=0.0) if setup == "paper" else DQNConfig()
+    maps = list(maps)
+
+    def factory() -> WeightActionEnv:
+        return WeightActionEnv(ExploreEnv(maps=maps, config=EnvConfig()), net.weights)
+
+    return WeightLearner, net, dqn, factory
+
+
+# ------------------------------------------------------------------ policy
+class WeightPolicy:
+    """The weight method: ``w* = argmax_w Q(X_t, w)``, then the cost method (Eq. 6) with ``w*``.
+
+    Args:
+        checkpoint: weights file / run folder / checkpoint folder (None = the shipped weights).
+        device: ``cpu``, ``cuda`` or ``auto``.
+        seed: k-means seed of the cost method (``reset(env, seed)`` overrides it per episode).
+    """
+
+    name = "weight"
+
+    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu",
+                 seed: int | None = None) -> None:
+        self.device = resolve_device(device)
+        self.checkpoint = resolve_weights(checkpoint, SHIPPED_WEIGHTS, "weight.safetensors", "weight")
+        self.net = load_net_weights(self.checkpoint, WEIGHT_FORMAT, WeightQNet, WeightNetConfig, self.device)
+        self.config: WeightNetConfig = self.net.config
+        self._cost = CostPolicy(seed=seed)
+        self.last_weight: float | None = None
+
+    def reset(self, env: Any = None, seed: int | None = None) -> None:
+        """Bind the cost method to ``env`` (it reads the belief map) and reseed its k-means."""
+        self._cost.reset(env, seed=seed)
+        self.last_weight = None
+
+    @torch.no_grad()
+    def q_values(self, obs: dict) -> np.ndarray:
+        """Q-value of every candidate weight (``config.weights`` order)."""
+        cloud = compact_from_obs(obs, self.config.voxel_size_m)
+        if cloud.n_frontier == 0:
+            raise ActionError("weight: the observation has no frontier point to choose")
+        return self.net(*collate([(cloud.points, cloud.n_frontier)], self.device))[0].cpu().numpy()
+
+    def act(self, obs: dict) -> int:
+        w = float(self.config.weights[int(np.argmax(self.q_values(obs)))])
+        self.last_weight = w
+        return frontier_for_weight(self._cost, obs, w)
+
+
+@register_policy("weight")
+def make_weight(checkpoint: str | None = None, device: str = "cpu", seed: int | None = None) -> WeightPolicy:
+    return WeightPolicy(checkpoint=checkpoint, device=device, seed=seed)
+
+
+__all__ = ["SHIPPED_WEIGHTS", "WEIGHT_FORMAT", "WeightActionEnv", "WeightLearner", "WeightPolicy",
+           "frontier_for_weight", "load_net_weights", "resolve_weights", "save_net_weights",
+           "training_setup"]
