@@ -13,6 +13,12 @@ An episode ends when the environment terminates (95% explored, or no reachable f
 truncates, or after ``env_config.max_decisions`` decisions; every ending is recorded (``success`` is
 whether the explored-ratio goal was reached). An exception inside one episode is recorded as a failure
 with its ``error`` message and the evaluation goes on.
+
+Policies that act in another environment (the ``cnn`` baseline issues movement commands in
+``frontier4d/LocalExplore-v0``) say so with an ``env_id`` attribute; the worker then builds that env
+with ``Backend.make_named_env(env_id, env_config)`` (same simulator settings, start poses, noise seeds
+and explored-ratio goal) and steps it like the frontier env. Such an env may set its own step guard
+with a ``max_steps`` attribute (commands, instead of ``env_config.max_decisions`` decisions).
 """
 
 from __future__ import annotations
@@ -58,6 +64,12 @@ def _real_make_env(env_config: EnvConfig) -> Any:
     return ExploreEnv(config=env_config)
 
 
+def _real_make_named_env(env_id: str, env_config: EnvConfig) -> Any:
+    from frontier4d.env.local import make_env_from_id
+
+    return make_env_from_id(env_id, env_config)
+
+
 def _real_load_map(spec: str, meter2pixel: int) -> Any:
     from frontier4d.maps import load_map
 
@@ -96,6 +108,8 @@ class Backend:
     resolve_specs: Callable[[list[str]], list[str]] = _real_resolve_specs
     sample_start: Callable[[Any, Any, Any], tuple[float, float, float]] = _real_sample_start
     make_policy: Callable[[str, dict], Any] = _real_make_policy
+    make_named_env: Callable[[str, EnvConfig], Any] = _real_make_named_env
+    """The env of a policy with an ``env_id`` attribute (e.g. ``cnn``: ``frontier4d/LocalExplore-v0``)."""
 
 
 # ------------------------------------------------------------------------------------------------ jobs
@@ -235,6 +249,7 @@ class _Worker:
     map_specs: dict[str, str | None]
     maps: dict[str, Any] = field(default_factory=dict)
     env: Any = None
+    named_envs: dict[str, Any] = field(default_factory=dict)
     policies: dict[str, Any] = field(default_factory=dict)
 
     def _map(self, key: str) -> Any:
@@ -250,13 +265,23 @@ class _Worker:
             self.policies[name] = self.backend.make_policy(name, self.policy_kwargs.get(name, {}))
         return self.policies[name]
 
+    def _env_for(self, policy: Any) -> Any:
+        """The frontier env, or the env named by the policy's ``env_id`` attribute (built once)."""
+        env_id = getattr(policy, "env_id", None)
+        if env_id is None:
+            if self.env is None:
+                self.env = self.backend.make_env(self.env_config)
+            return self.env
+        if env_id not in self.named_envs:
+            self.named_envs[env_id] = self.backend.make_named_env(env_id, self.env_config)
+        return self.named_envs[env_id]
+
     def run(self, job: Job) -> dict[str, Any]:
         t0 = time.perf_counter()
         row = _blank_row(job)
         try:
-            if self.env is None:
-                self.env = self.backend.make_env(self.env_config)
-            result, trace = run_episode(self.env, self._policy(job.policy), self._map(job.map_key), job,
+            policy = self._policy(job.policy)
+            result, trace = run_episode(self._env_for(policy), policy, self._map(job.map_key), job,
                                         self.env_config)
             row.update(result)
             if job.save_trace:
@@ -264,6 +289,7 @@ class _Worker:
         except Exception as exc:  # one failing episode is a recorded failure, never a crash
             row.update(success=False, termination="error", error=_error_text(exc))
             self.env = None  # the env may be in a broken state: rebuild it for the next episode
+            self.named_envs.clear()
             self.policies.pop(job.policy, None)
         row["wall_s"] = round(time.perf_counter() - t0, 4)
         return row
@@ -304,8 +330,10 @@ def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvCo
     """Run one episode of ``policy`` from ``job.start_pose``; return (row fields, trace arrays).
 
     The episode ends when the env terminates or truncates, or after ``env_config.max_decisions``
-    decisions (the harness's own guard). ``path_length_m`` is ``info["path_at_goal_m"]``, the path length
-    when the explored-ratio goal was first reached (None when it never was).
+    decisions (the harness's own guard; an env with a ``max_steps`` attribute, such as LocalExplore-v0
+    whose steps are movement commands, sets that guard instead). ``path_length_m`` is
+    ``info["path_at_goal_m"]``, the path length when the explored-ratio goal was first reached (None when
+    it never was).
     """
     obs, info = env.reset(seed=job.env_seed, options={"map": occ_map, "start_pose": job.start_pose})
     policy.reset(env, seed=job.policy_seed)
@@ -313,8 +341,9 @@ def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvCo
     terminated = truncated = bool(float(info.get("explored_ratio", 0.0)) >= goal)
     n = 0
     hit_limit = False
+    limit = int(getattr(env, "max_steps", env_config.max_decisions))
     while not (terminated or truncated):
-        if n >= env_config.max_decisions:
+        if n >= limit:
             hit_limit = True
             break
         obs, _reward, terminated, truncated, info = env.step(policy.act(obs))
