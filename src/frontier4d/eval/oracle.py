@@ -507,12 +507,12 @@ def _costaware(p: _Problem, spacing_m: float) -> list[int]:
         if not live.any():
             break
         # cheapest insertion of each candidate: after the last node, or between consecutive nodes
-        r = np.stack(rows)  # [T, C] distances of the path nodes (start first) to every candidate
-        cost = r[-1].copy()
+        # rows[k]: distances of path node k (the start first) to every candidate
+        cost = rows[-1].copy()
         pos = np.full(n_c, len(rows) - 1)
         for k in range(len(rows) - 1):
             edge = rows[k][path[k]]  # d(node k, node k+1); node k+1 is candidate path[k]
-            c = r[k] + r[k + 1] - edge
+            c = rows[k] + rows[k + 1] - edge
             better = c < cost
             cost[better] = c[better]
             pos[better] = k

@@ -56,7 +56,8 @@ def plot_ratio_distribution(ratios: Mapping[str, Sequence[float]], out_path: str
 def plot_scalability(rows: Sequence[Mapping[str, float | str]], out_path: str | Path, *,
                      title: str = "Decision cost against map size") -> Path:
     """Two panels against map cells (log-log): median decision time (state build, policy act and their
-    sum, ms) and peak traced memory (MiB, with the RSS growth), one line per policy.
+    sum, ms, log-log) and peak traced memory with the peak-RSS growth (MiB, linear), one line per
+    policy.
 
     Args:
         rows: ``scalability.csv`` rows (keys ``policy``, ``cells``, ``state_ms_median``,
@@ -77,11 +78,11 @@ def plot_scalability(rows: Sequence[Mapping[str, float | str]], out_path: str | 
             ax_t.plot(cells, [float(r[key]) for r in rs], style, ms=4, label=f"{p}: {label}")
         ax_m.plot(cells, [float(r["tracemalloc_peak_mib"]) for r in rs], "-o", ms=4,
                   label=f"{p}: tracemalloc peak")
-        ax_m.plot(cells, [max(float(r["rss_growth_mib"]), 1e-3) for r in rs], "--s", ms=4,
+        ax_m.plot(cells, [float(r["rss_growth_mib"]) for r in rs], "--s", ms=4,
                   label=f"{p}: RSS growth")
-    for ax in (ax_t, ax_m):
+    ax_t.set_yscale("log")
+    for ax in (ax_t, ax_m):  # memory on a linear axis: the RSS growth is often 0
         ax.set_xscale("log")
-        ax.set_yscale("log")
         ax.set_xlabel("map cells (H x W)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)

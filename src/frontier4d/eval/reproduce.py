@@ -1,0 +1,270 @@
+"""``frontier4d reproduce``: regenerate every results table and figure, one resumable sub-folder each.
+
+In order (``OUT`` is ``--out``, e.g. ``docs/results``):
+
+1. ``OUT/houseexpo4/``: the paper's comparison protocol (Sec. V-B) on its four HouseExpo test maps
+   (:data:`HOUSEEXPO4`), every available policy, 100 trials each, seed 0 (``episodes.csv``, ``summary.*``,
+   ``figures/``).
+2. ``OUT/houseexpo_test37/``: the 37 HouseExpo test-split PNG maps shipped in the data folder (split column
+   ``in_map_id_test`` of ``houseexpo/index.csv``), 10 trials each.
+3. ``OUT/scalability_maps/``: larger maps (paper Sec. V-C): the HouseExpo test maps
+   :data:`SCALABILITY_HOUSEEXPO` and two KTH MapEx floors (:data:`SCALABILITY_KTH`, at 16 px/m), 10 trials
+   each. The ``random`` policy is left out here (on floors this large it would need far more decisions
+   than the others; not measured).
+4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
+   the three evaluations, and the path / oracle ratio table of that evaluation.
+5. ``OUT/scalability_timing/``: decision time and memory against generated map size
+   (:mod:`frontier4d.eval.scalability`) for greedy and, when its weights are shipped, dgcnn.
+
+"Every available policy" = the classic ``greedy``, ``cost`` and ``random``, plus each learned policy whose
+shipped weights exist (``dgcnn``: ``frontier4d/weights/dgcnn.safetensors``); a learned policy without
+shipped weights is skipped and said so (in the log and in ``OUT/reproduce.json``). Each step is resumable
+(finished episodes, tours and sizes are skipped), so re-running the command continues an interrupted run.
+``--quick`` runs the same steps with 2 / 1 / 1 trials and small timing sizes, for checking; its numbers
+are not the results. Map sets are injectable (:class:`MapSets`, ``--maps-override``) for tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from frontier4d.errors import ConfigError, MapError
+
+HOUSEEXPO4: tuple[str, ...] = (
+    "98740d07ac93abcc3f7db3390f68b18d",
+    "c4febc84d0497ead45859309bd66ac6a",
+    "3cfee30bae02d032b984d648b49ec944",
+    "49a664d991bafab199873aa1176efb64",
+)
+"""The four HouseExpo test maps of the paper-protocol comparison (ids in ``houseexpo/png_100ppm``)."""
+SCALABILITY_HOUSEEXPO: tuple[str, ...] = ("4244ce9026a4eb5e1dff61d805612849",
+                                         "c4513f5dfd084681ed2d0c24e85b9cf7")
+SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
+"""The two smallest distinct KTH MapEx floors (25.6 x 78.6 m and 43.5 x 85.7 m)."""
+CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "cost", "random")
+
+
+@dataclass(frozen=True)
+class MapSets:
+    """The map specifications of each evaluation step (anything :func:`frontier4d.maps.load_map` takes)."""
+
+    houseexpo4: tuple[str, ...]
+    test37: tuple[str, ...]
+    scalability: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Trials and sizes of a reproduce run (:func:`full_plan` / :func:`quick_plan`)."""
+
+    trials_houseexpo4: int
+    trials_test37: int
+    trials_scalability: int
+    timing_sizes: tuple[int, ...]
+    timing_episodes: int
+    timing_decisions: int
+    seed: int = 0
+    trace_trials: int = 1
+
+
+def full_plan() -> Plan:
+    return Plan(100, 10, 10, (256, 512, 1024, 2048), 2, 5)
+
+
+def quick_plan() -> Plan:
+    return Plan(2, 1, 1, (64, 128), 1, 2)
+
+
+def default_map_sets(data: Path | None = None) -> MapSets:
+    """The committed results' map sets, from the data folder (:func:`frontier4d.maps.data_dir`).
+
+    Raises:
+        MapError: one message naming what is missing when the data folder or one of its maps is absent.
+    """
+    if data is None:
+        from frontier4d.maps import data_dir
+
+        data = data_dir()
+    if data is None or not Path(data).is_dir():
+        raise MapError("frontier4d reproduce needs the map data folder (houseexpo/ and kth_mapex/); none was "
+                       "found: set FRONTIER4D_DATA to it, or pass --maps-override for other maps")
+    data = Path(data)
+    png = data / "houseexpo" / "png_100ppm"
+    index = data / "houseexpo" / "index.csv"
+    missing = [p for p in (png, index, data / "kth_mapex") if not p.exists()]
+    if missing:
+        raise MapError(f"the data folder {data} lacks {', '.join(str(m) for m in missing)}")
+    with open(index, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    if not rows or "in_map_id_test" not in rows[0]:
+        raise MapError(f"{index}: no in_map_id_test split column")
+    test = sorted(str(data / "houseexpo" / r["file"]) for r in rows
+                  if r["format"] == "png_100ppm" and r["in_map_id_test"] == "1")
+    sets = MapSets(
+        houseexpo4=tuple(str(png / f"{i}.png") for i in HOUSEEXPO4),
+        test37=tuple(test),
+        scalability=tuple(str(png / f"{i}.png") for i in SCALABILITY_HOUSEEXPO)
+        + tuple(str(data / "kth_mapex" / k) for k in SCALABILITY_KTH),
+    )
+    absent = [s for s in (*sets.houseexpo4, *sets.test37, *sets.scalability) if not Path(s).exists()]
+    if absent:
+        raise MapError(f"the data folder {data} lacks {len(absent)} map(s), e.g. {absent[0]}")
+    return sets
+
+
+def available_policies_for_results() -> tuple[list[str], dict[str, str]]:
+    """(policies to run, {skipped policy: why}): the classic ones plus learned ones with shipped weights."""
+    from frontier4d.agents import available_policies
+
+    names = available_policies()
+    run = [p for p in CLASSIC_POLICIES if p in names]
+    skipped: dict[str, str] = {}
+    if "dgcnn" in names:
+        from frontier4d.agents import dgcnn
+
+        if dgcnn.SHIPPED_WEIGHTS.is_file():
+            run.insert(0, "dgcnn")
+        else:
+            skipped["dgcnn"] = f"no shipped weights ({dgcnn.SHIPPED_WEIGHTS} does not exist)"
+    for p in names:
+        if p not in run and p not in skipped:
+            skipped[p] = "not part of the results protocol"
+    return run, skipped
+
+
+@dataclass
+class Report:
+    """What a reproduce run did (written to ``OUT/reproduce.json``)."""
+
+    quick: bool
+    plan: dict[str, Any]
+    policies: list[str]
+    skipped_policies: dict[str, str]
+    steps: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _log(msg: str, progress: bool) -> None:
+    if progress:
+        print(f"reproduce: {msg}", file=sys.stderr, flush=True)
+
+
+def reproduce(out_dir: str | Path, *, quick: bool = False, map_sets: MapSets | None = None,
+              policies: Sequence[str] | None = None, workers: int = 1, progress: bool = True,
+              plan: Plan | None = None, log: Callable[[str, bool], None] = _log) -> Report:
+    """Run every step of the module docstring into ``out_dir`` (resumable); returns what was done.
+
+    Args:
+        out_dir: the results folder (``docs/results`` for the committed results).
+        quick: few trials and small timing sizes (a check, not the results).
+        map_sets: the maps of each step (default :func:`default_map_sets`, which needs the data folder).
+        policies: override the policy list (default :func:`available_policies_for_results`).
+        workers: worker processes for the evaluations and the oracle.
+        plan: override trials / sizes (default :func:`full_plan` or :func:`quick_plan`).
+    """
+    from frontier4d.eval import evaluate, make_figures, summarize
+    from frontier4d.eval.oracle import ratio_table, run_oracle
+    from frontier4d.eval.scalability import scalability_study
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    sets = map_sets if map_sets is not None else default_map_sets()
+    plan = plan or (quick_plan() if quick else full_plan())
+    if policies is None:
+        pols, skipped = available_policies_for_results()
+    else:
+        pols, skipped = list(policies), {}
+    if not pols:
+        raise ConfigError("no policy to evaluate")
+    for name, why in skipped.items():
+        log(f"skipping policy {name}: {why}", progress)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = Report(quick=quick, plan=asdict(plan), policies=pols, skipped_policies=skipped)
+
+    def step(name: str, fn: Callable[[], Any], **info: Any) -> None:
+        t0 = time.perf_counter()
+        log(f"{name} ...", progress)
+        fn()
+        report.steps.append({"step": name, "folder": str(out / name),
+                             "wall_s": round(time.perf_counter() - t0, 1), **info})
+        _write_report(out, report)
+
+    evals = (
+        ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols),
+        ("houseexpo_test37", sets.test37, plan.trials_test37, pols),
+        ("scalability_maps", sets.scalability, plan.trials_scalability, [p for p in pols if p != "random"]),
+    )
+    for name, maps, trials, step_pols in evals:
+        if not maps or not step_pols:
+            log(f"{name}: nothing to run (no maps or policies)", progress)
+            continue
+
+        def run_eval(name=name, maps=maps, trials=trials, step_pols=step_pols) -> None:
+            d = evaluate(list(maps), step_pols, trials, plan.seed, workers=workers, out_dir=out / name,
+                         progress=progress, trace_trials=plan.trace_trials)
+            summarize(d)
+            make_figures(d)
+
+        step(name, run_eval, maps=len(maps), trials=trials, policies=step_pols)
+    for name, maps, trials, _ in evals:
+        if not maps or not (out / name / "episodes.csv").exists():
+            continue
+
+        def run_orc(name=name, maps=maps, trials=trials) -> None:
+            d = run_oracle(list(maps), trials, plan.seed, workers=workers, out_dir=out / f"oracle_{name}",
+                           progress=progress)
+            ratio_table(out / name, d)
+
+        step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
+    timing_pols = [p for p in pols if p in ("greedy", "dgcnn")] or pols[:1]
+    for p in timing_pols:
+        step("scalability_timing", lambda p=p: scalability_study(
+            plan.timing_sizes, p, out / "scalability_timing", episodes=plan.timing_episodes,
+            decisions=plan.timing_decisions, seed=plan.seed, progress=progress), policy=p,
+            sizes=list(plan.timing_sizes))
+    return report
+
+
+def _write_report(out: Path, report: Report) -> None:
+    from frontier4d.eval.harness import _git_revision
+
+    data = {**asdict(report), "git_revision": _git_revision()}
+    (out / "reproduce.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate every results table and figure (resumable; --quick for a check)",
+        description="Run, in order: the paper-protocol comparison on the four HouseExpo test maps, the 37 "
+        "HouseExpo test-split maps, the larger scalability maps, the oracle bound for the same starts, and "
+        "the decision-time scalability study; each into its own sub-folder of --out, each resumable.",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="results folder (docs/results)")
+    p.add_argument("--quick", action="store_true", help="few trials and small sizes (a check, not results)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--maps-override", nargs="+", default=None, metavar="MAP",
+                   help="use these maps for every evaluation step instead of the data folder's")
+    p.add_argument("--policies", default=None, help="comma-separated policies (default: every available one)")
+    p.add_argument("--no-progress", action="store_true", help="no progress output")
+    p.set_defaults(func=_run_cli)
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    sets = None
+    if args.maps_override:
+        m = tuple(args.maps_override)
+        sets = MapSets(houseexpo4=m, test37=m, scalability=m)
+    pols = [p.strip() for p in args.policies.split(",") if p.strip()] if args.policies else None
+    rep = reproduce(args.out, quick=args.quick, map_sets=sets, policies=pols, workers=args.workers,
+                    progress=not args.no_progress)
+    print(f"reproduce: {len(rep.steps)} steps done -> {args.out} (see reproduce.json)", file=sys.stderr)
+    return 0

@@ -1,0 +1,223 @@
+"""Scalability study: decision time and memory against map size (paper Sec. V-C, "Scalability Study").
+
+The paper argues that the point-cloud state scales with the number of contour cells, not with the map's
+pixel count. :func:`scalability_study` measures it on generated floor plans
+(:func:`frontier4d.maps.generate_floorplan` with size ``S x S``): for every size it runs a few seeded
+episodes of one policy and, for each of their first ``decisions`` decisions, measures
+
+* ``state_ms``: wall time of :func:`frontier4d.mapping.build_state` on the simulator's current belief (the
+  C-space map, modified Dijkstra, frontier / obstacle sets and 4D cloud; exactly the call the environment
+  makes after every decision, re-run here so it can be timed on its own);
+* ``act_ms``: wall time of ``policy.act(obs)`` on the environment's observation;
+* ``decision_ms`` = ``state_ms + act_ms`` (the per-decision compute cost, excluding driving the robot);
+* ``tracemalloc_peak_mib``: the largest Python/numpy heap growth (``tracemalloc`` peak above the level
+  before the call) during one state build + act, measured in a second, untimed repetition of the same
+  calls (tracing slows allocation). numpy arrays are traced; memory allocated inside numba kernels and by
+  torch is **not** (neither reports to ``tracemalloc``);
+* ``rss_growth_mib``: growth of the process's peak resident set size (``resource.getrusage`` ``ru_maxrss``)
+  over the whole size (map generation, simulator, episodes). It is a high-water mark of the process, so it
+  only shows memory beyond what earlier (smaller) sizes already used; sizes run in ascending order.
+
+Times are medians over all measured decisions of a size (``*_p90`` the 90th percentile). One CSV row per
+(policy, size) goes to ``out_dir/scalability.csv``; existing rows are kept and (policy, size) pairs already
+there are skipped (resumable); ``out_dir/scalability.png`` plots every row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import os
+import resource
+import sys
+import time
+import tracemalloc
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frontier4d.config import EnvConfig
+from frontier4d.errors import ConfigError
+from frontier4d.eval.records import EvaluationError
+
+SCALABILITY_CSV = "scalability.csv"
+SCALABILITY_PNG = "scalability.png"
+COLUMNS: tuple[str, ...] = (
+    "policy", "size", "height", "width", "cells", "free_cells", "episodes", "decisions", "state_ms_median",
+    "state_ms_p90", "act_ms_median", "act_ms_p90", "decision_ms_median", "decision_ms_p90", "n_points_median",
+    "n_points_max", "tracemalloc_peak_mib", "rss_growth_mib", "map", "seed", "wall_s",
+)
+
+
+def parse_sizes(text: str | Iterable[int]) -> list[int]:
+    """``"256,512"`` or ``[256, 512]`` -> ascending distinct sizes (cells per side, each >= 32)."""
+    items = text.split(",") if isinstance(text, str) else list(text)
+    out = []
+    for s in items:
+        try:
+            v = int(str(s).strip())
+        except ValueError:
+            raise ConfigError(f"map size {s!r} is not an integer number of cells") from None
+        if v < 32:
+            raise ConfigError(f"map size {v} is too small (at least 32 cells per side)")
+        out.append(v)
+    if not out:
+        raise ConfigError("no map size given (e.g. --sizes 256,512,1024,2048)")
+    return sorted(set(out))
+
+
+def _maxrss_mib() -> float:
+    kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    return kib / 1024.0
+
+
+def _build(env: Any) -> Any:
+    from frontier4d.mapping import build_state
+
+    sim = env.sim
+    return build_state(sim.belief, sim.robot_cell, sim.start_frame, sim.resolution_m, env.config.state,
+                       env.config.sim.robot_radius_m)
+
+
+def measure_size(size: int, policy_name: str, episodes: int, decisions: int, seed: int,
+                 policy_kwargs: dict | None = None, max_points: int = 1 << 15) -> dict[str, Any]:
+    """One row of the study: ``episodes`` seeded episodes of ``policy_name`` on ``generated:seed`` at
+    ``size x size`` cells, their first ``decisions`` decisions measured (module docstring)."""
+    from frontier4d.agents import make_policy
+    from frontier4d.env import ExploreEnv
+    from frontier4d.maps import generate_floorplan
+
+    t_all = time.perf_counter()
+    rss0 = _maxrss_mib()
+    occ = generate_floorplan(seed, (size, size))
+    config = dataclasses.replace(EnvConfig(), max_points=max_points)
+    env = ExploreEnv(maps=[occ], config=config)
+    policy = make_policy(policy_name, **(policy_kwargs or {}))
+    state_ms: list[float] = []
+    act_ms: list[float] = []
+    n_points: list[int] = []
+    peak = 0
+    for e in range(episodes):
+        obs, info = env.reset(seed=seed * 1000 + e, options={"map": occ})
+        policy.reset(env, seed=seed * 1000 + e)
+        for _ in range(decisions):
+            if env.state.n_frontier == 0:
+                break
+            t0 = time.perf_counter()
+            _build(env)
+            t1 = time.perf_counter()
+            action = policy.act(obs)
+            t2 = time.perf_counter()
+            state_ms.append((t1 - t0) * 1e3)
+            act_ms.append((t2 - t1) * 1e3)
+            n_points.append(int(len(env.state.points)))
+            tracemalloc.start()
+            try:
+                base = tracemalloc.get_traced_memory()[0]
+                _build(env)
+                policy.act(obs)
+                peak = max(peak, tracemalloc.get_traced_memory()[1] - base)
+            finally:
+                tracemalloc.stop()
+            obs, _r, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+    if not state_ms:
+        raise EvaluationError(f"size {size}: no decision was measured (the start scan explored the map)")
+    s, a = np.asarray(state_ms), np.asarray(act_ms)
+    d = s + a
+    return {
+        "policy": policy_name, "size": size, "height": occ.grid.shape[0], "width": occ.grid.shape[1],
+        "cells": int(occ.grid.size), "free_cells": int((occ.grid == 0).sum()), "episodes": episodes,
+        "decisions": int(len(s)),
+        "state_ms_median": float(np.median(s)), "state_ms_p90": float(np.percentile(s, 90)),
+        "act_ms_median": float(np.median(a)), "act_ms_p90": float(np.percentile(a, 90)),
+        "decision_ms_median": float(np.median(d)), "decision_ms_p90": float(np.percentile(d, 90)),
+        "n_points_median": float(np.median(n_points)), "n_points_max": int(max(n_points)),
+        "tracemalloc_peak_mib": peak / 2**20, "rss_growth_mib": max(0.0, _maxrss_mib() - rss0),
+        "map": occ.name, "seed": seed, "wall_s": round(time.perf_counter() - t_all, 3),
+    }
+
+
+def read_scalability(path: str | Path) -> list[dict[str, str]]:
+    """Rows of a ``scalability.csv`` (string dicts)."""
+    path = Path(path)
+    if not path.exists() or path.stat().st_size == 0:
+        return []
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    if rows and tuple(rows[0].keys()) != COLUMNS:
+        raise EvaluationError(f"{path}: not a scalability file of this frontier4d version")
+    return rows
+
+
+def scalability_study(sizes: str | Iterable[int], policy: str = "greedy", out_dir: str | Path = "scalability",
+                      episodes: int = 2, decisions: int = 5, seed: int = 0, policy_kwargs: dict | None = None,
+                      figure: bool = True, progress: bool = False) -> Path:
+    """Measure every size for ``policy`` and append the rows to ``out_dir/scalability.csv`` (skipping
+    (policy, size) pairs already there); redraw ``out_dir/scalability.png``. Returns ``out_dir``."""
+    size_list = parse_sizes(sizes)
+    for name, v, lo in (("episodes", episodes, 1), ("decisions", decisions, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}")
+    from frontier4d.agents import make_policy
+
+    make_policy(policy, **(policy_kwargs or {}))  # unknown names / missing weights fail here, once
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / SCALABILITY_CSV
+    done = {(r["policy"], int(r["size"])) for r in read_scalability(path)}
+    warm = False
+    for size in size_list:
+        if (policy, size) in done:
+            continue
+        if not warm:  # imports and numba compilation out of the first size's time and RSS growth
+            measure_size(64, policy, 1, 1, seed, policy_kwargs)
+            warm = True
+        row = measure_size(size, policy, episodes, decisions, seed, policy_kwargs)
+        new = not path.exists() or path.stat().st_size == 0
+        with open(path, "a", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            if new:
+                w.writerow(COLUMNS)
+            w.writerow([repr(row[c]) if isinstance(row[c], float) else row[c] for c in COLUMNS])
+            f.flush()
+            os.fsync(f.fileno())
+        if progress:
+            print(f"scalability: {policy} {size}x{size}: {row['decision_ms_median']:.1f} ms/decision "
+                  f"(state {row['state_ms_median']:.1f}, act {row['act_ms_median']:.1f}), "
+                  f"{row['n_points_median']:.0f} points", file=sys.stderr)
+    if figure:
+        from frontier4d.viz.scalability import plot_scalability
+
+        plot_scalability(read_scalability(path), out / SCALABILITY_PNG)
+    return out
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "scalability",
+        help="decision time and memory against map size on generated floor plans",
+        description="Run a few seeded episodes of one policy on generated S x S floor plans and measure, for "
+        "their first decisions, the state build + policy act time (ms, median) and peak memory "
+        "(tracemalloc for numpy, peak-RSS growth). Writes DIR/scalability.csv and DIR/scalability.png.",
+    )
+    p.add_argument("--sizes", default="256,512,1024,2048", help="comma-separated map sizes in cells per side")
+    p.add_argument("--policy", default="greedy", help="policy name (greedy, dgcnn, ...)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (appended)")
+    p.add_argument("--episodes", type=int, default=2, help="episodes per size (default 2)")
+    p.add_argument("--decisions", type=int, default=5, help="decisions measured per episode (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="map and episode seed")
+    p.add_argument("--checkpoint", default=None, metavar="PATH", help="checkpoint of a learned policy")
+    p.set_defaults(func=_run_cli)
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    kwargs = {"checkpoint": str(args.checkpoint)} if args.checkpoint else None
+    out = scalability_study(args.sizes, args.policy, args.out, episodes=args.episodes,
+                            decisions=args.decisions, seed=args.seed, policy_kwargs=kwargs, progress=True)
+    print(f"scalability: -> {out / SCALABILITY_CSV}, {out / SCALABILITY_PNG}", file=sys.stderr)
+    return 0
