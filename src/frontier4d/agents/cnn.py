@@ -168,7 +168,9 @@ class CNNLearner(DQNLearner):
     def teacher(self, state: np.ndarray) -> int:
         return wander_teacher(state)
 
-    def store(self, state, action, ret, next_state, terminated, discount) -> None:
+    def store(self, state, action, ret, next_state, terminated, discount, demo: bool = False) -> None:
+        if demo:
+            raise ConfigError("the cnn learner has no demonstration buffer (pretrain_demos must be 0)")
         self.buffer.add(state, action, ret, next_state, terminated, discount)
 
     @torch.no_grad()

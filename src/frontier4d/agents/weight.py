@@ -198,7 +198,9 @@ class WeightLearner(DQNLearner):
         """The cost method's fixed ``w = 0.5`` (the nearest weight in the set)."""
         return int(np.argmin(np.abs(np.asarray(self.net_config.weights) - 0.5)))
 
-    def store(self, state, action, ret, next_state, terminated, discount) -> None:
+    def store(self, state, action, ret, next_state, terminated, discount, demo: bool = False) -> None:
+        if demo:
+            raise ConfigError("the weight learner has no demonstration buffer (pretrain_demos must be 0)")
         if not 0 <= action < len(self.net_config.weights):
             raise ConfigError(f"replay: weight index {action} outside the weight set")
         super().store(state, action, ret, next_state, terminated, discount)
