@@ -17,13 +17,14 @@ from frontier4d.agents.dqn import (
     NStepAccumulator,
     linear_epsilon,
     load_policy_weights,
+    margin_loss,
     save_policy_weights,
     teacher_action,
     train,
 )
-from frontier4d.agents.replay import ReplayBuffer
+from frontier4d.agents.replay import ReplayBuffer, StateReplay
 from frontier4d.errors import CheckpointError, ConfigError
-from frontier4d.nets import CompactCloud, FrontierQNet, NetConfig, collate, compact_from_obs
+from frontier4d.nets import CompactCloud, FrontierQNet, NetConfig, collate, compact_from_obs, spatial_knn
 
 TINY = NetConfig(k=8, edge_widths=(16, 16), global_width=32, head_widths=(32,), voxel_size_m=None)
 FAST = DQNConfig(total_steps=300, learning_starts=48, exploration_steps=120, target_update_steps=50,
@@ -121,8 +122,9 @@ def test_double_dqn_target_by_hand() -> None:
             p.add_(0.3 * torch.randn_like(p))
     s = _cloud([[0, 0, 1, 1], [1, 0, 1, 2], [0, 1, 0, 3]], 2)
     s2 = _cloud([[0, 0, 1, 1], [2, 0, 1, 2], [1, 1, 1, 2], [0, 2, 0, 3]], 3)
-    lr.buffer.add(s.points, 2, 1, 0.5, s2.points, 3, False, 0.81)
-    lr.buffer.add(s.points, 2, 0, 2.0, s2.points, 3, True, 0.0)
+    lr.store(s, 1, 0.5, s2, False, 0.81)
+    lr.store(s, 0, 2.0, s2, True, 0.0)
+    assert lr.buffer.n_states == 2                 # each state stored once
     batch = lr.buffer.sample(2, np.random.default_rng(0))
     loss, q_sa = lr.td_loss(batch)
     with torch.no_grad():
@@ -135,6 +137,53 @@ def test_double_dqn_target_by_hand() -> None:
         want.append((float(q_s[a]) - g) ** 2)
     assert loss.item() == pytest.approx(np.mean(want), rel=1e-5)
     assert q_sa.tolist() == pytest.approx([float(q_s[a]) for a in batch.actions], rel=1e-5)
+
+
+def test_margin_loss_by_hand() -> None:
+    """J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E), mean over demonstration rows only."""
+    qf = torch.tensor([1.0, 0.5, 0.9, 2.0, -1.0, 0.0], requires_grad=True)
+    offs = np.array([0, 3, 4, 6])                 # clouds of 3, 1 and 2 frontier rows
+    seg = torch.tensor([0, 0, 0, 1, 2, 2])
+    actions = np.array([0, 0, 0])                 # expert rows 0, 3, 4
+    q_sa = qf[torch.tensor([0, 3, 4])]
+    demo = np.array([True, True, True])
+    je = margin_loss(qf, q_sa, offs, seg, actions, demo, margin=0.8)
+    # cloud 0: max(1.0, 0.5 + 0.8, 0.9 + 0.8) - 1.0 = 0.7; cloud 1: 0; cloud 2: (0.0 + 0.8) - (-1.0) = 1.8
+    assert je.item() == pytest.approx((0.7 + 0.0 + 1.8) / 3)
+    je.backward()
+    assert qf.grad.tolist() == pytest.approx([-1 / 3, 0, 1 / 3, 0, -1 / 3, 1 / 3])
+    only_first = margin_loss(qf, q_sa, offs, seg, actions, np.array([True, False, False]), margin=0.8)
+    assert only_first.item() == pytest.approx(0.7)
+
+
+def test_state_replay_shares_states_and_roundtrips(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    clouds = []
+    for i in range(7):
+        p = rng.normal(size=(i + 3, 4)).astype(np.float32)
+        clouds.append(CompactCloud(points=p, n_frontier=2, rows=np.arange(len(p)),
+                                   graph=spatial_knn(p[:, :2], 4)))
+    buf = StateReplay(4, "float16")
+    for i in range(6):                              # a 6-step episode, wraps around the 4-slot ring
+        buf.add(clouds[i], 1, float(i), clouds[i + 1], i == 5, 0.0 if i == 5 else 0.99)
+    assert len(buf) == 4 and buf.pos == 2
+    assert buf.n_states == 5                        # 4 transitions over states 2..6, each stored once
+    buf.save(tmp_path / "r.npz")
+    back = StateReplay.load(tmp_path / "r.npz")
+    a, b = buf.sample(9, np.random.default_rng(1)), back.sample(9, np.random.default_rng(1))
+    assert a.rewards.tolist() == b.rewards.tolist() and back.dtype == np.float16
+    assert sorted(set(a.rewards.tolist())) <= [2.0, 3.0, 4.0, 5.0]
+    for x, y in zip(a.obs + a.next_obs, b.obs + b.next_obs, strict=True):
+        assert np.array_equal(x[0], y[0]) and x[1] == y[1] and np.array_equal(x[2], y[2])
+    i = int(np.flatnonzero(a.rewards == 5.0)[0]) if 5.0 in a.rewards else None
+    if i is not None:
+        np.testing.assert_array_equal(a.next_obs[i][2], clouds[6].graph)
+    assert back.n_states == 5 and not a.demo.any()
+    with pytest.raises(ConfigError):
+        buf.add(clouds[0], 2, 0.0, clouds[1], False, 0.9)        # only 2 frontier rows
+    (tmp_path / "bad.npz").write_bytes(b"not an npz")
+    with pytest.raises(CheckpointError):
+        StateReplay.load(tmp_path / "bad.npz")
 
 
 def test_nstep_returns_by_hand() -> None:

@@ -1,4 +1,5 @@
-"""FrontierQNet / EdgeConv / kNN: padding invariance, max identity, small clouds, brute-force kNN."""
+"""FrontierQNet / EdgeConv / kNN: padding invariance, packing, max identity, numba kernels vs torch,
+small clouds, brute-force kNN."""
 
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ from frontier4d.nets import (
     get_net_config,
     knn,
     obs_action,
+    pack,
+    spatial_knn,
     voxel_keep,
 )
 
@@ -77,15 +80,21 @@ def test_q_only_for_frontier_rows() -> None:
 def test_max_identity_equals_naive_gather_concat() -> None:
     torch.manual_seed(3)
     conv = EdgeConv(6, 12)
-    x = torch.randn(3, 25, 6)
+    rng = np.random.default_rng(3)
+    batch = pack([(_cloud(rng, 25, 4), 4), (_cloud(rng, 20, 3), 3), (_cloud(rng, 3, 1), 1)], k=8)
+    x = torch.randn(48, 6)
+    fast = conv(x, batch.graph_np, batch.graph, max_identity=True)
+    naive = conv(x, batch.graph_np, batch.graph, max_identity=False)
+    torch.testing.assert_close(fast, naive, rtol=1e-5, atol=1e-5)
+    # the padded form (used by the padded nets) through the same kernel
+    xp = torch.randn(3, 25, 6)
     valid = torch.ones(3, 25, dtype=torch.bool)
     valid[1, 20:] = False
     valid[2, 3:] = False          # fewer valid points than k
-    idx, nv = knn(x, valid, 8)
-    fast = conv(x, idx, nv, max_identity=True)
-    naive = conv(x, idx, nv, max_identity=False)
+    idx, nv = knn(xp, valid, 8)
     m = valid.unsqueeze(-1)
-    torch.testing.assert_close(fast * m, naive * m, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(conv(xp, idx, nv, max_identity=True) * m,
+                               conv(xp, idx, nv, max_identity=False) * m, rtol=1e-5, atol=1e-5)
     # the whole net too
     cfg_f = NetConfig(k=6, edge_widths=(8, 8, 8), global_width=8, head_widths=(8,), dynamic_graph=True)
     net = FrontierQNet(cfg_f)
@@ -94,6 +103,58 @@ def test_max_identity_equals_naive_gather_concat() -> None:
     with torch.no_grad():
         torch.testing.assert_close(net(pts, v, f, max_identity=True), net(pts, v, f, max_identity=False),
                                    rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("cfg", [TINY, TINY_DYN])
+def test_packed_equals_padded_and_clouds_alone(cfg: NetConfig) -> None:
+    torch.manual_seed(0)
+    net = FrontierQNet(cfg)
+    rng = np.random.default_rng(8)
+    clouds = [(_cloud(rng, 17, 6), 6), (np.zeros((0, 4), np.float32), 0), (_cloud(rng, 40, 11), 11),
+              (_cloud(rng, 2, 2), 2)]
+    with torch.no_grad():
+        qp = net.forward_packed(net.pack(clouds))
+        padded = net(*collate(clouds))
+    assert qp.shape == (19,)
+    want = torch.cat([padded[0, :6], padded[2, :11], padded[3, :2]])
+    torch.testing.assert_close(qp, want, rtol=1e-5, atol=1e-5)
+    alone = torch.cat([net.forward_packed(net.pack([c])) for c in clouds]).detach()
+    torch.testing.assert_close(qp, alone, rtol=1e-5, atol=1e-5)
+
+
+def test_numba_kernels_equal_torch_reference_values_and_gradients() -> None:
+    """The numba gather-max / segment-max (CPU) and the torch fallback (CUDA) agree, forward and backward."""
+    torch.manual_seed(1)
+    net = FrontierQNet(TINY)
+    ref = FrontierQNet(TINY)
+    ref.load_state_dict(net.state_dict())
+    ref.use_numba = False
+    rng = np.random.default_rng(9)
+    clouds = [(_cloud(rng, 30, 7), 7), (_cloud(rng, 4, 2), 2), (np.zeros((0, 4), np.float32), 0),
+              (_cloud(rng, 22, 5), 5)]
+    batch = net.pack(clouds)
+    qa, qb = net.forward_packed(batch), ref.forward_packed(batch)
+    torch.testing.assert_close(qa, qb, rtol=1e-5, atol=1e-6)
+    w = torch.from_numpy(rng.normal(size=qa.shape[0]).astype(np.float32))
+    (qa * w).sum().backward()
+    (qb * w).sum().backward()
+    for (name, pa), pb in zip(net.named_parameters(), ref.parameters(), strict=True):
+        torch.testing.assert_close(pa.grad, pb.grad, rtol=1e-4, atol=1e-5, msg=name)
+
+
+def test_kernel_gradients_by_gradcheck() -> None:
+    from frontier4d.nets.kernels import gather_max, segment_max
+
+    rng = np.random.default_rng(2)
+    proj = torch.from_numpy(rng.normal(size=(9, 3))).requires_grad_(True)     # float64, no ties
+    graph = rng.integers(0, 9, size=(7, 4)).astype(np.int32)
+    gt = torch.from_numpy(graph).long()
+    assert torch.autograd.gradcheck(lambda p: gather_max(p, graph, gt), (proj,))
+    offs = np.array([0, 4, 4, 9], dtype=np.int64)
+    seg = torch.tensor([0, 0, 0, 0, 2, 2, 2, 2, 2])
+    assert torch.autograd.gradcheck(lambda p: segment_max(p, offs, seg), (proj,))
+    out = segment_max(proj, offs, seg)
+    assert torch.equal(out[1], torch.zeros(3, dtype=torch.float64))         # empty cloud -> 0
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -155,6 +216,26 @@ def test_knn_matches_brute_force(n: int, k: int, seed: int) -> None:
         np.testing.assert_allclose(np.sort(d[got_idx]), want, atol=1e-4)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 40), st.integers(1, 12), st.integers(0, 2**31 - 1), st.booleans())
+def test_spatial_knn_matches_brute_force(n: int, k: int, seed: int, on_grid: bool) -> None:
+    """Neighbour distances equal the k smallest brute-force ones (grid points: many ties), self first."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-3, 3, size=(n, 2)).astype(np.float32)
+    if on_grid:
+        xy = np.unique(np.round(xy * 2) / 2, axis=0)
+    n = len(xy)
+    g = spatial_knn(xy, k)
+    assert g.shape == (n, k) and g.dtype == np.int32
+    for i in range(n):
+        d = np.linalg.norm(xy - xy[i], axis=1)
+        kk = min(k, n)
+        np.testing.assert_allclose(np.sort(d[g[i, :kk]]), np.sort(d)[:kk], atol=1e-6)
+        assert len(set(g[i, :kk].tolist())) == kk and g[i, 0] == i
+        assert (g[i, kk:] == i).all()
+    np.testing.assert_array_equal(g, spatial_knn(xy.copy(), k))       # deterministic
+
+
 def test_voxel_keep_hand_example() -> None:
     p = np.array([[0.01, 0.01, 1, 5.0],   # voxel (0, 0)
                   [0.05, 0.02, 1, 3.0],   # voxel (0, 0), smaller d -> kept
@@ -175,7 +256,11 @@ def test_compact_from_obs_and_action_mapping() -> None:
     obs = {"points": pts, "frontier_mask": np.array([1, 1] + [0] * 8, np.int8),
            "valid_mask": np.array([1] * 5 + [0] * 5, np.int8)}
     c = compact_from_obs(obs)
-    assert c.n_frontier == 2 and c.n_points == 5
+    assert c.n_frontier == 2 and c.n_points == 5 and c.graph is None
+    cg = compact_from_obs(obs, k=3)
+    np.testing.assert_array_equal(cg.graph, spatial_knn(cg.points[:, :2], 3))
+    b = pack([cg], k=3)
+    np.testing.assert_array_equal(b.graph_np, cg.graph)          # the stored graph is reused
     assert obs_action(c, 1) == 1
     with pytest.raises(ActionError):
         obs_action(c, 2)

@@ -4,7 +4,8 @@
 ``dgcnn.json`` sidecar naming its :class:`~frontier4d.nets.NetConfig`); ``checkpoint=`` may name another
 ``.safetensors`` file (with its sidecar), a training run folder (its final ``dgcnn.safetensors``, else its
 latest checkpoint) or a checkpoint folder. The observation is voxel-down-sampled exactly as in training
-(``NetConfig.voxel_size_m``) and the chosen compact frontier index is mapped back to its observation row.
+(``NetConfig.voxel_size_m``, with the same spatial kNN graph) and the chosen compact frontier index is
+mapped back to its observation row.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import torch
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.dqn import load_policy_weights, resolve_device
 from frontier4d.errors import ActionError, CheckpointError
-from frontier4d.nets import collate, compact_from_obs, obs_action
+from frontier4d.nets import compact_from_obs, obs_action
 
 SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "dgcnn.safetensors"
 
@@ -67,24 +68,27 @@ class DGCNNPolicy:
     def reset(self, env: Any = None, seed: int | None = None) -> None:
         """Nothing to reset: the policy is deterministic and reads only the observation."""
 
+    def _encode(self, obs: dict):
+        return compact_from_obs(obs, self.config.voxel_size_m, k=self.net.graph_k)
+
     @torch.no_grad()
+    def _q(self, cloud) -> np.ndarray:
+        return self.net.forward_packed(self.net.pack([cloud], self.device)).cpu().numpy()
+
     def q_values(self, obs: dict) -> np.ndarray:
         """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows)."""
-        cloud = compact_from_obs(obs, self.config.voxel_size_m)
+        cloud = self._encode(obs)
         out = np.full(len(np.asarray(obs["valid_mask"])), -np.inf, dtype=np.float32)
         if cloud.n_frontier == 0:
             return out
-        q = self.net(*collate([(cloud.points, cloud.n_frontier)], self.device))[0, : cloud.n_frontier]
-        out[cloud.rows[: cloud.n_frontier]] = q.cpu().numpy()
+        out[cloud.rows[: cloud.n_frontier]] = self._q(cloud)
         return out
 
-    @torch.no_grad()
     def act(self, obs: dict) -> int:
-        cloud = compact_from_obs(obs, self.config.voxel_size_m)
+        cloud = self._encode(obs)
         if cloud.n_frontier == 0:
             raise ActionError("dgcnn: the observation has no frontier point to choose")
-        q = self.net(*collate([(cloud.points, cloud.n_frontier)], self.device))[0, : cloud.n_frontier]
-        return obs_action(cloud, int(q.argmax()))
+        return obs_action(cloud, int(np.argmax(self._q(cloud))))
 
 
 @register_policy("dgcnn")

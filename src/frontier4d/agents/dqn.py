@@ -56,9 +56,18 @@ import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
-from frontier4d.agents.replay import ReplayBuffer, Sample
+from frontier4d.agents.replay import ReplayBuffer, Sample, StateReplay, StateSample
 from frontier4d.errors import CheckpointError, ConfigError
-from frontier4d.nets import CompactCloud, FrontierQNet, NetConfig, collate, compact_from_obs, obs_action
+from frontier4d.nets import (
+    CompactCloud,
+    FrontierQNet,
+    NetConfig,
+    collate,
+    compact_from_obs,
+    obs_action,
+    segment_argmax,
+)
+from frontier4d.nets.kernels import segment_max
 
 WEIGHTS_FORMAT = "frontier4d-dgcnn-v1"
 
@@ -110,6 +119,24 @@ class DQNConfig:
     """How many checkpoint folders to keep."""
     deterministic: bool = True
     """torch.use_deterministic_algorithms(True) and one CPU thread during training (bit-exact runs)."""
+    replay_graphs: bool = True
+    """Keep each stored state's spatial kNN graph in the replay buffer (no kNN in updates; ~2.5x memory)."""
+    pretrain_demos: int = 0
+    """DQfD warm start: teacher (greedy nearest-frontier) transitions collected before online learning."""
+    pretrain_updates: int = 0
+    """DQfD warm start: updates on demonstrations only (TD + margin loss) before online learning."""
+    pretrain_target_every: int = 250
+    """During pretraining, copy the online net into the target net every this many updates."""
+    margin: float = 0.8
+    """DQfD margin l(a_E, a) for a != a_E in J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)."""
+    margin_weight: float = 1.0
+    """Weight of J_E (mean over the demonstration transitions of a batch), in pretraining and after."""
+    env_reward_weight: float = 1.0
+    """Reward shaping: weight of the environment's Eq. 4-5 reward (0 = use only the terms below)."""
+    path_reward_per_m: float = 0.0
+    """Reward shaping: minus this much per metre the robot travelled during the decision."""
+    explored_reward: float = 0.0
+    """Reward shaping: this much per unit of explored ratio gained during the decision (10 -> 0.1 per %)."""
 
     def validate(self) -> DQNConfig:
         for name in ("total_steps", "buffer_size", "target_update_steps", "batch_size", "updates_per_step",
@@ -125,6 +152,17 @@ class DQNConfig:
                 raise ConfigError(f"DQNConfig.{name} must be in [0, 1], got {getattr(self, name)}")
         if self.loss not in ("huber", "mse"):
             raise ConfigError(f"DQNConfig.loss must be 'huber' or 'mse', got {self.loss!r}")
+        for name in ("pretrain_demos", "pretrain_updates"):
+            if int(getattr(self, name)) < 0:
+                raise ConfigError(f"DQNConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if self.pretrain_target_every < 1:
+            raise ConfigError("DQNConfig.pretrain_target_every must be >= 1, "
+                              f"got {self.pretrain_target_every}")
+        if self.pretrain_updates > 0 and self.pretrain_demos == 0:
+            raise ConfigError("DQNConfig.pretrain_updates > 0 needs pretrain_demos > 0")
+        for name in ("margin", "margin_weight", "path_reward_per_m", "explored_reward", "env_reward_weight"):
+            if not math.isfinite(getattr(self, name)) or getattr(self, name) < 0:
+                raise ConfigError(f"DQNConfig.{name} must be finite and >= 0, got {getattr(self, name)}")
         if self.replay_dtype not in ("float32", "float16"):
             raise ConfigError(f"DQNConfig.replay_dtype must be float32 or float16, got {self.replay_dtype!r}")
         return self
@@ -183,23 +221,35 @@ class DQNLearner:
         self.target = copy.deepcopy(self.q).requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.q.parameters(), lr=config.learning_rate)
         self.buffer = self.build_buffer()
+        self.demos: StateReplay | None = None
+        """DQfD demonstration transitions (kept for the whole run), or None."""
         self.rng = np.random.default_rng(seed)
         self.updates = 0
+        self.last_margin_loss: float | None = None
 
     # ---- hooks (network, action set, storage) ----
     def build_net(self, net_config: Any) -> torch.nn.Module:
         return FrontierQNet(net_config)
 
     def build_buffer(self) -> Any:
+        if isinstance(self.q, FrontierQNet):
+            return StateReplay(self.config.buffer_size, self.config.replay_dtype,
+                               store_graphs=self.config.replay_graphs,
+                               share_window=4 * self.config.n_step + 4)
         return ReplayBuffer(self.config.buffer_size, self.config.replay_dtype)
+
+    def build_demo_buffer(self, capacity: int) -> StateReplay:
+        return StateReplay(capacity, self.config.replay_dtype, store_graphs=self.config.replay_graphs,
+                           demo=True, share_window=4 * self.config.n_step + 4)
 
     @classmethod
     def net_config_from_dict(cls, data: dict) -> Any:
         return NetConfig.from_dict(data)
 
     def encode(self, obs: Any) -> CompactCloud:
-        """Observation -> the state stored in the replay buffer and fed to the network."""
-        return compact_from_obs(obs, self.net_config.voxel_size_m)
+        """Observation -> the state stored in the replay buffer and fed to the network (with its spatial
+        kNN graph for the shared-graph net: computed once here, reused by acting and every update)."""
+        return compact_from_obs(obs, self.net_config.voxel_size_m, k=getattr(self.q, "graph_k", None))
 
     def n_actions(self, state: CompactCloud) -> int:
         """Number of valid actions in ``state`` (0 ends the episode)."""
@@ -214,9 +264,13 @@ class DQNLearner:
         return teacher_action(state)
 
     def store(self, state: CompactCloud, action: int, ret: float, next_state: CompactCloud,
-              terminated: bool, discount: float) -> None:
-        self.buffer.add(state.points, state.n_frontier, action, ret, next_state.points,
-                        next_state.n_frontier, terminated, discount)
+              terminated: bool, discount: float, demo: bool = False) -> None:
+        buf = self.demos if demo else self.buffer
+        if isinstance(buf, StateReplay):
+            buf.add(state, action, ret, next_state, terminated, discount)
+        else:
+            buf.add(state.points, state.n_frontier, action, ret, next_state.points,
+                    next_state.n_frontier, terminated, discount)
 
     def save_weights(self, path: str | Path) -> None:
         save_policy_weights(self.q, path)
@@ -227,6 +281,8 @@ class DQNLearner:
     # ---- acting ----
     @torch.no_grad()
     def q_values(self, cloud: CompactCloud) -> np.ndarray:
+        if isinstance(self.q, FrontierQNet):
+            return self.q.forward_packed(self.q.pack([cloud], self.device)).cpu().numpy()
         pts, valid, front = collate([(cloud.points, cloud.n_frontier)], self.device)
         return self.q(pts, valid, front)[0, : cloud.n_frontier].cpu().numpy()
 
@@ -240,8 +296,10 @@ class DQNLearner:
         return int(np.argmax(self.q_values(cloud)))
 
     # ---- learning ----
-    def td_loss(self, batch: Sample) -> tuple[torch.Tensor, torch.Tensor]:
-        """(loss, Q(X, f)) of a sampled batch (Eq. 7-8, double DQN)."""
+    def td_loss(self, batch: Sample | StateSample) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, Q(X, f)) of a sampled batch (Eq. 7-8, double DQN; + lambda_E J_E on demonstrations)."""
+        if isinstance(batch, StateSample) and isinstance(self.q, FrontierQNet):
+            return self._td_loss_packed(batch)
         dev = self.device
         pts, valid, front = collate(batch.obs, dev)
         actions = torch.from_numpy(batch.actions).to(dev)
@@ -254,14 +312,57 @@ class DQNLearner:
             q_next = torch.where(has_next, q_next, torch.zeros_like(q_next))
             g = (torch.from_numpy(batch.rewards).to(dev)
                  + torch.from_numpy(batch.discounts).to(dev) * q_next)
+        return self._loss(q_sa, g), q_sa.detach()
+
+    def _loss(self, q_sa: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
         if self.config.loss == "huber":
-            loss = torch.nn.functional.smooth_l1_loss(q_sa, g)
-        else:
-            loss = torch.nn.functional.mse_loss(q_sa, g)
+            return torch.nn.functional.smooth_l1_loss(q_sa, g)
+        return torch.nn.functional.mse_loss(q_sa, g)
+
+    def _td_loss_packed(self, batch: StateSample) -> tuple[torch.Tensor, torch.Tensor]:
+        """The packed double-DQN loss: no padding, stored graphs, one packing of the next states shared
+        by the online (selects) and target (evaluates) forward passes."""
+        dev, q, cfg = self.device, self.q, self.config
+        cur = q.pack(batch.obs, dev)
+        qf = q.forward_packed(cur)                                         # [F] frontier rows
+        rows = cur.front_offsets[:-1] + batch.actions
+        q_sa = qf.index_select(0, torch.from_numpy(rows).to(dev))
+        with torch.no_grad():
+            nxt = q.pack(batch.next_obs, dev)
+            a_star = segment_argmax(q.forward_packed(nxt).cpu().numpy(), nxt.front_offsets)  # online
+            has = (a_star >= 0) & ~batch.terminated
+            q_next = torch.zeros(len(rows), dtype=qf.dtype, device=dev)
+            if has.any():
+                sel = torch.from_numpy(np.flatnonzero(has)).to(dev)
+                tgt_rows = torch.from_numpy((nxt.front_offsets[:-1] + a_star)[has]).to(dev)
+                q_next[sel] = self.target.forward_packed(nxt).index_select(0, tgt_rows)     # target
+            g = (torch.from_numpy(batch.rewards).to(dev)
+                 + torch.from_numpy(batch.discounts).to(dev) * q_next)
+        loss = self._loss(q_sa, g)
+        self.last_margin_loss = None
+        if cfg.margin_weight > 0 and batch.demo.any():
+            je = margin_loss(qf, q_sa, cur.front_offsets, cur.front_seg, batch.actions, batch.demo,
+                             cfg.margin, q.use_numba)
+            self.last_margin_loss = float(je.detach())
+            loss = loss + cfg.margin_weight * je
         return loss, q_sa.detach()
 
-    def update_once(self, batch_size: int) -> tuple[float, float]:
-        loss, q_sa = self.td_loss(self.buffer.sample(batch_size, self.rng))
+    def sample(self, batch_size: int, demos_only: bool = False) -> Sample | StateSample:
+        """A minibatch drawn uniformly from the replay buffer and the demonstrations together (DQfD keeps
+        its demonstrations for the whole run), or from the demonstrations only (pretraining)."""
+        nd = len(self.demos) if self.demos is not None else 0
+        if demos_only:
+            return self.demos.sample(batch_size, self.rng)
+        if nd == 0:
+            return self.buffer.sample(batch_size, self.rng)
+        idx = self.rng.integers(0, nd + len(self.buffer), size=batch_size)
+        parts = [self.demos.take(idx[idx < nd])]
+        if (idx >= nd).any():
+            parts.append(self.buffer.take(idx[idx >= nd] - nd))
+        return StateSample.concat(parts)
+
+    def update_once(self, batch_size: int, demos_only: bool = False) -> tuple[float, float]:
+        loss, q_sa = self.td_loss(self.sample(batch_size, demos_only))
         self.optimizer.zero_grad()
         loss.backward()
         if self.config.max_grad_norm > 0:
@@ -283,6 +384,23 @@ class DQNLearner:
 
     def sync_target(self) -> None:
         self.target.load_state_dict(self.q.state_dict())
+
+
+def margin_loss(qf: torch.Tensor, q_sa: torch.Tensor, front_offsets: np.ndarray, front_seg: torch.Tensor,
+                actions: np.ndarray, demo: np.ndarray, margin: float, use_numba: bool = True) -> torch.Tensor:
+    """DQfD's large-margin supervised loss (Hester et al. 2018, Eq. 2), mean over demonstration rows:
+    ``J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)``, ``l = margin`` for ``a != a_E`` and 0 for ``a_E``.
+
+    It is >= 0 and 0 exactly when the expert's action beats every other one by at least ``margin``; it
+    makes the greedy policy of the net copy the teacher while the TD loss fits the values. ``qf`` holds the
+    Q-values of all frontier rows (packed, ``front_offsets``), ``actions`` the expert's local index.
+    """
+    expert = torch.from_numpy(front_offsets[:-1] + actions).to(qf.device)
+    bonus = torch.full_like(qf, float(margin))
+    bonus[expert] = 0.0
+    best = segment_max((qf + bonus).unsqueeze(1), front_offsets, front_seg, use_numba).squeeze(1)
+    d = torch.from_numpy(np.flatnonzero(demo)).to(qf.device)
+    return (best - q_sa).index_select(0, d).mean()
 
 
 class NStepAccumulator:

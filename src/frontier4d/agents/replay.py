@@ -9,6 +9,7 @@ own largest cloud by :func:`frontier4d.nets.collate`.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -116,6 +117,210 @@ class ReplayBuffer:
                 for i in range(n):
                     buf._obs[i], buf._next[i] = obs[i], nxt[i]
                 buf._obs_nf[:n], buf._next_nf[:n] = z["obs_nf"], z["next_nf"]
+                buf._actions[:n], buf._rewards[:n] = z["actions"], z["rewards"]
+                buf._terminated[:n], buf._discounts[:n] = z["terminated"], z["discounts"]
+                buf.size, buf.pos = n, int(z["pos"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise CheckpointError(f"cannot read replay buffer {path}: {exc}") from exc
+        return buf
+
+
+@dataclass
+class StateSample:
+    """A sampled minibatch of :class:`StateReplay`: clouds as ``(points float32, n_frontier, graph)``."""
+
+    obs: list[tuple[np.ndarray, int, np.ndarray | None]]
+    actions: np.ndarray
+    rewards: np.ndarray
+    next_obs: list[tuple[np.ndarray, int, np.ndarray | None]]
+    terminated: np.ndarray
+    discounts: np.ndarray
+    demo: np.ndarray
+    """True for demonstration transitions (the large-margin loss applies to them)."""
+
+    @staticmethod
+    def concat(parts: list[StateSample]) -> StateSample:
+        return StateSample(
+            obs=[o for p in parts for o in p.obs],
+            actions=np.concatenate([p.actions for p in parts]),
+            rewards=np.concatenate([p.rewards for p in parts]),
+            next_obs=[o for p in parts for o in p.next_obs],
+            terminated=np.concatenate([p.terminated for p in parts]),
+            discounts=np.concatenate([p.discounts for p in parts]),
+            demo=np.concatenate([p.demo for p in parts]),
+        )
+
+
+class StateReplay:
+    """Replay of compact clouds where every *state* is stored once, with its spatial kNN graph.
+
+    The state a transition arrives in is the state the next transition leaves from, so storing
+    ``(X_t, X_t+1)`` per transition (what :class:`ReplayBuffer` does) keeps every cloud twice. Here states
+    live in a table with reference counts and transitions hold two state ids: half the memory, and the
+    ``int16/int32 [n, k]`` graph computed when the state was observed (``CompactCloud.graph``) is kept with
+    it, so no update ever recomputes a kNN. Sharing is found by identity among the most recently added
+    clouds (the learner passes the same ``CompactCloud`` object as ``next_state`` of one transition and
+    ``state`` of a later one; n-step transitions are at most ``n`` pushes apart).
+
+    ``demo=True`` marks every transition of this buffer as a demonstration (DQfD's permanent demo set).
+    Memory, default net (k = 20): ~16 B/point of float32 points + 40 B/point of int16 graph; 50,000 states
+    of 600 points ~ 1.7 GB (``store_graphs=False``: 0.5 GB, graphs recomputed at sampling, ~1 ms a cloud).
+    """
+
+    def __init__(self, capacity: int, dtype: str = "float32", *, store_graphs: bool = True,
+                 demo: bool = False, share_window: int = 16) -> None:
+        if capacity < 1:
+            raise ConfigError(f"replay capacity must be >= 1, got {capacity}")
+        if dtype not in ("float32", "float16"):
+            raise ConfigError(f"replay dtype must be float32 or float16, got {dtype!r}")
+        self.capacity = int(capacity)
+        self.dtype = np.dtype(dtype)
+        self.store_graphs = bool(store_graphs)
+        self.demo = bool(demo)
+        self.share_window = int(share_window)
+        self._states: dict[int, tuple[np.ndarray, int, np.ndarray | None]] = {}
+        self._refs: dict[int, int] = {}
+        self._next_sid = 0
+        self._recent: deque = deque()                 # (cloud object, sid), newest last
+        self._obs_sid = np.full(self.capacity, -1, dtype=np.int64)
+        self._next_sid_of = np.full(self.capacity, -1, dtype=np.int64)
+        self._actions = np.zeros(self.capacity, dtype=np.int64)
+        self._rewards = np.zeros(self.capacity, dtype=np.float32)
+        self._terminated = np.zeros(self.capacity, dtype=bool)
+        self._discounts = np.zeros(self.capacity, dtype=np.float32)
+        self.pos = 0
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    @property
+    def n_states(self) -> int:
+        return len(self._states)
+
+    def _new_state(self, points: np.ndarray, nf: int, graph: np.ndarray | None) -> int:
+        sid = self._next_sid
+        self._next_sid += 1
+        p = np.ascontiguousarray(points, dtype=self.dtype)
+        g = None
+        if self.store_graphs and graph is not None:
+            g = np.ascontiguousarray(graph, dtype=np.int16 if len(p) < 2**15 else np.int32)
+        self._states[sid] = (p, int(nf), g)
+        self._refs[sid] = 0
+        return sid
+
+    def _sid(self, cloud) -> int:
+        for obj, sid in self._recent:
+            if obj is cloud and sid in self._states:
+                return sid
+        if isinstance(cloud, tuple):
+            sid = self._new_state(cloud[0], cloud[1], cloud[2] if len(cloud) > 2 else None)
+        else:
+            sid = self._new_state(cloud.points, cloud.n_frontier, cloud.graph)
+        self._recent.append((cloud, sid))
+        while len(self._recent) > self.share_window:
+            self._recent.popleft()
+        return sid
+
+    def _release(self, sid: int) -> None:
+        self._refs[sid] -= 1
+        if self._refs[sid] <= 0:
+            del self._refs[sid]
+            del self._states[sid]
+
+    def add(self, state, action: int, reward: float, next_state, terminated: bool, discount: float) -> None:
+        """Store ``(X, f, G, X')``; ``state`` / ``next_state`` are ``CompactCloud`` or
+        ``(points, n_frontier[, graph])``."""
+        nf = state.n_frontier if not isinstance(state, tuple) else int(state[1])
+        if not 0 <= action < nf:
+            raise ConfigError(f"replay: action {action} outside the {nf} frontier rows")
+        s, s2 = self._sid(state), self._sid(next_state)
+        i = self.pos
+        if self.size == self.capacity:                # overwrite the oldest transition
+            self._release(int(self._obs_sid[i]))
+            self._release(int(self._next_sid_of[i]))
+        self._refs[s] += 1
+        self._refs[s2] += 1
+        self._obs_sid[i], self._next_sid_of[i] = s, s2
+        self._actions[i], self._rewards[i] = action, reward
+        self._terminated[i], self._discounts[i] = terminated, discount
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def _cloud(self, sid: int) -> tuple[np.ndarray, int, np.ndarray | None]:
+        p, nf, g = self._states[int(sid)]
+        return (p if p.dtype == np.float32 else p.astype(np.float32)), nf, g
+
+    def take(self, idx: np.ndarray) -> StateSample:
+        """The transitions at ring positions ``idx``."""
+        return StateSample(
+            obs=[self._cloud(self._obs_sid[i]) for i in idx],
+            actions=self._actions[idx].copy(),
+            rewards=self._rewards[idx].copy(),
+            next_obs=[self._cloud(self._next_sid_of[i]) for i in idx],
+            terminated=self._terminated[idx].copy(),
+            discounts=self._discounts[idx].copy(),
+            demo=np.full(len(idx), self.demo),
+        )
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> StateSample:
+        if self.size == 0:
+            raise ConfigError("replay: cannot sample from an empty buffer")
+        return self.take(rng.integers(0, self.size, size=batch_size))
+
+    def mean_points(self) -> float:
+        if not self._states:
+            return 0.0
+        return float(np.mean([s[0].shape[0] for s in self._states.values()]))
+
+    # ---- persistence (npz, no pickle) ----
+    def save(self, path: str | Path) -> None:
+        """Write the buffer to ``path`` (an ``.npz``; the caller makes the write atomic). States are
+        written in id order with their graphs, so a resumed run samples exactly the same batches."""
+        sids = sorted(self._states)
+        where = {s: j for j, s in enumerate(sids)}
+        pts = [self._states[s][0] for s in sids]
+        graphs = [self._states[s][2] for s in sids]
+        has_g = np.array([g is not None for g in graphs], dtype=bool)
+        n = self.size
+        remap = np.vectorize(lambda s: where[int(s)], otypes=[np.int64])
+        np.savez(
+            path,
+            kind=np.array("state-replay-v1"), capacity=np.int64(self.capacity), pos=np.int64(self.pos),
+            size=np.int64(n), dtype=np.array(self.dtype.name), store_graphs=np.bool_(self.store_graphs),
+            demo=np.bool_(self.demo), share_window=np.int64(self.share_window),
+            points=np.concatenate(pts) if pts else np.zeros((0, 4), self.dtype),
+            lengths=np.array([len(p) for p in pts], dtype=np.int64),
+            n_frontier=np.array([self._states[s][1] for s in sids], dtype=np.int64),
+            has_graph=has_g,
+            graphs=(np.concatenate([g.astype(np.int32) for g in graphs if g is not None])
+                    if has_g.any() else np.zeros((0, 1), np.int32)),
+            obs_state=remap(self._obs_sid[:n]) if n else np.zeros(0, np.int64),
+            next_state=remap(self._next_sid_of[:n]) if n else np.zeros(0, np.int64),
+            actions=self._actions[:n], rewards=self._rewards[:n], terminated=self._terminated[:n],
+            discounts=self._discounts[:n],
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> StateReplay:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["kind"]) != "state-replay-v1":
+                    raise ValueError(f"unknown replay kind {z['kind']}")
+                buf = cls(int(z["capacity"]), str(z["dtype"]), store_graphs=bool(z["store_graphs"]),
+                          demo=bool(z["demo"]), share_window=int(z["share_window"]))
+                lengths = z["lengths"]
+                pts = np.split(z["points"], np.cumsum(lengths)[:-1]) if len(lengths) else []
+                has_g = z["has_graph"]
+                g_len = lengths[has_g]
+                gs = iter(np.split(z["graphs"], np.cumsum(g_len)[:-1]) if len(g_len) else [])
+                for j, p in enumerate(pts):
+                    g = next(gs) if has_g[j] else None
+                    buf._new_state(p, int(z["n_frontier"][j]), g)
+                n = int(z["size"])
+                buf._obs_sid[:n], buf._next_sid_of[:n] = z["obs_state"], z["next_state"]
+                for s in np.concatenate([z["obs_state"], z["next_state"]]):
+                    buf._refs[int(s)] += 1
                 buf._actions[:n], buf._rewards[:n] = z["actions"], z["rewards"]
                 buf._terminated[:n], buf._discounts[:n] = z["terminated"], z["discounts"]
                 buf.size, buf.pos = n, int(z["pos"])

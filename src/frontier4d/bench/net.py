@@ -6,10 +6,10 @@ the walls touching them; the rest is unknown. ``build_state`` turns it into the 
 the environment runs). If the mapping / maps packages are missing, a contour-like synthetic cloud is used
 and ``state_source`` says so. Everything runs on one CPU thread.
 
-``decision_ms`` = build_state + observation -> compact (voxel) cloud + forward pass, i.e. what one
-decision of the ``dgcnn`` policy costs. Training: the same default net and the same replayed clouds,
-``transitions per second`` of the default batched update (batch 32, padded to the batch's own largest
-cloud) vs the paper's batch-1 updates.
+``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
+(``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs. Training: the same
+default net and the same replayed clouds (stored graphs, packed batches), ``transitions per second`` of
+the default batched update (one batch of 32) vs the paper's batch-1 updates; both run the same kernels.
 """
 
 from __future__ import annotations
@@ -92,18 +92,26 @@ def _median_ms(fn, reps: int) -> float:
 
 
 def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict:
-    """Transitions per second of batch-32 updates vs batch-1 updates (default net, replayed clouds)."""
-    from frontier4d.agents.dqn import DQNConfig, DQNLearner
-    from frontier4d.nets import get_net_config
+    """Transitions per second of batch-32 updates vs batch-1 updates (default net, replayed clouds).
 
-    lr = DQNLearner(get_net_config("default"), DQNConfig(buffer_size=256, batch_size=32), seed=0,
-                    device=device)
-    for _ in range(64):
+    Both go through the same code (packed clouds with stored graphs, numba max kernels): what differs is
+    only the number of transitions per optimizer step.
+    """
+    from frontier4d.agents.dqn import DQNConfig, DQNLearner
+    from frontier4d.nets import CompactCloud, get_net_config, spatial_knn
+
+    cfg = get_net_config("default")
+    lr = DQNLearner(cfg, DQNConfig(buffer_size=256, batch_size=32), seed=0, device=device)
+    prev = None
+    for _ in range(65):                       # 64 transitions over 65 perturbed copies of the state
         keep = rng.random(cloud.n_points) > 0.1
         keep[0] = True
         nfk = int(keep[: cloud.n_frontier].sum())
-        lr.buffer.add(cloud.points[keep], nfk, int(rng.integers(nfk)), float(rng.normal()), cloud.points,
-                      cloud.n_frontier, False, 0.99)
+        p = cloud.points[keep]
+        c = CompactCloud(points=p, n_frontier=nfk, rows=np.arange(len(p)), graph=spatial_knn(p[:, :2], cfg.k))
+        if prev is not None:
+            lr.store(prev, int(rng.integers(prev.n_frontier)), float(rng.normal()), c, False, 0.99)
+        prev = c
     sync = torch.cuda.synchronize if device == "cuda" else (lambda: None)
 
     def rate(batch: int, n_updates: int) -> float:
@@ -115,15 +123,19 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
         sync()
         return n_updates * batch / (time.perf_counter() - t0)
 
-    batched = rate(32, 3 if quick else 10)
-    single = rate(1, 32 if quick else 96)
-    return {"device": device, "n_points": cloud.n_points, "batch_size": 32,
-            "batched_transitions_per_s": round(batched, 2), "batch1_transitions_per_s": round(single, 2),
-            "ratio": round(batched / single, 2)}
+    # interleaved, best of 2 rounds each: the machine may be shared
+    batched, single = 0.0, 0.0
+    for _ in range(1 if quick else 2):
+        batched = max(batched, rate(32, 3 if quick else 8))
+        single = max(single, rate(1, 32 if quick else 96))
+    return {"device": device, "n_points": cloud.n_points, "mean_points": round(lr.buffer.mean_points(), 1),
+            "batch_size": 32, "batched_transitions_per_s": round(batched, 2),
+            "batch1_transitions_per_s": round(single, 2), "ratio": round(batched / single, 2),
+            "batched_update_ms": round(32e3 / batched, 2), "batch1_update_ms": round(1e3 / single, 2)}
 
 
 def run(quick: bool = False) -> dict:
-    from frontier4d.nets import FrontierQNet, collate, compact_from_obs, get_net_config
+    from frontier4d.nets import FrontierQNet, compact_from_obs, get_net_config
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -150,15 +162,15 @@ def run(quick: bool = False) -> dict:
             cfg = dataclasses.replace(get_net_config("default"), voxel_size_m=None)
         torch.manual_seed(0)
         net = FrontierQNet(cfg).eval()
-        cloud = compact_from_obs(obs, cfg.voxel_size_m)
-        batch = collate([(cloud.points, cloud.n_frontier)])
+        cloud = compact_from_obs(obs, cfg.voxel_size_m, k=net.graph_k)
+        batch = net.pack([cloud])
 
         def fwd(net=net, batch=batch):
             with torch.no_grad():
-                net(*batch)
+                net.forward_packed(batch)
 
-        def prep(cfg=cfg):
-            compact_from_obs(obs, cfg.voxel_size_m)
+        def prep(cfg=cfg, net=net):
+            compact_from_obs(obs, cfg.voxel_size_m, k=net.graph_k)
 
         fwd_ms = _median_ms(fwd, reps)
         prep_ms = _median_ms(prep, reps)
@@ -169,7 +181,7 @@ def run(quick: bool = False) -> dict:
 
     # training throughput: same net, same replayed clouds, batched vs batch-1
     cfg = get_net_config("default")
-    cloud = compact_from_obs(obs, cfg.voxel_size_m)
+    cloud = compact_from_obs(obs, cfg.voxel_size_m, k=cfg.k)
     training = _training(cloud, "cpu", quick, rng)
     training_cuda = _training(cloud, "cuda", quick, rng) if torch.cuda.is_available() else None
     torch.set_num_threads(threads)

@@ -1,12 +1,22 @@
 """The DGCNN frontier Q-network (paper Sec. IV-C): EdgeConv layers, dense masked kNN, named configs."""
 
-from frontier4d.nets.cloud import CompactCloud, collate, compact_from_obs, obs_action, voxel_keep
+from frontier4d.nets.cloud import (
+    CompactCloud,
+    PackedBatch,
+    collate,
+    compact_from_obs,
+    obs_action,
+    pack,
+    segment_argmax,
+    voxel_keep,
+)
 from frontier4d.nets.config import NET_CONFIGS, NetConfig, get_net_config
-from frontier4d.nets.knn import gather_neighbours, knn
+from frontier4d.nets.knn import gather_neighbours, knn, spatial_knn
 from frontier4d.nets.qnet import EdgeConv, FrontierQNet, greedy_actions, masked_max, normalise_points
 
 __all__ = [
-    "NET_CONFIGS", "CompactCloud", "EdgeConv", "FrontierQNet", "NetConfig", "collate", "compact_from_obs",
+    "NET_CONFIGS", "CompactCloud", "EdgeConv", "FrontierQNet", "NetConfig", "PackedBatch", "collate",
+    "compact_from_obs", "pack", "segment_argmax", "spatial_knn",
     "gather_neighbours", "get_net_config", "greedy_actions", "knn", "masked_max", "normalise_points",
     "obs_action", "voxel_keep",
 ]

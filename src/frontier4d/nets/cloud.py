@@ -1,27 +1,34 @@
 """Compact clouds: from the padded observation to (points, n_frontier), voxel down-sampling, batching.
 
 A compact cloud is ``points`` float ``[n, 4]`` (only valid rows, frontier rows first) plus
-``n_frontier``. The replay buffer stores these instead of the padded ``N_max`` arrays, and a sampled batch
-is padded only to its own largest cloud (:func:`collate`).
+``n_frontier`` and, for the shared-graph nets, its spatial kNN ``graph`` (computed once, when the state is
+observed). The replay buffer stores these instead of the padded ``N_max`` arrays. The network runs on a
+*packed* batch (:func:`pack`): the clouds concatenated row-wise, no padding at all, so a batch costs
+exactly its number of points and a cloud gives the same Q-values alone or in any batch. :func:`collate`
+(padded ``[B, N_b, 4]`` + masks) is the padded interface of :meth:`FrontierQNet.forward`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from frontier4d.errors import ActionError
+from frontier4d.nets.knn import spatial_knn
 
 
 @dataclass(frozen=True)
 class CompactCloud:
-    """One state: ``points[:n_frontier]`` are frontier points; ``rows[i]`` is row i's observation index."""
+    """One state: ``points[:n_frontier]`` are frontier points; ``rows[i]`` is row i's observation index;
+    ``graph`` (``int [n, k]`` local rows, or None) its spatial kNN graph."""
 
     points: np.ndarray
     n_frontier: int
     rows: np.ndarray
+    graph: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
@@ -44,9 +51,10 @@ def voxel_keep(points: np.ndarray, voxel_size_m: float) -> np.ndarray:
     return np.sort(order[first])
 
 
-def compact_from_obs(obs: dict, voxel_size_m: float | None = None) -> CompactCloud:
+def compact_from_obs(obs: dict, voxel_size_m: float | None = None, k: int | None = None) -> CompactCloud:
     """The observation dict (points / frontier_mask / valid_mask) as a compact cloud, optionally
-    voxel-down-sampled (frontier and obstacle points separately, so no frontier voxel is lost)."""
+    voxel-down-sampled (frontier and obstacle points separately, so no frontier voxel is lost), with its
+    spatial ``k``-NN graph when ``k`` is given (:func:`frontier4d.nets.knn.spatial_knn`)."""
     pts = np.asarray(obs["points"], dtype=np.float32)
     valid = np.asarray(obs["valid_mask"]).astype(bool)
     front = np.asarray(obs["frontier_mask"]).astype(bool) & valid
@@ -56,7 +64,9 @@ def compact_from_obs(obs: dict, voxel_size_m: float | None = None) -> CompactClo
         f_rows = f_rows[voxel_keep(pts[f_rows], voxel_size_m)]
         o_rows = o_rows[voxel_keep(pts[o_rows], voxel_size_m)]
     rows = np.concatenate([f_rows, o_rows]).astype(np.int64)
-    return CompactCloud(points=pts[rows], n_frontier=int(len(f_rows)), rows=rows)
+    p = pts[rows]
+    graph = spatial_knn(p[:, :2], k) if k is not None else None
+    return CompactCloud(points=p, n_frontier=int(len(f_rows)), rows=rows, graph=graph)
 
 
 def obs_action(cloud: CompactCloud, action: int) -> int:
@@ -82,3 +92,106 @@ def collate(clouds: list[tuple[np.ndarray, int]], device: torch.device | str = "
         front[i, :nf] = True
     dev = torch.device(device)
     return (torch.from_numpy(pts).to(dev), torch.from_numpy(valid).to(dev), torch.from_numpy(front).to(dev))
+
+
+@dataclass
+class PackedBatch:
+    """B clouds concatenated row-wise (M rows in all, F frontier rows), ready for the network.
+
+    ``points [M, 4]`` and every tensor live on the target device; cloud ``b`` owns rows
+    ``offsets[b] .. offsets[b+1]``, ``seg [M]`` names each row's cloud, ``anchor [M]`` is, for each row,
+    the global row of its cloud's least-``d`` point (the normalisation anchor). ``front_rows [F]`` are the
+    frontier rows, cloud by cloud (``front_offsets``, ``front_seg``); Q-values come out in that order.
+    ``graph`` / ``graph_np``
+    (``[M, k]`` global rows) is the shared spatial graph, None for the dynamic-graph net.
+    """
+
+    points: torch.Tensor
+    offsets: np.ndarray
+    seg: torch.Tensor
+    anchor: torch.Tensor
+    front_rows: torch.Tensor
+    front_offsets: np.ndarray
+    front_seg: torch.Tensor
+    graph_np: np.ndarray | None
+    graph: torch.Tensor | None
+
+    @property
+    def batch_size(self) -> int:
+        return int(len(self.offsets) - 1)
+
+    @property
+    def n_frontier(self) -> np.ndarray:
+        return np.diff(self.front_offsets)
+
+
+CloudLike = CompactCloud | tuple
+
+
+def _parts(c: CloudLike) -> tuple[np.ndarray, int, np.ndarray | None]:
+    if isinstance(c, CompactCloud):
+        return c.points, c.n_frontier, c.graph
+    if len(c) == 2:
+        return c[0], int(c[1]), None
+    return c[0], int(c[1]), c[2]
+
+
+def pack(clouds: Sequence[CloudLike], k: int | None = None, device: torch.device | str = "cpu",
+         frontier_rows: Sequence[np.ndarray] | None = None) -> PackedBatch:
+    """Pack compact clouds (``CompactCloud`` or ``(points, n_frontier[, graph])``) into one batch.
+
+    ``k``: build the shared spatial graph, reusing each cloud's stored graph when it has ``k`` columns and
+    computing it (:func:`spatial_knn`) otherwise; None = no graph (dynamic-graph net).
+    ``frontier_rows``: per cloud, the local frontier rows (default: rows ``0 .. n_frontier - 1``).
+    """
+    parts = [_parts(c) for c in clouds]
+    b = len(parts)
+    lengths = np.array([p[0].shape[0] for p in parts], dtype=np.int64)
+    offsets = np.zeros(b + 1, dtype=np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    pts = (np.concatenate([np.asarray(p[0], dtype=np.float32) for p in parts]) if b
+           else np.zeros((0, 4), np.float32)).reshape(-1, 4)
+    if frontier_rows is None:
+        frontier_rows = [np.arange(p[1], dtype=np.int64) for p in parts]
+    n_front = np.array([len(f) for f in frontier_rows], dtype=np.int64)
+    front_offsets = np.zeros(b + 1, dtype=np.int64)
+    np.cumsum(n_front, out=front_offsets[1:])
+    front = (np.concatenate([np.asarray(f, dtype=np.int64) + offsets[i] for i, f in enumerate(frontier_rows)])
+             if b else np.zeros(0, np.int64))
+    anchor = np.zeros(b, dtype=np.int64)
+    for i, p in enumerate(parts):
+        if lengths[i]:
+            anchor[i] = offsets[i] + int(np.argmin(p[0][:, 3]))
+    graph_np = None
+    if k is not None:
+        gs = []
+        for i, p in enumerate(parts):
+            g = p[2]
+            if g is None or g.shape != (lengths[i], k):
+                g = spatial_knn(np.asarray(p[0][:, :2], dtype=np.float32), k)
+            gs.append(g.astype(np.int32) + np.int32(offsets[i]))
+        graph_np = np.ascontiguousarray(np.concatenate(gs) if gs else np.zeros((0, k), np.int32))
+    dev = torch.device(device)
+    seg = np.repeat(np.arange(b, dtype=np.int64), lengths)
+    return PackedBatch(
+        points=torch.from_numpy(pts).to(dev),
+        offsets=offsets,
+        seg=torch.from_numpy(seg).to(dev),
+        anchor=torch.from_numpy(anchor[seg]).to(dev),
+        front_rows=torch.from_numpy(front).to(dev),
+        front_offsets=front_offsets,
+        front_seg=torch.from_numpy(np.repeat(np.arange(b, dtype=np.int64), n_front)).to(dev),
+        graph_np=graph_np,
+        graph=None if graph_np is None else torch.from_numpy(graph_np).to(dev).long(),
+    )
+
+
+def segment_argmax(values: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Per segment ``offsets[b] .. offsets[b+1]`` of ``values``, the local index of its max (first on ties);
+    -1 for an empty segment."""
+    out = np.full(len(offsets) - 1, -1, dtype=np.int64)
+    for i in range(len(offsets) - 1):
+        lo, hi = offsets[i], offsets[i + 1]
+        if hi > lo:
+            out[i] = int(np.argmax(values[lo:hi]))
+    return out

@@ -1,8 +1,11 @@
-"""Dense k-nearest-neighbour graphs on padded, masked point batches (pairwise distances + ``topk``)."""
+"""k-nearest-neighbour graphs: dense ``cdist`` + ``topk`` on padded batches (DGCNN's dynamic, feature-space
+graph) and the per-cloud spatial graph (``cKDTree``) shared by all layers of the default net."""
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+from scipy.spatial import cKDTree
 
 
 def knn(features: torch.Tensor, valid: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -48,3 +51,25 @@ def gather_neighbours(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     offset = (torch.arange(b, device=x.device) * n).view(b, 1, 1)
     flat = (idx + offset).reshape(-1)
     return x.reshape(b * n, c).index_select(0, flat).view(b, m, k, c)
+
+
+def spatial_knn(xy: np.ndarray, k: int) -> np.ndarray:
+    """The shared spatial graph of one cloud: ``k`` nearest neighbours in (x, y), self included.
+
+    ``xy [n, 2]`` -> ``int32 [n, k]`` row indices (scipy ``cKDTree``, ~1 ms at n = 600 vs ~4.4 ms for
+    ``cdist`` + ``topk``). A cloud of fewer than ``k`` points fills the missing slots with the point itself
+    (harmless under a max). The result depends only on ``xy``, so the graph computed when a state is
+    observed (acting) is the one stored in the replay buffer and used by every update of it; neighbours
+    tied at the k-th distance are resolved by the tree, deterministically.
+    """
+    n = int(xy.shape[0])
+    out = np.empty((n, k), dtype=np.int32)
+    if n == 0:
+        return out
+    kk = min(k, n)
+    _, idx = cKDTree(np.asarray(xy, dtype=np.float64)).query(xy, k=kk)
+    idx = np.asarray(idx).reshape(n, kk)
+    out[:, :kk] = idx
+    if kk < k:
+        out[:, kk:] = np.arange(n, dtype=np.int32)[:, None]
+    return out

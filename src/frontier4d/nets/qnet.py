@@ -21,16 +21,25 @@ d by ``NetConfig.coord_scale_m``. The result is translation invariant (the start
 matters), neighbour offsets ``x_j - x_i`` keep their metric scale (local geometry looks the same on a
 10 m and a 100 m map), and only absolute distances grow with the map, linearly.
 
-Padding: padding rows never enter a neighbourhood (their distance is +inf), the global max-pool or the
-output (their Q is ``-inf``); a cloud alone and the same cloud padded inside a batch give equal Q-values.
+Batches are *packed* (:func:`frontier4d.nets.pack`): clouds concatenated row-wise with no padding, the
+neighbour max and the global max-pool done per cloud by the numba kernels of :mod:`frontier4d.nets.kernels`
+(exact, with a sparse backward pass; torch fallback off the CPU). The shared spatial graph comes with the
+batch (computed once per state by :func:`frontier4d.nets.knn.spatial_knn` and stored in the replay
+buffer), so an update never runs a kNN for the default net. The padded interface
+:meth:`FrontierQNet.forward` packs its input and scatters the Q-values back: padding rows never enter a
+neighbourhood, the max-pool or the output (their Q is ``-inf``), and a cloud alone and the same cloud
+inside any batch give equal Q-values.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
+from frontier4d.nets.cloud import PackedBatch, pack
 from frontier4d.nets.config import NetConfig
+from frontier4d.nets.kernels import gather_max, segment_max
 from frontier4d.nets.knn import gather_neighbours, knn
 
 _NEG = float("-inf")
@@ -38,9 +47,9 @@ _NEG = float("-inf")
 
 def masked_max(x: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Tensor:
     """Max of ``x`` over ``dim`` where ``mask`` is True (mask broadcast on the trailing feature dim);
-    0 where nothing is valid (never -inf or NaN)."""
+    0 where nothing is valid (never -inf or NaN). A padded reference for the packed kernels."""
     filled = x.masked_fill(~mask.unsqueeze(-1), _NEG)
-    out = filled.amax(dim=dim)          # amax: ~10x faster than max(), which also returns indices
+    out = filled.amax(dim=dim)
     return torch.where(torch.isfinite(out), out, torch.zeros_like(out))
 
 
@@ -51,15 +60,17 @@ class EdgeConv(nn.Module):
 
     With one linear layer and a monotonic activation the max commutes with the activation, so with
     ``W = [W1 | W2]``: ``x'_i = LeakyReLU((W1 - W2) x_i + c + max_j W2 x_j)`` ("max identity"): every
-    point is projected once and only projected neighbours are gathered. Both forms share the same
-    parameters; ``forward(..., max_identity=False)`` is the naive gather + concat reference.
+    point is projected once and only projected neighbours are max-gathered (a fused numba kernel).
+    Both forms share the same parameters; ``forward(..., max_identity=False)`` is the naive
+    gather + concat reference.
 
     Args:
         in_dim: ``D_in``; out_dim: ``D_out``; negative_slope: LeakyReLU slope.
 
     Shapes:
-        x ``[B, N, D_in]``, idx / nbr_valid ``[B, N, k]`` (from :func:`frontier4d.nets.knn.knn`) ->
-        ``[B, N, D_out]``.
+        x ``[M, D_in]`` packed rows, graph ``[M, k]`` global neighbour rows (numpy int32 + long tensor)
+        -> ``[M, D_out]``; or padded x ``[B, N, D_in]`` with ``idx`` / ``nbr_valid [B, N, k]`` from
+        :func:`frontier4d.nets.knn.knn` -> ``[B, N, D_out]``.
     """
 
     def __init__(self, in_dim: int, out_dim: int, negative_slope: float = 0.2) -> None:
@@ -68,24 +79,41 @@ class EdgeConv(nn.Module):
         self.lin = nn.Linear(2 * in_dim, out_dim)
         self.negative_slope = negative_slope
 
-    def forward(self, x: torch.Tensor, idx: torch.Tensor, nbr_valid: torch.Tensor,
-                max_identity: bool = True) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, graph_np, graph_t: torch.Tensor,
+                max_identity: bool = True, use_numba: bool = True) -> torch.Tensor:
+        if x.dim() == 3:
+            return self._forward_padded(x, graph_np, graph_t, max_identity, use_numba)
         act = nn.functional.leaky_relu
         if max_identity:
             w1 = self.lin.weight[:, : self.in_dim]
             w2 = self.lin.weight[:, self.in_dim:]
             proj = x @ w2.T                                           # W2 x_j for every point
-            centre = x @ (w1 - w2).T + self.lin.bias                  # (W1 - W2) x_i + c
-            nbr = gather_neighbours(proj, idx)                        # [B, N, k, D_out]
-            return act(centre + nbr.amax(dim=2), self.negative_slope)
+            centre = torch.addmm(self.lin.bias, x, (w1 - w2).T)      # (W1 - W2) x_i + c
+            return act(centre + gather_max(proj, graph_np, graph_t, use_numba), self.negative_slope)
+        m, k = graph_t.shape
+        xj = x.index_select(0, graph_t.reshape(-1)).view(m, k, self.in_dim)   # [M, k, D_in]
+        xi = x.unsqueeze(1).expand_as(xj)
+        edge = act(self.lin(torch.cat([xi, xj - xi], dim=-1)), self.negative_slope)
+        return edge.amax(dim=1)
+
+    def _forward_padded(self, x: torch.Tensor, idx: torch.Tensor, nbr_valid: torch.Tensor,
+                        max_identity: bool, use_numba: bool) -> torch.Tensor:
+        """Padded form ``x [B, N, D_in]``, ``idx`` / ``nbr_valid [B, N, k]`` from :func:`knn` (the padded
+        nets, e.g. :mod:`frontier4d.nets.weightnet`): flattened to rows and run through the same kernel."""
+        b, n, _ = x.shape
+        flat = (idx + (torch.arange(b, device=x.device) * n).view(b, 1, 1)).reshape(b * n, -1)
+        if max_identity:
+            out = self.forward(x.reshape(b * n, -1), flat.to(torch.int32).cpu().numpy(), flat,
+                               max_identity=True, use_numba=use_numba)
+            return out.view(b, n, -1)
         xj = gather_neighbours(x, idx)                                # [B, N, k, D_in]
         xi = x.unsqueeze(2).expand_as(xj)
-        edge = act(self.lin(torch.cat([xi, xj - xi], dim=-1)), self.negative_slope)
-        return masked_max(edge, nbr_valid, dim=2)     # reference form: explicit mask
+        edge = nn.functional.leaky_relu(self.lin(torch.cat([xi, xj - xi], dim=-1)), self.negative_slope)
+        return masked_max(edge, nbr_valid, dim=2)
 
 
 def normalise_points(points: torch.Tensor, valid: torch.Tensor, scale_m: float) -> torch.Tensor:
-    """(x, y, b, d) -> ((x - x_a) / s, (y - y_a) / s, b, d / s) with ``a`` = the valid point of least d."""
+    """Padded: (x, y, b, d) -> ((x - x_a) / s, (y - y_a) / s, b, d / s), ``a``: valid point of least d."""
     d = points[..., 3].masked_fill(~valid, float("inf"))
     anchor_idx = d.argmin(dim=1)                                      # [B]
     anchor = points[torch.arange(points.shape[0], device=points.device), anchor_idx, :2]
@@ -94,18 +122,49 @@ def normalise_points(points: torch.Tensor, valid: torch.Tensor, scale_m: float) 
     return out * valid.unsqueeze(-1).to(out.dtype)
 
 
+def normalise_packed(batch: PackedBatch, scale_m: float) -> torch.Tensor:
+    """Packed form of :func:`normalise_points` (anchor = ``batch.anchor`` of each row's cloud)."""
+    p = batch.points
+    anchor_xy = p[:, :2].index_select(0, batch.anchor)
+    return torch.cat([(p[:, :2] - anchor_xy) / scale_m, p[:, 2:3], p[:, 3:4] / scale_m], dim=1)
+
+
+def _feature_graph(x: torch.Tensor, batch: PackedBatch, k: int) -> tuple[np.ndarray, torch.Tensor]:
+    """DGCNN's dynamic graph: kNN of each row in feature space among its own cloud (padded ``cdist`` +
+    ``topk``), as global packed rows."""
+    b = batch.batch_size
+    lengths = np.diff(batch.offsets)
+    n = max(int(lengths.max()) if b else 0, 1)
+    pos = torch.arange(x.shape[0], device=x.device) - torch.from_numpy(batch.offsets[:-1]).to(
+        x.device).index_select(0, batch.seg)
+    xp = torch.zeros((b, n, x.shape[1]), dtype=x.dtype, device=x.device)
+    xp[batch.seg, pos] = x.detach()
+    valid = torch.zeros((b, n), dtype=torch.bool, device=x.device)
+    valid[batch.seg, pos] = True
+    idx, _ = knn(xp, valid, k)                                        # [B, n, k']
+    glob = idx + torch.from_numpy(batch.offsets[:-1]).to(x.device).view(b, 1, 1)
+    g = glob[batch.seg, pos]                                          # [M, k']
+    return g.cpu().numpy().astype(np.int32), g
+
+
 class FrontierQNet(nn.Module):
     """Q(X_t, f) for every frontier point f of the 4-D cloud (paper Fig. 3).
 
-    Shapes:
-        points ``[B, N, 4]`` float, valid ``[B, N]`` bool, frontier ``[B, N]`` bool (a subset of valid) ->
-        q ``[B, N]``: the Q-value of row i, ``-inf`` where row i is not a frontier point.
-        The device and dtype are those of ``points``.
+    Two interfaces, the same parameters:
+
+    * :meth:`forward_packed` ``(PackedBatch) -> [F]``: the Q-value of every frontier row, cloud by cloud
+      (what the learner and the policy use);
+    * :meth:`forward` ``(points [B, N, 4], valid [B, N], frontier [B, N]) -> q [B, N]``: padded batch,
+      ``-inf`` where row i is not a frontier point.
+
+    ``use_numba`` (attribute, default True) selects the numba max kernels on the CPU; False (or a
+    non-CPU device) runs the torch reference reductions.
     """
 
     def __init__(self, config: NetConfig | None = None) -> None:
         super().__init__()
         self.config = (config or NetConfig()).validate()
+        self.use_numba = True
         cfg = self.config
         dims = [4, *cfg.edge_widths]
         self.edge_convs = nn.ModuleList(
@@ -120,37 +179,69 @@ class FrontierQNet(nn.Module):
         head.append(nn.Linear(width, 1))
         self.head = nn.Sequential(*head)
 
-    def forward(self, points: torch.Tensor, valid: torch.Tensor, frontier: torch.Tensor,
-                max_identity: bool | None = None) -> torch.Tensor:
+    @property
+    def graph_k(self) -> int | None:
+        """k of the shared spatial graph the batches must carry (None for the dynamic-graph net)."""
+        return None if self.config.dynamic_graph else self.config.k
+
+    def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
+        """:func:`frontier4d.nets.pack` with this net's graph and device."""
+        if device is None:
+            device = next(self.parameters()).device
+        return pack(clouds, self.graph_k, device)
+
+    def forward_packed(self, batch: PackedBatch, max_identity: bool | None = None) -> torch.Tensor:
         cfg = self.config
         mi = cfg.max_identity if max_identity is None else max_identity
-        valid = valid.bool()
-        frontier = frontier.bool() & valid
-        x = normalise_points(points, valid, cfg.coord_scale_m)
+        x = normalise_packed(batch, cfg.coord_scale_m)
         if not cfg.dynamic_graph:
-            idx, nbr_valid = knn(points[..., :2], valid, cfg.k)      # one spatial graph for all layers
+            if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
+                raise ValueError(f"FrontierQNet: the batch must carry the k={cfg.k} spatial graph "
+                                 "(pack(..., k=net.graph_k))")
+            g_np, g_t = batch.graph_np, batch.graph
         feats = []
-        vmask = valid.unsqueeze(-1).to(x.dtype)
         for conv in self.edge_convs:
             if cfg.dynamic_graph:
-                idx, nbr_valid = knn(x, valid, cfg.k)                 # DGCNN: graph in feature space
-            x = conv(x, idx, nbr_valid, max_identity=mi) * vmask
+                g_np, g_t = _feature_graph(x, batch, cfg.k)            # DGCNN: graph in feature space
+            x = conv(x, g_np, g_t, max_identity=mi, use_numba=self.use_numba)
             feats.append(x)
-        local = torch.cat(feats, dim=-1)                              # [B, N, sum(widths)]
+        local = torch.cat(feats, dim=-1)                              # [M, sum(widths)]
         g = nn.functional.leaky_relu(self.global_mlp(local), cfg.negative_slope)
-        glob = masked_max(g, valid, dim=1)                            # [B, global_width]
-        # obstacle points are dropped: run the head only up to the last frontier row of the batch
-        n = points.shape[1]
-        rows = torch.arange(n, device=points.device)
-        last = int((frontier * (rows + 1)).max().item()) if n else 0
-        rest = torch.full((points.shape[0], n - last), _NEG, dtype=points.dtype, device=points.device)
-        if last == 0:
-            return rest
-        hin = torch.cat([local[:, :last], glob.unsqueeze(1).expand(-1, last, -1)], dim=-1)
-        qf = self.head(hin).squeeze(-1).masked_fill(~frontier[:, :last], _NEG)
-        return torch.cat([qf, rest], dim=1)
+        glob = segment_max(g, batch.offsets, batch.seg, self.use_numba)   # [B, global_width]
+        # obstacle points are dropped: the head runs on frontier rows only. Its first linear layer on
+        # [local_i, glob] is split: W_l local_i + (W_g glob)[cloud of i], the glob part once per cloud
+        first = self.head[0]
+        nl = local.shape[1]
+        h = torch.addmm(first.bias, local.index_select(0, batch.front_rows), first.weight[:, :nl].T)
+        h = h + (glob @ first.weight[:, nl:].T).index_select(0, batch.front_seg)
+        if len(self.head) == 1:
+            return h.squeeze(-1)
+        return self.head[1:](h).squeeze(-1)
+
+    def forward(self, points: torch.Tensor, valid: torch.Tensor, frontier: torch.Tensor,
+                max_identity: bool | None = None) -> torch.Tensor:
+        valid_np = valid.detach().bool().cpu().numpy()
+        front_np = frontier.detach().bool().cpu().numpy() & valid_np
+        b, n = valid_np.shape
+        bi, ri = np.nonzero(valid_np)                                 # packed row -> (cloud, padded row)
+        rows_per = np.bincount(bi, minlength=b)
+        offs = np.zeros(b + 1, dtype=np.int64)
+        np.cumsum(rows_per, out=offs[1:])
+        sel = points[torch.from_numpy(bi).to(points.device), torch.from_numpy(ri).to(points.device)]
+        sel_np = sel.detach().cpu().numpy()
+        clouds, f_local = [], []
+        for i in range(b):
+            clouds.append((sel_np[offs[i]:offs[i + 1]], 0))
+            f_local.append(np.flatnonzero(front_np[i, ri[offs[i]:offs[i + 1]]]))
+        batch = pack(clouds, self.graph_k, points.device, frontier_rows=f_local)
+        batch.points = sel                                            # keep the autograd link to points
+        qf = self.forward_packed(batch, max_identity)
+        out = torch.full((b, n), _NEG, dtype=qf.dtype, device=qf.device)
+        fr = batch.front_rows.cpu().numpy()
+        out[torch.from_numpy(bi[fr]).to(qf.device), torch.from_numpy(ri[fr]).to(qf.device)] = qf
+        return out
 
 
 def greedy_actions(q: torch.Tensor) -> torch.Tensor:
-    """argmax over frontier rows of ``q`` from :class:`FrontierQNet` ([B, N] -> [B] long)."""
+    """argmax over frontier rows of ``q`` from :meth:`FrontierQNet.forward` ([B, N] -> [B] long)."""
     return q.argmax(dim=1)

@@ -1,0 +1,146 @@
+"""Max-reductions of the Q-network on packed (unpadded) clouds, with exact sparse backward passes.
+
+Two reductions make up most of the network's time (measured, ``frontier4d bench net``):
+
+* the EdgeConv neighbour max ``out[i] = max_{s < k} proj[graph[i, s]]`` (max identity, see
+  :class:`frontier4d.nets.EdgeConv`), and
+* the global max-pool ``glob[b] = max_{i in cloud b} g[i]``.
+
+PyTorch's ``index_select`` + ``amax`` materialises the ``[M, k, D]`` neighbour tensor and its ``amax``
+backward builds an equality mask of that size, counts ties and divides: at batch 32 x 600 points that is
+~170 ms per layer on one CPU thread. The numba kernels here fuse the gather with the max, remember the
+winning source row of each output element (``arg``) and scatter the gradient back to it: ~40x faster,
+forward and backward. Ties send the whole gradient to one winner (the first slot in graph order), which is
+a valid subgradient of the max, as is PyTorch's even split; forward values are identical.
+
+The torch fallback (``index_select`` + ``amax``, ``scatter_reduce``) runs wherever the tensors are not on
+the CPU (CUDA) or when ``use_numba=False``; tests check both give the same values and gradients.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import torch
+
+
+@numba.njit(cache=True)
+def _gather_max_fwd(proj, graph, out, arg):
+    m, k = graph.shape
+    d = proj.shape[1]
+    for i in range(m):
+        j = graph[i, 0]
+        for c in range(d):
+            out[i, c] = proj[j, c]
+            arg[i, c] = j
+        for s in range(1, k):
+            j = graph[i, s]
+            for c in range(d):
+                v = proj[j, c]
+                if v > out[i, c]:
+                    out[i, c] = v
+                    arg[i, c] = j
+
+
+@numba.njit(cache=True)
+def _scatter_rows(grad, arg, out):
+    m, d = grad.shape
+    for i in range(m):
+        for c in range(d):
+            j = arg[i, c]
+            if j >= 0:
+                out[j, c] += grad[i, c]
+
+
+@numba.njit(cache=True)
+def _segment_max_fwd(x, offsets, out, arg):
+    b = offsets.shape[0] - 1
+    d = x.shape[1]
+    for s in range(b):
+        lo, hi = offsets[s], offsets[s + 1]
+        if hi <= lo:
+            for c in range(d):
+                out[s, c] = 0.0
+                arg[s, c] = -1
+            continue
+        for c in range(d):
+            out[s, c] = x[lo, c]
+            arg[s, c] = lo
+        for i in range(lo + 1, hi):
+            for c in range(d):
+                v = x[i, c]
+                if v > out[s, c]:
+                    out[s, c] = v
+                    arg[s, c] = i
+
+
+def _np(t: torch.Tensor) -> np.ndarray:
+    return t.detach().contiguous().numpy()
+
+
+class _GatherMax(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, proj: torch.Tensor, graph_np: np.ndarray) -> torch.Tensor:
+        p = _np(proj)
+        m = graph_np.shape[0]
+        out = np.empty((m, p.shape[1]), dtype=p.dtype)
+        arg = np.empty((m, p.shape[1]), dtype=np.int32)
+        if m:
+            _gather_max_fwd(p, graph_np, out, arg)
+        ctx.arg = arg
+        ctx.n_rows = p.shape[0]
+        return torch.from_numpy(out)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        g = _np(grad)
+        out = np.zeros((ctx.n_rows, g.shape[1]), dtype=g.dtype)
+        _scatter_rows(g, ctx.arg, out)
+        return torch.from_numpy(out), None
+
+
+class _SegmentMax(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, offsets_np: np.ndarray) -> torch.Tensor:
+        xn = _np(x)
+        b = offsets_np.shape[0] - 1
+        out = np.empty((b, xn.shape[1]), dtype=xn.dtype)
+        arg = np.empty((b, xn.shape[1]), dtype=np.int32)
+        _segment_max_fwd(xn, offsets_np, out, arg)
+        ctx.arg = arg
+        ctx.n_rows = xn.shape[0]
+        return torch.from_numpy(out)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        g = _np(grad)
+        out = np.zeros((ctx.n_rows, g.shape[1]), dtype=g.dtype)
+        _scatter_rows(g, ctx.arg, out)
+        return torch.from_numpy(out), None
+
+
+def gather_max(proj: torch.Tensor, graph_np: np.ndarray, graph_t: torch.Tensor,
+               use_numba: bool = True) -> torch.Tensor:
+    """``out[i] = max_s proj[graph[i, s]]``: ``proj [M, D]``, ``graph [M', k]`` rows of proj -> ``[M', D]``.
+
+    ``graph_np`` (int32/int64 numpy) drives the CPU kernel, ``graph_t`` (long tensor on ``proj``'s
+    device) the torch fallback.
+    """
+    if use_numba and proj.device.type == "cpu":
+        return _GatherMax.apply(proj, graph_np)
+    m, k = graph_t.shape
+    return proj.index_select(0, graph_t.reshape(-1)).view(m, k, proj.shape[1]).amax(dim=1)
+
+
+def segment_max(x: torch.Tensor, offsets_np: np.ndarray, seg_t: torch.Tensor,
+                use_numba: bool = True) -> torch.Tensor:
+    """Max of ``x [M, D]`` over each segment ``offsets[b] .. offsets[b+1]`` -> ``[B, D]``; 0 for an empty one.
+
+    ``seg_t`` (long ``[M]``, the segment of each row) is used by the torch fallback only.
+    """
+    if use_numba and x.device.type == "cpu":
+        return _SegmentMax.apply(x, offsets_np)
+    b = offsets_np.shape[0] - 1
+    out = torch.full((b, x.shape[1]), float("-inf"), dtype=x.dtype, device=x.device)
+    out = out.scatter_reduce(0, seg_t.unsqueeze(1).expand(-1, x.shape[1]), x, "amax", include_self=True)
+    return torch.where(torch.isfinite(out), out, torch.zeros_like(out))
