@@ -51,11 +51,12 @@ def test_learned_policies_without_weights_are_skipped_with_a_reason():
     from frontier4d.agents import dgcnn
 
     run, skipped = available_policies_for_results()
-    assert {"greedy", "cost", "random"} <= set(run)
+    assert run[-3:] == ["greedy", "cost", "random"]
+    assert not set(run) & set(skipped)
     if dgcnn.SHIPPED_WEIGHTS.is_file():
-        assert "dgcnn" in run
+        assert run[0] == "dgcnn" or "dgcnn" in run
     else:
-        assert "dgcnn" not in run and "weights" in skipped["dgcnn"]
+        assert "dgcnn" not in run and "shipped" in skipped["dgcnn"]
 
 
 def test_missing_data_folder_is_one_clear_error(tmp_path):

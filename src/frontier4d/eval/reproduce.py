@@ -16,9 +16,10 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
    (:mod:`frontier4d.eval.scalability`) for greedy and, when its weights are shipped, dgcnn.
 
-"Every available policy" = the classic ``greedy``, ``cost`` and ``random``, plus each learned policy whose
-shipped weights exist (``dgcnn``: ``frontier4d/weights/dgcnn.safetensors``); a learned policy without
-shipped weights is skipped and said so (in the log and in ``OUT/reproduce.json``). Each step is resumable
+"Every available policy" = the classic ``greedy``, ``cost`` and ``random``, plus each registered learned
+policy whose shipped weights exist (``dgcnn``, ``weight``, ``cnn``:
+``frontier4d/weights/<name>.safetensors``); a learned policy without shipped weights is skipped and said
+so (in the log and in ``OUT/reproduce.json``). Each step is resumable
 (finished episodes, tours and sizes are skipped), so re-running the command continues an interrupted run.
 ``--quick`` runs the same steps with 2 / 1 / 1 trials and small timing sizes, for checking; its numbers
 are not the results. Map sets are injectable (:class:`MapSets`, ``--maps-override``) for tests.
@@ -121,23 +122,24 @@ def default_map_sets(data: Path | None = None) -> MapSets:
 
 
 def available_policies_for_results() -> tuple[list[str], dict[str, str]]:
-    """(policies to run, {skipped policy: why}): the classic ones plus learned ones with shipped weights."""
-    from frontier4d.agents import available_policies
+    """(policies to run, {skipped policy: why}): every registered policy that can be built without
+    arguments; a learned one whose weights are not shipped raises CheckpointError and is skipped with
+    that message. Learned policies come first, then greedy, cost, random."""
+    from frontier4d.agents import available_policies, make_policy
+    from frontier4d.errors import CheckpointError
 
-    names = available_policies()
-    run = [p for p in CLASSIC_POLICIES if p in names]
+    learned: list[str] = []
     skipped: dict[str, str] = {}
-    if "dgcnn" in names:
-        from frontier4d.agents import dgcnn
-
-        if dgcnn.SHIPPED_WEIGHTS.is_file():
-            run.insert(0, "dgcnn")
-        else:
-            skipped["dgcnn"] = f"no shipped weights ({dgcnn.SHIPPED_WEIGHTS} does not exist)"
-    for p in names:
-        if p not in run and p not in skipped:
-            skipped[p] = "not part of the results protocol"
-    return run, skipped
+    for p in available_policies():
+        if p in CLASSIC_POLICIES:
+            continue
+        try:
+            make_policy(p)
+        except CheckpointError as exc:
+            skipped[p] = str(exc)
+            continue
+        learned.append(p)
+    return learned + [p for p in CLASSIC_POLICIES if p in available_policies()], skipped
 
 
 @dataclass
@@ -224,7 +226,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, map_sets: MapSets | N
             ratio_table(out / name, d)
 
         step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
-    timing_pols = [p for p in pols if p in ("greedy", "dgcnn")] or pols[:1]
+    timing_pols = [p for p in pols if p in ("greedy", "dgcnn")] or pols[:1]  # frontier-cloud policies
     for p in timing_pols:
         step("scalability_timing", lambda p=p: scalability_study(
             plan.timing_sizes, p, out / "scalability_timing", episodes=plan.timing_episodes,
