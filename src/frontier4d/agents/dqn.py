@@ -499,6 +499,10 @@ class TrainState:
     episodes: int = 0
     last_checkpoint_step: int = 0
     metrics_bytes: int = 0
+    demo_steps: int = 0
+    """Teacher demonstration transitions collected (DQfD warm start; not counted in env_steps)."""
+    pretrained: bool = False
+    """True once the pretraining updates are done (a resumed run does not repeat them)."""
 
 
 def _rng_states(learner: DQNLearner) -> dict:
@@ -523,6 +527,8 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
         rng_t["cuda"] = torch.cuda.get_rng_state()
     save_file(rng_t, str(tmp / "torch_rng.safetensors"))
     learner.buffer.save(tmp / "replay.npz")
+    if learner.demos is not None:
+        learner.demos.save(tmp / "demos.npz")
     (tmp / "state.json").write_text(json.dumps(
         {"counters": dataclasses.asdict(state), "updates": learner.updates, "rng": _rng_states(learner)}))
     if final.exists():
@@ -559,6 +565,8 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     if "cuda" in rng_t and torch.cuda.is_available():
         torch.cuda.set_rng_state(rng_t["cuda"])
     learner.buffer = type(learner.buffer).load(ck / "replay.npz")
+    if (ck / "demos.npz").is_file():
+        learner.demos = StateReplay.load(ck / "demos.npz")
     py = meta["rng"]["python"]
     random.setstate((py[0], tuple(py[1]), py[2]))
     learner.rng.bit_generator.state = meta["rng"]["numpy"]
@@ -568,6 +576,85 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
 
 def episode_seed(seed: int, episode: int) -> int:
     return (seed * 1_000_003 + episode) % (2**63)
+
+
+def shaped_reward(reward: float, prev_info: dict, info: dict, cfg: DQNConfig) -> float:
+    """The reward the learner stores (the environment's reward is logged unchanged).
+
+    ``env_reward_weight * r_env - path_reward_per_m * (metres travelled during the decision)
+    + explored_reward * (explored-ratio gain during the decision)``, the differences taken between the
+    ``info`` dicts before and after the step. With the defaults (1, 0, 0) it is the paper's Eq. 4-5
+    reward. Why a path term: the evaluation metric is the path length until 95 % is explored, and the
+    episode terminates there, so with ``env_reward_weight=0`` the undiscounted return is
+    ``explored_reward * (0.95 - start ratio) - path_reward_per_m * (path to 95 %)``: a constant minus
+    the metric. The explored term is ``Phi(s') - Phi(s)`` with ``Phi = explored_reward * ratio``, a
+    potential-based shaping (exact for gamma = 1) that gives dense credit without moving the optimum.
+    """
+    if cfg.env_reward_weight == 1.0 and cfg.path_reward_per_m == 0.0 and cfg.explored_reward == 0.0:
+        return float(reward)
+    out = cfg.env_reward_weight * float(reward)
+    if cfg.path_reward_per_m:
+        out -= cfg.path_reward_per_m * (float(info.get("path_length_m") or 0.0)
+                                        - float(prev_info.get("path_length_m") or 0.0))
+    if cfg.explored_reward:
+        out += cfg.explored_reward * (float(info.get("explored_ratio") or 0.0)
+                                      - float(prev_info.get("explored_ratio") or 0.0))
+    return out
+
+
+def collect_demonstrations(learner: DQNLearner, env: Any, config: DQNConfig, seed: int, state: TrainState,
+                           log: Callable[[dict], None]) -> None:
+    """Fill ``learner.demos`` with ``config.pretrain_demos`` transitions of the greedy nearest-frontier
+    teacher (``learner.teacher``), n-step and reward-shaped like the online transitions. Demonstration
+    episodes use their own seeds (``episode_seed(seed, -1 - i)``), never an online episode's."""
+    if learner.demos is None:
+        learner.demos = learner.build_demo_buffer(config.pretrain_demos)
+    nstep = NStepAccumulator(config.n_step, config.gamma)
+    ep = 0
+    while state.demo_steps < config.pretrain_demos:
+        obs, info = env.reset(seed=episode_seed(seed, -1 - ep))
+        cloud = learner.encode(obs)
+        n, ret, t0 = 0, 0.0, time.perf_counter()
+        while learner.n_actions(cloud) > 0:
+            a = learner.teacher(cloud)
+            prev = info
+            obs, reward, term, trunc, info = env.step(learner.env_action(cloud, a))
+            next_cloud = learner.encode(obs)
+            state.demo_steps += 1
+            n += 1
+            ret += float(reward)
+            r = shaped_reward(reward, prev, info, config)
+            over = (term or trunc or learner.n_actions(next_cloud) == 0
+                    or state.demo_steps >= config.pretrain_demos)
+            for c, act_i, g, nc, te, disc in nstep.push(cloud, a, r, next_cloud, bool(term), over):
+                learner.store(c, act_i, g, nc, te, disc, demo=True)
+            if over:
+                break
+            cloud = next_cloud
+        log({"kind": "demo_episode", "episode": ep, "demo_steps": state.demo_steps, "decisions": n,
+             "return": ret, "steps_per_s": n / max(time.perf_counter() - t0, 1e-9),
+             **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m")}})
+        ep += 1
+
+
+def pretrain(learner: DQNLearner, config: DQNConfig, log: Callable[[dict], None]) -> None:
+    """DQfD pretraining: ``pretrain_updates`` batched updates on demonstrations only, loss =
+    TD (Eq. 7-8) + ``margin_weight * J_E``; the target net follows every ``pretrain_target_every``."""
+    t0 = time.perf_counter()
+    losses, margins = [], []
+    for u in range(config.pretrain_updates):
+        loss, _ = learner.update_once(config.batch_size, demos_only=True)
+        losses.append(loss)
+        if learner.last_margin_loss is not None:
+            margins.append(learner.last_margin_loss)
+        if (u + 1) % config.pretrain_target_every == 0:
+            learner.sync_target()
+        if (u + 1) % config.log_every == 0 or u + 1 == config.pretrain_updates:
+            log({"kind": "pretrain", "update": u + 1, "loss": float(np.mean(losses)),
+                 "margin_loss": float(np.mean(margins)) if margins else None,
+                 "updates_per_s": (u + 1) / max(time.perf_counter() - t0, 1e-9)})
+            losses, margins = [], []
+    learner.sync_target()
 
 
 def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: NetConfig,
@@ -638,11 +725,26 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
         metrics_path.unlink()
 
     env = env_factory()
+    if config.pretrain_demos > 0 and not state.pretrained:
+        # DQfD warm start (its records go to pretrain.jsonl; metrics.jsonl stays online-only)
+        with open(run / "pretrain.jsonl", "w") as pfile:
+            def plog(rec: dict) -> None:
+                pfile.write(json.dumps(rec) + "\n")
+                pfile.flush()
+                if progress is not None:
+                    progress(rec)
+
+            collect_demonstrations(learner, env, config, seed, state, plog)
+            pretrain(learner, config, plog)
+        state.pretrained = True
+        state.metrics_bytes = metrics_path.stat().st_size if metrics_path.exists() else 0
+        save_checkpoint(run, learner, state, config.keep_checkpoints)
     nstep = NStepAccumulator(config.n_step, config.gamma)
     t_log, steps_log, updates_log = time.perf_counter(), state.env_steps, learner.updates
     t_upd = 0.0
     losses: list[float] = []
     qs: list[float] = []
+    margins: list[float] = []
     killed = False
     with open(metrics_path, "a") as mfile:
         def log(rec: dict) -> None:
@@ -654,20 +756,22 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
         while state.env_steps < config.total_steps and not killed:
             obs, info = env.reset(seed=episode_seed(seed, state.episodes))
             cloud = learner.encode(obs)
-            ep_return, ep_len, term, trunc = 0.0, 0, False, False
+            ep_return, ep_learn, ep_len, term, trunc = 0.0, 0.0, 0, False, False
             while learner.n_actions(cloud) > 0:
                 warm = state.env_steps < config.learning_starts
                 eps = 1.0 if warm else linear_epsilon(state.env_steps, config)
                 a = learner.act(cloud, eps, config.prefill_teacher_prob if warm else 0.0)
+                prev_info = info
                 obs, reward, term, trunc, info = env.step(learner.env_action(cloud, a))
                 next_cloud = learner.encode(obs)
                 state.env_steps += 1
                 ep_return += float(reward)
+                r_learn = shaped_reward(reward, prev_info, info, config)
+                ep_learn += r_learn
                 ep_len += 1
                 over = (term or trunc or learner.n_actions(next_cloud) == 0
                         or state.env_steps >= config.total_steps)
-                for c, act_i, g, nc, te, disc in nstep.push(cloud, a, float(reward), next_cloud, bool(term),
-                                                             over):
+                for c, act_i, g, nc, te, disc in nstep.push(cloud, a, r_learn, next_cloud, bool(term), over):
                     learner.store(c, act_i, g, nc, te, disc)
                 if state.env_steps >= config.learning_starts and len(learner.buffer) > 0:
                     t0 = time.perf_counter()
@@ -675,6 +779,8 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
                     t_upd += time.perf_counter() - t0
                     losses.append(loss)
                     qs.append(mq)
+                    if learner.last_margin_loss is not None:
+                        margins.append(learner.last_margin_loss)
                 if state.env_steps % config.target_update_steps == 0:
                     learner.sync_target()
                 if state.env_steps % config.log_every == 0:
@@ -683,12 +789,13 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
                     log({"kind": "train", "step": state.env_steps, "updates": learner.updates,
                          "loss": float(np.mean(losses)) if losses else None,
                          "mean_q": float(np.mean(qs)) if qs else None,
+                         "margin_loss": float(np.mean(margins)) if margins else None,
                          "epsilon": eps, "buffer": len(learner.buffer),
                          "mean_points": learner.buffer.mean_points(),
                          "env_steps_per_s": (state.env_steps - steps_log) / dt,
                          "updates_per_s": ((learner.updates - updates_log) / t_upd) if t_upd else None})
                     t_log, steps_log, updates_log, t_upd = now, state.env_steps, learner.updates, 0.0
-                    losses, qs = [], []
+                    losses, qs, margins = [], [], []
                 if stop_at_step is not None and state.env_steps >= stop_at_step:
                     killed = True
                     break
@@ -698,7 +805,8 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
             if killed:
                 break
             log({"kind": "episode", "step": state.env_steps, "episode": state.episodes,
-                 "return": ep_return, "decisions": ep_len, "terminated": bool(term), "truncated": bool(trunc),
+                 "return": ep_return, "learner_return": ep_learn, "decisions": ep_len,
+                 "terminated": bool(term), "truncated": bool(trunc),
                  **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m", "collisions")}})
             state.episodes += 1
             done = state.env_steps >= config.total_steps

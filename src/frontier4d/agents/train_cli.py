@@ -112,6 +112,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="override a DQNConfig field, e.g. --set n_step=3 (JSON values)")
+    p.add_argument("--pretrain-demos", type=int, default=None, metavar="N",
+                   help="DQfD warm start: collect N greedy-teacher transitions first "
+                        "(DQNConfig.pretrain_demos)")
+    p.add_argument("--pretrain-updates", type=int, default=None, metavar="M",
+                   help="DQfD warm start: M TD + margin-loss updates on the demonstrations before online "
+                        "learning (DQNConfig.pretrain_updates)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_run)
 
@@ -164,6 +170,12 @@ def _run(args: argparse.Namespace) -> int:
         if args.total_steps < 1:
             raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
         dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
+    pre = {k: v for k, v in (("pretrain_demos", args.pretrain_demos),
+                             ("pretrain_updates", args.pretrain_updates)) if v is not None}
+    if pre:
+        if args.resume:
+            raise ConfigError("--pretrain-demos / --pretrain-updates cannot change a resumed run")
+        dqn_cfg = dataclasses.replace(dqn_cfg, **pre).validate()
 
     def progress(rec: dict) -> None:
         if args.quiet:
@@ -172,6 +184,19 @@ def _run(args: argparse.Namespace) -> int:
             print(f"[episode {rec['episode']}] step {rec['step']} return {rec['return']:.2f} "
                   f"explored {rec.get('explored_ratio') or 0:.2f} path {rec.get('path_length_m') or 0:.1f} m",
                   flush=True)
+        elif rec["kind"] == "train":
+            ups = rec.get("updates_per_s")
+            print(f"[train] step {rec['step']} env steps/s {rec['env_steps_per_s']:.2f} updates/s "
+                  f"{ups if ups is None else round(ups, 2)} loss {rec.get('loss')} "
+                  f"points {rec['mean_points']:.0f}",
+                  flush=True)
+        elif rec["kind"] == "demo_episode":
+            print(f"[demo {rec['episode']}] {rec['demo_steps']} transitions, "
+                  f"path {rec.get('path_length_m') or 0:.1f} m",
+                  flush=True)
+        elif rec["kind"] == "pretrain":
+            print(f"[pretrain] update {rec['update']} loss {rec['loss']:.4f} margin {rec['margin_loss']} "
+                  f"updates/s {rec['updates_per_s']:.2f}", flush=True)
 
     res = train(env_factory, out, net_config=net_cfg, config=dqn_cfg, seed=args.seed,
                 device=args.device, resume=args.resume, progress=progress,
