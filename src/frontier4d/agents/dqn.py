@@ -11,8 +11,14 @@ Implementation details (paper -> code):
 4. Epsilon annealed linearly from ``epsilon_start`` to ``epsilon_end`` over 15,000 steps (Table 1);
    learning starts at 3,000 steps (Table 1); replay buffer 50,000 (Table 1).
 5. Updates: ``paper_updates=True`` does what the paper did ("updated 32 times with a batch size equal to
-   1" per step). The default samples the same 32 transitions per step as *one* padded minibatch (each
-   batch padded to its own largest cloud, with masks), ~10-20x more transitions per second.
+   1" per step). The default samples the same 32 transitions per step as *one* minibatch. Both run the
+   same code: clouds are *packed* (concatenated, no padding), each state's spatial kNN graph was computed
+   once when it was observed and is stored in the replay buffer (:class:`StateReplay`, every state stored
+   once), and the neighbour max / global max-pool are fused numba kernels with a sparse backward pass
+   (:mod:`frontier4d.nets.kernels`). ``frontier4d bench net``, one CPU thread, ~540-point states: a batch-32
+   update ~130-160 ms (~200-240 transitions/s), a batch-1 update ~7.5-8 ms (~125-135 transitions/s):
+   batching gains only ~1.6-1.8x on a CPU because the cost is per point, not per call (the previous
+   padded implementation: 22 vs 31 transitions/s).
 6. Sample efficiency (options): ``n_step`` returns (default 1 = the paper; n > 1 propagates the sparse
    frontier reward faster but is biased off-policy), and a teacher warm start: while the buffer fills
    (the first ``learning_starts`` steps, whose actions the paper takes uniformly at random) each action
@@ -21,6 +27,24 @@ Implementation details (paper -> code):
    decisions are the most expensive data in the run, and a half-teacher, half-random buffer shows the
    learner long, productive exploration trajectories as well as the bad actions it must learn to avoid.
    Set it to 0 for the paper's pure random warm-up.
+7. Imitation warm start (DQfD, Hester et al. 2018, https://arxiv.org/abs/1704.03732), off by default:
+   ``pretrain_demos`` greedy-teacher transitions are collected first (own episode seeds, same n-step
+   returns and reward) into a demonstration buffer kept for the whole run; ``pretrain_updates`` updates
+   on demonstrations only minimise TD + ``margin_weight * J_E`` with the large-margin loss
+   ``J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)``, ``l = margin`` (0.8) for ``a != a_E``
+   (:func:`margin_loss`). Online batches are then drawn uniformly from replay and demonstrations together
+   and J_E keeps acting on the demonstration rows. Measured on 4 HouseExpo train maps (default net,
+   lr 1e-3, batch 32): J_E stays ~0.8 for the first ~400 updates, then falls (0.32 after 400 on 220
+   demos; 81 % argmax agreement with the teacher on held-out demo states, chance 3 %): use >= 2,000
+   pretraining updates. Records go to ``pretrain.jsonl``; a checkpoint is written right after.
+8. Reward (:func:`shaped_reward`): the environment's Eq. 4-5 reward is 0.1 per m^2 of new area + 1 per
+   drop in the number of frontier groups - 0.02 per primitive command (0.3 m forward, 15 degree turns),
+   i.e. about -0.067 per metre driven. The area total of an episode is fixed by the map, so its return is
+   roughly const + frontier drops - 0.067 * path_m - 0.02 * turns: a path-length proxy, but discounted
+   per decision (gamma^100 = 0.37), so it favours early area over the path to 95 %. The learner-side
+   options ``env_reward_weight`` / ``path_reward_per_m`` / ``explored_reward`` replace it, e.g. by
+   ``-0.1 * metres + 10 * explored-ratio gain``, whose undiscounted return is a constant minus 0.1 x the
+   evaluation metric (path length to 95 %). The environment's own reward is still what is logged.
 
 Other networks / action sets (the ``weight`` and ``cnn`` baselines) reuse this loop and its checkpoints
 by subclassing :class:`DQNLearner` and passing ``learner_cls`` to :func:`train`: the learner owns how

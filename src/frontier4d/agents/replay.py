@@ -4,7 +4,9 @@ is saved in a replay buffer").
 Each transition stores only the valid rows of the state and of the next state (``[n, 4]`` float32 or
 float16) plus their frontier counts, never the padded ``N_max`` arrays. ``discount`` is ``gamma**n`` of
 the n-step return the reward sums (``gamma`` for one-step transitions). A sampled batch is padded to its
-own largest cloud by :func:`frontier4d.nets.collate`.
+own largest cloud by :func:`frontier4d.nets.collate`. :class:`ReplayBuffer` is the simple buffer of the
+padded nets (weight / cnn learners); :class:`StateReplay` is the dgcnn learner's: every state stored once,
+with its stored spatial kNN graph, sampled for packed batches (:func:`frontier4d.nets.pack`).
 """
 
 from __future__ import annotations
@@ -283,6 +285,7 @@ class StateReplay:
         graphs = [self._states[s][2] for s in sids]
         has_g = np.array([g is not None for g in graphs], dtype=bool)
         n = self.size
+        gdtype = np.int16 if all(len(p) < 2**15 for p in pts) else np.int32
         remap = np.vectorize(lambda s: where[int(s)], otypes=[np.int64])
         np.savez(
             path,
@@ -293,7 +296,7 @@ class StateReplay:
             lengths=np.array([len(p) for p in pts], dtype=np.int64),
             n_frontier=np.array([self._states[s][1] for s in sids], dtype=np.int64),
             has_graph=has_g,
-            graphs=(np.concatenate([g.astype(np.int32) for g in graphs if g is not None])
+            graphs=(np.concatenate([g.astype(gdtype) for g in graphs if g is not None])
                     if has_g.any() else np.zeros((0, 1), np.int32)),
             obs_state=remap(self._obs_sid[:n]) if n else np.zeros(0, np.int64),
             next_state=remap(self._next_sid_of[:n]) if n else np.zeros(0, np.int64),

@@ -8,7 +8,8 @@ Default maps: the HouseExpo *train-split* maps in ``data_dir()/houseexpo`` (the 
 JSONs of ``index.csv``), else the generated floor plans ``generated:0`` .. ``generated:15``. Maps of the
 official HouseExpo test split are refused. ``--config paper`` is the faithful setup (paper net, 32
 batch-1 updates per step, random warm-up); ``--config default`` the fast one (narrow net, one spatial
-graph, 0.25 m voxels, batched updates, half-teacher warm-up).
+graph, 0.25 m voxels, batched updates, half-teacher warm-up). ``--pretrain-demos N --pretrain-updates M``
+adds the DQfD imitation warm start of :mod:`frontier4d.agents.dqn` (greedy teacher, large-margin loss).
 """
 
 from __future__ import annotations
