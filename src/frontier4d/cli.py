@@ -16,10 +16,16 @@ import sys
 from frontier4d import __version__
 from frontier4d.errors import Frontier4DError
 
-_COMMAND_MODULES: tuple[str, ...] = ("frontier4d.bench.cli", "frontier4d.maps.cli", "frontier4d.eval.cli",
-                                     "frontier4d.agents.train_cli", "frontier4d.demo",
-                                     "frontier4d.eval.oracle", "frontier4d.eval.scalability",
-                                     "frontier4d.eval.reproduce")
+_COMMAND_MODULES: tuple[str, ...] = (
+    "frontier4d.bench.cli",
+    "frontier4d.maps.cli",
+    "frontier4d.eval.cli",
+    "frontier4d.agents.train_cli",
+    "frontier4d.demo",
+    "frontier4d.eval.oracle",
+    "frontier4d.eval.scalability",
+    "frontier4d.eval.reproduce",
+)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -49,8 +49,16 @@ class SimConfig:
         return math.radians(self.angular_step_deg)
 
     def validate(self) -> SimConfig:
-        _positive(self, "meter2pixel", "robot_radius_m", "linear_step_m", "angular_step_deg",
-                  "laser_range_m", "laser_fov_deg", "laser_resolution_deg")
+        _positive(
+            self,
+            "meter2pixel",
+            "robot_radius_m",
+            "linear_step_m",
+            "angular_step_deg",
+            "laser_range_m",
+            "laser_fov_deg",
+            "laser_resolution_deg",
+        )
         if self.laser_noise_sigma_m < 0:
             raise ConfigError(f"laser_noise_sigma_m must be >= 0, got {self.laser_noise_sigma_m}")
         if self.laser_fov_deg > 360:

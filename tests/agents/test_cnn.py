@@ -32,7 +32,7 @@ from frontier4d.maps import OccupancyMap
 from frontier4d.nets.cnn import CNNConfig, LocalCNN
 
 SMALL = CNNConfig(crop_px=40, channels=(4, 8, 8), hidden=16)
-LOCAL = LocalEnvConfig(crop_size_m=2.5, max_steps=12)          # 40 px crops, 12-command episodes
+LOCAL = LocalEnvConfig(crop_size_m=2.5, max_steps=12)  # 40 px crops, 12-command episodes
 
 
 def two_rooms() -> OccupancyMap:
@@ -82,17 +82,20 @@ def test_crop_replay_roundtrip(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     buf = CropReplayBuffer(4, 6)
     crops = rng.integers(0, 3, size=(6, 6, 6)).astype(np.uint8)
-    for i in range(5):                                 # wraps around: 5 adds into 4 slots
+    for i in range(5):  # wraps around: 5 adds into 4 slots
         buf.add(crops[i], i % 3, float(i), crops[i + 1], i == 4, 0.9)
     assert len(buf) == 4 and buf.pos == 1
     buf.save(tmp_path / "r.npz")
     back = CropReplayBuffer.load(tmp_path / "r.npz")
     s1 = buf.sample(8, np.random.default_rng(1))
     s2 = back.sample(8, np.random.default_rng(1))
-    for a, b in zip((s1.obs, s1.actions, s1.rewards, s1.next_obs, s1.terminated),
-                    (s2.obs, s2.actions, s2.rewards, s2.next_obs, s2.terminated), strict=True):
+    for a, b in zip(
+        (s1.obs, s1.actions, s1.rewards, s1.next_obs, s1.terminated),
+        (s2.obs, s2.actions, s2.rewards, s2.next_obs, s2.terminated),
+        strict=True,
+    ):
         assert np.array_equal(a, b)
-    for o, r, nx in zip(s1.obs, s1.rewards, s1.next_obs, strict=True):   # transitions stay intact
+    for o, r, nx in zip(s1.obs, s1.rewards, s1.next_obs, strict=True):  # transitions stay intact
         i = int(r)
         assert np.array_equal(o, crops[i]) and np.array_equal(nx, crops[i + 1])
     with pytest.raises(ConfigError, match="6 x 6"):
@@ -104,10 +107,10 @@ def test_crop_replay_roundtrip(tmp_path: Path) -> None:
 def test_wander_teacher() -> None:
     crop = np.full((64, 64), FREE, dtype=np.uint8)
     assert wander_teacher(crop) == 0
-    crop[27, 32] = OCCUPIED                            # 0.3 m ahead of the robot: blocked
+    crop[27, 32] = OCCUPIED  # 0.3 m ahead of the robot: blocked
     assert wander_teacher(crop) == 2
     crop[27, 32] = FREE
-    crop[40, 32] = OCCUPIED                            # behind the robot: no matter
+    crop[40, 32] = OCCUPIED  # behind the robot: no matter
     assert wander_teacher(crop) == 0
 
 
@@ -151,10 +154,17 @@ def make_small_local_env(env_id: str, env_config: EnvConfig) -> LocalExploreEnv:
 
 
 def test_harness_runs_cnn_in_its_env_and_counts_path_only_at_goal(tmp_path: Path) -> None:
-    out = evaluate([two_rooms(), closet()], ["cnn", "greedy"], trials=1, seed=0, out_dir=tmp_path / "ev",
-                   env_config=EnvConfig(sim=SimConfig(laser_noise_sigma_m=0.0), max_points=2048),
-                   policy_kwargs={"cnn": {"checkpoint": str(_weights(tmp_path))}}, progress=False,
-                   backend=Backend(make_named_env=make_small_local_env))
+    out = evaluate(
+        [two_rooms(), closet()],
+        ["cnn", "greedy"],
+        trials=1,
+        seed=0,
+        out_dir=tmp_path / "ev",
+        env_config=EnvConfig(sim=SimConfig(laser_noise_sigma_m=0.0), max_points=2048),
+        policy_kwargs={"cnn": {"checkpoint": str(_weights(tmp_path))}},
+        progress=False,
+        backend=Backend(make_named_env=make_small_local_env),
+    )
     with open(out / "episodes.csv", newline="") as fh:
         rows = {(r["map"], r["policy"]): r for r in csv.DictReader(fh)}
     assert len(rows) == 4 and all(not r["error"] for r in rows.values())
@@ -164,9 +174,9 @@ def test_harness_runs_cnn_in_its_env_and_counts_path_only_at_goal(tmp_path: Path
     assert int(cnn["steps"]) <= 30 and int(cnn["decisions"]) == int(cnn["steps"])
     if cnn["success"] == "1":
         assert cnn["path_length_m"] != "" and cnn["termination"] == "goal"
-    else:                                   # stopped by the command limit: no path length recorded
+    else:  # stopped by the command limit: no path length recorded
         assert cnn["path_length_m"] == "" and cnn["termination"] == "truncated" and int(cnn["steps"]) == 30
-    closet_cnn = rows[("closet", "cnn")]    # 95% seen by the start scan: success at path 0
+    closet_cnn = rows[("closet", "cnn")]  # 95% seen by the start scan: success at path 0
     assert closet_cnn["success"] == "1" and float(closet_cnn["path_length_m"]) == 0.0
     assert rows[("two-rooms", "greedy")]["success"] == "1"
     trace = np.load(out / "traces" / "two-rooms__cnn__0.npz")
@@ -183,13 +193,24 @@ def _losses(run: Path) -> list[float]:
 
 
 def test_training_kill_and_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
-    cfg = DQNConfig(total_steps=60, learning_starts=10, exploration_steps=30, batch_size=4, buffer_size=40,
-                    log_every=3, checkpoint_every=12, target_update_steps=10, n_step=2)
+    cfg = DQNConfig(
+        total_steps=60,
+        learning_starts=10,
+        exploration_steps=30,
+        batch_size=4,
+        buffer_size=40,
+        log_every=3,
+        checkpoint_every=12,
+        target_update_steps=10,
+        n_step=2,
+    )
     full = train(_factory, tmp_path / "full", net_config=SMALL, config=cfg, seed=2, learner_cls=CNNLearner)
     k = tmp_path / "k"
     killed = train(_factory, k, net_config=SMALL, config=cfg, seed=2, learner_cls=CNNLearner, stop_at_step=40)
-    assert killed["killed"] and json.loads((k / "checkpoints" / "latest.json").read_text())["checkpoint"] \
-        == "step_00000036"
+    assert (
+        killed["killed"]
+        and json.loads((k / "checkpoints" / "latest.json").read_text())["checkpoint"] == "step_00000036"
+    )
     res = train(_factory, k, net_config=SMALL, config=cfg, seed=2, learner_cls=CNNLearner, resume=True)
     assert res["env_steps"] == full["env_steps"] == 60 and res["updates"] == full["updates"]
     assert _losses(k) == _losses(tmp_path / "full") and len(_losses(k)) > 5

@@ -27,14 +27,26 @@ from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import CompactCloud, FrontierQNet, NetConfig, collate, compact_from_obs, spatial_knn
 
 TINY = NetConfig(k=8, edge_widths=(16, 16), global_width=32, head_widths=(32,), voxel_size_m=None)
-FAST = DQNConfig(total_steps=300, learning_starts=48, exploration_steps=120, target_update_steps=50,
-                 gamma=0.5, learning_rate=3e-3, batch_size=32, log_every=10, checkpoint_every=10**6,
-                 buffer_size=5000)
+FAST = DQNConfig(
+    total_steps=300,
+    learning_starts=48,
+    exploration_steps=120,
+    target_update_steps=50,
+    gamma=0.5,
+    learning_rate=3e-3,
+    batch_size=32,
+    log_every=10,
+    checkpoint_every=10**6,
+    buffer_size=5000,
+)
 
 
 def _losses(run: Path) -> list[float]:
-    return [json.loads(line)["loss"] for line in (run / "metrics.jsonl").read_text().splitlines()
-            if json.loads(line)["kind"] == "train" and json.loads(line)["loss"] is not None]
+    return [
+        json.loads(line)["loss"]
+        for line in (run / "metrics.jsonl").read_text().splitlines()
+        if json.loads(line)["kind"] == "train" and json.loads(line)["loss"] is not None
+    ]
 
 
 def test_identity_task_is_learned(tmp_path: Path) -> None:
@@ -60,8 +72,16 @@ def test_identity_task_is_learned(tmp_path: Path) -> None:
 
 
 def test_same_seed_same_losses(tmp_path: Path) -> None:
-    cfg = DQNConfig(total_steps=60, learning_starts=20, exploration_steps=40, target_update_steps=15,
-                    batch_size=8, log_every=5, checkpoint_every=10**6, buffer_size=100)
+    cfg = DQNConfig(
+        total_steps=60,
+        learning_starts=20,
+        exploration_steps=40,
+        target_update_steps=15,
+        batch_size=8,
+        log_every=5,
+        checkpoint_every=10**6,
+        buffer_size=100,
+    )
     train(MaxXEnv, tmp_path / "a", net_config=TINY, config=cfg, seed=7)
     train(MaxXEnv, tmp_path / "b", net_config=TINY, config=cfg, seed=7)
     train(MaxXEnv, tmp_path / "c", net_config=TINY, config=cfg, seed=8)
@@ -71,18 +91,28 @@ def test_same_seed_same_losses(tmp_path: Path) -> None:
 
 
 def test_kill_and_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
-    cfg = DQNConfig(total_steps=66, learning_starts=12, exploration_steps=30, target_update_steps=20,
-                    batch_size=4, log_every=3, checkpoint_every=15, buffer_size=40, n_step=2)
+    cfg = DQNConfig(
+        total_steps=66,
+        learning_starts=12,
+        exploration_steps=30,
+        target_update_steps=20,
+        batch_size=4,
+        log_every=3,
+        checkpoint_every=15,
+        buffer_size=40,
+        n_step=2,
+    )
     full = train(MaxXEnv, tmp_path / "full", net_config=TINY, config=cfg, seed=3)
     killed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=3, stop_at_step=40)
     assert killed["killed"] and killed["env_steps"] == 40
     assert not (tmp_path / "k" / "dgcnn.safetensors").exists()
     latest = json.loads((tmp_path / "k" / "checkpoints" / "latest.json").read_text())["checkpoint"]
-    assert latest == "step_00000030"           # episode ends (3-step episodes) >= 15 steps apart: 15, 30
+    assert latest == "step_00000030"  # episode ends (3-step episodes) >= 15 steps apart: 15, 30
     seen: list[dict] = []
-    resumed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=3, resume=True,
-                    progress=seen.append)
-    assert seen[0]["step"] == 33               # counters continue from the checkpoint, not from 0
+    resumed = train(
+        MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=3, resume=True, progress=seen.append
+    )
+    assert seen[0]["step"] == 33  # counters continue from the checkpoint, not from 0
     assert resumed["env_steps"] == full["env_steps"] == 66
     assert resumed["episodes"] == full["episodes"] == 22
     assert resumed["updates"] == full["updates"]
@@ -117,14 +147,14 @@ def test_double_dqn_target_by_hand() -> None:
     """G = r + gamma^n * Q_target(X', argmax_f Q_online(X', f)); no bootstrap when terminated."""
     cfg = DQNConfig(loss="mse", buffer_size=10, gamma=0.9)
     lr = DQNLearner(TINY, cfg, seed=0)
-    with torch.no_grad():                      # make the target net differ from the online net
+    with torch.no_grad():  # make the target net differ from the online net
         for p in lr.target.parameters():
             p.add_(0.3 * torch.randn_like(p))
     s = _cloud([[0, 0, 1, 1], [1, 0, 1, 2], [0, 1, 0, 3]], 2)
     s2 = _cloud([[0, 0, 1, 1], [2, 0, 1, 2], [1, 1, 1, 2], [0, 2, 0, 3]], 3)
     lr.store(s, 1, 0.5, s2, False, 0.81)
     lr.store(s, 0, 2.0, s2, True, 0.0)
-    assert lr.buffer.n_states == 2                 # each state stored once
+    assert lr.buffer.n_states == 2  # each state stored once
     batch = lr.buffer.sample(2, np.random.default_rng(0))
     loss, q_sa = lr.td_loss(batch)
     with torch.no_grad():
@@ -142,9 +172,9 @@ def test_double_dqn_target_by_hand() -> None:
 def test_margin_loss_by_hand() -> None:
     """J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E), mean over demonstration rows only."""
     qf = torch.tensor([1.0, 0.5, 0.9, 2.0, -1.0, 0.0], requires_grad=True)
-    offs = np.array([0, 3, 4, 6])                 # clouds of 3, 1 and 2 frontier rows
+    offs = np.array([0, 3, 4, 6])  # clouds of 3, 1 and 2 frontier rows
     seg = torch.tensor([0, 0, 0, 1, 2, 2])
-    actions = np.array([0, 0, 0])                 # expert rows 0, 3, 4
+    actions = np.array([0, 0, 0])  # expert rows 0, 3, 4
     q_sa = qf[torch.tensor([0, 3, 4])]
     demo = np.array([True, True, True])
     je = margin_loss(qf, q_sa, offs, seg, actions, demo, margin=0.8)
@@ -161,13 +191,14 @@ def test_state_replay_shares_states_and_roundtrips(tmp_path: Path) -> None:
     clouds = []
     for i in range(7):
         p = rng.normal(size=(i + 3, 4)).astype(np.float32)
-        clouds.append(CompactCloud(points=p, n_frontier=2, rows=np.arange(len(p)),
-                                   graph=spatial_knn(p[:, :2], 4)))
+        clouds.append(
+            CompactCloud(points=p, n_frontier=2, rows=np.arange(len(p)), graph=spatial_knn(p[:, :2], 4))
+        )
     buf = StateReplay(4, "float16")
-    for i in range(6):                              # a 6-step episode, wraps around the 4-slot ring
+    for i in range(6):  # a 6-step episode, wraps around the 4-slot ring
         buf.add(clouds[i], 1, float(i), clouds[i + 1], i == 5, 0.0 if i == 5 else 0.99)
     assert len(buf) == 4 and buf.pos == 2
-    assert buf.n_states == 5                        # 4 transitions over states 2..6, each stored once
+    assert buf.n_states == 5  # 4 transitions over states 2..6, each stored once
     buf.save(tmp_path / "r.npz")
     back = StateReplay.load(tmp_path / "r.npz")
     a, b = buf.sample(9, np.random.default_rng(1)), back.sample(9, np.random.default_rng(1))
@@ -180,7 +211,7 @@ def test_state_replay_shares_states_and_roundtrips(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a.next_obs[i][2], clouds[6].graph)
     assert back.n_states == 5 and not a.demo.any()
     with pytest.raises(ConfigError):
-        buf.add(clouds[0], 2, 0.0, clouds[1], False, 0.9)        # only 2 frontier rows
+        buf.add(clouds[0], 2, 0.0, clouds[1], False, 0.9)  # only 2 frontier rows
     (tmp_path / "bad.npz").write_bytes(b"not an npz")
     with pytest.raises(CheckpointError):
         StateReplay.load(tmp_path / "bad.npz")
@@ -193,7 +224,7 @@ def test_nstep_returns_by_hand() -> None:
     out = acc.push(c[1], 0, 2.0, c[2], False, False)
     assert len(out) == 1 and out[0][0] is c[0] and out[0][2] == 2.0 and out[0][3] is c[2]
     assert out[0][5] == 0.25 and not out[0][4]
-    out = acc.push(c[2], 0, 4.0, c[3], True, True)          # terminal: flush, no bootstrap
+    out = acc.push(c[2], 0, 4.0, c[3], True, True)  # terminal: flush, no bootstrap
     assert [o[2] for o in out] == [2.0 + 2.0, 4.0]
     assert all(o[4] and o[5] == 0.0 and o[3] is c[3] for o in out)
 
@@ -201,7 +232,7 @@ def test_nstep_returns_by_hand() -> None:
 def test_replay_roundtrip_and_dtype(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     buf = ReplayBuffer(3, "float16")
-    for i in range(5):                                     # wraps around
+    for i in range(5):  # wraps around
         n = i + 2
         buf.add(rng.normal(size=(n, 4)), 1, 0, float(i), rng.normal(size=(n + 1, 4)), 1, i == 4, 0.99)
     assert len(buf) == 3 and buf.pos == 2
@@ -242,7 +273,8 @@ def test_wrong_architecture_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(CheckpointError, match="sidecar"):
         load_policy_weights(tmp_path / "w.safetensors")
     (tmp_path / "x.safetensors").write_bytes(b"garbage")
-    (tmp_path / "x.json").write_text(json.dumps({"format": "frontier4d-dgcnn-v1",
-                                                 "net_config": TINY.to_dict()}))
+    (tmp_path / "x.json").write_text(
+        json.dumps({"format": "frontier4d-dgcnn-v1", "net_config": TINY.to_dict()})
+    )
     with pytest.raises(CheckpointError, match="safetensors"):
         load_policy_weights(tmp_path / "x.safetensors")

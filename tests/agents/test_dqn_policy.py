@@ -50,7 +50,7 @@ def test_policy_acts_argmax_over_frontier_rows_in_obs_indices(tmp_path: Path) ->
     pts[:, :2] = rng.uniform(0, 3, size=(12, 2))
     pts[:, 3] = rng.uniform(0, 5, size=12)
     pts[:5, 2] = 1
-    pts[1, :2] = pts[0, :2] + 0.01            # same 0.5 m voxel as row 0, larger d -> dropped
+    pts[1, :2] = pts[0, :2] + 0.01  # same 0.5 m voxel as row 0, larger d -> dropped
     pts[1, 3] = pts[0, 3] + 1.0
     obs = _obs(pts, 5)
     q = pol.q_values(obs)
@@ -91,14 +91,20 @@ def test_refuses_test_split_maps(data_dir: Path) -> None:
         check_not_test_split(["generated:1", test_png["id"]])
     maps = default_train_maps()
     assert len(maps) == 66
-    check_not_test_split(maps)                 # the default maps are all train split
+    check_not_test_split(maps)  # the default maps are all train split
     assert main(["train", "--out", "/nonexistent/x", "--maps", test_png["id"]]) == 1
 
 
 def test_named_run_configs() -> None:
     net, dqn = run_configs("paper")
     assert net.global_width == 1024 and dqn.paper_updates and dqn.prefill_teacher_prob == 0.0
-    assert (dqn.buffer_size, dqn.target_update_steps, dqn.learning_rate, dqn.gamma, dqn.exploration_steps,
-            dqn.learning_starts) == (50_000, 4_000, 1e-3, 0.99, 15_000, 3_000)
+    assert (
+        dqn.buffer_size,
+        dqn.target_update_steps,
+        dqn.learning_rate,
+        dqn.gamma,
+        dqn.exploration_steps,
+        dqn.learning_starts,
+    ) == (50_000, 4_000, 1e-3, 0.99, 15_000, 3_000)
     net, dqn = run_configs("default")
     assert not dqn.paper_updates and net.voxel_size_m == 0.25

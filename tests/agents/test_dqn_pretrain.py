@@ -24,8 +24,16 @@ def _env() -> ExploreEnv:
 
 
 def test_pretrained_policy_matches_the_teacher_on_held_out_states(tmp_path: Path) -> None:
-    cfg = DQNConfig(total_steps=1, learning_starts=10, pretrain_demos=240, pretrain_updates=150,
-                    batch_size=16, learning_rate=3e-3, log_every=50, buffer_size=100)
+    cfg = DQNConfig(
+        total_steps=1,
+        learning_starts=10,
+        pretrain_demos=240,
+        pretrain_updates=150,
+        batch_size=16,
+        learning_rate=3e-3,
+        log_every=50,
+        buffer_size=100,
+    )
     res = train(_env, tmp_path / "run", net_config=NET, config=cfg, seed=0)
     assert res["env_steps"] == 1
     recs = [json.loads(line) for line in (tmp_path / "run" / "pretrain.jsonl").read_text().splitlines()]
@@ -51,7 +59,7 @@ def test_pretrained_policy_matches_the_teacher_on_held_out_states(tmp_path: Path
             if term or trunc:
                 break
     assert n >= 60
-    assert hits / n > 0.6 and hits / n > 10 * chance / n        # observed: ~0.72 vs chance ~0.024
+    assert hits / n > 0.6 and hits / n > 10 * chance / n  # observed: ~0.72 vs chance ~0.024
     # resuming the finished run does not repeat the pretraining
     train(_env, tmp_path / "run", net_config=NET, config=DQNConfig(total_steps=2), resume=True)
     recs2 = (tmp_path / "run" / "pretrain.jsonl").read_text().splitlines()

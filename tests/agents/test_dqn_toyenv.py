@@ -17,11 +17,13 @@ N_MAX = 32
 class MaxXEnv(gym.Env):
     def __init__(self, horizon: int = 3, n_max: int = N_MAX) -> None:
         self.horizon, self.n_max = horizon, n_max
-        self.observation_space = spaces.Dict({
-            "points": spaces.Box(-np.inf, np.inf, (n_max, 4), np.float32),
-            "frontier_mask": spaces.MultiBinary(n_max),
-            "valid_mask": spaces.MultiBinary(n_max),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "points": spaces.Box(-np.inf, np.inf, (n_max, 4), np.float32),
+                "frontier_mask": spaces.MultiBinary(n_max),
+                "valid_mask": spaces.MultiBinary(n_max),
+            }
+        )
         self.action_space = spaces.Discrete(n_max)
         self._best = 0
 
@@ -48,8 +50,14 @@ class MaxXEnv(gym.Env):
         return self._obs(), self._info()
 
     def _info(self) -> dict:
-        return {"explored_ratio": self._t / self.horizon, "path_length_m": float(self._t), "collisions": 0,
-                "n_frontier_points": self._nf, "n_frontier_groups": 1, "steps": self._t}
+        return {
+            "explored_ratio": self._t / self.horizon,
+            "path_length_m": float(self._t),
+            "collisions": 0,
+            "n_frontier_points": self._nf,
+            "n_frontier_groups": 1,
+            "steps": self._t,
+        }
 
     def step(self, action: int):
         if not 0 <= action < self._nf:

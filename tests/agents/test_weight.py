@@ -25,8 +25,9 @@ from frontier4d.maps import OccupancyMap
 from frontier4d.nets import collate
 from frontier4d.nets.weightnet import WeightNetConfig, WeightQNet
 
-TINY = WeightNetConfig(weights=(0.0, 0.5, 1.0), k=4, edge_widths=(8, 8), global_width=8, head_widths=(8,),
-                       voxel_size_m=0.25)
+TINY = WeightNetConfig(
+    weights=(0.0, 0.5, 1.0), k=4, edge_widths=(8, 8), global_width=8, head_widths=(8,), voxel_size_m=0.25
+)
 
 
 def two_rooms() -> OccupancyMap:
@@ -81,7 +82,7 @@ def test_policy_is_the_cost_method_with_the_argmax_weight(tmp_path: Path) -> Non
     ref = CostPolicy(weight=w)
     ref.reset(env, seed=9)
     assert a == ref.act(obs) and obs["frontier_mask"][a] == 1
-    obs, *_ = env.step(a)                      # the chosen row is a valid frontier action
+    obs, *_ = env.step(a)  # the chosen row is a valid frontier action
     save_net_weights(WeightQNet(TINY), tmp_path / "x.safetensors", "frontier4d-cnn-v1")
     with pytest.raises(CheckpointError, match="format"):
         make_policy("weight", checkpoint=str(tmp_path / "x.safetensors"))
@@ -93,7 +94,7 @@ def test_weight_action_env_equals_the_cost_method() -> None:
     env = small_env()
     obs2, _ = env.reset(seed=3)
     cost = CostPolicy(weight=0.5)
-    cost.reset(env, seed=int(env.np_random.integers(2**31 - 1)))   # the wrapper's k-means seed draw
+    cost.reset(env, seed=int(env.np_random.integers(2**31 - 1)))  # the wrapper's k-means seed draw
     for _ in range(3):
         o1, r1, t1, _, i1 = wenv.step(1)
         o2, r2, t2, _, i2 = env.step(cost.act(obs2))
@@ -111,11 +112,20 @@ def _factory() -> WeightActionEnv:
 
 
 def test_training_pipeline_checkpoints_resumes_and_loads(tmp_path: Path) -> None:
-    cfg = DQNConfig(total_steps=30, learning_starts=4, exploration_steps=6, batch_size=4, buffer_size=50,
-                    log_every=2, checkpoint_every=1, target_update_steps=5)
+    cfg = DQNConfig(
+        total_steps=30,
+        learning_starts=4,
+        exploration_steps=6,
+        batch_size=4,
+        buffer_size=50,
+        log_every=2,
+        checkpoint_every=1,
+        target_update_steps=5,
+    )
     run = tmp_path / "run"
-    killed = train(_factory, run, net_config=TINY, config=cfg, seed=0, learner_cls=WeightLearner,
-                   stop_at_step=18)
+    killed = train(
+        _factory, run, net_config=TINY, config=cfg, seed=0, learner_cls=WeightLearner, stop_at_step=18
+    )
     assert killed["killed"] and (run / "checkpoints" / "latest.json").is_file()
     meta = json.loads((run / "config.json").read_text())
     assert meta["algo"] == "weight" and meta["net_config"]["weights"] == [0.0, 0.5, 1.0]
@@ -129,4 +139,4 @@ def test_training_pipeline_checkpoints_resumes_and_loads(tmp_path: Path) -> None
         pol.reset(env, seed=0)
         assert obs["frontier_mask"][pol.act(obs)] == 1
     with pytest.raises(CheckpointError, match="--algo weight"):
-        train(_factory, run, net_config=TINY, config=cfg, resume=True)   # the dgcnn learner
+        train(_factory, run, net_config=TINY, config=cfg, resume=True)  # the dgcnn learner

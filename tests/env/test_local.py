@@ -54,27 +54,27 @@ def test_registered_and_check_env() -> None:
 
 def test_crop_offsets_exact() -> None:
     fwd, right = crop_offsets(4, 2.0)
-    assert fwd[:, 0].tolist() == [0.75, 0.25, -0.25, -0.75]      # row 0 is farthest ahead
-    assert right[0].tolist() == [-0.75, -0.25, 0.25, 0.75]       # column grows to the theta+90 side
+    assert fwd[:, 0].tolist() == [0.75, 0.25, -0.25, -0.75]  # row 0 is farthest ahead
+    assert right[0].tolist() == [-0.75, -0.25, 0.25, 0.75]  # column grows to the theta+90 side
     assert np.all(fwd == fwd[:, :1]) and np.all(right == right[:1])
 
 
 def test_crop_is_robot_centred_and_aligned() -> None:
     belief = np.full((40, 40), FREE, dtype=np.uint8)
-    belief[20, 25] = OCCUPIED            # 5 cells (+x) from the robot cell (20, 20)
-    belief[26, 20] = UNKNOWN             # 6 cells (+y)
+    belief[20, 25] = OCCUPIED  # 5 cells (+x) from the robot cell (20, 20)
+    belief[26, 20] = UNKNOWN  # 6 cells (+y)
     res = 1.0
     off = crop_offsets(16, 1.0)
     # the robot on a cell corner: pixel (i, j) centre = (8 - i - 0.5 ahead, j + 0.5 - 8 right) lands on a
     # cell centre
-    pose = (20.0, 20.0, 0.0)             # on the corner: pixel centres land on cell centres
+    pose = (20.0, 20.0, 0.0)  # on the corner: pixel centres land on cell centres
     c = local_crop(belief, pose, res, off)
-    assert np.argwhere(c == OCCUPIED).tolist() == [[2, 8]]        # 5.5 m ahead, 0.5 m right: cell (20, 25)
-    assert np.argwhere(c == UNKNOWN).tolist() == [[7, 14]]        # 0.5 m ahead, 6.5 m right: cell (26, 20)
+    assert np.argwhere(c == OCCUPIED).tolist() == [[2, 8]]  # 5.5 m ahead, 0.5 m right: cell (20, 25)
+    assert np.argwhere(c == UNKNOWN).tolist() == [[7, 14]]  # 0.5 m ahead, 6.5 m right: cell (26, 20)
     # facing +y: the occupied cell (+x) is now on the robot's left (theta + 90 = pi points to -x)
     c = local_crop(belief, (20.0, 20.0, math.pi / 2), res, off)
-    assert np.argwhere(c == OCCUPIED).tolist() == [[7, 2]]        # 0.5 m ahead, -5.5 m right
-    assert np.argwhere(c == UNKNOWN).tolist() == [[1, 7]]         # 6.5 m ahead, -0.5 m right
+    assert np.argwhere(c == OCCUPIED).tolist() == [[7, 2]]  # 0.5 m ahead, -5.5 m right
+    assert np.argwhere(c == UNKNOWN).tolist() == [[1, 7]]  # 6.5 m ahead, -0.5 m right
     # outside the grid reads OCCUPIED
     c = local_crop(belief, (1.0, 1.0, 0.0), res, off)
     assert np.all(c[:, :7] == OCCUPIED) and np.all(c[9:, :] == OCCUPIED)
@@ -92,7 +92,7 @@ def test_refused_forward_costs_the_collision_penalty_exactly() -> None:
     # a free forward move is never penalised and pays 1 per m^2 of newly known free space
     env.reset(seed=0, options={"start_pose": (1.0, 1.5, 0.0)})
     before = env.sim.known_free_cells()
-    _, r, *_ , info = env.step(FORWARD)
+    _, r, *_, info = env.step(FORWARD)
     assert not info["collided"] and info["path_length_m"] == pytest.approx(0.3)
     assert r == pytest.approx((env.sim.known_free_cells() - before) / 256.0) and r > 0
 

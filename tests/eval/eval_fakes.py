@@ -40,8 +40,11 @@ def fake_load_map(spec: str, meter2pixel: int) -> OccupancyMap:
 def fake_sample_start(occ_map: OccupancyMap, sim_config, rng: np.random.Generator):
     h, w = occ_map.shape
     r = occ_map.resolution_m
-    return (float(rng.uniform(r, (w - 1) * r)), float(rng.uniform(r, (h - 1) * r)),
-            float(rng.uniform(-math.pi, math.pi)))
+    return (
+        float(rng.uniform(r, (w - 1) * r)),
+        float(rng.uniform(r, (h - 1) * r)),
+        float(rng.uniform(-math.pi, math.pi)),
+    )
 
 
 class FakePolicy:
@@ -90,10 +93,16 @@ class FakeEnv:
 
     def _info(self):
         return {
-            "explored_ratio": self.ratio, "path_length_m": self.path, "decisions": self.n,
-            "steps": self.steps, "collisions": 0, "trajectory": list(self.traj),
-            "decision_points": list(self.decisions), "explored_curve": list(self.curve),
-            "path_at_goal_m": self.at_goal, "map_name": self.map.name,
+            "explored_ratio": self.ratio,
+            "path_length_m": self.path,
+            "decisions": self.n,
+            "steps": self.steps,
+            "collisions": 0,
+            "trajectory": list(self.traj),
+            "decision_points": list(self.decisions),
+            "explored_curve": list(self.curve),
+            "path_at_goal_m": self.at_goal,
+            "map_name": self.map.name,
         }
 
     def step(self, action):
@@ -124,5 +133,10 @@ def fake_make_env(config):
     return FakeEnv(config)
 
 
-BACKEND = Backend(make_env=fake_make_env, load_map=fake_load_map, resolve_specs=fake_resolve,
-                  sample_start=fake_sample_start, make_policy=fake_make_policy)
+BACKEND = Backend(
+    make_env=fake_make_env,
+    load_map=fake_load_map,
+    resolve_specs=fake_resolve,
+    sample_start=fake_sample_start,
+    make_policy=fake_make_policy,
+)

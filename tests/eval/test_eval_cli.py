@@ -26,30 +26,74 @@ def _err(capsys, argv):
     ],
 )
 def test_bad_numbers_are_one_line(tmp_path, capsys, extra, needle):
-    rc, err = _err(capsys, ["evaluate", "--maps", "generated:0", "--policies", "greedy", "--trials", "1",
-                            "--out", str(tmp_path / "o"), "--no-progress", *extra])
+    rc, err = _err(
+        capsys,
+        [
+            "evaluate",
+            "--maps",
+            "generated:0",
+            "--policies",
+            "greedy",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+            "--no-progress",
+            *extra,
+        ],
+    )
     assert rc == 1 and len(err) == 1 and needle in err[0] and err[0].startswith("frontier4d: error:")
     assert not (tmp_path / "o").exists()
 
 
 def test_unknown_policy_is_one_line(tmp_path, capsys):
-    rc, err = _err(capsys, ["evaluate", "--maps", "generated:0", "--policies", "greedy,nope", "--trials", "1",
-                            "--out", str(tmp_path / "o"), "--no-progress"])
+    rc, err = _err(
+        capsys,
+        [
+            "evaluate",
+            "--maps",
+            "generated:0",
+            "--policies",
+            "greedy,nope",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+            "--no-progress",
+        ],
+    )
     assert rc == 1 and len(err) == 1 and "unknown policy 'nope'" in err[0]
 
 
 def test_missing_map_is_one_line(tmp_path, capsys):
-    rc, err = _err(capsys, ["evaluate", "--maps", str(tmp_path / "nothere.png"), "--policies", "greedy",
-                            "--trials", "1", "--out", str(tmp_path / "o"), "--no-progress"])
+    rc, err = _err(
+        capsys,
+        [
+            "evaluate",
+            "--maps",
+            str(tmp_path / "nothere.png"),
+            "--policies",
+            "greedy",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+            "--no-progress",
+        ],
+    )
     assert rc == 1 and len(err) == 1 and "nothere.png" in err[0]
 
 
 def test_checkpoint_routing(monkeypatch):
     monkeypatch.setattr(eval_cli, "_accepts_checkpoint", lambda name: name in ("dgcnn", "weight"))
     assert eval_cli.checkpoint_kwargs(["greedy", "dgcnn", "weight"], ["q.pt"]) == {
-        "dgcnn": {"checkpoint": "q.pt"}, "weight": {"checkpoint": "q.pt"}}
+        "dgcnn": {"checkpoint": "q.pt"},
+        "weight": {"checkpoint": "q.pt"},
+    }
     assert eval_cli.checkpoint_kwargs(["dgcnn", "weight"], ["weight=w.pt", "dgcnn=d.pt"]) == {
-        "dgcnn": {"checkpoint": "d.pt"}, "weight": {"checkpoint": "w.pt"}}
+        "dgcnn": {"checkpoint": "d.pt"},
+        "weight": {"checkpoint": "w.pt"},
+    }
     with pytest.raises(ConfigError, match="none of greedy"):
         eval_cli.checkpoint_kwargs(["greedy"], ["q.pt"])
     with pytest.raises(ConfigError, match="'cnn' is not among"):

@@ -29,8 +29,18 @@ CFG = EnvConfig(max_decisions=20)
 
 
 def _run(tmp_path, maps=("ok:1", "ok:2"), policies=("first", "rand"), trials=3, seed=7, workers=1, **kw):
-    return evaluate(list(maps), list(policies), trials, seed, workers=workers, out_dir=tmp_path,
-                    env_config=kw.pop("env_config", CFG), progress=False, backend=BACKEND, **kw)
+    return evaluate(
+        list(maps),
+        list(policies),
+        trials,
+        seed,
+        workers=workers,
+        out_dir=tmp_path,
+        env_config=kw.pop("env_config", CFG),
+        progress=False,
+        backend=BACKEND,
+        **kw,
+    )
 
 
 def _rows(out, drop=("wall_s",)):
@@ -64,8 +74,10 @@ def test_rows_columns_and_same_starts_for_every_policy(tmp_path):
         for t in range(3):
             group = [r for r in rows if r["map"] == m and r["trial"] == str(t)]
             assert {r["policy"] for r in group} == {"first", "rand"}
-            starts = {(r["start_x_m"], r["start_y_m"], r["start_theta_rad"], r["env_seed"], r["policy_seed"])
-                      for r in group}
+            starts = {
+                (r["start_x_m"], r["start_y_m"], r["start_theta_rad"], r["env_seed"], r["policy_seed"])
+                for r in group
+            }
             assert len(starts) == 1  # same start, noise and policy seed for every policy
     for r in rows:
         assert r["success"] == "1" and r["termination"] == "goal" and r["error"] == ""
@@ -197,13 +209,48 @@ def test_summary_numbers_on_hand_made_csv(tmp_path):
     base = {c: None for c in COLUMNS}
     rows = []
     for t, (path, ok) in enumerate([(10.0, True), (12.0, True), (14.0, True), (None, False)]):
-        rows.append({**base, "map": "A", "policy": "greedy", "trial": t, "seed": 0, "success": ok,
-                     "path_length_m": path, "explored_ratio": 0.96 if ok else 0.5, "decisions": 10,
-                     "wall_s": 2.0})
-    rows.append({**base, "map": "A", "policy": "cost", "trial": 0, "seed": 0, "success": True,
-                 "path_length_m": 7.5, "explored_ratio": 0.97, "decisions": 4, "wall_s": 1.0})
-    rows.append({**base, "map": "B", "policy": "greedy", "trial": 0, "seed": 0, "success": False,
-                 "explored_ratio": 0.2, "decisions": 1, "wall_s": 1.0, "error": "ValueError: x"})
+        rows.append(
+            {
+                **base,
+                "map": "A",
+                "policy": "greedy",
+                "trial": t,
+                "seed": 0,
+                "success": ok,
+                "path_length_m": path,
+                "explored_ratio": 0.96 if ok else 0.5,
+                "decisions": 10,
+                "wall_s": 2.0,
+            }
+        )
+    rows.append(
+        {
+            **base,
+            "map": "A",
+            "policy": "cost",
+            "trial": 0,
+            "seed": 0,
+            "success": True,
+            "path_length_m": 7.5,
+            "explored_ratio": 0.97,
+            "decisions": 4,
+            "wall_s": 1.0,
+        }
+    )
+    rows.append(
+        {
+            **base,
+            "map": "B",
+            "policy": "greedy",
+            "trial": 0,
+            "seed": 0,
+            "success": False,
+            "explored_ratio": 0.2,
+            "decisions": 1,
+            "wall_s": 1.0,
+            "error": "ValueError: x",
+        }
+    )
     _write_csv(tmp_path / "episodes.csv", rows)
     s = {(x.map, x.policy): x for x in summarize(tmp_path)}
     g = s[("A", "greedy")]
@@ -230,8 +277,13 @@ def test_figures_written(tmp_path):
     assert trace_path(out, "ok-1", "first", 0).exists() and not trace_path(out, "ok-1", "first", 1).exists()
     files = make_figures(out)
     names = sorted(f.name for f in files)
-    assert names == ["explored_ratio_dead-1.png", "explored_ratio_ok-1.png", "path_length_boxplot.png",
-                     "trajectories_dead-1.png", "trajectories_ok-1.png"]
+    assert names == [
+        "explored_ratio_dead-1.png",
+        "explored_ratio_ok-1.png",
+        "path_length_boxplot.png",
+        "trajectories_dead-1.png",
+        "trajectories_ok-1.png",
+    ]
     for f in files:
         assert f.stat().st_size > 5000 and f.read_bytes()[:4] == b"\x89PNG"
 

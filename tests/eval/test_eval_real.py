@@ -20,15 +20,24 @@ def test_greedy_reaches_goal_and_is_reproducible(tmp_path):
     rb = read_episodes(b / "episodes.csv")
     assert len(ra) == 1 and ra[0]["success"] == "1", ra
     assert 0 < float(ra[0]["path_length_m"]) <= float(ra[0]["total_path_m"])
-    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in ra] == \
-        [{k: v for k, v in r.items() if k != "wall_s"} for r in rb]
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in ra] == [
+        {k: v for k, v in r.items() if k != "wall_s"} for r in rb
+    ]
 
 
 @pytest.mark.slow
 def test_classic_policies_reach_goal_in_parallel(tmp_path):
     cfg = dataclasses.replace(EnvConfig(), max_decisions=200)
-    out = evaluate([SMALL, "generated:4:small"], ["random", "greedy", "cost"], 2, 5, workers=2,
-                   out_dir=tmp_path, env_config=cfg, progress=False)
+    out = evaluate(
+        [SMALL, "generated:4:small"],
+        ["random", "greedy", "cost"],
+        2,
+        5,
+        workers=2,
+        out_dir=tmp_path,
+        env_config=cfg,
+        progress=False,
+    )
     rows = read_episodes(out / "episodes.csv")
     assert len(rows) == 12
     bad = [r for r in rows if r["success"] != "1"]

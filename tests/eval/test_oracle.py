@@ -93,8 +93,19 @@ def _replay_coverage(occ_map: OccupancyMap, start_pose, tour_xy: np.ndarray, cfg
     ang = np.deg2rad(np.arange(n) * (360.0 / n))
     for x, y in tour_xy:
         sx, sy = sim.map_to_sim(float(x), float(y))
-        scan_numpy(sim.gt, belief, sim.reachable_free, sx / RES, sy / RES, np.cos(ang), np.sin(ang),
-                   np.zeros(n), cfg.laser_range_m / RES, np.zeros(n), np.zeros(n, dtype=bool))
+        scan_numpy(
+            sim.gt,
+            belief,
+            sim.reachable_free,
+            sx / RES,
+            sy / RES,
+            np.cos(ang),
+            np.sin(ang),
+            np.zeros(n),
+            cfg.laser_range_m / RES,
+            np.zeros(n),
+            np.zeros(n, dtype=bool),
+        )
     return float(((belief == FREE) & sim.reachable_free).sum() / sim.reachable_free.sum())
 
 
@@ -148,8 +159,9 @@ def test_visibility_sets_match_the_numpy_reference_scan(seed, n_view):
     free = np.argwhere(grid == 0)
     if len(free) == 0:
         return
-    cfg = SimConfig(laser_range_m=float(rng.uniform(0.3, 2.0)),
-                    laser_resolution_deg=float(rng.choice([1, 5])))
+    cfg = SimConfig(
+        laser_range_m=float(rng.uniform(0.3, 2.0)), laser_resolution_deg=float(rng.choice([1, 5]))
+    )
     reach = grid == 0  # any mask works: count every free cell
     ids = np.full(grid.shape, -1, np.int32)
     ids[reach] = np.arange(int(reach.sum()), dtype=np.int32)
@@ -159,16 +171,28 @@ def test_visibility_sets_match_the_numpy_reference_scan(seed, n_view):
     ang = np.deg2rad(np.arange(n) * (360.0 / n))
     for v, (r, c) in enumerate(cells):
         belief = np.full(grid.shape, UNKNOWN, np.uint8)
-        scan_numpy(grid, belief, reach, c + 0.5, r + 0.5, np.cos(ang), np.sin(ang), np.zeros(n),
-                   cfg.laser_range_m / RES, np.zeros(n), np.zeros(n, dtype=bool))
+        scan_numpy(
+            grid,
+            belief,
+            reach,
+            c + 0.5,
+            r + 0.5,
+            np.cos(ang),
+            np.sin(ang),
+            np.zeros(n),
+            cfg.laser_range_m / RES,
+            np.zeros(n),
+            np.zeros(n, dtype=bool),
+        )
         expected = np.sort(ids[(belief == FREE) & reach])
         np.testing.assert_array_equal(np.sort(flat[indptr[v] : indptr[v + 1]]), expected)
 
 
 def _brute_open_path(d: np.ndarray) -> float:
     n = d.shape[0]
-    return min(sum(d[a, b] for a, b in itertools.pairwise((0, *p)))
-               for p in itertools.permutations(range(1, n)))
+    return min(
+        sum(d[a, b] for a, b in itertools.pairwise((0, *p))) for p in itertools.permutations(range(1, n))
+    )
 
 
 @settings(max_examples=40, deadline=None)
@@ -262,12 +286,24 @@ def test_ratio_table_exact_values(tmp_path):
     eps = []
     for trial, (g, c) in enumerate([(20.0, 30.0), (30.0, None), (15.0, 20.0)]):
         for pol, path in (("greedy", g), ("cost", c)):
-            eps.append({"map": "m", "policy": pol, "trial": trial, "seed": 0, "start_x_m": 1.0 + trial,
-                        "start_y_m": 2.0, "start_theta_rad": 0.0, "success": "0" if path is None else "1",
-                        "path_length_m": "" if path is None else path})
+            eps.append(
+                {
+                    "map": "m",
+                    "policy": pol,
+                    "trial": trial,
+                    "seed": 0,
+                    "start_x_m": 1.0 + trial,
+                    "start_y_m": 2.0,
+                    "start_theta_rad": 0.0,
+                    "success": "0" if path is None else "1",
+                    "path_length_m": "" if path is None else path,
+                }
+            )
     _write_csv(ev / "episodes.csv", COLUMNS, eps)
-    orows = [{"map": "m", "trial": t, "start_x_m": 1.0 + t, "start_y_m": 2.0, "success": "1",
-              "length_m": 10.0} for t in range(3)]
+    orows = [
+        {"map": "m", "trial": t, "start_x_m": 1.0 + t, "start_y_m": 2.0, "success": "1", "length_m": 10.0}
+        for t in range(3)
+    ]
     _write_csv(orc / ORACLE_CSV, ORACLE_COLUMNS, orows)
     rows = {(r.map, r.policy): r for r in ratio_table(ev, orc, figure=False)}
     g = rows[("m", "greedy")]
@@ -290,10 +326,41 @@ def test_cli_oracle_then_ratio(tmp_path, capsys):
     g[1:11, 1:59] = 0
     np.save(tmp_path / "box.npy", g)
     out = tmp_path / "o"
-    assert main(["oracle", "--maps", str(tmp_path / "box.npy"), "--trials", "2", "--seed", "1", "--out",
-                 str(out), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "oracle",
+                "--maps",
+                str(tmp_path / "box.npy"),
+                "--trials",
+                "2",
+                "--seed",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     rows = read_oracle(out / ORACLE_CSV)
     assert len(rows) == 2 and all(r["success"] == "1" for r in rows)
-    assert main(["oracle", "--maps", str(tmp_path / "box.npy"), "--trials", "1", "--seed", "1", "--out",
-                 str(out), "--coverage", "2"]) == 1
+    assert (
+        main(
+            [
+                "oracle",
+                "--maps",
+                str(tmp_path / "box.npy"),
+                "--trials",
+                "1",
+                "--seed",
+                "1",
+                "--out",
+                str(out),
+                "--coverage",
+                "2",
+            ]
+        )
+        == 1
+    )
     assert "coverage" in capsys.readouterr().err

@@ -20,13 +20,21 @@ from frontier4d.eval.reproduce import (
     reproduce,
 )
 
-SUBFOLDERS = ("houseexpo4", "houseexpo_test37", "scalability_maps", "oracle_houseexpo4",
-              "oracle_houseexpo_test37", "oracle_scalability_maps", "scalability_timing")
+SUBFOLDERS = (
+    "houseexpo4",
+    "houseexpo_test37",
+    "scalability_maps",
+    "oracle_houseexpo4",
+    "oracle_houseexpo_test37",
+    "oracle_scalability_maps",
+    "scalability_timing",
+)
 
 
 def test_quick_reproduce_on_generated_maps_and_resume(tmp_path):
-    sets = MapSets(houseexpo4=("generated:1:small",), test37=("generated:2:small",),
-                   scalability=("generated:3:small",))
+    sets = MapSets(
+        houseexpo4=("generated:1:small",), test37=("generated:2:small",), scalability=("generated:3:small",)
+    )
     plan = Plan(1, 1, 1, (64,), 1, 1)
     rep = reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
     assert [s["step"] for s in rep.steps] == list(SUBFOLDERS)
@@ -34,16 +42,20 @@ def test_quick_reproduce_on_generated_maps_and_resume(tmp_path):
         assert (tmp_path / name).is_dir()
     eps = read_episodes(tmp_path / "houseexpo4" / "episodes.csv")
     orc = read_oracle(tmp_path / "oracle_houseexpo4" / ORACLE_CSV)
-    assert [(e["map"], e["trial"], e["start_x_m"]) for e in eps] == [(o["map"], o["trial"], o["start_x_m"])
-                                                                      for o in orc]
+    assert [(e["map"], e["trial"], e["start_x_m"]) for e in eps] == [
+        (o["map"], o["trial"], o["start_x_m"]) for o in orc
+    ]
     assert (tmp_path / "oracle_houseexpo4" / "oracle_ratio.md").exists()
     assert (tmp_path / "houseexpo4" / "summary.md").exists()
     assert (tmp_path / "houseexpo4" / "figures" / "path_length_boxplot.png").exists()
     assert json.loads((tmp_path / "reproduce.json").read_text())["quick"] is True
     snapshot = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
     reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
-    changed = [p for p, b in snapshot.items() if p.read_bytes() != b and p.name not in ("summary.csv",
-                                                                                         "oracle_ratio.csv")]
+    changed = [
+        p
+        for p, b in snapshot.items()
+        if p.read_bytes() != b and p.name not in ("summary.csv", "oracle_ratio.csv")
+    ]
     assert changed == []  # nothing re-run: every step resumed from its files
 
 

@@ -51,7 +51,23 @@ def test_bad_arguments(tmp_path):
 def test_cli(tmp_path):
     from frontier4d.cli import main
 
-    assert main(["scalability", "--sizes", "64", "--policy", "greedy", "--out", str(tmp_path),
-                 "--episodes", "1", "--decisions", "1"]) == 0
+    assert (
+        main(
+            [
+                "scalability",
+                "--sizes",
+                "64",
+                "--policy",
+                "greedy",
+                "--out",
+                str(tmp_path),
+                "--episodes",
+                "1",
+                "--decisions",
+                "1",
+            ]
+        )
+        == 0
+    )
     assert len(read_scalability(tmp_path / SCALABILITY_CSV)) == 1
     assert main(["scalability", "--sizes", "8", "--out", str(tmp_path)]) == 1

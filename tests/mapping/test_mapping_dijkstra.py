@@ -27,13 +27,15 @@ def _grid(rows: list[str]) -> np.ndarray:
 
 
 # Two rooms joined by a one-cell door at (2, 4); unknown space east of the right room.
-TWO_ROOMS = _grid([
-    "#########",
-    "#...#..??",
-    "#......??",
-    "#...#..??",
-    "#########",
-])
+TWO_ROOMS = _grid(
+    [
+        "#########",
+        "#...#..??",
+        "#......??",
+        "#...#..??",
+        "#########",
+    ]
+)
 
 
 def test_corridor_distances_are_exact():
@@ -48,13 +50,15 @@ def test_corridor_distances_are_exact():
 
 
 def test_l_shaped_corridor_uses_diagonals_only_where_allowed():
-    belief = _grid([
-        "#####",
-        "#...#",
-        "###.#",
-        "###.#",
-        "#####",
-    ])
+    belief = _grid(
+        [
+            "#####",
+            "#...#",
+            "###.#",
+            "###.#",
+            "#####",
+        ]
+    )
     res = modified_dijkstra(walkable_map(belief, 0.0), (1, 1))
     # (1,3)->(2,3) turn: the diagonal (1,2)->(2,3) would cut the corner of (2,2), so it is refused
     assert res.dist[1, 3] == 2.0
@@ -71,13 +75,15 @@ def test_open_room_distances_are_octile():
 
 
 def test_no_path_through_a_one_pixel_diagonal_wall():
-    belief = _grid([
-        "....#",
-        "...#.",
-        "..#..",
-        ".#...",
-        "#....",
-    ])
+    belief = _grid(
+        [
+            "....#",
+            "...#.",
+            "..#..",
+            ".#...",
+            "#....",
+        ]
+    )
     res = modified_dijkstra(walkable_map(belief, 0.0), (0, 0))
     upper_left = np.array([[r + c < 4 for c in range(5)] for r in range(5)])
     lower_right = np.array([[r + c > 4 for c in range(5)] for r in range(5)])

@@ -77,10 +77,10 @@ def test_state_sets_match_reference(case):
     st_ = build_state(belief, start, None, RES, None, radius_m)
     w = belief.shape[1]
     got_f = np.sort(st_.cells[: st_.n_frontier, 0] * w + st_.cells[: st_.n_frontier, 1])
-    got_o = np.sort(st_.cells[st_.n_frontier:, 0] * w + st_.cells[st_.n_frontier:, 1])
+    got_o = np.sort(st_.cells[st_.n_frontier :, 0] * w + st_.cells[st_.n_frontier :, 1])
     np.testing.assert_array_equal(got_f, ref.frontier)
     np.testing.assert_array_equal(got_o, ref.obstacle)
     assert st_.n_frontier_groups == ref.n_frontier_groups
     np.testing.assert_allclose(st_.points, ref.points, atol=1e-6)
     assert np.all(st_.points[: st_.n_frontier, 2] == 1.0)
-    assert np.all(st_.points[st_.n_frontier:, 2] == 0.0)
+    assert np.all(st_.points[st_.n_frontier :, 2] == 0.0)

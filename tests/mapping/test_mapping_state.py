@@ -94,14 +94,17 @@ def test_voxel_downsampling_keeps_order_and_maps_actions_to_cells():
     assert 0 < nf < full.n_frontier and down.n_points < full.n_points
     assert np.all(down.points[:nf, 2] == 1) and np.all(down.points[nf:, 2] == 0)
     full_f = {tuple(x) for x in full.cells[: full.n_frontier]}
-    full_o = {tuple(x) for x in full.cells[full.n_frontier:]}
+    full_o = {tuple(x) for x in full.cells[full.n_frontier :]}
     voxel = (down.cells + 0.5) * RES // vs
     for i, (r, c) in enumerate(down.cells):
         assert ((r, c) in full_f) == (i < nf)
         assert ((r, c) in full_o) == (i >= nf)
         # the kept point is the nearest cell of its class in its voxel
-        same = [tuple(x) for x in (full.cells[: full.n_frontier] if i < nf else full.cells[full.n_frontier:])
-                if tuple((np.asarray(x) + 0.5) * RES // vs) == tuple(voxel[i])]
+        same = [
+            tuple(x)
+            for x in (full.cells[: full.n_frontier] if i < nf else full.cells[full.n_frontier :])
+            if tuple((np.asarray(x) + 0.5) * RES // vs) == tuple(voxel[i])
+        ]
         assert down.dist_cells[r, c] == min(full.dist_cells[a, b] for a, b in same)
         assert down.points[i, 3] == pytest.approx(full.dist_cells[r, c] * RES)
     # one representative per voxel and class

@@ -44,8 +44,11 @@ def test_png_recovery_agrees_with_json(data_dir, map_id):
 
 
 def test_png_recovery_with_douglas_peucker_is_close(data_dir):
-    verts = np.asarray(json.loads((data_dir / "houseexpo" / "json" /
-                                   "75555d2f4a69546c4c811f85bac572d9.json").read_text())["verts"])
+    verts = np.asarray(
+        json.loads((data_dir / "houseexpo" / "json" / "75555d2f4a69546c4c811f85bac572d9.json").read_text())[
+            "verts"
+        ]
+    )
     render = rasterize_houseexpo(verts, 100, 25)
     poly = recover_houseexpo_polygon(render, simplify_tol_px=1.0)
     assert len(poly) <= len(verts)
@@ -54,8 +57,11 @@ def test_png_recovery_with_douglas_peucker_is_close(data_dir):
 
 
 def test_real_png_100ppm_sizes_match_index(data_dir):
-    rows = [r for r in csv.DictReader(open(data_dir / "houseexpo" / "index.csv"))
-            if r["file"].startswith("png_100ppm/")]
+    rows = [
+        r
+        for r in csv.DictReader(open(data_dir / "houseexpo" / "index.csv"))
+        if r["file"].startswith("png_100ppm/")
+    ]
     rows = sorted(rows, key=lambda r: int(r["native_width_px"]) * int(r["native_height_px"]))[:6]
     assert rows
     for r in rows:

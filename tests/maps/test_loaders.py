@@ -14,6 +14,7 @@ from frontier4d.maps import infer_kind, load_map, resample_obstacles, resolve_ma
 
 # ------------------------------------------------------------------------------------------ resampling
 
+
 def test_resample_identity_up_and_down():
     a = np.zeros((4, 6), bool)
     a[1, 2] = True
@@ -31,11 +32,13 @@ def test_downsampling_keeps_thin_diagonal_walls():
     d = resample_obstacles(a, 0.05, 0.0625)
     assert d.shape == (32, 32)
     from scipy import ndimage
+
     lab, n = ndimage.label(~d)  # 4-connected free space
     assert n == 2  # the wall still separates the two triangles
 
 
 # ------------------------------------------------------------------------------------------ ROS
+
 
 def _write_pgm(path, arr):
     Image.fromarray(arr.astype(np.uint8), mode="L").save(path)
@@ -43,11 +46,13 @@ def _write_pgm(path, arr):
 
 def test_ros_yaml_trinary_exact(tmp_path):
     img = np.full((4, 5), 254, np.uint8)  # free
-    img[0, :] = 0      # occupied (top image row)
-    img[2, 3] = 205    # unknown -> obstacle
+    img[0, :] = 0  # occupied (top image row)
+    img[2, 3] = 205  # unknown -> obstacle
     _write_pgm(tmp_path / "m.pgm", img)
-    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.0625\norigin: [-1.0, 2.0, 0.5]\n"
-                                     "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    (tmp_path / "m.yaml").write_text(
+        "image: m.pgm\nresolution: 0.0625\norigin: [-1.0, 2.0, 0.5]\n"
+        "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     m = load_map(str(tmp_path / "m.yaml"))
     assert m.metadata["kind"] == "ros" and m.shape == (4, 5)
     want = np.zeros((4, 5), np.uint8)
@@ -63,14 +68,17 @@ def test_ros_negate_and_resample(tmp_path):
     img = np.zeros((10, 10), np.uint8)  # negate: 0 = free
     img[:, 5] = 255
     _write_pgm(tmp_path / "n.png", img)
-    (tmp_path / "n.yml").write_text("image: n.png\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 1\n"
-                                    "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    (tmp_path / "n.yml").write_text(
+        "image: n.png\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 1\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     m = load_map(str(tmp_path / "n.yml"))
     assert m.shape == (8, 8)
     assert m.grid.sum(axis=1).min() >= 1  # the wall survives down-sampling in every row
 
 
 # ------------------------------------------------------------------------------------------ images
+
 
 def test_dungeon_rgba_synthetic(tmp_path):
     rgba = np.zeros((32, 48, 4), np.uint8)
@@ -88,8 +96,11 @@ def test_dungeon_rgba_synthetic(tmp_path):
 
 
 def test_dungeon_dare_ariadne_real(data_dir):
-    for p in [data_dir / "dungeon_maps" / "train" / "img_1000.png", data_dir / "dare" / "maps_test" / "1.png",
-              data_dir / "ariadne" / "easy" / "img_69.png"]:
+    for p in [
+        data_dir / "dungeon_maps" / "train" / "img_1000.png",
+        data_dir / "dare" / "maps_test" / "1.png",
+        data_dir / "ariadne" / "easy" / "img_69.png",
+    ]:
         if not p.exists():
             continue
         m = load_map(str(p))
@@ -133,6 +144,7 @@ def test_npy_roundtrip(tmp_path):
 
 # ------------------------------------------------------------------------------------------ specs
 
+
 def test_resolve_map_specs(tmp_path):
     for name in ("b.npy", "a.npy"):
         g = np.ones((6, 6), np.uint8)
@@ -142,9 +154,14 @@ def test_resolve_map_specs(tmp_path):
     lst = tmp_path / "list.txt"
     lst.write_text("# maps\n0004d52d1aeeb8ae6de39d6bd993e992\n\na.npy  # relative\ngenerated:4:small\n")
     out = resolve_map_specs([str(tmp_path), str(lst), "generated:7"])
-    assert out == [str(tmp_path / "a.npy"), str(tmp_path / "b.npy"),
-                   "0004d52d1aeeb8ae6de39d6bd993e992", str(tmp_path / "a.npy"), "generated:4:small",
-                   "generated:7"]
+    assert out == [
+        str(tmp_path / "a.npy"),
+        str(tmp_path / "b.npy"),
+        "0004d52d1aeeb8ae6de39d6bd993e992",
+        str(tmp_path / "a.npy"),
+        "generated:4:small",
+        "generated:7",
+    ]
 
 
 def test_data_dir_env(tmp_path, monkeypatch):
@@ -155,6 +172,7 @@ def test_data_dir_env(tmp_path, monkeypatch):
 
 
 # ------------------------------------------------------------------------------------------ bad inputs
+
 
 def _bad_inputs(tmp_path):
     cases = {}

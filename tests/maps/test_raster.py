@@ -14,14 +14,16 @@ def test_triangle_exact():
     # derived by hand: scanlines fill ceil(xl)..floor(xr) with 16.16 fixed-point edges, plus the 8-connected
     # Bresenham boundary (1,1)-(2,2)-(2,3)-(3,4) and (3,4)-(4,3)-(4,2)-(5,1)
     got = fill_polygon((6, 7), [[1, 1], [5, 1], [3, 4]]).astype(int)
-    want = np.array([
-        [0, 0, 0, 0, 0, 0, 0],
-        [0, 1, 1, 1, 1, 1, 0],
-        [0, 0, 1, 1, 1, 0, 0],
-        [0, 0, 1, 1, 1, 0, 0],
-        [0, 0, 0, 1, 0, 0, 0],
-        [0, 0, 0, 0, 0, 0, 0],
-    ])
+    want = np.array(
+        [
+            [0, 0, 0, 0, 0, 0, 0],
+            [0, 1, 1, 1, 1, 1, 0],
+            [0, 0, 1, 1, 1, 0, 0],
+            [0, 0, 1, 1, 1, 0, 0],
+            [0, 0, 0, 1, 0, 0, 0],
+            [0, 0, 0, 0, 0, 0, 0],
+        ]
+    )
     np.testing.assert_array_equal(got, want)
 
 
@@ -67,6 +69,7 @@ def test_pseudoslam_transform_and_size():
 
 # ---------------------------------------------------------------- property test against a plain reference
 
+
 def _segments_cross(p1, p2, p3, p4) -> bool:
     def orient(a, b, c):
         v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
@@ -78,8 +81,10 @@ def _segments_cross(p1, p2, p3, p4) -> bool:
     o1, o2, o3, o4 = orient(p1, p2, p3), orient(p1, p2, p4), orient(p3, p4, p1), orient(p3, p4, p2)
     if o1 != o2 and o3 != o4:
         return True
-    return any(o == 0 and on_seg(a, b, c) for o, a, b, c in
-               ((o1, p1, p2, p3), (o2, p1, p2, p4), (o3, p3, p4, p1), (o4, p3, p4, p2)))
+    return any(
+        o == 0 and on_seg(a, b, c)
+        for o, a, b, c in ((o1, p1, p2, p3), (o2, p1, p2, p4), (o3, p3, p4, p1), (o4, p3, p4, p2))
+    )
 
 
 def _is_simple(v) -> bool:
@@ -120,8 +125,14 @@ def _reference(shape, v):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.floats(0, 2 * np.pi, exclude_max=True), st.floats(2.0, 14.0)),
-                min_size=3, max_size=9, unique_by=lambda t: round(t[0], 1)))
+@given(
+    st.lists(
+        st.tuples(st.floats(0, 2 * np.pi, exclude_max=True), st.floats(2.0, 14.0)),
+        min_size=3,
+        max_size=9,
+        unique_by=lambda t: round(t[0], 1),
+    )
+)
 def test_fill_matches_even_odd_reference(polar):
     polar = sorted(polar)
     v = [(int(round(16 + r * np.cos(a))), int(round(16 + r * np.sin(a)))) for a, r in polar]

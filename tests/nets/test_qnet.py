@@ -25,8 +25,9 @@ from frontier4d.nets import (
 )
 
 TINY = NetConfig(k=5, edge_widths=(8, 8, 8, 8), global_width=16, head_widths=(8, 8), voxel_size_m=None)
-TINY_DYN = NetConfig(k=5, edge_widths=(8, 8), global_width=16, head_widths=(8,), dynamic_graph=True,
-                     voxel_size_m=None)
+TINY_DYN = NetConfig(
+    k=5, edge_widths=(8, 8), global_width=16, head_widths=(8,), dynamic_graph=True, voxel_size_m=None
+)
 
 
 def _cloud(rng: np.random.Generator, n: int, nf: int, extent: float = 20.0) -> np.ndarray:
@@ -90,19 +91,24 @@ def test_max_identity_equals_naive_gather_concat() -> None:
     xp = torch.randn(3, 25, 6)
     valid = torch.ones(3, 25, dtype=torch.bool)
     valid[1, 20:] = False
-    valid[2, 3:] = False          # fewer valid points than k
+    valid[2, 3:] = False  # fewer valid points than k
     idx, nv = knn(xp, valid, 8)
     m = valid.unsqueeze(-1)
-    torch.testing.assert_close(conv(xp, idx, nv, max_identity=True) * m,
-                               conv(xp, idx, nv, max_identity=False) * m, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(
+        conv(xp, idx, nv, max_identity=True) * m,
+        conv(xp, idx, nv, max_identity=False) * m,
+        rtol=1e-5,
+        atol=1e-5,
+    )
     # the whole net too
     cfg_f = NetConfig(k=6, edge_widths=(8, 8, 8), global_width=8, head_widths=(8,), dynamic_graph=True)
     net = FrontierQNet(cfg_f)
     rng = np.random.default_rng(4)
     pts, v, f = collate([(_cloud(rng, 30, 9), 9), (_cloud(rng, 12, 4), 4)])
     with torch.no_grad():
-        torch.testing.assert_close(net(pts, v, f, max_identity=True), net(pts, v, f, max_identity=False),
-                                   rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(
+            net(pts, v, f, max_identity=True), net(pts, v, f, max_identity=False), rtol=1e-5, atol=1e-5
+        )
 
 
 @pytest.mark.parametrize("cfg", [TINY, TINY_DYN])
@@ -110,8 +116,12 @@ def test_packed_equals_padded_and_clouds_alone(cfg: NetConfig) -> None:
     torch.manual_seed(0)
     net = FrontierQNet(cfg)
     rng = np.random.default_rng(8)
-    clouds = [(_cloud(rng, 17, 6), 6), (np.zeros((0, 4), np.float32), 0), (_cloud(rng, 40, 11), 11),
-              (_cloud(rng, 2, 2), 2)]
+    clouds = [
+        (_cloud(rng, 17, 6), 6),
+        (np.zeros((0, 4), np.float32), 0),
+        (_cloud(rng, 40, 11), 11),
+        (_cloud(rng, 2, 2), 2),
+    ]
     with torch.no_grad():
         qp = net.forward_packed(net.pack(clouds))
         padded = net(*collate(clouds))
@@ -130,8 +140,12 @@ def test_numba_kernels_equal_torch_reference_values_and_gradients() -> None:
     ref.load_state_dict(net.state_dict())
     ref.use_numba = False
     rng = np.random.default_rng(9)
-    clouds = [(_cloud(rng, 30, 7), 7), (_cloud(rng, 4, 2), 2), (np.zeros((0, 4), np.float32), 0),
-              (_cloud(rng, 22, 5), 5)]
+    clouds = [
+        (_cloud(rng, 30, 7), 7),
+        (_cloud(rng, 4, 2), 2),
+        (np.zeros((0, 4), np.float32), 0),
+        (_cloud(rng, 22, 5), 5),
+    ]
     batch = net.pack(clouds)
     qa, qb = net.forward_packed(batch), ref.forward_packed(batch)
     torch.testing.assert_close(qa, qb, rtol=1e-5, atol=1e-6)
@@ -146,7 +160,7 @@ def test_kernel_gradients_by_gradcheck() -> None:
     from frontier4d.nets.kernels import gather_max, segment_max
 
     rng = np.random.default_rng(2)
-    proj = torch.from_numpy(rng.normal(size=(9, 3))).requires_grad_(True)     # float64, no ties
+    proj = torch.from_numpy(rng.normal(size=(9, 3))).requires_grad_(True)  # float64, no ties
     graph = rng.integers(0, 9, size=(7, 4)).astype(np.int32)
     gt = torch.from_numpy(graph).long()
     assert torch.autograd.gradcheck(lambda p: gather_max(p, graph, gt), (proj,))
@@ -154,7 +168,7 @@ def test_kernel_gradients_by_gradcheck() -> None:
     seg = torch.tensor([0, 0, 0, 0, 2, 2, 2, 2, 2])
     assert torch.autograd.gradcheck(lambda p: segment_max(p, offs, seg), (proj,))
     out = segment_max(proj, offs, seg)
-    assert torch.equal(out[1], torch.zeros(3, dtype=torch.float64))         # empty cloud -> 0
+    assert torch.equal(out[1], torch.zeros(3, dtype=torch.float64))  # empty cloud -> 0
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -211,8 +225,8 @@ def test_knn_matches_brute_force(n: int, k: int, seed: int) -> None:
         want = np.sort(d)[: min(kk, n)]
         got_idx = idx[0, i][nv[0, i]].numpy()
         assert len(got_idx) == min(kk, n)
-        assert set(got_idx.tolist()) <= set(range(n))          # never a padding row
-        assert got_idx[0] == i                                  # self first
+        assert set(got_idx.tolist()) <= set(range(n))  # never a padding row
+        assert got_idx[0] == i  # self first
         np.testing.assert_allclose(np.sort(d[got_idx]), want, atol=1e-4)
 
 
@@ -233,18 +247,22 @@ def test_spatial_knn_matches_brute_force(n: int, k: int, seed: int, on_grid: boo
         np.testing.assert_allclose(np.sort(d[g[i, :kk]]), np.sort(d)[:kk], atol=1e-6)
         assert len(set(g[i, :kk].tolist())) == kk and g[i, 0] == i
         assert (g[i, kk:] == i).all()
-    np.testing.assert_array_equal(g, spatial_knn(xy.copy(), k))       # deterministic
+    np.testing.assert_array_equal(g, spatial_knn(xy.copy(), k))  # deterministic
 
 
 def test_voxel_keep_hand_example() -> None:
-    p = np.array([[0.01, 0.01, 1, 5.0],   # voxel (0, 0)
-                  [0.05, 0.02, 1, 3.0],   # voxel (0, 0), smaller d -> kept
-                  [0.30, 0.01, 1, 9.0],   # voxel (2, 0)
-                  [-0.01, 0.0, 1, 1.0]],  # voxel (-1, 0)
-                 dtype=np.float32)
+    p = np.array(
+        [
+            [0.01, 0.01, 1, 5.0],  # voxel (0, 0)
+            [0.05, 0.02, 1, 3.0],  # voxel (0, 0), smaller d -> kept
+            [0.30, 0.01, 1, 9.0],  # voxel (2, 0)
+            [-0.01, 0.0, 1, 1.0],
+        ],  # voxel (-1, 0)
+        dtype=np.float32,
+    )
     keep = voxel_keep(p, 0.125)
     assert keep.tolist() == [1, 2, 3]
-    assert voxel_keep(p[keep], 0.125).tolist() == [0, 1, 2]    # idempotent
+    assert voxel_keep(p[keep], 0.125).tolist() == [0, 1, 2]  # idempotent
 
 
 def test_compact_from_obs_and_action_mapping() -> None:
@@ -253,14 +271,17 @@ def test_compact_from_obs_and_action_mapping() -> None:
     pts[:3, 0] = [1, 2, 3]
     pts[:2, 2] = 1
     pts[3:5, 0] = [4, 5]
-    obs = {"points": pts, "frontier_mask": np.array([1, 1] + [0] * 8, np.int8),
-           "valid_mask": np.array([1] * 5 + [0] * 5, np.int8)}
+    obs = {
+        "points": pts,
+        "frontier_mask": np.array([1, 1] + [0] * 8, np.int8),
+        "valid_mask": np.array([1] * 5 + [0] * 5, np.int8),
+    }
     c = compact_from_obs(obs)
     assert c.n_frontier == 2 and c.n_points == 5 and c.graph is None
     cg = compact_from_obs(obs, k=3)
     np.testing.assert_array_equal(cg.graph, spatial_knn(cg.points[:, :2], 3))
     b = pack([cg], k=3)
-    np.testing.assert_array_equal(b.graph_np, cg.graph)          # the stored graph is reused
+    np.testing.assert_array_equal(b.graph_np, cg.graph)  # the stored graph is reused
     assert obs_action(c, 1) == 1
     with pytest.raises(ActionError):
         obs_action(c, 2)

@@ -35,20 +35,24 @@ def test_open_room_octile_length():
 
 
 def test_no_path_through_diagonal_wall_and_around_corner():
-    walk = _walk([
-        "....#",
-        "...#.",
-        "..#..",
-        ".#...",
-        "#....",
-    ])
+    walk = _walk(
+        [
+            "....#",
+            "...#.",
+            "..#..",
+            ".#...",
+            "#....",
+        ]
+    )
     path, length = astar(walk, (0, 0), (4, 4))
     assert path is None and length == math.inf
-    corner = _walk([
-        "...",
-        ".#.",
-        "...",
-    ])
+    corner = _walk(
+        [
+            "...",
+            ".#.",
+            "...",
+        ]
+    )
     path, length = astar(corner, (0, 1), (1, 2))
     # (0,1) -> (1,2) diagonally would clip the blocked (1,1): go via (0,2)
     assert length == 2.0 and tuple(path[1]) == (0, 2)

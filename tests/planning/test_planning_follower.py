@@ -88,8 +88,9 @@ def test_stop_rules_map_change_and_max_steps():
     assert state.n_frontier > 0
     goal = tuple(int(v) for v in state.cells[int(np.argmax(state.points[: state.n_frontier, 3]))])
     probe = sim.copy()
-    capped = execute_decision(probe, goal, state.path_to(*goal), NavConfig(max_steps_per_decision=1,
-                                                                          map_change_stop_m2=1e9))
+    capped = execute_decision(
+        probe, goal, state.path_to(*goal), NavConfig(max_steps_per_decision=1, map_change_stop_m2=1e9)
+    )
     assert capped.steps == 1 and capped.reason in ("max_steps", "not_frontier", "reached")
     result = execute_decision(sim, goal, state.path_to(*goal), NavConfig(map_change_stop_m2=0.5))
     assert result.collisions == 0
@@ -129,7 +130,7 @@ def test_goal_within_tolerance_only_turns_to_face_it():
     belief = np.pad(np.where(grid == 1, OCCUPIED, FREE).astype(np.uint8), 1, constant_values=OCCUPIED)
     r, c = sim.robot_cell
     goal = (r + 3, c)  # 3 cells (0.19 m) away, straight "below" the robot (bearing +90 degrees)
-    belief[r + 4:r + 6, c - 1:c + 2] = UNKNOWN
+    belief[r + 4 : r + 6, c - 1 : c + 2] = UNKNOWN
     sim.belief[...] = belief
     result = execute_decision(sim, goal, None, NO_STOP, StateConfig(), explored_goal=2.0)
     assert result.reason == "reached"

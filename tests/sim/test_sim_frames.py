@@ -61,5 +61,6 @@ def test_sim_start_frame_puts_robot_at_origin_heading_x():
     ahead = (x + 0.3 * math.cos(th), y + 0.3 * math.sin(th))
     np.testing.assert_allclose(sim.start_frame.world_to_start(ahead), (0.3, 0.0), atol=1e-12)
     r, c = sim.robot_cell
-    np.testing.assert_allclose(sim.start_frame.grid_to_start([r], [c], sim.resolution_m), [[0.0, 0.0]],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        sim.start_frame.grid_to_start([r], [c], sim.resolution_m), [[0.0, 0.0]], atol=1e-12
+    )

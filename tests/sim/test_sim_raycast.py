@@ -65,8 +65,12 @@ def test_diagonal_ray_steps_through_corners_and_corner_rule():
 
 
 @settings(max_examples=150, deadline=None)
-@given(u0=st.floats(0.01, 19.99), v0=st.floats(0.01, 19.99), ang=st.floats(-math.pi, math.pi),
-       max_t=st.floats(0.5, 12.0))
+@given(
+    u0=st.floats(0.01, 19.99),
+    v0=st.floats(0.01, 19.99),
+    ang=st.floats(-math.pi, math.pi),
+    max_t=st.floats(0.5, 12.0),
+)
 def test_traversal_is_exact_partition_of_the_segment(u0, v0, ang, max_t):
     """On an empty grid the visited cells are consecutive neighbours, their entry distances increase, and
     the midpoint of each cell's [entry, next entry] piece of the ray lies inside that cell (every cell the
@@ -91,16 +95,28 @@ def test_traversal_is_exact_partition_of_the_segment(u0, v0, ang, max_t):
 
 
 _grid = st.integers(6, 18).flatmap(
-    lambda n: st.tuples(st.lists(st.integers(0, 9), min_size=n * n, max_size=n * n), st.just(n)))
+    lambda n: st.tuples(st.lists(st.integers(0, 9), min_size=n * n, max_size=n * n), st.just(n))
+)
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(data=_grid, density=st.integers(0, 5), ou=st.floats(0, 1), ov=st.floats(0, 1),
-       snap=st.sampled_from(["none", "centre", "corner"]), heading=st.floats(-math.pi, math.pi),
-       snap45=st.booleans(), n_beams=st.integers(1, 60), fov=st.floats(0.1, 2 * math.pi),
-       sigma=st.floats(0.0, 2.0), max_t=st.floats(1.0, 20.0), seed=st.integers(0, 2**31))
-def test_numba_scan_equals_numpy_reference(data, density, ou, ov, snap, heading, snap45, n_beams, fov,
-                                           sigma, max_t, seed):
+@given(
+    data=_grid,
+    density=st.integers(0, 5),
+    ou=st.floats(0, 1),
+    ov=st.floats(0, 1),
+    snap=st.sampled_from(["none", "centre", "corner"]),
+    heading=st.floats(-math.pi, math.pi),
+    snap45=st.booleans(),
+    n_beams=st.integers(1, 60),
+    fov=st.floats(0.1, 2 * math.pi),
+    sigma=st.floats(0.0, 2.0),
+    max_t=st.floats(1.0, 20.0),
+    seed=st.integers(0, 2**31),
+)
+def test_numba_scan_equals_numpy_reference(
+    data, density, ou, ov, snap, heading, snap45, n_beams, fov, sigma, max_t, seed
+):
     values, n = data
     gt = (np.array(values, dtype=np.int64).reshape(n, n) < density).astype(np.uint8)
     gt = np.pad(gt, 1, constant_values=1)
@@ -141,7 +157,8 @@ def test_numba_scan_equals_numpy_reference(data, density, ou, ov, snap, heading,
     # the one-beam segment checks agree as well
     for i in range(min(n_beams, 5)):
         assert segment_blocked_numba(gt, u0, v0, ca[i], sa[i], max_t / 4) == segment_blocked_numpy(
-            gt, u0, v0, ca[i], sa[i], max_t / 4)
+            gt, u0, v0, ca[i], sa[i], max_t / 4
+        )
 
 
 def test_numpy_trace_matches_numba_on_corner_case():
@@ -160,8 +177,19 @@ def test_noise_shortens_and_never_passes_the_wall():
     for noise, last_free in [(0.0, 9), (-3.2, 6), (+50.0, 9)]:
         belief = np.full(gt.shape, UNKNOWN, np.uint8)
         out_r, out_h = np.zeros(1), np.zeros(1, bool)
-        scan_numba(gt, belief, reach, 1.5, 2.5, np.array([1.0]), np.array([0.0]), np.array([noise]), 25.0,
-                   out_r, out_h)
+        scan_numba(
+            gt,
+            belief,
+            reach,
+            1.5,
+            2.5,
+            np.array([1.0]),
+            np.array([0.0]),
+            np.array([noise]),
+            25.0,
+            out_r,
+            out_h,
+        )
         free_cols = np.flatnonzero(belief[2] == FREE)
         assert free_cols.min() == 1 and free_cols.max() == last_free + 1
         assert belief[2, 11] == OCCUPIED and out_h[0]
@@ -188,12 +216,15 @@ def test_dilate_disc_equals_scipy(n, seed, radius):
 
 def test_disc_offsets_robot_radius():
     off = disc_offsets(2.4)  # 0.15 m at 16 cells / m
-    assert len(off) == 21 and {tuple(o) for o in off} >= {(2, 1), (1, 2), (0, 2)} and (2, 2) not in {
-        tuple(o) for o in off}
+    assert (
+        len(off) == 21
+        and {tuple(o) for o in off} >= {(2, 1), (1, 2), (0, 2)}
+        and (2, 2) not in {tuple(o) for o in off}
+    )
 
 
 def test_label_components_corner_rule():
-    checker = (np.indices((4, 4)).sum(axis=0) % 2 == 0)  # free cells touch only through blocked corners
+    checker = np.indices((4, 4)).sum(axis=0) % 2 == 0  # free cells touch only through blocked corners
     labels, sizes = label_components(checker)
     assert len(sizes) == 8 and np.all(sizes == 1)
     free = np.array([[1, 0, 0], [1, 1, 0], [0, 0, 1]], bool)  # (1,1)-(2,2): both corner sides blocked

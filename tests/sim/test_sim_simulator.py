@@ -146,8 +146,9 @@ def test_diagonal_wall_blocks_rays_including_exact_corners(diagonal_map):
     sim.reset(start_pose=_cell_pose(8.5, 13.5, 3 * math.pi / 4))
     u0, v0 = (13.5 + p), (8.5 + p)
     buf = [np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.float64)]
-    n, kind, t_hit, r1, c1, r2, c2 = trace_ray(sim.gt, u0, v0, math.cos(3 * math.pi / 4),
-                                               math.sin(3 * math.pi / 4), 48.0, *buf)
+    n, kind, t_hit, r1, c1, r2, c2 = trace_ray(
+        sim.gt, u0, v0, math.cos(3 * math.pi / 4), math.sin(3 * math.pi / 4), 48.0, *buf
+    )
     assert kind == RAY_CORNER
     assert {(r1 - p, c1 - p), (r2 - p, c2 - p)} == {(10, 10), (11, 11)}
     assert t_hit == pytest.approx(2.5 * math.sqrt(2))
@@ -293,18 +294,23 @@ def test_belief_invariants_and_known_count(two_rooms_map):
     assert np.all(sim.gt[sim.belief == OCCUPIED] == 1)
     assert sim.known_free_cells() == int((sim.belief == FREE).sum())
     assert sim.explored_ratio() == int(((sim.belief == FREE) & sim.reachable_free).sum()) / int(
-        sim.reachable_free.sum())
+        sim.reachable_free.sum()
+    )
 
 
 def test_start_rotation_scan_off_and_fov_360(corridor_map):
-    sim = Simulator(corridor_map, SimConfig(start_rotation_scan=False, laser_noise_sigma_m=0.0),
-                    np.random.default_rng(0))
+    sim = Simulator(
+        corridor_map, SimConfig(start_rotation_scan=False, laser_noise_sigma_m=0.0), np.random.default_rng(0)
+    )
     sim.reset(start_pose=_cell_pose(3.5, 60.5, 0.0))
     assert sim.start_scan_count == 1 and sim.n_beams == 181
     cols = _known_cols(sim) - sim.pad_cells
     assert cols.min() == 60 and cols.max() == 92  # only ahead (and the robot's own column)
-    sim360 = Simulator(corridor_map, SimConfig(laser_fov_deg=360.0, start_rotation_scan=False,
-                                               laser_noise_sigma_m=0.0), np.random.default_rng(0))
+    sim360 = Simulator(
+        corridor_map,
+        SimConfig(laser_fov_deg=360.0, start_rotation_scan=False, laser_noise_sigma_m=0.0),
+        np.random.default_rng(0),
+    )
     sim360.reset(start_pose=_cell_pose(3.5, 60.5, 0.0))
     assert sim360.n_beams == 360
     cols = _known_cols(sim360) - sim360.pad_cells

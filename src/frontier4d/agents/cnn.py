@@ -79,8 +79,15 @@ class CropReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, crop: np.ndarray, action: int, reward: float, next_crop: np.ndarray, terminated: bool,
-            discount: float) -> None:
+    def add(
+        self,
+        crop: np.ndarray,
+        action: int,
+        reward: float,
+        next_crop: np.ndarray,
+        terminated: bool,
+        discount: float,
+    ) -> None:
         if crop.shape != (self.side, self.side) or next_crop.shape != (self.side, self.side):
             raise ConfigError(f"crop replay: crops must be {self.side} x {self.side}, got {crop.shape}")
         i = self.pos
@@ -94,9 +101,14 @@ class CropReplayBuffer:
         if self.size == 0:
             raise ConfigError("crop replay: cannot sample from an empty buffer")
         idx = rng.integers(0, self.size, size=batch_size)
-        return Sample(obs=unpack_codes(self._obs[idx], self.side), actions=self._actions[idx].copy(),
-                      rewards=self._rewards[idx].copy(), next_obs=unpack_codes(self._next[idx], self.side),
-                      terminated=self._terminated[idx].copy(), discounts=self._discounts[idx].copy())
+        return Sample(
+            obs=unpack_codes(self._obs[idx], self.side),
+            actions=self._actions[idx].copy(),
+            rewards=self._rewards[idx].copy(),
+            next_obs=unpack_codes(self._next[idx], self.side),
+            terminated=self._terminated[idx].copy(),
+            discounts=self._discounts[idx].copy(),
+        )
 
     def mean_points(self) -> float:
         """Pixels per stored crop (the training log's "mean_points" column)."""
@@ -104,9 +116,19 @@ class CropReplayBuffer:
 
     def save(self, path: str | Path) -> None:
         n = self.size
-        np.savez(path, capacity=np.int64(self.capacity), side=np.int64(self.side), pos=np.int64(self.pos),
-                 size=np.int64(n), obs=self._obs[:n], next=self._next[:n], actions=self._actions[:n],
-                 rewards=self._rewards[:n], terminated=self._terminated[:n], discounts=self._discounts[:n])
+        np.savez(
+            path,
+            capacity=np.int64(self.capacity),
+            side=np.int64(self.side),
+            pos=np.int64(self.pos),
+            size=np.int64(n),
+            obs=self._obs[:n],
+            next=self._next[:n],
+            actions=self._actions[:n],
+            rewards=self._rewards[:n],
+            terminated=self._terminated[:n],
+            discounts=self._discounts[:n],
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> CropReplayBuffer:
@@ -124,8 +146,9 @@ class CropReplayBuffer:
 
 
 # ------------------------------------------------------------------ learner
-def wander_teacher(crop: np.ndarray, px_per_m: float = 16.0, step_m: float = 0.3,
-                   half_width_m: float = 0.2) -> int:
+def wander_teacher(
+    crop: np.ndarray, px_per_m: float = 16.0, step_m: float = 0.3, half_width_m: float = 0.2
+) -> int:
     """Forward (0) when the strip ``step_m`` ahead of the robot, ``2 * half_width_m`` wide, is known
     FREE in the crop, else rotate right (2)."""
     s = crop.shape[0]
@@ -210,9 +233,15 @@ def cnn_dqn_config() -> DQNConfig:
     steps); the schedule is scaled to command steps (a 95% episode is ~500-1,500 commands where a frontier
     episode is ~150-250 decisions): 500,000 steps, epsilon annealed over 100,000, learning from 5,000.
     """
-    return DQNConfig(total_steps=500_000, exploration_steps=100_000, learning_starts=5_000,
-                     target_update_steps=4_000, log_every=1_000, checkpoint_every=25_000,
-                     prefill_teacher_prob=0.5)
+    return DQNConfig(
+        total_steps=500_000,
+        exploration_steps=100_000,
+        learning_starts=5_000,
+        target_update_steps=4_000,
+        log_every=1_000,
+        checkpoint_every=25_000,
+        prefill_teacher_prob=0.5,
+    )
 
 
 def training_setup(setup: str, maps: list) -> tuple[type[DQNLearner], CNNConfig, DQNConfig, Any]:
@@ -247,8 +276,13 @@ class CNNPolicy:
     env_id = LOCAL_ENV_ID
     """The environment this policy acts in (the evaluation harness builds it from the run's config)."""
 
-    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu", epsilon: float = 0.05,
-                 seed: int | None = None) -> None:
+    def __init__(
+        self,
+        checkpoint: str | Path | None = None,
+        device: str = "cpu",
+        epsilon: float = 0.05,
+        seed: int | None = None,
+    ) -> None:
         if not 0.0 <= float(epsilon) <= 1.0:
             raise ConfigError(f"cnn: epsilon must be in [0, 1], got {epsilon}")
         self.epsilon = float(epsilon)
@@ -281,10 +315,21 @@ class CNNPolicy:
 
 
 @register_policy("cnn")
-def make_cnn(checkpoint: str | None = None, device: str = "cpu", epsilon: float = 0.05,
-             seed: int | None = None) -> CNNPolicy:
+def make_cnn(
+    checkpoint: str | None = None, device: str = "cpu", epsilon: float = 0.05, seed: int | None = None
+) -> CNNPolicy:
     return CNNPolicy(checkpoint=checkpoint, device=device, epsilon=epsilon, seed=seed)
 
 
-__all__ = ["CNN_FORMAT", "SHIPPED_WEIGHTS", "CNNLearner", "CNNPolicy", "CropReplayBuffer", "cnn_dqn_config",
-           "pack_codes", "training_setup", "unpack_codes", "wander_teacher"]
+__all__ = [
+    "CNN_FORMAT",
+    "SHIPPED_WEIGHTS",
+    "CNNLearner",
+    "CNNPolicy",
+    "CropReplayBuffer",
+    "cnn_dqn_config",
+    "pack_codes",
+    "training_setup",
+    "unpack_codes",
+    "wander_teacher",
+]

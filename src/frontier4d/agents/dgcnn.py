@@ -32,7 +32,8 @@ def resolve_checkpoint(checkpoint: str | Path | None) -> Path:
             raise CheckpointError(
                 f"no trained dgcnn weights are shipped ({SHIPPED_WEIGHTS} does not exist); train one with "
                 "`frontier4d train --out RUN` and pass checkpoint=RUN/dgcnn.safetensors "
-                "(--checkpoint on the command line)")
+                "(--checkpoint on the command line)"
+            )
         return SHIPPED_WEIGHTS
     p = Path(checkpoint)
     if p.is_dir():
@@ -47,8 +48,9 @@ def resolve_checkpoint(checkpoint: str | Path | None) -> Path:
             except (ValueError, KeyError) as exc:
                 raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
             return p / "checkpoints" / name / "model.safetensors"
-        raise CheckpointError(f"{p} holds no dgcnn weights (dgcnn.safetensors, model.safetensors or "
-                              "checkpoints/latest.json)")
+        raise CheckpointError(
+            f"{p} holds no dgcnn weights (dgcnn.safetensors, model.safetensors or checkpoints/latest.json)"
+        )
     if not p.is_file():
         raise CheckpointError(f"checkpoint {p} does not exist")
     return p

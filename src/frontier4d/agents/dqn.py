@@ -163,8 +163,17 @@ class DQNConfig:
     """Reward shaping: this much per unit of explored ratio gained during the decision (10 -> 0.1 per %)."""
 
     def validate(self) -> DQNConfig:
-        for name in ("total_steps", "buffer_size", "target_update_steps", "batch_size", "updates_per_step",
-                     "n_step", "log_every", "checkpoint_every", "keep_checkpoints"):
+        for name in (
+            "total_steps",
+            "buffer_size",
+            "target_update_steps",
+            "batch_size",
+            "updates_per_step",
+            "n_step",
+            "log_every",
+            "checkpoint_every",
+            "keep_checkpoints",
+        ):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"DQNConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.learning_starts < 0 or self.exploration_steps < 0:
@@ -180,8 +189,9 @@ class DQNConfig:
             if int(getattr(self, name)) < 0:
                 raise ConfigError(f"DQNConfig.{name} must be >= 0, got {getattr(self, name)}")
         if self.pretrain_target_every < 1:
-            raise ConfigError("DQNConfig.pretrain_target_every must be >= 1, "
-                              f"got {self.pretrain_target_every}")
+            raise ConfigError(
+                f"DQNConfig.pretrain_target_every must be >= 1, got {self.pretrain_target_every}"
+            )
         if self.pretrain_updates > 0 and self.pretrain_demos == 0:
             raise ConfigError("DQNConfig.pretrain_updates > 0 needs pretrain_demos > 0")
         for name in ("margin", "margin_weight", "path_reward_per_m", "explored_reward", "env_reward_weight"):
@@ -235,8 +245,9 @@ class DQNLearner:
     weights_file = "dgcnn.safetensors"
     """File name of the final weights in the run folder."""
 
-    def __init__(self, net_config: NetConfig, config: DQNConfig, seed: int = 0,
-                 device: str | torch.device = "cpu") -> None:
+    def __init__(
+        self, net_config: NetConfig, config: DQNConfig, seed: int = 0, device: str | torch.device = "cpu"
+    ) -> None:
         self.net_config = net_config.validate()
         self.config = config.validate()
         self.device = torch.device(device)
@@ -257,14 +268,22 @@ class DQNLearner:
 
     def build_buffer(self) -> Any:
         if isinstance(self.q, FrontierQNet):
-            return StateReplay(self.config.buffer_size, self.config.replay_dtype,
-                               store_graphs=self.config.replay_graphs,
-                               share_window=4 * self.config.n_step + 4)
+            return StateReplay(
+                self.config.buffer_size,
+                self.config.replay_dtype,
+                store_graphs=self.config.replay_graphs,
+                share_window=4 * self.config.n_step + 4,
+            )
         return ReplayBuffer(self.config.buffer_size, self.config.replay_dtype)
 
     def build_demo_buffer(self, capacity: int) -> StateReplay:
-        return StateReplay(capacity, self.config.replay_dtype, store_graphs=self.config.replay_graphs,
-                           demo=True, share_window=4 * self.config.n_step + 4)
+        return StateReplay(
+            capacity,
+            self.config.replay_dtype,
+            store_graphs=self.config.replay_graphs,
+            demo=True,
+            share_window=4 * self.config.n_step + 4,
+        )
 
     @classmethod
     def net_config_from_dict(cls, data: dict) -> Any:
@@ -287,14 +306,30 @@ class DQNLearner:
         """The warm-up teacher's action (see ``prefill_teacher_prob``)."""
         return teacher_action(state)
 
-    def store(self, state: CompactCloud, action: int, ret: float, next_state: CompactCloud,
-              terminated: bool, discount: float, demo: bool = False) -> None:
+    def store(
+        self,
+        state: CompactCloud,
+        action: int,
+        ret: float,
+        next_state: CompactCloud,
+        terminated: bool,
+        discount: float,
+        demo: bool = False,
+    ) -> None:
         buf = self.demos if demo else self.buffer
         if isinstance(buf, StateReplay):
             buf.add(state, action, ret, next_state, terminated, discount)
         else:
-            buf.add(state.points, state.n_frontier, action, ret, next_state.points,
-                    next_state.n_frontier, terminated, discount)
+            buf.add(
+                state.points,
+                state.n_frontier,
+                action,
+                ret,
+                next_state.points,
+                next_state.n_frontier,
+                terminated,
+                discount,
+            )
 
     def save_weights(self, path: str | Path) -> None:
         save_policy_weights(self.q, path)
@@ -330,12 +365,11 @@ class DQNLearner:
         q_sa = self.q(pts, valid, front).gather(1, actions.unsqueeze(1)).squeeze(1)
         with torch.no_grad():
             npts, nvalid, nfront = collate(batch.next_obs, dev)
-            a_star = self.q(npts, nvalid, nfront).argmax(dim=1, keepdim=True)          # online selects
-            q_next = self.target(npts, nvalid, nfront).gather(1, a_star).squeeze(1)    # target evaluates
+            a_star = self.q(npts, nvalid, nfront).argmax(dim=1, keepdim=True)  # online selects
+            q_next = self.target(npts, nvalid, nfront).gather(1, a_star).squeeze(1)  # target evaluates
             has_next = nfront.any(dim=1) & ~torch.from_numpy(batch.terminated).to(dev)
             q_next = torch.where(has_next, q_next, torch.zeros_like(q_next))
-            g = (torch.from_numpy(batch.rewards).to(dev)
-                 + torch.from_numpy(batch.discounts).to(dev) * q_next)
+            g = torch.from_numpy(batch.rewards).to(dev) + torch.from_numpy(batch.discounts).to(dev) * q_next
         return self._loss(q_sa, g), q_sa.detach()
 
     def _loss(self, q_sa: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
@@ -348,7 +382,7 @@ class DQNLearner:
         by the online (selects) and target (evaluates) forward passes."""
         dev, q, cfg = self.device, self.q, self.config
         cur = q.pack(batch.obs, dev)
-        qf = q.forward_packed(cur)                                         # [F] frontier rows
+        qf = q.forward_packed(cur)  # [F] frontier rows
         rows = cur.front_offsets[:-1] + batch.actions
         q_sa = qf.index_select(0, torch.from_numpy(rows).to(dev))
         with torch.no_grad():
@@ -359,14 +393,14 @@ class DQNLearner:
             if has.any():
                 sel = torch.from_numpy(np.flatnonzero(has)).to(dev)
                 tgt_rows = torch.from_numpy((nxt.front_offsets[:-1] + a_star)[has]).to(dev)
-                q_next[sel] = self.target.forward_packed(nxt).index_select(0, tgt_rows)     # target
-            g = (torch.from_numpy(batch.rewards).to(dev)
-                 + torch.from_numpy(batch.discounts).to(dev) * q_next)
+                q_next[sel] = self.target.forward_packed(nxt).index_select(0, tgt_rows)  # target
+            g = torch.from_numpy(batch.rewards).to(dev) + torch.from_numpy(batch.discounts).to(dev) * q_next
         loss = self._loss(q_sa, g)
         self.last_margin_loss = None
         if cfg.margin_weight > 0 and batch.demo.any():
-            je = margin_loss(qf, q_sa, cur.front_offsets, cur.front_seg, batch.actions, batch.demo,
-                             cfg.margin, q.use_numba)
+            je = margin_loss(
+                qf, q_sa, cur.front_offsets, cur.front_seg, batch.actions, batch.demo, cfg.margin, q.use_numba
+            )
             self.last_margin_loss = float(je.detach())
             loss = loss + cfg.margin_weight * je
         return loss, q_sa.detach()
@@ -410,8 +444,16 @@ class DQNLearner:
         self.target.load_state_dict(self.q.state_dict())
 
 
-def margin_loss(qf: torch.Tensor, q_sa: torch.Tensor, front_offsets: np.ndarray, front_seg: torch.Tensor,
-                actions: np.ndarray, demo: np.ndarray, margin: float, use_numba: bool = True) -> torch.Tensor:
+def margin_loss(
+    qf: torch.Tensor,
+    q_sa: torch.Tensor,
+    front_offsets: np.ndarray,
+    front_seg: torch.Tensor,
+    actions: np.ndarray,
+    demo: np.ndarray,
+    margin: float,
+    use_numba: bool = True,
+) -> torch.Tensor:
     """DQfD's large-margin supervised loss (Hester et al. 2018, Eq. 2), mean over demonstration rows:
     ``J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)``, ``l = margin`` for ``a != a_E`` and 0 for ``a_E``.
 
@@ -434,8 +476,15 @@ class NStepAccumulator:
         self.n, self.gamma = n, gamma
         self.queue: deque = deque()
 
-    def push(self, cloud: CompactCloud, action: int, reward: float, next_cloud: CompactCloud,
-             terminated: bool, episode_over: bool) -> list[tuple]:
+    def push(
+        self,
+        cloud: CompactCloud,
+        action: int,
+        reward: float,
+        next_cloud: CompactCloud,
+        terminated: bool,
+        episode_over: bool,
+    ) -> list[tuple]:
         self.queue.append((cloud, action, reward))
         out = []
         if len(self.queue) >= self.n:
@@ -448,7 +497,7 @@ class NStepAccumulator:
     def _emit(self, next_cloud: CompactCloud, terminated: bool) -> tuple:
         g = 0.0
         for i, (_, _, r) in enumerate(self.queue):
-            g += (self.gamma ** i) * r
+            g += (self.gamma**i) * r
         disc = self.gamma ** len(self.queue)
         cloud, action, _ = self.queue.popleft()
         return cloud, action, g, next_cloud, terminated, (0.0 if terminated else disc)
@@ -457,12 +506,21 @@ class NStepAccumulator:
 # ------------------------------------------------------------------ run folder, checkpoints, loop
 def git_revision() -> str:
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=10)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         rev = out.stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=Path(__file__).resolve().parent, capture_output=True, text=True,
-                               timeout=10).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
         return (rev + ("-dirty" if dirty else "")) if rev else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -481,8 +539,10 @@ def save_policy_weights(net: FrontierQNet, path: str | Path) -> None:
     tmp = path.with_name(path.name + ".tmp")
     save_file(state, str(tmp), metadata={"format": WEIGHTS_FORMAT})
     os.replace(tmp, path)
-    _atomic_write_text(path.with_suffix(".json"), json.dumps(
-        {"format": WEIGHTS_FORMAT, "net_config": net.config.to_dict()}, indent=2))
+    _atomic_write_text(
+        path.with_suffix(".json"),
+        json.dumps({"format": WEIGHTS_FORMAT, "net_config": net.config.to_dict()}, indent=2),
+    )
 
 
 def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") -> FrontierQNet:
@@ -499,8 +559,9 @@ def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") ->
     except (ValueError, KeyError, TypeError, ConfigError) as exc:
         raise CheckpointError(f"checkpoint sidecar {side} is unreadable: {exc}") from exc
     if meta.get("format") != WEIGHTS_FORMAT:
-        raise CheckpointError(f"checkpoint {path}: format {meta.get('format')!r}, "
-                              f"expected {WEIGHTS_FORMAT!r}")
+        raise CheckpointError(
+            f"checkpoint {path}: format {meta.get('format')!r}, expected {WEIGHTS_FORMAT!r}"
+        )
     net = FrontierQNet(cfg)
     try:
         state = load_file(str(path))
@@ -510,8 +571,9 @@ def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") ->
         net.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()
-        raise CheckpointError(f"checkpoint {path} does not match its net config (wrong architecture): "
-                              f"{' '.join(first[:3])}") from exc
+        raise CheckpointError(
+            f"checkpoint {path} does not match its net config (wrong architecture): {' '.join(first[:3])}"
+        ) from exc
     return net.to(torch.device(device)).eval()
 
 
@@ -543,8 +605,10 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
         shutil.rmtree(tmp)
     tmp.mkdir()
     learner.save_weights(tmp / "model.safetensors")
-    save_file({k: v.detach().cpu().contiguous() for k, v in learner.target.state_dict().items()},
-              str(tmp / "target.safetensors"))
+    save_file(
+        {k: v.detach().cpu().contiguous() for k, v in learner.target.state_dict().items()},
+        str(tmp / "target.safetensors"),
+    )
     torch.save(learner.optimizer.state_dict(), tmp / "optimizer.pt")
     rng_t = {"torch": torch.get_rng_state()}
     if torch.cuda.is_available():
@@ -553,8 +617,11 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
     learner.buffer.save(tmp / "replay.npz")
     if learner.demos is not None:
         learner.demos.save(tmp / "demos.npz")
-    (tmp / "state.json").write_text(json.dumps(
-        {"counters": dataclasses.asdict(state), "updates": learner.updates, "rng": _rng_states(learner)}))
+    (tmp / "state.json").write_text(
+        json.dumps(
+            {"counters": dataclasses.asdict(state), "updates": learner.updates, "rng": _rng_states(learner)}
+        )
+    )
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
@@ -580,8 +647,9 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     learner.q.load_state_dict(net.state_dict())
     try:
         learner.target.load_state_dict(load_file(str(ck / "target.safetensors")))
-        learner.optimizer.load_state_dict(torch.load(ck / "optimizer.pt", weights_only=True,
-                                                     map_location=learner.device))
+        learner.optimizer.load_state_dict(
+            torch.load(ck / "optimizer.pt", weights_only=True, map_location=learner.device)
+        )
         rng_t = load_file(str(ck / "torch_rng.safetensors"))
     except (OSError, RuntimeError, ValueError) as exc:
         raise CheckpointError(f"checkpoint {ck} is damaged: {exc}") from exc
@@ -618,16 +686,24 @@ def shaped_reward(reward: float, prev_info: dict, info: dict, cfg: DQNConfig) ->
         return float(reward)
     out = cfg.env_reward_weight * float(reward)
     if cfg.path_reward_per_m:
-        out -= cfg.path_reward_per_m * (float(info.get("path_length_m") or 0.0)
-                                        - float(prev_info.get("path_length_m") or 0.0))
+        out -= cfg.path_reward_per_m * (
+            float(info.get("path_length_m") or 0.0) - float(prev_info.get("path_length_m") or 0.0)
+        )
     if cfg.explored_reward:
-        out += cfg.explored_reward * (float(info.get("explored_ratio") or 0.0)
-                                      - float(prev_info.get("explored_ratio") or 0.0))
+        out += cfg.explored_reward * (
+            float(info.get("explored_ratio") or 0.0) - float(prev_info.get("explored_ratio") or 0.0)
+        )
     return out
 
 
-def collect_demonstrations(learner: DQNLearner, env: Any, config: DQNConfig, seed: int, state: TrainState,
-                           log: Callable[[dict], None]) -> None:
+def collect_demonstrations(
+    learner: DQNLearner,
+    env: Any,
+    config: DQNConfig,
+    seed: int,
+    state: TrainState,
+    log: Callable[[dict], None],
+) -> None:
     """Fill ``learner.demos`` with ``config.pretrain_demos`` transitions of the greedy nearest-frontier
     teacher (``learner.teacher``), n-step and reward-shaped like the online transitions. Demonstration
     episodes use their own seeds (``episode_seed(seed, -1 - i)``), never an online episode's."""
@@ -648,16 +724,28 @@ def collect_demonstrations(learner: DQNLearner, env: Any, config: DQNConfig, see
             n += 1
             ret += float(reward)
             r = shaped_reward(reward, prev, info, config)
-            over = (term or trunc or learner.n_actions(next_cloud) == 0
-                    or state.demo_steps >= config.pretrain_demos)
+            over = (
+                term
+                or trunc
+                or learner.n_actions(next_cloud) == 0
+                or state.demo_steps >= config.pretrain_demos
+            )
             for c, act_i, g, nc, te, disc in nstep.push(cloud, a, r, next_cloud, bool(term), over):
                 learner.store(c, act_i, g, nc, te, disc, demo=True)
             if over:
                 break
             cloud = next_cloud
-        log({"kind": "demo_episode", "episode": ep, "demo_steps": state.demo_steps, "decisions": n,
-             "return": ret, "steps_per_s": n / max(time.perf_counter() - t0, 1e-9),
-             **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m")}})
+        log(
+            {
+                "kind": "demo_episode",
+                "episode": ep,
+                "demo_steps": state.demo_steps,
+                "decisions": n,
+                "return": ret,
+                "steps_per_s": n / max(time.perf_counter() - t0, 1e-9),
+                **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m")},
+            }
+        )
         ep += 1
 
 
@@ -674,18 +762,33 @@ def pretrain(learner: DQNLearner, config: DQNConfig, log: Callable[[dict], None]
         if (u + 1) % config.pretrain_target_every == 0:
             learner.sync_target()
         if (u + 1) % config.log_every == 0 or u + 1 == config.pretrain_updates:
-            log({"kind": "pretrain", "update": u + 1, "loss": float(np.mean(losses)),
-                 "margin_loss": float(np.mean(margins)) if margins else None,
-                 "updates_per_s": (u + 1) / max(time.perf_counter() - t0, 1e-9)})
+            log(
+                {
+                    "kind": "pretrain",
+                    "update": u + 1,
+                    "loss": float(np.mean(losses)),
+                    "margin_loss": float(np.mean(margins)) if margins else None,
+                    "updates_per_s": (u + 1) / max(time.perf_counter() - t0, 1e-9),
+                }
+            )
             losses, margins = [], []
     learner.sync_target()
 
 
-def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: NetConfig,
-          config: DQNConfig, seed: int = 0, device: str = "cpu", resume: bool = False,
-          run_info: dict | None = None, stop_at_step: int | None = None,
-          progress: Callable[[dict], None] | None = None,
-          learner_cls: type[DQNLearner] = DQNLearner) -> dict:
+def train(
+    env_factory: Callable[[], Any],
+    out_dir: str | Path,
+    *,
+    net_config: NetConfig,
+    config: DQNConfig,
+    seed: int = 0,
+    device: str = "cpu",
+    resume: bool = False,
+    run_info: dict | None = None,
+    stop_at_step: int | None = None,
+    progress: Callable[[dict], None] | None = None,
+    learner_cls: type[DQNLearner] = DQNLearner,
+) -> dict:
     """Train a double-DQN frontier policy on the environments ``env_factory()`` builds.
 
     ``out_dir`` receives ``config.json`` (resolved net / DQN config, seed, git revision, ``run_info``),
@@ -704,19 +807,26 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
             raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
         saved = json.loads(cfg_path.read_text())
         if saved.get("algo", "dgcnn") != learner_cls.algo:
-            raise CheckpointError(f"--resume: {run} was trained with --algo {saved.get('algo', 'dgcnn')}, "
-                                  f"not {learner_cls.algo}")
+            raise CheckpointError(
+                f"--resume: {run} was trained with --algo {saved.get('algo', 'dgcnn')}, "
+                f"not {learner_cls.algo}"
+            )
         net_config = learner_cls.net_config_from_dict(saved["net_config"])
-        config = dataclasses.replace(DQNConfig.from_dict(saved["dqn_config"]),
-                                     total_steps=config.total_steps)
+        config = dataclasses.replace(DQNConfig.from_dict(saved["dqn_config"]), total_steps=config.total_steps)
         seed = int(saved["seed"])
     else:
         if cfg_path.exists():
             raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
         run.mkdir(parents=True, exist_ok=True)
-        meta = {"net_config": net_config.to_dict(), "dqn_config": dataclasses.asdict(config.validate()),
-                "seed": seed, "device": device, "git_revision": git_revision(), "algo": learner_cls.algo,
-                **(run_info or {})}
+        meta = {
+            "net_config": net_config.to_dict(),
+            "dqn_config": dataclasses.asdict(config.validate()),
+            "seed": seed,
+            "device": device,
+            "git_revision": git_revision(),
+            "algo": learner_cls.algo,
+            **(run_info or {}),
+        }
         _atomic_write_text(cfg_path, json.dumps(meta, indent=2))
     config = config.validate()
     dev = resolve_device(device)
@@ -726,23 +836,33 @@ def train(env_factory: Callable[[], Any], out_dir: str | Path, *, net_config: Ne
         if dev.type == "cpu":
             torch.set_num_threads(1)
     try:
-        return _train_loop(env_factory, run, net_config, config, seed, dev, resume, stop_at_step, progress,
-                           learner_cls)
+        return _train_loop(
+            env_factory, run, net_config, config, seed, dev, resume, stop_at_step, progress, learner_cls
+        )
     finally:
         torch.use_deterministic_algorithms(prev[0])
         torch.set_num_threads(prev[1])
 
 
-def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig, config: DQNConfig,
-                seed: int, dev: torch.device, resume: bool, stop_at_step: int | None,
-                progress: Callable[[dict], None] | None, learner_cls: type[DQNLearner] = DQNLearner) -> dict:
+def _train_loop(
+    env_factory: Callable[[], Any],
+    run: Path,
+    net_config: NetConfig,
+    config: DQNConfig,
+    seed: int,
+    dev: torch.device,
+    resume: bool,
+    stop_at_step: int | None,
+    progress: Callable[[dict], None] | None,
+    learner_cls: type[DQNLearner] = DQNLearner,
+) -> dict:
     random.seed(seed)
     learner = learner_cls(net_config, config, seed=seed, device=dev)
     metrics_path = run / "metrics.jsonl"
     state = TrainState()
     if resume:
         state = load_checkpoint(run, learner)
-        if metrics_path.exists():                     # drop lines written after the checkpoint
+        if metrics_path.exists():  # drop lines written after the checkpoint
             with open(metrics_path, "r+b") as fh:
                 fh.truncate(state.metrics_bytes)
     elif metrics_path.exists():
@@ -752,6 +872,7 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
     if config.pretrain_demos > 0 and not state.pretrained:
         # DQfD warm start (its records go to pretrain.jsonl; metrics.jsonl stays online-only)
         with open(run / "pretrain.jsonl", "w") as pfile:
+
             def plog(rec: dict) -> None:
                 pfile.write(json.dumps(rec) + "\n")
                 pfile.flush()
@@ -771,6 +892,7 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
     margins: list[float] = []
     killed = False
     with open(metrics_path, "a") as mfile:
+
         def log(rec: dict) -> None:
             mfile.write(json.dumps(rec) + "\n")
             mfile.flush()
@@ -793,8 +915,12 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
                 r_learn = shaped_reward(reward, prev_info, info, config)
                 ep_learn += r_learn
                 ep_len += 1
-                over = (term or trunc or learner.n_actions(next_cloud) == 0
-                        or state.env_steps >= config.total_steps)
+                over = (
+                    term
+                    or trunc
+                    or learner.n_actions(next_cloud) == 0
+                    or state.env_steps >= config.total_steps
+                )
                 for c, act_i, g, nc, te, disc in nstep.push(cloud, a, r_learn, next_cloud, bool(term), over):
                     learner.store(c, act_i, g, nc, te, disc)
                 if state.env_steps >= config.learning_starts and len(learner.buffer) > 0:
@@ -810,14 +936,21 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
                 if state.env_steps % config.log_every == 0:
                     now = time.perf_counter()
                     dt = max(now - t_log, 1e-9)
-                    log({"kind": "train", "step": state.env_steps, "updates": learner.updates,
-                         "loss": float(np.mean(losses)) if losses else None,
-                         "mean_q": float(np.mean(qs)) if qs else None,
-                         "margin_loss": float(np.mean(margins)) if margins else None,
-                         "epsilon": eps, "buffer": len(learner.buffer),
-                         "mean_points": learner.buffer.mean_points(),
-                         "env_steps_per_s": (state.env_steps - steps_log) / dt,
-                         "updates_per_s": ((learner.updates - updates_log) / t_upd) if t_upd else None})
+                    log(
+                        {
+                            "kind": "train",
+                            "step": state.env_steps,
+                            "updates": learner.updates,
+                            "loss": float(np.mean(losses)) if losses else None,
+                            "mean_q": float(np.mean(qs)) if qs else None,
+                            "margin_loss": float(np.mean(margins)) if margins else None,
+                            "epsilon": eps,
+                            "buffer": len(learner.buffer),
+                            "mean_points": learner.buffer.mean_points(),
+                            "env_steps_per_s": (state.env_steps - steps_log) / dt,
+                            "updates_per_s": ((learner.updates - updates_log) / t_upd) if t_upd else None,
+                        }
+                    )
                     t_log, steps_log, updates_log, t_upd = now, state.env_steps, learner.updates, 0.0
                     losses, qs, margins = [], [], []
                 if stop_at_step is not None and state.env_steps >= stop_at_step:
@@ -828,10 +961,19 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
                 cloud = next_cloud
             if killed:
                 break
-            log({"kind": "episode", "step": state.env_steps, "episode": state.episodes,
-                 "return": ep_return, "learner_return": ep_learn, "decisions": ep_len,
-                 "terminated": bool(term), "truncated": bool(trunc),
-                 **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m", "collisions")}})
+            log(
+                {
+                    "kind": "episode",
+                    "step": state.env_steps,
+                    "episode": state.episodes,
+                    "return": ep_return,
+                    "learner_return": ep_learn,
+                    "decisions": ep_len,
+                    "terminated": bool(term),
+                    "truncated": bool(trunc),
+                    **{k: _num(info.get(k)) for k in ("explored_ratio", "path_length_m", "collisions")},
+                }
+            )
             state.episodes += 1
             done = state.env_steps >= config.total_steps
             if done or state.env_steps - state.last_checkpoint_step >= config.checkpoint_every:
@@ -849,8 +991,13 @@ def _train_loop(env_factory: Callable[[], Any], run: Path, net_config: NetConfig
             plot_learning_curve(metrics_path, run / "learning_curve.png")
         except ImportError:  # matplotlib missing: the metrics file is still there
             pass
-    return {"env_steps": state.env_steps, "episodes": state.episodes, "updates": learner.updates,
-            "killed": killed, "run": str(run)}
+    return {
+        "env_steps": state.env_steps,
+        "episodes": state.episodes,
+        "updates": learner.updates,
+        "killed": killed,
+        "run": str(run),
+    }
 
 
 def _num(v: Any) -> float | None:

@@ -56,8 +56,17 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs: np.ndarray, obs_nf: int, action: int, reward: float, next_obs: np.ndarray,
-            next_nf: int, terminated: bool, discount: float) -> None:
+    def add(
+        self,
+        obs: np.ndarray,
+        obs_nf: int,
+        action: int,
+        reward: float,
+        next_obs: np.ndarray,
+        next_nf: int,
+        terminated: bool,
+        discount: float,
+    ) -> None:
         if not 0 <= action < obs_nf:
             raise ConfigError(f"replay: action {action} outside the {obs_nf} frontier rows")
         i = self.pos
@@ -96,14 +105,20 @@ class ReplayBuffer:
         empty = np.zeros((0, 4), dtype=self.dtype)
         np.savez(
             path,
-            capacity=np.int64(self.capacity), pos=np.int64(self.pos), size=np.int64(n),
+            capacity=np.int64(self.capacity),
+            pos=np.int64(self.pos),
+            size=np.int64(n),
             dtype=np.array(self.dtype.name),
             obs_points=np.concatenate(obs) if n else empty,
             obs_len=np.array([o.shape[0] for o in obs], dtype=np.int64),
             next_points=np.concatenate(nxt) if n else empty,
             next_len=np.array([o.shape[0] for o in nxt], dtype=np.int64),
-            obs_nf=self._obs_nf[:n], next_nf=self._next_nf[:n], actions=self._actions[:n],
-            rewards=self._rewards[:n], terminated=self._terminated[:n], discounts=self._discounts[:n],
+            obs_nf=self._obs_nf[:n],
+            next_nf=self._next_nf[:n],
+            actions=self._actions[:n],
+            rewards=self._rewards[:n],
+            terminated=self._terminated[:n],
+            discounts=self._discounts[:n],
         )
 
     @classmethod
@@ -169,8 +184,15 @@ class StateReplay:
     of 600 points ~ 1.7 GB (``store_graphs=False``: 0.5 GB, graphs recomputed at sampling, ~1 ms a cloud).
     """
 
-    def __init__(self, capacity: int, dtype: str = "float32", *, store_graphs: bool = True,
-                 demo: bool = False, share_window: int = 16) -> None:
+    def __init__(
+        self,
+        capacity: int,
+        dtype: str = "float32",
+        *,
+        store_graphs: bool = True,
+        demo: bool = False,
+        share_window: int = 16,
+    ) -> None:
         if capacity < 1:
             raise ConfigError(f"replay capacity must be >= 1, got {capacity}")
         if dtype not in ("float32", "float16"):
@@ -183,7 +205,7 @@ class StateReplay:
         self._states: dict[int, tuple[np.ndarray, int, np.ndarray | None]] = {}
         self._refs: dict[int, int] = {}
         self._next_sid = 0
-        self._recent: deque = deque()                 # (cloud object, sid), newest last
+        self._recent: deque = deque()  # (cloud object, sid), newest last
         self._obs_sid = np.full(self.capacity, -1, dtype=np.int64)
         self._next_sid_of = np.full(self.capacity, -1, dtype=np.int64)
         self._actions = np.zeros(self.capacity, dtype=np.int64)
@@ -238,7 +260,7 @@ class StateReplay:
             raise ConfigError(f"replay: action {action} outside the {nf} frontier rows")
         s, s2 = self._sid(state), self._sid(next_state)
         i = self.pos
-        if self.size == self.capacity:                # overwrite the oldest transition
+        if self.size == self.capacity:  # overwrite the oldest transition
             self._release(int(self._obs_sid[i]))
             self._release(int(self._next_sid_of[i]))
         self._refs[s] += 1
@@ -289,18 +311,28 @@ class StateReplay:
         remap = np.vectorize(lambda s: where[int(s)], otypes=[np.int64])
         np.savez(
             path,
-            kind=np.array("state-replay-v1"), capacity=np.int64(self.capacity), pos=np.int64(self.pos),
-            size=np.int64(n), dtype=np.array(self.dtype.name), store_graphs=np.bool_(self.store_graphs),
-            demo=np.bool_(self.demo), share_window=np.int64(self.share_window),
+            kind=np.array("state-replay-v1"),
+            capacity=np.int64(self.capacity),
+            pos=np.int64(self.pos),
+            size=np.int64(n),
+            dtype=np.array(self.dtype.name),
+            store_graphs=np.bool_(self.store_graphs),
+            demo=np.bool_(self.demo),
+            share_window=np.int64(self.share_window),
             points=np.concatenate(pts) if pts else np.zeros((0, 4), self.dtype),
             lengths=np.array([len(p) for p in pts], dtype=np.int64),
             n_frontier=np.array([self._states[s][1] for s in sids], dtype=np.int64),
             has_graph=has_g,
-            graphs=(np.concatenate([g.astype(gdtype) for g in graphs if g is not None])
-                    if has_g.any() else np.zeros((0, 1), np.int32)),
+            graphs=(
+                np.concatenate([g.astype(gdtype) for g in graphs if g is not None])
+                if has_g.any()
+                else np.zeros((0, 1), np.int32)
+            ),
             obs_state=remap(self._obs_sid[:n]) if n else np.zeros(0, np.int64),
             next_state=remap(self._next_sid_of[:n]) if n else np.zeros(0, np.int64),
-            actions=self._actions[:n], rewards=self._rewards[:n], terminated=self._terminated[:n],
+            actions=self._actions[:n],
+            rewards=self._rewards[:n],
+            terminated=self._terminated[:n],
             discounts=self._discounts[:n],
         )
 
@@ -310,8 +342,13 @@ class StateReplay:
             with np.load(path, allow_pickle=False) as z:
                 if str(z["kind"]) != "state-replay-v1":
                     raise ValueError(f"unknown replay kind {z['kind']}")
-                buf = cls(int(z["capacity"]), str(z["dtype"]), store_graphs=bool(z["store_graphs"]),
-                          demo=bool(z["demo"]), share_window=int(z["share_window"]))
+                buf = cls(
+                    int(z["capacity"]),
+                    str(z["dtype"]),
+                    store_graphs=bool(z["store_graphs"]),
+                    demo=bool(z["demo"]),
+                    share_window=int(z["share_window"]),
+                )
                 lengths = z["lengths"]
                 pts = np.split(z["points"], np.cumsum(lengths)[:-1]) if len(lengths) else []
                 has_g = z["has_graph"]

@@ -51,8 +51,11 @@ def default_train_maps() -> list[str]:
 
     d = data_dir()
     rows = _houseexpo_index(d) if d is not None else []
-    maps = [str(d / "houseexpo" / r["file"]) for r in rows
-            if r.get("in_map_id_train") == "1" and r.get("format") in ("png_100ppm", "json")]
+    maps = [
+        str(d / "houseexpo" / r["file"])
+        for r in rows
+        if r.get("in_map_id_train") == "1" and r.get("format") in ("png_100ppm", "json")
+    ]
     return maps if maps else [f"generated:{i}" for i in range(16)]
 
 
@@ -80,8 +83,10 @@ def check_not_test_split(specs: list[str]) -> None:
         if hexes & test:
             bad.append(s)
     if bad:
-        raise MapError(f"refusing to train on HouseExpo test-split map(s): {', '.join(bad[:5])}"
-                       + (f" and {len(bad) - 5} more" if len(bad) > 5 else ""))
+        raise MapError(
+            f"refusing to train on HouseExpo test-split map(s): {', '.join(bad[:5])}"
+            + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+        )
 
 
 def make_env_factory(maps: list[str]):
@@ -102,23 +107,45 @@ def make_env_factory(maps: list[str]):
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train the DGCNN frontier policy (or --algo weight|cnn) with double DQN")
     p.add_argument("--out", required=True, help="run folder (config, metrics, checkpoints, weights)")
-    p.add_argument("--algo", default="dgcnn", choices=["dgcnn", "weight", "cnn"],
-                   help="what to train: the DGCNN frontier policy, the weight method or the cnn baseline")
+    p.add_argument(
+        "--algo",
+        default="dgcnn",
+        choices=["dgcnn", "weight", "cnn"],
+        help="what to train: the DGCNN frontier policy, the weight method or the cnn baseline",
+    )
     p.add_argument("--config", default="default", choices=["default", "paper"], help="training setup")
-    p.add_argument("--maps", nargs="+", default=None,
-                   help="map specs (files, folders, id lists, generated:SEED); default: HouseExpo train maps")
+    p.add_argument(
+        "--maps",
+        nargs="+",
+        default=None,
+        help="map specs (files, folders, id lists, generated:SEED); default: HouseExpo train maps",
+    )
     p.add_argument("--total-steps", type=int, default=None, help="environment steps (frontier decisions)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a DQNConfig field, e.g. --set n_step=3 (JSON values)")
-    p.add_argument("--pretrain-demos", type=int, default=None, metavar="N",
-                   help="DQfD warm start: collect N greedy-teacher transitions first "
-                        "(DQNConfig.pretrain_demos)")
-    p.add_argument("--pretrain-updates", type=int, default=None, metavar="M",
-                   help="DQfD warm start: M TD + margin-loss updates on the demonstrations before online "
-                        "learning (DQNConfig.pretrain_updates)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a DQNConfig field, e.g. --set n_step=3 (JSON values)",
+    )
+    p.add_argument(
+        "--pretrain-demos",
+        type=int,
+        default=None,
+        metavar="N",
+        help="DQfD warm start: collect N greedy-teacher transitions first (DQNConfig.pretrain_demos)",
+    )
+    p.add_argument(
+        "--pretrain-updates",
+        type=int,
+        default=None,
+        metavar="M",
+        help="DQfD warm start: M TD + margin-loss updates on the demonstrations before online "
+        "learning (DQNConfig.pretrain_updates)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_run)
 
@@ -149,8 +176,9 @@ def _run(args: argparse.Namespace) -> int:
         saved = json.loads((out / "config.json").read_text())
         maps = saved.get("maps") or default_train_maps()
         if saved.get("algo", "dgcnn") != algo:
-            raise ConfigError(f"--resume: {out} was trained with --algo {saved.get('algo', 'dgcnn')}, "
-                              f"not {algo}")
+            raise ConfigError(
+                f"--resume: {out} was trained with --algo {saved.get('algo', 'dgcnn')}, not {algo}"
+            )
     else:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     if not maps:
@@ -171,8 +199,11 @@ def _run(args: argparse.Namespace) -> int:
         if args.total_steps < 1:
             raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
         dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
-    pre = {k: v for k, v in (("pretrain_demos", args.pretrain_demos),
-                             ("pretrain_updates", args.pretrain_updates)) if v is not None}
+    pre = {
+        k: v
+        for k, v in (("pretrain_demos", args.pretrain_demos), ("pretrain_updates", args.pretrain_updates))
+        if v is not None
+    }
     if pre:
         if args.resume:
             raise ConfigError("--pretrain-demos / --pretrain-updates cannot change a resumed run")
@@ -182,25 +213,43 @@ def _run(args: argparse.Namespace) -> int:
         if args.quiet:
             return
         if rec["kind"] == "episode":
-            print(f"[episode {rec['episode']}] step {rec['step']} return {rec['return']:.2f} "
-                  f"explored {rec.get('explored_ratio') or 0:.2f} path {rec.get('path_length_m') or 0:.1f} m",
-                  flush=True)
+            print(
+                f"[episode {rec['episode']}] step {rec['step']} return {rec['return']:.2f} "
+                f"explored {rec.get('explored_ratio') or 0:.2f} path {rec.get('path_length_m') or 0:.1f} m",
+                flush=True,
+            )
         elif rec["kind"] == "train":
             ups = rec.get("updates_per_s")
-            print(f"[train] step {rec['step']} env steps/s {rec['env_steps_per_s']:.2f} updates/s "
-                  f"{ups if ups is None else round(ups, 2)} loss {rec.get('loss')} "
-                  f"points {rec['mean_points']:.0f}",
-                  flush=True)
+            print(
+                f"[train] step {rec['step']} env steps/s {rec['env_steps_per_s']:.2f} updates/s "
+                f"{ups if ups is None else round(ups, 2)} loss {rec.get('loss')} "
+                f"points {rec['mean_points']:.0f}",
+                flush=True,
+            )
         elif rec["kind"] == "demo_episode":
-            print(f"[demo {rec['episode']}] {rec['demo_steps']} transitions, "
-                  f"path {rec.get('path_length_m') or 0:.1f} m",
-                  flush=True)
+            print(
+                f"[demo {rec['episode']}] {rec['demo_steps']} transitions, "
+                f"path {rec.get('path_length_m') or 0:.1f} m",
+                flush=True,
+            )
         elif rec["kind"] == "pretrain":
-            print(f"[pretrain] update {rec['update']} loss {rec['loss']:.4f} margin {rec['margin_loss']} "
-                  f"updates/s {rec['updates_per_s']:.2f}", flush=True)
+            print(
+                f"[pretrain] update {rec['update']} loss {rec['loss']:.4f} margin {rec['margin_loss']} "
+                f"updates/s {rec['updates_per_s']:.2f}",
+                flush=True,
+            )
 
-    res = train(env_factory, out, net_config=net_cfg, config=dqn_cfg, seed=args.seed,
-                device=args.device, resume=args.resume, progress=progress,
-                run_info={"maps": maps, "setup": args.config}, learner_cls=learner_cls)
+    res = train(
+        env_factory,
+        out,
+        net_config=net_cfg,
+        config=dqn_cfg,
+        seed=args.seed,
+        device=args.device,
+        resume=args.resume,
+        progress=progress,
+        run_info={"maps": maps, "setup": args.config},
+        learner_cls=learner_cls,
+    )
     print(json.dumps(res))
     return 0

@@ -58,8 +58,9 @@ def save_net_weights(net: torch.nn.Module, path: str | Path, fmt: str) -> None:
     os.replace(tmp, side)
 
 
-def load_net_weights(path: str | Path, fmt: str, net_cls: type, config_cls: type,
-                     device: str | torch.device = "cpu") -> torch.nn.Module:
+def load_net_weights(
+    path: str | Path, fmt: str, net_cls: type, config_cls: type, device: str | torch.device = "cpu"
+) -> torch.nn.Module:
     """Rebuild ``net_cls(config)`` from :func:`save_net_weights` output; any problem: CheckpointError."""
     path = Path(path)
     side = path.with_suffix(".json")
@@ -84,8 +85,9 @@ def load_net_weights(path: str | Path, fmt: str, net_cls: type, config_cls: type
         net.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         first = " ".join(str(exc).strip().splitlines()[:3])
-        raise CheckpointError(f"checkpoint {path} does not match its net config (wrong architecture): "
-                              f"{first}") from exc
+        raise CheckpointError(
+            f"checkpoint {path} does not match its net config (wrong architecture): {first}"
+        ) from exc
     return net.to(torch.device(device)).eval()
 
 
@@ -97,7 +99,8 @@ def resolve_weights(checkpoint: str | Path | None, shipped: Path, final_name: st
             raise CheckpointError(
                 f"no trained weights of the {algo} policy are shipped ({shipped} does not exist); "
                 f"train them with `frontier4d train --algo {algo} --out RUN` and pass "
-                f"checkpoint=RUN/{final_name} (--checkpoint on the command line)")
+                f"checkpoint=RUN/{final_name} (--checkpoint on the command line)"
+            )
         return shipped
     p = Path(checkpoint)
     if p.is_dir():
@@ -111,8 +114,9 @@ def resolve_weights(checkpoint: str | Path | None, shipped: Path, final_name: st
             except (ValueError, KeyError) as exc:
                 raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
             return p / "checkpoints" / name / "model.safetensors"
-        raise CheckpointError(f"{p} holds no {algo} weights ({final_name}, model.safetensors or "
-                              "checkpoints/latest.json)")
+        raise CheckpointError(
+            f"{p} holds no {algo} weights ({final_name}, model.safetensors or checkpoints/latest.json)"
+        )
     if not p.is_file():
         raise CheckpointError(f"checkpoint {p} does not exist")
     return p
@@ -160,8 +164,17 @@ class WeightActionEnv(gym.Wrapper):
 class _WeightReplay(ReplayBuffer):
     """The compact-cloud replay buffer whose action is a weight index (not a frontier row)."""
 
-    def add(self, obs: np.ndarray, obs_nf: int, action: int, reward: float, next_obs: np.ndarray,
-            next_nf: int, terminated: bool, discount: float) -> None:
+    def add(
+        self,
+        obs: np.ndarray,
+        obs_nf: int,
+        action: int,
+        reward: float,
+        next_obs: np.ndarray,
+        next_nf: int,
+        terminated: bool,
+        discount: float,
+    ) -> None:
         i = self.pos
         self._obs[i] = np.ascontiguousarray(obs, dtype=self.dtype)
         self._next[i] = np.ascontiguousarray(next_obs, dtype=self.dtype)
@@ -249,8 +262,9 @@ class WeightPolicy:
 
     name = "weight"
 
-    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu",
-                 seed: int | None = None) -> None:
+    def __init__(
+        self, checkpoint: str | Path | None = None, device: str = "cpu", seed: int | None = None
+    ) -> None:
         self.device = resolve_device(device)
         self.checkpoint = resolve_weights(checkpoint, SHIPPED_WEIGHTS, "weight.safetensors", "weight")
         self.net = load_net_weights(self.checkpoint, WEIGHT_FORMAT, WeightQNet, WeightNetConfig, self.device)
@@ -282,6 +296,15 @@ def make_weight(checkpoint: str | None = None, device: str = "cpu", seed: int | 
     return WeightPolicy(checkpoint=checkpoint, device=device, seed=seed)
 
 
-__all__ = ["SHIPPED_WEIGHTS", "WEIGHT_FORMAT", "WeightActionEnv", "WeightLearner", "WeightPolicy",
-           "frontier_for_weight", "load_net_weights", "resolve_weights", "save_net_weights",
-           "training_setup"]
+__all__ = [
+    "SHIPPED_WEIGHTS",
+    "WEIGHT_FORMAT",
+    "WeightActionEnv",
+    "WeightLearner",
+    "WeightPolicy",
+    "frontier_for_weight",
+    "load_net_weights",
+    "resolve_weights",
+    "save_net_weights",
+    "training_setup",
+]

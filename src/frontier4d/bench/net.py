@@ -77,8 +77,11 @@ def _synthetic_state(rng: np.random.Generator):
 
 def _obs(points: np.ndarray, nf: int) -> dict:
     n = len(points)
-    return {"points": points, "frontier_mask": np.r_[np.ones(nf, np.int8), np.zeros(n - nf, np.int8)],
-            "valid_mask": np.ones(n, np.int8)}
+    return {
+        "points": points,
+        "frontier_mask": np.r_[np.ones(nf, np.int8), np.zeros(n - nf, np.int8)],
+        "valid_mask": np.ones(n, np.int8),
+    }
 
 
 def _median_ms(fn, reps: int) -> float:
@@ -103,7 +106,7 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
     cfg = get_net_config("default")
     lr = DQNLearner(cfg, DQNConfig(buffer_size=256, batch_size=32), seed=0, device=device)
     prev = None
-    for _ in range(65):                       # 64 transitions over 65 perturbed copies of the state
+    for _ in range(65):  # 64 transitions over 65 perturbed copies of the state
         keep = rng.random(cloud.n_points) > 0.1
         keep[0] = True
         nfk = int(keep[: cloud.n_frontier].sum())
@@ -128,10 +131,17 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
     for _ in range(1 if quick else 2):
         batched = max(batched, rate(32, 3 if quick else 8))
         single = max(single, rate(1, 32 if quick else 96))
-    return {"device": device, "n_points": cloud.n_points, "mean_points": round(lr.buffer.mean_points(), 1),
-            "batch_size": 32, "batched_transitions_per_s": round(batched, 2),
-            "batch1_transitions_per_s": round(single, 2), "ratio": round(batched / single, 2),
-            "batched_update_ms": round(32e3 / batched, 2), "batch1_update_ms": round(1e3 / single, 2)}
+    return {
+        "device": device,
+        "n_points": cloud.n_points,
+        "mean_points": round(lr.buffer.mean_points(), 1),
+        "batch_size": 32,
+        "batched_transitions_per_s": round(batched, 2),
+        "batch1_transitions_per_s": round(single, 2),
+        "ratio": round(batched / single, 2),
+        "batched_update_ms": round(32e3 / batched, 2),
+        "batch1_update_ms": round(1e3 / single, 2),
+    }
 
 
 def run(quick: bool = False) -> dict:
@@ -153,8 +163,11 @@ def run(quick: bool = False) -> dict:
     obs = _obs(points, nf)
     reps = 3 if quick else 15
     cases = []
-    variants = [("default", get_net_config("default")), ("paper", get_net_config("paper")),
-                ("default-no-voxel", None)]
+    variants = [
+        ("default", get_net_config("default")),
+        ("paper", get_net_config("paper")),
+        ("default-no-voxel", None),
+    ]
     for name, cfg in variants:
         if cfg is None:
             import dataclasses
@@ -174,10 +187,17 @@ def run(quick: bool = False) -> dict:
 
         fwd_ms = _median_ms(fwd, reps)
         prep_ms = _median_ms(prep, reps)
-        cases.append({"config": name, "n_points": cloud.n_points, "n_frontier": cloud.n_frontier,
-                      "forward_ms": round(fwd_ms, 3), "prepare_ms": round(prep_ms, 3),
-                      "state_ms": None if state_ms is None else round(state_ms, 3),
-                      "decision_ms": None if state_ms is None else round(state_ms + prep_ms + fwd_ms, 3)})
+        cases.append(
+            {
+                "config": name,
+                "n_points": cloud.n_points,
+                "n_frontier": cloud.n_frontier,
+                "forward_ms": round(fwd_ms, 3),
+                "prepare_ms": round(prep_ms, 3),
+                "state_ms": None if state_ms is None else round(state_ms, 3),
+                "decision_ms": None if state_ms is None else round(state_ms + prep_ms + fwd_ms, 3),
+            }
+        )
 
     # training throughput: same net, same replayed clouds, batched vs batch-1
     cfg = get_net_config("default")

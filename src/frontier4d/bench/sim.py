@@ -17,8 +17,14 @@ from frontier4d.maps.occupancy import OccupancyMap
 from frontier4d.sim import Simulator
 
 
-def rooms_and_corridors(size: int, seed: int = 0, room_cells: int = 64, wall_cells: int = 2,
-                        corridor_cells: int = 20, door_cells: int = 14) -> OccupancyMap:
+def rooms_and_corridors(
+    size: int,
+    seed: int = 0,
+    room_cells: int = 64,
+    wall_cells: int = 2,
+    corridor_cells: int = 20,
+    door_cells: int = 14,
+) -> OccupancyMap:
     """A ``size x size`` grid of square rooms with one door in every wall segment, crossed by a
     horizontal and a vertical corridor (1/16 m cells). Deterministic for a given ``seed``."""
     rng = np.random.default_rng(seed)
@@ -57,8 +63,9 @@ def _drive(sim: Simulator, actions: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
-def _steps_per_s(occ: OccupancyMap, backend: str, n_steps: int, repeats: int,
-                 seed: int) -> tuple[float, Simulator]:
+def _steps_per_s(
+    occ: OccupancyMap, backend: str, n_steps: int, repeats: int, seed: int
+) -> tuple[float, Simulator]:
     cfg = SimConfig()
     actions = np.random.default_rng(seed + 1).choice(3, size=n_steps, p=[0.7, 0.15, 0.15])
     best = 0.0
@@ -88,14 +95,16 @@ def run(quick: bool = False) -> dict:
         check = Simulator(occ, SimConfig(), np.random.default_rng(size), backend="numba")
         check.reset()
         _drive(check, np.random.default_rng(size + 1).choice(3, size=n_ref, p=[0.7, 0.15, 0.15]))
-        cases.append({
-            "map": f"{size}x{size}",
-            "steps_per_s": round(fast, 1),
-            "reference_steps_per_s": round(ref, 1),
-            "ratio": round(fast / ref, 2),
-            "n_steps": n_fast,
-            "reference_n_steps": n_ref,
-            "identical_belief": bool(np.array_equal(check.belief, sim_ref.belief)),
-            "explored_ratio_after_fast_run": round(sim_fast.explored_ratio(), 4),
-        })
+        cases.append(
+            {
+                "map": f"{size}x{size}",
+                "steps_per_s": round(fast, 1),
+                "reference_steps_per_s": round(ref, 1),
+                "ratio": round(fast / ref, 2),
+                "n_steps": n_fast,
+                "reference_n_steps": n_ref,
+                "identical_belief": bool(np.array_equal(check.belief, sim_ref.belief)),
+                "explored_ratio_after_fast_run": round(sim_fast.explored_ratio(), 4),
+            }
+        )
     return {"benchmark": "sim", "config": "paper Table 1 (SimConfig defaults)", "cases": cases}

@@ -71,6 +71,7 @@ def run(quick: bool = False) -> dict:
         state = build_state(belief, start, None, RESOLUTION_M, cfg, ROBOT_RADIUS_M)
         cells = shape[0] * shape[1]
         repeats = (5 if quick else 30) if cells <= 300_000 else (2 if quick else 7)
+
         def ours(b=belief, s=start):
             return build_state(b, s, None, RESOLUTION_M, cfg, ROBOT_RADIUS_M)
 
@@ -81,29 +82,34 @@ def run(quick: bool = False) -> dict:
         ref_repeats = 1 if (quick or cells > 300_000) else 3
         ref_ms, ref_cpu_ms = _median_ms(ref, ref_repeats)
         reach = state.reachable_cells
-        cases.append({
-            "map": f"{shape[0]}x{shape[1]}",
-            "belief_shape": list(belief.shape),
-            "n_points": state.n_points,
-            "n_frontier": state.n_frontier,
-            "n_frontier_groups": state.n_frontier_groups,
-            "reachable_cells": reach,
-            "ms": round(ms, 3),
-            "reference_ms": round(ref_ms, 3),
-            "cpu_ms": round(cpu_ms, 3),
-            "reference_cpu_ms": round(ref_cpu_ms, 3),
-            "speedup": round(ref_ms / ms, 2) if ms > 0 else None,
-            "ms_per_mcell": round(ms / (reach / 1e6), 2) if reach else None,
-            "cpu_ms_per_mcell": round(cpu_ms / (reach / 1e6), 2) if reach else None,
-            "repeats": repeats,
-            "reference_repeats": ref_repeats,
-        })
+        cases.append(
+            {
+                "map": f"{shape[0]}x{shape[1]}",
+                "belief_shape": list(belief.shape),
+                "n_points": state.n_points,
+                "n_frontier": state.n_frontier,
+                "n_frontier_groups": state.n_frontier_groups,
+                "reachable_cells": reach,
+                "ms": round(ms, 3),
+                "reference_ms": round(ref_ms, 3),
+                "cpu_ms": round(cpu_ms, 3),
+                "reference_cpu_ms": round(ref_cpu_ms, 3),
+                "speedup": round(ref_ms / ms, 2) if ms > 0 else None,
+                "ms_per_mcell": round(ms / (reach / 1e6), 2) if reach else None,
+                "cpu_ms_per_mcell": round(cpu_ms / (reach / 1e6), 2) if reach else None,
+                "repeats": repeats,
+                "reference_repeats": ref_repeats,
+            }
+        )
     return {
         "benchmark": "state",
         "quick": bool(quick),
         "target_ms_256x256": 5.0,
         "threads": 1,
-        "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(),
-                    "processor": platform.processor() or platform.machine()},
+        "machine": {
+            "python": platform.python_version(),
+            "cpu_count": os.cpu_count(),
+            "processor": platform.processor() or platform.machine(),
+        },
         "cases": cases,
     }

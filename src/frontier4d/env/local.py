@@ -76,11 +76,14 @@ class LocalEnvConfig:
     def validate(self) -> LocalEnvConfig:
         self.sim.validate()
         if not self.crop_size_m > 0 or int(self.crop_px_per_m) < 1 or self.crop_px < 2:
-            raise ConfigError(f"LocalEnvConfig: crop_size_m={self.crop_size_m} at crop_px_per_m="
-                              f"{self.crop_px_per_m} must give a crop of at least 2 px")
+            raise ConfigError(
+                f"LocalEnvConfig: crop_size_m={self.crop_size_m} at crop_px_per_m="
+                f"{self.crop_px_per_m} must give a crop of at least 2 px"
+            )
         if not 0 < self.explored_ratio_goal <= 1:
-            raise ConfigError(f"LocalEnvConfig.explored_ratio_goal must be in (0, 1], "
-                              f"got {self.explored_ratio_goal}")
+            raise ConfigError(
+                f"LocalEnvConfig.explored_ratio_goal must be in (0, 1], got {self.explored_ratio_goal}"
+            )
         if int(self.max_steps) < 1:
             raise ConfigError(f"LocalEnvConfig.max_steps must be >= 1, got {self.max_steps}")
         if self.collision_penalty < 0:
@@ -90,8 +93,9 @@ class LocalEnvConfig:
     @classmethod
     def from_env_config(cls, env_config: EnvConfig, **overrides: Any) -> LocalEnvConfig:
         """The local env matching a frontier-env configuration: same simulator and explored-ratio goal."""
-        return cls(sim=env_config.sim, explored_ratio_goal=env_config.explored_ratio_goal,
-                   **overrides).validate()
+        return cls(
+            sim=env_config.sim, explored_ratio_goal=env_config.explored_ratio_goal, **overrides
+        ).validate()
 
 
 def crop_offsets(size_px: int, px_per_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -102,8 +106,12 @@ def crop_offsets(size_px: int, px_per_m: float) -> tuple[np.ndarray, np.ndarray]
     return np.repeat(fwd[:, None], size_px, axis=1), np.repeat(right[None, :], size_px, axis=0)
 
 
-def local_crop(belief: np.ndarray, pose: tuple[float, float, float], resolution_m: float,
-               offsets: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+def local_crop(
+    belief: np.ndarray,
+    pose: tuple[float, float, float],
+    resolution_m: float,
+    offsets: tuple[np.ndarray, np.ndarray],
+) -> np.ndarray:
     """The robot-centred, robot-aligned crop of ``belief`` (``uint8 [S, S]``) at ``pose`` (padded metres).
 
     Pixel centres are rotated into the world frame (``forward`` along the heading, ``right`` along
@@ -138,8 +146,12 @@ class LocalExploreEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, maps: list[str | OccupancyMap] | tuple | None = None,
-                 config: LocalEnvConfig | None = None, render_mode: str | None = None):
+    def __init__(
+        self,
+        maps: list[str | OccupancyMap] | tuple | None = None,
+        config: LocalEnvConfig | None = None,
+        render_mode: str | None = None,
+    ):
         from frontier4d.env.explore import DEFAULT_MAPS
 
         self.config = (config if config is not None else LocalEnvConfig()).validate()
@@ -191,11 +203,13 @@ class LocalExploreEnv(gym.Env):
         try:
             a = int(action)
         except (TypeError, ValueError):
-            raise ActionError(f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), "
-                              f"got {action!r}") from None
+            raise ActionError(
+                f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), got {action!r}"
+            ) from None
         if np.size(action) != 1 or not 0 <= a < 3:
-            raise ActionError(f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), "
-                              f"got {action!r}")
+            raise ActionError(
+                f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), got {action!r}"
+            )
         sim = self.sim
         known_before = sim.known_free_cells()
         if a == FORWARD:
@@ -224,7 +238,7 @@ class LocalExploreEnv(gym.Env):
 
         img = belief_image(self.sim.belief)
         r, c = self.sim.robot_cell
-        img[max(r - 1, 0): r + 2, max(c - 1, 0): c + 2] = (220, 30, 30)
+        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
         return img
 
     def _check_goal(self) -> bool:

@@ -21,21 +21,44 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run every policy --trials times on every map from the same seeded start poses; write "
         "DIR/episodes.csv (streamed, resumable), DIR/summary.csv, DIR/summary.md and DIR/figures/.",
     )
-    p.add_argument("--maps", nargs="+", required=True, metavar="MAP",
-                   help="map files, folders, generated:SEED, or list files of HouseExpo ids")
-    p.add_argument("--policies", default="greedy,cost,random",
-                   help="comma-separated policy names (default: greedy,cost,random)")
+    p.add_argument(
+        "--maps",
+        nargs="+",
+        required=True,
+        metavar="MAP",
+        help="map files, folders, generated:SEED, or list files of HouseExpo ids",
+    )
+    p.add_argument(
+        "--policies",
+        default="greedy,cost,random",
+        help="comma-separated policy names (default: greedy,cost,random)",
+    )
     p.add_argument("--trials", type=int, default=100, help="start poses per map (paper: 100)")
     p.add_argument("--seed", type=int, default=0, help="run seed: fixes the start poses and noise")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
-    p.add_argument("--checkpoint", action="append", default=[], metavar="[POLICY=]PATH",
-                   help="checkpoint for the learned policies (every selected policy taking a `checkpoint` "
-                   "argument), or for one policy with POLICY=PATH; repeatable")
-    p.add_argument("--max-decisions", type=int, default=None, metavar="N",
-                   help=f"end an episode (a failure) after N decisions (default {EnvConfig().max_decisions})")
-    p.add_argument("--trace-trials", type=int, default=None, metavar="N",
-                   help="keep trajectories/curves only for trials below N (default: all)")
+    p.add_argument(
+        "--checkpoint",
+        action="append",
+        default=[],
+        metavar="[POLICY=]PATH",
+        help="checkpoint for the learned policies (every selected policy taking a `checkpoint` "
+        "argument), or for one policy with POLICY=PATH; repeatable",
+    )
+    p.add_argument(
+        "--max-decisions",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"end an episode (a failure) after N decisions (default {EnvConfig().max_decisions})",
+    )
+    p.add_argument(
+        "--trace-trials",
+        type=int,
+        default=None,
+        metavar="N",
+        help="keep trajectories/curves only for trials below N (default: all)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=_run_evaluate)
@@ -94,9 +117,16 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         env_config = dataclasses.replace(env_config, max_decisions=args.max_decisions)
     t0 = time.perf_counter()
     out = evaluate(
-        args.maps, policies, args.trials, args.seed, workers=args.workers, out_dir=args.out,
-        env_config=env_config, policy_kwargs=checkpoint_kwargs(policies, args.checkpoint),
-        progress=not args.no_progress, trace_trials=args.trace_trials,
+        args.maps,
+        policies,
+        args.trials,
+        args.seed,
+        workers=args.workers,
+        out_dir=args.out,
+        env_config=env_config,
+        policy_kwargs=checkpoint_kwargs(policies, args.checkpoint),
+        progress=not args.no_progress,
+        trace_trials=args.trace_trials,
     )
     _report(out, args.no_figures)
     print(f"evaluate: done in {time.perf_counter() - t0:.1f} s -> {out}", file=sys.stderr)

@@ -26,8 +26,9 @@ def make_figures(out_dir: str | Path) -> list[Path]:
     out_dir = Path(out_dir)
     rows = read_episodes(out_dir / EPISODES_CSV)
     if not rows:
-        raise EvaluationError(f"{out_dir / EPISODES_CSV}: no episodes recorded "
-                              "(run `frontier4d evaluate` first)")
+        raise EvaluationError(
+            f"{out_dir / EPISODES_CSV}: no episodes recorded (run `frontier4d evaluate` first)"
+        )
     from frontier4d.viz.eval import plot_explored_curves, plot_path_boxplot, plot_trajectories
 
     goal = 0.95
@@ -68,10 +69,21 @@ def make_figures(out_dir: str | Path) -> list[Path]:
         traces = {p: load_trace(trace_path(out_dir, m, p, chosen)) for p in pols}
         grid = load_map_grid(out_dir, m)
         if grid is not None:
-            written.append(plot_trajectories(grid[0], grid[1], traces,
-                                             fig_dir / f"trajectories_{safe_name(m)}.png",
-                                             title=f"{m}, trial {chosen}"))
-        written.append(plot_explored_curves({p: tr["explored_curve"] for p, tr in traces.items()},
-                                            fig_dir / f"explored_ratio_{safe_name(m)}.png", goal=goal,
-                                            title=f"{m}, trial {chosen}"))
+            written.append(
+                plot_trajectories(
+                    grid[0],
+                    grid[1],
+                    traces,
+                    fig_dir / f"trajectories_{safe_name(m)}.png",
+                    title=f"{m}, trial {chosen}",
+                )
+            )
+        written.append(
+            plot_explored_curves(
+                {p: tr["explored_curve"] for p, tr in traces.items()},
+                fig_dir / f"explored_ratio_{safe_name(m)}.png",
+                goal=goal,
+                title=f"{m}, trial {chosen}",
+            )
+        )
     return written

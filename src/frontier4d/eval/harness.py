@@ -177,8 +177,9 @@ def _load_maps(maps: Iterable[Any], env_config: EnvConfig, backend: Backend) -> 
     seen: dict[str, str] = {}
     for e in entries:
         if e.name in seen:
-            raise MapError(f"two maps share the name {e.name!r} ({seen[e.name]} and {e.key}); "
-                           "map names key the results")
+            raise MapError(
+                f"two maps share the name {e.name!r} ({seen[e.name]} and {e.key}); map names key the results"
+            )
         seen[e.name] = e.key
     return entries
 
@@ -281,8 +282,9 @@ class _Worker:
         row = _blank_row(job)
         try:
             policy = self._policy(job.policy)
-            result, trace = run_episode(self._env_for(policy), policy, self._map(job.map_key), job,
-                                        self.env_config)
+            result, trace = run_episode(
+                self._env_for(policy), policy, self._map(job.map_key), job, self.env_config
+            )
             row.update(result)
             if job.save_trace:
                 save_trace(trace_path(self.out_dir, job.map_name, job.policy, job.trial), **trace)
@@ -407,8 +409,9 @@ def _run_job(job: Job) -> dict[str, Any]:
 
 def _git_revision() -> str | None:
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                             text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     if out.returncode != 0:
@@ -420,8 +423,15 @@ def _jsonable(x: Any) -> Any:
     return json.loads(json.dumps(x, default=str))
 
 
-def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: list[_MapEntry],
-                    policies: list[str], trials: int, policy_kwargs: dict[str, dict]) -> None:
+def _check_run_json(
+    out_dir: Path,
+    seed: int,
+    env_config: EnvConfig,
+    entries: list[_MapEntry],
+    policies: list[str],
+    trials: int,
+    policy_kwargs: dict[str, dict],
+) -> None:
     """Create ``run.json`` or check that this run is compatible with the one recorded there."""
     from frontier4d import __version__
 
@@ -441,8 +451,10 @@ def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: li
             )
         if old.get("env_config") != cfg:
             diff = _first_difference(old.get("env_config"), cfg)
-            raise EvaluationError(f"{out_dir} holds results for another environment configuration ({diff}); "
-                                  "use another --out folder")
+            raise EvaluationError(
+                f"{out_dir} holds results for another environment configuration ({diff}); "
+                "use another --out folder"
+            )
         for name, rec in maps.items():
             prev = old.get("maps", {}).get(name)
             if isinstance(prev, dict) and prev.get("grid_crc32") != rec["grid_crc32"]:
@@ -452,8 +464,10 @@ def _check_run_json(out_dir: Path, seed: int, env_config: EnvConfig, entries: li
                 )
         for p, kw in kwargs.items():
             if p in old.get("policy_kwargs", {}) and old["policy_kwargs"][p] != kw:
-                raise EvaluationError(f"{out_dir}: policy {p!r} was recorded with {old['policy_kwargs'][p]}, "
-                                      f"now {kw}; use another --out folder")
+                raise EvaluationError(
+                    f"{out_dir}: policy {p!r} was recorded with {old['policy_kwargs'][p]}, "
+                    f"now {kw}; use another --out folder"
+                )
         maps = {**old.get("maps", {}), **maps}
         kwargs = {**old.get("policy_kwargs", {}), **kwargs}
         policies = list(old.get("policies", [])) + [p for p in policies if p not in old.get("policies", [])]
@@ -481,8 +495,7 @@ def _map_record(e: _MapEntry) -> dict[str, Any]:
         "spec": e.spec,
         "shape": list(grid.shape),
         "resolution_m": float(e.occ_map.resolution_m),
-        "grid_crc32": zlib.crc32(repr((grid.shape, float(e.occ_map.resolution_m))).encode()
-                                 + grid.tobytes()),
+        "grid_crc32": zlib.crc32(repr((grid.shape, float(e.occ_map.resolution_m))).encode() + grid.tobytes()),
     }
 
 
@@ -558,17 +571,31 @@ def evaluate(
         save_map_grid(out, e.name, e.occ_map.grid, e.occ_map.resolution_m)
 
     done = {episode_key(r) for r in read_episodes(out / EPISODES_CSV, repair=True)}
-    jobs = [j for j in build_jobs(entries, policy_list, trials, seed, env_config, backend, trace_trials)
-            if (j.map_name, j.policy, j.trial) not in done]
-    worker = _Worker(backend=backend, env_config=env_config, policy_kwargs=kwargs, out_dir=out,
-                     map_specs={e.key: e.spec for e in entries})
+    jobs = [
+        j
+        for j in build_jobs(entries, policy_list, trials, seed, env_config, backend, trace_trials)
+        if (j.map_name, j.policy, j.trial) not in done
+    ]
+    worker = _Worker(
+        backend=backend,
+        env_config=env_config,
+        policy_kwargs=kwargs,
+        out_dir=out,
+        map_specs={e.key: e.spec for e in entries},
+    )
     if not jobs:
         return out
 
     from tqdm import tqdm
 
-    bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, desc="evaluate", unit="episode",
-               dynamic_ncols=True)
+    bar = tqdm(
+        total=len(jobs),
+        file=sys.stderr,
+        disable=not progress,
+        desc="evaluate",
+        unit="episode",
+        dynamic_ncols=True,
+    )
     n_fail = 0
     try:
         with EpisodeWriter(out / EPISODES_CSV) as writer:
@@ -596,8 +623,9 @@ def evaluate(
 
 def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[dict], None]) -> None:
     ctx = mp.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=n_proc, mp_context=ctx, initializer=_init_worker,
-                                  initargs=(worker,))
+    pool = cf.ProcessPoolExecutor(
+        max_workers=n_proc, mp_context=ctx, initializer=_init_worker, initargs=(worker,)
+    )
     pending: set[cf.Future] = set()
     it = iter(jobs)
     try:

@@ -137,8 +137,9 @@ def _visibility_pass(gt, reach_id, rows, cols, cos_a, sin_a, max_t, indptr, out,
         k0 = indptr[v]
         n_set = 0
         for i in range(cos_a.shape[0]):
-            n, kind, t_hit, _r1, _c1, _r2, _c2 = trace_ray(gt, u0, v0, cos_a[i], sin_a[i], max_t,
-                                                           buf_r, buf_c, buf_t)
+            n, kind, t_hit, _r1, _c1, _r2, _c2 = trace_ray(
+                gt, u0, v0, cos_a[i], sin_a[i], max_t, buf_r, buf_c, buf_t
+            )
             meas = t_hit if (kind == RAY_HIT or kind == RAY_CORNER) else max_t
             for k in range(n):
                 if not buf_t[k] < meas:
@@ -154,8 +155,9 @@ def _visibility_pass(gt, reach_id, rows, cols, cos_a, sin_a, max_t, indptr, out,
             indptr[v + 1] = indptr[v] + n_set
 
 
-def visibility_sets(gt: np.ndarray, reach_id: np.ndarray, cells: np.ndarray, sim_config: SimConfig,
-                    n_ids: int) -> tuple[np.ndarray, np.ndarray]:
+def visibility_sets(
+    gt: np.ndarray, reach_id: np.ndarray, cells: np.ndarray, sim_config: SimConfig, n_ids: int
+) -> tuple[np.ndarray, np.ndarray]:
     """CSR ``(indptr, ids)`` of the visibility set of every viewpoint cell in ``cells`` (``int [V, 2]``,
     padded grid): the compact ids (``reach_id``) of the cells a noise-free 360-degree scan from the cell
     centre marks FREE (the simulator's marking rule, see :mod:`frontier4d.sim.raycast`)."""
@@ -230,16 +232,17 @@ def greedy_set_cover(indptr, ids, covered, target):  # pragma: no cover - numba
     return chosen[:n_chosen].copy()
 
 
-def prune_redundant(indptr: np.ndarray, ids: np.ndarray, base_covered: np.ndarray, chosen: list[int],
-                    target: int) -> list[int]:
+def prune_redundant(
+    indptr: np.ndarray, ids: np.ndarray, base_covered: np.ndarray, chosen: list[int], target: int
+) -> list[int]:
     """Drop chosen sets (latest first) whose removal keeps the coverage at or above ``target``."""
     mult = base_covered.astype(np.int64) * (1 << 30)  # base cells can never be lost
     for j in chosen:
-        np.add.at(mult, ids[indptr[j]:indptr[j + 1]], 1)
+        np.add.at(mult, ids[indptr[j] : indptr[j + 1]], 1)
     covered = int((mult > 0).sum())
     keep = list(chosen)
     for j in reversed(list(chosen)):
-        s = ids[indptr[j]:indptr[j + 1]]
+        s = ids[indptr[j] : indptr[j + 1]]
         lost = int((mult[s] == 1).sum())
         if covered - lost >= target:
             mult[s] -= 1
@@ -351,12 +354,12 @@ def improve_open_path(d, order, max_rounds=1000):  # pragma: no cover - numba
                         best_k = k
                         best_rev = True
                 if best_k >= 0:
-                    segv = order[i:i + seg].copy()
+                    segv = order[i : i + seg].copy()
                     if best_rev:
                         segv = segv[::-1].copy()
-                    rest = np.concatenate((order[:i], order[i + seg:]))
+                    rest = np.concatenate((order[:i], order[i + seg :]))
                     kk = best_k if best_k < i else best_k - seg
-                    order = np.concatenate((rest[:kk + 1], segv, rest[kk + 1:]))
+                    order = np.concatenate((rest[: kk + 1], segv, rest[kk + 1 :]))
                     improved = True
                 i += 1
         if not improved:
@@ -418,7 +421,7 @@ class _Problem:
     def coverage_of(self, chosen: Iterable[int]) -> int:
         cov = self.base.copy()
         for j in chosen:
-            cov[self.ids[self.indptr[j]:self.indptr[j + 1]]] = True
+            cov[self.ids[self.indptr[j] : self.indptr[j + 1]]] = True
         return int(cov.sum())
 
     def cut_at_target(self, seq: list[int]) -> list[int]:
@@ -426,7 +429,7 @@ class _Problem:
         cov = self.base.copy()
         n = int(cov.sum())
         for i, j in enumerate(seq):
-            s = self.ids[self.indptr[j]:self.indptr[j + 1]]
+            s = self.ids[self.indptr[j] : self.indptr[j + 1]]
             n += int((~cov[s]).sum())
             cov[s] = True
             if n >= self.target:
@@ -444,8 +447,9 @@ def _check_args(coverage: float, spacing_m: float, sim_config: SimConfig) -> Non
         raise ConfigError(f"spacing_m must be a positive number of metres, got {spacing_m!r}")
 
 
-def _build_problem(occ_map: Any, start_pose: Any, sim_config: SimConfig, coverage: float,
-                   spacing_m: float) -> _Problem:
+def _build_problem(
+    occ_map: Any, start_pose: Any, sim_config: SimConfig, coverage: float, spacing_m: float
+) -> _Problem:
     from frontier4d.mapping import modified_dijkstra
     from frontier4d.sim import Simulator
 
@@ -467,9 +471,18 @@ def _build_problem(occ_map: Any, start_pose: Any, sim_config: SimConfig, coverag
     cand = np.argwhere(lattice & sim.cspace_free & np.isfinite(d0))
     indptr, ids = visibility_sets(sim.gt, reach_id, cand, cfg, n_ids)
     target = int(math.ceil(float(coverage) * n_ids - 1e-9))
-    return _Problem(sim=sim, res=res, cand_cells=cand, indptr=indptr, ids=ids, base=base, n_ids=n_ids,
-                    target=target, start_rc=start_rc,
-                    start_dist_c=d0[cand[:, 0], cand[:, 1]] * res if len(cand) else np.zeros(0))
+    return _Problem(
+        sim=sim,
+        res=res,
+        cand_cells=cand,
+        indptr=indptr,
+        ids=ids,
+        base=base,
+        n_ids=n_ids,
+        target=target,
+        start_rc=start_rc,
+        start_dist_c=d0[cand[:, 0], cand[:, 1]] * res if len(cand) else np.zeros(0),
+    )
 
 
 def _finish_tour(p: _Problem, chosen: list[int]) -> tuple[list[int], list[int], float]:
@@ -537,9 +550,14 @@ def _costaware(p: _Problem, spacing_m: float) -> list[int]:
     return path
 
 
-def oracle_tour(occ_map: Any, start_pose: Any, sim_config: SimConfig = SimConfig(),  # noqa: B008
-                coverage: float = 0.95, spacing_m: float = DEFAULT_SPACING_M,
-                methods: Iterable[str] = METHODS) -> OracleTour:
+def oracle_tour(
+    occ_map: Any,
+    start_pose: Any,
+    sim_config: SimConfig = SimConfig(),  # noqa: B008
+    coverage: float = 0.95,
+    spacing_m: float = DEFAULT_SPACING_M,
+    methods: Iterable[str] = METHODS,
+) -> OracleTour:
     """The full-knowledge tour from ``start_pose`` that lets the laser see ``coverage`` of the free space.
 
     Args:
@@ -593,9 +611,24 @@ def oracle_tour(occ_map: Any, start_pose: Any, sim_config: SimConfig = SimConfig
 # ---------------------------------------------------------------------------------- batch: oracle.csv
 
 ORACLE_COLUMNS: tuple[str, ...] = (
-    "map", "trial", "seed", "start_x_m", "start_y_m", "start_theta_rad", "success", "length_m", "coverage",
-    "start_coverage", "n_viewpoints", "n_candidates", "method", "setcover_m", "costaware_m", "spacing_m",
-    "wall_s", "error",
+    "map",
+    "trial",
+    "seed",
+    "start_x_m",
+    "start_y_m",
+    "start_theta_rad",
+    "success",
+    "length_m",
+    "coverage",
+    "start_coverage",
+    "n_viewpoints",
+    "n_candidates",
+    "method",
+    "setcover_m",
+    "costaware_m",
+    "spacing_m",
+    "wall_s",
+    "error",
 )
 """Columns of ``oracle.csv``: one row per (map, trial); ``success`` = the target coverage was reached,
 ``length_m`` the bound (the shorter variant, named by ``method``), ``setcover_m`` / ``costaware_m`` the
@@ -644,27 +677,51 @@ class _OracleJob:
     start_pose: tuple[float, float, float]
 
 
-def _oracle_row(occ_map: Any, job: _OracleJob, sim_config: SimConfig, coverage: float,
-                spacing_m: float, tours_dir: str | None) -> dict[str, Any]:
+def _oracle_row(
+    occ_map: Any,
+    job: _OracleJob,
+    sim_config: SimConfig,
+    coverage: float,
+    spacing_m: float,
+    tours_dir: str | None,
+) -> dict[str, Any]:
     t0 = time.perf_counter()
     x, y, th = job.start_pose
     row: dict[str, Any] = {c: None for c in ORACLE_COLUMNS}
-    row.update(map=job.map_name, trial=job.trial, seed=job.seed, start_x_m=x, start_y_m=y,
-               start_theta_rad=th, success=False, spacing_m=float(spacing_m))
+    row.update(
+        map=job.map_name,
+        trial=job.trial,
+        seed=job.seed,
+        start_x_m=x,
+        start_y_m=y,
+        start_theta_rad=th,
+        success=False,
+        spacing_m=float(spacing_m),
+    )
     try:
         tour = oracle_tour(occ_map, job.start_pose, sim_config, coverage=coverage, spacing_m=spacing_m)
-        row.update(success=tour.reached, length_m=tour.length_m, coverage=tour.coverage,
-                   start_coverage=tour.start_coverage, n_viewpoints=len(tour.order),
-                   n_candidates=tour.n_candidates, method=tour.method,
-                   setcover_m=tour.lengths_m.get("setcover"), costaware_m=tour.lengths_m.get("costaware"))
+        row.update(
+            success=tour.reached,
+            length_m=tour.length_m,
+            coverage=tour.coverage,
+            start_coverage=tour.start_coverage,
+            n_viewpoints=len(tour.order),
+            n_candidates=tour.n_candidates,
+            method=tour.method,
+            setcover_m=tour.lengths_m.get("setcover"),
+            costaware_m=tour.lengths_m.get("costaware"),
+        )
         if tours_dir is not None:
             from frontier4d.eval.records import safe_name
 
             path = Path(tours_dir) / f"{safe_name(job.map_name)}__{job.trial}.npz"
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_name(path.name + ".tmp.npz")
-            np.savez_compressed(tmp, tour_xy=tour.tour_xy.astype(np.float32),
-                                start_pose=np.asarray(job.start_pose, dtype=np.float64))
+            np.savez_compressed(
+                tmp,
+                tour_xy=tour.tour_xy.astype(np.float32),
+                start_pose=np.asarray(job.start_pose, dtype=np.float64),
+            )
             os.replace(tmp, path)
     except Exception as exc:  # one failing start is a recorded failure, never a crash of the batch
         row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:400])
@@ -687,24 +744,39 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
             raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
         for key in ("seed", "coverage", "spacing_m", "sim_config"):
             if old.get(key) != record[key]:
-                raise EvaluationError(f"{out} holds oracle tours for {key}={old.get(key)!r}, not "
-                                      f"{record[key]!r}; use the same settings to resume or another --out")
+                raise EvaluationError(
+                    f"{out} holds oracle tours for {key}={old.get(key)!r}, not "
+                    f"{record[key]!r}; use the same settings to resume or another --out"
+                )
         for name, fp in record["maps"].items():
             prev = old.get("maps", {}).get(name)
             if prev is not None and prev != fp:
-                raise EvaluationError(f"{out}: map {name!r} was recorded with a different grid; "
-                                      "use another --out folder")
-        record = {**record, "maps": {**old.get("maps", {}), **record["maps"]},
-                  "trials": max(int(old.get("trials", 0)), record["trials"])}
+                raise EvaluationError(
+                    f"{out}: map {name!r} was recorded with a different grid; use another --out folder"
+                )
+        record = {
+            **record,
+            "maps": {**old.get("maps", {}), **record["maps"]},
+            "trials": max(int(old.get("trials", 0)), record["trials"]),
+        }
     tmp = path.with_name(ORACLE_JSON + ".tmp")
     tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, path)
 
 
-def run_oracle(maps: Iterable[Any], trials: int, seed: int, workers: int = 1,
-               out_dir: str | Path = "oracle_out", sim_config: SimConfig = SimConfig(),  # noqa: B008
-               coverage: float = 0.95, spacing_m: float = DEFAULT_SPACING_M, progress: bool = True, *,
-               backend: Any = None) -> Path:
+def run_oracle(
+    maps: Iterable[Any],
+    trials: int,
+    seed: int,
+    workers: int = 1,
+    out_dir: str | Path = "oracle_out",
+    sim_config: SimConfig = SimConfig(),  # noqa: B008
+    coverage: float = 0.95,
+    spacing_m: float = DEFAULT_SPACING_M,
+    progress: bool = True,
+    *,
+    backend: Any = None,
+) -> Path:
     """The oracle tour of every (map, trial) start of an evaluation run; streams ``out_dir/oracle.csv``.
 
     Start poses are exactly those of :func:`frontier4d.eval.evaluate` with the same ``seed``, maps and
@@ -725,17 +797,25 @@ def run_oracle(maps: Iterable[Any], trials: int, seed: int, workers: int = 1,
     if out.exists() and not out.is_dir():
         raise EvaluationError(f"{out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    _check_oracle_json(out, {
-        "seed": seed, "trials": trials, "coverage": float(coverage), "spacing_m": float(spacing_m),
-        "sim_config": json.loads(json.dumps(to_dict(sim_config))),
-        "maps": {e.name: _map_record(e)["grid_crc32"] for e in entries},
-    })
+    _check_oracle_json(
+        out,
+        {
+            "seed": seed,
+            "trials": trials,
+            "coverage": float(coverage),
+            "spacing_m": float(spacing_m),
+            "sim_config": json.loads(json.dumps(to_dict(sim_config))),
+            "maps": {e.name: _map_record(e)["grid_crc32"] for e in entries},
+        },
+    )
     csv_path = out / ORACLE_CSV
     done = {(r["map"], int(r["trial"])) for r in _read_rows(csv_path, ORACLE_COLUMNS, repair=True)}
     occ = {e.name: e.occ_map for e in entries}
-    jobs = [_OracleJob(j.map_name, j.trial, seed, j.start_pose)
-            for j in build_jobs(entries, ["oracle"], trials, seed, env_config, backend)
-            if (j.map_name, j.trial) not in done]
+    jobs = [
+        _OracleJob(j.map_name, j.trial, seed, j.start_pose)
+        for j in build_jobs(entries, ["oracle"], trials, seed, env_config, backend)
+        if (j.map_name, j.trial) not in done
+    ]
     if not jobs:
         return out
     from tqdm import tqdm
@@ -802,8 +882,9 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
         raise EvaluationError(f"{eval_dir / EPISODES_CSV}: no episodes recorded")
     oracle = {(r["map"], int(r["trial"])): r for r in read_oracle(oracle_dir / ORACLE_CSV)}
     if not oracle:
-        raise EvaluationError(f"{oracle_dir / ORACLE_CSV}: no oracle tours recorded "
-                              "(run `frontier4d oracle` first)")
+        raise EvaluationError(
+            f"{oracle_dir / ORACLE_CSV}: no oracle tours recorded (run `frontier4d oracle` first)"
+        )
     out: dict[tuple[str, str], list[float]] = {}
     for e in episodes:
         o = oracle.get((e["map"], int(e["trial"])))
@@ -813,7 +894,8 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
             if abs(float(e[k]) - float(o[k])) > 1e-6:
                 raise EvaluationError(
                     f"map {e['map']!r} trial {e['trial']}: the evaluation started at {k}={e[k]} but the "
-                    f"oracle at {o[k]}; run both with the same --seed and maps")
+                    f"oracle at {o[k]}; run both with the same --seed and maps"
+                )
         if e["success"] != "1" or o["success"] != "1" or not float(o["length_m"]) > 0:
             continue
         out.setdefault((e["map"], e["policy"]), []).append(float(e["path_length_m"]) / float(o["length_m"]))
@@ -822,12 +904,22 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
 
 def _stats(m: str, p: str, v: list[float]) -> RatioRow:
     a = np.asarray(v, dtype=np.float64)
-    return RatioRow(m, p, int(a.size), float(a.mean()), float(np.median(a)), float(np.percentile(a, 10)),
-                    float(np.percentile(a, 90)), float(a.min()), float(a.max()))
+    return RatioRow(
+        m,
+        p,
+        int(a.size),
+        float(a.mean()),
+        float(np.median(a)),
+        float(np.percentile(a, 10)),
+        float(np.percentile(a, 90)),
+        float(a.min()),
+        float(a.max()),
+    )
 
 
-def ratio_table(eval_dir: str | Path, oracle_dir: str | Path, out_dir: str | Path | None = None,
-                figure: bool = True) -> list[RatioRow]:
+def ratio_table(
+    eval_dir: str | Path, oracle_dir: str | Path, out_dir: str | Path | None = None, figure: bool = True
+) -> list[RatioRow]:
     """Per map and policy (and pooled over maps, ``map = ALL``): mean / median / p10 / p90 of
     path length / oracle tour length on the same start. Writes ``oracle_ratio.csv``, ``oracle_ratio.md``
     and ``figures/oracle_ratio.png`` (distribution per policy) to ``out_dir`` (default ``oracle_dir``)."""
@@ -860,8 +952,9 @@ def ratio_markdown(rows: list[RatioRow]) -> str:
     head = ["map", "policy", "n", "mean", "median", "p10", "p90", "min", "max"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        lines.append("| " + " | ".join([r.map, r.policy, str(r.n)] + [f"{getattr(r, c):.2f}" for c in
-                                                                      head[3:]]) + " |")
+        lines.append(
+            "| " + " | ".join([r.map, r.policy, str(r.n)] + [f"{getattr(r, c):.2f}" for c in head[3:]]) + " |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -876,23 +969,41 @@ def register(sub: argparse._SubParsersAction) -> None:
         "tour from which the laser sees the target coverage of the free space, knowing the map in advance "
         "(greedy / cost-aware set cover + 2-opt). Writes DIR/oracle.csv (streamed, resumable).",
     )
-    p.add_argument("--maps", nargs="+", required=True, metavar="MAP",
-                   help="map files, folders, generated:SEED, or list files of HouseExpo ids")
+    p.add_argument(
+        "--maps",
+        nargs="+",
+        required=True,
+        metavar="MAP",
+        help="map files, folders, generated:SEED, or list files of HouseExpo ids",
+    )
     p.add_argument("--trials", type=int, default=100, help="start poses per map (as in evaluate)")
     p.add_argument("--seed", type=int, default=0, help="run seed (the same as evaluate's gives its starts)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
     p.add_argument("--coverage", type=float, default=0.95, help="target explored ratio (default 0.95)")
-    p.add_argument("--spacing", type=float, default=DEFAULT_SPACING_M, metavar="M",
-                   help=f"viewpoint lattice spacing in metres (default {DEFAULT_SPACING_M})")
-    p.add_argument("--eval", type=Path, default=None, metavar="EVAL_DIR",
-                   help="also write the path/oracle ratio table against this evaluation folder")
+    p.add_argument(
+        "--spacing",
+        type=float,
+        default=DEFAULT_SPACING_M,
+        metavar="M",
+        help=f"viewpoint lattice spacing in metres (default {DEFAULT_SPACING_M})",
+    )
+    p.add_argument(
+        "--eval",
+        type=Path,
+        default=None,
+        metavar="EVAL_DIR",
+        help="also write the path/oracle ratio table against this evaluation folder",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run_cli)
 
-    r = sub.add_parser("oracle-ratio", help="path length / oracle tour length per map and policy",
-                       description="Join EVAL_DIR/episodes.csv with ORACLE_DIR/oracle.csv by (map, trial) "
-                       "and write ORACLE_DIR/oracle_ratio.csv, .md and figures/oracle_ratio.png.")
+    r = sub.add_parser(
+        "oracle-ratio",
+        help="path length / oracle tour length per map and policy",
+        description="Join EVAL_DIR/episodes.csv with ORACLE_DIR/oracle.csv by (map, trial) "
+        "and write ORACLE_DIR/oracle_ratio.csv, .md and figures/oracle_ratio.png.",
+    )
     r.add_argument("eval_dir", type=Path, metavar="EVAL_DIR")
     r.add_argument("oracle_dir", type=Path, metavar="ORACLE_DIR")
     r.add_argument("--no-figures", action="store_true", help="skip the figure")
@@ -900,8 +1011,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    out = run_oracle(args.maps, args.trials, args.seed, workers=args.workers, out_dir=args.out,
-                     coverage=args.coverage, spacing_m=args.spacing, progress=not args.no_progress)
+    out = run_oracle(
+        args.maps,
+        args.trials,
+        args.seed,
+        workers=args.workers,
+        out_dir=args.out,
+        coverage=args.coverage,
+        spacing_m=args.spacing,
+        progress=not args.no_progress,
+    )
     rows = read_oracle(out / ORACLE_CSV)
     ok = [r for r in rows if r["success"] == "1"]
     print(f"oracle: {len(ok)}/{len(rows)} tours reached the target -> {out / ORACLE_CSV}", file=sys.stderr)

@@ -46,8 +46,10 @@ HOUSEEXPO4: tuple[str, ...] = (
     "49a664d991bafab199873aa1176efb64",
 )
 """The four HouseExpo test maps of the paper-protocol comparison (ids in ``houseexpo/png_100ppm``)."""
-SCALABILITY_HOUSEEXPO: tuple[str, ...] = ("4244ce9026a4eb5e1dff61d805612849",
-                                         "c4513f5dfd084681ed2d0c24e85b9cf7")
+SCALABILITY_HOUSEEXPO: tuple[str, ...] = (
+    "4244ce9026a4eb5e1dff61d805612849",
+    "c4513f5dfd084681ed2d0c24e85b9cf7",
+)
 SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
 """The two smallest distinct KTH MapEx floors (25.6 x 78.6 m and 43.5 x 85.7 m)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "cost", "random")
@@ -95,8 +97,10 @@ def default_map_sets(data: Path | None = None) -> MapSets:
 
         data = data_dir()
     if data is None or not Path(data).is_dir():
-        raise MapError("frontier4d reproduce needs the map data folder (houseexpo/ and kth_mapex/); none was "
-                       "found: set FRONTIER4D_DATA to it, or pass --maps-override for other maps")
+        raise MapError(
+            "frontier4d reproduce needs the map data folder (houseexpo/ and kth_mapex/); none was "
+            "found: set FRONTIER4D_DATA to it, or pass --maps-override for other maps"
+        )
     data = Path(data)
     png = data / "houseexpo" / "png_100ppm"
     index = data / "houseexpo" / "index.csv"
@@ -107,8 +111,11 @@ def default_map_sets(data: Path | None = None) -> MapSets:
         rows = list(csv.DictReader(f))
     if not rows or "in_map_id_test" not in rows[0]:
         raise MapError(f"{index}: no in_map_id_test split column")
-    test = sorted(str(data / "houseexpo" / r["file"]) for r in rows
-                  if r["format"] == "png_100ppm" and r["in_map_id_test"] == "1")
+    test = sorted(
+        str(data / "houseexpo" / r["file"])
+        for r in rows
+        if r["format"] == "png_100ppm" and r["in_map_id_test"] == "1"
+    )
     sets = MapSets(
         houseexpo4=tuple(str(png / f"{i}.png") for i in HOUSEEXPO4),
         test37=tuple(test),
@@ -158,9 +165,17 @@ def _log(msg: str, progress: bool) -> None:
         print(f"reproduce: {msg}", file=sys.stderr, flush=True)
 
 
-def reproduce(out_dir: str | Path, *, quick: bool = False, map_sets: MapSets | None = None,
-              policies: Sequence[str] | None = None, workers: int = 1, progress: bool = True,
-              plan: Plan | None = None, log: Callable[[str, bool], None] = _log) -> Report:
+def reproduce(
+    out_dir: str | Path,
+    *,
+    quick: bool = False,
+    map_sets: MapSets | None = None,
+    policies: Sequence[str] | None = None,
+    workers: int = 1,
+    progress: bool = True,
+    plan: Plan | None = None,
+    log: Callable[[str, bool], None] = _log,
+) -> Report:
     """Run every step of the module docstring into ``out_dir`` (resumable); returns what was done.
 
     Args:
@@ -195,8 +210,9 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, map_sets: MapSets | N
         t0 = time.perf_counter()
         log(f"{name} ...", progress)
         fn()
-        report.steps.append({"step": name, "folder": str(out / name),
-                             "wall_s": round(time.perf_counter() - t0, 1), **info})
+        report.steps.append(
+            {"step": name, "folder": str(out / name), "wall_s": round(time.perf_counter() - t0, 1), **info}
+        )
         _write_report(out, report)
 
     evals = (
@@ -210,8 +226,16 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, map_sets: MapSets | N
             continue
 
         def run_eval(name=name, maps=maps, trials=trials, step_pols=step_pols) -> None:
-            d = evaluate(list(maps), step_pols, trials, plan.seed, workers=workers, out_dir=out / name,
-                         progress=progress, trace_trials=plan.trace_trials)
+            d = evaluate(
+                list(maps),
+                step_pols,
+                trials,
+                plan.seed,
+                workers=workers,
+                out_dir=out / name,
+                progress=progress,
+                trace_trials=plan.trace_trials,
+            )
             summarize(d)
             make_figures(d)
 
@@ -221,17 +245,33 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, map_sets: MapSets | N
             continue
 
         def run_orc(name=name, maps=maps, trials=trials) -> None:
-            d = run_oracle(list(maps), trials, plan.seed, workers=workers, out_dir=out / f"oracle_{name}",
-                           progress=progress)
+            d = run_oracle(
+                list(maps),
+                trials,
+                plan.seed,
+                workers=workers,
+                out_dir=out / f"oracle_{name}",
+                progress=progress,
+            )
             ratio_table(out / name, d)
 
         step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
     timing_pols = [p for p in pols if p in ("greedy", "dgcnn")] or pols[:1]  # frontier-cloud policies
     for p in timing_pols:
-        step("scalability_timing", lambda p=p: scalability_study(
-            plan.timing_sizes, p, out / "scalability_timing", episodes=plan.timing_episodes,
-            decisions=plan.timing_decisions, seed=plan.seed, progress=progress), policy=p,
-            sizes=list(plan.timing_sizes))
+        step(
+            "scalability_timing",
+            lambda p=p: scalability_study(
+                plan.timing_sizes,
+                p,
+                out / "scalability_timing",
+                episodes=plan.timing_episodes,
+                decisions=plan.timing_decisions,
+                seed=plan.seed,
+                progress=progress,
+            ),
+            policy=p,
+            sizes=list(plan.timing_sizes),
+        )
     return report
 
 
@@ -253,8 +293,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="results folder (docs/results)")
     p.add_argument("--quick", action="store_true", help="few trials and small sizes (a check, not results)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--maps-override", nargs="+", default=None, metavar="MAP",
-                   help="use these maps for every evaluation step instead of the data folder's")
+    p.add_argument(
+        "--maps-override",
+        nargs="+",
+        default=None,
+        metavar="MAP",
+        help="use these maps for every evaluation step instead of the data folder's",
+    )
     p.add_argument("--policies", default=None, help="comma-separated policies (default: every available one)")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
     p.set_defaults(func=_run_cli)
@@ -266,7 +311,13 @@ def _run_cli(args: argparse.Namespace) -> int:
         m = tuple(args.maps_override)
         sets = MapSets(houseexpo4=m, test37=m, scalability=m)
     pols = [p.strip() for p in args.policies.split(",") if p.strip()] if args.policies else None
-    rep = reproduce(args.out, quick=args.quick, map_sets=sets, policies=pols, workers=args.workers,
-                    progress=not args.no_progress)
+    rep = reproduce(
+        args.out,
+        quick=args.quick,
+        map_sets=sets,
+        policies=pols,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
     print(f"reproduce: {len(rep.steps)} steps done -> {args.out} (see reproduce.json)", file=sys.stderr)
     return 0

@@ -46,9 +46,27 @@ from frontier4d.eval.records import EvaluationError
 SCALABILITY_CSV = "scalability.csv"
 SCALABILITY_PNG = "scalability.png"
 COLUMNS: tuple[str, ...] = (
-    "policy", "size", "height", "width", "cells", "free_cells", "episodes", "decisions", "state_ms_median",
-    "state_ms_p90", "act_ms_median", "act_ms_p90", "decision_ms_median", "decision_ms_p90", "n_points_median",
-    "n_points_max", "tracemalloc_peak_mib", "rss_growth_mib", "map", "seed", "wall_s",
+    "policy",
+    "size",
+    "height",
+    "width",
+    "cells",
+    "free_cells",
+    "episodes",
+    "decisions",
+    "state_ms_median",
+    "state_ms_p90",
+    "act_ms_median",
+    "act_ms_p90",
+    "decision_ms_median",
+    "decision_ms_p90",
+    "n_points_median",
+    "n_points_max",
+    "tracemalloc_peak_mib",
+    "rss_growth_mib",
+    "map",
+    "seed",
+    "wall_s",
 )
 
 
@@ -78,12 +96,25 @@ def _build(env: Any) -> Any:
     from frontier4d.mapping import build_state
 
     sim = env.sim
-    return build_state(sim.belief, sim.robot_cell, sim.start_frame, sim.resolution_m, env.config.state,
-                       env.config.sim.robot_radius_m)
+    return build_state(
+        sim.belief,
+        sim.robot_cell,
+        sim.start_frame,
+        sim.resolution_m,
+        env.config.state,
+        env.config.sim.robot_radius_m,
+    )
 
 
-def measure_size(size: int, policy_name: str, episodes: int, decisions: int, seed: int,
-                 policy_kwargs: dict | None = None, max_points: int = 1 << 15) -> dict[str, Any]:
+def measure_size(
+    size: int,
+    policy_name: str,
+    episodes: int,
+    decisions: int,
+    seed: int,
+    policy_kwargs: dict | None = None,
+    max_points: int = 1 << 15,
+) -> dict[str, Any]:
     """One row of the study: ``episodes`` seeded episodes of ``policy_name`` on ``generated:seed`` at
     ``size x size`` cells, their first ``decisions`` decisions measured (module docstring)."""
     from frontier4d.agents import make_policy
@@ -130,15 +161,27 @@ def measure_size(size: int, policy_name: str, episodes: int, decisions: int, see
     s, a = np.asarray(state_ms), np.asarray(act_ms)
     d = s + a
     return {
-        "policy": policy_name, "size": size, "height": occ.grid.shape[0], "width": occ.grid.shape[1],
-        "cells": int(occ.grid.size), "free_cells": int((occ.grid == 0).sum()), "episodes": episodes,
+        "policy": policy_name,
+        "size": size,
+        "height": occ.grid.shape[0],
+        "width": occ.grid.shape[1],
+        "cells": int(occ.grid.size),
+        "free_cells": int((occ.grid == 0).sum()),
+        "episodes": episodes,
         "decisions": int(len(s)),
-        "state_ms_median": float(np.median(s)), "state_ms_p90": float(np.percentile(s, 90)),
-        "act_ms_median": float(np.median(a)), "act_ms_p90": float(np.percentile(a, 90)),
-        "decision_ms_median": float(np.median(d)), "decision_ms_p90": float(np.percentile(d, 90)),
-        "n_points_median": float(np.median(n_points)), "n_points_max": int(max(n_points)),
-        "tracemalloc_peak_mib": peak / 2**20, "rss_growth_mib": max(0.0, _maxrss_mib() - rss0),
-        "map": occ.name, "seed": seed, "wall_s": round(time.perf_counter() - t_all, 3),
+        "state_ms_median": float(np.median(s)),
+        "state_ms_p90": float(np.percentile(s, 90)),
+        "act_ms_median": float(np.median(a)),
+        "act_ms_p90": float(np.percentile(a, 90)),
+        "decision_ms_median": float(np.median(d)),
+        "decision_ms_p90": float(np.percentile(d, 90)),
+        "n_points_median": float(np.median(n_points)),
+        "n_points_max": int(max(n_points)),
+        "tracemalloc_peak_mib": peak / 2**20,
+        "rss_growth_mib": max(0.0, _maxrss_mib() - rss0),
+        "map": occ.name,
+        "seed": seed,
+        "wall_s": round(time.perf_counter() - t_all, 3),
     }
 
 
@@ -154,9 +197,17 @@ def read_scalability(path: str | Path) -> list[dict[str, str]]:
     return rows
 
 
-def scalability_study(sizes: str | Iterable[int], policy: str = "greedy", out_dir: str | Path = "scalability",
-                      episodes: int = 2, decisions: int = 5, seed: int = 0, policy_kwargs: dict | None = None,
-                      figure: bool = True, progress: bool = False) -> Path:
+def scalability_study(
+    sizes: str | Iterable[int],
+    policy: str = "greedy",
+    out_dir: str | Path = "scalability",
+    episodes: int = 2,
+    decisions: int = 5,
+    seed: int = 0,
+    policy_kwargs: dict | None = None,
+    figure: bool = True,
+    progress: bool = False,
+) -> Path:
     """Measure every size for ``policy`` and append the rows to ``out_dir/scalability.csv`` (skipping
     (policy, size) pairs already there); redraw ``out_dir/scalability.png``. Returns ``out_dir``."""
     size_list = parse_sizes(sizes)
@@ -187,9 +238,12 @@ def scalability_study(sizes: str | Iterable[int], policy: str = "greedy", out_di
             f.flush()
             os.fsync(f.fileno())
         if progress:
-            print(f"scalability: {policy} {size}x{size}: {row['decision_ms_median']:.1f} ms/decision "
-                  f"(state {row['state_ms_median']:.1f}, act {row['act_ms_median']:.1f}), "
-                  f"{row['n_points_median']:.0f} points", file=sys.stderr)
+            print(
+                f"scalability: {policy} {size}x{size}: {row['decision_ms_median']:.1f} ms/decision "
+                f"(state {row['state_ms_median']:.1f}, act {row['act_ms_median']:.1f}), "
+                f"{row['n_points_median']:.0f} points",
+                file=sys.stderr,
+            )
     if figure:
         from frontier4d.viz.scalability import plot_scalability
 
@@ -217,7 +271,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run_cli(args: argparse.Namespace) -> int:
     kwargs = {"checkpoint": str(args.checkpoint)} if args.checkpoint else None
-    out = scalability_study(args.sizes, args.policy, args.out, episodes=args.episodes,
-                            decisions=args.decisions, seed=args.seed, policy_kwargs=kwargs, progress=True)
+    out = scalability_study(
+        args.sizes,
+        args.policy,
+        args.out,
+        episodes=args.episodes,
+        decisions=args.decisions,
+        seed=args.seed,
+        policy_kwargs=kwargs,
+        progress=True,
+    )
     print(f"scalability: -> {out / SCALABILITY_CSV}, {out / SCALABILITY_PNG}", file=sys.stderr)
     return 0

@@ -108,15 +108,34 @@ def _cell(v: object, digits: int = 4) -> str:
 
 def summary_markdown(summary: list[SummaryRow]) -> str:
     """The summary as a Markdown table (path lengths in metres, 2 decimals)."""
-    head = ["map", "policy", "n", "success", "mean path (m)", "min (m)", "max (m)", "std (m)", "var (m²)",
-            "explored", "decisions", "s/episode"]
+    head = [
+        "map",
+        "policy",
+        "n",
+        "success",
+        "mean path (m)",
+        "min (m)",
+        "max (m)",
+        "std (m)",
+        "var (m²)",
+        "explored",
+        "decisions",
+        "s/episode",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for s in summary:
         cells = [
-            s.map, s.policy, str(s.n),
+            s.map,
+            s.policy,
+            str(s.n),
             f"{s.n_success}/{s.n}" + (f" ({s.n_error} errors)" if s.n_error else ""),
-            _cell(s.mean_path_m, 2), _cell(s.min_path_m, 2), _cell(s.max_path_m, 2), _cell(s.std_path_m, 2),
-            _cell(s.var_path_m, 2), _cell(s.mean_explored_ratio, 3), _cell(s.mean_decisions, 1),
+            _cell(s.mean_path_m, 2),
+            _cell(s.min_path_m, 2),
+            _cell(s.max_path_m, 2),
+            _cell(s.std_path_m, 2),
+            _cell(s.var_path_m, 2),
+            _cell(s.mean_explored_ratio, 3),
+            _cell(s.mean_decisions, 1),
             _cell(s.mean_wall_s, 2),
         ]
         lines.append("| " + " | ".join(cells) + " |")
@@ -134,9 +153,17 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(SUMMARY_COLUMNS)
         for s in summary:
-            w.writerow([_cell(getattr(s, c), 6) if isinstance(getattr(s, c), float) or getattr(s, c) is None
-                        else getattr(s, c) for c in SUMMARY_COLUMNS])
-    title = ("# Evaluation summary\n\n"
-             "Path length (m) when 95% of the map was explored, over successful episodes.\n\n")
+            w.writerow(
+                [
+                    _cell(getattr(s, c), 6)
+                    if isinstance(getattr(s, c), float) or getattr(s, c) is None
+                    else getattr(s, c)
+                    for c in SUMMARY_COLUMNS
+                ]
+            )
+    title = (
+        "# Evaluation summary\n\n"
+        "Path length (m) when 95% of the map was explored, over successful episodes.\n\n"
+    )
     (out_dir / SUMMARY_MD).write_text(title + summary_markdown(summary), encoding="utf-8")
     return summary

@@ -177,8 +177,9 @@ def walk_parents(parent, target, w):  # pragma: no cover - numba
     return out
 
 
-def modified_dijkstra(walkable: np.ndarray, start_rc: tuple[int, int],
-                      max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS) -> DijkstraResult:
+def modified_dijkstra(
+    walkable: np.ndarray, start_rc: tuple[int, int], max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS
+) -> DijkstraResult:
     """Algorithm 1: one Dijkstra pass from ``start_rc`` over ``walkable``; distances, parents, contour.
 
     If the start cell is not walkable (noise or inflation can put the robot centre on a C-space obstacle),
@@ -193,8 +194,13 @@ def modified_dijkstra(walkable: np.ndarray, start_rc: tuple[int, int],
     if h * wd >= 2**31:
         raise MapError(f"grid of {h}x{wd} cells is too large (at most 2^31 - 1 cells)")
     dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], _DR, _DC)
-    return DijkstraResult(dist=dist.reshape(h, wd), parent=parent, contour=contour, source_rc=src,
-                          requested_rc=(int(start_rc[0]), int(start_rc[1])))
+    return DijkstraResult(
+        dist=dist.reshape(h, wd),
+        parent=parent,
+        contour=contour,
+        source_rc=src,
+        requested_rc=(int(start_rc[0]), int(start_rc[1])),
+    )
 
 
 @numba.njit(cache=True)

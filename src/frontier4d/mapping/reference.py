@@ -59,10 +59,10 @@ def reference_graph(walkable: np.ndarray) -> sparse.csr_matrix:
     pad[1:-1, 1:-1] = walkable
     src, dst, wts = [], [], []
     for dr, dc in _NEIGHBOURS:
-        nb = pad[1 + dr:h + 1 + dr, 1 + dc:w + 1 + dc]
+        nb = pad[1 + dr : h + 1 + dr, 1 + dc : w + 1 + dc]
         ok = walkable & nb
         if dr != 0 and dc != 0:
-            ok &= pad[1 + dr:h + 1 + dr, 1:w + 1] & pad[1:h + 1, 1 + dc:w + 1 + dc]
+            ok &= pad[1 + dr : h + 1 + dr, 1 : w + 1] & pad[1 : h + 1, 1 + dc : w + 1 + dc]
         rr, cc = np.nonzero(ok)
         src.append(idx[rr, cc])
         dst.append(idx[rr + dr, cc + dc])
@@ -82,7 +82,7 @@ def reference_dijkstra(walkable: np.ndarray, start_rc: tuple[int, int], max_cell
     pad[1:-1, 1:-1] = walkable
     all_nb_walkable = np.ones((h, w), dtype=bool)
     for dr, dc in _NEIGHBOURS:
-        all_nb_walkable &= pad[1 + dr:h + 1 + dr, 1 + dc:w + 1 + dc]
+        all_nb_walkable &= pad[1 + dr : h + 1 + dr, 1 + dc : w + 1 + dc]
     contour = np.flatnonzero((np.isfinite(dist) & ~all_nb_walkable).reshape(-1))
     return dist, contour, src
 
@@ -99,8 +99,13 @@ class ReferenceState:
     points: np.ndarray
 
 
-def reference_state(belief: np.ndarray, robot_rc: tuple[int, int], resolution_m: float,
-                    robot_radius_m: float, max_cells: int = 4) -> ReferenceState:
+def reference_state(
+    belief: np.ndarray,
+    robot_rc: tuple[int, int],
+    resolution_m: float,
+    robot_radius_m: float,
+    max_cells: int = 4,
+) -> ReferenceState:
     """Everything :func:`frontier4d.mapping.build_state` computes (without voxels, in the world frame)."""
     b = np.asarray(belief)
     h, w = b.shape
@@ -110,7 +115,7 @@ def reference_state(belief: np.ndarray, robot_rc: tuple[int, int], resolution_m:
     pad[1:-1, 1:-1] = b
     near_unknown = np.zeros((h, w), dtype=bool)
     for dr, dc in _NEIGHBOURS:
-        near_unknown |= pad[1 + dr:h + 1 + dr, 1 + dc:w + 1 + dc] == UNKNOWN
+        near_unknown |= pad[1 + dr : h + 1 + dr, 1 + dc : w + 1 + dc] == UNKNOWN
     is_f = near_unknown.reshape(-1)[contour]
     frontier, obstacle = contour[is_f], contour[~is_f]
     mask = np.zeros(h * w, dtype=bool)
@@ -121,8 +126,24 @@ def reference_state(belief: np.ndarray, robot_rc: tuple[int, int], resolution_m:
     for flag, cells in ((1.0, frontier), (0.0, obstacle)):
         cells = cells[np.lexsort((cells, flat_d[cells]))]
         r, c = cells // w, cells % w
-        rows.append(np.stack([(c + 0.5) * resolution_m, (r + 0.5) * resolution_m,
-                              np.full(cells.size, flag), flat_d[cells] * resolution_m], axis=1))
-    return ReferenceState(walkable=walk, dist=dist, contour=contour, frontier=np.sort(frontier),
-                          obstacle=np.sort(obstacle), n_frontier_groups=int(n_groups), source_rc=src,
-                          points=np.concatenate(rows).astype(np.float32))
+        rows.append(
+            np.stack(
+                [
+                    (c + 0.5) * resolution_m,
+                    (r + 0.5) * resolution_m,
+                    np.full(cells.size, flag),
+                    flat_d[cells] * resolution_m,
+                ],
+                axis=1,
+            )
+        )
+    return ReferenceState(
+        walkable=walk,
+        dist=dist,
+        contour=contour,
+        frontier=np.sort(frontier),
+        obstacle=np.sort(obstacle),
+        n_frontier_groups=int(n_groups),
+        source_rc=src,
+        points=np.concatenate(rows).astype(np.float32),
+    )

@@ -51,8 +51,10 @@ def frame_function(frame: Any) -> Callable[[np.ndarray], np.ndarray]:
         return frame
     m = np.asarray(frame, dtype=np.float64)
     if m.shape != (3, 3) or not np.all(np.isfinite(m)):
-        raise ConfigError("frame must have world_to_start(xy), be a callable, a finite 3x3 homogeneous "
-                          f"matrix or None; got {type(frame).__name__} of shape {m.shape}")
+        raise ConfigError(
+            "frame must have world_to_start(xy), be a callable, a finite 3x3 homogeneous "
+            f"matrix or None; got {type(frame).__name__} of shape {m.shape}"
+        )
     rot = m[:2, :2].copy()
     t = m[:2, 2].copy()
     return lambda xy: np.asarray(xy, dtype=np.float64) @ rot.T + t
@@ -152,8 +154,9 @@ def _order(flat: np.ndarray, dist_flat: np.ndarray) -> np.ndarray:
     return np.argsort(run * dist_flat.size + flat, kind="stable")
 
 
-def _voxel_keep(flat: np.ndarray, dist_flat: np.ndarray, width: int, resolution_m: float,
-                voxel_size_m: float) -> np.ndarray:
+def _voxel_keep(
+    flat: np.ndarray, dist_flat: np.ndarray, width: int, resolution_m: float, voxel_size_m: float
+) -> np.ndarray:
     """Indices into ``flat`` of one representative per voxel: smallest distance, ties by flat index."""
     if flat.size == 0:
         return np.zeros(0, dtype=np.int64)
@@ -170,9 +173,15 @@ def _voxel_keep(flat: np.ndarray, dist_flat: np.ndarray, width: int, resolution_
     return order[first]
 
 
-def build_state(belief: np.ndarray, robot_rc: tuple[int, int], frame: Any, resolution_m: float,
-                state_cfg: StateConfig | None = None, robot_radius_m: float = 0.15,
-                max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS) -> FrontierState:
+def build_state(
+    belief: np.ndarray,
+    robot_rc: tuple[int, int],
+    frame: Any,
+    resolution_m: float,
+    state_cfg: StateConfig | None = None,
+    robot_radius_m: float = 0.15,
+    max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS,
+) -> FrontierState:
     """Belief map -> :class:`FrontierState` (paper Sec. IV-B): C-space map, Algorithm 1, the frontier /
     obstacle split, frontier groups and the 4D point cloud.
 
@@ -237,8 +246,18 @@ def build_state(belief: np.ndarray, robot_rc: tuple[int, int], frame: Any, resol
         return np.stack([r, fl - r * w], axis=1).astype(np.int64)
 
     return FrontierState(
-        points=points, n_frontier=int(f_kept.size), cells=np.stack([rows, cols], axis=1).astype(np.int64),
-        n_frontier_groups=n_groups, frontier_group_of_point=group_of_point, walkable=walk,
-        dist_cells=res.dist, parent=res.parent, robot_rc=(int(robot_rc[0]), int(robot_rc[1])),
-        source_rc=res.source_rc, resolution_m=float(resolution_m), frontier_cells=_rc(f_all),
-        obstacle_cells=_rc(o_all), frontier_groups=groups_all)
+        points=points,
+        n_frontier=int(f_kept.size),
+        cells=np.stack([rows, cols], axis=1).astype(np.int64),
+        n_frontier_groups=n_groups,
+        frontier_group_of_point=group_of_point,
+        walkable=walk,
+        dist_cells=res.dist,
+        parent=res.parent,
+        robot_rc=(int(robot_rc[0]), int(robot_rc[1])),
+        source_rc=res.source_rc,
+        resolution_m=float(resolution_m),
+        frontier_cells=_rc(f_all),
+        obstacle_cells=_rc(o_all),
+        frontier_groups=groups_all,
+    )

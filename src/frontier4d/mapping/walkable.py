@@ -110,8 +110,9 @@ def walkable_map(belief: np.ndarray, robot_radius_cells: float) -> np.ndarray:
     return _walkable_kernel(b, offs_r, offs_c, FREE, OCCUPIED)
 
 
-def nearest_walkable(walkable: np.ndarray, rc: tuple[int, int],
-                     max_cells: int = DEFAULT_START_SEARCH_CELLS) -> tuple[int, int]:
+def nearest_walkable(
+    walkable: np.ndarray, rc: tuple[int, int], max_cells: int = DEFAULT_START_SEARCH_CELLS
+) -> tuple[int, int]:
     """``rc`` itself if walkable, else the walkable cell nearest to it (Euclidean, ties by row then col)
     within ``max_cells`` (Chebyshev). Raises :class:`PoseError` when ``rc`` is outside the grid or no
     walkable cell is that close."""
@@ -131,7 +132,8 @@ def nearest_walkable(walkable: np.ndarray, rc: tuple[int, int],
     if rr.size == 0:
         raise PoseError(
             f"start cell {(r, c)} is not walkable and no walkable cell lies within {max_cells} cells "
-            "(robot inside an obstacle or in unknown space?)")
+            "(robot inside an obstacle or in unknown space?)"
+        )
     rr = rr + r0
     cc = cc + c0
     d2 = (rr - r) ** 2 + (cc - c) ** 2

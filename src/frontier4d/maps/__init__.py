@@ -12,5 +12,13 @@ from frontier4d.maps.loaders import (
 )
 from frontier4d.maps.occupancy import OccupancyMap
 
-__all__ = ["KINDS", "OccupancyMap", "data_dir", "generate_floorplan", "infer_kind", "load_map",
-           "resample_obstacles", "resolve_map_specs"]
+__all__ = [
+    "KINDS",
+    "OccupancyMap",
+    "data_dir",
+    "generate_floorplan",
+    "infer_kind",
+    "load_map",
+    "resample_obstacles",
+    "resolve_map_specs",
+]

@@ -13,18 +13,25 @@ from frontier4d.maps.loaders import KINDS, load_map
 
 def _add_map_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", help="map file or folder, HouseExpo id, or generated:SEED[:SIZE]")
-    p.add_argument("--kind", choices=[*KINDS, "generated"], default=None,
-                   help="map format (inferred from extension and content when omitted)")
+    p.add_argument(
+        "--kind",
+        choices=[*KINDS, "generated"],
+        default=None,
+        help="map format (inferred from extension and content when omitted)",
+    )
     p.add_argument("--seed", type=int, default=None, help="seed for a bare 'generated' input")
     p.add_argument("--meter2pixel", type=float, default=16, help="simulator cells per metre (default 16)")
-    p.add_argument("--resolution-m", type=float, default=None,
-                   help="source metres per pixel for image/array maps (overrides the family default)")
+    p.add_argument(
+        "--resolution-m",
+        type=float,
+        default=None,
+        help="source metres per pixel for image/array maps (overrides the family default)",
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("maps", help="load, export, draw or describe maps")
-    msub = p.add_subparsers(dest="maps_command", metavar="ACTION", required=True,
-                            parser_class=type(p))
+    msub = p.add_subparsers(dest="maps_command", metavar="ACTION", required=True, parser_class=type(p))
     e = msub.add_parser("export", help="write the ground-truth grid as .npy (uint8, 1 = obstacle, 0 = free)")
     _add_map_args(e)
     e.add_argument("--out", required=True, help="output .npy file")
@@ -39,8 +46,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _load(args: argparse.Namespace):
-    return load_map(args.input, kind=args.kind, meter2pixel=args.meter2pixel, seed=args.seed,
-                    resolution_m=args.resolution_m)
+    return load_map(
+        args.input,
+        kind=args.kind,
+        meter2pixel=args.meter2pixel,
+        seed=args.seed,
+        resolution_m=args.resolution_m,
+    )
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -77,8 +89,10 @@ def _info(args: argparse.Namespace) -> int:
     print(f"source: {m.source}")
     print(f"size: {h}x{w} cells ({h * m.resolution_m:.2f} x {w * m.resolution_m:.2f} m, HxW)")
     print(f"resolution: {m.resolution_m:.6g} m/cell ({1 / m.resolution_m:.4g} cells/m)")
-    print(f"free area: {m.free_area_m2:.2f} m^2 ({int((m.grid == 0).sum())} cells, "
-          f"{(m.grid == 0).mean() * 100:.1f}%)")
+    print(
+        f"free area: {m.free_area_m2:.2f} m^2 ({int((m.grid == 0).sum())} cells, "
+        f"{(m.grid == 0).mean() * 100:.1f}%)"
+    )
     if m.start_cell is not None:
         print(f"start cell: {m.start_cell}")
     return 0

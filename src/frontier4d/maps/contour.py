@@ -113,7 +113,7 @@ def _douglas_peucker(pts: np.ndarray, tol: float) -> np.ndarray:
         if j <= i + 1:
             continue
         a, b = p[i], p[j]
-        seg = p[i + 1:j]
+        seg = p[i + 1 : j]
         ab = b - a
         L = float(np.hypot(*ab))
         if L == 0.0:

@@ -52,7 +52,7 @@ def parse_size(size: str | tuple[int, int], where: str = "size") -> str | tuple[
 
 
 def _disk(r: int) -> np.ndarray:
-    y, x = np.ogrid[-r:r + 1, -r:r + 1]
+    y, x = np.ogrid[-r : r + 1, -r : r + 1]
     return x * x + y * y <= r * r
 
 
@@ -86,8 +86,11 @@ class _Plan:
                 self.leaves.append((r0, r1, c0, c1))
                 continue
             wc = self.cells(rng.uniform(*CORRIDOR_M))
-            if length >= self.cells(CORRIDOR_SPLIT_M) and length >= 2 * self.min_room + wc + 2 * t \
-                    and rng.random() < 0.6:
+            if (
+                length >= self.cells(CORRIDOR_SPLIT_M)
+                and length >= 2 * self.min_room + wc + 2 * t
+                and rng.random() < 0.6
+            ):
                 lo = lo0 + self.min_room
                 hi = lo0 + length - self.min_room - wc - 2 * t
                 p = int(rng.integers(lo, hi + 1))  # first wall row/col
@@ -128,9 +131,9 @@ class _Plan:
                     if starts.size:
                         s = lo + int(starts[rng.integers(starts.size)])
                         if axis == 0:
-                            g[w0:w0 + t, s:s + dw] = 0
+                            g[w0 : w0 + t, s : s + dw] = 0
                         else:
-                            g[s:s + dw, w0:w0 + t] = 0
+                            g[s : s + dw, w0 : w0 + t] = 0
                         break
 
     def clutter(self) -> None:
@@ -147,11 +150,16 @@ class _Plan:
                 if rhi <= rlo or chi <= clo:
                     continue
                 br, bc = int(rng.integers(rlo, rhi + 1)), int(rng.integers(clo, chi + 1))
-                if any(br < pr1 + margin and pr0 < br + bh + margin and bc < pc1 + margin
-                       and pc0 < bc + bw + margin for pr0, pr1, pc0, pc1 in placed):
+                if any(
+                    br < pr1 + margin
+                    and pr0 < br + bh + margin
+                    and bc < pc1 + margin
+                    and pc0 < bc + bw + margin
+                    for pr0, pr1, pc0, pc1 in placed
+                ):
                     continue
                 placed.append((br, br + bh, bc, bc + bw))
-                g[br:br + bh, bc:bc + bw] = 1
+                g[br : br + bh, bc : bc + bw] = 1
 
 
 def ensure_traversable(grid: np.ndarray, robot_radius_cells: int) -> tuple[np.ndarray, int]:
@@ -179,8 +187,9 @@ def ensure_traversable(grid: np.ndarray, robot_radius_cells: int) -> tuple[np.nd
     return out, int(free.sum() - reach.sum())
 
 
-def generate_floorplan(seed: int, size: str | tuple[int, int] = "medium", clutter: bool = False,
-                       meter2pixel: float = 16) -> OccupancyMap:
+def generate_floorplan(
+    seed: int, size: str | tuple[int, int] = "medium", clutter: bool = False, meter2pixel: float = 16
+) -> OccupancyMap:
     """A seeded HouseExpo-like floor plan (rooms, corridors, doors >= 0.8 m, optional clutter boxes).
 
     Args:
@@ -215,7 +224,18 @@ def generate_floorplan(seed: int, size: str | tuple[int, int] = "medium", clutte
         plan.clutter()
     grid, filled = ensure_traversable(plan.grid, rc)
     name = f"generated-{seed}-{label}"
-    meta = {"kind": "generated", "seed": int(seed), "size": label, "clutter": bool(clutter),
-            "n_rooms": len(plan.leaves), "filled_unreachable_cells": filled}
-    return OccupancyMap(grid=grid, resolution_m=1.0 / meter2pixel, name=name,
-                        source=f"generated:{seed}:{label}", metadata=meta)
+    meta = {
+        "kind": "generated",
+        "seed": int(seed),
+        "size": label,
+        "clutter": bool(clutter),
+        "n_rooms": len(plan.leaves),
+        "filled_unreachable_cells": filled,
+    }
+    return OccupancyMap(
+        grid=grid,
+        resolution_m=1.0 / meter2pixel,
+        name=name,
+        source=f"generated:{seed}:{label}",
+        metadata=meta,
+    )

@@ -36,8 +36,13 @@ from frontier4d.maps.occupancy import OccupancyMap
 from frontier4d.maps.raster import rasterize_houseexpo
 
 KINDS: tuple[str, ...] = ("houseexpo-json", "houseexpo-png", "dungeon", "image", "ros", "kth", "npy")
-DEFAULT_RESOLUTION_M: dict[str, float] = {"dungeon": 0.05, "image": 0.05, "kth": 0.1, "npy": 1.0 / 16,
-                                          "houseexpo-png": 0.01}
+DEFAULT_RESOLUTION_M: dict[str, float] = {
+    "dungeon": 0.05,
+    "image": 0.05,
+    "kth": 0.1,
+    "npy": 1.0 / 16,
+    "houseexpo-png": 0.01,
+}
 """Source metres per pixel assumed for each family when the file does not state it."""
 
 HOUSEEXPO_PNG_PPM = 100
@@ -54,6 +59,7 @@ _HEX_ID = re.compile(r"^[0-9a-f]{32}$")
 
 
 # --------------------------------------------------------------------------------------------- helpers
+
 
 def _check_resolution(res: float | None, where: str) -> None:
     if res is not None and not (isinstance(res, (int, float)) and math.isfinite(res) and res > 0):
@@ -133,8 +139,15 @@ def resample_obstacles(obstacle: np.ndarray, src_res_m: float, dst_res_m: float)
     return tot > 0
 
 
-def _finish(obstacle: np.ndarray, res_m: float, path: Path | str, name: str, kind: str,
-            src_res_m: float | None = None, **kw) -> OccupancyMap:
+def _finish(
+    obstacle: np.ndarray,
+    res_m: float,
+    path: Path | str,
+    name: str,
+    kind: str,
+    src_res_m: float | None = None,
+    **kw,
+) -> OccupancyMap:
     obstacle = np.asarray(obstacle, dtype=bool)
     if obstacle.size == 0 or obstacle.all():
         raise MapError(f"{path}: the map has no free space")
@@ -145,8 +158,9 @@ def _finish(obstacle: np.ndarray, res_m: float, path: Path | str, name: str, kin
         if obstacle.all():
             raise MapError(f"{path}: the map has no free space after resampling to {res_m:g} m/cell")
     meta.update(kw.pop("metadata", {}))
-    return OccupancyMap(grid=obstacle.astype(np.uint8), resolution_m=res_m, name=name, source=str(path),
-                        metadata=meta, **kw)
+    return OccupancyMap(
+        grid=obstacle.astype(np.uint8), resolution_m=res_m, name=name, source=str(path), metadata=meta, **kw
+    )
 
 
 def _target_res(meter2pixel: float, where: str) -> float:
@@ -156,6 +170,7 @@ def _target_res(meter2pixel: float, where: str) -> float:
 
 
 # ------------------------------------------------------------------------------------------- HouseExpo
+
 
 def read_houseexpo_verts(path: Path | str) -> np.ndarray:
     """The ``verts`` polygon (metres, ``float [N, 2]``) of a HouseExpo JSON record."""
@@ -187,8 +202,7 @@ def load_houseexpo_json(path: Path | str, *, meter2pixel: float = 16) -> Occupan
     res = _target_res(meter2pixel, str(path))
     verts = read_houseexpo_verts(path)
     free = rasterize_houseexpo(verts, meter2pixel, border_pad=1)
-    return _finish(~free, res, path, path.stem, "houseexpo-json",
-                   metadata={"n_vertices": int(len(verts))})
+    return _finish(~free, res, path, path.stem, "houseexpo-json", metadata={"n_vertices": int(len(verts))})
 
 
 def _cm_to_m(c: np.ndarray) -> np.ndarray:
@@ -199,10 +213,14 @@ def _cm_to_m(c: np.ndarray) -> np.ndarray:
     return k / 100
 
 
-def recover_houseexpo_polygon(free: np.ndarray, *, ppm: float = HOUSEEXPO_PNG_PPM,
-                              border_pad: int = HOUSEEXPO_PNG_BORDER,
-                              min_vertex_m: float = HOUSEEXPO_MIN_VERTEX_M,
-                              simplify_tol_px: float = 0.0) -> np.ndarray:
+def recover_houseexpo_polygon(
+    free: np.ndarray,
+    *,
+    ppm: float = HOUSEEXPO_PNG_PPM,
+    border_pad: int = HOUSEEXPO_PNG_BORDER,
+    min_vertex_m: float = HOUSEEXPO_MIN_VERTEX_M,
+    simplify_tol_px: float = 0.0,
+) -> np.ndarray:
     """Outline polygon (metres, ``float [N, 2]``) of a pseudoSLAM render ``free`` (bool, True = free).
 
     The outer boundary of the largest free component is traced; collinear runs are dropped and, when
@@ -242,8 +260,14 @@ def load_houseexpo_png(path: Path | str, *, meter2pixel: float = 16) -> Occupanc
     if len(verts) < 3:
         raise MapError(f"{path}: recovered outline has {len(verts)} vertices, needs at least 3")
     grid_free = rasterize_houseexpo(verts, meter2pixel, border_pad=1)
-    return _finish(~grid_free, res, path, path.stem, "houseexpo-png",
-                   metadata={"n_vertices": int(len(verts)), "verts_m": verts.tolist()})
+    return _finish(
+        ~grid_free,
+        res,
+        path,
+        path.stem,
+        "houseexpo-png",
+        metadata={"n_vertices": int(len(verts)), "verts_m": verts.tolist()},
+    )
 
 
 def _looks_like_houseexpo_png(gray: np.ndarray) -> bool:
@@ -261,8 +285,10 @@ def _looks_like_houseexpo_png(gray: np.ndarray) -> bool:
 
 # ---------------------------------------------------------------------------------- images and arrays
 
-def load_dungeon(path: Path | str, *, meter2pixel: float = 16,
-                 resolution_m: float | None = None) -> OccupancyMap:
+
+def load_dungeon(
+    path: Path | str, *, meter2pixel: float = 16, resolution_m: float | None = None
+) -> OccupancyMap:
     """DungeonMaps / ARiADNE / DARE PNG: free = grey > 150 (incl. the 208 start block), else obstacle.
 
     The start marker (grey 208) becomes ``start_cell``: the cell under its centroid, at the target resolution.
@@ -284,8 +310,13 @@ def load_dungeon(path: Path | str, *, meter2pixel: float = 16,
     return m
 
 
-def load_image(path: Path | str, *, meter2pixel: float = 16, resolution_m: float | None = None,
-               free_threshold: float = IMAGE_FREE_THRESHOLD) -> OccupancyMap:
+def load_image(
+    path: Path | str,
+    *,
+    meter2pixel: float = 16,
+    resolution_m: float | None = None,
+    free_threshold: float = IMAGE_FREE_THRESHOLD,
+) -> OccupancyMap:
     """Plain occupancy image: free = grey >= ``free_threshold`` (white), obstacle otherwise."""
     path = Path(path)
     src = DEFAULT_RESOLUTION_M["image"] if resolution_m is None else resolution_m
@@ -310,8 +341,10 @@ def load_npy(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     if a.ndim != 2 or a.size == 0:
         raise MapError(f"{path}: expected a 2-D array, got shape {a.shape}")
     if a.dtype.kind not in "biu" or not np.isin(np.unique(a), (0, 1)).all():
-        raise MapError(f"{path}: expected values 1 = obstacle, 0 = free (got dtype {a.dtype}, "
-                       f"values {np.unique(a)[:5].tolist()})")
+        raise MapError(
+            f"{path}: expected values 1 = obstacle, 0 = free (got dtype {a.dtype}, "
+            f"values {np.unique(a)[:5].tolist()})"
+        )
     return _finish(a != 0, res, path, path.stem, "npy", src_res_m=src)
 
 
@@ -328,8 +361,10 @@ def load_kth(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
             raise MapError(f"{p}: file not found (a KTH map folder needs occ_map.png and valid_space.png)")
     occ, valid = _read_image(occ_p), _read_image(valid_p)
     if occ.ndim != 2 or valid.ndim != 2 or occ.shape != valid.shape:
-        raise MapError(f"{folder}: occ_map.png {occ.shape} and valid_space.png {valid.shape} must be "
-                       f"single-channel images of the same size")
+        raise MapError(
+            f"{folder}: occ_map.png {occ.shape} and valid_space.png {valid.shape} must be "
+            f"single-channel images of the same size"
+        )
     free = (occ == 254) & (valid > 0)
     return _finish(~free, res, folder, folder.name, "kth", src_res_m=src)
 
@@ -388,15 +423,28 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         p = v / 255.0 if negate else (255.0 - v) / 255.0
         free = p < free_t
     free = np.flipud(free)
-    return _finish(~free, res, path, path.stem, "ros", src_res_m=float(src),
-                   origin_m=(origin[0], origin[1]),
-                   metadata={"image": str(img_path), "mode": mode, "occupied_thresh": occ_t,
-                             "free_thresh": free_t, "negate": negate,
-                             "origin_yaw_rad": origin[2] if len(origin) > 2 else 0.0,
-                             "rows_flipped": True})
+    return _finish(
+        ~free,
+        res,
+        path,
+        path.stem,
+        "ros",
+        src_res_m=float(src),
+        origin_m=(origin[0], origin[1]),
+        metadata={
+            "image": str(img_path),
+            "mode": mode,
+            "occupied_thresh": occ_t,
+            "free_thresh": free_t,
+            "negate": negate,
+            "origin_yaw_rad": origin[2] if len(origin) > 2 else 0.0,
+            "rows_flipped": True,
+        },
+    )
 
 
 # ------------------------------------------------------------------------------ spec resolution / data
+
 
 def data_dir() -> Path | None:
     """Where shared map data lives: ``$FRONTIER4D_DATA``, else ``../shared/data`` next to the repo or the
@@ -448,17 +496,25 @@ def infer_kind(path: Path) -> str:
         vals = set(np.unique(gray).tolist())
         if {127} <= vals and vals & {194, 195} and vals <= {127, 194, 195, DUNGEON_START_GREY}:
             return "dungeon"
-        raise MapError(f"{path}: cannot tell what kind of map this image is; pass --kind "
-                       f"(one of {', '.join(KINDS)})")
-    raise MapError(f"{path}: unknown map file type {ext or '(no extension)'!r}; pass --kind "
-                   f"(one of {', '.join(KINDS)})")
+        raise MapError(
+            f"{path}: cannot tell what kind of map this image is; pass --kind (one of {', '.join(KINDS)})"
+        )
+    raise MapError(
+        f"{path}: unknown map file type {ext or '(no extension)'!r}; pass --kind (one of {', '.join(KINDS)})"
+    )
 
 
 _GEN = re.compile(r"^generated:(-?\d+)(?::([A-Za-z]+|\d+x\d+))?$")
 
 
-def load_map(spec: str | os.PathLike, *, kind: str | None = None, meter2pixel: float = 16,
-             seed: int | None = None, resolution_m: float | None = None) -> OccupancyMap:
+def load_map(
+    spec: str | os.PathLike,
+    *,
+    kind: str | None = None,
+    meter2pixel: float = 16,
+    seed: int | None = None,
+    resolution_m: float | None = None,
+) -> OccupancyMap:
     """Load any supported map as an :class:`OccupancyMap` at ``1 / meter2pixel`` m per cell.
 
     Args:
@@ -498,8 +554,13 @@ def load_map(spec: str | os.PathLike, *, kind: str | None = None, meter2pixel: f
         return load_houseexpo_json(path, meter2pixel=meter2pixel)
     if kind == "houseexpo-png":
         return load_houseexpo_png(path, meter2pixel=meter2pixel)
-    loader = {"dungeon": load_dungeon, "image": load_image, "ros": load_ros, "kth": load_kth,
-              "npy": load_npy}[kind]
+    loader = {
+        "dungeon": load_dungeon,
+        "image": load_image,
+        "ros": load_ros,
+        "kth": load_kth,
+        "npy": load_npy,
+    }[kind]
     return loader(path, meter2pixel=meter2pixel, resolution_m=resolution_m)
 
 

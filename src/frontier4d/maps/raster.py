@@ -131,8 +131,9 @@ def fill_polygon(shape: tuple[int, int], vertices_xy: np.ndarray) -> np.ndarray:
     return img.astype(bool)
 
 
-def houseexpo_pixel_vertices(verts_m: np.ndarray, meter2pixel: float,
-                             border_pad: int = 1) -> tuple[np.ndarray, tuple[int, int]]:
+def houseexpo_pixel_vertices(
+    verts_m: np.ndarray, meter2pixel: float, border_pad: int = 1
+) -> tuple[np.ndarray, tuple[int, int]]:
     """PseudoSLAM's ``jsonReader.read_json`` vertex transform and image size.
 
     ``verts * meter2pixel`` is truncated to int, shifted so the minimum x and y sit at ``border_pad``, and

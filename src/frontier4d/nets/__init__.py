@@ -15,8 +15,23 @@ from frontier4d.nets.knn import gather_neighbours, knn, spatial_knn
 from frontier4d.nets.qnet import EdgeConv, FrontierQNet, greedy_actions, masked_max, normalise_points
 
 __all__ = [
-    "NET_CONFIGS", "CompactCloud", "EdgeConv", "FrontierQNet", "NetConfig", "PackedBatch", "collate",
-    "compact_from_obs", "pack", "segment_argmax", "spatial_knn",
-    "gather_neighbours", "get_net_config", "greedy_actions", "knn", "masked_max", "normalise_points",
-    "obs_action", "voxel_keep",
+    "NET_CONFIGS",
+    "CompactCloud",
+    "EdgeConv",
+    "FrontierQNet",
+    "NetConfig",
+    "PackedBatch",
+    "collate",
+    "compact_from_obs",
+    "pack",
+    "segment_argmax",
+    "spatial_knn",
+    "gather_neighbours",
+    "get_net_config",
+    "greedy_actions",
+    "knn",
+    "masked_max",
+    "normalise_points",
+    "obs_action",
+    "voxel_keep",
 ]

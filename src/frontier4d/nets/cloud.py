@@ -76,8 +76,10 @@ def obs_action(cloud: CompactCloud, action: int) -> int:
     return int(cloud.rows[action])
 
 
-def collate(clouds: list[tuple[np.ndarray, int]], device: torch.device | str = "cpu",
-            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def collate(
+    clouds: list[tuple[np.ndarray, int]],
+    device: torch.device | str = "cpu",
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Pad ``[(points [n_i, 4], n_frontier_i), ...]`` to ``max n_i`` -> (points, valid, frontier) tensors."""
     b = len(clouds)
     n = max((c[0].shape[0] for c in clouds), default=0)
@@ -136,8 +138,12 @@ def _parts(c: CloudLike) -> tuple[np.ndarray, int, np.ndarray | None]:
     return c[0], int(c[1]), c[2]
 
 
-def pack(clouds: Sequence[CloudLike], k: int | None = None, device: torch.device | str = "cpu",
-         frontier_rows: Sequence[np.ndarray] | None = None) -> PackedBatch:
+def pack(
+    clouds: Sequence[CloudLike],
+    k: int | None = None,
+    device: torch.device | str = "cpu",
+    frontier_rows: Sequence[np.ndarray] | None = None,
+) -> PackedBatch:
     """Pack compact clouds (``CompactCloud`` or ``(points, n_frontier[, graph])``) into one batch.
 
     ``k``: build the shared spatial graph, reusing each cloud's stored graph when it has ``k`` columns and
@@ -149,15 +155,21 @@ def pack(clouds: Sequence[CloudLike], k: int | None = None, device: torch.device
     lengths = np.array([p[0].shape[0] for p in parts], dtype=np.int64)
     offsets = np.zeros(b + 1, dtype=np.int64)
     np.cumsum(lengths, out=offsets[1:])
-    pts = (np.concatenate([np.asarray(p[0], dtype=np.float32) for p in parts]) if b
-           else np.zeros((0, 4), np.float32)).reshape(-1, 4)
+    pts = (
+        np.concatenate([np.asarray(p[0], dtype=np.float32) for p in parts])
+        if b
+        else np.zeros((0, 4), np.float32)
+    ).reshape(-1, 4)
     if frontier_rows is None:
         frontier_rows = [np.arange(p[1], dtype=np.int64) for p in parts]
     n_front = np.array([len(f) for f in frontier_rows], dtype=np.int64)
     front_offsets = np.zeros(b + 1, dtype=np.int64)
     np.cumsum(n_front, out=front_offsets[1:])
-    front = (np.concatenate([np.asarray(f, dtype=np.int64) + offsets[i] for i, f in enumerate(frontier_rows)])
-             if b else np.zeros(0, np.int64))
+    front = (
+        np.concatenate([np.asarray(f, dtype=np.int64) + offsets[i] for i, f in enumerate(frontier_rows)])
+        if b
+        else np.zeros(0, np.int64)
+    )
     anchor = np.zeros(b, dtype=np.int64)
     for i, p in enumerate(parts):
         if lengths[i]:

@@ -39,8 +39,10 @@ class CNNConfig:
         if len(self.channels) != 3 or min(self.channels) < 1:
             raise ConfigError(f"CNNConfig.channels must be three positive widths, got {self.channels}")
         if self.crop_px < 36:
-            raise ConfigError(f"CNNConfig.crop_px must be >= 36 (the convolution stack's receptive field), "
-                              f"got {self.crop_px}")
+            raise ConfigError(
+                f"CNNConfig.crop_px must be >= 36 (the convolution stack's receptive field), "
+                f"got {self.crop_px}"
+            )
         if self.hidden < 1 or self.n_actions < 1:
             raise ConfigError("CNNConfig.hidden and n_actions must be >= 1")
         return self
@@ -75,18 +77,26 @@ class LocalCNN(nn.Module):
         self.config = (config or CNNConfig()).validate()
         c1, c2, c3 = self.config.channels
         self.features = nn.Sequential(
-            nn.Conv2d(N_CODES, c1, 8, stride=4), nn.ReLU(),
-            nn.Conv2d(c1, c2, 4, stride=2), nn.ReLU(),
-            nn.Conv2d(c2, c3, 3, stride=1), nn.ReLU(),
+            nn.Conv2d(N_CODES, c1, 8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(c1, c2, 4, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(c2, c3, 3, stride=1),
+            nn.ReLU(),
             nn.Flatten(),
         )
         s = self.config.crop_px
         side = ((s - 8) // 4 + 1 - 4) // 2 + 1 - 2
-        self.head = nn.Sequential(nn.Linear(c3 * side * side, self.config.hidden), nn.ReLU(),
-                                  nn.Linear(self.config.hidden, self.config.n_actions))
+        self.head = nn.Sequential(
+            nn.Linear(c3 * side * side, self.config.hidden),
+            nn.ReLU(),
+            nn.Linear(self.config.hidden, self.config.n_actions),
+        )
 
     def forward(self, crops: torch.Tensor) -> torch.Tensor:
         if crops.dim() != 3 or crops.shape[1:] != (self.config.crop_px, self.config.crop_px):
-            raise ConfigError(f"LocalCNN expects crops [B, {self.config.crop_px}, {self.config.crop_px}], "
-                              f"got {tuple(crops.shape)}")
+            raise ConfigError(
+                f"LocalCNN expects crops [B, {self.config.crop_px}, {self.config.crop_px}], "
+                f"got {tuple(crops.shape)}"
+            )
         return self.head(self.features(one_hot_codes(crops)))

@@ -119,8 +119,9 @@ class _SegmentMax(torch.autograd.Function):
         return torch.from_numpy(out), None
 
 
-def gather_max(proj: torch.Tensor, graph_np: np.ndarray, graph_t: torch.Tensor,
-               use_numba: bool = True) -> torch.Tensor:
+def gather_max(
+    proj: torch.Tensor, graph_np: np.ndarray, graph_t: torch.Tensor, use_numba: bool = True
+) -> torch.Tensor:
     """``out[i] = max_s proj[graph[i, s]]``: ``proj [M, D]``, ``graph [M', k]`` rows of proj -> ``[M', D]``.
 
     ``graph_np`` (int32/int64 numpy) drives the CPU kernel, ``graph_t`` (long tensor on ``proj``'s
@@ -132,8 +133,9 @@ def gather_max(proj: torch.Tensor, graph_np: np.ndarray, graph_t: torch.Tensor,
     return proj.index_select(0, graph_t.reshape(-1)).view(m, k, proj.shape[1]).amax(dim=1)
 
 
-def segment_max(x: torch.Tensor, offsets_np: np.ndarray, seg_t: torch.Tensor,
-                use_numba: bool = True) -> torch.Tensor:
+def segment_max(
+    x: torch.Tensor, offsets_np: np.ndarray, seg_t: torch.Tensor, use_numba: bool = True
+) -> torch.Tensor:
     """Max of ``x [M, D]`` over each segment ``offsets[b] .. offsets[b+1]`` -> ``[B, D]``; 0 for an empty one.
 
     ``seg_t`` (long ``[M]``, the segment of each row) is used by the torch fallback only.

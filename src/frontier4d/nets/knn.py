@@ -24,8 +24,10 @@ def knn(features: torch.Tensor, valid: torch.Tensor, k: int) -> tuple[torch.Tens
         meaningless (callers mask them).
     """
     if features.dim() != 3 or valid.shape != features.shape[:2]:
-        raise ValueError(f"knn: features [B, N, C] and valid [B, N] expected, got {tuple(features.shape)} "
-                         f"and {tuple(valid.shape)}")
+        raise ValueError(
+            f"knn: features [B, N, C] and valid [B, N] expected, got {tuple(features.shape)} "
+            f"and {tuple(valid.shape)}"
+        )
     b, n, _ = features.shape
     kk = min(int(k), n)
     # low-dimensional (spatial) graphs: exact differences, so a point's distance to itself is exactly 0;

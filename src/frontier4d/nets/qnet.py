@@ -79,34 +79,46 @@ class EdgeConv(nn.Module):
         self.lin = nn.Linear(2 * in_dim, out_dim)
         self.negative_slope = negative_slope
 
-    def forward(self, x: torch.Tensor, graph_np, graph_t: torch.Tensor,
-                max_identity: bool = True, use_numba: bool = True) -> torch.Tensor:
+    def forward(
+        self,
+        x: torch.Tensor,
+        graph_np,
+        graph_t: torch.Tensor,
+        max_identity: bool = True,
+        use_numba: bool = True,
+    ) -> torch.Tensor:
         if x.dim() == 3:
             return self._forward_padded(x, graph_np, graph_t, max_identity, use_numba)
         act = nn.functional.leaky_relu
         if max_identity:
             w1 = self.lin.weight[:, : self.in_dim]
-            w2 = self.lin.weight[:, self.in_dim:]
-            proj = x @ w2.T                                           # W2 x_j for every point
-            centre = torch.addmm(self.lin.bias, x, (w1 - w2).T)      # (W1 - W2) x_i + c
+            w2 = self.lin.weight[:, self.in_dim :]
+            proj = x @ w2.T  # W2 x_j for every point
+            centre = torch.addmm(self.lin.bias, x, (w1 - w2).T)  # (W1 - W2) x_i + c
             return act(centre + gather_max(proj, graph_np, graph_t, use_numba), self.negative_slope)
         m, k = graph_t.shape
-        xj = x.index_select(0, graph_t.reshape(-1)).view(m, k, self.in_dim)   # [M, k, D_in]
+        xj = x.index_select(0, graph_t.reshape(-1)).view(m, k, self.in_dim)  # [M, k, D_in]
         xi = x.unsqueeze(1).expand_as(xj)
         edge = act(self.lin(torch.cat([xi, xj - xi], dim=-1)), self.negative_slope)
         return edge.amax(dim=1)
 
-    def _forward_padded(self, x: torch.Tensor, idx: torch.Tensor, nbr_valid: torch.Tensor,
-                        max_identity: bool, use_numba: bool) -> torch.Tensor:
+    def _forward_padded(
+        self, x: torch.Tensor, idx: torch.Tensor, nbr_valid: torch.Tensor, max_identity: bool, use_numba: bool
+    ) -> torch.Tensor:
         """Padded form ``x [B, N, D_in]``, ``idx`` / ``nbr_valid [B, N, k]`` from :func:`knn` (the padded
         nets, e.g. :mod:`frontier4d.nets.weightnet`): flattened to rows and run through the same kernel."""
         b, n, _ = x.shape
         flat = (idx + (torch.arange(b, device=x.device) * n).view(b, 1, 1)).reshape(b * n, -1)
         if max_identity:
-            out = self.forward(x.reshape(b * n, -1), flat.to(torch.int32).cpu().numpy(), flat,
-                               max_identity=True, use_numba=use_numba)
+            out = self.forward(
+                x.reshape(b * n, -1),
+                flat.to(torch.int32).cpu().numpy(),
+                flat,
+                max_identity=True,
+                use_numba=use_numba,
+            )
             return out.view(b, n, -1)
-        xj = gather_neighbours(x, idx)                                # [B, N, k, D_in]
+        xj = gather_neighbours(x, idx)  # [B, N, k, D_in]
         xi = x.unsqueeze(2).expand_as(xj)
         edge = nn.functional.leaky_relu(self.lin(torch.cat([xi, xj - xi], dim=-1)), self.negative_slope)
         return masked_max(edge, nbr_valid, dim=2)
@@ -115,7 +127,7 @@ class EdgeConv(nn.Module):
 def normalise_points(points: torch.Tensor, valid: torch.Tensor, scale_m: float) -> torch.Tensor:
     """Padded: (x, y, b, d) -> ((x - x_a) / s, (y - y_a) / s, b, d / s), ``a``: valid point of least d."""
     d = points[..., 3].masked_fill(~valid, float("inf"))
-    anchor_idx = d.argmin(dim=1)                                      # [B]
+    anchor_idx = d.argmin(dim=1)  # [B]
     anchor = points[torch.arange(points.shape[0], device=points.device), anchor_idx, :2]
     xy = (points[..., :2] - anchor.unsqueeze(1)) / scale_m
     out = torch.cat([xy, points[..., 2:3], points[..., 3:4] / scale_m], dim=-1)
@@ -136,14 +148,15 @@ def _feature_graph(x: torch.Tensor, batch: PackedBatch, k: int) -> tuple[np.ndar
     lengths = np.diff(batch.offsets)
     n = max(int(lengths.max()) if b else 0, 1)
     pos = torch.arange(x.shape[0], device=x.device) - torch.from_numpy(batch.offsets[:-1]).to(
-        x.device).index_select(0, batch.seg)
+        x.device
+    ).index_select(0, batch.seg)
     xp = torch.zeros((b, n, x.shape[1]), dtype=x.dtype, device=x.device)
     xp[batch.seg, pos] = x.detach()
     valid = torch.zeros((b, n), dtype=torch.bool, device=x.device)
     valid[batch.seg, pos] = True
-    idx, _ = knn(xp, valid, k)                                        # [B, n, k']
+    idx, _ = knn(xp, valid, k)  # [B, n, k']
     glob = idx + torch.from_numpy(batch.offsets[:-1]).to(x.device).view(b, 1, 1)
-    g = glob[batch.seg, pos]                                          # [M, k']
+    g = glob[batch.seg, pos]  # [M, k']
     return g.cpu().numpy().astype(np.int32), g
 
 
@@ -168,7 +181,8 @@ class FrontierQNet(nn.Module):
         cfg = self.config
         dims = [4, *cfg.edge_widths]
         self.edge_convs = nn.ModuleList(
-            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths)))
+            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
+        )
         cat = sum(cfg.edge_widths)
         self.global_mlp = nn.Linear(cat, cfg.global_width)
         head: list[nn.Module] = []
@@ -196,18 +210,20 @@ class FrontierQNet(nn.Module):
         x = normalise_packed(batch, cfg.coord_scale_m)
         if not cfg.dynamic_graph:
             if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
-                raise ValueError(f"FrontierQNet: the batch must carry the k={cfg.k} spatial graph "
-                                 "(pack(..., k=net.graph_k))")
+                raise ValueError(
+                    f"FrontierQNet: the batch must carry the k={cfg.k} spatial graph "
+                    "(pack(..., k=net.graph_k))"
+                )
             g_np, g_t = batch.graph_np, batch.graph
         feats = []
         for conv in self.edge_convs:
             if cfg.dynamic_graph:
-                g_np, g_t = _feature_graph(x, batch, cfg.k)            # DGCNN: graph in feature space
+                g_np, g_t = _feature_graph(x, batch, cfg.k)  # DGCNN: graph in feature space
             x = conv(x, g_np, g_t, max_identity=mi, use_numba=self.use_numba)
             feats.append(x)
-        local = torch.cat(feats, dim=-1)                              # [M, sum(widths)]
+        local = torch.cat(feats, dim=-1)  # [M, sum(widths)]
         g = nn.functional.leaky_relu(self.global_mlp(local), cfg.negative_slope)
-        glob = segment_max(g, batch.offsets, batch.seg, self.use_numba)   # [B, global_width]
+        glob = segment_max(g, batch.offsets, batch.seg, self.use_numba)  # [B, global_width]
         # obstacle points are dropped: the head runs on frontier rows only. Its first linear layer on
         # [local_i, glob] is split: W_l local_i + (W_g glob)[cloud of i], the glob part once per cloud
         first = self.head[0]
@@ -218,12 +234,17 @@ class FrontierQNet(nn.Module):
             return h.squeeze(-1)
         return self.head[1:](h).squeeze(-1)
 
-    def forward(self, points: torch.Tensor, valid: torch.Tensor, frontier: torch.Tensor,
-                max_identity: bool | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        points: torch.Tensor,
+        valid: torch.Tensor,
+        frontier: torch.Tensor,
+        max_identity: bool | None = None,
+    ) -> torch.Tensor:
         valid_np = valid.detach().bool().cpu().numpy()
         front_np = frontier.detach().bool().cpu().numpy() & valid_np
         b, n = valid_np.shape
-        bi, ri = np.nonzero(valid_np)                                 # packed row -> (cloud, padded row)
+        bi, ri = np.nonzero(valid_np)  # packed row -> (cloud, padded row)
         rows_per = np.bincount(bi, minlength=b)
         offs = np.zeros(b + 1, dtype=np.int64)
         np.cumsum(rows_per, out=offs[1:])
@@ -231,10 +252,10 @@ class FrontierQNet(nn.Module):
         sel_np = sel.detach().cpu().numpy()
         clouds, f_local = [], []
         for i in range(b):
-            clouds.append((sel_np[offs[i]:offs[i + 1]], 0))
-            f_local.append(np.flatnonzero(front_np[i, ri[offs[i]:offs[i + 1]]]))
+            clouds.append((sel_np[offs[i] : offs[i + 1]], 0))
+            f_local.append(np.flatnonzero(front_np[i, ri[offs[i] : offs[i + 1]]]))
         batch = pack(clouds, self.graph_k, points.device, frontier_rows=f_local)
-        batch.points = sel                                            # keep the autograd link to points
+        batch.points = sel  # keep the autograd link to points
         qf = self.forward_packed(batch, max_identity)
         out = torch.full((b, n), _NEG, dtype=qf.dtype, device=qf.device)
         fr = batch.front_rows.cpu().numpy()

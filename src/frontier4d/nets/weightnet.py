@@ -78,7 +78,7 @@ class EdgeConv(nn.Module):
         self.negative_slope = negative_slope
 
     def forward(self, x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-        w1, w2 = self.lin.weight[:, : self.in_dim], self.lin.weight[:, self.in_dim:]
+        w1, w2 = self.lin.weight[:, : self.in_dim], self.lin.weight[:, self.in_dim :]
         centre = x @ (w1 - w2).T + self.lin.bias
         nbr = _gather(x @ w2.T, idx).amax(dim=2)
         return nn.functional.leaky_relu(centre + nbr, self.negative_slope)
@@ -143,8 +143,14 @@ class WeightNetConfig:
 
 WEIGHT_NET_CONFIGS: dict[str, WeightNetConfig] = {
     "default": WeightNetConfig(),
-    "paper": WeightNetConfig(k=20, edge_widths=(64, 64, 64, 64), global_width=1024, head_widths=(256, 128),
-                             dynamic_graph=True, voxel_size_m=None),
+    "paper": WeightNetConfig(
+        k=20,
+        edge_widths=(64, 64, 64, 64),
+        global_width=1024,
+        head_widths=(256, 128),
+        dynamic_graph=True,
+        voxel_size_m=None,
+    ),
 }
 
 
@@ -162,7 +168,8 @@ class WeightQNet(nn.Module):
         cfg = self.config
         dims = [4, *cfg.edge_widths]
         self.edge_convs = nn.ModuleList(
-            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths)))
+            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
+        )
         self.global_mlp = nn.Linear(sum(cfg.edge_widths), cfg.global_width)
         head: list[nn.Module] = []
         width = cfg.global_width
@@ -189,6 +196,10 @@ class WeightQNet(nn.Module):
         g = nn.functional.leaky_relu(self.global_mlp(torch.cat(feats, dim=-1)), cfg.negative_slope)
         return masked_max(g, valid, dim=1)
 
-    def forward(self, points: torch.Tensor, valid: torch.Tensor, frontier: torch.Tensor | None = None,
-                ) -> torch.Tensor:
+    def forward(
+        self,
+        points: torch.Tensor,
+        valid: torch.Tensor,
+        frontier: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         return self.head(self.descriptor(points, valid))

@@ -107,8 +107,12 @@ def _astar_kernel(walk, s, g_idx, dr8, dc8):  # pragma: no cover - numba
     return np.inf, parent
 
 
-def astar(walkable: np.ndarray, start_rc: tuple[int, int], goal_rc: tuple[int, int],
-          max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS) -> tuple[np.ndarray | None, float]:
+def astar(
+    walkable: np.ndarray,
+    start_rc: tuple[int, int],
+    goal_rc: tuple[int, int],
+    max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS,
+) -> tuple[np.ndarray | None, float]:
     """Shortest walkable path from ``start_rc`` to ``goal_rc``.
 
     Like :func:`~frontier4d.mapping.modified_dijkstra`, a non-walkable start is replaced by the nearest

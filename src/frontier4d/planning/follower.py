@@ -104,8 +104,15 @@ def _predict_heading(theta: float, bearing: float, tol: float, step: float) -> t
 class _Tracker:
     """State of one decision (kept small and explicit; see the module docstring for the rules)."""
 
-    def __init__(self, sim: Any, goal_rc: tuple[int, int], nav: NavConfig, state_cfg: StateConfig,
-                 robot_radius_m: float, max_start_offset_cells: int) -> None:
+    def __init__(
+        self,
+        sim: Any,
+        goal_rc: tuple[int, int],
+        nav: NavConfig,
+        state_cfg: StateConfig,
+        robot_radius_m: float,
+        max_start_offset_cells: int,
+    ) -> None:
         self.sim = sim
         self.goal_rc = goal_rc
         self.nav = nav
@@ -162,7 +169,7 @@ class _Tracker:
     def goal_is_frontier(self) -> bool:
         b = self.sim.belief
         r, c = self.goal_rc
-        return bool((b[max(0, r - 1):r + 2, max(0, c - 1):c + 2] == UNKNOWN).any())
+        return bool((b[max(0, r - 1) : r + 2, max(0, c - 1) : c + 2] == UNKNOWN).any())
 
     def clear(self, x: float, y: float, heading: float) -> bool:
         from frontier4d.sim.raycast import segment_blocked_numba
@@ -170,12 +177,13 @@ class _Tracker:
         if self.refused_at == (x, y) and any(abs(_wrap(heading - r)) < 1e-6 for r in self.refused):
             return False
         inv = 1.0 / self.res
-        return not segment_blocked_numba(self.safety_blocked, x * inv, y * inv, math.cos(heading),
-                                         math.sin(heading), self.step_m * inv)
+        return not segment_blocked_numba(
+            self.safety_blocked, x * inv, y * inv, math.cos(heading), math.sin(heading), self.step_m * inv
+        )
 
     def nearest_unvisited(self) -> float:
         """Advance ``idx`` to p_near; returns the robot's distance to it."""
-        d = np.linalg.norm(self.path_xy[self.idx:] - self.pos(), axis=1)
+        d = np.linalg.norm(self.path_xy[self.idx :] - self.pos(), axis=1)
         j = int(np.argmin(d))
         self.idx += j
         return float(d[j])
@@ -216,10 +224,18 @@ class _Tracker:
         return math.atan2(target[1] - y, target[0] - x)
 
 
-def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None = None,
-                     nav_cfg: NavConfig | None = None, state_cfg: StateConfig | None = None,
-                     explored_goal: float = 0.95, *, on_step: Callable[[Any], None] | None = None,
-                     robot_radius_m: float | None = None, max_start_offset_cells: int = 4) -> DecisionResult:
+def execute_decision(
+    sim: Any,
+    goal_rc: tuple[int, int],
+    path: np.ndarray | None = None,
+    nav_cfg: NavConfig | None = None,
+    state_cfg: StateConfig | None = None,
+    explored_goal: float = 0.95,
+    *,
+    on_step: Callable[[Any], None] | None = None,
+    robot_radius_m: float | None = None,
+    max_start_offset_cells: int = 4,
+) -> DecisionResult:
     """Drive ``sim`` towards the frontier cell ``goal_rc`` until the decision ends (module docstring).
 
     Args:
@@ -260,10 +276,17 @@ def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None
     max_turning = int(math.ceil(2.0 * math.pi / tr.ang)) + 2
 
     def result(reason: str) -> DecisionResult:
-        return DecisionResult(reason=reason, steps=len(commands), collisions=int(sim.collisions) - coll_start,
-                              path_length_m=float(sim.path_length_m) - path_start, new_known_cells=new_known,
-                              commands=commands, replans=tr.replans, goal_rc=goal,
-                              final_rc=tuple(int(v) for v in sim.robot_cell))
+        return DecisionResult(
+            reason=reason,
+            steps=len(commands),
+            collisions=int(sim.collisions) - coll_start,
+            path_length_m=float(sim.path_length_m) - path_start,
+            new_known_cells=new_known,
+            commands=commands,
+            replans=tr.replans,
+            goal_rc=goal,
+            final_rc=tuple(int(v) for v in sim.robot_cell),
+        )
 
     def issue(cmd: str) -> Any:
         nonlocal new_known
@@ -345,5 +368,6 @@ def execute_decision(sim: Any, goal_rc: tuple[int, int], path: np.ndarray | None
             return result("stuck")
         if replan_now and not tr.replan():
             return result("unreachable")
+
 
 __all__ = ["DecisionResult", "MAX_CONSECUTIVE_COLLISIONS", "REASONS", "execute_decision"]

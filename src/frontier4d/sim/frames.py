@@ -47,9 +47,9 @@ class Frame2D:
     def __post_init__(self) -> None:
         c, s = math.cos(self.theta0), math.sin(self.theta0)
         m = np.array([[c, -s, self.x0], [s, c, self.y0], [0.0, 0.0, 1.0]])
-        inv = np.array([[c, s, -(c * self.x0 + s * self.y0)],
-                        [-s, c, s * self.x0 - c * self.y0],
-                        [0.0, 0.0, 1.0]])
+        inv = np.array(
+            [[c, s, -(c * self.x0 + s * self.y0)], [-s, c, s * self.x0 - c * self.y0], [0.0, 0.0, 1.0]]
+        )
         m.flags.writeable = False
         inv.flags.writeable = False
         object.__setattr__(self, "matrix", m)

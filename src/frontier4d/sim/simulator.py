@@ -84,8 +84,9 @@ class Simulator:
     ``trajectory``, ``start_pose``, ``start_frame``, ``cspace_free``, ``reachable_free``, ``last_scan``.
     """
 
-    def __init__(self, occ_map: OccupancyMap, config: SimConfig, rng: np.random.Generator,
-                 backend: str = "numba") -> None:
+    def __init__(
+        self, occ_map: OccupancyMap, config: SimConfig, rng: np.random.Generator, backend: str = "numba"
+    ) -> None:
         if not isinstance(config, SimConfig):
             raise ConfigError(f"config must be a SimConfig, got {type(config).__name__}")
         config.validate()
@@ -103,7 +104,8 @@ class Simulator:
             raise ConfigError(
                 f"map {occ_map.name or occ_map.source or ''!r} has {occ_map.resolution_m:g} m/cell but "
                 f"SimConfig.meter2pixel={config.meter2pixel} needs {res:g} m/cell; load it at that "
-                "resolution")
+                "resolution"
+            )
         self.config = config
         self.rng = rng
         self.backend = backend
@@ -120,8 +122,10 @@ class Simulator:
         self._gt_labels = gt_labels
         cs_labels, cs_sizes = label_components(self.cspace_free)
         if cs_sizes.size == 0:
-            raise MapError(f"map {occ_map.name or occ_map.source or ''!r} has no cell where the robot's disc "
-                           f"(radius {config.robot_radius_m} m) fits")
+            raise MapError(
+                f"map {occ_map.name or occ_map.source or ''!r} has no cell where the robot's disc "
+                f"(radius {config.robot_radius_m} m) fits"
+            )
         start_cells = np.flatnonzero(cs_labels.reshape(-1) == int(np.argmax(cs_sizes)))
         self._start_cells = start_cells.astype(np.int32) if gt.size < 2**31 else start_cells
         n_beams = int(round(config.laser_fov_deg / config.laser_resolution_deg))
@@ -270,22 +274,28 @@ class Simulator:
             x, y, theta = (float(v) for v in start_pose)
         except (TypeError, ValueError):
             raise PoseError(
-                f"start pose must be three numbers (x_m, y_m, theta_rad), got {start_pose!r}") from None
+                f"start pose must be three numbers (x_m, y_m, theta_rad), got {start_pose!r}"
+            ) from None
         if not all(math.isfinite(v) for v in (x, y, theta)):
             raise PoseError(f"start pose must be finite, got {(x, y, theta)}")
         h, w = (s - 2 * self._pad for s in self.gt.shape)
         res = self.resolution_m
         if not (0.0 <= x < w * res and 0.0 <= y < h * res):
-            raise PoseError(f"start pose ({x:.3f}, {y:.3f}) m is outside the map "
-                            f"(0..{w * res:.3f} x 0..{h * res:.3f} m)")
+            raise PoseError(
+                f"start pose ({x:.3f}, {y:.3f}) m is outside the map (0..{w * res:.3f} x 0..{h * res:.3f} m)"
+            )
         sx, sy = self.map_to_sim(x, y)
         r, c = world_to_grid(sx, sy, res)
         if self.gt[r, c]:
-            raise PoseError(f"start pose ({x:.3f}, {y:.3f}) m is inside an obstacle "
-                            f"(map cell row {r - self._pad}, col {c - self._pad})")
+            raise PoseError(
+                f"start pose ({x:.3f}, {y:.3f}) m is inside an obstacle "
+                f"(map cell row {r - self._pad}, col {c - self._pad})"
+            )
         if not self.cspace_free[r, c]:
-            raise PoseError(f"start pose ({x:.3f}, {y:.3f}) m puts the robot's disc (radius "
-                            f"{self.config.robot_radius_m} m) into an obstacle")
+            raise PoseError(
+                f"start pose ({x:.3f}, {y:.3f}) m puts the robot's disc (radius "
+                f"{self.config.robot_radius_m} m) into an obstacle"
+            )
         return sx, sy, _wrap(theta)
 
     def _require_reset(self) -> None:
@@ -333,8 +343,18 @@ class Simulator:
             noise = self._zero_noise
         inv = 1.0 / self.resolution_m
         new_free, new_occ, new_reach = _BACKENDS[self.backend][0](
-            self.gt, self.belief, self.reachable_free, x * inv, y * inv, np.cos(ang), np.sin(ang), noise,
-            self._range_cells, self.last_scan_ranges_m, self.last_scan_hit)
+            self.gt,
+            self.belief,
+            self.reachable_free,
+            x * inv,
+            y * inv,
+            np.cos(ang),
+            np.sin(ang),
+            noise,
+            self._range_cells,
+            self.last_scan_ranges_m,
+            self.last_scan_hit,
+        )
         self.last_scan_ranges_m *= self.resolution_m
         self.last_scan_angles = ang
         self._known_free += new_free
@@ -363,6 +383,10 @@ class Simulator:
 
     def __repr__(self) -> str:
         h, w = self.gt.shape
-        where = "not reset" if self._pose is None else f"pose=({self._pose[0]:.2f}, {self._pose[1]:.2f}, " \
+        where = (
+            "not reset"
+            if self._pose is None
+            else f"pose=({self._pose[0]:.2f}, {self._pose[1]:.2f}, "
             f"{self._pose[2]:.2f}), explored={self.explored_ratio():.3f}"
+        )
         return f"Simulator({self.map_name!r}, {h}x{w} padded cells, {where})"

@@ -56,8 +56,15 @@ def plot_path_boxplot(
         if positions:
             ax.boxplot([d for d in data if d.size], positions=positions, widths=0.6, showmeans=True)
         else:
-            ax.text(0.5, 0.5, "no episode\nreached the goal", ha="center", va="center",
-                    transform=ax.transAxes, color="0.4")
+            ax.text(
+                0.5,
+                0.5,
+                "no episode\nreached the goal",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+                color="0.4",
+            )
             ax.set_yticks([])
         labels = []
         for p in policies:
@@ -120,7 +127,7 @@ def plot_trajectories(
         ax.set_ylim(extent[2], extent[3])
         ax.set_xticks([])
         ax.set_yticks([])
-    for ax in axes[len(policies):]:
+    for ax in axes[len(policies) :]:
         ax.set_axis_off()
     if title:
         fig.suptitle(title, fontsize=10)

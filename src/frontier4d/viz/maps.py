@@ -23,15 +23,22 @@ def plot_map(occ_map, out: str | Path, *, dpi: int = 100, title: str | None = No
     res = occ_map.resolution_m
     fig_w = min(16.0, max(4.0, w / 40))
     fig, ax = plt.subplots(figsize=(fig_w, fig_w * h / w + 0.6))
-    ax.imshow(np.where(occ_map.grid == 0, 1.0, 0.0), cmap="gray", vmin=0, vmax=1,
-              extent=(0, w * res, h * res, 0), interpolation="antialiased")
+    ax.imshow(
+        np.where(occ_map.grid == 0, 1.0, 0.0),
+        cmap="gray",
+        vmin=0,
+        vmax=1,
+        extent=(0, w * res, h * res, 0),
+        interpolation="antialiased",
+    )
     if occ_map.start_cell is not None:
         r, c = occ_map.start_cell
         ax.plot((c + 0.5) * res, (r + 0.5) * res, "o", color="red", markersize=5)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(title if title is not None else f"{occ_map.name} ({h}x{w} cells, {res:.4g} m/cell)",
-                 fontsize=9)
+    ax.set_title(
+        title if title is not None else f"{occ_map.name} ({h}x{w} cells, {res:.4g} m/cell)", fontsize=9
+    )
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)

@@ -24,8 +24,12 @@ def _save(fig: Figure, out_path: str | Path) -> Path:
     return out
 
 
-def plot_ratio_distribution(ratios: Mapping[str, Sequence[float]], out_path: str | Path, *,
-                            title: str = "Path length / oracle tour length (same start)") -> Path:
+def plot_ratio_distribution(
+    ratios: Mapping[str, Sequence[float]],
+    out_path: str | Path,
+    *,
+    title: str = "Path length / oracle tour length (same start)",
+) -> Path:
     """One box (with the individual ratios jittered over it) per policy; a dashed line at 1 (the oracle).
 
     Args:
@@ -46,15 +50,20 @@ def plot_ratio_distribution(ratios: Mapping[str, Sequence[float]], out_path: str
             if d.size:
                 ax.scatter(i + 1 + rng.uniform(-0.18, 0.18, d.size), d, s=6, alpha=0.35, color="#1f77b4")
     ax.axhline(1.0, color="0.3", ls="--", lw=1)
-    ax.set_xticks(range(1, len(policies) + 1),
-                  [f"{p}\n(n={d.size})" for p, d in zip(policies, data, strict=True)])
+    ax.set_xticks(
+        range(1, len(policies) + 1), [f"{p}\n(n={d.size})" for p, d in zip(policies, data, strict=True)]
+    )
     ax.set_ylabel("path / oracle")
     ax.set_title(title, fontsize=10)
     return _save(fig, out_path)
 
 
-def plot_scalability(rows: Sequence[Mapping[str, float | str]], out_path: str | Path, *,
-                     title: str = "Decision cost against map size") -> Path:
+def plot_scalability(
+    rows: Sequence[Mapping[str, float | str]],
+    out_path: str | Path,
+    *,
+    title: str = "Decision cost against map size",
+) -> Path:
     """Two panels against map cells (log-log): median decision time (state build, policy act and their
     sum, ms, log-log) and peak traced memory with the peak-RSS growth (MiB, linear), one line per
     policy.
@@ -72,14 +81,17 @@ def plot_scalability(rows: Sequence[Mapping[str, float | str]], out_path: str | 
     for p in policies:
         rs = sorted((r for r in rows if str(r["policy"]) == p), key=lambda r: float(r["cells"]))
         cells = np.array([float(r["cells"]) for r in rs])
-        series = (("decision_ms_median", "-o", "decision"), ("state_ms_median", "--s", "state"),
-                  ("act_ms_median", ":^", "act"))
+        series = (
+            ("decision_ms_median", "-o", "decision"),
+            ("state_ms_median", "--s", "state"),
+            ("act_ms_median", ":^", "act"),
+        )
         for key, style, label in series:
             ax_t.plot(cells, [float(r[key]) for r in rs], style, ms=4, label=f"{p}: {label}")
-        ax_m.plot(cells, [float(r["tracemalloc_peak_mib"]) for r in rs], "-o", ms=4,
-                  label=f"{p}: tracemalloc peak")
-        ax_m.plot(cells, [float(r["rss_growth_mib"]) for r in rs], "--s", ms=4,
-                  label=f"{p}: RSS growth")
+        ax_m.plot(
+            cells, [float(r["tracemalloc_peak_mib"]) for r in rs], "-o", ms=4, label=f"{p}: tracemalloc peak"
+        )
+        ax_m.plot(cells, [float(r["rss_growth_mib"]) for r in rs], "--s", ms=4, label=f"{p}: RSS growth")
     ax_t.set_yscale("log")
     for ax in (ax_t, ax_m):  # memory on a linear axis: the RSS growth is often 0
         ax.set_xscale("log")

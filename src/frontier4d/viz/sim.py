@@ -20,8 +20,16 @@ def belief_image(belief: np.ndarray) -> np.ndarray:
     return lut[np.asarray(belief, dtype=np.uint8)]
 
 
-def draw_belief(sim, path, *, trajectory: bool = True, scan: bool = True, ground_truth: bool = False,
-                title: str | None = None, dpi: int = 120) -> Path:
+def draw_belief(
+    sim,
+    path,
+    *,
+    trajectory: bool = True,
+    scan: bool = True,
+    ground_truth: bool = False,
+    title: str | None = None,
+    dpi: int = 120,
+) -> Path:
     """Draw ``sim``'s current belief map (in metres, padded frame) to a PNG at ``path``.
 
     Args:
@@ -58,8 +66,9 @@ def draw_belief(sim, path, *, trajectory: bool = True, scan: bool = True, ground
             ang, rng_m, _ = sim.last_scan
             reach = np.clip(rng_m, 0.0, sim.config.laser_range_m)
             ex, ey = x + reach * np.cos(ang), y + reach * np.sin(ang)
-            segs = np.stack([np.stack([np.full_like(ex, x), ex], 1),
-                             np.stack([np.full_like(ey, y), ey], 1)], 2)
+            segs = np.stack(
+                [np.stack([np.full_like(ex, x), ex], 1), np.stack([np.full_like(ey, y), ey], 1)], 2
+            )
             from matplotlib.collections import LineCollection
 
             ax.add_collection(LineCollection(segs, colors="tab:green", linewidths=0.4, alpha=0.5))
@@ -73,8 +82,10 @@ def draw_belief(sim, path, *, trajectory: bool = True, scan: bool = True, ground
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         if title is None:
-            title = (f"{sim.map_name or 'map'}: step {sim.steps}, explored {sim.explored_ratio():.1%}, "
-                     f"path {sim.path_length_m:.1f} m")
+            title = (
+                f"{sim.map_name or 'map'}: step {sim.steps}, explored {sim.explored_ratio():.1%}, "
+                f"path {sim.path_length_m:.1f} m"
+            )
         ax.set_title(title, fontsize=9)
         fig.tight_layout()
         fig.savefig(out, dpi=dpi)
