@@ -29,9 +29,16 @@ import numpy as np
 import torch
 
 from frontier4d.agents.base import register_policy
-from frontier4d.agents.dqn import DQNConfig, DQNLearner, resolve_device
+from frontier4d.agents.dqn import (
+    WEIGHTS_DIR,
+    DQNConfig,
+    DQNLearner,
+    load_net_weights,
+    resolve_device,
+    resolve_weights,
+    save_net_weights,
+)
 from frontier4d.agents.replay import Sample
-from frontier4d.agents.weight import WEIGHTS_DIR, load_net_weights, resolve_weights, save_net_weights
 from frontier4d.errors import ActionError, CheckpointError, ConfigError
 from frontier4d.grid import FREE
 from frontier4d.nets.cnn import CNNConfig, LocalCNN

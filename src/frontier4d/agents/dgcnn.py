@@ -10,7 +10,6 @@ mapped back to its observation row.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -18,42 +17,22 @@ import numpy as np
 import torch
 
 from frontier4d.agents.base import register_policy
-from frontier4d.agents.dqn import load_policy_weights, resolve_device
+from frontier4d.agents.dqn import WEIGHTS_DIR, load_policy_weights, resolve_device, resolve_weights
 from frontier4d.errors import ActionError, CheckpointError
 from frontier4d.nets import compact_from_obs, obs_action
 
-SHIPPED_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "dgcnn.safetensors"
+SHIPPED_WEIGHTS = WEIGHTS_DIR / "dgcnn.safetensors"
 
 
 def resolve_checkpoint(checkpoint: str | Path | None) -> Path:
     """The ``.safetensors`` file a checkpoint argument names (see the module docstring)."""
-    if checkpoint is None:
-        if not SHIPPED_WEIGHTS.is_file():
-            raise CheckpointError(
-                f"no trained dgcnn weights are shipped ({SHIPPED_WEIGHTS} does not exist); train one with "
-                "`frontier4d train --out RUN` and pass checkpoint=RUN/dgcnn.safetensors "
-                "(--checkpoint on the command line)"
-            )
-        return SHIPPED_WEIGHTS
-    p = Path(checkpoint)
-    if p.is_dir():
-        if (p / "dgcnn.safetensors").is_file():
-            return p / "dgcnn.safetensors"
-        if (p / "model.safetensors").is_file():
-            return p / "model.safetensors"
-        latest = p / "checkpoints" / "latest.json"
-        if latest.is_file():
-            try:
-                name = json.loads(latest.read_text())["checkpoint"]
-            except (ValueError, KeyError) as exc:
-                raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
-            return p / "checkpoints" / name / "model.safetensors"
+    if checkpoint is None and not SHIPPED_WEIGHTS.is_file():
         raise CheckpointError(
-            f"{p} holds no dgcnn weights (dgcnn.safetensors, model.safetensors or checkpoints/latest.json)"
+            f"no trained dgcnn weights are shipped ({SHIPPED_WEIGHTS} does not exist); train one with "
+            "`frontier4d train --out RUN` and pass checkpoint=RUN/dgcnn.safetensors "
+            "(--checkpoint on the command line)"
         )
-    if not p.is_file():
-        raise CheckpointError(f"checkpoint {p} does not exist")
-    return p
+    return resolve_weights(checkpoint, SHIPPED_WEIGHTS, "dgcnn.safetensors", "dgcnn")
 
 
 class DGCNNPolicy:

@@ -94,6 +94,8 @@ from frontier4d.nets import (
 from frontier4d.nets.kernels import segment_max
 
 WEIGHTS_FORMAT = "frontier4d-dgcnn-v1"
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+"""Where shipped weights live (``frontier4d/weights/<algo>.safetensors`` + ``.json``)."""
 
 
 @dataclass(frozen=True)
@@ -532,21 +534,22 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def save_policy_weights(net: FrontierQNet, path: str | Path) -> None:
-    """Weights as ``path`` (.safetensors) + a sidecar ``.json`` naming the net config (``dgcnn`` reads it)."""
+def save_net_weights(net: torch.nn.Module, path: str | Path, fmt: str) -> None:
+    """``path`` (.safetensors, written atomically) + sidecar ``.json`` with ``fmt`` and ``net.config``."""
     path = Path(path)
     state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
     tmp = path.with_name(path.name + ".tmp")
-    save_file(state, str(tmp), metadata={"format": WEIGHTS_FORMAT})
+    save_file(state, str(tmp), metadata={"format": fmt})
     os.replace(tmp, path)
     _atomic_write_text(
-        path.with_suffix(".json"),
-        json.dumps({"format": WEIGHTS_FORMAT, "net_config": net.config.to_dict()}, indent=2),
+        path.with_suffix(".json"), json.dumps({"format": fmt, "net_config": net.config.to_dict()}, indent=2)
     )
 
 
-def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") -> FrontierQNet:
-    """Rebuild the net from :func:`save_policy_weights` output; every problem is a CheckpointError."""
+def load_net_weights(
+    path: str | Path, fmt: str, net_cls: type, config_cls: type, device: str | torch.device = "cpu"
+) -> torch.nn.Module:
+    """Rebuild ``net_cls(config)`` from :func:`save_net_weights` output; any problem: CheckpointError."""
     path = Path(path)
     side = path.with_suffix(".json")
     if not path.is_file():
@@ -555,14 +558,13 @@ def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") ->
         raise CheckpointError(f"checkpoint {path} has no sidecar {side.name} naming its net config")
     try:
         meta = json.loads(side.read_text())
-        cfg = NetConfig.from_dict(meta["net_config"])
-    except (ValueError, KeyError, TypeError, ConfigError) as exc:
+        fmt_found = meta.get("format")
+        if fmt_found != fmt:
+            raise CheckpointError(f"checkpoint {path}: format {fmt_found!r}, expected {fmt!r}")
+        cfg = config_cls.from_dict(meta["net_config"])
+    except (ValueError, KeyError, TypeError, AttributeError, ConfigError) as exc:
         raise CheckpointError(f"checkpoint sidecar {side} is unreadable: {exc}") from exc
-    if meta.get("format") != WEIGHTS_FORMAT:
-        raise CheckpointError(
-            f"checkpoint {path}: format {meta.get('format')!r}, expected {WEIGHTS_FORMAT!r}"
-        )
-    net = FrontierQNet(cfg)
+    net = net_cls(cfg)
     try:
         state = load_file(str(path))
     except Exception as exc:  # safetensors raises its own error types
@@ -570,11 +572,52 @@ def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") ->
     try:
         net.load_state_dict(state, strict=True)
     except RuntimeError as exc:
-        first = str(exc).strip().splitlines()
+        first = " ".join(str(exc).strip().splitlines()[:3])
         raise CheckpointError(
-            f"checkpoint {path} does not match its net config (wrong architecture): {' '.join(first[:3])}"
+            f"checkpoint {path} does not match its net config (wrong architecture): {first}"
         ) from exc
     return net.to(torch.device(device)).eval()
+
+
+def resolve_weights(checkpoint: str | Path | None, shipped: Path, final_name: str, algo: str) -> Path:
+    """The ``.safetensors`` file a ``checkpoint`` argument names: None = the shipped weights; a run
+    folder (its final ``final_name``, else its latest checkpoint); a checkpoint folder; or a file."""
+    if checkpoint is None:
+        if not shipped.is_file():
+            raise CheckpointError(
+                f"no trained weights of the {algo} policy are shipped ({shipped} does not exist); "
+                f"train them with `frontier4d train --algo {algo} --out RUN` and pass "
+                f"checkpoint=RUN/{final_name} (--checkpoint on the command line)"
+            )
+        return shipped
+    p = Path(checkpoint)
+    if p.is_dir():
+        for name in (final_name, "model.safetensors"):
+            if (p / name).is_file():
+                return p / name
+        latest = p / "checkpoints" / "latest.json"
+        if latest.is_file():
+            try:
+                name = json.loads(latest.read_text())["checkpoint"]
+            except (ValueError, KeyError) as exc:
+                raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
+            return p / "checkpoints" / name / "model.safetensors"
+        raise CheckpointError(
+            f"{p} holds no {algo} weights ({final_name}, model.safetensors or checkpoints/latest.json)"
+        )
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {p} does not exist")
+    return p
+
+
+def save_policy_weights(net: FrontierQNet, path: str | Path) -> None:
+    """Weights as ``path`` (.safetensors) + a sidecar ``.json`` naming the net config (``dgcnn`` reads it)."""
+    save_net_weights(net, path, WEIGHTS_FORMAT)
+
+
+def load_policy_weights(path: str | Path, device: str | torch.device = "cpu") -> FrontierQNet:
+    """Rebuild the net from :func:`save_policy_weights` output; every problem is a CheckpointError."""
+    return load_net_weights(path, WEIGHTS_FORMAT, FrontierQNet, NetConfig, device)
 
 
 @dataclass

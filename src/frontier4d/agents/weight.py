@@ -15,13 +15,12 @@ Weights: ``frontier4d/weights/weight.safetensors`` + ``weight.json`` (format ``f
 none are shipped until a real training run has produced them, and ``make_policy("weight")`` then raises
 a :class:`~frontier4d.errors.CheckpointError` that says how to train and pass ``checkpoint=``.
 
-This module also holds the small weight-file helpers shared with :mod:`frontier4d.agents.cnn`.
+The weight-file helpers (:func:`save_net_weights`, :func:`load_net_weights`, :func:`resolve_weights`) are
+:mod:`frontier4d.agents.dqn`'s, shared by every learner and re-exported here.
 """
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -29,97 +28,25 @@ import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
-from safetensors.torch import load_file, save_file
 
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.classic import CostPolicy, choose_by_cost
-from frontier4d.agents.dqn import DQNConfig, DQNLearner, resolve_device
+from frontier4d.agents.dqn import (
+    WEIGHTS_DIR,
+    DQNConfig,
+    DQNLearner,
+    load_net_weights,
+    resolve_device,
+    resolve_weights,
+    save_net_weights,
+)
 from frontier4d.agents.replay import ReplayBuffer
-from frontier4d.errors import ActionError, CheckpointError, ConfigError
+from frontier4d.errors import ActionError, ConfigError
 from frontier4d.nets import CompactCloud, collate, compact_from_obs
 from frontier4d.nets.weightnet import WEIGHT_NET_CONFIGS, WeightNetConfig, WeightQNet
 
 WEIGHT_FORMAT = "frontier4d-weight-v1"
-WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 SHIPPED_WEIGHTS = WEIGHTS_DIR / "weight.safetensors"
-
-
-# ------------------------------------------------------------------ weight files (shared with cnn.py)
-def save_net_weights(net: torch.nn.Module, path: str | Path, fmt: str) -> None:
-    """``path`` (.safetensors, written atomically) + sidecar ``.json`` with ``fmt`` and ``net.config``."""
-    path = Path(path)
-    state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
-    tmp = path.with_name(path.name + ".tmp")
-    save_file(state, str(tmp), metadata={"format": fmt})
-    os.replace(tmp, path)
-    side = path.with_suffix(".json")
-    tmp = side.with_name(side.name + ".tmp")
-    tmp.write_text(json.dumps({"format": fmt, "net_config": net.config.to_dict()}, indent=2))
-    os.replace(tmp, side)
-
-
-def load_net_weights(
-    path: str | Path, fmt: str, net_cls: type, config_cls: type, device: str | torch.device = "cpu"
-) -> torch.nn.Module:
-    """Rebuild ``net_cls(config)`` from :func:`save_net_weights` output; any problem: CheckpointError."""
-    path = Path(path)
-    side = path.with_suffix(".json")
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint {path} does not exist")
-    if not side.is_file():
-        raise CheckpointError(f"checkpoint {path} has no sidecar {side.name} naming its net config")
-    try:
-        meta = json.loads(side.read_text())
-        fmt_found = meta.get("format")
-        if fmt_found != fmt:
-            raise CheckpointError(f"checkpoint {path}: format {fmt_found!r}, expected {fmt!r}")
-        cfg = config_cls.from_dict(meta["net_config"])
-    except (ValueError, KeyError, TypeError, AttributeError, ConfigError) as exc:
-        raise CheckpointError(f"checkpoint sidecar {side} is unreadable: {exc}") from exc
-    net = net_cls(cfg)
-    try:
-        state = load_file(str(path))
-    except Exception as exc:  # safetensors raises its own error types
-        raise CheckpointError(f"checkpoint {path} is not a readable safetensors file: {exc}") from exc
-    try:
-        net.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        first = " ".join(str(exc).strip().splitlines()[:3])
-        raise CheckpointError(
-            f"checkpoint {path} does not match its net config (wrong architecture): {first}"
-        ) from exc
-    return net.to(torch.device(device)).eval()
-
-
-def resolve_weights(checkpoint: str | Path | None, shipped: Path, final_name: str, algo: str) -> Path:
-    """The ``.safetensors`` file a ``checkpoint`` argument names: None = the shipped weights; a run
-    folder (its final ``final_name``, else its latest checkpoint); a checkpoint folder; or a file."""
-    if checkpoint is None:
-        if not shipped.is_file():
-            raise CheckpointError(
-                f"no trained weights of the {algo} policy are shipped ({shipped} does not exist); "
-                f"train them with `frontier4d train --algo {algo} --out RUN` and pass "
-                f"checkpoint=RUN/{final_name} (--checkpoint on the command line)"
-            )
-        return shipped
-    p = Path(checkpoint)
-    if p.is_dir():
-        for name in (final_name, "model.safetensors"):
-            if (p / name).is_file():
-                return p / name
-        latest = p / "checkpoints" / "latest.json"
-        if latest.is_file():
-            try:
-                name = json.loads(latest.read_text())["checkpoint"]
-            except (ValueError, KeyError) as exc:
-                raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
-            return p / "checkpoints" / name / "model.safetensors"
-        raise CheckpointError(
-            f"{p} holds no {algo} weights ({final_name}, model.safetensors or checkpoints/latest.json)"
-        )
-    if not p.is_file():
-        raise CheckpointError(f"checkpoint {p} does not exist")
-    return p
 
 
 # ------------------------------------------------------------------ weight -> frontier
