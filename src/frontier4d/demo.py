@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 from frontier4d.config import EnvConfig
 
@@ -34,16 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents import make_policy
     from frontier4d.env import ExploreEnv
+    from frontier4d.eval.records import output_folder
     from frontier4d.viz.sim import draw_belief
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    # every input is checked (policy, map, start, output folder) before the episode runs
     name = args.policy or default_policy()
+    policy = make_policy(name)
     config = EnvConfig()
     env = ExploreEnv(maps=[args.map], config=config)
-    policy = make_policy(name)
     t0 = time.perf_counter()
     obs, info = env.reset(seed=args.seed)
+    out = output_folder(args.out, "demo output folder")
     policy.reset(env, seed=args.seed)
     done = info["explored_ratio"] >= config.explored_ratio_goal or info["n_frontier_points"] == 0
     while not done:

@@ -18,10 +18,11 @@ import argparse
 import csv
 import dataclasses
 import json
+import os
 import re
 from pathlib import Path
 
-from frontier4d.errors import ConfigError, MapError
+from frontier4d.errors import CheckpointError, ConfigError, MapError
 
 _HEX = re.compile(r"[0-9a-f]{32}")
 
@@ -166,14 +167,71 @@ def _overrides(cfg, items: list[str]):
     return dataclasses.replace(cfg, **kw).validate()
 
 
+_RUN_KEYS = ("net_config", "dqn_config", "seed")
+
+
+def read_run_config(out: Path) -> dict:
+    """``out/config.json`` of a training run for ``--resume``; CheckpointError naming what is wrong."""
+    path = out / "config.json"
+    if out.exists() and not out.is_dir():
+        raise CheckpointError(f"--resume: {out} is a file, not a training run folder")
+    if not path.is_file():
+        raise CheckpointError(f"--resume: {out} is not a training run (no config.json)")
+    try:
+        saved = json.loads(path.read_text())
+    except (ValueError, OSError) as exc:
+        raise CheckpointError(f"--resume: {path} is unreadable ({exc})") from None
+    if not isinstance(saved, dict):
+        raise CheckpointError(f"--resume: {path} is not a training run config (expected a JSON object)")
+    missing = [k for k in _RUN_KEYS if k not in saved]
+    if missing:
+        raise CheckpointError(f"--resume: {path} is not a training run config (no {', '.join(missing)})")
+    maps = saved.get("maps")
+    if maps is not None and not (isinstance(maps, list) and all(isinstance(m, str) for m in maps)):
+        raise CheckpointError(f"--resume: {path}: 'maps' must be a list of map specs")
+    return saved
+
+
+def check_run_folder(out: Path, resume: bool) -> None:
+    """Refuse an ``--out`` that is a file, cannot be created, or (without --resume) already holds a run,
+    before anything is written there."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a folder")
+    if not resume and (out / "config.json").exists():
+        raise ConfigError(f"{out} already holds a run (config.json); use --resume or a new --out")
+    probe = out
+    while not probe.exists():  # the nearest existing ancestor must be a writable folder
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"--out {out}: {probe} is a file, not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {out}: {probe} is not writable")
+
+
+def check_train_maps(maps: list[str]) -> None:
+    """Load every training map once and check the robot fits somewhere, so a bad map fails before the
+    run folder is written (the env loads maps lazily, deep inside the first episode)."""
+    import numpy as np
+
+    from frontier4d.config import SimConfig
+    from frontier4d.maps import load_map
+    from frontier4d.sim import Simulator
+
+    cfg = SimConfig()
+    for spec in maps:
+        Simulator(load_map(spec, meter2pixel=cfg.meter2pixel), cfg, np.random.default_rng(0))
+
+
 def _run(args: argparse.Namespace) -> int:
-    from frontier4d.agents.dqn import train
+    from frontier4d.agents.dqn import resolve_device, train
     from frontier4d.maps import resolve_map_specs
 
     algo = getattr(args, "algo", "dgcnn")
     out = Path(args.out)
-    if args.resume and (out / "config.json").is_file():
-        saved = json.loads((out / "config.json").read_text())
+    check_run_folder(out, args.resume)
+    resolve_device(args.device)  # a bad --device fails before the run folder is written
+    if args.resume:
+        saved = read_run_config(out)
         maps = saved.get("maps") or default_train_maps()
         if saved.get("algo", "dgcnn") != algo:
             raise ConfigError(
@@ -184,6 +242,7 @@ def _run(args: argparse.Namespace) -> int:
     if not maps:
         raise MapError("no training maps")
     check_not_test_split(maps)
+    check_train_maps(maps)
     if algo == "dgcnn":
         from frontier4d.agents.dqn import DQNLearner
 
@@ -239,6 +298,10 @@ def _run(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
+    try:  # every input is checked; now the run folder may be made
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create the run folder ({exc.strerror or exc})") from None
     res = train(
         env_factory,
         out,

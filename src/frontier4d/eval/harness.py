@@ -48,6 +48,7 @@ from frontier4d.eval.records import (
     EpisodeWriter,
     EvaluationError,
     episode_key,
+    output_folder,
     read_episodes,
     save_map_grid,
     save_trace,
@@ -562,10 +563,7 @@ def evaluate(
         backend.make_policy(p, kwargs[p])
     entries = _load_maps(maps, env_config, backend)
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise EvaluationError(f"{out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out_dir, "evaluation folder")
     _check_run_json(out, seed, env_config, entries, policy_list, trials, kwargs)
     for e in entries:
         save_map_grid(out, e.name, e.occ_map.grid, e.occ_map.resolution_m)

@@ -69,7 +69,13 @@ import numpy as np
 
 from frontier4d.config import EnvConfig, SimConfig, to_dict
 from frontier4d.errors import ConfigError
-from frontier4d.eval.records import EPISODES_CSV, EvaluationError, read_episodes
+from frontier4d.eval.records import (
+    EPISODES_CSV,
+    EvaluationError,
+    existing_folder,
+    output_folder,
+    read_episodes,
+)
 from frontier4d.grid import FREE
 from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
 
@@ -793,10 +799,7 @@ def run_oracle(
     _check_args(coverage, spacing_m, sim_config)
     env_config = EnvConfig(sim=sim_config)
     entries = _load_maps(maps, env_config, backend)
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise EvaluationError(f"{out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out_dir, "oracle folder")
     _check_oracle_json(
         out,
         {
@@ -876,7 +879,8 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
         EvaluationError: no episodes / no oracle rows, or an episode and its oracle row started from
             different poses (the two runs used different seeds or maps).
     """
-    eval_dir, oracle_dir = Path(eval_dir), Path(oracle_dir)
+    eval_dir = existing_folder(eval_dir, "an evaluation folder holding episodes.csv")
+    oracle_dir = existing_folder(oracle_dir, "an oracle folder holding oracle.csv")
     episodes = read_episodes(eval_dir / EPISODES_CSV)
     if not episodes:
         raise EvaluationError(f"{eval_dir / EPISODES_CSV}: no episodes recorded")
@@ -933,7 +937,7 @@ def ratio_table(
     rows = [_stats(m, p, values[(m, p)]) for m in maps for p in policies if (m, p) in values]
     pooled = {p: [x for (m, q), v in values.items() if q == p for x in v] for p in policies}
     rows += [_stats("ALL", p, pooled[p]) for p in policies if pooled[p]]
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out, "oracle-ratio folder")
     with open(out / RATIO_CSV, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(RATIO_COLUMNS)
@@ -1011,6 +1015,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
+    if args.eval is not None:  # a bad --eval fails now, not after the tours are planned
+        eval_dir = existing_folder(args.eval, "an evaluation folder holding episodes.csv")
+        if not (eval_dir / EPISODES_CSV).is_file():
+            raise EvaluationError(f"--eval {eval_dir}: no {EPISODES_CSV} (run `frontier4d evaluate` first)")
     out = run_oracle(
         args.maps,
         args.trials,

@@ -63,6 +63,32 @@ class EvaluationError(Frontier4DError):
     """An evaluation output folder that cannot be used (foreign file, different run settings, dead worker)."""
 
 
+def output_folder(path: str | Path, what: str = "output folder") -> Path:
+    """``path`` as a Path, created if needed; EvaluationError naming it when it is a file or cannot be made.
+
+    Commands call this before any work, so a bad ``--out`` fails at once and never after the results.
+    """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"{out} exists and is not a folder (--out needs a folder)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise EvaluationError(f"{out}: cannot create the {what} ({exc.strerror or exc})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise EvaluationError(f"{out}: the {what} is not writable")
+    return out
+
+
+def existing_folder(path: str | Path, what: str) -> Path:
+    """``path`` as a Path; EvaluationError naming it when it is not an existing folder."""
+    p = Path(path)
+    if not p.is_dir():
+        problem = "is a file, not a folder" if p.exists() else "does not exist"
+        raise EvaluationError(f"{p}: {problem} (expected {what})")
+    return p
+
+
 def episode_key(row: dict[str, Any]) -> tuple[str, str, int]:
     """The identity of an episode within one run: (map, policy, trial)."""
     return (str(row["map"]), str(row["policy"]), int(row["trial"]))

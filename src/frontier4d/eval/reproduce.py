@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from frontier4d.errors import ConfigError, MapError
+from frontier4d.eval.records import output_folder
 
 HOUSEEXPO4: tuple[str, ...] = (
     "98740d07ac93abcc3f7db3390f68b18d",
@@ -202,8 +203,7 @@ def reproduce(
         raise ConfigError("no policy to evaluate")
     for name, why in skipped.items():
         log(f"skipping policy {name}: {why}", progress)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out_dir, "results folder")
     report = Report(quick=quick, plan=asdict(plan), policies=pols, skipped_policies=skipped)
 
     def step(name: str, fn: Callable[[], Any], **info: Any) -> None:

@@ -41,7 +41,7 @@ import numpy as np
 
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
-from frontier4d.eval.records import EvaluationError
+from frontier4d.eval.records import EvaluationError, output_folder
 
 SCALABILITY_CSV = "scalability.csv"
 SCALABILITY_PNG = "scalability.png"
@@ -217,8 +217,7 @@ def scalability_study(
     from frontier4d.agents import make_policy
 
     make_policy(policy, **(policy_kwargs or {}))  # unknown names / missing weights fail here, once
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out_dir, "scalability folder")
     path = out / SCALABILITY_CSV
     done = {(r["policy"], int(r["size"])) for r in read_scalability(path)}
     warm = False

@@ -15,7 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from frontier4d.eval.records import EPISODES_CSV, SUMMARY_CSV, SUMMARY_MD, EvaluationError, read_episodes
+from frontier4d.eval.records import (
+    EPISODES_CSV,
+    SUMMARY_CSV,
+    SUMMARY_MD,
+    EvaluationError,
+    existing_folder,
+    read_episodes,
+)
 
 SUMMARY_COLUMNS: tuple[str, ...] = (
     "map",
@@ -144,7 +151,7 @@ def summary_markdown(summary: list[SummaryRow]) -> str:
 
 def summarize(out_dir: str | Path) -> list[SummaryRow]:
     """Read ``out_dir/episodes.csv``, write ``summary.csv`` and ``summary.md`` there, return the rows."""
-    out_dir = Path(out_dir)
+    out_dir = existing_folder(out_dir, "an evaluation folder holding episodes.csv")
     path = out_dir / EPISODES_CSV
     if not path.exists():
         raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")

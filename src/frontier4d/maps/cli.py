@@ -55,16 +55,22 @@ def _load(args: argparse.Namespace):
     )
 
 
+def _write_error(out: Path, exc: OSError) -> MapError:
+    """One line naming the output and the path the OS refused (``exc.filename`` may be a parent)."""
+    where = f": {exc.filename}" if exc.filename and str(exc.filename) != str(out) else ""
+    return MapError(f"{out}: cannot write ({exc.strerror or exc}{where})")
+
+
 def _export(args: argparse.Namespace) -> int:
-    m = _load(args)
     out = Path(args.out)
-    if out.suffix != ".npy":
-        raise MapError(f"{out}: --out must end in .npy")
+    if out.suffix != ".npy" or out.is_dir():
+        raise MapError(f"{out}: --out must be a file name ending in .npy")
+    m = _load(args)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         np.save(out, m.grid.astype(np.uint8))
     except OSError as exc:
-        raise MapError(f"{out}: cannot write ({exc.strerror})") from None
+        raise _write_error(out, exc) from None
     print(f"{m.name}: {m.shape[0]}x{m.shape[1]} cells at {m.resolution_m:.4g} m/cell -> {out}")
     return 0
 
@@ -72,11 +78,18 @@ def _export(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     from frontier4d.viz.maps import plot_map
 
+    out = Path(args.out)
+    if out.is_dir():
+        raise MapError(f"{out}: is a folder; --out needs an image file name (.png, .pdf, ...)")
+    if not out.suffix:  # matplotlib would add .png itself; say the name it really writes
+        out = out.with_name(out.name + ".png")
     m = _load(args)
     try:
-        out = plot_map(m, args.out)
-    except (OSError, ValueError) as exc:
-        raise MapError(f"{args.out}: cannot write the figure ({exc})") from None
+        out = plot_map(m, out)
+    except OSError as exc:
+        raise _write_error(out, exc) from None
+    except ValueError as exc:  # matplotlib: unsupported format
+        raise MapError(f"{out}: cannot write the figure ({exc})") from None
     print(f"{m.name}: drawn to {out}")
     return 0
 

@@ -540,6 +540,11 @@ def load_map(
                 raise MapError(f"{s}: a generated map needs a seed (generated:SEED or --seed)")
             gseed, size = int(seed), "medium"
         return generate_floorplan(gseed, size=parse_size(size, s), meter2pixel=meter2pixel)
+    if s.startswith("generated:") and not Path(s).exists():
+        raise MapError(
+            f"{s}: not a generated-map spec; expected generated:SEED[:SIZE] with an integer SEED and "
+            "SIZE = small, medium, large, huge or HxW"
+        )
     if _HEX_ID.match(s) and not Path(s).exists():
         path = _houseexpo_by_id(s)
     else:

@@ -123,8 +123,8 @@ class Simulator:
         cs_labels, cs_sizes = label_components(self.cspace_free)
         if cs_sizes.size == 0:
             raise MapError(
-                f"map {occ_map.name or occ_map.source or ''!r} has no cell where the robot's disc "
-                f"(radius {config.robot_radius_m} m) fits"
+                f"{occ_map.source or occ_map.name or 'map'}: no cell where the robot's disc "
+                f"(radius {config.robot_radius_m} m) fits (free space too narrow or absent)"
             )
         start_cells = np.flatnonzero(cs_labels.reshape(-1) == int(np.argmax(cs_sizes)))
         self._start_cells = start_cells.astype(np.int32) if gt.size < 2**31 else start_cells

@@ -1,0 +1,88 @@
+"""Bad inputs to the Python API raise one frontier4d error naming the problem (no deep exceptions)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from frontier4d.config import SimConfig
+from frontier4d.errors import MapError, PoseError
+from frontier4d.maps import OccupancyMap
+from frontier4d.sim import Simulator
+
+RES = 1.0 / 16
+
+
+def room(h: int = 24, w: int = 32) -> OccupancyMap:
+    """A walled room with a 2x2-cell pillar at rows 10-11, cols 14-15."""
+    g = np.zeros((h, w), np.uint8)
+    g[[0, -1], :] = 1
+    g[:, [0, -1]] = 1
+    g[10:12, 14:16] = 1
+    return OccupancyMap(g, RES, name="room", source="room.npy")
+
+
+@pytest.mark.parametrize(
+    ("grid", "res", "match"),
+    [
+        (np.ones((8, 8), np.uint8), RES, "no free space"),
+        (np.zeros((0, 5), np.uint8), RES, "non-empty 2-D"),
+        (np.zeros(5, np.uint8), RES, "non-empty 2-D"),
+        (np.zeros((5, 5), np.uint8), 0.0, "resolution"),
+        (np.zeros((5, 5), np.uint8), -RES, "resolution"),
+    ],
+    ids=["all-obstacle", "empty", "1-d", "zero-res", "negative-res"],
+)
+def test_bad_occupancy_map(grid, res, match) -> None:
+    with pytest.raises(MapError, match=match):
+        OccupancyMap(grid, res, source="bad.npy")
+
+
+def test_robot_fits_nowhere_names_the_map() -> None:
+    g = np.ones((20, 20), np.uint8)
+    g[10, 2:18] = 0  # free, but one cell wide: the 0.15 m disc needs ~5 cells
+    m = OccupancyMap(g, RES, name="slit", source="maps/slit.npy")
+    with pytest.raises(MapError, match=r"maps/slit\.npy: no cell where the robot's disc"):
+        Simulator(m, SimConfig(), np.random.default_rng(0))
+
+
+@pytest.mark.parametrize(
+    ("pose", "match"),
+    [
+        ((14.5 * RES, 10.5 * RES, 0.0), "inside an obstacle"),  # on the pillar
+        ((0.5 * RES, 5.5 * RES, 0.0), "inside an obstacle"),  # on the outer wall
+        ((17.5 * RES, 10.5 * RES, 0.0), "disc"),  # free cell next to the pillar
+        ((-0.1, 0.5, 0.0), "outside the map"),
+        ((0.5, 24 * RES + 0.01, 0.0), "outside the map"),
+        ((math.nan, 0.5, 0.0), "finite"),
+        ((0.5, 0.5), "three numbers"),
+        ("here", "three numbers"),
+    ],
+    ids=["pillar", "wall", "disc-overlap", "x<0", "y>h", "nan", "two-numbers", "string"],
+)
+def test_bad_start_pose(pose, match) -> None:
+    sim = Simulator(room(), SimConfig(), np.random.default_rng(0))
+    with pytest.raises(PoseError, match=match):
+        sim.reset(start_pose=pose)
+    sim.reset(start_pose=(6.5 * RES, 6.5 * RES, 0.0))  # a good pose still works afterwards
+
+
+@pytest.mark.parametrize(
+    ("pose", "match"), [((14.5 * RES, 10.5 * RES, 0.0), "inside an obstacle"), ((9.0, 0.5, 0.0), "outside")]
+)
+def test_env_reset_bad_start_pose(pose, match) -> None:
+    from frontier4d.env import ExploreEnv
+
+    env = ExploreEnv(maps=[room()])
+    with pytest.raises(PoseError, match=match):
+        env.reset(seed=0, options={"start_pose": pose})
+
+
+def test_env_reset_bad_map_option(tmp_path) -> None:
+    from frontier4d.env import ExploreEnv
+
+    env = ExploreEnv(maps=[room()])
+    with pytest.raises(MapError, match="missing.json"):
+        env.reset(seed=0, options={"map": str(tmp_path / "missing.json")})

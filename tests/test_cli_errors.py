@@ -1,0 +1,374 @@
+"""Every user-facing bad input gives one ``frontier4d: error: ...`` line, a non-zero exit and no traceback.
+
+Each case runs ``frontier4d.cli.main(argv)`` in-process on tiny files made under ``tmp_path``; the
+expected words (a file name, the problem) must appear in that one error line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from frontier4d import cli
+
+ERR = re.compile(r"^frontier4d: error: (.*)$", re.M)
+
+
+def run_cli(capsys: pytest.CaptureFixture, argv: list[str]) -> tuple[int, str]:
+    """(exit code, stderr) of ``frontier4d argv``; argparse"s SystemExit becomes its code."""
+    try:
+        rc = cli.main(argv)
+    except SystemExit as exc:  # argparse usage errors
+        rc = exc.code
+    return rc, capsys.readouterr().err
+
+
+def assert_one_error(rc: int, err: str, *needles: str) -> str:
+    assert rc not in (0, None), f"exit code {rc}, stderr: {err}"
+    assert "Traceback" not in err, err
+    lines = ERR.findall(err)
+    assert len(lines) == 1, f"expected one error line, got: {err!r}"
+    for n in needles:
+        assert n in lines[0], f"{n!r} not in error line {lines[0]!r}"
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder of bad (and a few good) inputs."""
+    from PIL import Image
+
+    d = tmp_path_factory.mktemp("bad_inputs")
+    (d / "bad.json").write_text("{not json")
+    (d / "noverts.json").write_text('{"id": 1}')
+    (d / "bad.yaml").write_text("image: [unclosed\n")
+    (d / "noimg.yaml").write_text("image: nothere.pgm\nresolution: 0.05\n")
+    room = np.full((40, 40), 255, np.uint8)
+    room[[0, -1], :] = 0
+    room[:, [0, -1]] = 0
+    Image.fromarray(room).save(d / "room.pgm")
+    Image.fromarray(room).save(d / "room.png")
+    (d / "negres.yaml").write_text("image: room.pgm\nresolution: -0.05\n")
+    (d / "zerores.yaml").write_text("image: room.pgm\nresolution: 0\n")
+    raw = (d / "room.png").read_bytes()
+    (d / "trunc.png").write_bytes(raw[: len(raw) // 2])
+    Image.fromarray(np.zeros((40, 40), np.uint8)).save(d / "black.png")
+    np.save(d / "allwall.npy", np.ones((20, 20), np.uint8))
+    slit = np.ones((20, 20), np.uint8)
+    slit[10, 2:18] = 0  # one cell wide: free space, but the 0.15 m robot disc fits nowhere
+    np.save(d / "slit.npy", slit)
+    (d / "adir").mkdir()
+    (d / "file.txt").write_text("not a folder\n")
+    (d / "random.bin").write_bytes(np.random.default_rng(0).bytes(256))
+    _checkpoints(d)
+    _train_runs(d)
+    return d
+
+
+def _checkpoints(d: Path) -> None:
+    import torch
+    from safetensors.torch import save_file
+
+    from frontier4d.agents.dqn import WEIGHTS_FORMAT
+    from frontier4d.nets import get_net_config
+
+    sidecar = json.dumps({"format": WEIGHTS_FORMAT, "net_config": get_net_config("default").to_dict()})
+    g = torch.Generator().manual_seed(0)
+    # a valid safetensors file + a valid sidecar, but random tensors of another architecture
+    save_file({"w": torch.randn(3, 3, generator=g)}, str(d / "wrong.safetensors"))
+    (d / "wrong.json").write_text(sidecar)
+    # random bytes named .safetensors, with a valid sidecar
+    (d / "noise.safetensors").write_bytes(np.random.default_rng(1).bytes(256))
+    (d / "noise.json").write_text(sidecar)
+    # weights without a sidecar, and with a malformed one
+    save_file({"w": torch.zeros(1)}, str(d / "lonely.safetensors"))
+    save_file({"w": torch.zeros(1)}, str(d / "badside.safetensors"))
+    (d / "badside.json").write_text("{oops")
+
+
+def _train_runs(d: Path) -> None:
+    (d / "norun").mkdir()
+    (d / "weightrun").mkdir()  # a run of another algorithm
+    (d / "weightrun" / "config.json").write_text(
+        json.dumps({"algo": "weight", "net_config": {}, "dqn_config": {}, "seed": 0, "maps": ["generated:0"]})
+    )
+    (d / "brokenrun").mkdir()
+    (d / "brokenrun" / "config.json").write_text("{oops")
+    (d / "partrun").mkdir()  # a config.json missing the fields a resume needs
+    (d / "partrun" / "config.json").write_text('{"algo": "dgcnn"}')
+    (d / "fresh").mkdir()  # a valid config, no checkpoint written yet
+    (d / "fresh" / "config.json").write_text(
+        json.dumps(
+            {"algo": "dgcnn", "net_config": {}, "dqn_config": {}, "seed": 0, "maps": ["generated:0:small"]}
+        )
+    )
+
+
+G = "generated:0:small"
+EV = ["--policies", "greedy", "--trials", "1", "--no-progress", "--no-figures"]
+
+# (id, argv ($G: a small generated map, $EV: evaluate options, {d}: the inputs folder), words the
+# one error line must contain)
+CASES: list[tuple[str, str, list[str]]] = [
+    # ---- maps info: every loader problem
+    ("missing-file", "maps info {d}/missing.json", ["missing.json", "not found"]),
+    ("dir-as-map", "maps info {d}/adir", ["adir", "folder"]),
+    ("bad-json", "maps info {d}/bad.json", ["bad.json", "invalid JSON"]),
+    ("json-no-verts", "maps info {d}/noverts.json", ["noverts.json", "verts"]),
+    ("bad-yaml", "maps info {d}/bad.yaml", ["bad.yaml", "invalid YAML"]),
+    ("yaml-image-missing", "maps info {d}/noimg.yaml", ["noimg.yaml", "nothere.pgm", "not found"]),
+    ("yaml-negative-res", "maps info {d}/negres.yaml", ["negres.yaml", "resolution", "-0.05"]),
+    ("yaml-zero-res", "maps info {d}/zerores.yaml", ["zerores.yaml", "resolution"]),
+    ("truncated-png", "maps info {d}/trunc.png --kind image", ["trunc.png", "truncated"]),
+    ("truncated-png-infer", "maps info {d}/trunc.png", ["trunc.png", "unreadable"]),
+    ("image-no-free", "maps info {d}/black.png --kind image", ["black.png", "no free space"]),
+    ("npy-no-free", "maps info {d}/allwall.npy", ["allwall.npy", "no free space"]),
+    (
+        "neg-resolution-arg",
+        "maps info {d}/room.png --kind image --resolution-m -1",
+        ["room.png", "resolution"],
+    ),
+    ("zero-meter2pixel", "maps info {d}/room.png --kind image --meter2pixel 0", ["meter2pixel"]),
+    ("unknown-kind", "maps info {d}/room.png --kind nope", ["--kind", "nope"]),
+    ("unknown-extension", "maps info {d}/file.txt", ["file.txt", "unknown map file type"]),
+    ("image-kind-undecidable", "maps info {d}/room.png", ["room.png", "--kind"]),
+    ("generated-bad-seed", "maps info generated:abc", ["generated:abc", "SEED"]),
+    ("generated-bad-size", "maps info generated:0:bogus", ["bogus"]),
+    ("generated-too-small", "maps info generated:0:5x5", ["5x5", "too small"]),
+    ("generated-no-seed", "maps info generated", ["seed"]),
+    ("seed-not-int", "maps info $G --seed abc", ["--seed", "abc"]),
+    # ---- maps export / show: outputs
+    ("export-not-npy", "maps export $G --out {d}/x.png", ["x.png", ".npy"]),
+    ("export-to-dir", "maps export $G --out {d}/adir", ["adir", ".npy"]),
+    ("export-under-file", "maps export $G --out {d}/file.txt/x.npy", ["x.npy", "file.txt"]),
+    ("export-missing-map", "maps export {d}/missing.json --out {d}/o.npy", ["missing.json"]),
+    ("show-to-dir", "maps show $G --out {d}/adir", ["adir", "folder"]),
+    ("show-under-file", "maps show $G --out {d}/file.txt/x.png", ["x.png", "file.txt"]),
+    ("show-bad-format", "maps show $G --out {d}/x.nope", ["x.nope", "not supported"]),
+    ("show-missing-out", "maps show $G", ["--out"]),
+    # ---- demo
+    ("demo-missing-map", "demo --map {d}/missing.json --out {d}/demo1", ["missing.json"]),
+    ("demo-no-free", "demo --map {d}/allwall.npy --out {d}/demo1", ["allwall.npy", "free"]),
+    ("demo-disc-fits-nowhere", "demo --map {d}/slit.npy --out {d}/demo1", ["slit.npy", "disc"]),
+    ("demo-unknown-policy", "demo --map $G --policy nope --out {d}/demo1", ["nope"]),
+    ("demo-out-is-file", "demo --map $G --out {d}/file.txt", ["file.txt", "not a folder"]),
+    ("demo-out-under-file", "demo --map $G --out {d}/file.txt/sub", ["file.txt/sub", "cannot"]),
+    ("demo-seed-abc", "demo --seed abc", ["--seed", "abc"]),
+    # ---- evaluate
+    ("eval-trials-0", "evaluate --maps $G $EV --trials 0 --out {d}/ev", ["trials", "0"]),
+    ("eval-trials-neg", "evaluate --maps $G $EV --trials -1 --out {d}/ev", ["trials", "-1"]),
+    ("eval-trials-abc", "evaluate --maps $G $EV --trials abc --out {d}/ev", ["--trials"]),
+    ("eval-workers-0", "evaluate --maps $G $EV --workers 0 --out {d}/ev", ["workers"]),
+    ("eval-seed-abc", "evaluate --maps $G $EV --seed abc --out {d}/ev", ["--seed"]),
+    ("eval-max-decisions-0", "evaluate --maps $G $EV --max-decisions 0 --out {d}/ev", ["--max-decisions"]),
+    (
+        "eval-unknown-policy",
+        "evaluate --maps $G $EV --policies nope --out {d}/ev",
+        ["unknown policy", "nope"],
+    ),
+    ("eval-missing-map", "evaluate --maps {d}/missing.json $EV --out {d}/ev", ["missing.json"]),
+    ("eval-empty-map-dir", "evaluate --maps {d}/adir $EV --out {d}/ev", ["adir", "no map"]),
+    ("eval-disc-fits-nowhere", "evaluate --maps {d}/slit.npy $EV --out {d}/ev", ["slit.npy"]),
+    ("eval-out-is-file", "evaluate --maps $G $EV --out {d}/file.txt", ["file.txt", "not a folder"]),
+    ("eval-out-under-file", "evaluate --maps $G $EV --out {d}/file.txt/ev", ["file.txt/ev"]),
+    (
+        "eval-ckpt-missing",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/missing.safetensors --out {d}/ev",
+        ["missing.safetensors", "not exist"],
+    ),
+    (
+        "eval-ckpt-random-file",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/random.bin --out {d}/ev",
+        ["random.bin"],
+    ),
+    (
+        "eval-ckpt-noise",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/noise.safetensors --out {d}/ev",
+        ["noise.safetensors", "not a readable"],
+    ),
+    (
+        "eval-ckpt-wrong-arch",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/wrong.safetensors --out {d}/ev",
+        ["wrong.safetensors", "architecture"],
+    ),
+    (
+        "eval-ckpt-no-sidecar",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/lonely.safetensors --out {d}/ev",
+        ["lonely.safetensors", "sidecar"],
+    ),
+    (
+        "eval-ckpt-bad-sidecar",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/badside.safetensors --out {d}/ev",
+        ["badside.json"],
+    ),
+    (
+        "eval-ckpt-wrong-algo",
+        "evaluate --maps $G $EV --policies weight --checkpoint {d}/wrong.safetensors --out {d}/ev",
+        ["wrong.safetensors", "format"],
+    ),
+    (
+        "eval-ckpt-empty-dir",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/adir --out {d}/ev",
+        ["adir", "no dgcnn weights"],
+    ),
+    (
+        "eval-ckpt-for-greedy",
+        "evaluate --maps $G $EV --checkpoint {d}/wrong.safetensors --out {d}/ev",
+        ["--checkpoint", "greedy"],
+    ),
+    ("eval-ckpt-unknown-policy", "evaluate --maps $G $EV --checkpoint nope={d}/adir --out {d}/ev", ["nope"]),
+    # ---- evaluate-report / oracle / oracle-ratio
+    ("report-missing-dir", "evaluate-report {d}/nothere", ["nothere", "does not exist"]),
+    ("report-file", "evaluate-report {d}/file.txt", ["file.txt", "not a folder"]),
+    ("report-empty-dir", "evaluate-report {d}/adir", ["episodes.csv", "no episodes"]),
+    ("oracle-trials-0", "oracle --maps $G --trials 0 --out {d}/or --no-progress", ["trials"]),
+    ("oracle-workers-0", "oracle --maps $G --trials 1 --workers 0 --out {d}/or", ["workers"]),
+    ("oracle-coverage", "oracle --maps $G --trials 1 --coverage 1.5 --out {d}/or", ["coverage"]),
+    ("oracle-spacing", "oracle --maps $G --trials 1 --spacing -1 --out {d}/or", ["spacing"]),
+    ("oracle-missing-map", "oracle --maps {d}/missing.json --trials 1 --out {d}/or", ["missing.json"]),
+    ("oracle-out-is-file", "oracle --maps $G --trials 1 --out {d}/file.txt", ["file.txt"]),
+    (
+        "oracle-bad-eval",
+        "oracle --maps $G --trials 1 --out {d}/or --eval {d}/nothere",
+        ["nothere", "does not exist"],
+    ),
+    (
+        "oracle-eval-empty",
+        "oracle --maps $G --trials 1 --out {d}/or --eval {d}/adir",
+        ["adir", "episodes.csv"],
+    ),
+    ("ratio-missing", "oracle-ratio {d}/nothere {d}/adir", ["nothere", "does not exist"]),
+    ("ratio-file", "oracle-ratio {d}/adir {d}/file.txt", ["file.txt", "not a folder"]),
+    ("ratio-no-args", "oracle-ratio", ["required"]),
+    # ---- scalability / reproduce / bench
+    ("scal-size-abc", "scalability --sizes abc --out {d}/sc", ["abc"]),
+    ("scal-size-small", "scalability --sizes 8 --out {d}/sc", ["8", "too small"]),
+    ("scal-episodes-0", "scalability --sizes 64 --episodes 0 --out {d}/sc", ["episodes"]),
+    ("scal-unknown-policy", "scalability --sizes 64 --policy nope --out {d}/sc", ["nope"]),
+    (
+        "scal-wrong-ckpt",
+        "scalability --sizes 64 --policy dgcnn --checkpoint {d}/wrong.safetensors --out {d}/sc",
+        ["wrong.safetensors", "architecture"],
+    ),
+    ("scal-out-is-file", "scalability --sizes 64 --out {d}/file.txt", ["file.txt", "not a folder"]),
+    ("scal-out-under-file", "scalability --sizes 64 --out {d}/file.txt/sc", ["file.txt/sc"]),
+    ("repro-workers-0", "reproduce --out {d}/rp --workers 0", ["workers"]),
+    (
+        "repro-unknown-policy",
+        "reproduce --out {d}/rp --quick --no-progress --maps-override $G --policies nope",
+        ["nope"],
+    ),
+    (
+        "repro-out-is-file",
+        "reproduce --out {d}/file.txt --quick --no-progress --maps-override $G --policies greedy",
+        ["file.txt", "not a folder"],
+    ),
+    (
+        "repro-missing-map",
+        "reproduce --out {d}/rp --quick --no-progress --maps-override {d}/missing.json --policies greedy",
+        ["missing.json"],
+    ),
+    ("bench-unknown", "bench nope", ["nope"]),
+    ("bench-bad-flag", "bench sim --frobnicate", ["--frobnicate"]),
+    ("unknown-command", "frobnicate", ["frobnicate"]),
+    # ---- train
+    ("train-resume-no-run", "train --out {d}/norun --resume", ["norun", "no config.json"]),
+    ("train-resume-no-checkpoint", "train --out {d}/fresh --resume", ["fresh", "no checkpoint"]),
+    ("train-resume-other-algo", "train --out {d}/weightrun --resume", ["weightrun", "--algo weight"]),
+    ("train-resume-broken-config", "train --out {d}/brokenrun --resume", ["config.json", "unreadable"]),
+    ("train-resume-partial-config", "train --out {d}/partrun --resume", ["config.json", "net_config"]),
+    ("train-resume-file", "train --out {d}/file.txt --resume", ["file.txt", "not a folder"]),
+    ("train-out-holds-run", "train --out {d}/weightrun --maps $G", ["weightrun", "already holds"]),
+    ("train-out-is-file", "train --out {d}/file.txt --maps $G", ["file.txt", "not a folder"]),
+    ("train-out-under-file", "train --out {d}/file.txt/run --maps $G", ["file.txt", "not a folder"]),
+    ("train-steps-0", "train --out {d}/tr --maps $G --total-steps 0", ["--total-steps"]),
+    ("train-steps-abc", "train --out {d}/tr --total-steps abc", ["--total-steps"]),
+    ("train-seed-abc", "train --out {d}/tr --seed abc", ["--seed"]),
+    ("train-set-unknown", "train --out {d}/tr --maps $G --set nope=1", ["nope"]),
+    ("train-set-malformed", "train --out {d}/tr --maps $G --set batch_size", ["FIELD=VALUE"]),
+    ("train-set-invalid", "train --out {d}/tr --maps $G --set batch_size=0", ["batch_size"]),
+    ("train-bad-device", "train --out {d}/tr --maps $G --device tpu", ["device", "tpu"]),
+    ("train-missing-map", "train --out {d}/tr --maps {d}/missing.json", ["missing.json"]),
+    ("train-no-free-map", "train --out {d}/tr --maps {d}/allwall.npy", ["allwall.npy"]),
+    ("train-disc-fits-nowhere", "train --out {d}/tr --maps {d}/slit.npy", ["slit.npy", "disc"]),
+    ("train-unknown-algo", "train --out {d}/tr --algo nope", ["--algo"]),
+]
+
+
+@pytest.mark.parametrize(("argv", "needles"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_gives_one_error_line(d: Path, capsys, argv: str, needles: list[str]) -> None:
+    argv = argv.replace("$EV", " ".join(EV)).replace("$G", G).replace("{d}", str(d)).split()
+    rc, err = run_cli(capsys, argv)
+    assert_one_error(rc, err, *(n.replace("{d}", str(d)) for n in needles))
+
+
+def test_failed_train_start_writes_no_run(d: Path, capsys) -> None:
+    """A bad map or device fails before config.json is written, so the same --out can be retried."""
+    out = d / "retry"
+    for extra in (["--maps", str(d / "slit.npy")], ["--maps", G, "--device", "tpu"]):
+        rc, err = run_cli(capsys, ["train", "--out", str(out), "--quiet", *extra])
+        assert_one_error(rc, err)
+        assert not (out / "config.json").exists()
+
+
+def test_failed_demo_and_eval_write_nothing(d: Path, capsys) -> None:
+    """Inputs are checked before any output folder is made."""
+    for argv in (
+        ["demo", "--map", str(d / "missing.json"), "--out", str(d / "demo_nothing")],
+        ["demo", "--map", G, "--policy", "nope", "--out", str(d / "demo_nothing")],
+        ["evaluate", "--maps", str(d / "bad.json"), *EV, "--out", str(d / "eval_nothing")],
+    ):
+        assert_one_error(*run_cli(capsys, argv))
+    assert not (d / "demo_nothing").exists() and not (d / "eval_nothing").exists()
+
+
+def test_show_without_suffix_reports_the_file_written(tmp_path: Path, capsys) -> None:
+    rc = cli.main(["maps", "show", G, "--out", str(tmp_path / "plain")])
+    assert rc == 0
+    assert (tmp_path / "plain.png").is_file()
+    assert capsys.readouterr().out.strip().endswith("plain.png")
+
+
+def test_evaluate_refuses_a_folder_of_another_run(tmp_path: Path, capsys) -> None:
+    """An --out holding a run with other settings is refused and its episodes are kept."""
+    out = tmp_path / "ev"
+    rc, _ = run_cli(capsys, ["evaluate", "--maps", G, *EV, "--seed", "0", "--out", str(out)])
+    assert rc == 0
+    before = (out / "episodes.csv").read_bytes()
+    rc, err = run_cli(capsys, ["evaluate", "--maps", G, *EV, "--seed", "1", "--out", str(out)])
+    assert_one_error(rc, err, str(out))
+    assert (out / "episodes.csv").read_bytes() == before
+
+
+def test_ctrl_c_is_one_line_without_traceback(monkeypatch, capsys, tmp_path: Path) -> None:
+    import frontier4d.maps.cli as maps_cli
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(maps_cli, "load_map", interrupted)
+    rc, err = run_cli(capsys, ["maps", "info", G])
+    assert rc == 130
+    assert "Traceback" not in err
+    assert [ln for ln in err.splitlines() if ln.strip()] == ["frontier4d: interrupted"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write to read-only folders")
+def test_unwritable_output_folder(tmp_path: Path, capsys) -> None:
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        for argv in (
+            ["demo", "--map", G, "--out", str(ro / "demo")],
+            ["maps", "export", G, "--out", str(ro / "m.npy")],
+            ["scalability", "--sizes", "64", "--out", str(ro / "sc")],
+        ):
+            assert_one_error(*run_cli(capsys, argv), str(ro))
+    finally:
+        ro.chmod(0o700)
