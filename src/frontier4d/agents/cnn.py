@@ -38,8 +38,8 @@ from frontier4d.agents.dqn import (
     resolve_weights,
     save_net_weights,
 )
-from frontier4d.agents.replay import Sample
-from frontier4d.errors import ActionError, CheckpointError, ConfigError
+from frontier4d.agents.replay import Sample, TransitionRing
+from frontier4d.errors import ActionError, ConfigError
 from frontier4d.grid import FREE
 from frontier4d.nets.cnn import CNNConfig, LocalCNN
 
@@ -67,24 +67,19 @@ def unpack_codes(packed: np.ndarray, side: int) -> np.ndarray:
     return codes.reshape(*packed.shape[:-1], side, side).astype(np.uint8)
 
 
-class CropReplayBuffer:
+class CropReplayBuffer(TransitionRing):
     """Ring buffer of ``(crop, command, return, next crop, terminated, discount)`` (packed crops)."""
+
+    label = "crop replay"
 
     def __init__(self, capacity: int, side: int) -> None:
         if capacity < 1 or side < 1:
             raise ConfigError(f"crop replay: capacity and side must be >= 1, got {capacity}, {side}")
-        self.capacity, self.side = int(capacity), int(side)
+        super().__init__(capacity)
+        self.side = int(side)
         nb = (self.side * self.side + 3) // 4
         self._obs = np.zeros((self.capacity, nb), np.uint8)
         self._next = np.zeros((self.capacity, nb), np.uint8)
-        self._actions = np.zeros(self.capacity, np.int64)
-        self._rewards = np.zeros(self.capacity, np.float32)
-        self._terminated = np.zeros(self.capacity, bool)
-        self._discounts = np.zeros(self.capacity, np.float32)
-        self.pos = self.size = 0
-
-    def __len__(self) -> int:
-        return self.size
 
     def add(
         self,
@@ -99,22 +94,14 @@ class CropReplayBuffer:
             raise ConfigError(f"crop replay: crops must be {self.side} x {self.side}, got {crop.shape}")
         i = self.pos
         self._obs[i], self._next[i] = pack_codes(crop), pack_codes(next_crop)
-        self._actions[i], self._rewards[i] = action, reward
-        self._terminated[i], self._discounts[i] = terminated, discount
-        self.pos = (self.pos + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
+        self._push(action, reward, terminated, discount)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> Sample:
-        if self.size == 0:
-            raise ConfigError("crop replay: cannot sample from an empty buffer")
-        idx = rng.integers(0, self.size, size=batch_size)
+        idx = self._draw(batch_size, rng)
         return Sample(
             obs=unpack_codes(self._obs[idx], self.side),
-            actions=self._actions[idx].copy(),
-            rewards=self._rewards[idx].copy(),
             next_obs=unpack_codes(self._next[idx], self.side),
-            terminated=self._terminated[idx].copy(),
-            discounts=self._discounts[idx].copy(),
+            **self._columns(idx),
         )
 
     def mean_points(self) -> float:
@@ -127,28 +114,16 @@ class CropReplayBuffer:
             path,
             capacity=np.int64(self.capacity),
             side=np.int64(self.side),
-            pos=np.int64(self.pos),
-            size=np.int64(n),
             obs=self._obs[:n],
             next=self._next[:n],
-            actions=self._actions[:n],
-            rewards=self._rewards[:n],
-            terminated=self._terminated[:n],
-            discounts=self._discounts[:n],
+            **self._ring_arrays(),
         )
 
     @classmethod
-    def load(cls, path: str | Path) -> CropReplayBuffer:
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                buf = cls(int(z["capacity"]), int(z["side"]))
-                n = int(z["size"])
-                buf._obs[:n], buf._next[:n] = z["obs"], z["next"]
-                buf._actions[:n], buf._rewards[:n] = z["actions"], z["rewards"]
-                buf._terminated[:n], buf._discounts[:n] = z["terminated"], z["discounts"]
-                buf.size, buf.pos = n, int(z["pos"])
-        except (OSError, KeyError, ValueError) as exc:
-            raise CheckpointError(f"cannot read crop replay buffer {path}: {exc}") from exc
+    def _from_npz(cls, z) -> CropReplayBuffer:
+        buf = cls(int(z["capacity"]), int(z["side"]))
+        n = int(z["size"])
+        buf._obs[:n], buf._next[:n] = z["obs"], z["next"]
         return buf
 
 

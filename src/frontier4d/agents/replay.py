@@ -6,7 +6,8 @@ float16) plus their frontier counts, never the padded ``N_max`` arrays. ``discou
 the n-step return the reward sums (``gamma`` for one-step transitions). A sampled batch is padded to its
 own largest cloud by :func:`frontier4d.nets.collate`. :class:`ReplayBuffer` is the simple buffer of the
 padded nets (weight / cnn learners); :class:`StateReplay` is the dgcnn learner's: every state stored once,
-with its stored spatial kNN graph, sampled for packed batches (:func:`frontier4d.nets.pack`).
+with its stored spatial kNN graph, sampled for packed batches (:func:`frontier4d.nets.pack`). Both, and the
+cnn learner's crop buffer, keep their per-transition columns in a :class:`TransitionRing`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Self
 
 import numpy as np
 
@@ -32,20 +34,33 @@ class Sample:
     discounts: np.ndarray
 
 
-class ReplayBuffer:
-    """A ring buffer of ``capacity`` transitions (paper Table 1: 50,000)."""
+def _check_capacity_dtype(capacity: int, dtype: str) -> None:
+    if capacity < 1:
+        raise ConfigError(f"replay capacity must be >= 1, got {capacity}")
+    if dtype not in ("float32", "float16"):
+        raise ConfigError(f"replay dtype must be float32 or float16, got {dtype!r}")
 
-    def __init__(self, capacity: int, dtype: str = "float32") -> None:
-        if capacity < 1:
-            raise ConfigError(f"replay capacity must be >= 1, got {capacity}")
-        if dtype not in ("float32", "float16"):
-            raise ConfigError(f"replay dtype must be float32 or float16, got {dtype!r}")
+
+def _check_frontier_action(action: int, n_frontier: int) -> None:
+    if not 0 <= action < n_frontier:
+        raise ConfigError(f"replay: action {action} outside the {n_frontier} frontier rows")
+
+
+class TransitionRing:
+    """The per-transition columns every replay buffer keeps in a ring of ``capacity`` slots: action,
+    (n-step) return, terminated flag and bootstrap discount, plus the write slot ``pos`` and fill ``size``.
+
+    A buffer stores its states (its own layout) at slot ``self.pos`` and then calls :meth:`_push`;
+    ``sample`` draws slots with :meth:`_draw` and reads the columns with :meth:`_columns`; ``save`` writes
+    :meth:`_ring_arrays` next to its states and ``load`` rebuilds the states in ``_from_npz`` (the ring
+    columns and the error handling are :meth:`load`'s).
+    """
+
+    label = "replay"
+    """How the buffer's error messages name it."""
+
+    def __init__(self, capacity: int) -> None:
         self.capacity = int(capacity)
-        self.dtype = np.dtype(dtype)
-        self._obs: list[np.ndarray | None] = [None] * self.capacity
-        self._next: list[np.ndarray | None] = [None] * self.capacity
-        self._obs_nf = np.zeros(self.capacity, dtype=np.int64)
-        self._next_nf = np.zeros(self.capacity, dtype=np.int64)
         self._actions = np.zeros(self.capacity, dtype=np.int64)
         self._rewards = np.zeros(self.capacity, dtype=np.float32)
         self._terminated = np.zeros(self.capacity, dtype=bool)
@@ -55,6 +70,74 @@ class ReplayBuffer:
 
     def __len__(self) -> int:
         return self.size
+
+    def _push(self, action: int, reward: float, terminated: bool, discount: float) -> None:
+        """Write the columns of the transition whose states are at slot ``pos``; advance the ring."""
+        i = self.pos
+        self._actions[i], self._rewards[i] = action, reward
+        self._terminated[i], self._discounts[i] = terminated, discount
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def _draw(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+        """``batch_size`` slots drawn uniformly with replacement from the filled part."""
+        if self.size == 0:
+            raise ConfigError(f"{self.label}: cannot sample from an empty buffer")
+        return rng.integers(0, self.size, size=batch_size)
+
+    def _columns(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        return {
+            "actions": self._actions[idx].copy(),
+            "rewards": self._rewards[idx].copy(),
+            "terminated": self._terminated[idx].copy(),
+            "discounts": self._discounts[idx].copy(),
+        }
+
+    def _ring_arrays(self) -> dict[str, np.ndarray]:
+        n = self.size
+        return {
+            "pos": np.int64(self.pos),
+            "size": np.int64(n),
+            "actions": self._actions[:n],
+            "rewards": self._rewards[:n],
+            "terminated": self._terminated[:n],
+            "discounts": self._discounts[:n],
+        }
+
+    @classmethod
+    def _from_npz(cls, z) -> Self:
+        """A buffer with the states of an opened ``.npz`` (the ring columns are filled by :meth:`load`)."""
+        raise NotImplementedError
+
+    @classmethod
+    def load(cls, path: str | Path) -> Self:
+        """Read a buffer written by its ``save``; any problem is a :class:`CheckpointError`."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                buf = cls._from_npz(z)
+                n = int(z["size"])
+                buf._actions[:n], buf._rewards[:n] = z["actions"], z["rewards"]
+                buf._terminated[:n], buf._discounts[:n] = z["terminated"], z["discounts"]
+                buf.size, buf.pos = n, int(z["pos"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise CheckpointError(f"cannot read {cls.label} buffer {path}: {exc}") from exc
+        return buf
+
+
+class ReplayBuffer(TransitionRing):
+    """A ring buffer of ``capacity`` transitions (paper Table 1: 50,000)."""
+
+    check_actions = True
+    """Whether an action must be a frontier row of its state (False: an action set of its own)."""
+
+    def __init__(self, capacity: int, dtype: str = "float32") -> None:
+        _check_capacity_dtype(capacity, dtype)
+        super().__init__(capacity)
+        self.dtype = np.dtype(dtype)
+        self._obs: list[np.ndarray | None] = [None] * self.capacity
+        self._next: list[np.ndarray | None] = [None] * self.capacity
+        self._obs_nf = np.zeros(self.capacity, dtype=np.int64)
+        self._next_nf = np.zeros(self.capacity, dtype=np.int64)
 
     def add(
         self,
@@ -67,28 +150,20 @@ class ReplayBuffer:
         terminated: bool,
         discount: float,
     ) -> None:
-        if not 0 <= action < obs_nf:
-            raise ConfigError(f"replay: action {action} outside the {obs_nf} frontier rows")
+        if self.check_actions:
+            _check_frontier_action(action, obs_nf)
         i = self.pos
         self._obs[i] = np.ascontiguousarray(obs, dtype=self.dtype)
         self._next[i] = np.ascontiguousarray(next_obs, dtype=self.dtype)
         self._obs_nf[i], self._next_nf[i] = obs_nf, next_nf
-        self._actions[i], self._rewards[i] = action, reward
-        self._terminated[i], self._discounts[i] = terminated, discount
-        self.pos = (self.pos + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
+        self._push(action, reward, terminated, discount)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> Sample:
-        if self.size == 0:
-            raise ConfigError("replay: cannot sample from an empty buffer")
-        idx = rng.integers(0, self.size, size=batch_size)
+        idx = self._draw(batch_size, rng)
         return Sample(
             obs=[(self._obs[i].astype(np.float32), int(self._obs_nf[i])) for i in idx],
-            actions=self._actions[idx].copy(),
-            rewards=self._rewards[idx].copy(),
             next_obs=[(self._next[i].astype(np.float32), int(self._next_nf[i])) for i in idx],
-            terminated=self._terminated[idx].copy(),
-            discounts=self._discounts[idx].copy(),
+            **self._columns(idx),
         )
 
     def mean_points(self) -> float:
@@ -106,8 +181,6 @@ class ReplayBuffer:
         np.savez(
             path,
             capacity=np.int64(self.capacity),
-            pos=np.int64(self.pos),
-            size=np.int64(n),
             dtype=np.array(self.dtype.name),
             obs_points=np.concatenate(obs) if n else empty,
             obs_len=np.array([o.shape[0] for o in obs], dtype=np.int64),
@@ -115,30 +188,20 @@ class ReplayBuffer:
             next_len=np.array([o.shape[0] for o in nxt], dtype=np.int64),
             obs_nf=self._obs_nf[:n],
             next_nf=self._next_nf[:n],
-            actions=self._actions[:n],
-            rewards=self._rewards[:n],
-            terminated=self._terminated[:n],
-            discounts=self._discounts[:n],
+            **self._ring_arrays(),
         )
 
     @classmethod
-    def load(cls, path: str | Path) -> ReplayBuffer:
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                buf = cls(int(z["capacity"]), str(z["dtype"]))
-                n = int(z["size"])
-                o_split = np.cumsum(z["obs_len"])[:-1]
-                n_split = np.cumsum(z["next_len"])[:-1]
-                obs = np.split(z["obs_points"], o_split) if n else []
-                nxt = np.split(z["next_points"], n_split) if n else []
-                for i in range(n):
-                    buf._obs[i], buf._next[i] = obs[i], nxt[i]
-                buf._obs_nf[:n], buf._next_nf[:n] = z["obs_nf"], z["next_nf"]
-                buf._actions[:n], buf._rewards[:n] = z["actions"], z["rewards"]
-                buf._terminated[:n], buf._discounts[:n] = z["terminated"], z["discounts"]
-                buf.size, buf.pos = n, int(z["pos"])
-        except (OSError, KeyError, ValueError) as exc:
-            raise CheckpointError(f"cannot read replay buffer {path}: {exc}") from exc
+    def _from_npz(cls, z) -> ReplayBuffer:
+        buf = cls(int(z["capacity"]), str(z["dtype"]))
+        n = int(z["size"])
+        o_split = np.cumsum(z["obs_len"])[:-1]
+        n_split = np.cumsum(z["next_len"])[:-1]
+        obs = np.split(z["obs_points"], o_split) if n else []
+        nxt = np.split(z["next_points"], n_split) if n else []
+        for i in range(n):
+            buf._obs[i], buf._next[i] = obs[i], nxt[i]
+        buf._obs_nf[:n], buf._next_nf[:n] = z["obs_nf"], z["next_nf"]
         return buf
 
 
@@ -168,7 +231,7 @@ class StateSample:
         )
 
 
-class StateReplay:
+class StateReplay(TransitionRing):
     """Replay of compact clouds where every *state* is stored once, with its spatial kNN graph.
 
     The state a transition arrives in is the state the next transition leaves from, so storing
@@ -193,11 +256,8 @@ class StateReplay:
         demo: bool = False,
         share_window: int = 16,
     ) -> None:
-        if capacity < 1:
-            raise ConfigError(f"replay capacity must be >= 1, got {capacity}")
-        if dtype not in ("float32", "float16"):
-            raise ConfigError(f"replay dtype must be float32 or float16, got {dtype!r}")
-        self.capacity = int(capacity)
+        _check_capacity_dtype(capacity, dtype)
+        super().__init__(capacity)
         self.dtype = np.dtype(dtype)
         self.store_graphs = bool(store_graphs)
         self.demo = bool(demo)
@@ -208,15 +268,6 @@ class StateReplay:
         self._recent: deque = deque()  # (cloud object, sid), newest last
         self._obs_sid = np.full(self.capacity, -1, dtype=np.int64)
         self._next_sid_of = np.full(self.capacity, -1, dtype=np.int64)
-        self._actions = np.zeros(self.capacity, dtype=np.int64)
-        self._rewards = np.zeros(self.capacity, dtype=np.float32)
-        self._terminated = np.zeros(self.capacity, dtype=bool)
-        self._discounts = np.zeros(self.capacity, dtype=np.float32)
-        self.pos = 0
-        self.size = 0
-
-    def __len__(self) -> int:
-        return self.size
 
     @property
     def n_states(self) -> int:
@@ -255,9 +306,7 @@ class StateReplay:
     def add(self, state, action: int, reward: float, next_state, terminated: bool, discount: float) -> None:
         """Store ``(X, f, G, X')``; ``state`` / ``next_state`` are ``CompactCloud`` or
         ``(points, n_frontier[, graph])``."""
-        nf = state.n_frontier if not isinstance(state, tuple) else int(state[1])
-        if not 0 <= action < nf:
-            raise ConfigError(f"replay: action {action} outside the {nf} frontier rows")
+        _check_frontier_action(action, state.n_frontier if not isinstance(state, tuple) else int(state[1]))
         s, s2 = self._sid(state), self._sid(next_state)
         i = self.pos
         if self.size == self.capacity:  # overwrite the oldest transition
@@ -266,10 +315,7 @@ class StateReplay:
         self._refs[s] += 1
         self._refs[s2] += 1
         self._obs_sid[i], self._next_sid_of[i] = s, s2
-        self._actions[i], self._rewards[i] = action, reward
-        self._terminated[i], self._discounts[i] = terminated, discount
-        self.pos = (self.pos + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
+        self._push(action, reward, terminated, discount)
 
     def _cloud(self, sid: int) -> tuple[np.ndarray, int, np.ndarray | None]:
         p, nf, g = self._states[int(sid)]
@@ -279,18 +325,13 @@ class StateReplay:
         """The transitions at ring positions ``idx``."""
         return StateSample(
             obs=[self._cloud(self._obs_sid[i]) for i in idx],
-            actions=self._actions[idx].copy(),
-            rewards=self._rewards[idx].copy(),
             next_obs=[self._cloud(self._next_sid_of[i]) for i in idx],
-            terminated=self._terminated[idx].copy(),
-            discounts=self._discounts[idx].copy(),
             demo=np.full(len(idx), self.demo),
+            **self._columns(idx),
         )
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> StateSample:
-        if self.size == 0:
-            raise ConfigError("replay: cannot sample from an empty buffer")
-        return self.take(rng.integers(0, self.size, size=batch_size))
+        return self.take(self._draw(batch_size, rng))
 
     def mean_points(self) -> float:
         if not self._states:
@@ -313,8 +354,6 @@ class StateReplay:
             path,
             kind=np.array("state-replay-v1"),
             capacity=np.int64(self.capacity),
-            pos=np.int64(self.pos),
-            size=np.int64(n),
             dtype=np.array(self.dtype.name),
             store_graphs=np.bool_(self.store_graphs),
             demo=np.bool_(self.demo),
@@ -330,40 +369,30 @@ class StateReplay:
             ),
             obs_state=remap(self._obs_sid[:n]) if n else np.zeros(0, np.int64),
             next_state=remap(self._next_sid_of[:n]) if n else np.zeros(0, np.int64),
-            actions=self._actions[:n],
-            rewards=self._rewards[:n],
-            terminated=self._terminated[:n],
-            discounts=self._discounts[:n],
+            **self._ring_arrays(),
         )
 
     @classmethod
-    def load(cls, path: str | Path) -> StateReplay:
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                if str(z["kind"]) != "state-replay-v1":
-                    raise ValueError(f"unknown replay kind {z['kind']}")
-                buf = cls(
-                    int(z["capacity"]),
-                    str(z["dtype"]),
-                    store_graphs=bool(z["store_graphs"]),
-                    demo=bool(z["demo"]),
-                    share_window=int(z["share_window"]),
-                )
-                lengths = z["lengths"]
-                pts = np.split(z["points"], np.cumsum(lengths)[:-1]) if len(lengths) else []
-                has_g = z["has_graph"]
-                g_len = lengths[has_g]
-                gs = iter(np.split(z["graphs"], np.cumsum(g_len)[:-1]) if len(g_len) else [])
-                for j, p in enumerate(pts):
-                    g = next(gs) if has_g[j] else None
-                    buf._new_state(p, int(z["n_frontier"][j]), g)
-                n = int(z["size"])
-                buf._obs_sid[:n], buf._next_sid_of[:n] = z["obs_state"], z["next_state"]
-                for s in np.concatenate([z["obs_state"], z["next_state"]]):
-                    buf._refs[int(s)] += 1
-                buf._actions[:n], buf._rewards[:n] = z["actions"], z["rewards"]
-                buf._terminated[:n], buf._discounts[:n] = z["terminated"], z["discounts"]
-                buf.size, buf.pos = n, int(z["pos"])
-        except (OSError, KeyError, ValueError) as exc:
-            raise CheckpointError(f"cannot read replay buffer {path}: {exc}") from exc
+    def _from_npz(cls, z) -> StateReplay:
+        if str(z["kind"]) != "state-replay-v1":
+            raise ValueError(f"unknown replay kind {z['kind']}")
+        buf = cls(
+            int(z["capacity"]),
+            str(z["dtype"]),
+            store_graphs=bool(z["store_graphs"]),
+            demo=bool(z["demo"]),
+            share_window=int(z["share_window"]),
+        )
+        lengths = z["lengths"]
+        pts = np.split(z["points"], np.cumsum(lengths)[:-1]) if len(lengths) else []
+        has_g = z["has_graph"]
+        g_len = lengths[has_g]
+        gs = iter(np.split(z["graphs"], np.cumsum(g_len)[:-1]) if len(g_len) else [])
+        for j, p in enumerate(pts):
+            g = next(gs) if has_g[j] else None
+            buf._new_state(p, int(z["n_frontier"][j]), g)
+        n = int(z["size"])
+        buf._obs_sid[:n], buf._next_sid_of[:n] = z["obs_state"], z["next_state"]
+        for s in np.concatenate([z["obs_state"], z["next_state"]]):
+            buf._refs[int(s)] += 1
         return buf

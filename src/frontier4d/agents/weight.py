@@ -89,27 +89,10 @@ class WeightActionEnv(gym.Wrapper):
 
 # ------------------------------------------------------------------ learner
 class _WeightReplay(ReplayBuffer):
-    """The compact-cloud replay buffer whose action is a weight index (not a frontier row)."""
+    """The compact-cloud replay buffer whose action is a weight index (not a frontier row; the learner's
+    ``store`` checks it against the weight set)."""
 
-    def add(
-        self,
-        obs: np.ndarray,
-        obs_nf: int,
-        action: int,
-        reward: float,
-        next_obs: np.ndarray,
-        next_nf: int,
-        terminated: bool,
-        discount: float,
-    ) -> None:
-        i = self.pos
-        self._obs[i] = np.ascontiguousarray(obs, dtype=self.dtype)
-        self._next[i] = np.ascontiguousarray(next_obs, dtype=self.dtype)
-        self._obs_nf[i], self._next_nf[i] = obs_nf, next_nf
-        self._actions[i], self._rewards[i] = action, reward
-        self._terminated[i], self._discounts[i] = terminated, discount
-        self.pos = (self.pos + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
+    check_actions = False
 
 
 class WeightLearner(DQNLearner):
