@@ -65,6 +65,7 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "adir").mkdir()
     (d / "file.txt").write_text("not a folder\n")
     (d / "random.bin").write_bytes(np.random.default_rng(0).bytes(256))
+    (d / "list.txt").write_text("# maps\ngenerated:1:small\nnothere.npy\n")
     _checkpoints(d)
     _train_runs(d)
     return d
@@ -141,6 +142,17 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("generated-bad-size", "maps info generated:0:bogus", ["bogus"]),
     ("generated-too-small", "maps info generated:0:5x5", ["5x5", "too small"]),
     ("generated-no-seed", "maps info generated", ["seed"]),
+    ("png-as-npy", "maps info {d}/room.png --kind npy", ["room.png", "not a .npy file"]),
+    ("png-as-json", "maps info {d}/room.png --kind houseexpo-json", ["room.png", "not a text file"]),
+    ("png-as-yaml", "maps info {d}/room.png --kind ros", ["room.png", "not a text file"]),
+    ("yaml-as-image", "maps info {d}/bad.yaml --kind image", ["bad.yaml", "unreadable image"]),
+    ("file-as-kth", "maps info {d}/room.png --kind kth", ["occ_map.png", "not found"]),
+    (
+        "list-missing-entry",
+        "evaluate --maps {d}/list.txt $EV --out {d}/ev",
+        ["nothere.npy", "list.txt, line 3"],
+    ),
+    ("list-missing", "evaluate --maps {d}/nolist.txt $EV --out {d}/ev", ["nolist.txt", "not found"]),
     ("seed-not-int", "maps info $G --seed abc", ["--seed", "abc"]),
     # ---- maps export / show: outputs
     ("export-not-npy", "maps export $G --out {d}/x.png", ["x.png", ".npy"]),

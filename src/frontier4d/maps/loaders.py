@@ -179,7 +179,9 @@ def read_houseexpo_verts(path: Path | str) -> np.ndarray:
         raise MapError(f"{path}: file not found")
     try:
         data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError:
+        raise MapError(f"{path}: invalid JSON (not a text file)") from None
+    except json.JSONDecodeError as exc:
         raise MapError(f"{path}: invalid JSON ({exc})") from None
     if not isinstance(data, dict) or "verts" not in data:
         raise MapError(f"{path}: not a HouseExpo record (no 'verts' key)")
@@ -334,6 +336,9 @@ def load_npy(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     res = _target_res(meter2pixel, str(path))
     if not path.is_file():
         raise MapError(f"{path}: file not found")
+    with open(path, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":
+            raise MapError(f"{path}: not a .npy file (no NumPy header)")
     try:
         a = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as exc:
@@ -387,7 +392,9 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         raise MapError(f"{path}: file not found")
     try:
         doc = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError:
+        raise MapError(f"{path}: invalid YAML (not a text file)") from None
+    except yaml.YAMLError as exc:
         raise MapError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(doc, dict):
         raise MapError(f"{path}: not a map_server YAML (expected a mapping)")
@@ -602,7 +609,11 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
         elif p.suffix.lower() == ".txt":
             if not p.is_file():
                 raise MapError(f"{p}: file not found")
-            for line in p.read_text().splitlines():
+            try:
+                text = p.read_text()
+            except (UnicodeDecodeError, OSError) as exc:
+                raise MapError(f"{p}: unreadable map list ({exc})") from None
+            for n, line in enumerate(text.splitlines(), 1):
                 line = line.split("#", 1)[0].strip()
                 if not line:
                     continue
@@ -610,7 +621,10 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
                     out.append(line)
                 else:
                     q = Path(line)
-                    out.append(str(q if q.is_absolute() else p.parent / q))
+                    q = q if q.is_absolute() else p.parent / q
+                    if not q.exists():
+                        raise MapError(f"{q}: file not found (listed in {p}, line {n})")
+                    out.append(str(q))
         else:
             out.append(s)
     return out
