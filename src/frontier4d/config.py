@@ -118,6 +118,10 @@ class EnvConfig:
     """Truncate an episode after this many frontier decisions."""
     max_points: int = 8192
     """N_max: size of the padded point array in the observation; exceeding it is an error."""
+    blacklist_failed_goals: bool = True
+    """After a decision ends "stuck" or "unreachable", the goal's frontier group is blacklisted: its cells
+    are moved from the frontier set to the obstacle set (b = 0) for the rest of the episode, so no policy
+    can pick a frontier the path tracker has just failed to reach (explore_lite-style)."""
 
 
 def _positive(cfg: Any, *names: str) -> None:

@@ -120,6 +120,7 @@ class ExploreEnv(gym.Env):
         self._decision_points: list[tuple[float, float]] = []
         self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
         self._path_at_goal: float | None = None
+        self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
         self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
         self._update_state()
         self._check_goal_reached()
@@ -145,6 +146,11 @@ class ExploreEnv(gym.Env):
             on_step=self._on_primitive_step,
         )
         self._decisions += 1
+        if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
+            group = state.frontier_group_of_point[a]
+            cells = state.frontier_cells[state.frontier_groups == group]
+            self._blacklist[cells[:, 0], cells[:, 1]] = True
+            self._blacklist[goal_rc] = True
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
         rc = self.config.reward
@@ -192,6 +198,7 @@ class ExploreEnv(gym.Env):
             sim.resolution_m,
             self.config.state,
             self.config.sim.robot_radius_m,
+            excluded_frontier=self._blacklist if self._blacklist.any() else None,
         )
         n = len(self.state.points)
         if n > self.config.max_points:
@@ -240,6 +247,7 @@ class ExploreEnv(gym.Env):
             "n_frontier_points": int(self.state.n_frontier),
             "n_frontier_groups": int(self.state.n_frontier_groups),
             "n_points": int(len(self.state.points)),
+            "n_blacklisted_cells": int(self._blacklist.sum()),
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(self._decisions),

@@ -181,6 +181,7 @@ def build_state(
     state_cfg: StateConfig | None = None,
     robot_radius_m: float = 0.15,
     max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS,
+    excluded_frontier: np.ndarray | None = None,
 ) -> FrontierState:
     """Belief map -> :class:`FrontierState` (paper Sec. IV-B): C-space map, Algorithm 1, the frontier /
     obstacle split, frontier groups and the 4D point cloud.
@@ -193,6 +194,8 @@ def build_state(
         state_cfg: :class:`~frontier4d.config.StateConfig` (inflation on/off, voxel size).
         robot_radius_m: robot radius for the C-space inflation (Table 1: 0.15 m).
         max_start_offset_cells: how far to look for a walkable start if the robot cell is not walkable.
+        excluded_frontier: optional ``bool [H, W]``; contour cells marked there never count as frontier
+            cells (they join the obstacle set), e.g. frontiers the path tracker failed to reach.
     """
     cfg = state_cfg if state_cfg is not None else StateConfig()
     if not (resolution_m > 0 and np.isfinite(resolution_m)):
@@ -210,6 +213,10 @@ def build_state(
     dist_flat = res.dist.reshape(-1)
     contour = res.contour
     is_f = frontier_flags(b, contour)
+    if excluded_frontier is not None:
+        if excluded_frontier.shape != b.shape:
+            raise ConfigError(f"excluded_frontier has shape {excluded_frontier.shape}, expected {b.shape}")
+        is_f &= ~excluded_frontier.reshape(-1)[contour]
     f_all = contour[is_f]
     o_all = contour[~is_f]
     f_all = f_all[_order(f_all, dist_flat)]

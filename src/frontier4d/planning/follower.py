@@ -21,7 +21,10 @@ forward step (0.3 m) spans ~5 cells of 1/16 m, so it aims at a *look-ahead* poin
 3. Rotate (``sim.rotate(+1 | -1)``, towards the target bearing) while the heading error is above the
    tolerance, else ``sim.forward()``. After a refused move the robot replans; after
    ``MAX_CONSECUTIVE_COLLISIONS`` refused moves in a row, or more rotations in a row than a full turn plus
-   two (the target keeps switching sides), the decision ends as ``"stuck"``.
+   two (the target keeps switching sides), or when the robot comes back to exactly the same pose (to
+   1e-6 m / rad) for the ``MAX_POSE_REVISITS``-th time while the belief map has not changed (a
+   deterministic tracker on an unchanged map then repeats the same cycle forever, e.g. shuttling in front
+   of a passage its 0.3 m / 15-degree steps cannot thread), the decision ends as ``"stuck"``.
 
 A decision ends (``DecisionResult.reason``), checked after every primitive command, when:
 ``"explored"`` — ``sim.explored_ratio() >= explored_goal``; ``"reached"`` — the robot centre is within
@@ -50,6 +53,9 @@ from frontier4d.planning.astar import astar
 
 #: Refused forward moves in a row after which a decision gives up (``reason == "stuck"``).
 MAX_CONSECUTIVE_COLLISIONS: int = 4
+
+#: Visits of one exact pose, with no belief change in between, after which a decision is ``"stuck"``.
+MAX_POSE_REVISITS: int = 3
 
 REASONS = ("explored", "reached", "not_frontier", "map_changed", "max_steps", "unreachable", "stuck")
 
@@ -274,6 +280,7 @@ def execute_decision(
     consecutive = 0
     turning = 0  # rotations in a row; more than a full turn plus two means the tracker is oscillating
     max_turning = int(math.ceil(2.0 * math.pi / tr.ang)) + 2
+    visits: dict[tuple[float, ...], int] = {}  # poses (to 1e-6) seen since the belief last changed
 
     def result(reason: str) -> DecisionResult:
         return DecisionResult(
@@ -364,10 +371,19 @@ def execute_decision(
         reason = ended()
         if reason is not None:
             return result(reason)
-        if consecutive >= MAX_CONSECUTIVE_COLLISIONS or turning > max_turning:
+        if out.new_known_cells:
+            visits.clear()
+        x, y, theta = sim.pose
+        pose = (round(x, 6), round(y, 6), round(math.cos(theta), 6), round(math.sin(theta), 6))
+        visits[pose] = visits.get(pose, 0) + 1
+        if (
+            consecutive >= MAX_CONSECUTIVE_COLLISIONS
+            or turning > max_turning
+            or visits[pose] >= MAX_POSE_REVISITS
+        ):
             return result("stuck")
         if replan_now and not tr.replan():
             return result("unreachable")
 
 
-__all__ = ["DecisionResult", "MAX_CONSECUTIVE_COLLISIONS", "REASONS", "execute_decision"]
+__all__ = ["DecisionResult", "MAX_CONSECUTIVE_COLLISIONS", "MAX_POSE_REVISITS", "REASONS", "execute_decision"]
