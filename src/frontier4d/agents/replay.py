@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Self
 
 import numpy as np
 
@@ -105,13 +104,13 @@ class TransitionRing:
         }
 
     @classmethod
-    def _from_npz(cls, z) -> Self:
+    def _from_npz(cls, z) -> TransitionRing:
         """A buffer with the states of an opened ``.npz`` (the ring columns are filled by :meth:`load`)."""
         raise NotImplementedError
 
     @classmethod
-    def load(cls, path: str | Path) -> Self:
-        """Read a buffer written by its ``save``; any problem is a :class:`CheckpointError`."""
+    def load(cls, path: str | Path) -> TransitionRing:
+        """Read a buffer of this class written by its ``save``; any problem is a :class:`CheckpointError`."""
         try:
             with np.load(path, allow_pickle=False) as z:
                 buf = cls._from_npz(z)
