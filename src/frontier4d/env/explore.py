@@ -20,22 +20,20 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from frontier4d.config import EnvConfig
+from frontier4d.env.common import DEFAULT_MAPS, SimEnvBase
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.mapping import FrontierState, build_state
-from frontier4d.maps import OccupancyMap, load_map
+from frontier4d.maps import OccupancyMap
 from frontier4d.planning.follower import execute_decision
-from frontier4d.sim import Simulator
 
 OBS_BOUND = 1.0e5
 """Bound of the point coordinates in the observation space (metres; far beyond any real building)."""
 
-DEFAULT_MAPS: tuple[str, ...] = tuple(f"generated:{i}" for i in range(16))
-"""Built-in training/demo maps when none are given: procedurally generated floor plans."""
+__all__ = ["DEFAULT_MAPS", "OBS_BOUND", "ExploreEnv", "FrontierActionSpace"]
 
 
 class FrontierActionSpace(spaces.Discrete):
@@ -52,7 +50,7 @@ class FrontierActionSpace(spaces.Discrete):
         return super().sample(mask=mask, probability=probability)
 
 
-class ExploreEnv(gym.Env):
+class ExploreEnv(SimEnvBase):
     """Frontier-selection exploration (``frontier4d/Explore-v0``).
 
     Args:
@@ -76,13 +74,7 @@ class ExploreEnv(gym.Env):
     ):
         self.config = config if config is not None else EnvConfig()
         self.config.sim.validate()
-        if render_mode not in (None, "rgb_array"):
-            raise ConfigError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
-        self.render_mode = render_mode
-        self._map_specs = list(maps) if maps is not None else list(DEFAULT_MAPS)
-        if not self._map_specs:
-            raise ConfigError("ExploreEnv needs at least one map")
-        self._map_cache: dict[str, OccupancyMap] = {}
+        self._init_maps(maps, render_mode, "ExploreEnv")
         n = self.config.max_points
         self.observation_space = spaces.Dict(
             {
@@ -92,38 +84,17 @@ class ExploreEnv(gym.Env):
             }
         )
         self.action_space = FrontierActionSpace(n)
-        self.sim: Simulator | None = None
         self.state: FrontierState | None = None
-        self.occ_map: OccupancyMap | None = None
-
-    # ------------------------------------------------------------------ maps
-    def _get_map(self, spec: str | OccupancyMap) -> OccupancyMap:
-        if isinstance(spec, OccupancyMap):
-            return spec
-        if spec not in self._map_cache:
-            self._map_cache[spec] = load_map(spec, meter2pixel=self.config.sim.meter2pixel)
-        return self._map_cache[spec]
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = options or {}
-        if "map" in options and options["map"] is not None:
-            self.occ_map = self._get_map(options["map"])
-        else:
-            idx = int(self.np_random.integers(len(self._map_specs)))
-            self.occ_map = self._get_map(self._map_specs[idx])
-        sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
-        self.sim = Simulator(self.occ_map, self.config.sim, sim_rng)
-        self.sim.reset(start_pose=options.get("start_pose"))
+        self._start_episode(options)
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
-        self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
-        self._path_at_goal: float | None = None
         self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
-        self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
         self._update_state()
-        self._check_goal_reached()
+        self._check_goal()
         return self._obs(), self._info()
 
     def step(self, action):
@@ -160,35 +131,13 @@ class ExploreEnv(gym.Env):
             + rc.frontier_weight * r_frontier
             + rc.action_penalty * result.steps
         )
-        terminated = self._check_goal_reached() or self.state.n_frontier == 0
+        terminated = self._check_goal() or self.state.n_frontier == 0
         truncated = (not terminated) and self._decisions >= self.config.max_decisions
         info = self._info()
         info["decision_end"] = result.reason
         return self._obs(), float(reward), bool(terminated), bool(truncated), info
 
-    def render(self):
-        if self.render_mode != "rgb_array" or self.sim is None:
-            return None
-        from frontier4d.viz.sim import belief_image
-
-        img = belief_image(self.sim.belief)
-        r, c = self.sim.robot_cell
-        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
-        return img
-
     # ------------------------------------------------------------------ internals
-    def _on_primitive_step(self, sim: Simulator) -> None:
-        ratio = sim.explored_ratio()
-        self._curve.append((float(sim.path_length_m), float(ratio)))
-        if self._path_at_goal is None and ratio >= self.config.explored_ratio_goal:
-            self._path_at_goal = float(sim.path_length_m)
-
-    def _check_goal_reached(self) -> bool:
-        done = self.sim.explored_ratio() >= self.config.explored_ratio_goal
-        if done and self._path_at_goal is None:
-            self._path_at_goal = float(self.sim.path_length_m)
-        return done
-
     def _update_state(self) -> None:
         sim = self.sim
         self.state = build_state(
@@ -236,14 +185,8 @@ class ExploreEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         sim = self.sim
-        traj = np.asarray(sim.trajectory, dtype=np.float64).reshape(-1, 3)
-        traj[:, 0], traj[:, 1] = sim.sim_to_map(traj[:, 0], traj[:, 1])
         return {
-            "map_name": self.occ_map.name,
-            "start_pose": tuple(float(v) for v in self._start_pose_map),
-            "explored_ratio": float(sim.explored_ratio()),
-            "path_length_m": float(sim.path_length_m),
-            "path_at_goal_m": self._path_at_goal,
+            **self._base_info(),
             "n_frontier_points": int(self.state.n_frontier),
             "n_frontier_groups": int(self.state.n_frontier_groups),
             "n_points": int(len(self.state.points)),
@@ -251,7 +194,7 @@ class ExploreEnv(gym.Env):
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(self._decisions),
-            "trajectory": traj,
+            "trajectory": self._map_trajectory(),
             "decision_points": np.asarray(self._decision_points, dtype=np.float64).reshape(-1, 2),
-            "explored_curve": np.asarray(self._curve, dtype=np.float64).reshape(-1, 2),
+            "explored_curve": self._explored_curve(),
         }

@@ -39,10 +39,10 @@ import numpy as np
 from gymnasium import spaces
 
 from frontier4d.config import EnvConfig, SimConfig
+from frontier4d.env.common import SimEnvBase
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.grid import OCCUPIED, UNKNOWN
-from frontier4d.maps import OccupancyMap, load_map
-from frontier4d.sim import Simulator
+from frontier4d.maps import OccupancyMap
 
 FORWARD, ROTATE_LEFT, ROTATE_RIGHT = 0, 1, 2
 ACTION_NAMES: tuple[str, ...] = ("forward", "rotate_left", "rotate_right")
@@ -131,7 +131,7 @@ def local_crop(
     return out
 
 
-class LocalExploreEnv(gym.Env):
+class LocalExploreEnv(SimEnvBase):
     """Primitive-command exploration from a local belief crop (``frontier4d/LocalExplore-v0``).
 
     Args:
@@ -152,48 +152,21 @@ class LocalExploreEnv(gym.Env):
         config: LocalEnvConfig | None = None,
         render_mode: str | None = None,
     ):
-        from frontier4d.env.explore import DEFAULT_MAPS
-
         self.config = (config if config is not None else LocalEnvConfig()).validate()
-        if render_mode not in (None, "rgb_array"):
-            raise ConfigError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
-        self.render_mode = render_mode
-        self._map_specs = list(maps) if maps is not None else list(DEFAULT_MAPS)
-        if not self._map_specs:
-            raise ConfigError("LocalExploreEnv needs at least one map")
-        self._map_cache: dict[str, OccupancyMap] = {}
+        self._init_maps(maps, render_mode, "LocalExploreEnv")
         s = self.config.crop_px
         self.observation_space = spaces.Box(0, UNKNOWN, shape=(s, s), dtype=np.uint8)
         self.action_space = spaces.Discrete(3)
         self._offsets = crop_offsets(s, float(self.config.crop_px_per_m))
-        self.sim: Simulator | None = None
-        self.occ_map: OccupancyMap | None = None
 
     @property
     def max_steps(self) -> int:
         """Commands per episode before truncation (the evaluation harness uses it as its step guard)."""
         return int(self.config.max_steps)
 
-    def _get_map(self, spec: str | OccupancyMap) -> OccupancyMap:
-        if isinstance(spec, OccupancyMap):
-            return spec
-        if spec not in self._map_cache:
-            self._map_cache[spec] = load_map(spec, meter2pixel=self.config.sim.meter2pixel)
-        return self._map_cache[spec]
-
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = options or {}
-        if options.get("map") is not None:
-            self.occ_map = self._get_map(options["map"])
-        else:
-            self.occ_map = self._get_map(self._map_specs[int(self.np_random.integers(len(self._map_specs)))])
-        sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
-        self.sim = Simulator(self.occ_map, self.config.sim, sim_rng)
-        self.sim.reset(start_pose=options.get("start_pose"))
-        self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
-        self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
-        self._path_at_goal: float | None = None
+        self._start_episode(options)
         self._check_goal()
         return self.observation(), self._info(full=True)
 
@@ -219,8 +192,7 @@ class LocalExploreEnv(gym.Env):
         cfg = self.config
         new_m2 = (sim.known_free_cells() - known_before) * sim.resolution_m**2
         reward = cfg.area_reward_per_m2 * new_m2 - (cfg.collision_penalty if res.collided else 0.0)
-        ratio = sim.explored_ratio()
-        self._curve.append((float(sim.path_length_m), float(ratio)))
+        self._on_primitive_step(sim)
         terminated = self._check_goal()
         truncated = (not terminated) and sim.steps >= cfg.max_steps
         info = self._info(full=terminated or truncated)
@@ -231,39 +203,18 @@ class LocalExploreEnv(gym.Env):
         """The current local crop (see the module docstring)."""
         return local_crop(self.sim.belief, self.sim.pose, self.sim.resolution_m, self._offsets)
 
-    def render(self):
-        if self.render_mode != "rgb_array" or self.sim is None:
-            return None
-        from frontier4d.viz.sim import belief_image
-
-        img = belief_image(self.sim.belief)
-        r, c = self.sim.robot_cell
-        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
-        return img
-
-    def _check_goal(self) -> bool:
-        done = self.sim.explored_ratio() >= self.config.explored_ratio_goal
-        if done and self._path_at_goal is None:
-            self._path_at_goal = float(self.sim.path_length_m)
-        return done
-
     def _info(self, full: bool) -> dict[str, Any]:
         sim = self.sim
         info: dict[str, Any] = {
-            "map_name": self.occ_map.name,
-            "start_pose": tuple(float(v) for v in self._start_pose_map),
-            "explored_ratio": float(sim.explored_ratio()),
-            "path_length_m": float(sim.path_length_m),
-            "path_at_goal_m": self._path_at_goal,
+            **self._base_info(),
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(sim.steps),
         }
         if full:
-            traj = [sim.sim_to_map_pose(p) for p in sim.trajectory]
-            info["trajectory"] = np.asarray(traj, dtype=np.float64).reshape(-1, 3)
+            info["trajectory"] = self._map_trajectory()
             info["decision_points"] = np.zeros((0, 2), dtype=np.float64)
-            info["explored_curve"] = np.asarray(self._curve, dtype=np.float64).reshape(-1, 2)
+            info["explored_curve"] = self._explored_curve()
         return info
 
 

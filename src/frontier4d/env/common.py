@@ -1,0 +1,114 @@
+"""What both exploration environments share (``frontier4d/Explore-v0`` and ``frontier4d/LocalExplore-v0``).
+
+:class:`SimEnvBase` holds the map list and its cache, builds a fresh :class:`~frontier4d.sim.Simulator`
+per episode from the env's ``np_random`` (map draw, then the simulator's own seed: start pose and laser
+noise), keeps the episode's explored curve (path length vs explored ratio after every primitive command)
+and the path length at which the goal ratio was first reached, and builds the ``info`` keys both
+environments report. The environments differ in their observation, action and reward.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from frontier4d.errors import ConfigError
+from frontier4d.maps import OccupancyMap, load_map
+from frontier4d.sim import Simulator
+
+DEFAULT_MAPS: tuple[str, ...] = tuple(f"generated:{i}" for i in range(16))
+"""Built-in training/demo maps when none are given: procedurally generated floor plans."""
+
+
+class SimEnvBase(gym.Env):
+    """Map list, per-episode simulator, goal bookkeeping, shared ``info`` keys and ``rgb_array`` render.
+
+    A subclass sets ``self.config`` (with ``.sim`` and ``.explored_ratio_goal``), calls
+    :meth:`_init_maps` in ``__init__`` and :meth:`_start_episode` in ``reset`` (after
+    ``super().reset(seed=seed)``), and reports every primitive command with :meth:`_on_primitive_step`.
+    """
+
+    config: Any
+
+    def _init_maps(self, maps: list[str | OccupancyMap] | tuple | None, render_mode: str | None, name: str):
+        """Check ``render_mode`` and the map list (``None``: :data:`DEFAULT_MAPS`); ``name`` names the env
+        in the error for an empty list."""
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
+        self.render_mode = render_mode
+        self._map_specs = list(maps) if maps is not None else list(DEFAULT_MAPS)
+        if not self._map_specs:
+            raise ConfigError(f"{name} needs at least one map")
+        self._map_cache: dict[str, OccupancyMap] = {}
+        self.sim: Simulator | None = None
+        self.occ_map: OccupancyMap | None = None
+
+    def _get_map(self, spec: str | OccupancyMap) -> OccupancyMap:
+        if isinstance(spec, OccupancyMap):
+            return spec
+        if spec not in self._map_cache:
+            self._map_cache[spec] = load_map(spec, meter2pixel=self.config.sim.meter2pixel)
+        return self._map_cache[spec]
+
+    def _start_episode(self, options: dict | None) -> None:
+        """The episode's map (``options["map"]``, else drawn uniformly), a new simulator seeded from
+        ``np_random``, its reset (``options["start_pose"]`` in the map frame, else a random pose) and a
+        fresh explored curve starting at path length 0."""
+        options = options or {}
+        if options.get("map") is not None:
+            self.occ_map = self._get_map(options["map"])
+        else:
+            self.occ_map = self._get_map(self._map_specs[int(self.np_random.integers(len(self._map_specs)))])
+        sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
+        self.sim = Simulator(self.occ_map, self.config.sim, sim_rng)
+        self.sim.reset(start_pose=options.get("start_pose"))
+        self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
+        self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
+        self._path_at_goal: float | None = None
+
+    def _on_primitive_step(self, sim: Simulator) -> None:
+        """After every primitive command: one explored-curve point; the path length at the goal ratio."""
+        ratio = sim.explored_ratio()
+        self._curve.append((float(sim.path_length_m), float(ratio)))
+        if self._path_at_goal is None and ratio >= self.config.explored_ratio_goal:
+            self._path_at_goal = float(sim.path_length_m)
+
+    def _check_goal(self) -> bool:
+        """Whether the explored ratio has reached the goal (recording the path length the first time)."""
+        done = self.sim.explored_ratio() >= self.config.explored_ratio_goal
+        if done and self._path_at_goal is None:
+            self._path_at_goal = float(self.sim.path_length_m)
+        return done
+
+    def _base_info(self) -> dict[str, Any]:
+        """The ``info`` keys every environment reports first."""
+        sim = self.sim
+        return {
+            "map_name": self.occ_map.name,
+            "start_pose": tuple(float(v) for v in self._start_pose_map),
+            "explored_ratio": float(sim.explored_ratio()),
+            "path_length_m": float(sim.path_length_m),
+            "path_at_goal_m": self._path_at_goal,
+        }
+
+    def _map_trajectory(self) -> np.ndarray:
+        """The robot's poses so far, ``float64 [T, 3]`` in the unpadded map's metric frame."""
+        sim = self.sim
+        traj = np.asarray(sim.trajectory, dtype=np.float64).reshape(-1, 3)
+        traj[:, 0], traj[:, 1] = sim.sim_to_map(traj[:, 0], traj[:, 1])
+        return traj
+
+    def _explored_curve(self) -> np.ndarray:
+        return np.asarray(self._curve, dtype=np.float64).reshape(-1, 2)
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        from frontier4d.viz.sim import belief_image
+
+        img = belief_image(self.sim.belief)
+        r, c = self.sim.robot_cell
+        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
+        return img
