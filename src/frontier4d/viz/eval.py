@@ -12,22 +12,15 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+
+from frontier4d.viz.common import save_figure
 
 START_COLOR = "#ff2a2a"  # paper Fig. 8: bright red start ...
 END_COLOR = "#6b0000"  # ... dark red end
 PATH_COLOR = "#1f77b4"
 _MAP_CMAP = ListedColormap(["#ffffff", "#3a3a3a"])  # ground truth 0 = free (white), 1 = obstacle (grey)
-
-
-def _save(fig: Figure, out_path: str | Path) -> Path:
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out, dpi=130)
-    return out
 
 
 def plot_path_boxplot(
@@ -76,7 +69,7 @@ def plot_path_boxplot(
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylabel("path length (m)")
     fig.suptitle(title, fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def plot_trajectories(
@@ -131,7 +124,7 @@ def plot_trajectories(
         ax.set_axis_off()
     if title:
         fig.suptitle(title, fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def plot_explored_curves(
@@ -164,4 +157,4 @@ def plot_explored_curves(
     ax.legend(fontsize=8, loc="lower right")
     if title:
         ax.set_title(title, fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

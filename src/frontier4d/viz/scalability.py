@@ -12,16 +12,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-
-def _save(fig: Figure, out_path: str | Path) -> Path:
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out, dpi=130)
-    return out
+from frontier4d.viz.common import save_figure
 
 
 def plot_ratio_distribution(
@@ -55,7 +48,7 @@ def plot_ratio_distribution(
     )
     ax.set_ylabel("path / oracle")
     ax.set_title(title, fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def plot_scalability(
@@ -101,4 +94,4 @@ def plot_scalability(
     ax_t.set_ylabel("median ms per decision")
     ax_m.set_ylabel("MiB")
     fig.suptitle(title, fontsize=10)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
