@@ -1,12 +1,19 @@
-"""Shared fixtures. Tests that need ../shared/data use ``data_dir`` and skip cleanly without it."""
+"""Shared fixtures. Tests that need ../shared/data use ``data_dir`` and skip cleanly without it; small
+hand-made maps at the simulator resolution (1/16 m cells, 1 = obstacle) for the env and agent tests."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+
+if TYPE_CHECKING:  # imported in the fixtures: a session that does not use them does not load them
+    from frontier4d.env import ExploreEnv
+    from frontier4d.maps import OccupancyMap
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -32,3 +39,37 @@ def data_dir() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)
+
+
+@pytest.fixture
+def two_rooms() -> OccupancyMap:
+    """Two 2.5 m x 2.5 m rooms joined by a 1 m door (50 x 90 cells)."""
+    from frontier4d.maps import OccupancyMap
+
+    g = np.ones((50, 90), dtype=np.uint8)
+    g[5:45, 5:45] = 0
+    g[5:45, 49:85] = 0
+    g[17:33, 45:49] = 0  # door
+    return OccupancyMap(g, 1 / 16, name="two-rooms")
+
+
+@pytest.fixture
+def closet() -> OccupancyMap:
+    """A 1 m x 1 m room (20 x 20 cells): the start rotation scan sees all of it."""
+    from frontier4d.maps import OccupancyMap
+
+    g = np.ones((20, 20), dtype=np.uint8)
+    g[2:18, 2:18] = 0
+    return OccupancyMap(g, 1 / 16, name="closet")
+
+
+@pytest.fixture
+def small_env(two_rooms: OccupancyMap) -> Callable[..., ExploreEnv]:
+    """``small_env(**env_config_fields)``: a new ExploreEnv on :func:`two_rooms` with ``max_points=2048``."""
+    from frontier4d.config import EnvConfig
+    from frontier4d.env import ExploreEnv
+
+    def make(**kw) -> ExploreEnv:
+        return ExploreEnv(maps=[two_rooms], config=EnvConfig(max_points=2048, **kw))
+
+    return make

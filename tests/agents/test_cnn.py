@@ -35,20 +35,6 @@ SMALL = CNNConfig(crop_px=40, channels=(4, 8, 8), hidden=16)
 LOCAL = LocalEnvConfig(crop_size_m=2.5, max_steps=12)  # 40 px crops, 12-command episodes
 
 
-def two_rooms() -> OccupancyMap:
-    g = np.ones((50, 90), dtype=np.uint8)
-    g[5:45, 5:45] = 0
-    g[5:45, 49:85] = 0
-    g[17:33, 45:49] = 0
-    return OccupancyMap(g, 1 / 16, name="two-rooms")
-
-
-def closet() -> OccupancyMap:
-    g = np.ones((20, 20), dtype=np.uint8)
-    g[2:18, 2:18] = 0
-    return OccupancyMap(g, 1 / 16, name="closet")
-
-
 def _weights(tmp_path: Path, cfg: CNNConfig = SMALL) -> Path:
     torch.manual_seed(0)
     path = tmp_path / "cnn.safetensors"
@@ -124,10 +110,10 @@ def test_net_shapes_and_errors() -> None:
     assert CNNConfig.from_dict(SMALL.to_dict()) == SMALL
 
 
-def test_policy_acts_on_local_env(tmp_path: Path) -> None:
+def test_policy_acts_on_local_env(tmp_path: Path, two_rooms: OccupancyMap) -> None:
     pol = make_policy("cnn", checkpoint=str(_weights(tmp_path)), epsilon=0.0)
     assert pol.name == "cnn" and pol.env_id == LOCAL_ENV_ID
-    env = LocalExploreEnv(maps=[two_rooms()], config=LOCAL)
+    env = LocalExploreEnv(maps=[two_rooms], config=LOCAL)
     obs, _ = env.reset(seed=0)
     pol.reset(env, seed=0)
     for _ in range(5):
@@ -153,9 +139,11 @@ def make_small_local_env(env_id: str, env_config: EnvConfig) -> LocalExploreEnv:
     return LocalExploreEnv(config=LocalEnvConfig.from_env_config(env_config, crop_size_m=2.5, max_steps=30))
 
 
-def test_harness_runs_cnn_in_its_env_and_counts_path_only_at_goal(tmp_path: Path) -> None:
+def test_harness_runs_cnn_in_its_env_and_counts_path_only_at_goal(
+    tmp_path: Path, two_rooms: OccupancyMap, closet: OccupancyMap
+) -> None:
     out = evaluate(
-        [two_rooms(), closet()],
+        [two_rooms, closet],
         ["cnn", "greedy"],
         trials=1,
         seed=0,
@@ -183,16 +171,15 @@ def test_harness_runs_cnn_in_its_env_and_counts_path_only_at_goal(tmp_path: Path
     assert trace["trajectory"].shape == (int(cnn["steps"]) + 1, 3)
 
 
-def _factory() -> LocalExploreEnv:
-    return LocalExploreEnv(maps=[two_rooms()], config=LOCAL)
-
-
 def _losses(run: Path) -> list[float]:
     recs = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     return [r["loss"] for r in recs if r["kind"] == "train" and r["loss"] is not None]
 
 
-def test_training_kill_and_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
+def test_training_kill_and_resume_matches_uninterrupted_run(tmp_path: Path, two_rooms: OccupancyMap) -> None:
+    def _factory() -> LocalExploreEnv:
+        return LocalExploreEnv(maps=[two_rooms], config=LOCAL)
+
     cfg = DQNConfig(
         total_steps=60,
         learning_starts=10,

@@ -18,28 +18,13 @@ from frontier4d.agents.weight import (
     WeightLearner,
     save_net_weights,
 )
-from frontier4d.config import EnvConfig
-from frontier4d.env import ExploreEnv
 from frontier4d.errors import ActionError, CheckpointError, ConfigError
-from frontier4d.maps import OccupancyMap
 from frontier4d.nets import collate
 from frontier4d.nets.weightnet import WeightNetConfig, WeightQNet
 
 TINY = WeightNetConfig(
     weights=(0.0, 0.5, 1.0), k=4, edge_widths=(8, 8), global_width=8, head_widths=(8,), voxel_size_m=0.25
 )
-
-
-def two_rooms() -> OccupancyMap:
-    g = np.ones((50, 90), dtype=np.uint8)
-    g[5:45, 5:45] = 0
-    g[5:45, 49:85] = 0
-    g[17:33, 45:49] = 0
-    return OccupancyMap(g, 1 / 16, name="two-rooms")
-
-
-def small_env() -> ExploreEnv:
-    return ExploreEnv(maps=[two_rooms()], config=EnvConfig(max_points=2048))
 
 
 def test_no_shipped_weights_is_a_clear_error() -> None:
@@ -67,7 +52,7 @@ def test_weight_net_shapes_and_padding_invariance() -> None:
     assert WeightNetConfig.from_dict(TINY.to_dict()) == TINY
 
 
-def test_policy_is_the_cost_method_with_the_argmax_weight(tmp_path: Path) -> None:
+def test_policy_is_the_cost_method_with_the_argmax_weight(tmp_path: Path, small_env) -> None:
     torch.manual_seed(1)
     save_net_weights(WeightQNet(TINY), tmp_path / "w.safetensors", "frontier4d-weight-v1")
     pol = make_policy("weight", checkpoint=str(tmp_path / "w.safetensors"))
@@ -88,7 +73,7 @@ def test_policy_is_the_cost_method_with_the_argmax_weight(tmp_path: Path) -> Non
         make_policy("weight", checkpoint=str(tmp_path / "x.safetensors"))
 
 
-def test_weight_action_env_equals_the_cost_method() -> None:
+def test_weight_action_env_equals_the_cost_method(small_env) -> None:
     wenv = WeightActionEnv(small_env(), (0.2, 0.5))
     obs, _ = wenv.reset(seed=3)
     env = small_env()
@@ -107,11 +92,10 @@ def test_weight_action_env_equals_the_cost_method() -> None:
         wenv.step(2)
 
 
-def _factory() -> WeightActionEnv:
-    return WeightActionEnv(small_env(), TINY.weights)
+def test_training_pipeline_checkpoints_resumes_and_loads(tmp_path: Path, small_env) -> None:
+    def _factory() -> WeightActionEnv:
+        return WeightActionEnv(small_env(), TINY.weights)
 
-
-def test_training_pipeline_checkpoints_resumes_and_loads(tmp_path: Path) -> None:
     cfg = DQNConfig(
         total_steps=30,
         learning_starts=4,

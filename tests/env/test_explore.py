@@ -15,26 +15,13 @@ from frontier4d.errors import ActionError
 from frontier4d.maps import OccupancyMap
 
 
-def two_rooms() -> OccupancyMap:
-    """Two 2.5 m x 2.5 m rooms joined by a 1 m door (1/16 m cells)."""
-    g = np.ones((50, 90), dtype=np.uint8)
-    g[5:45, 5:45] = 0
-    g[5:45, 49:85] = 0
-    g[17:33, 45:49] = 0  # door
-    return OccupancyMap(g, 1 / 16, name="two-rooms")
-
-
-def small_env(**kw) -> ExploreEnv:
-    return ExploreEnv(maps=[two_rooms()], config=EnvConfig(max_points=2048, **kw))
-
-
-def test_registered_and_check_env():
+def test_registered_and_check_env(two_rooms: OccupancyMap):
     assert "frontier4d/Explore-v0" in register_envs()
-    env = gym.make("frontier4d/Explore-v0", maps=[two_rooms()], config=EnvConfig(max_points=2048))
+    env = gym.make("frontier4d/Explore-v0", maps=[two_rooms], config=EnvConfig(max_points=2048))
     check_env(env.unwrapped, skip_render_check=True)
 
 
-def test_observation_layout_frontier_first():
+def test_observation_layout_frontier_first(small_env):
     env = small_env()
     obs, info = env.reset(seed=3)
     assert obs["points"].dtype == np.float32 and obs["points"].shape == (2048, 4)
@@ -48,7 +35,7 @@ def test_observation_layout_frontier_first():
     assert env.observation_space.contains(obs)
 
 
-def test_same_seed_same_rollout():
+def test_same_seed_same_rollout(small_env):
     def rollout():
         env = small_env()
         obs, _ = env.reset(seed=11)
@@ -68,7 +55,7 @@ def test_same_seed_same_rollout():
     np.testing.assert_array_equal(a[3], b[3])
 
 
-def test_invalid_actions_are_clear_errors():
+def test_invalid_actions_are_clear_errors(small_env):
     env = small_env()
     obs, info = env.reset(seed=0)
     nf = info["n_frontier_points"]
@@ -79,7 +66,7 @@ def test_invalid_actions_are_clear_errors():
         env.step("left")
 
 
-def test_pinned_start_pose_and_pickle():
+def test_pinned_start_pose_and_pickle(small_env):
     env = small_env()
     obs, info = env.reset(seed=0, options={"start_pose": (1.5, 1.5, 0.0)})
     assert info["start_pose"] == pytest.approx((1.5, 1.5, 0.0), abs=1e-9)
@@ -91,7 +78,7 @@ def test_pinned_start_pose_and_pickle():
     np.testing.assert_array_equal(o1["points"], o2["points"])
 
 
-def test_greedy_episode_terminates_at_goal():
+def test_greedy_episode_terminates_at_goal(small_env):
     env = small_env()
     obs, info = env.reset(seed=5)
     term = trunc = False
@@ -127,7 +114,7 @@ def test_unthreadable_passage_is_stuck_then_blacklisted(data_dir):
     assert info["steps"] < 2000
 
 
-def test_blacklist_off_keeps_every_frontier():
+def test_blacklist_off_keeps_every_frontier(small_env):
     env = small_env(blacklist_failed_goals=False)
     obs, info = env.reset(seed=0)
     assert info["n_blacklisted_cells"] == 0

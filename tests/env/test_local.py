@@ -29,24 +29,9 @@ from frontier4d.maps import OccupancyMap
 NOISELESS = SimConfig(laser_noise_sigma_m=0.0)
 
 
-def two_rooms() -> OccupancyMap:
-    g = np.ones((50, 90), dtype=np.uint8)
-    g[5:45, 5:45] = 0
-    g[5:45, 49:85] = 0
-    g[17:33, 45:49] = 0
-    return OccupancyMap(g, 1 / 16, name="two-rooms")
-
-
-def closet() -> OccupancyMap:
-    """A 1 m x 1 m room: the start rotation scan sees all of it."""
-    g = np.ones((20, 20), dtype=np.uint8)
-    g[2:18, 2:18] = 0
-    return OccupancyMap(g, 1 / 16, name="closet")
-
-
-def test_registered_and_check_env() -> None:
+def test_registered_and_check_env(two_rooms: OccupancyMap) -> None:
     assert LOCAL_ENV_ID in register_envs() and LOCAL_ENV_ID in ENV_IDS
-    env = gym.make(LOCAL_ENV_ID, maps=[two_rooms()])
+    env = gym.make(LOCAL_ENV_ID, maps=[two_rooms])
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (64, 64) and obs.dtype == np.uint8
@@ -80,9 +65,9 @@ def test_crop_is_robot_centred_and_aligned() -> None:
     assert np.all(c[:, :7] == OCCUPIED) and np.all(c[9:, :] == OCCUPIED)
 
 
-def test_refused_forward_costs_the_collision_penalty_exactly() -> None:
+def test_refused_forward_costs_the_collision_penalty_exactly(two_rooms: OccupancyMap) -> None:
     cfg = LocalEnvConfig(sim=NOISELESS, collision_penalty=1.0)
-    env = LocalExploreEnv(maps=[two_rooms()], config=cfg)
+    env = LocalExploreEnv(maps=[two_rooms], config=cfg)
     # (x, y) in metres: 0.2 m from the left wall of room 1 (wall cells end at x = 5/16 m), facing it
     obs, info = env.reset(seed=0, options={"start_pose": (5 / 16 + 0.2, 1.5, math.pi)})
     obs2, r, term, trunc, info = env.step(FORWARD)
@@ -97,8 +82,8 @@ def test_refused_forward_costs_the_collision_penalty_exactly() -> None:
     assert r == pytest.approx((env.sim.known_free_cells() - before) / 256.0) and r > 0
 
 
-def test_rotations_turn_the_view() -> None:
-    env = LocalExploreEnv(maps=[two_rooms()], config=LocalEnvConfig(sim=NOISELESS))
+def test_rotations_turn_the_view(two_rooms: OccupancyMap) -> None:
+    env = LocalExploreEnv(maps=[two_rooms], config=LocalEnvConfig(sim=NOISELESS))
     env.reset(seed=0, options={"start_pose": (1.0, 1.5, 0.0)})
     th0 = env.sim.pose[2]
     env.step(ROTATE_RIGHT)
@@ -112,14 +97,14 @@ def test_rotations_turn_the_view() -> None:
         env.step("x")
 
 
-def test_goal_and_step_limit() -> None:
-    env = LocalExploreEnv(maps=[closet()], config=LocalEnvConfig(sim=NOISELESS))
+def test_goal_and_step_limit(two_rooms: OccupancyMap, closet: OccupancyMap) -> None:
+    env = LocalExploreEnv(maps=[closet], config=LocalEnvConfig(sim=NOISELESS))
     _, info = env.reset(seed=0)
     assert info["explored_ratio"] >= 0.95 and info["path_at_goal_m"] == 0.0
     _, _, term, trunc, info = env.step(ROTATE_LEFT)
     assert term and not trunc and info["explored_curve"].shape == (2, 2)
     assert info["trajectory"].shape == (2, 3) and info["decision_points"].shape == (0, 2)
-    env = LocalExploreEnv(maps=[two_rooms()], config=LocalEnvConfig(sim=NOISELESS, max_steps=3))
+    env = LocalExploreEnv(maps=[two_rooms], config=LocalEnvConfig(sim=NOISELESS, max_steps=3))
     _, info = env.reset(seed=0, options={"start_pose": (1.0, 1.5, 0.0)})
     assert info["path_at_goal_m"] is None
     ends = [env.step(ROTATE_LEFT)[2:4] for _ in range(3)]
@@ -127,9 +112,9 @@ def test_goal_and_step_limit() -> None:
     assert env.max_steps == 3
 
 
-def test_same_seed_same_rollout() -> None:
+def test_same_seed_same_rollout(two_rooms: OccupancyMap) -> None:
     def rollout(seed: int) -> list:
-        env = LocalExploreEnv(maps=[two_rooms()])
+        env = LocalExploreEnv(maps=[two_rooms])
         obs, _ = env.reset(seed=seed)
         out = [obs.copy()]
         for a in [0, 0, 2, 0, 1, 0, 0]:
