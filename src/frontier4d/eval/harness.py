@@ -30,6 +30,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 import traceback
 import zlib
@@ -388,7 +389,7 @@ def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvCo
 _WORKER: _Worker | None = None
 
 
-def _init_worker(worker: _Worker) -> None:
+def _init_worker(worker: _Worker, parent_pid: int) -> None:
     global _WORKER
     # Ctrl-C is the parent's to handle (it terminates the workers); a worker must not die mid-row
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -398,6 +399,15 @@ def _init_worker(worker: _Worker) -> None:
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
     _WORKER = worker
+    # a parent killed outright (SIGTERM/SIGKILL) cannot terminate its workers: they watch it and exit
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
+
+
+def _exit_when_orphaned(parent_pid: int, poll_s: float = 1.0) -> None:
+    # the parent's pid comes from the parent: one killed before this thread starts is noticed too
+    while os.getppid() == parent_pid:
+        time.sleep(poll_s)
+    os._exit(1)
 
 
 def _run_job(job: Job) -> dict[str, Any]:
@@ -622,7 +632,7 @@ def evaluate(
 def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[dict], None]) -> None:
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(
-        max_workers=n_proc, mp_context=ctx, initializer=_init_worker, initargs=(worker,)
+        max_workers=n_proc, mp_context=ctx, initializer=_init_worker, initargs=(worker, os.getpid())
     )
     pending: set[cf.Future] = set()
     it = iter(jobs)
