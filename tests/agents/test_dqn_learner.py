@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -278,3 +279,20 @@ def test_wrong_architecture_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     )
     with pytest.raises(CheckpointError, match="safetensors"):
         load_policy_weights(tmp_path / "x.safetensors")
+
+
+def test_init_weights_warm_starts_a_new_run(tmp_path: Path) -> None:
+    cfg = DQNConfig(total_steps=6, learning_starts=3, batch_size=2, log_every=3, checkpoint_every=10**6)
+    train(MaxXEnv, tmp_path / "a", net_config=TINY, config=cfg, seed=0)
+    weights = tmp_path / "a" / "dgcnn.safetensors"
+    zero = DQNConfig(total_steps=1, learning_starts=10, batch_size=2, log_every=1, checkpoint_every=10**6)
+    train(MaxXEnv, tmp_path / "b", net_config=TINY, config=zero, seed=1, init_weights=weights)
+    wa = load_file(str(weights))
+    wb = load_file(str(tmp_path / "b" / "dgcnn.safetensors"))  # no update ran: the weights are the init
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    wide = dataclasses.replace(TINY, edge_widths=tuple(2 * w for w in TINY.edge_widths))
+    with pytest.raises(CheckpointError, match="do not fit"):
+        train(MaxXEnv, tmp_path / "c", net_config=wide, config=zero, seed=1, init_weights=weights)
+    assert not (tmp_path / "c" / "config.json").exists()  # refused before anything was written
+    with pytest.raises(ConfigError, match="cannot be combined with resume"):
+        train(MaxXEnv, tmp_path / "a", net_config=TINY, config=zero, resume=True, init_weights=weights)

@@ -831,6 +831,7 @@ def train(
     stop_at_step: int | None = None,
     progress: Callable[[dict], None] | None = None,
     learner_cls: type[DQNLearner] = DQNLearner,
+    init_weights: str | Path | None = None,
 ) -> dict:
     """Train a double-DQN frontier policy on the environments ``env_factory()`` builds.
 
@@ -841,8 +842,22 @@ def train(
     is used; ``config.total_steps`` may extend it). ``stop_at_step`` ends the loop abruptly at that step,
     without a checkpoint (tests use it to simulate a killed run). ``learner_cls`` is a
     :class:`DQNLearner` subclass for another network / action set (its ``weights_file`` replaces
-    ``dgcnn.safetensors``). Returns a summary dict.
+    ``dgcnn.safetensors``). ``init_weights`` (a new run only) starts the online and target networks from
+    saved weights of the same architecture (e.g. the shipped policy), so training can continue when a run
+    folder with its replay buffer is gone; the replay buffer then starts empty. Returns a summary dict.
     """
+    if init_weights is not None and resume:
+        raise ConfigError("init_weights starts a new run; it cannot be combined with resume")
+    init_state = None
+    if init_weights is not None:  # checked before anything is written, so a bad file leaves no run behind
+        probe = learner_cls(net_config, config.validate(), seed=seed, device=resolve_device(device))
+        init_state = probe.load_weights(init_weights).state_dict()
+        try:
+            probe.q.load_state_dict(init_state)
+        except RuntimeError as exc:
+            first = str(exc).splitlines()[0]
+            msg = f"{init_weights}: weights do not fit this run's network ({first})"
+            raise CheckpointError(msg) from None
     run = Path(out_dir)
     cfg_path = run / "config.json"
     if resume:
@@ -868,6 +883,7 @@ def train(
             "device": device,
             "git_revision": git_revision(),
             "algo": learner_cls.algo,
+            "init_weights": None if init_weights is None else str(init_weights),
             **(run_info or {}),
         }
         _atomic_write_text(cfg_path, json.dumps(meta, indent=2))
@@ -880,7 +896,17 @@ def train(
             torch.set_num_threads(1)
     try:
         return _train_loop(
-            env_factory, run, net_config, config, seed, dev, resume, stop_at_step, progress, learner_cls
+            env_factory,
+            run,
+            net_config,
+            config,
+            seed,
+            dev,
+            resume,
+            stop_at_step,
+            progress,
+            learner_cls,
+            init_state,
         )
     finally:
         torch.use_deterministic_algorithms(prev[0])
@@ -898,9 +924,13 @@ def _train_loop(
     stop_at_step: int | None,
     progress: Callable[[dict], None] | None,
     learner_cls: type[DQNLearner] = DQNLearner,
+    init_state: dict | None = None,
 ) -> dict:
     random.seed(seed)
     learner = learner_cls(net_config, config, seed=seed, device=dev)
+    if init_state is not None:
+        learner.q.load_state_dict(init_state)
+        learner.target.load_state_dict(learner.q.state_dict())
     metrics_path = run / "metrics.jsonl"
     state = TrainState()
     if resume:

@@ -123,6 +123,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--total-steps", type=int, default=None, help="environment steps (frontier decisions)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument(
+        "--init-weights",
+        default=None,
+        metavar="PATH",
+        help="start a new run from saved dgcnn weights (e.g. src/frontier4d/weights/dgcnn.safetensors)",
+    )
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
@@ -313,6 +319,7 @@ def _run(args: argparse.Namespace) -> int:
         progress=progress,
         run_info={"maps": maps, "setup": args.config},
         learner_cls=learner_cls,
+        init_weights=args.init_weights,
     )
     print(json.dumps(res))
     return 0
