@@ -72,9 +72,11 @@ from frontier4d.errors import ConfigError
 from frontier4d.eval.records import (
     EPISODES_CSV,
     EvaluationError,
+    csv_cell,
     existing_folder,
     output_folder,
     read_episodes,
+    read_stream_csv,
 )
 from frontier4d.grid import FREE
 from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
@@ -641,38 +643,9 @@ ORACLE_COLUMNS: tuple[str, ...] = (
 length of each variant; the start pose is the one ``frontier4d evaluate`` uses for (seed, map, trial)."""
 
 
-def _read_rows(path: Path, columns: tuple[str, ...], *, repair: bool = False) -> list[dict[str, str]]:
-    """Rows of a streamed CSV; a torn last line is dropped (and cut off the file with ``repair``)."""
-    if not path.exists() or path.stat().st_size == 0:
-        return []
-    data = path.read_bytes()
-    if not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        data = data[:cut]
-        if repair:
-            with open(path, "r+b") as f:
-                f.truncate(cut)
-    lines = list(csv.reader(data.decode("utf-8").splitlines()))
-    if not lines:
-        return []
-    if tuple(lines[0]) != columns:
-        raise EvaluationError(f"{path}: unexpected columns {lines[0][:4]}...; use another output folder")
-    return [dict(zip(columns, ln, strict=True)) for ln in lines[1:] if len(ln) == len(columns)]
-
-
 def read_oracle(path: str | Path) -> list[dict[str, str]]:
     """Rows of an ``oracle.csv`` (string dicts; a torn last line is dropped)."""
-    return _read_rows(Path(path), ORACLE_COLUMNS)
-
-
-def _cell(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "1" if v else "0"
-    if isinstance(v, float):
-        return repr(v)
-    return str(v).replace("\n", " ").replace("\r", " ")
+    return read_stream_csv(Path(path), ORACLE_COLUMNS, kind="an oracle file")
 
 
 @dataclass(frozen=True)
@@ -812,7 +785,10 @@ def run_oracle(
         },
     )
     csv_path = out / ORACLE_CSV
-    done = {(r["map"], int(r["trial"])) for r in _read_rows(csv_path, ORACLE_COLUMNS, repair=True)}
+    done = {
+        (r["map"], int(r["trial"]))
+        for r in read_stream_csv(csv_path, ORACLE_COLUMNS, repair=True, kind="an oracle file")
+    }
     occ = {e.name: e.occ_map for e in entries}
     jobs = [
         _OracleJob(j.map_name, j.trial, seed, j.start_pose)
@@ -833,7 +809,7 @@ def run_oracle(
             w.writerow(ORACLE_COLUMNS)
 
         def record(row: dict[str, Any]) -> None:
-            w.writerow([_cell(row[c]) for c in ORACLE_COLUMNS])
+            w.writerow([csv_cell(row[c]) for c in ORACLE_COLUMNS])
             f.flush()
             os.fsync(f.fileno())
             bar.update(1)
@@ -942,7 +918,7 @@ def ratio_table(
         w = csv.writer(f, lineterminator="\n")
         w.writerow(RATIO_COLUMNS)
         for r in rows:
-            w.writerow([_cell(getattr(r, c)) for c in RATIO_COLUMNS])
+            w.writerow([csv_cell(getattr(r, c)) for c in RATIO_COLUMNS])
     (out / RATIO_MD).write_text(ratio_markdown(rows), encoding="utf-8")
     if figure and rows:
         from frontier4d.viz.scalability import plot_ratio_distribution

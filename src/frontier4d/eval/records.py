@@ -94,7 +94,8 @@ def episode_key(row: dict[str, Any]) -> tuple[str, str, int]:
     return (str(row["map"]), str(row["policy"]), int(row["trial"]))
 
 
-def _one_line(value: Any) -> str:
+def csv_cell(value: Any) -> str:
+    """One CSV cell: empty for None, 1/0 for bools, repr for floats (exact), newlines folded."""
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -109,18 +110,23 @@ def format_row(row: dict[str, Any]) -> list[str]:
     missing = [c for c in COLUMNS if c not in row]
     if missing:
         raise ValueError(f"episode row lacks columns {missing}")
-    return [_one_line(row[c]) for c in COLUMNS]
+    return [csv_cell(row[c]) for c in COLUMNS]
 
 
-def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
-    """Rows of an ``episodes.csv`` as string dicts; a cut-off last line is dropped.
+def read_stream_csv(
+    path: Path, columns: tuple[str, ...], *, repair: bool = False, kind: str = "an episodes file"
+) -> list[dict[str, str]]:
+    """Rows of a CSV streamed one flushed line at a time (``episodes.csv``, ``oracle.csv``), as string
+    dicts; a cut-off last line is dropped, and so is any damaged line.
 
     Args:
         path: the CSV file (a missing or empty file gives ``[]``).
+        columns: the header the file must have.
         repair: also truncate the file to its last complete line, so appending continues cleanly.
+        kind: what the file is, for the error message.
 
     Raises:
-        EvaluationError: the header is not this harness's :data:`COLUMNS`.
+        EvaluationError: the header is not ``columns``.
     """
     path = Path(path)
     if not path.exists():
@@ -140,17 +146,22 @@ def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
     header = next(reader, None)
     if header is None:
         return []
-    if tuple(header) != COLUMNS:
+    if tuple(header) != columns:
         raise EvaluationError(
-            f"{path}: not an episodes file of this frontier4d version (columns {header[:4]}...); "
+            f"{path}: not {kind} of this frontier4d version (columns {header[:4]}...); "
             "use another output folder"
         )
     rows = []
     for line in reader:
-        if len(line) != len(COLUMNS):  # a damaged line (e.g. a crash during an earlier repair): skip it
+        if len(line) != len(columns):  # a damaged line (e.g. a crash during an earlier repair): skip it
             continue
-        rows.append(dict(zip(COLUMNS, line, strict=True)))
+        rows.append(dict(zip(columns, line, strict=True)))
     return rows
+
+
+def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
+    """Rows of an ``episodes.csv`` (:func:`read_stream_csv` with this harness's :data:`COLUMNS`)."""
+    return read_stream_csv(path, COLUMNS, repair=repair)
 
 
 class EpisodeWriter:
