@@ -22,6 +22,7 @@ def _err(capsys, argv):
         (["--workers", "0"], "workers must be an integer >= 1"),
         (["--seed", "-1"], "seed must be"),
         (["--max-decisions", "0"], "--max-decisions must be >= 1"),
+        (["--max-points", "0"], "--max-points must be >= 1"),
         (["--policies", ","], "no policy given"),
     ],
 )
@@ -104,3 +105,31 @@ def test_checkpoint_routing(monkeypatch):
 def test_real_greedy_does_not_claim_a_checkpoint():
     assert not eval_cli._accepts_checkpoint("greedy")
     assert not eval_cli._accepts_checkpoint("no-such-policy")
+
+
+def test_max_points_reaches_the_env(tmp_path, capsys):
+    """A too-small N_max is recorded as an error row naming the limit (never a silent crop)."""
+    from frontier4d.cli import main
+    from frontier4d.eval import read_episodes
+
+    out = tmp_path / "ev"
+    rc = main(
+        [
+            "evaluate",
+            "--maps",
+            "generated:1:small",
+            "--policies",
+            "greedy",
+            "--trials",
+            "1",
+            "--max-points",
+            "10",
+            "--no-progress",
+            "--no-figures",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    (row,) = read_episodes(out / "episodes.csv")
+    assert row["success"] == "0" and "max_points=10" in row["error"]

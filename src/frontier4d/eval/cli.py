@@ -53,6 +53,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"end an episode (a failure) after N decisions (default {EnvConfig().max_decisions})",
     )
     p.add_argument(
+        "--max-points",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"N_max, points in the padded observation (default {EnvConfig().max_points}); large "
+        "buildings need more",
+    )
+    p.add_argument(
         "--trace-trials",
         type=int,
         default=None,
@@ -115,6 +123,10 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         if args.max_decisions < 1:
             raise ConfigError(f"--max-decisions must be >= 1, got {args.max_decisions}")
         env_config = dataclasses.replace(env_config, max_decisions=args.max_decisions)
+    if args.max_points is not None:
+        if args.max_points < 1:
+            raise ConfigError(f"--max-points must be >= 1, got {args.max_points}")
+        env_config = dataclasses.replace(env_config, max_points=args.max_points)
     t0 = time.perf_counter()
     out = evaluate(
         args.maps,
