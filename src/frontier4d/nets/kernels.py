@@ -78,7 +78,19 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return t.detach().contiguous().numpy()
 
 
-class _GatherMax(torch.autograd.Function):
+class _ArgMaxFunction(torch.autograd.Function):
+    """Shared sparse backward of the fused max kernels: the gradient of every output goes to the input
+    row that won its max (``ctx.arg``), all other rows get zero."""
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        g = _np(grad)
+        out = np.zeros((ctx.n_rows, g.shape[1]), dtype=g.dtype)
+        _scatter_rows(g, ctx.arg, out)
+        return torch.from_numpy(out), None
+
+
+class _GatherMax(_ArgMaxFunction):
     @staticmethod
     def forward(ctx, proj: torch.Tensor, graph_np: np.ndarray) -> torch.Tensor:
         p = _np(proj)
@@ -91,15 +103,8 @@ class _GatherMax(torch.autograd.Function):
         ctx.n_rows = p.shape[0]
         return torch.from_numpy(out)
 
-    @staticmethod
-    def backward(ctx, grad: torch.Tensor):
-        g = _np(grad)
-        out = np.zeros((ctx.n_rows, g.shape[1]), dtype=g.dtype)
-        _scatter_rows(g, ctx.arg, out)
-        return torch.from_numpy(out), None
 
-
-class _SegmentMax(torch.autograd.Function):
+class _SegmentMax(_ArgMaxFunction):
     @staticmethod
     def forward(ctx, x: torch.Tensor, offsets_np: np.ndarray) -> torch.Tensor:
         xn = _np(x)
@@ -110,13 +115,6 @@ class _SegmentMax(torch.autograd.Function):
         ctx.arg = arg
         ctx.n_rows = xn.shape[0]
         return torch.from_numpy(out)
-
-    @staticmethod
-    def backward(ctx, grad: torch.Tensor):
-        g = _np(grad)
-        out = np.zeros((ctx.n_rows, g.shape[1]), dtype=g.dtype)
-        _scatter_rows(g, ctx.arg, out)
-        return torch.from_numpy(out), None
 
 
 def gather_max(
