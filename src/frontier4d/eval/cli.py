@@ -14,13 +14,9 @@ from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "evaluate",
-        help="evaluate policies on maps from the same seeded starts (paper Sec. V-B)",
-        description="Run every policy --trials times on every map from the same seeded start poses; write "
-        "DIR/episodes.csv (streamed, resumable), DIR/summary.csv, DIR/summary.md and DIR/figures/.",
-    )
+def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help: str) -> None:
+    """The arguments every seeded run over maps shares (``evaluate``, ``oracle``): --maps, --trials,
+    --seed, --workers, --out."""
     p.add_argument(
         "--maps",
         nargs="+",
@@ -28,15 +24,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="MAP",
         help="map files, folders, generated:SEED, or list files of HouseExpo ids",
     )
+    p.add_argument("--trials", type=int, default=100, help=trials_help)
+    p.add_argument("--seed", type=int, default=0, help=seed_help)
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="evaluate policies on maps from the same seeded starts (paper Sec. V-B)",
+        description="Run every policy --trials times on every map from the same seeded start poses; write "
+        "DIR/episodes.csv (streamed, resumable), DIR/summary.csv, DIR/summary.md and DIR/figures/.",
+    )
+    add_run_arguments(
+        p,
+        trials_help="start poses per map (paper: 100)",
+        seed_help="run seed: fixes the start poses and noise",
+    )
     p.add_argument(
         "--policies",
         default="greedy,cost,random",
         help="comma-separated policy names (default: greedy,cost,random)",
     )
-    p.add_argument("--trials", type=int, default=100, help="start poses per map (paper: 100)")
-    p.add_argument("--seed", type=int, default=0, help="run seed: fixes the start poses and noise")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
     p.add_argument(
         "--checkpoint",
         action="append",

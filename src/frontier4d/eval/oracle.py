@@ -949,17 +949,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "tour from which the laser sees the target coverage of the free space, knowing the map in advance "
         "(greedy / cost-aware set cover + 2-opt). Writes DIR/oracle.csv (streamed, resumable).",
     )
-    p.add_argument(
-        "--maps",
-        nargs="+",
-        required=True,
-        metavar="MAP",
-        help="map files, folders, generated:SEED, or list files of HouseExpo ids",
+    from frontier4d.eval.cli import add_run_arguments
+
+    add_run_arguments(
+        p,
+        trials_help="start poses per map (as in evaluate)",
+        seed_help="run seed (the same as evaluate's gives its starts)",
     )
-    p.add_argument("--trials", type=int, default=100, help="start poses per map (as in evaluate)")
-    p.add_argument("--seed", type=int, default=0, help="run seed (the same as evaluate's gives its starts)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
     p.add_argument("--coverage", type=float, default=0.95, help="target explored ratio (default 0.95)")
     p.add_argument(
         "--spacing",
