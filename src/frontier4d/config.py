@@ -131,6 +131,13 @@ def _positive(cfg: Any, *names: str) -> None:
             raise ConfigError(f"{type(cfg).__name__}.{n} must be > 0, got {v!r}")
 
 
+def check_fields(cls: type, data: dict) -> None:
+    """ConfigError naming every key of ``data`` that is not a field of the dataclass ``cls``."""
+    unknown = set(data) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise ConfigError(f"unknown {cls.__name__} field(s): {', '.join(sorted(unknown))}")
+
+
 def to_dict(cfg: Any) -> dict:
     """A JSON-serialisable dict of a (nested) config dataclass."""
     return dataclasses.asdict(cfg)

@@ -81,6 +81,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from frontier4d.agents.replay import ReplayBuffer, Sample, StateReplay, StateSample
+from frontier4d.config import check_fields
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import (
     CompactCloud,
@@ -205,10 +206,7 @@ class DQNConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> DQNConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ConfigError(f"unknown DQNConfig field(s): {', '.join(sorted(unknown))}")
+        check_fields(cls, data)
         return cls(**data).validate()
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from frontier4d.config import check_fields
 from frontier4d.errors import ConfigError
 from frontier4d.grid import UNKNOWN
 
@@ -54,10 +55,7 @@ class CNNConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> CNNConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ConfigError(f"unknown CNNConfig field(s): {', '.join(sorted(unknown))}")
+        check_fields(cls, data)
         kw = dict(data)
         if "channels" in kw:
             kw["channels"] = tuple(int(v) for v in kw["channels"])

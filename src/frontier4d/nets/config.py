@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from frontier4d.config import check_fields
 from frontier4d.errors import ConfigError
 
 
@@ -62,10 +63,7 @@ class NetConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> NetConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ConfigError(f"unknown NetConfig field(s): {', '.join(sorted(unknown))}")
+        check_fields(cls, data)
         kw = dict(data)
         for key in ("edge_widths", "head_widths"):
             if key in kw:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from frontier4d.config import check_fields
 from frontier4d.errors import ConfigError
 
 _NEG = float("-inf")
@@ -128,10 +129,7 @@ class WeightNetConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> WeightNetConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ConfigError(f"unknown WeightNetConfig field(s): {', '.join(sorted(unknown))}")
+        check_fields(cls, data)
         kw = dict(data)
         if "weights" in kw:
             kw["weights"] = tuple(float(v) for v in kw["weights"])
