@@ -145,15 +145,11 @@ def to_dict(cfg: Any) -> dict:
 
 def from_dict(cls: type, data: dict) -> Any:
     """Rebuild a (nested) config dataclass from :func:`to_dict` output; unknown keys are an error."""
+    check_fields(cls, data)
     kwargs = {}
-    fields = {f.name: f for f in dataclasses.fields(cls)}
     for key, value in data.items():
-        if key not in fields:
-            raise ConfigError(f"unknown {cls.__name__} field {key!r}")
-        ftype = fields[key].type
         sub = _NESTED.get((cls.__name__, key))
         kwargs[key] = from_dict(sub, value) if sub is not None and isinstance(value, dict) else value
-        del ftype
     return cls(**kwargs)
 
 
