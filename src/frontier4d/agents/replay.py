@@ -246,6 +246,9 @@ class StateReplay(TransitionRing):
     of 600 points ~ 1.7 GB (``store_graphs=False``: 0.5 GB, graphs recomputed at sampling, ~1 ms a cloud).
     """
 
+    check_actions = True
+    """Whether an action must be a frontier row of its state (False: an action set of its own)."""
+
     def __init__(
         self,
         capacity: int,
@@ -305,7 +308,9 @@ class StateReplay(TransitionRing):
     def add(self, state, action: int, reward: float, next_state, terminated: bool, discount: float) -> None:
         """Store ``(X, f, G, X')``; ``state`` / ``next_state`` are ``CompactCloud`` or
         ``(points, n_frontier[, graph])``."""
-        _check_frontier_action(action, state.n_frontier if not isinstance(state, tuple) else int(state[1]))
+        if self.check_actions:
+            nf = state.n_frontier if not isinstance(state, tuple) else int(state[1])
+            _check_frontier_action(action, nf)
         s, s2 = self._sid(state), self._sid(next_state)
         i = self.pos
         if self.size == self.capacity:  # overwrite the oldest transition

@@ -40,9 +40,9 @@ from frontier4d.agents.dqn import (
     resolve_weights,
     save_net_weights,
 )
-from frontier4d.agents.replay import ReplayBuffer
+from frontier4d.agents.replay import StateReplay, StateSample
 from frontier4d.errors import ActionError, ConfigError
-from frontier4d.nets import CompactCloud, collate, compact_from_obs
+from frontier4d.nets import CompactCloud, compact_from_obs
 from frontier4d.nets.weightnet import WEIGHT_NET_CONFIGS, WeightNetConfig, WeightQNet
 
 WEIGHT_FORMAT = "frontier4d-weight-v1"
@@ -88,9 +88,9 @@ class WeightActionEnv(gym.Wrapper):
 
 
 # ------------------------------------------------------------------ learner
-class _WeightReplay(ReplayBuffer):
-    """The compact-cloud replay buffer whose action is a weight index (not a frontier row; the learner's
-    ``store`` checks it against the weight set)."""
+class _WeightReplay(StateReplay):
+    """The state replay (each cloud stored once, with its spatial kNN graph) whose action is a weight
+    index, not a frontier row (the learner's ``store`` checks it against the weight set)."""
 
     check_actions = False
 
@@ -105,7 +105,12 @@ class WeightLearner(DQNLearner):
         return WeightQNet(net_config)
 
     def build_buffer(self) -> _WeightReplay:
-        return _WeightReplay(self.config.buffer_size, self.config.replay_dtype)
+        return _WeightReplay(
+            self.config.buffer_size,
+            self.config.replay_dtype,
+            store_graphs=self.config.replay_graphs,
+            share_window=4 * self.config.n_step + 4,
+        )
 
     @classmethod
     def net_config_from_dict(cls, data: dict) -> WeightNetConfig:
@@ -130,7 +135,23 @@ class WeightLearner(DQNLearner):
 
     @torch.no_grad()
     def q_values(self, cloud: CompactCloud) -> np.ndarray:
-        return self.q(*collate([(cloud.points, cloud.n_frontier)], self.device))[0].cpu().numpy()
+        return self.q.forward_packed(self.q.pack([cloud], self.device))[0].cpu().numpy()
+
+    def td_loss(self, batch: StateSample) -> tuple[torch.Tensor, torch.Tensor]:
+        """Double-DQN loss (Eq. 7-8) over the weight set on packed clouds with their stored graphs: one
+        packing of the next states shared by the online (selects) and target (evaluates) passes."""
+        dev, q = self.device, self.q
+        actions = torch.from_numpy(batch.actions).to(dev).long()
+        q_sa = q.forward_packed(q.pack(batch.obs, dev)).gather(1, actions.unsqueeze(1)).squeeze(1)
+        with torch.no_grad():
+            nxt = q.pack(batch.next_obs, dev)
+            a_star = q.forward_packed(nxt).argmax(dim=1, keepdim=True)  # online selects
+            q_next = self.target.forward_packed(nxt).gather(1, a_star).squeeze(1)  # target evaluates
+            has = torch.from_numpy((nxt.n_frontier > 0) & ~batch.terminated).to(dev)
+            q_next = torch.where(has, q_next, torch.zeros_like(q_next))
+            g = torch.from_numpy(batch.rewards).to(dev) + torch.from_numpy(batch.discounts).to(dev) * q_next
+        self.last_margin_loss = None
+        return self._loss(q_sa, g), q_sa.detach()
 
     def save_weights(self, path: str | Path) -> None:
         save_net_weights(self.q, path, WEIGHT_FORMAT)
@@ -190,10 +211,10 @@ class WeightPolicy:
     @torch.no_grad()
     def q_values(self, obs: dict) -> np.ndarray:
         """Q-value of every candidate weight (``config.weights`` order)."""
-        cloud = compact_from_obs(obs, self.config.voxel_size_m)
+        cloud = compact_from_obs(obs, self.config.voxel_size_m, k=self.net.graph_k)
         if cloud.n_frontier == 0:
             raise ActionError("weight: the observation has no frontier point to choose")
-        return self.net(*collate([(cloud.points, cloud.n_frontier)], self.device))[0].cpu().numpy()
+        return self.net.forward_packed(self.net.pack([cloud], self.device))[0].cpu().numpy()
 
     def act(self, obs: dict) -> int:
         w = float(self.config.weights[int(np.argmax(self.q_values(obs)))])

@@ -160,6 +160,60 @@ def _feature_graph(x: torch.Tensor, batch: PackedBatch, k: int) -> tuple[np.ndar
     return g.cpu().numpy().astype(np.int32), g
 
 
+def pack_padded(
+    points: torch.Tensor, valid: torch.Tensor, frontier: torch.Tensor | None, k: int | None
+) -> tuple[PackedBatch, np.ndarray, np.ndarray]:
+    """A padded batch ``points [B, N, 4]`` + masks -> (packed batch, cloud of each row, padded row of each
+    row). Padding rows are dropped; ``batch.points`` keeps the autograd link to ``points``; frontier rows
+    are the rows ``frontier`` marks (none when ``frontier`` is None)."""
+    valid_np = valid.detach().bool().cpu().numpy()
+    b, n = valid_np.shape
+    front_np = (
+        np.zeros((b, n), bool) if frontier is None else frontier.detach().bool().cpu().numpy() & valid_np
+    )
+    bi, ri = np.nonzero(valid_np)  # packed row -> (cloud, padded row)
+    rows_per = np.bincount(bi, minlength=b)
+    offs = np.zeros(b + 1, dtype=np.int64)
+    np.cumsum(rows_per, out=offs[1:])
+    sel = points[torch.from_numpy(bi).to(points.device), torch.from_numpy(ri).to(points.device)]
+    sel_np = sel.detach().cpu().numpy()
+    clouds, f_local = [], []
+    for i in range(b):
+        clouds.append((sel_np[offs[i] : offs[i + 1]], 0))
+        f_local.append(np.flatnonzero(front_np[i, ri[offs[i] : offs[i + 1]]]))
+    batch = pack(clouds, k, points.device, frontier_rows=f_local)
+    batch.points = sel  # keep the autograd link to points
+    return batch, bi, ri
+
+
+def encode_packed(
+    net: nn.Module, batch: PackedBatch, max_identity: bool = True
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The DGCNN encoder shared by :class:`FrontierQNet` and the weight net: ``net.edge_convs`` on the
+    normalised rows, concatenated (``local [M, sum(widths)]``), ``net.global_mlp`` + LeakyReLU, max over
+    each cloud's rows (``glob [B, global_width]``). ``net.config`` gives k, the graph mode, the slope and
+    the coordinate scale; ``net.use_numba`` the kernels."""
+    cfg = net.config
+    use_numba = getattr(net, "use_numba", True)
+    x = normalise_packed(batch, cfg.coord_scale_m)
+    if not cfg.dynamic_graph:
+        if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
+            raise ValueError(
+                f"{type(net).__name__}: the batch must carry the k={cfg.k} spatial graph "
+                "(pack(..., k=net.graph_k))"
+            )
+        g_np, g_t = batch.graph_np, batch.graph
+    feats = []
+    for conv in net.edge_convs:
+        if cfg.dynamic_graph:
+            g_np, g_t = _feature_graph(x, batch, cfg.k)  # DGCNN: graph in feature space
+        x = conv(x, g_np, g_t, max_identity=max_identity, use_numba=use_numba)
+        feats.append(x)
+    local = torch.cat(feats, dim=-1)
+    g = nn.functional.leaky_relu(net.global_mlp(local), cfg.negative_slope)
+    return local, segment_max(g, batch.offsets, batch.seg, use_numba)
+
+
 class FrontierQNet(nn.Module):
     """Q(X_t, f) for every frontier point f of the 4-D cloud (paper Fig. 3).
 
@@ -207,23 +261,7 @@ class FrontierQNet(nn.Module):
     def forward_packed(self, batch: PackedBatch, max_identity: bool | None = None) -> torch.Tensor:
         cfg = self.config
         mi = cfg.max_identity if max_identity is None else max_identity
-        x = normalise_packed(batch, cfg.coord_scale_m)
-        if not cfg.dynamic_graph:
-            if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
-                raise ValueError(
-                    f"FrontierQNet: the batch must carry the k={cfg.k} spatial graph "
-                    "(pack(..., k=net.graph_k))"
-                )
-            g_np, g_t = batch.graph_np, batch.graph
-        feats = []
-        for conv in self.edge_convs:
-            if cfg.dynamic_graph:
-                g_np, g_t = _feature_graph(x, batch, cfg.k)  # DGCNN: graph in feature space
-            x = conv(x, g_np, g_t, max_identity=mi, use_numba=self.use_numba)
-            feats.append(x)
-        local = torch.cat(feats, dim=-1)  # [M, sum(widths)]
-        g = nn.functional.leaky_relu(self.global_mlp(local), cfg.negative_slope)
-        glob = segment_max(g, batch.offsets, batch.seg, self.use_numba)  # [B, global_width]
+        local, glob = encode_packed(self, batch, mi)
         # obstacle points are dropped: the head runs on frontier rows only. Its first linear layer on
         # [local_i, glob] is split: W_l local_i + (W_g glob)[cloud of i], the glob part once per cloud
         first = self.head[0]
@@ -241,23 +279,9 @@ class FrontierQNet(nn.Module):
         frontier: torch.Tensor,
         max_identity: bool | None = None,
     ) -> torch.Tensor:
-        valid_np = valid.detach().bool().cpu().numpy()
-        front_np = frontier.detach().bool().cpu().numpy() & valid_np
-        b, n = valid_np.shape
-        bi, ri = np.nonzero(valid_np)  # packed row -> (cloud, padded row)
-        rows_per = np.bincount(bi, minlength=b)
-        offs = np.zeros(b + 1, dtype=np.int64)
-        np.cumsum(rows_per, out=offs[1:])
-        sel = points[torch.from_numpy(bi).to(points.device), torch.from_numpy(ri).to(points.device)]
-        sel_np = sel.detach().cpu().numpy()
-        clouds, f_local = [], []
-        for i in range(b):
-            clouds.append((sel_np[offs[i] : offs[i + 1]], 0))
-            f_local.append(np.flatnonzero(front_np[i, ri[offs[i] : offs[i + 1]]]))
-        batch = pack(clouds, self.graph_k, points.device, frontier_rows=f_local)
-        batch.points = sel  # keep the autograd link to points
+        batch, bi, ri = pack_padded(points, valid, frontier, self.graph_k)
         qf = self.forward_packed(batch, max_identity)
-        out = torch.full((b, n), _NEG, dtype=qf.dtype, device=qf.device)
+        out = torch.full(tuple(valid.shape), _NEG, dtype=qf.dtype, device=qf.device)
         fr = batch.front_rows.cpu().numpy()
         out[torch.from_numpy(bi[fr]).to(qf.device), torch.from_numpy(ri[fr]).to(qf.device)] = qf
         return out

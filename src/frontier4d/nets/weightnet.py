@@ -27,62 +27,8 @@ from torch import nn
 
 from frontier4d.config import check_fields
 from frontier4d.errors import ConfigError
-
-_NEG = float("-inf")
-
-
-# Self-contained dense layers (padded [B, N, C] batches + masks), so this net does not follow the
-# internals of the frontier net's packed kernels; same maths as frontier4d.nets.qnet.
-def _knn(xy: torch.Tensor, valid: torch.Tensor, k: int) -> torch.Tensor:
-    """``[B, N, k']`` indices of each point's nearest *valid* points (self included); slots beyond a
-    cloud's valid count repeat the point itself (harmless under a max)."""
-    n = xy.shape[1]
-    kk = min(int(k), n)
-    d2 = torch.cdist(xy, xy, compute_mode="donot_use_mm_for_euclid_dist")
-    d2 = d2.masked_fill(~valid.unsqueeze(1), float("inf"))
-    dist, idx = torch.topk(d2, kk, dim=-1, largest=False, sorted=True)
-    self_idx = torch.arange(n, device=xy.device).view(1, n, 1).expand_as(idx)
-    return torch.where(torch.isfinite(dist), idx, self_idx)
-
-
-def _gather(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-    """``x [B, N, C]``, ``idx [B, N, k]`` -> ``[B, N, k, C]``."""
-    b, n, c = x.shape
-    flat = (idx + (torch.arange(b, device=x.device) * n).view(b, 1, 1)).reshape(-1)
-    return x.reshape(b * n, c).index_select(0, flat).view(*idx.shape, c)
-
-
-def masked_max(x: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Tensor:
-    """Max over ``dim`` where ``mask``; 0 where nothing is valid."""
-    out = x.masked_fill(~mask.unsqueeze(-1), _NEG).amax(dim=dim)
-    return torch.where(torch.isfinite(out), out, torch.zeros_like(out))
-
-
-def normalise_points(points: torch.Tensor, valid: torch.Tensor, scale_m: float) -> torch.Tensor:
-    """(x, y, b, d) -> ((x - x_a) / s, (y - y_a) / s, b, d / s), ``a`` = the valid point of least d
-    (translation invariant, as the frontier net)."""
-    d = points[..., 3].masked_fill(~valid, float("inf"))
-    anchor = points[torch.arange(points.shape[0], device=points.device), d.argmin(dim=1), :2]
-    xy = (points[..., :2] - anchor.unsqueeze(1)) / scale_m
-    out = torch.cat([xy, points[..., 2:3], points[..., 3:4] / scale_m], dim=-1)
-    return out * valid.unsqueeze(-1).to(out.dtype)
-
-
-class EdgeConv(nn.Module):
-    """EdgeConv (Wang et al. 2019) in its max-identity form: ``x'_i = max_j act(W [x_i, x_j - x_i] + c)
-    = act((W1 - W2) x_i + c + max_j W2 x_j)`` (exact for one linear layer + a monotonic activation)."""
-
-    def __init__(self, in_dim: int, out_dim: int, negative_slope: float = 0.2) -> None:
-        super().__init__()
-        self.in_dim = in_dim
-        self.lin = nn.Linear(2 * in_dim, out_dim)
-        self.negative_slope = negative_slope
-
-    def forward(self, x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-        w1, w2 = self.lin.weight[:, : self.in_dim], self.lin.weight[:, self.in_dim :]
-        centre = x @ (w1 - w2).T + self.lin.bias
-        nbr = _gather(x @ w2.T, idx).amax(dim=2)
-        return nn.functional.leaky_relu(centre + nbr, self.negative_slope)
+from frontier4d.nets.cloud import PackedBatch, pack
+from frontier4d.nets.qnet import EdgeConv, encode_packed, pack_padded
 
 
 @dataclass(frozen=True)
@@ -163,6 +109,7 @@ class WeightQNet(nn.Module):
     def __init__(self, config: WeightNetConfig | None = None) -> None:
         super().__init__()
         self.config = (config or WeightNetConfig()).validate()
+        self.use_numba = True
         cfg = self.config
         dims = [4, *cfg.edge_widths]
         self.edge_convs = nn.ModuleList(
@@ -177,22 +124,30 @@ class WeightQNet(nn.Module):
         head.append(nn.Linear(width, len(cfg.weights)))
         self.head = nn.Sequential(*head)
 
+    @property
+    def graph_k(self) -> int | None:
+        """k of the shared spatial graph the packed batches carry (None for the dynamic-graph net)."""
+        return None if self.config.dynamic_graph else self.config.k
+
+    def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
+        """:func:`frontier4d.nets.pack` with this net's graph and device."""
+        if device is None:
+            device = next(self.parameters()).device
+        return pack(clouds, self.graph_k, device)
+
+    def descriptor_packed(self, batch: PackedBatch) -> torch.Tensor:
+        """The 1-D global descriptor ``[B, global_width]`` of packed clouds (paper Fig. 3, before the
+        frontier head), by the frontier net's encoder and kernels (``qnet.encode_packed``)."""
+        return encode_packed(self, batch, max_identity=True)[1]
+
+    def forward_packed(self, batch: PackedBatch) -> torch.Tensor:
+        """``[B, K]`` Q-values of packed clouds."""
+        return self.head(self.descriptor_packed(batch))
+
     def descriptor(self, points: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-        """The 1-D global descriptor ``[B, global_width]`` (paper Fig. 3, before the frontier head)."""
-        cfg = self.config
-        valid = valid.bool()
-        x = normalise_points(points, valid, cfg.coord_scale_m)
-        if not cfg.dynamic_graph:
-            idx = _knn(points[..., :2], valid, cfg.k)
-        vmask = valid.unsqueeze(-1).to(x.dtype)
-        feats = []
-        for conv in self.edge_convs:
-            if cfg.dynamic_graph:
-                idx = _knn(x, valid, cfg.k)
-            x = conv(x, idx) * vmask
-            feats.append(x)
-        g = nn.functional.leaky_relu(self.global_mlp(torch.cat(feats, dim=-1)), cfg.negative_slope)
-        return masked_max(g, valid, dim=1)
+        """:meth:`descriptor_packed` of a padded batch (padding rows are dropped before the encoder)."""
+        batch, _, _ = pack_padded(points, valid, None, self.graph_k)
+        return self.descriptor_packed(batch)
 
     def forward(
         self,
