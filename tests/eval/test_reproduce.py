@@ -13,6 +13,7 @@ from frontier4d.eval.oracle import ORACLE_CSV, read_oracle
 from frontier4d.eval.records import read_episodes
 from frontier4d.eval.reproduce import (
     HOUSEEXPO4,
+    KTH_ENV_LIMITS,
     MapSets,
     Plan,
     available_policies_for_results,
@@ -24,18 +25,23 @@ SUBFOLDERS = (
     "houseexpo4",
     "houseexpo_test37",
     "scalability_maps",
+    "scalability_kth",
     "oracle_houseexpo4",
     "oracle_houseexpo_test37",
     "oracle_scalability_maps",
+    "oracle_scalability_kth",
     "scalability_timing",
 )
 
 
 def test_quick_reproduce_on_generated_maps_and_resume(tmp_path):
     sets = MapSets(
-        houseexpo4=("generated:1:small",), test37=("generated:2:small",), scalability=("generated:3:small",)
+        houseexpo4=("generated:1:small",),
+        test37=("generated:2:small",),
+        scalability=("generated:3:small",),
+        kth=("generated:4:small",),
     )
-    plan = Plan(1, 1, 1, (64,), 1, 1)
+    plan = Plan(1, 1, 1, 1, (64,), 1, 1)
     rep = reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
     assert [s["step"] for s in rep.steps] == list(SUBFOLDERS)
     for name in SUBFOLDERS:
@@ -49,6 +55,9 @@ def test_quick_reproduce_on_generated_maps_and_resume(tmp_path):
     assert (tmp_path / "houseexpo4" / "summary.md").exists()
     assert (tmp_path / "houseexpo4" / "figures" / "path_length_boxplot.png").exists()
     assert json.loads((tmp_path / "reproduce.json").read_text())["quick"] is True
+    kth_run = json.loads((tmp_path / "scalability_kth" / "run.json").read_text())
+    assert kth_run["env_config"]["max_decisions"] == KTH_ENV_LIMITS["max_decisions"]
+    assert kth_run["env_config"]["max_points"] == KTH_ENV_LIMITS["max_points"]
     snapshot = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
     reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
     changed = [
@@ -83,7 +92,7 @@ def test_default_map_sets_from_the_data_folder(data_dir: Path):
     assert [Path(s).stem for s in sets.houseexpo4] == list(HOUSEEXPO4)
     assert len(sets.test37) == 37 and all(Path(s).exists() for s in sets.test37)
     assert set(sets.houseexpo4) <= set(sets.test37)
-    assert len(sets.scalability) == 4
+    assert len(sets.scalability) == 2 and len(sets.kth) == 2
 
 
 def test_cli_without_data_fails_in_one_line(tmp_path, monkeypatch, capsys):

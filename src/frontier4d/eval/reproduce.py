@@ -8,9 +8,11 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
 2. ``OUT/houseexpo_test37/``: the 37 HouseExpo test-split PNG maps shipped in the data folder (split column
    ``in_map_id_test`` of ``houseexpo/index.csv``), 10 trials each.
 3. ``OUT/scalability_maps/``: larger maps (paper Sec. V-C): the HouseExpo test maps
-   :data:`SCALABILITY_HOUSEEXPO` and two KTH MapEx floors (:data:`SCALABILITY_KTH`, at 16 px/m), 10 trials
-   each. The ``random`` policy is left out here (on floors this large it would need far more decisions
-   than the others; not measured).
+   :data:`SCALABILITY_HOUSEEXPO`, 10 trials each.
+   ``OUT/scalability_kth/``: two KTH MapEx campus floors (:data:`SCALABILITY_KTH`, resampled to 16 px/m),
+   3 trials each, with the episode limits of :data:`KTH_ENV_LIMITS` (a floor needs thousands of decisions
+   and tens of thousands of cloud points; the defaults stop greedy at ~60% explored). The ``random``
+   policy is left out of both (on maps this large it would need far more decisions than the others).
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
    the three evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import sys
 import time
@@ -37,6 +40,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.eval.records import output_folder
 
@@ -53,6 +57,8 @@ SCALABILITY_HOUSEEXPO: tuple[str, ...] = (
 )
 SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
 """The two smallest distinct KTH MapEx floors (25.6 x 78.6 m and 43.5 x 85.7 m)."""
+KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
+"""``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "cost", "random")
 
 
@@ -63,6 +69,7 @@ class MapSets:
     houseexpo4: tuple[str, ...]
     test37: tuple[str, ...]
     scalability: tuple[str, ...]
+    kth: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,7 @@ class Plan:
     trials_houseexpo4: int
     trials_test37: int
     trials_scalability: int
+    trials_kth: int
     timing_sizes: tuple[int, ...]
     timing_episodes: int
     timing_decisions: int
@@ -80,11 +88,11 @@ class Plan:
 
 
 def full_plan() -> Plan:
-    return Plan(100, 10, 10, (256, 512, 1024, 2048), 2, 5)
+    return Plan(100, 10, 10, 3, (256, 512, 1024, 2048), 2, 5)
 
 
 def quick_plan() -> Plan:
-    return Plan(2, 1, 1, (64, 128), 1, 2)
+    return Plan(2, 1, 1, 1, (64, 128), 1, 2)
 
 
 def default_map_sets(data: Path | None = None) -> MapSets:
@@ -120,10 +128,11 @@ def default_map_sets(data: Path | None = None) -> MapSets:
     sets = MapSets(
         houseexpo4=tuple(str(png / f"{i}.png") for i in HOUSEEXPO4),
         test37=tuple(test),
-        scalability=tuple(str(png / f"{i}.png") for i in SCALABILITY_HOUSEEXPO)
-        + tuple(str(data / "kth_mapex" / k) for k in SCALABILITY_KTH),
+        scalability=tuple(str(png / f"{i}.png") for i in SCALABILITY_HOUSEEXPO),
+        kth=tuple(str(data / "kth_mapex" / k) for k in SCALABILITY_KTH),
     )
-    absent = [s for s in (*sets.houseexpo4, *sets.test37, *sets.scalability) if not Path(s).exists()]
+    every = (*sets.houseexpo4, *sets.test37, *sets.scalability, *sets.kth)
+    absent = [s for s in every if not Path(s).exists()]
     if absent:
         raise MapError(f"the data folder {data} lacks {len(absent)} map(s), e.g. {absent[0]}")
     return sets
@@ -215,17 +224,20 @@ def reproduce(
         )
         _write_report(out, report)
 
+    large = [p for p in pols if p != "random"]
+    kth_env = dataclasses.replace(EnvConfig(), **KTH_ENV_LIMITS)
     evals = (
-        ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols),
-        ("houseexpo_test37", sets.test37, plan.trials_test37, pols),
-        ("scalability_maps", sets.scalability, plan.trials_scalability, [p for p in pols if p != "random"]),
+        ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols, EnvConfig()),
+        ("houseexpo_test37", sets.test37, plan.trials_test37, pols, EnvConfig()),
+        ("scalability_maps", sets.scalability, plan.trials_scalability, large, EnvConfig()),
+        ("scalability_kth", sets.kth, plan.trials_kth, large, kth_env),
     )
-    for name, maps, trials, step_pols in evals:
+    for name, maps, trials, step_pols, env_cfg in evals:
         if not maps or not step_pols:
             log(f"{name}: nothing to run (no maps or policies)", progress)
             continue
 
-        def run_eval(name=name, maps=maps, trials=trials, step_pols=step_pols) -> None:
+        def run_eval(name=name, maps=maps, trials=trials, step_pols=step_pols, env_cfg=env_cfg) -> None:
             d = evaluate(
                 list(maps),
                 step_pols,
@@ -233,6 +245,7 @@ def reproduce(
                 plan.seed,
                 workers=workers,
                 out_dir=out / name,
+                env_config=env_cfg,
                 progress=progress,
                 trace_trials=plan.trace_trials,
             )
@@ -240,17 +253,18 @@ def reproduce(
             make_figures(d)
 
         step(name, run_eval, maps=len(maps), trials=trials, policies=step_pols)
-    for name, maps, trials, _ in evals:
+    for name, maps, trials, _, env_cfg in evals:
         if not maps or not (out / name / "episodes.csv").exists():
             continue
 
-        def run_orc(name=name, maps=maps, trials=trials) -> None:
+        def run_orc(name=name, maps=maps, trials=trials, env_cfg=env_cfg) -> None:
             d = run_oracle(
                 list(maps),
                 trials,
                 plan.seed,
                 workers=workers,
                 out_dir=out / f"oracle_{name}",
+                sim_config=env_cfg.sim,
                 progress=progress,
             )
             ratio_table(out / name, d)
@@ -309,7 +323,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     sets = None
     if args.maps_override:
         m = tuple(args.maps_override)
-        sets = MapSets(houseexpo4=m, test37=m, scalability=m)
+        sets = MapSets(houseexpo4=m, test37=m, scalability=m, kth=m)
     pols = [p.strip() for p in args.policies.split(",") if p.strip()] if args.policies else None
     rep = reproduce(
         args.out,
