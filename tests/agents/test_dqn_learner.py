@@ -139,6 +139,21 @@ def test_run_folder_errors(tmp_path: Path) -> None:
     assert meta["seed"] == 0 and meta["git_revision"] and meta["net_config"]["k"] == 8
 
 
+def test_env_that_fails_to_build_leaves_no_run_folder(tmp_path: Path) -> None:
+    """A bad map fails before the fresh run folder is written, so the same command can be re-run."""
+    from frontier4d.errors import MapError
+
+    def bad_env():
+        raise MapError("no such map: nowhere.png")
+
+    cfg = DQNConfig(total_steps=6, learning_starts=3, batch_size=2, log_every=3)
+    with pytest.raises(MapError, match="nowhere"):
+        train(bad_env, tmp_path / "r", net_config=TINY, config=cfg)
+    assert not (tmp_path / "r" / "config.json").exists()
+    train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg, seed=0)
+    assert (tmp_path / "r" / "config.json").exists()
+
+
 def _cloud(points: list[list[float]], nf: int) -> CompactCloud:
     p = np.array(points, dtype=np.float32)
     return CompactCloud(points=p, n_frontier=nf, rows=np.arange(len(p)))

@@ -870,9 +870,10 @@ def train(
         net_config = learner_cls.net_config_from_dict(saved["net_config"])
         config = dataclasses.replace(DQNConfig.from_dict(saved["dqn_config"]), total_steps=config.total_steps)
         seed = int(saved["seed"])
-    else:
-        if cfg_path.exists():
-            raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
+    elif cfg_path.exists():
+        raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
+    env = env_factory()  # a bad map or env setting fails here, before a fresh run folder is written
+    if not resume:
         run.mkdir(parents=True, exist_ok=True)
         meta = {
             "net_config": net_config.to_dict(),
@@ -894,7 +895,7 @@ def train(
             torch.set_num_threads(1)
     try:
         return _train_loop(
-            env_factory,
+            env,
             run,
             net_config,
             config,
@@ -912,7 +913,7 @@ def train(
 
 
 def _train_loop(
-    env_factory: Callable[[], Any],
+    env: Any,
     run: Path,
     net_config: NetConfig,
     config: DQNConfig,
@@ -939,7 +940,6 @@ def _train_loop(
     elif metrics_path.exists():
         metrics_path.unlink()
 
-    env = env_factory()
     if config.pretrain_demos > 0 and not state.pretrained:
         # DQfD warm start (its records go to pretrain.jsonl; metrics.jsonl stays online-only)
         with open(run / "pretrain.jsonl", "w") as pfile:
