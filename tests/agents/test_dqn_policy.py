@@ -95,6 +95,16 @@ def test_refuses_test_split_maps(data_dir: Path) -> None:
     assert main(["train", "--out", "/nonexistent/x", "--maps", test_png["id"]]) == 1
 
 
+def test_train_says_what_it_trains_on() -> None:
+    from frontier4d.agents.train_cli import describe_train_maps
+
+    gen = [f"generated:{i}" for i in range(16)]
+    assert "no map data folder" in describe_train_maps(gen, explicit=False)
+    assert "FRONTIER4D_DATA" in describe_train_maps(gen, explicit=False)
+    assert "--maps given" in describe_train_maps(gen, explicit=True)
+    assert "HouseExpo train split" in describe_train_maps(["a.png", "b.json"], explicit=False)
+
+
 def test_named_run_configs() -> None:
     net, dqn = run_configs("paper")
     assert net.global_width == 1024 and dqn.paper_updates and dqn.prefill_teacher_prob == 0.0

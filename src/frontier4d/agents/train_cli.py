@@ -20,6 +20,7 @@ import dataclasses
 import json
 import os
 import re
+import sys
 from pathlib import Path
 
 from frontier4d.errors import CheckpointError, ConfigError, MapError
@@ -58,6 +59,19 @@ def default_train_maps() -> list[str]:
         if r.get("in_map_id_train") == "1" and r.get("format") in ("png_100ppm", "json")
     ]
     return maps if maps else [f"generated:{i}" for i in range(16)]
+
+
+def describe_train_maps(maps: list[str], explicit: bool) -> str:
+    """One line naming what a run trains on; says so when the data folder was not found and the default
+    fell back to generated floor plans (an easy mistake when training from a copy of the repository)."""
+    n_gen = sum(str(m).startswith("generated") for m in maps)
+    if not explicit and n_gen == len(maps):
+        return (
+            f"training on {len(maps)} generated floor plans: no map data folder was found "
+            "(set FRONTIER4D_DATA to train on the HouseExpo train split)"
+        )
+    what = "the HouseExpo train split" if not explicit else "the --maps given"
+    return f"training on {len(maps)} maps ({what}; {n_gen} generated)"
 
 
 def test_split_ids() -> set[str]:
@@ -247,6 +261,8 @@ def _run(args: argparse.Namespace) -> int:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     if not maps:
         raise MapError("no training maps")
+    if not args.quiet:
+        print(f"[train] {describe_train_maps(maps, explicit=bool(args.maps))}", file=sys.stderr, flush=True)
     check_not_test_split(maps)
     check_train_maps(maps)
     if algo == "dgcnn":
