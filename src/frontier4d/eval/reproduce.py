@@ -11,8 +11,9 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    :data:`SCALABILITY_HOUSEEXPO`, 10 trials each.
    ``OUT/scalability_kth/``: two KTH MapEx campus floors (:data:`SCALABILITY_KTH`, resampled to 16 px/m),
    3 trials each, with the episode limits of :data:`KTH_ENV_LIMITS` (a floor needs thousands of decisions
-   and tens of thousands of cloud points; the defaults stop greedy at ~60% explored). The ``random``
-   policy is left out of both (on maps this large it would need far more decisions than the others).
+   and tens of thousands of cloud points; the defaults stop greedy at ~60% explored). Both
+   steps run :data:`SCALABILITY_POLICIES` only, as the paper's Sec. V-C (the learned frontier policy
+   against greedy and cost); ``random``, ``weight`` and ``cnn`` are left out there.
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
    the three evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
@@ -60,6 +61,8 @@ SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "cost", "random")
+SCALABILITY_POLICIES: tuple[str, ...] = ("dgcnn", "greedy", "cost")
+"""The policies of the scalability steps (paper Sec. V-C: the learned policy against greedy and cost)."""
 
 
 @dataclass(frozen=True)
@@ -224,7 +227,7 @@ def reproduce(
         )
         _write_report(out, report)
 
-    large = [p for p in pols if p != "random"]
+    large = [p for p in pols if p in SCALABILITY_POLICIES]
     kth_env = dataclasses.replace(EnvConfig(), **KTH_ENV_LIMITS)
     evals = (
         ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols, EnvConfig()),
