@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from frontier4d.agents import make_policy
 from frontier4d.agents.cnn import (
-    SHIPPED_WEIGHTS,
     CNNLearner,
     CropReplayBuffer,
     pack_codes,
@@ -42,9 +41,10 @@ def _weights(tmp_path: Path, cfg: CNNConfig = SMALL) -> Path:
     return path
 
 
-def test_no_shipped_weights_is_a_clear_error() -> None:
-    if SHIPPED_WEIGHTS.is_file():
-        pytest.skip("weights are shipped")
+def test_no_shipped_weights_is_a_clear_error(tmp_path: Path, monkeypatch) -> None:
+    import frontier4d.agents.cnn as module
+
+    monkeypatch.setattr(module, "SHIPPED_WEIGHTS", tmp_path / "absent.safetensors")
     with pytest.raises(CheckpointError, match="no trained weights of the cnn policy.*--algo cnn"):
         make_policy("cnn")
 

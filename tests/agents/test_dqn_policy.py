@@ -11,7 +11,6 @@ import torch
 from test_dqn_toyenv import MaxXEnv
 
 from frontier4d.agents import make_policy
-from frontier4d.agents.dgcnn import SHIPPED_WEIGHTS
 from frontier4d.agents.dqn import DQNConfig, save_policy_weights, train
 from frontier4d.agents.train_cli import check_not_test_split, default_train_maps, run_configs
 from frontier4d.cli import main
@@ -32,9 +31,10 @@ def _obs(points: np.ndarray, nf: int, n_max: int = 16) -> dict:
     return {"points": p, "frontier_mask": fm, "valid_mask": vm}
 
 
-def test_no_shipped_weights_is_a_clear_error() -> None:
-    if SHIPPED_WEIGHTS.is_file():
-        pytest.skip("weights are shipped")
+def test_no_shipped_weights_is_a_clear_error(tmp_path: Path, monkeypatch) -> None:
+    import frontier4d.agents.dgcnn as module
+
+    monkeypatch.setattr(module, "SHIPPED_WEIGHTS", tmp_path / "absent.safetensors")
     with pytest.raises(CheckpointError, match="no trained dgcnn weights are shipped.*--checkpoint"):
         make_policy("dgcnn")
 

@@ -13,7 +13,6 @@ from frontier4d.agents import make_policy
 from frontier4d.agents.classic import CostPolicy
 from frontier4d.agents.dqn import DQNConfig, train
 from frontier4d.agents.weight import (
-    SHIPPED_WEIGHTS,
     WeightActionEnv,
     WeightLearner,
     save_net_weights,
@@ -27,9 +26,10 @@ TINY = WeightNetConfig(
 )
 
 
-def test_no_shipped_weights_is_a_clear_error() -> None:
-    if SHIPPED_WEIGHTS.is_file():
-        pytest.skip("weights are shipped")
+def test_no_shipped_weights_is_a_clear_error(tmp_path: Path, monkeypatch) -> None:
+    import frontier4d.agents.weight as module
+
+    monkeypatch.setattr(module, "SHIPPED_WEIGHTS", tmp_path / "absent.safetensors")
     with pytest.raises(CheckpointError, match="no trained weights of the weight policy.*--algo weight"):
         make_policy("weight")
 

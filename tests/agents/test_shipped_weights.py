@@ -1,0 +1,49 @@
+"""The weights shipped inside the package (``frontier4d/weights``): each learned policy loads them by
+default and acts on a small map (the frontier policies on ExploreEnv, ``cnn`` on LocalExplore-v0)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from frontier4d.agents import make_policy
+from frontier4d.agents.dqn import WEIGHTS_DIR
+
+
+def _shipped(name: str) -> None:
+    if not (WEIGHTS_DIR / f"{name}.safetensors").is_file():
+        pytest.skip(f"no {name} weights are shipped")
+
+
+@pytest.mark.parametrize("name", ["dgcnn", "weight"])
+def test_shipped_frontier_policy_loads_and_acts(name: str, small_env) -> None:
+    _shipped(name)
+    pol = make_policy(name)
+    env = small_env()
+    obs, info = env.reset(seed=0)
+    pol.reset(env, seed=0)
+    for _ in range(3):
+        a = pol.act(obs)
+        assert 0 <= a < int(obs["frontier_mask"].sum())
+        obs, _, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            break
+    assert info["path_length_m"] > 0
+
+
+def test_shipped_cnn_loads_and_acts(two_rooms) -> None:
+    _shipped("cnn")
+    from frontier4d.env.local import LocalEnvConfig, LocalExploreEnv
+
+    pol = make_policy("cnn")
+    env = LocalExploreEnv(maps=[two_rooms], config=LocalEnvConfig())
+    obs, _ = env.reset(seed=0)
+    pol.reset(env, seed=0)
+    actions = []
+    for _ in range(30):
+        a = pol.act(obs)
+        actions.append(a)
+        obs, *_ = env.step(a)
+    assert set(actions) <= {0, 1, 2}
+    q = pol.q_values(obs)
+    assert q.shape == (3,) and np.isfinite(q).all()
