@@ -272,6 +272,41 @@ def test_summary_numbers_on_hand_made_csv(tmp_path):
     assert summarize_rows([]) == []
 
 
+def test_across_maps_by_hand():
+    from frontier4d.eval.summary import across_maps, across_maps_markdown
+
+    def row(m, p, ok, path):
+        return {
+            "map": m,
+            "policy": p,
+            "success": "1" if ok else "0",
+            "path_length_m": str(path) if ok else "",
+            "explored_ratio": "0.95",
+            "decisions": "3",
+            "wall_s": "1",
+            "error": "",
+        }
+
+    rows = [
+        row("A", "greedy", True, 10),
+        row("A", "greedy", True, 12),  # mean 11
+        row("A", "dgcnn", True, 9.9),  # lower on A: ratio 0.9
+        row("B", "greedy", True, 20),
+        row("B", "dgcnn", True, 30),  # ratio 1.5
+        row("C", "greedy", True, 5),
+        row("C", "dgcnn", False, 0),  # no mean on C: no ratio there
+    ]
+    acc = {r.policy: r for r in across_maps(summarize_rows(rows))}
+    d, g = acc["dgcnn"], acc["greedy"]
+    assert (d.n_maps, d.n, d.n_success) == (3, 3, 2)
+    assert d.ratio_to_reference == pytest.approx((0.9 + 1.5) / 2) and d.n_ratio_maps == 2
+    assert d.mean_of_map_means_m == pytest.approx((9.9 + 30) / 2)
+    assert (d.lowest_mean_maps, g.lowest_mean_maps) == (1, 2)
+    assert g.ratio_to_reference == 1.0 and g.n_ratio_maps == 3
+    md = across_maps_markdown(list(acc.values()))
+    assert "| dgcnn | 3 | 2/3 | 19.95 | 1.200 (2) | 1 maps |" in md
+
+
 def test_figures_written(tmp_path):
     out = _run(tmp_path, maps=("ok:1", "dead:1"), trials=2, trace_trials=1)
     assert trace_path(out, "ok-1", "first", 0).exists() and not trace_path(out, "ok-1", "first", 1).exists()

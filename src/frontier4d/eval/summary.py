@@ -149,6 +149,95 @@ def summary_markdown(summary: list[SummaryRow]) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclass(frozen=True)
+class AcrossMapsRow:
+    """One policy over every map of a run (the table under "Across maps" in ``summary.md``)."""
+
+    policy: str
+    n_maps: int
+    n: int
+    n_success: int
+    mean_of_map_means_m: float | None
+    """Mean over maps of the per-map mean path (maps where the policy succeeded at least once)."""
+    ratio_to_reference: float | None
+    """Mean over maps of (this policy's per-map mean path / the reference policy's), over the maps where
+    both succeeded at least once; 1.0 for the reference itself."""
+    n_ratio_maps: int
+    lowest_mean_maps: int
+    """Maps where this policy's mean path is the lowest of all policies with a mean there (ties count
+    for each tied policy)."""
+
+
+def across_maps(summary: list[SummaryRow], reference: str = "greedy") -> list[AcrossMapsRow]:
+    """Per policy over all maps: successes, mean of per-map means, mean ratio to ``reference`` per map,
+    and on how many maps it has the lowest mean path. Policies in first-appearance order."""
+    by_map: dict[str, dict[str, SummaryRow]] = {}
+    policies: list[str] = []
+    for r in summary:
+        by_map.setdefault(r.map, {})[r.policy] = r
+        if r.policy not in policies:
+            policies.append(r.policy)
+    lowest = dict.fromkeys(policies, 0)
+    for rows in by_map.values():
+        means = {p: r.mean_path_m for p, r in rows.items() if r.mean_path_m is not None}
+        if means:
+            best = min(means.values())
+            for p, m in means.items():
+                if m <= best + 1e-9:
+                    lowest[p] += 1
+    out = []
+    for p in policies:
+        rows = [m[p] for m in by_map.values() if p in m]
+        means = [r.mean_path_m for r in rows if r.mean_path_m is not None]
+        ratios = [
+            m[p].mean_path_m / m[reference].mean_path_m
+            for m in by_map.values()
+            if p in m
+            and reference in m
+            and m[p].mean_path_m is not None
+            and m[reference].mean_path_m is not None
+            and m[reference].mean_path_m > 0
+        ]
+        out.append(
+            AcrossMapsRow(
+                policy=p,
+                n_maps=len(rows),
+                n=sum(r.n for r in rows),
+                n_success=sum(r.n_success for r in rows),
+                mean_of_map_means_m=float(np.mean(means)) if means else None,
+                ratio_to_reference=float(np.mean(ratios)) if ratios else None,
+                n_ratio_maps=len(ratios),
+                lowest_mean_maps=lowest[p],
+            )
+        )
+    return out
+
+
+def across_maps_markdown(rows: list[AcrossMapsRow], reference: str = "greedy") -> str:
+    """:func:`across_maps` as a Markdown table."""
+    head = [
+        "policy",
+        "maps",
+        "success",
+        "mean of map means (m)",
+        f"mean ratio to {reference} (maps)",
+        "lowest mean on",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        ratio = "" if r.ratio_to_reference is None else f"{r.ratio_to_reference:.3f} ({r.n_ratio_maps})"
+        cells = [
+            r.policy,
+            str(r.n_maps),
+            f"{r.n_success}/{r.n}",
+            _cell(r.mean_of_map_means_m, 2),
+            ratio,
+            f"{r.lowest_mean_maps} maps",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def summarize(out_dir: str | Path) -> list[SummaryRow]:
     """Read ``out_dir/episodes.csv``, write ``summary.csv`` and ``summary.md`` there, return the rows."""
     out_dir = existing_folder(out_dir, "an evaluation folder holding episodes.csv")
@@ -172,5 +261,12 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
         "# Evaluation summary\n\n"
         "Path length (m) when 95% of the map was explored, over successful episodes.\n\n"
     )
-    (out_dir / SUMMARY_MD).write_text(title + summary_markdown(summary), encoding="utf-8")
+    text = title + summary_markdown(summary)
+    if len({r.map for r in summary}) > 1:
+        text += (
+            "\n## Across maps\n\nPer policy over every map: the mean ratio to greedy averages, map by map, "
+            "this policy's mean path over greedy's (maps where both reached 95% at least once).\n\n"
+            + across_maps_markdown(across_maps(summary))
+        )
+    (out_dir / SUMMARY_MD).write_text(text, encoding="utf-8")
     return summary
