@@ -328,3 +328,18 @@ def test_missing_results_folder_is_clear_error(tmp_path):
         summarize(tmp_path)
     with pytest.raises(EvaluationError, match="no episodes"):
         make_figures(tmp_path)
+
+
+def test_in_process_episodes_use_one_torch_thread():
+    import torch
+
+    from frontier4d.eval.harness import _one_torch_thread
+
+    prev = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with _one_torch_thread():
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(prev)

@@ -24,6 +24,7 @@ with a ``max_steps`` attribute (commands, instead of ``env_config.max_decisions`
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import json
 import multiprocessing as mp
 import os
@@ -620,13 +621,31 @@ def evaluate(
             worker.maps.update({e.key: e.occ_map for e in entries})
             n_proc = min(workers, len(jobs))
             if n_proc == 1:
-                for job in jobs:
-                    record(worker.run(job))
+                with _one_torch_thread():  # as in a worker process: the same speed at any --workers
+                    for job in jobs:
+                        record(worker.run(job))
             else:
                 _run_pool(worker, jobs, n_proc, record)
     finally:
         bar.close()
     return out
+
+
+@contextlib.contextmanager
+def _one_torch_thread():
+    """Limit torch to one intra-op thread while episodes run in this process (restored after): a
+    learned policy's batch-1 forward gains nothing from more threads, and on a loaded machine extra
+    threads slow it down several-fold."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    prev = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(prev)
 
 
 def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[dict], None]) -> None:
