@@ -14,8 +14,9 @@ Usage (a HouseExpo **train**-split map, so no test map is tuned on):
 
 It prints, per reset seed, greedy's and the teacher's path at 95% and the teacher's wall time.
 Measured on that map with K = 3 (session 2, shared 2-core VM): seed 0 greedy 71.7 m, rollout 68.7 m
-(354 s); seed 1 greedy 95.4 m, rollout 71.1 m (371 s). That is 0.84x greedy over the two, at about
-6 min of CPU per episode. The teacher is promising and far too slow as it stands.
+(354 s); seed 1 greedy 95.4 m, rollout 71.1 m (371 s); seed 2 greedy 93.0 m, rollout 73.2 m (518 s).
+That is 0.82x greedy over the three, at 6-9 min of CPU per episode. The teacher is promising and far
+too slow as it stands.
 """
 
 from __future__ import annotations
