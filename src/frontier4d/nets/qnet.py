@@ -186,35 +186,68 @@ def pack_padded(
     return batch, bi, ri
 
 
-def encode_packed(
-    net: nn.Module, batch: PackedBatch, max_identity: bool = True
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """The DGCNN encoder shared by :class:`FrontierQNet` and the weight net: ``net.edge_convs`` on the
-    normalised rows, concatenated (``local [M, sum(widths)]``), ``net.global_mlp`` + LeakyReLU, max over
-    each cloud's rows (``glob [B, global_width]``). ``net.config`` gives k, the graph mode, the slope and
-    the coordinate scale; ``net.use_numba`` the kernels."""
-    cfg = net.config
-    use_numba = getattr(net, "use_numba", True)
-    x = normalise_packed(batch, cfg.coord_scale_m)
-    if not cfg.dynamic_graph:
-        if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
-            raise ValueError(
-                f"{type(net).__name__}: the batch must carry the k={cfg.k} spatial graph "
-                "(pack(..., k=net.graph_k))"
-            )
-        g_np, g_t = batch.graph_np, batch.graph
-    feats = []
-    for conv in net.edge_convs:
-        if cfg.dynamic_graph:
-            g_np, g_t = _feature_graph(x, batch, cfg.k)  # DGCNN: graph in feature space
-        x = conv(x, g_np, g_t, max_identity=max_identity, use_numba=use_numba)
-        feats.append(x)
-    local = torch.cat(feats, dim=-1)
-    g = nn.functional.leaky_relu(net.global_mlp(local), cfg.negative_slope)
-    return local, segment_max(g, batch.offsets, batch.seg, use_numba)
+class CloudEncoderNet(nn.Module):
+    """The DGCNN encoder shared by :class:`FrontierQNet` and the weight method's net, plus a head.
+
+    Layers: ``edge_convs`` (EdgeConv x ``len(config.edge_widths)``), ``global_mlp`` (the concatenated
+    EdgeConv outputs -> ``global_width``), and ``head`` (``head_in`` -> ``config.head_widths`` hidden
+    layers with LeakyReLU -> ``n_out``). ``config`` must carry ``edge_widths``, ``global_width``,
+    ``head_widths``, ``k``, ``dynamic_graph``, ``negative_slope`` and ``coord_scale_m``.
+    """
+
+    def __init__(self, config, head_in: int, n_out: int) -> None:
+        super().__init__()
+        self.config = config.validate()
+        self.use_numba = True
+        cfg = self.config
+        dims = [4, *cfg.edge_widths]
+        self.edge_convs = nn.ModuleList(
+            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
+        )
+        self.global_mlp = nn.Linear(sum(cfg.edge_widths), cfg.global_width)
+        head: list[nn.Module] = []
+        width = head_in
+        for w in cfg.head_widths:
+            head += [nn.Linear(width, w), nn.LeakyReLU(cfg.negative_slope)]
+            width = w
+        head.append(nn.Linear(width, n_out))
+        self.head = nn.Sequential(*head)
+
+    @property
+    def graph_k(self) -> int | None:
+        """k of the shared spatial graph the batches must carry (None for the dynamic-graph net)."""
+        return None if self.config.dynamic_graph else self.config.k
+
+    def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
+        """:func:`frontier4d.nets.pack` with this net's graph and device."""
+        if device is None:
+            device = next(self.parameters()).device
+        return pack(clouds, self.graph_k, device)
+
+    def encode(self, batch: PackedBatch, max_identity: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        """``edge_convs`` on the normalised rows, concatenated (``local [M, sum(widths)]``), ``global_mlp``
+        + LeakyReLU, max over each cloud's rows (``glob [B, global_width]``)."""
+        cfg = self.config
+        x = normalise_packed(batch, cfg.coord_scale_m)
+        if not cfg.dynamic_graph:
+            if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
+                raise ValueError(
+                    f"{type(self).__name__}: the batch must carry the k={cfg.k} spatial graph "
+                    "(pack(..., k=net.graph_k))"
+                )
+            g_np, g_t = batch.graph_np, batch.graph
+        feats = []
+        for conv in self.edge_convs:
+            if cfg.dynamic_graph:
+                g_np, g_t = _feature_graph(x, batch, cfg.k)  # DGCNN: graph in feature space
+            x = conv(x, g_np, g_t, max_identity=max_identity, use_numba=self.use_numba)
+            feats.append(x)
+        local = torch.cat(feats, dim=-1)
+        g = nn.functional.leaky_relu(self.global_mlp(local), cfg.negative_slope)
+        return local, segment_max(g, batch.offsets, batch.seg, self.use_numba)
 
 
-class FrontierQNet(nn.Module):
+class FrontierQNet(CloudEncoderNet):
     """Q(X_t, f) for every frontier point f of the 4-D cloud (paper Fig. 3).
 
     Two interfaces, the same parameters:
@@ -229,39 +262,14 @@ class FrontierQNet(nn.Module):
     """
 
     def __init__(self, config: NetConfig | None = None) -> None:
-        super().__init__()
-        self.config = (config or NetConfig()).validate()
-        self.use_numba = True
-        cfg = self.config
-        dims = [4, *cfg.edge_widths]
-        self.edge_convs = nn.ModuleList(
-            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
-        )
-        cat = sum(cfg.edge_widths)
-        self.global_mlp = nn.Linear(cat, cfg.global_width)
-        head: list[nn.Module] = []
-        width = cat + cfg.global_width
-        for w in cfg.head_widths:
-            head += [nn.Linear(width, w), nn.LeakyReLU(cfg.negative_slope)]
-            width = w
-        head.append(nn.Linear(width, 1))
-        self.head = nn.Sequential(*head)
-
-    @property
-    def graph_k(self) -> int | None:
-        """k of the shared spatial graph the batches must carry (None for the dynamic-graph net)."""
-        return None if self.config.dynamic_graph else self.config.k
-
-    def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
-        """:func:`frontier4d.nets.pack` with this net's graph and device."""
-        if device is None:
-            device = next(self.parameters()).device
-        return pack(clouds, self.graph_k, device)
+        cfg = config or NetConfig()
+        # the head reads [EdgeConv outputs, global descriptor] of each frontier row -> one Q-value
+        super().__init__(cfg, sum(cfg.edge_widths) + cfg.global_width, 1)
 
     def forward_packed(self, batch: PackedBatch, max_identity: bool | None = None) -> torch.Tensor:
         cfg = self.config
         mi = cfg.max_identity if max_identity is None else max_identity
-        local, glob = encode_packed(self, batch, mi)
+        local, glob = self.encode(batch, mi)
         # obstacle points are dropped: the head runs on frontier rows only. Its first linear layer on
         # [local_i, glob] is split: W_l local_i + (W_g glob)[cloud of i], the glob part once per cloud
         first = self.head[0]

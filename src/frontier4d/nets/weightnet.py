@@ -23,12 +23,11 @@ import dataclasses
 from dataclasses import dataclass
 
 import torch
-from torch import nn
 
 from frontier4d.config import check_fields
 from frontier4d.errors import ConfigError
-from frontier4d.nets.cloud import PackedBatch, pack
-from frontier4d.nets.qnet import EdgeConv, encode_packed, pack_padded
+from frontier4d.nets.cloud import PackedBatch
+from frontier4d.nets.qnet import CloudEncoderNet, pack_padded
 
 
 @dataclass(frozen=True)
@@ -98,7 +97,7 @@ WEIGHT_NET_CONFIGS: dict[str, WeightNetConfig] = {
 }
 
 
-class WeightQNet(nn.Module):
+class WeightQNet(CloudEncoderNet):
     """Q(X_t, w) for every candidate weight ``w`` (the DGCNN encoder up to the global descriptor).
 
     Shapes:
@@ -107,38 +106,13 @@ class WeightQNet(nn.Module):
     """
 
     def __init__(self, config: WeightNetConfig | None = None) -> None:
-        super().__init__()
-        self.config = (config or WeightNetConfig()).validate()
-        self.use_numba = True
-        cfg = self.config
-        dims = [4, *cfg.edge_widths]
-        self.edge_convs = nn.ModuleList(
-            EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
-        )
-        self.global_mlp = nn.Linear(sum(cfg.edge_widths), cfg.global_width)
-        head: list[nn.Module] = []
-        width = cfg.global_width
-        for w in cfg.head_widths:
-            head += [nn.Linear(width, w), nn.LeakyReLU(cfg.negative_slope)]
-            width = w
-        head.append(nn.Linear(width, len(cfg.weights)))
-        self.head = nn.Sequential(*head)
-
-    @property
-    def graph_k(self) -> int | None:
-        """k of the shared spatial graph the packed batches carry (None for the dynamic-graph net)."""
-        return None if self.config.dynamic_graph else self.config.k
-
-    def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
-        """:func:`frontier4d.nets.pack` with this net's graph and device."""
-        if device is None:
-            device = next(self.parameters()).device
-        return pack(clouds, self.graph_k, device)
+        cfg = config or WeightNetConfig()
+        super().__init__(cfg, cfg.global_width, len(cfg.weights))  # head on the global descriptor only
 
     def descriptor_packed(self, batch: PackedBatch) -> torch.Tensor:
         """The 1-D global descriptor ``[B, global_width]`` of packed clouds (paper Fig. 3, before the
-        frontier head), by the frontier net's encoder and kernels (``qnet.encode_packed``)."""
-        return encode_packed(self, batch, max_identity=True)[1]
+        frontier head), by the frontier net's encoder and kernels (``CloudEncoderNet.encode``)."""
+        return self.encode(batch, max_identity=True)[1]
 
     def forward_packed(self, batch: PackedBatch) -> torch.Tensor:
         """``[B, K]`` Q-values of packed clouds."""
