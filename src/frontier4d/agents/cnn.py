@@ -186,20 +186,11 @@ class CNNLearner(DQNLearner):
         """Double DQN (Eq. 8) on crops: the online net picks the next command, the target net values it;
         no bootstrap after a terminal transition (95% explored)."""
         dev = self.device
-        obs = torch.from_numpy(batch.obs).to(dev)
-        actions = torch.from_numpy(batch.actions).to(dev)
-        q_sa = self.q(obs).gather(1, actions.unsqueeze(1)).squeeze(1)
+        q_all = self.q(torch.from_numpy(batch.obs).to(dev))
         with torch.no_grad():
             nxt = torch.from_numpy(batch.next_obs).to(dev)
-            a_star = self.q(nxt).argmax(dim=1, keepdim=True)
-            q_next = self.target(nxt).gather(1, a_star).squeeze(1)
-            q_next = torch.where(torch.from_numpy(batch.terminated).to(dev), torch.zeros_like(q_next), q_next)
-            g = torch.from_numpy(batch.rewards).to(dev) + torch.from_numpy(batch.discounts).to(dev) * q_next
-        if self.config.loss == "huber":
-            loss = torch.nn.functional.smooth_l1_loss(q_sa, g)
-        else:
-            loss = torch.nn.functional.mse_loss(q_sa, g)
-        return loss, q_sa.detach()
+            online, target = self.q(nxt), self.target(nxt)
+        return self.double_dqn_loss(q_all, batch, online, target, ~torch.from_numpy(batch.terminated).to(dev))
 
     def save_weights(self, path: str | Path) -> None:
         save_net_weights(self.q, path, CNN_FORMAT)

@@ -361,13 +361,30 @@ class DQNLearner:
             return self._td_loss_packed(batch)
         dev = self.device
         pts, valid, front = collate(batch.obs, dev)
-        actions = torch.from_numpy(batch.actions).to(dev)
-        q_sa = self.q(pts, valid, front).gather(1, actions.unsqueeze(1)).squeeze(1)
+        q_all = self.q(pts, valid, front)
         with torch.no_grad():
             npts, nvalid, nfront = collate(batch.next_obs, dev)
-            a_star = self.q(npts, nvalid, nfront).argmax(dim=1, keepdim=True)  # online selects
-            q_next = self.target(npts, nvalid, nfront).gather(1, a_star).squeeze(1)  # target evaluates
+            online, target = self.q(npts, nvalid, nfront), self.target(npts, nvalid, nfront)
             has_next = nfront.any(dim=1) & ~torch.from_numpy(batch.terminated).to(dev)
+        return self.double_dqn_loss(q_all, batch, online, target, has_next)
+
+    def double_dqn_loss(
+        self,
+        q_all: torch.Tensor,
+        batch: Any,
+        q_next_online: torch.Tensor,
+        q_next_target: torch.Tensor,
+        has_next: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, Q(X, a)) from action-value rows ``[B, K]`` (Eq. 7-8): Q(X, a) of the taken actions
+        (``q_all``, with gradient), the online net's next values pick ``a*``, the target net's value it,
+        no bootstrap where ``has_next`` (bool ``[B]``) is False. Invalid actions may hold ``-inf``."""
+        dev = q_all.device
+        actions = torch.from_numpy(np.asarray(batch.actions)).to(dev).long()
+        q_sa = q_all.gather(1, actions.unsqueeze(1)).squeeze(1)
+        with torch.no_grad():
+            a_star = q_next_online.argmax(dim=1, keepdim=True)  # online selects
+            q_next = q_next_target.gather(1, a_star).squeeze(1)  # target evaluates
             q_next = torch.where(has_next, q_next, torch.zeros_like(q_next))
             g = torch.from_numpy(batch.rewards).to(dev) + torch.from_numpy(batch.discounts).to(dev) * q_next
         return self._loss(q_sa, g), q_sa.detach()

@@ -141,17 +141,13 @@ class WeightLearner(DQNLearner):
         """Double-DQN loss (Eq. 7-8) over the weight set on packed clouds with their stored graphs: one
         packing of the next states shared by the online (selects) and target (evaluates) passes."""
         dev, q = self.device, self.q
-        actions = torch.from_numpy(batch.actions).to(dev).long()
-        q_sa = q.forward_packed(q.pack(batch.obs, dev)).gather(1, actions.unsqueeze(1)).squeeze(1)
+        q_all = q.forward_packed(q.pack(batch.obs, dev))
         with torch.no_grad():
             nxt = q.pack(batch.next_obs, dev)
-            a_star = q.forward_packed(nxt).argmax(dim=1, keepdim=True)  # online selects
-            q_next = self.target.forward_packed(nxt).gather(1, a_star).squeeze(1)  # target evaluates
-            has = torch.from_numpy((nxt.n_frontier > 0) & ~batch.terminated).to(dev)
-            q_next = torch.where(has, q_next, torch.zeros_like(q_next))
-            g = torch.from_numpy(batch.rewards).to(dev) + torch.from_numpy(batch.discounts).to(dev) * q_next
+            online, target = q.forward_packed(nxt), self.target.forward_packed(nxt)
+            has_next = torch.from_numpy((nxt.n_frontier > 0) & ~batch.terminated).to(dev)
         self.last_margin_loss = None
-        return self._loss(q_sa, g), q_sa.detach()
+        return self.double_dqn_loss(q_all, batch, online, target, has_next)
 
     def save_weights(self, path: str | Path) -> None:
         save_net_weights(self.q, path, WEIGHT_FORMAT)
