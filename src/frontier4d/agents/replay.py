@@ -126,9 +126,6 @@ class TransitionRing:
 class ReplayBuffer(TransitionRing):
     """A ring buffer of ``capacity`` transitions (paper Table 1: 50,000)."""
 
-    check_actions = True
-    """Whether an action must be a frontier row of its state (False: an action set of its own)."""
-
     def __init__(self, capacity: int, dtype: str = "float32") -> None:
         _check_capacity_dtype(capacity, dtype)
         super().__init__(capacity)
@@ -149,8 +146,7 @@ class ReplayBuffer(TransitionRing):
         terminated: bool,
         discount: float,
     ) -> None:
-        if self.check_actions:
-            _check_frontier_action(action, obs_nf)
+        _check_frontier_action(action, obs_nf)
         i = self.pos
         self._obs[i] = np.ascontiguousarray(obs, dtype=self.dtype)
         self._next[i] = np.ascontiguousarray(next_obs, dtype=self.dtype)
