@@ -128,15 +128,11 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     from frontier4d.eval.harness import _policy_list
 
     policies = _policy_list(args.policies)
-    env_config = EnvConfig()
-    if args.max_decisions is not None:
-        if args.max_decisions < 1:
-            raise ConfigError(f"--max-decisions must be >= 1, got {args.max_decisions}")
-        env_config = dataclasses.replace(env_config, max_decisions=args.max_decisions)
-    if args.max_points is not None:
-        if args.max_points < 1:
-            raise ConfigError(f"--max-points must be >= 1, got {args.max_points}")
-        env_config = dataclasses.replace(env_config, max_points=args.max_points)
+    limits = {f: getattr(args, f) for f in ("max_decisions", "max_points") if getattr(args, f) is not None}
+    for field, value in limits.items():
+        if value < 1:
+            raise ConfigError(f"--{field.replace('_', '-')} must be >= 1, got {value}")
+    env_config = dataclasses.replace(EnvConfig(), **limits)
     t0 = time.perf_counter()
     out = evaluate(
         args.maps,
