@@ -15,7 +15,7 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    steps run :data:`SCALABILITY_POLICIES` only, as the paper's Sec. V-C (the learned frontier policy
    against greedy and cost); ``random``, ``weight`` and ``cnn`` are left out there.
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
-   the three evaluations, and the path / oracle ratio table of that evaluation.
+   the four evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
    (:mod:`frontier4d.eval.scalability`) for greedy and, when its weights are shipped, dgcnn.
 
