@@ -1,0 +1,338 @@
+"""Teach the frontier Q-network the ``tour`` teacher's choices with DAgger (Ross et al. 2011).
+
+Double DQN on a CPU learns little more than greedy in the hours it has (issue 5: 1.01-1.02x greedy's
+path). The tour teacher (:mod:`frontier4d.agents.tour`) explores about 0.9x greedy's path on the train
+maps, so the net is taught to copy it instead:
+
+* **Data.** Iteration ``i`` rolls ``episodes_per_iter`` episodes on the train maps. At every decision the
+  state is stored as the net sees it (the compact, voxel-down-sampled cloud) with the teacher's choice as
+  its label: the compact frontier row of the teacher's cell (or the one nearest to it when voxel
+  down-sampling dropped that cell). The episode follows the teacher with probability
+  ``beta_i = beta0 * beta_decay^i`` at every decision and the net otherwise, so later iterations label
+  the states the net itself reaches (DAgger), not only the teacher's.
+* **Loss.** Cross-entropy of the softmax over each cloud's frontier Q-values against the label, over the
+  whole aggregated dataset, ``epochs`` passes per iteration with Adam. The output stays one score per
+  frontier point and the policy is still ``argmax_f Q(X_t, f)``, so the result loads and runs as the
+  ``dgcnn`` policy; the scores are then logits of the teacher's choice rather than returns.
+* **Run folder** (``--out RUN``): ``config.json``, ``metrics.jsonl`` (per iteration: samples, episode
+  paths, the net's agreement with the teacher on the iteration's new states before it trains on them,
+  loss, times), ``dataset.npz`` (every labelled state), ``dgcnn.safetensors`` (+ ``.json`` sidecar) and
+  ``optimizer.pt`` after each iteration, written atomically. ``resume`` continues after the last
+  finished iteration.
+
+Every random choice comes from ``seed``: episode ``e`` of iteration ``i`` resets with
+``seed * 1_000_003 + i * 1_000 + e`` and draws its mixture coin from the same number.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from frontier4d.agents.dqn import git_revision, load_policy_weights, save_policy_weights
+from frontier4d.agents.tour import TourConfig, choose_tour_row
+from frontier4d.config import EnvConfig
+from frontier4d.errors import CheckpointError, ConfigError
+from frontier4d.nets import FrontierQNet, NetConfig, compact_from_obs, obs_action
+
+
+@dataclass
+class ImitateConfig:
+    iterations: int = 6
+    """DAgger iterations (data collection + training each)."""
+    episodes_per_iter: int = 12
+    """Episodes rolled per iteration."""
+    beta0: float = 1.0
+    """Probability that the teacher acts, iteration 0."""
+    beta_decay: float = 0.5
+    """beta_i = beta0 * beta_decay ** i."""
+    epochs: int = 4
+    """Passes over the aggregated dataset per iteration."""
+    batch_size: int = 32
+    lr: float = 3e-4
+    max_decisions: int = 600
+    """Decisions per collected episode at most (a lost student is cut off)."""
+    workers: int = 1
+    """Processes that roll episodes (training stays in the main process)."""
+    tour: dict = field(default_factory=lambda: asdict(TourConfig()))
+    """The teacher's :class:`~frontier4d.agents.tour.TourConfig`."""
+
+    def validate(self) -> ImitateConfig:
+        for name in ("iterations", "episodes_per_iter", "epochs", "batch_size", "max_decisions", "workers"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"ImitateConfig.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("beta0", "beta_decay"):
+            if not 0.0 <= float(getattr(self, name)) <= 1.0:
+                raise ConfigError(f"ImitateConfig.{name} must be in [0, 1], got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise ConfigError(f"ImitateConfig.lr must be > 0, got {self.lr}")
+        TourConfig(**self.tour).validate()
+        return self
+
+
+def episode_seed(seed: int, iteration: int, episode: int) -> int:
+    return int(seed) * 1_000_003 + int(iteration) * 1_000 + int(episode)
+
+
+def teacher_label(cloud: Any, obs_row: int, obs_points: np.ndarray) -> int:
+    """Compact frontier index of observation row ``obs_row``, else the compact frontier point nearest it."""
+    nf = cloud.n_frontier
+    hit = np.flatnonzero(cloud.rows[:nf] == obs_row)
+    if hit.size:
+        return int(hit[0])
+    d2 = ((cloud.points[:nf, :2] - obs_points[obs_row, :2]) ** 2).sum(axis=1)
+    return int(np.argmin(d2))
+
+
+@dataclass
+class Episode:
+    points: list[np.ndarray]
+    n_frontier: list[int]
+    labels: list[int]
+    student: list[int]
+    """The net's argmax at each stored state (-1 where the net was not asked)."""
+    path_at_goal_m: float | None
+    path_m: float
+    explored: float
+    decisions: int
+
+
+def roll_episode(
+    maps: list[str],
+    env_config: EnvConfig,
+    net: FrontierQNet | None,
+    tour: TourConfig,
+    beta: float,
+    seed: int,
+    max_decisions: int,
+) -> Episode:
+    """One DAgger episode: teacher with probability ``beta`` per decision, else the net's argmax."""
+    from frontier4d.env import ExploreEnv
+
+    env = ExploreEnv(maps=maps, config=env_config)
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    vox = net.config.voxel_size_m if net is not None else None
+    ep = Episode([], [], [], [], None, 0.0, 0.0, 0)
+    for _ in range(max_decisions):
+        state = env.unwrapped.state
+        if state.n_frontier == 0:
+            break
+        cloud = compact_from_obs(obs, vox, k=net.graph_k if net is not None else None)
+        t_row = choose_tour_row(state, tour)
+        label = teacher_label(cloud, t_row, np.asarray(obs["points"]))
+        s_act = -1
+        if net is not None:
+            with torch.no_grad():
+                s_act = int(np.argmax(net.forward_packed(net.pack([cloud])).numpy()))
+        ep.points.append(cloud.points.copy())
+        ep.n_frontier.append(cloud.n_frontier)
+        ep.labels.append(label)
+        ep.student.append(s_act)
+        use_teacher = net is None or rng.random() < beta
+        action = t_row if use_teacher else obs_action(cloud, s_act)
+        obs, _, term, trunc, info = env.step(action)
+        ep.decisions += 1
+        if term or trunc:
+            break
+    ep.path_at_goal_m = info.get("path_at_goal_m")
+    ep.path_m = float(info["path_length_m"])
+    ep.explored = float(info["explored_ratio"])
+    return ep
+
+
+def _worker_roll(args: tuple) -> Episode:
+    maps, env_cfg, weights, tour, beta, seed, max_dec = args
+    torch.set_num_threads(1)
+    net = load_policy_weights(weights) if weights is not None else None
+    return roll_episode(maps, env_cfg, net, tour, beta, seed, max_dec)
+
+
+class Dataset:
+    """Labelled compact clouds, kept as one concatenated points array with offsets."""
+
+    def __init__(self) -> None:
+        self.points: list[np.ndarray] = []
+        self.n_frontier: list[int] = []
+        self.labels: list[int] = []
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def add(self, ep: Episode) -> None:
+        self.points.extend(ep.points)
+        self.n_frontier.extend(ep.n_frontier)
+        self.labels.extend(ep.labels)
+
+    def save(self, path: Path) -> None:
+        lengths = np.array([len(p) for p in self.points], dtype=np.int64)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(
+            tmp,
+            points=np.concatenate(self.points) if self.points else np.zeros((0, 4), np.float32),
+            lengths=lengths,
+            n_frontier=np.array(self.n_frontier, dtype=np.int64),
+            labels=np.array(self.labels, dtype=np.int64),
+        )
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: Path) -> Dataset:
+        ds = cls()
+        with np.load(path, allow_pickle=False) as z:
+            pts, lengths = z["points"], z["lengths"]
+            ds.n_frontier = [int(v) for v in z["n_frontier"]]
+            ds.labels = [int(v) for v in z["labels"]]
+        off = np.concatenate([[0], np.cumsum(lengths)])
+        ds.points = [pts[off[i] : off[i + 1]] for i in range(len(lengths))]
+        return ds
+
+
+def bc_loss(net: FrontierQNet, clouds: list[tuple[np.ndarray, int]], labels: np.ndarray) -> torch.Tensor:
+    """Mean cross-entropy of the per-cloud softmax over frontier scores against the teacher's rows."""
+    batch = net.pack(clouds)
+    q = net.forward_packed(batch)
+    sizes = np.diff(batch.front_offsets).tolist()
+    losses = [
+        torch.logsumexp(part, 0) - part[int(lab)]
+        for part, lab in zip(torch.split(q, sizes), labels, strict=True)
+    ]
+    return torch.stack(losses).mean()
+
+
+def train_epochs(
+    net: FrontierQNet, opt: torch.optim.Optimizer, ds: Dataset, cfg: ImitateConfig, rng: np.random.Generator
+) -> float:
+    net.train()
+    losses = []
+    n = len(ds)
+    for _ in range(cfg.epochs):
+        order = rng.permutation(n)
+        for s in range(0, n, cfg.batch_size):
+            idx = order[s : s + cfg.batch_size]
+            clouds = [(ds.points[i], ds.n_frontier[i]) for i in idx]
+            loss = bc_loss(net, clouds, np.array([ds.labels[i] for i in idx]))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+    net.eval()
+    return float(np.mean(losses)) if losses else float("nan")
+
+
+def _atomic_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def imitate(
+    out: str | Path,
+    maps: list[str],
+    init_weights: str | Path,
+    config: ImitateConfig | None = None,
+    seed: int = 0,
+    resume: bool = False,
+    env_config: EnvConfig | None = None,
+    log: Callable[[str], None] = print,
+) -> Path:
+    """Run (or resume) DAgger into ``out``; returns the path of the trained ``dgcnn.safetensors``."""
+    out = Path(out)
+    cfg_path = out / "config.json"
+    env_config = env_config or EnvConfig()
+    if resume:
+        if not cfg_path.is_file():
+            raise CheckpointError(f"--resume: {out} holds no config.json of an imitation run")
+        meta = json.loads(cfg_path.read_text())
+        if meta.get("kind") != "imitate":
+            raise CheckpointError(f"--resume: {cfg_path} is not an imitation run (kind {meta.get('kind')!r})")
+        config = ImitateConfig(**meta["config"]).validate()
+        seed, maps = int(meta["seed"]), list(meta["maps"])
+    else:
+        config = (config or ImitateConfig()).validate()
+        if cfg_path.exists():
+            raise ConfigError(f"{out} already holds a run (config.json); pass --resume or another --out")
+        if not maps:
+            raise ConfigError("imitation needs at least one training map")
+        out.mkdir(parents=True, exist_ok=True)
+        _atomic_json(
+            cfg_path,
+            {
+                "kind": "imitate",
+                "config": asdict(config),
+                "seed": int(seed),
+                "maps": [str(m) for m in maps],
+                "init_weights": str(init_weights),
+                "git_revision": git_revision(),
+            },
+        )
+    tour = TourConfig(**config.tour)
+    weights = out / "dgcnn.safetensors"
+    progress = out / "progress.json"
+    done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
+    net = load_policy_weights(weights if done else init_weights)
+    if not isinstance(net.config, NetConfig):  # pragma: no cover - load_policy_weights guarantees it
+        raise CheckpointError(f"{init_weights}: not a frontier Q-network")
+    opt = torch.optim.Adam(net.parameters(), lr=config.lr)
+    ds = Dataset()
+    if done:
+        ds = Dataset.load(out / "dataset.npz")
+        opt.load_state_dict(torch.load(out / "optimizer.pt", weights_only=True))
+    else:
+        save_policy_weights(net, out / "init.safetensors")
+    for it in range(done, config.iterations):
+        t0 = time.perf_counter()
+        beta = config.beta0 * config.beta_decay**it
+        src = out / ("init.safetensors" if it == 0 else "dgcnn.safetensors")
+        jobs = [
+            (maps, env_config, src, tour, beta, episode_seed(seed, it, e), config.max_decisions)
+            for e in range(config.episodes_per_iter)
+        ]
+        if config.workers > 1:
+            import multiprocessing as mp
+
+            with mp.get_context("spawn").Pool(config.workers) as pool:
+                eps = pool.map(_worker_roll, jobs, chunksize=1)
+        else:
+            eps = [roll_episode(maps, env_config, net, tour, beta, j[5], j[6]) for j in jobs]
+        t_roll = time.perf_counter() - t0
+        asked = [(s, lab) for ep in eps for s, lab in zip(ep.student, ep.labels, strict=True) if s >= 0]
+        agree = float(np.mean([s == lab for s, lab in asked])) if asked else None
+        for ep in eps:
+            ds.add(ep)
+        rng = np.random.default_rng(episode_seed(seed, it, 999))
+        torch.manual_seed(episode_seed(seed, it, 998))
+        loss = train_epochs(net, opt, ds, config, rng)
+        save_policy_weights(net, weights)
+        tmp = out / "optimizer.pt.tmp"
+        torch.save(opt.state_dict(), tmp)
+        os.replace(tmp, out / "optimizer.pt")
+        ds.save(out / "dataset.npz")
+        rec = {
+            "iteration": it,
+            "beta": beta,
+            "samples": len(ds),
+            "new_samples": sum(len(e.labels) for e in eps),
+            "agreement_before": agree,
+            "loss": loss,
+            "episode_path_at_goal_m": [e.path_at_goal_m for e in eps],
+            "episode_explored": [e.explored for e in eps],
+            "rollout_s": t_roll,
+            "total_s": time.perf_counter() - t0,
+        }
+        with open(out / "metrics.jsonl", "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+        _atomic_json(progress, {"iterations_done": it + 1})
+        log(
+            f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
+            f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {rec['total_s']:.0f} s"
+        )
+    return weights

@@ -1,0 +1,147 @@
+"""The ``tour`` baseline: go to the first frontier group of a shortest open tour through the nearest groups.
+
+Nearest-frontier greedy (Yamauchi 1997) never looks past its next goal, so it leaves pockets behind and
+comes back for them. Planners such as FUEL (Zhou et al. 2021) and TARE (Cao et al. 2021) instead order
+the frontiers by a travelling-salesman tour and follow its first leg. This is that idea on our state:
+
+* The frontier groups of the state (8-connected components of frontier cells) are the tour's stops.
+  Groups of fewer than ``min_cells`` cells are dropped while a bigger one exists (the episode stops at
+  95% explored, so slivers behind furniture rarely matter; they are still visited when nothing else is
+  left).
+* The ``k`` stops nearest the robot (geodesic distance) are kept. Each is represented by its
+  nearest frontier cell, the cell greedy would drive to.
+* Geodesic distances between the stops come from one Dijkstra pass per stop on the walkable map (the
+  same C-space graph as the state), the distance from the robot from the state itself.
+* The shortest open path robot -> every stop (any end) is solved exactly with Held-Karp dynamic
+  programming (``O(2^k k^2)``; ``k = 10`` takes about a millisecond).
+* The action is the frontier row of the tour's first stop.
+
+It reads only the belief map of the bound environment (like the cost method), never the true map. It is
+also the teacher that the shipped dgcnn policy imitates (:mod:`frontier4d.agents.imitate`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+
+from frontier4d.agents.base import register_policy
+from frontier4d.agents.classic import frontier_rows
+from frontier4d.errors import ConfigError
+from frontier4d.mapping.dijkstra import _DC, _DR, _dijkstra_kernel
+
+MAX_STOPS = 14
+"""Upper bound on ``TourConfig.k``: Held-Karp needs 2^k * k memory cells."""
+
+
+@numba.njit(cache=True)
+def open_tour_first(d0: np.ndarray, dd: np.ndarray) -> tuple[int, float]:  # pragma: no cover - numba
+    """Exact shortest open path from the robot through all ``K`` stops (Held-Karp).
+
+    ``d0[i]`` is the distance robot -> stop i, ``dd[i, j]`` stop i -> stop j. Returns (the first stop of
+    an optimal path, its length); ties go to the lower index.
+    """
+    k = d0.shape[0]
+    full = 1 << k
+    cost = np.full((full, k), np.inf)
+    first = np.full((full, k), -1, dtype=np.int64)
+    for i in range(k):
+        cost[1 << i, i] = d0[i]
+        first[1 << i, i] = i
+    for s in range(1, full):
+        for j in range(k):
+            c = cost[s, j]
+            if c == np.inf:
+                continue
+            for n in range(k):
+                if s & (1 << n):
+                    continue
+                t = s | (1 << n)
+                nc = c + dd[j, n]
+                if nc < cost[t, n]:
+                    cost[t, n] = nc
+                    first[t, n] = first[s, j]
+    best = np.inf
+    bi = 0
+    for j in range(k):
+        if cost[full - 1, j] < best:
+            best = cost[full - 1, j]
+            bi = first[full - 1, j]
+    return bi, best
+
+
+@dataclass(frozen=True)
+class TourConfig:
+    k: int = 10
+    """Stops of the tour: the k nearest frontier groups (after the size filter)."""
+    min_cells: int = 8
+    """Groups with fewer frontier cells are skipped while a bigger group exists."""
+
+    def validate(self) -> TourConfig:
+        if not 1 <= self.k <= MAX_STOPS:
+            raise ConfigError(f"tour k must be in 1..{MAX_STOPS}, got {self.k}")
+        if self.min_cells < 0:
+            raise ConfigError(f"tour min_cells must be >= 0, got {self.min_cells}")
+        return self
+
+
+def tour_stops(state: Any, config: TourConfig) -> np.ndarray:
+    """Frontier rows of the tour's stops (each group's nearest row), nearest first."""
+    nf = state.n_frontier
+    groups_of_row = state.frontier_group_of_point[:nf]
+    # rows are sorted by distance, so the first row of each group is its nearest one
+    groups, first_row = np.unique(groups_of_row, return_index=True)
+    sizes = np.bincount(state.frontier_groups, minlength=int(groups.max()) + 1)[groups]
+    keep = sizes >= config.min_cells
+    if not keep.any():
+        keep[:] = True
+    reps = first_row[keep]
+    reps = reps[np.argsort(state.points[reps, 3], kind="stable")]
+    return reps[: config.k]
+
+
+def choose_tour_row(state: Any, config: TourConfig) -> int:
+    """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`."""
+    reps = tour_stops(state, config)
+    if len(reps) == 1:
+        return int(reps[0])
+    cells = state.cells[reps]
+    w = state.walkable.shape[1]
+    flat = cells[:, 0] * w + cells[:, 1]
+    m = len(reps)
+    dd = np.empty((m, m))
+    for i in range(m):
+        dist, _, _ = _dijkstra_kernel(state.walkable, int(flat[i]), _DR, _DC)
+        dd[i] = dist.reshape(-1)[flat]
+    dd = np.minimum(dd, dd.T) * state.resolution_m
+    d0 = state.points[reps, 3].astype(np.float64)
+    first, _ = open_tour_first(d0, dd)
+    return int(reps[first])
+
+
+@register_policy("tour")
+class TourPolicy:
+    """Follow the first leg of the shortest open tour through the nearest frontier groups (see module)."""
+
+    name = "tour"
+
+    def __init__(self, k: int | None = None, min_cells: int | None = None, config: TourConfig | None = None):
+        cfg = config or TourConfig()
+        if k is not None:
+            cfg = TourConfig(k=int(k), min_cells=cfg.min_cells)
+        if min_cells is not None:
+            cfg = TourConfig(k=cfg.k, min_cells=int(min_cells))
+        self.config = cfg.validate()
+        self._env = None
+
+    def reset(self, env: Any = None, seed: int | None = None) -> None:
+        self._env = env
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        if self._env is None:
+            raise ConfigError("the tour policy needs reset(env) before act(): it reads the walkable map")
+        frontier_rows(obs)  # a clear error when there is nothing to choose
+        return choose_tour_row(self._env.unwrapped.state, self.config)
