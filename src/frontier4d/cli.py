@@ -21,6 +21,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "frontier4d.maps.cli",
     "frontier4d.eval.cli",
     "frontier4d.agents.train_cli",
+    "frontier4d.agents.imitate_cli",
     "frontier4d.demo",
     "frontier4d.eval.oracle",
     "frontier4d.eval.scalability",

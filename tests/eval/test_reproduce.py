@@ -72,7 +72,7 @@ def test_learned_policies_without_weights_are_skipped_with_a_reason():
     from frontier4d.agents import dgcnn
 
     run, skipped = available_policies_for_results()
-    assert run[-3:] == ["greedy", "cost", "random"]
+    assert run[-4:] == ["greedy", "tour", "cost", "random"]
     assert not set(run) & set(skipped)
     if dgcnn.SHIPPED_WEIGHTS.is_file():
         assert run[0] == "dgcnn" or "dgcnn" in run

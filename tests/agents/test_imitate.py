@@ -1,0 +1,103 @@
+"""DAgger imitation of the tour teacher: labels, a short run, resume equal to an uninterrupted run,
+CLI errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from safetensors.torch import load_file
+
+from frontier4d.agents.dqn import save_policy_weights
+from frontier4d.agents.imitate import Dataset, ImitateConfig, imitate, teacher_label
+from frontier4d.cli import main
+from frontier4d.errors import CheckpointError, ConfigError
+from frontier4d.nets import FrontierQNet, NetConfig, compact_from_obs
+
+MAPS = ["generated:3"]
+
+
+def _cfg(**kw) -> ImitateConfig:
+    base = dict(iterations=2, episodes_per_iter=1, epochs=1, batch_size=8, max_decisions=6)
+    return ImitateConfig(**{**base, **kw})
+
+
+@pytest.fixture
+def init_weights(tmp_path):
+    import torch
+
+    torch.manual_seed(0)
+    net = FrontierQNet(
+        NetConfig(k=8, edge_widths=(8, 8, 8, 8), global_width=16, head_widths=(8,), voxel_size_m=0.25)
+    )
+    path = tmp_path / "init.safetensors"
+    save_policy_weights(net, path)
+    return path
+
+
+def test_teacher_label_maps_rows_and_falls_back_to_nearest() -> None:
+    pts = np.zeros((6, 4), np.float32)
+    pts[:, 0] = [0.0, 0.1, 1.0, 2.0, 5.0, 6.0]
+    obs = {"points": pts, "frontier_mask": np.array([1, 1, 1, 1, 0, 0]), "valid_mask": np.ones(6)}
+    cloud = compact_from_obs(obs, voxel_size_m=0.5)  # rows 0 and 1 share a voxel: row 1 is dropped
+    assert list(cloud.rows[: cloud.n_frontier]) == [0, 2, 3]
+    assert teacher_label(cloud, 2, pts) == 1
+    assert teacher_label(cloud, 1, pts) == 0  # dropped by the voxel grid: the nearest kept point
+
+
+def test_run_writes_folder_and_learns(tmp_path, init_weights) -> None:
+    out = tmp_path / "run"
+    imitate(out, MAPS, init_weights, _cfg(epochs=3), seed=0, log=lambda s: None)
+    for name in ("config.json", "metrics.jsonl", "dataset.npz", "dgcnn.safetensors", "dgcnn.json"):
+        assert (out / name).is_file()
+    recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in recs] == [0, 1]
+    assert recs[0]["beta"] == 1.0 and recs[1]["beta"] == 0.5
+    ds = Dataset.load(out / "dataset.npz")
+    assert len(ds) == recs[-1]["samples"] > 0
+    assert all(0 <= lab < nf for lab, nf in zip(ds.labels, ds.n_frontier, strict=True))
+    # the trained weights load as a dgcnn policy checkpoint
+    from frontier4d.agents import make_policy
+
+    make_policy("dgcnn", checkpoint=str(out))
+
+
+def test_resume_equals_uninterrupted(tmp_path, init_weights) -> None:
+    imitate(tmp_path / "a", MAPS, init_weights, _cfg(), seed=1, log=lambda s: None)
+
+    class Killed(Exception):
+        pass
+
+    def die(_msg: str) -> None:
+        raise Killed
+
+    with pytest.raises(Killed):  # killed right after iteration 0 was saved
+        imitate(tmp_path / "b", MAPS, init_weights, _cfg(), seed=1, log=die)
+    assert json.loads((tmp_path / "b" / "progress.json").read_text())["iterations_done"] == 1
+    imitate(tmp_path / "b", [], "", resume=True, log=lambda s: None)
+    wa = load_file(str(tmp_path / "a" / "dgcnn.safetensors"))
+    wb = load_file(str(tmp_path / "b" / "dgcnn.safetensors"))
+    assert wa.keys() == wb.keys()
+    assert all(bool((wa[k] == wb[k]).all()) for k in wa)
+
+
+def test_errors(tmp_path, init_weights) -> None:
+    with pytest.raises(CheckpointError, match="holds no config.json"):
+        imitate(tmp_path / "none", [], "", resume=True)
+    imitate(tmp_path / "r", MAPS, init_weights, _cfg(iterations=1), seed=0, log=lambda s: None)
+    with pytest.raises(ConfigError, match="already holds a run"):
+        imitate(tmp_path / "r", MAPS, init_weights, _cfg(), seed=0)
+    with pytest.raises(ConfigError, match="beta_decay must be in"):
+        _cfg(beta_decay=2.0).validate()
+
+
+def test_cli_errors(tmp_path, capsys) -> None:
+    assert main(["imitate", "--out", str(tmp_path / "x"), "--set", "nope=1"]) == 1
+    assert "unknown ImitateConfig field 'nope'" in capsys.readouterr().err
+    assert main(["imitate", "--out", str(tmp_path / "x"), "--resume"]) == 1
+    assert "holds no config.json" in capsys.readouterr().err
+    assert (
+        main(["imitate", "--out", str(tmp_path / "x"), "--resume", "--seed", "0", "--set", "epochs=2"]) == 1
+    )
+    assert "--resume continues the run" in capsys.readouterr().err

@@ -1,0 +1,94 @@
+"""The tour baseline: exact open-tour solver, valid and reproducible episodes, clear errors."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from frontier4d.agents import available_policies, make_policy
+from frontier4d.agents.tour import MAX_STOPS, TourConfig, open_tour_first, tour_stops
+from frontier4d.errors import ConfigError
+
+
+def _brute_force(d0: np.ndarray, dd: np.ndarray) -> float:
+    best = np.inf
+    for perm in itertools.permutations(range(len(d0))):
+        c = d0[perm[0]] + sum(dd[a, b] for a, b in itertools.pairwise(perm))
+        best = min(best, c)
+    return best
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 5, 7])
+def test_held_karp_matches_brute_force(k: int) -> None:
+    rng = np.random.default_rng(k)
+    for _ in range(5):
+        pts = rng.uniform(-5, 5, size=(k + 1, 2))
+        full = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+        d0, dd = full[0, 1:], full[1:, 1:]
+        first, cost = open_tour_first(d0, dd)
+        assert cost == pytest.approx(_brute_force(d0, dd))
+        # the returned first stop starts a tour of that cost
+        rest = [i for i in range(k) if i != first]
+        best_rest = min(
+            (
+                d0[first] + sum(dd[a, b] for a, b in itertools.pairwise((first, *p)))
+                for p in itertools.permutations(rest)
+            ),
+            default=d0[first],
+        )
+        assert best_rest == pytest.approx(cost)
+
+
+def test_tour_can_skip_the_nearest_stop() -> None:
+    # robot at 0 on a line, stops at +1 and +5 and at -1.5: greedy goes to +1 (then +5, then back to
+    # -1.5: 11.5 m); the tour takes the short side first (-1.5, then +1, +5: 1.5 + 2.5 + 4 = 8 m)
+    xs = np.array([1.0, 5.0, -1.5])
+    first, cost = open_tour_first(np.abs(xs), np.abs(xs[:, None] - xs[None]))
+    assert first == 2 and cost == pytest.approx(8.0)
+
+
+def test_registered_and_config_errors() -> None:
+    assert "tour" in available_policies()
+    with pytest.raises(ConfigError, match="tour k must be in 1"):
+        make_policy("tour", k=MAX_STOPS + 1)
+    with pytest.raises(ConfigError, match="min_cells must be >= 0"):
+        make_policy("tour", min_cells=-1)
+    with pytest.raises(ConfigError, match="needs reset"):
+        make_policy("tour").act({"points": np.zeros((2, 4)), "frontier_mask": np.array([1, 0])})
+
+
+def _episode(env, pol, seed: int) -> tuple[float | None, list[int]]:
+    obs, info = env.reset(seed=seed)
+    pol.reset(env, seed=seed)
+    actions = []
+    for _ in range(200):
+        a = pol.act(obs)
+        assert 0 <= a < int(obs["frontier_mask"].sum())
+        actions.append(a)
+        obs, _, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            break
+    return info["path_at_goal_m"], actions
+
+
+def test_tour_explores_and_is_reproducible(small_env) -> None:
+    pol = make_policy("tour")
+    p1, a1 = _episode(small_env(), pol, seed=3)
+    p2, a2 = _episode(small_env(), pol, seed=3)
+    assert p1 is not None and p1 > 0
+    assert (p1, a1) == (p2, a2)
+
+
+def test_stops_are_one_per_group_nearest_first(small_env) -> None:
+    env = small_env()
+    env.reset(seed=0)
+    st = env.unwrapped.state
+    stops = tour_stops(st, TourConfig(k=MAX_STOPS, min_cells=0))
+    groups = st.frontier_group_of_point[stops]
+    assert len(set(groups.tolist())) == len(stops) == min(st.n_frontier_groups, MAX_STOPS)
+    assert np.all(np.diff(st.points[stops, 3]) >= 0)
+    for s, g in zip(stops, groups, strict=True):
+        rows = np.flatnonzero(st.frontier_group_of_point[: st.n_frontier] == g)
+        assert st.points[s, 3] == st.points[rows, 3].min()
