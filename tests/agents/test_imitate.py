@@ -49,7 +49,15 @@ def test_teacher_label_maps_rows_and_falls_back_to_nearest() -> None:
 def test_run_writes_folder_and_learns(tmp_path, init_weights) -> None:
     out = tmp_path / "run"
     imitate(out, MAPS, init_weights, _cfg(epochs=3), seed=0, log=lambda s: None)
-    for name in ("config.json", "metrics.jsonl", "dataset.npz", "dgcnn.safetensors", "dgcnn.json"):
+    names = (
+        "config.json",
+        "metrics.jsonl",
+        "dataset.npz",
+        "dgcnn.safetensors",
+        "dgcnn.json",
+        "learning_curve.png",
+    )
+    for name in names:
         assert (out / name).is_file()
     recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in recs] == [0, 1]

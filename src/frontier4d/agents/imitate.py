@@ -17,8 +17,9 @@ maps, so the net is taught to copy it instead:
 * **Run folder** (``--out RUN``): ``config.json``, ``metrics.jsonl`` (per iteration: samples, episode
   paths, the net's agreement with the teacher on the iteration's new states before it trains on them,
   loss, times), ``dataset.npz`` (every labelled state), ``dgcnn.safetensors`` (+ ``.json`` sidecar) and
-  ``optimizer.pt`` after each iteration, written atomically. ``resume`` continues after the last
-  finished iteration.
+  ``optimizer.pt`` after each iteration, written atomically, and ``learning_curve.png``
+  (:func:`frontier4d.viz.training.plot_imitation_curve`). ``resume`` continues after the last finished
+  iteration.
 
 Every random choice comes from ``seed``: episode ``e`` of iteration ``i`` resets with
 ``seed * 1_000_003 + i * 1_000 + e`` and draws its mixture coin from the same number.
@@ -331,6 +332,9 @@ def imitate(
         with open(out / "metrics.jsonl", "a") as fh:
             fh.write(json.dumps(rec) + "\n")
         _atomic_json(progress, {"iterations_done": it + 1})
+        from frontier4d.viz.training import plot_imitation_curve
+
+        plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
         log(
             f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
             f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {rec['total_s']:.0f} s"

@@ -72,3 +72,27 @@ def plot_learning_curve(metrics_path: str | Path, out_path: str | Path, window: 
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
+
+
+def plot_imitation_curve(metrics_path: str | Path, out_path: str | Path) -> Path:
+    """Per DAgger iteration of an imitation run (``frontier4d imitate``): the net's agreement with the
+    teacher on the iteration's new states before training on them, the training loss, and the mean path
+    at 95% of the iteration's episodes (a mix of teacher and net, by beta)."""
+    recs = [json.loads(line) for line in Path(metrics_path).read_text().splitlines() if line.strip()]
+    it = [r["iteration"] for r in recs]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    axes[0].plot(it, [r["agreement_before"] for r in recs], "o-")
+    axes[0].set_ylabel("agreement with the teacher")
+    axes[1].plot(it, [r["loss"] for r in recs], "o-", color="tab:red")
+    axes[1].set_ylabel("cross-entropy loss")
+    paths = [[p for p in r["episode_path_at_goal_m"] if p is not None] for r in recs]
+    axes[2].plot(it, [sum(p) / len(p) if p else float("nan") for p in paths], "o-", color="tab:green")
+    axes[2].set_ylabel("mean path at 95% (m)")
+    for ax in axes:
+        ax.set_xlabel("DAgger iteration")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out = Path(out_path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
