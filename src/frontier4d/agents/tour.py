@@ -11,7 +11,9 @@ the frontiers by a travelling-salesman tour and follow its first leg. This is th
 * The ``k`` stops nearest the robot (geodesic distance) are kept. Each is represented by its
   nearest frontier cell, the cell greedy would drive to.
 * Geodesic distances between the stops come from one Dijkstra pass per stop on the walkable map (the
-  same C-space graph as the state), the distance from the robot from the state itself.
+  same C-space graph as the state), each stopped once all stops are closed
+  (:func:`~frontier4d.mapping.dijkstra.distances_between`); the distance from the robot comes from the
+  state itself.
 * The shortest open path robot -> every stop (any end) is solved exactly with Held-Karp dynamic
   programming (``O(2^k k^2)``; ``k = 10`` takes about a millisecond).
 * The action is the frontier row of the tour's first stop.
@@ -31,7 +33,7 @@ import numpy as np
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.classic import frontier_rows
 from frontier4d.errors import ConfigError
-from frontier4d.mapping.dijkstra import _DC, _DR, _dijkstra_kernel
+from frontier4d.mapping.dijkstra import distances_between
 
 MAX_STOPS = 14
 """Upper bound on ``TourConfig.k``: Held-Karp needs 2^k * k memory cells."""
@@ -108,14 +110,7 @@ def choose_tour_row(state: Any, config: TourConfig) -> int:
     reps = tour_stops(state, config)
     if len(reps) == 1:
         return int(reps[0])
-    cells = state.cells[reps]
-    w = state.walkable.shape[1]
-    flat = cells[:, 0] * w + cells[:, 1]
-    m = len(reps)
-    dd = np.empty((m, m))
-    for i in range(m):
-        dist, _, _ = _dijkstra_kernel(state.walkable, int(flat[i]), _DR, _DC)
-        dd[i] = dist.reshape(-1)[flat]
+    dd = distances_between(state.walkable, state.cells[reps])
     dd = np.minimum(dd, dd.T) * state.resolution_m
     d0 = state.points[reps, 3].astype(np.float64)
     first, _ = open_tour_first(d0, dd)

@@ -72,7 +72,9 @@ class DijkstraResult:
 
 
 @numba.njit(cache=True)
-def _dijkstra_kernel(walk, s, dr8, dc8):  # pragma: no cover - numba
+def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
+    # ``targets`` (flat indices): when non-empty, stop as soon as all of them are closed (their distances
+    # are final then, and equal to a full run's; the contour and the other cells are left incomplete).
     # Indexed binary heap with decrease-key, written inline: each cell is in the heap at most once, so the
     # heap arrays never grow (re-allocating arrays inside the loop costs numba ~2x here). ``pos`` is read
     # only for cells with a finite tentative distance, so it needs no initialisation; a closed cell has
@@ -87,6 +89,12 @@ def _dijkstra_kernel(walk, s, dr8, dc8):  # pragma: no cover - numba
     contour = np.empty(n_cells, dtype=np.int64)  # untouched pages cost nothing
     n_contour = 0
     sqrt2 = np.sqrt(2.0)
+    remaining = 0
+    is_target = np.zeros(n_cells if targets.size > 0 else 0, dtype=np.bool_)
+    for t in targets:
+        if not is_target[t]:
+            is_target[t] = True
+            remaining += 1
     dist[s] = 0.0
     keys[0] = 0.0
     vals[0] = s
@@ -117,6 +125,10 @@ def _dijkstra_kernel(walk, s, dr8, dc8):  # pragma: no cover - numba
             keys[i] = key
             vals[i] = val
             pos[val] = i
+        if remaining > 0 and is_target[u]:
+            remaining -= 1
+            if remaining == 0:
+                break
         r = u // w
         c = u - r * w
         on_contour = False
@@ -160,6 +172,22 @@ def _dijkstra_kernel(walk, s, dr8, dc8):  # pragma: no cover - numba
     return dist, parent, contour[:n_contour].copy()
 
 
+_NO_TARGETS = np.zeros(0, dtype=np.int64)
+
+
+def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """``float64 [K, K]`` geodesic distances (cells) between walkable ``cells`` (``int [K, 2]``), on the
+    same graph as :func:`modified_dijkstra`; one search per cell, each stopped once every other cell is
+    closed. ``inf`` where no path exists."""
+    w = check_walkable(walkable)
+    flat = (np.asarray(cells, dtype=np.int64) @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
+    out = np.empty((len(flat), len(flat)))
+    for i in range(len(flat)):
+        dist, _, _ = _dijkstra_kernel(w, int(flat[i]), _DR, _DC, flat)
+        out[i] = dist[flat]
+    return out
+
+
 @numba.njit(cache=True)
 def walk_parents(parent, target, w):  # pragma: no cover - numba
     """Follow ``parent`` (flat, -1 = source) from ``target``; returns ``int64 [L, 2]``, source first."""
@@ -193,7 +221,7 @@ def modified_dijkstra(
     h, wd = w.shape
     if h * wd >= 2**31:
         raise MapError(f"grid of {h}x{wd} cells is too large (at most 2^31 - 1 cells)")
-    dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], _DR, _DC)
+    dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], _DR, _DC, _NO_TARGETS)
     return DijkstraResult(
         dist=dist.reshape(h, wd),
         parent=parent,
