@@ -13,9 +13,7 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    3 trials each, with the episode limits of :data:`KTH_ENV_LIMITS` (a floor needs thousands of decisions
    and tens of thousands of cloud points; the defaults stop greedy at ~60% explored). Both
    steps run :data:`SCALABILITY_POLICIES` only, as the paper's Sec. V-C (the learned frontier policy
-   against greedy and cost), plus ``tour`` on the HouseExpo maps (:data:`SCALABILITY_MAPS_EXTRA`; its
-   ten Dijkstra passes per decision on a whole KTH floor were not run yet); ``random``, ``weight``
-   and ``cnn`` are left out there.
+   against greedy and cost, plus ``tour``); ``random``, ``weight`` and ``cnn`` are left out there.
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
    the four evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
@@ -63,8 +61,7 @@ SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "cost", "random")
-SCALABILITY_POLICIES: tuple[str, ...] = ("dgcnn", "greedy", "cost")
-SCALABILITY_MAPS_EXTRA: tuple[str, ...] = ("tour",)
+SCALABILITY_POLICIES: tuple[str, ...] = ("dgcnn", "greedy", "cost", "tour")
 """The policies of the scalability steps (paper Sec. V-C: the learned policy against greedy and cost)."""
 
 
@@ -231,12 +228,11 @@ def reproduce(
         _write_report(out, report)
 
     large = [p for p in pols if p in SCALABILITY_POLICIES]
-    large_maps = [p for p in pols if p in SCALABILITY_POLICIES + SCALABILITY_MAPS_EXTRA]
     kth_env = dataclasses.replace(EnvConfig(), **KTH_ENV_LIMITS)
     evals = (
         ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols, EnvConfig()),
         ("houseexpo_test37", sets.test37, plan.trials_test37, pols, EnvConfig()),
-        ("scalability_maps", sets.scalability, plan.trials_scalability, large_maps, EnvConfig()),
+        ("scalability_maps", sets.scalability, plan.trials_scalability, large, EnvConfig()),
         ("scalability_kth", sets.kth, plan.trials_kth, large, kth_env),
     )
     for name, maps, trials, step_pols, env_cfg in evals:
