@@ -17,7 +17,7 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
    the four evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
-   (:mod:`frontier4d.eval.scalability`) for greedy and, when its weights are shipped, dgcnn.
+   (:mod:`frontier4d.eval.scalability`) for greedy, tour and, when its weights are shipped, dgcnn.
 
 "Every available policy" = the classic ``greedy``, ``tour``, ``cost`` and ``random``, plus each registered
 learned policy whose shipped weights exist (``dgcnn``, ``weight``, ``cnn``:
@@ -273,7 +273,7 @@ def reproduce(
             ratio_table(out / name, d)
 
         step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
-    timing_pols = [p for p in pols if p in ("greedy", "dgcnn")] or pols[:1]  # frontier-cloud policies
+    timing_pols = [p for p in pols if p in ("greedy", "dgcnn", "tour")] or pols[:1]  # frontier-cloud policies
     for p in timing_pols:
         step(
             "scalability_timing",
