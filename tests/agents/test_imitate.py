@@ -100,6 +100,18 @@ def test_errors(tmp_path, init_weights) -> None:
         _cfg(beta_decay=2.0).validate()
 
 
+def test_bad_init_weights_fail_before_the_run_folder(tmp_path) -> None:
+    with pytest.raises(CheckpointError, match="does not exist"):
+        imitate(tmp_path / "r", MAPS, tmp_path / "missing.safetensors", _cfg(), seed=0)
+    assert not (tmp_path / "r").exists()
+    from frontier4d.agents.weight import SHIPPED_WEIGHTS
+
+    if SHIPPED_WEIGHTS.is_file():  # the weight method's net: another architecture
+        with pytest.raises(CheckpointError, match="format"):
+            imitate(tmp_path / "r", MAPS, SHIPPED_WEIGHTS, _cfg(), seed=0)
+        assert not (tmp_path / "r").exists()
+
+
 def test_cli_errors(tmp_path, capsys) -> None:
     assert main(["imitate", "--out", str(tmp_path / "x"), "--set", "nope=1"]) == 1
     assert "unknown ImitateConfig field 'nope'" in capsys.readouterr().err

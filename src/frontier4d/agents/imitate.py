@@ -263,6 +263,7 @@ def imitate(
             raise ConfigError(f"{out} already holds a run (config.json); pass --resume or another --out")
         if not maps:
             raise ConfigError("imitation needs at least one training map")
+        load_policy_weights(init_weights)  # a missing or wrong checkpoint fails before the folder exists
         out.mkdir(parents=True, exist_ok=True)
         _atomic_json(
             cfg_path,
