@@ -1,7 +1,13 @@
 """Belief map -> state: C-space map, modified Dijkstra (paper Algorithm 1), frontier / obstacle sets,
 frontier groups and the 4D point cloud X_t (paper Sec. IV-B)."""
 
-from frontier4d.mapping.dijkstra import DijkstraResult, frontier_flags, label_cells, modified_dijkstra
+from frontier4d.mapping.dijkstra import (
+    DijkstraResult,
+    distances_between,
+    frontier_flags,
+    label_cells,
+    modified_dijkstra,
+)
 from frontier4d.mapping.state import FrontierState, build_state, frame_function
 from frontier4d.mapping.walkable import disc_offsets, nearest_walkable, walkable_map
 
@@ -10,6 +16,7 @@ __all__ = [
     "FrontierState",
     "build_state",
     "disc_offsets",
+    "distances_between",
     "frame_function",
     "frontier_flags",
     "label_cells",
