@@ -7,12 +7,10 @@ See :mod:`frontier4d.agents.imitate`. The run folder's ``dgcnn.safetensors`` is 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import sys
 from pathlib import Path
 
-from frontier4d.errors import ConfigError, MapError
+from frontier4d.errors import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,39 +42,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def _config(items: list[str]):
-    from frontier4d.agents.imitate import ImitateConfig
-
-    cfg = ImitateConfig()
-    fields = {f.name for f in dataclasses.fields(cfg)}
-    kw = {}
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        if k not in fields:
-            known = ", ".join(sorted(fields))
-            raise ConfigError(f"--set: unknown ImitateConfig field {k!r} (fields: {known})")
-        try:
-            kw[k] = json.loads(v)
-        except ValueError:
-            kw[k] = v
-    return dataclasses.replace(cfg, **kw).validate()
-
-
 def _log(msg: str) -> None:
     print(f"[imitate] {msg}", file=sys.stderr, flush=True)
 
 
 def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents.dgcnn import SHIPPED_WEIGHTS
-    from frontier4d.agents.imitate import imitate
-    from frontier4d.agents.train_cli import (
-        check_not_test_split,
-        check_train_maps,
-        default_train_maps,
-        describe_train_maps,
-    )
+    from frontier4d.agents.imitate import ImitateConfig, imitate
+    from frontier4d.agents.train_cli import apply_overrides, check_maps_for_training, default_train_maps
     from frontier4d.maps import resolve_map_specs
 
     out = Path(args.out)
@@ -87,13 +60,9 @@ def _run(args: argparse.Namespace) -> int:
             )
         imitate(out, [], "", resume=True, log=_log)
         return 0
-    cfg = _config(args.set)
+    cfg = apply_overrides(ImitateConfig(), args.set)
     maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
-    if not maps:
-        raise MapError("no training maps")
-    print(f"[imitate] {describe_train_maps(maps, explicit=bool(args.maps))}", file=sys.stderr, flush=True)
-    check_not_test_split(maps)
-    check_train_maps(maps)
+    check_maps_for_training(maps, bool(args.maps), "imitate")
     init = Path(args.init_weights) if args.init_weights else SHIPPED_WEIGHTS
     imitate(out, maps, init, cfg, seed=args.seed, log=_log)
     print(out / "dgcnn.safetensors")

@@ -171,7 +171,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def _overrides(cfg, items: list[str]):
+def apply_overrides(cfg, items: list[str]):
+    """``cfg`` (a config dataclass with ``validate()``) with ``--set FIELD=VALUE`` items applied (JSON
+    values, else strings), validated; a malformed item or an unknown field is a ConfigError."""
     fields = {f.name for f in dataclasses.fields(cfg)}
     kw = {}
     for item in items:
@@ -179,7 +181,8 @@ def _overrides(cfg, items: list[str]):
             raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
         k, v = item.split("=", 1)
         if k not in fields:
-            raise ConfigError(f"--set: unknown DQNConfig field {k!r}")
+            known = ", ".join(sorted(fields))
+            raise ConfigError(f"--set: unknown {type(cfg).__name__} field {k!r} (fields: {known})")
         try:
             kw[k] = json.loads(v)
         except ValueError:
@@ -228,6 +231,17 @@ def check_run_folder(out: Path, resume: bool) -> None:
         raise ConfigError(f"--out {out}: {probe} is not writable")
 
 
+def check_maps_for_training(maps: list[str], explicit: bool, tag: str, quiet: bool = False) -> None:
+    """Every check a training command runs on its maps before it writes anything: there are some, none is
+    a test-split map, each loads and fits the robot; prints what it trains on (unless ``quiet``)."""
+    if not maps:
+        raise MapError("no training maps")
+    if not quiet:
+        print(f"[{tag}] {describe_train_maps(maps, explicit=explicit)}", file=sys.stderr, flush=True)
+    check_not_test_split(maps)
+    check_train_maps(maps)
+
+
 def check_train_maps(maps: list[str]) -> None:
     """Load every training map once and check the robot fits somewhere, so a bad map fails before the
     run folder is written (the env loads maps lazily, deep inside the first episode)."""
@@ -259,12 +273,7 @@ def _run(args: argparse.Namespace) -> int:
             )
     else:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
-    if not maps:
-        raise MapError("no training maps")
-    if not args.quiet:
-        print(f"[train] {describe_train_maps(maps, explicit=bool(args.maps))}", file=sys.stderr, flush=True)
-    check_not_test_split(maps)
-    check_train_maps(maps)
+    check_maps_for_training(maps, bool(args.maps), "train", args.quiet)
     if algo == "dgcnn":
         from frontier4d.agents.dqn import DQNLearner
 
@@ -275,7 +284,7 @@ def _run(args: argparse.Namespace) -> int:
 
         setup = importlib.import_module(f"frontier4d.agents.{algo}").training_setup
         learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
-    dqn_cfg = _overrides(dqn_cfg, args.set)
+    dqn_cfg = apply_overrides(dqn_cfg, args.set)
     if args.total_steps is not None:
         if args.total_steps < 1:
             raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
