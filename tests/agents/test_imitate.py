@@ -90,6 +90,26 @@ def test_resume_equals_uninterrupted(tmp_path, init_weights) -> None:
     assert all(bool((wa[k] == wb[k]).all()) for k in wa)
 
 
+def test_resume_before_the_first_iteration_finished(tmp_path, init_weights, monkeypatch) -> None:
+    import frontier4d.agents.imitate as im
+
+    real = im.train_epochs
+
+    def killed(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(im, "train_epochs", killed)
+    with pytest.raises(KeyboardInterrupt):
+        imitate(tmp_path / "k", MAPS, init_weights, _cfg(iterations=1), seed=2, log=lambda s: None)
+    assert not (tmp_path / "k" / "progress.json").exists()
+    monkeypatch.setattr(im, "train_epochs", real)
+    imitate(tmp_path / "k", [], "", resume=True, log=lambda s: None)  # starts again from the init weights
+    imitate(tmp_path / "u", MAPS, init_weights, _cfg(iterations=1), seed=2, log=lambda s: None)
+    wk = load_file(str(tmp_path / "k" / "dgcnn.safetensors"))
+    wu = load_file(str(tmp_path / "u" / "dgcnn.safetensors"))
+    assert all(bool((wk[n] == wu[n]).all()) for n in wu)
+
+
 def test_errors(tmp_path, init_weights) -> None:
     with pytest.raises(CheckpointError, match="holds no config.json"):
         imitate(tmp_path / "none", [], "", resume=True)

@@ -38,11 +38,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from frontier4d.agents.dqn import git_revision, load_policy_weights, save_policy_weights
+from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
 from frontier4d.agents.tour import TourConfig, choose_tour_row
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError
-from frontier4d.nets import FrontierQNet, NetConfig, compact_from_obs, obs_action
+from frontier4d.nets import FrontierQNet, compact_from_obs, obs_action
 
 
 @dataclass
@@ -99,7 +99,7 @@ class Episode:
     n_frontier: list[int]
     labels: list[int]
     student: list[int]
-    """The net's argmax at each stored state (-1 where the net was not asked)."""
+    """The net's argmax at each stored state (asked whoever acts, for the agreement metric)."""
     path_at_goal_m: float | None
     path_m: float
     explored: float
@@ -109,7 +109,7 @@ class Episode:
 def roll_episode(
     maps: list[str],
     env_config: EnvConfig,
-    net: FrontierQNet | None,
+    net: FrontierQNet,
     tour: TourConfig,
     beta: float,
     seed: int,
@@ -121,25 +121,21 @@ def roll_episode(
     env = ExploreEnv(maps=maps, config=env_config)
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    vox = net.config.voxel_size_m if net is not None else None
     ep = Episode([], [], [], [], None, 0.0, 0.0, 0)
     for _ in range(max_decisions):
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
-        cloud = compact_from_obs(obs, vox, k=net.graph_k if net is not None else None)
+        cloud = compact_from_obs(obs, net.config.voxel_size_m, k=net.graph_k)
         t_row = choose_tour_row(state, tour)
         label = teacher_label(cloud, t_row, np.asarray(obs["points"]))
-        s_act = -1
-        if net is not None:
-            with torch.no_grad():
-                s_act = int(np.argmax(net.forward_packed(net.pack([cloud])).numpy()))
+        with torch.no_grad():
+            s_act = int(np.argmax(net.forward_packed(net.pack([cloud])).numpy()))
         ep.points.append(cloud.points.copy())
         ep.n_frontier.append(cloud.n_frontier)
         ep.labels.append(label)
         ep.student.append(s_act)
-        use_teacher = net is None or rng.random() < beta
-        action = t_row if use_teacher else obs_action(cloud, s_act)
+        action = t_row if rng.random() < beta else obs_action(cloud, s_act)
         obs, _, term, trunc, info = env.step(action)
         ep.decisions += 1
         if term or trunc:
@@ -153,7 +149,7 @@ def roll_episode(
 def _worker_roll(args: tuple) -> Episode:
     maps, env_cfg, weights, tour, beta, seed, max_dec = args
     torch.set_num_threads(1)
-    net = load_policy_weights(weights) if weights is not None else None
+    net = load_policy_weights(weights)
     return roll_episode(maps, env_cfg, net, tour, beta, seed, max_dec)
 
 
@@ -229,12 +225,6 @@ def train_epochs(
     return float(np.mean(losses)) if losses else float("nan")
 
 
-def _atomic_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
-
-
 def imitate(
     out: str | Path,
     maps: list[str],
@@ -263,26 +253,28 @@ def imitate(
             raise ConfigError(f"{out} already holds a run (config.json); pass --resume or another --out")
         if not maps:
             raise ConfigError("imitation needs at least one training map")
-        load_policy_weights(init_weights)  # a missing or wrong checkpoint fails before the folder exists
+        net = load_policy_weights(init_weights)  # a bad checkpoint fails before the folder exists
         out.mkdir(parents=True, exist_ok=True)
-        _atomic_json(
+        _atomic_write_text(
             cfg_path,
-            {
-                "kind": "imitate",
-                "config": asdict(config),
-                "seed": int(seed),
-                "maps": [str(m) for m in maps],
-                "init_weights": str(init_weights),
-                "git_revision": git_revision(),
-            },
+            json.dumps(
+                {
+                    "kind": "imitate",
+                    "config": asdict(config),
+                    "seed": int(seed),
+                    "maps": [str(m) for m in maps],
+                    "init_weights": str(init_weights),
+                    "git_revision": git_revision(),
+                },
+                indent=2,
+            ),
         )
     tour = TourConfig(**config.tour)
     weights = out / "dgcnn.safetensors"
     progress = out / "progress.json"
     done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
-    net = load_policy_weights(weights if done else init_weights)
-    if not isinstance(net.config, NetConfig):  # pragma: no cover - load_policy_weights guarantees it
-        raise CheckpointError(f"{init_weights}: not a frontier Q-network")
+    if resume:
+        net = load_policy_weights(weights if done else meta["init_weights"])
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     ds = Dataset()
     if done:
@@ -332,7 +324,7 @@ def imitate(
         }
         with open(out / "metrics.jsonl", "a") as fh:
             fh.write(json.dumps(rec) + "\n")
-        _atomic_json(progress, {"iterations_done": it + 1})
+        _atomic_write_text(progress, json.dumps({"iterations_done": it + 1}))
         from frontier4d.viz.training import plot_imitation_curve
 
         plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")

@@ -24,6 +24,7 @@ also the teacher that the shipped dgcnn policy imitates (:mod:`frontier4d.agents
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -124,11 +125,10 @@ class TourPolicy:
     name = "tour"
 
     def __init__(self, k: int | None = None, min_cells: int | None = None, config: TourConfig | None = None):
-        cfg = config or TourConfig()
-        if k is not None:
-            cfg = TourConfig(k=int(k), min_cells=cfg.min_cells)
-        if min_cells is not None:
-            cfg = TourConfig(k=cfg.k, min_cells=int(min_cells))
+        given = {"k": k, "min_cells": min_cells}
+        cfg = dataclasses.replace(
+            config or TourConfig(), **{n: int(v) for n, v in given.items() if v is not None}
+        )
         self.config = cfg.validate()
         self._env = None
 
