@@ -19,7 +19,7 @@ import torch
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.dqn import WEIGHTS_DIR, load_policy_weights, resolve_device, resolve_weights
 from frontier4d.errors import ActionError, CheckpointError
-from frontier4d.nets import compact_from_obs, obs_action
+from frontier4d.nets import obs_action
 
 SHIPPED_WEIGHTS = WEIGHTS_DIR / "dgcnn.safetensors"
 
@@ -50,7 +50,7 @@ class DGCNNPolicy:
         """Nothing to reset: the policy is deterministic and reads only the observation."""
 
     def _encode(self, obs: dict):
-        return compact_from_obs(obs, self.config.voxel_size_m, k=self.net.graph_k)
+        return self.net.cloud_from_obs(obs)
 
     @torch.no_grad()
     def _q(self, cloud) -> np.ndarray:

@@ -292,7 +292,13 @@ class DQNLearner:
     def encode(self, obs: Any) -> CompactCloud:
         """Observation -> the state stored in the replay buffer and fed to the network (with its spatial
         kNN graph for the shared-graph net: computed once here, reused by acting and every update)."""
-        return compact_from_obs(obs, self.net_config.voxel_size_m, k=getattr(self.q, "graph_k", None))
+        cfg = self.net_config
+        return compact_from_obs(
+            obs,
+            cfg.voxel_size_m,
+            k=getattr(self.q, "graph_k", None),
+            group_feature=getattr(cfg, "group_feature", False),
+        )
 
     def n_actions(self, state: CompactCloud) -> int:
         """Number of valid actions in ``state`` (0 ends the episode)."""

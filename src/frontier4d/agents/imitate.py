@@ -31,7 +31,7 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +42,7 @@ from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_
 from frontier4d.agents.tour import TourConfig, choose_tour_row
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError
-from frontier4d.nets import FrontierQNet, compact_from_obs, obs_action
+from frontier4d.nets import FrontierQNet, obs_action
 
 
 @dataclass
@@ -65,6 +65,10 @@ class ImitateConfig:
     """Processes that roll episodes (training stays in the main process)."""
     tour: dict = field(default_factory=lambda: asdict(TourConfig()))
     """The teacher's :class:`~frontier4d.agents.tour.TourConfig`."""
+    group_feature: bool = False
+    """Train a net with the group-size input channel (``NetConfig.group_feature``). Initial weights
+    without it are widened by :func:`with_group_channel` (the new channel starts at weight 0, so the net
+    starts out acting exactly as the initial weights do)."""
 
     def validate(self) -> ImitateConfig:
         for name in ("iterations", "episodes_per_iter", "epochs", "batch_size", "max_decisions", "workers"):
@@ -77,6 +81,22 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig.lr must be > 0, got {self.lr}")
         TourConfig(**self.tour).validate()
         return self
+
+
+def with_group_channel(net: FrontierQNet) -> FrontierQNet:
+    """A copy of ``net`` that reads the group channel (``NetConfig.group_feature``), acting as ``net``
+    does: the first EdgeConv gains one input column of zero weight for the channel. A net that already
+    reads it is returned as is."""
+    if net.config.group_feature:
+        return net
+    wide = FrontierQNet(replace(net.config, group_feature=True))
+    state = {k: v.clone() for k, v in net.state_dict().items()}
+    w = state["edge_convs.0.lin.weight"]  # [out, 2 * 4]: [W1 (x_i) | W2 (x_j - x_i)]
+    zero = torch.zeros((w.shape[0], 1), dtype=w.dtype)
+    state["edge_convs.0.lin.weight"] = torch.cat([w[:, :4], zero, w[:, 4:], zero], dim=1)
+    wide.load_state_dict(state)
+    wide.eval()
+    return wide
 
 
 def episode_seed(seed: int, iteration: int, episode: int) -> int:
@@ -126,7 +146,7 @@ def roll_episode(
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
-        cloud = compact_from_obs(obs, net.config.voxel_size_m, k=net.graph_k)
+        cloud = net.cloud_from_obs(obs)
         t_row = choose_tour_row(state, tour)
         label = teacher_label(cloud, t_row, np.asarray(obs["points"]))
         with torch.no_grad():
@@ -254,6 +274,8 @@ def imitate(
         if not maps:
             raise ConfigError("imitation needs at least one training map")
         net = load_policy_weights(init_weights)  # a bad checkpoint fails before the folder exists
+        if config.group_feature:
+            net = with_group_channel(net)
         out.mkdir(parents=True, exist_ok=True)
         _atomic_write_text(
             cfg_path,
@@ -275,6 +297,8 @@ def imitate(
     done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
     if resume:
         net = load_policy_weights(weights if done else meta["init_weights"])
+        if config.group_feature:
+            net = with_group_channel(net)
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     ds = Dataset()
     if done:

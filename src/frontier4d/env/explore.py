@@ -10,8 +10,10 @@ returns the new cloud. Reward (paper Eq. 4-5, weights in :class:`frontier4d.conf
 
 ``terminated`` when the explored ratio reaches ``EnvConfig.explored_ratio_goal`` (0.95) or no reachable
 frontier is left; ``truncated`` after ``EnvConfig.max_decisions`` decisions. The observation is a
-fixed-shape float32 dict (padded points + masks); exceeding ``EnvConfig.max_points`` is an error, never
-a silent crop.
+fixed-shape dict: the padded float32 ``points`` (x, y, b, d), the ``frontier_mask`` and ``valid_mask``, and
+``group_size`` (float32: for a frontier row, the number of cells of its 8-connected frontier group,
+counted on the full frontier set before any down-sampling; 0 for obstacle and padding rows). Exceeding
+``EnvConfig.max_points`` is an error, never a silent crop.
 
 Every random choice (map, start pose, laser noise) comes from ``self.np_random``.
 """
@@ -34,6 +36,21 @@ OBS_BOUND = 1.0e5
 """Bound of the point coordinates in the observation space (metres; far beyond any real building)."""
 
 __all__ = ["DEFAULT_MAPS", "OBS_BOUND", "ExploreEnv", "FrontierActionSpace"]
+
+
+GROUP_SIZE_BOUND = 1e9
+"""Bound of ``group_size`` in the observation space (cells; far beyond any real map)."""
+
+
+def frontier_group_sizes(state: FrontierState, n_max: int | None = None) -> np.ndarray:
+    """``float32 [n_max]``: the cell count of each frontier row's group (full frontier set), 0 elsewhere."""
+    n_max = state.n_points if n_max is None else n_max
+    out = np.zeros(n_max, dtype=np.float32)
+    nf = state.n_frontier
+    if nf:
+        counts = np.bincount(state.frontier_groups, minlength=state.n_frontier_groups)
+        out[:nf] = counts[state.frontier_group_of_point[:nf]]
+    return out
 
 
 class FrontierActionSpace(spaces.Discrete):
@@ -81,6 +98,7 @@ class ExploreEnv(SimEnvBase):
                 "points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n, 4), dtype=np.float32),
                 "frontier_mask": spaces.MultiBinary(n),
                 "valid_mask": spaces.MultiBinary(n),
+                "group_size": spaces.Box(0.0, GROUP_SIZE_BOUND, shape=(n,), dtype=np.float32),
             }
         )
         self.action_space = FrontierActionSpace(n)
@@ -181,7 +199,12 @@ class ExploreEnv(SimEnvBase):
         valid = np.zeros(n_max, dtype=np.int8)
         valid[:n] = 1
         self.action_space.current_mask = frontier.copy()
-        return {"points": points, "frontier_mask": frontier, "valid_mask": valid}
+        return {
+            "points": points,
+            "frontier_mask": frontier,
+            "valid_mask": valid,
+            "group_size": frontier_group_sizes(self.state, n_max),
+        }
 
     def _info(self) -> dict[str, Any]:
         sim = self.sim

@@ -1,6 +1,7 @@
 """Compact clouds: from the padded observation to (points, n_frontier), voxel down-sampling, batching.
 
-A compact cloud is ``points`` float ``[n, 4]`` (only valid rows, frontier rows first) plus
+A compact cloud is ``points`` float ``[n, C]`` (only valid rows, frontier rows first; ``C`` = 4 columns
+(x, y, b, d), or 5 with the group channel of :func:`group_channel`) plus
 ``n_frontier`` and, for the shared-graph nets, its spatial kNN ``graph`` (computed once, when the state is
 observed). The replay buffer stores these instead of the padded ``N_max`` arrays. The network runs on a
 *packed* batch (:func:`pack`): the clouds concatenated row-wise, no padding at all, so a batch costs
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from frontier4d.errors import ActionError
+from frontier4d.errors import ActionError, ConfigError
 from frontier4d.nets.knn import spatial_knn
 
 
@@ -51,10 +52,22 @@ def voxel_keep(points: np.ndarray, voxel_size_m: float) -> np.ndarray:
     return np.sort(order[first])
 
 
-def compact_from_obs(obs: dict, voxel_size_m: float | None = None, k: int | None = None) -> CompactCloud:
+def group_channel(group_size: np.ndarray) -> np.ndarray:
+    """The fifth input channel: ``log2(1 + cells of the point's frontier group) / 4`` (0 for obstacles).
+
+    1 cell -> 0.25, 8 cells (0.5 m of frontier at 16 px/m) -> 0.79, 255 cells -> 2: a bounded, smooth
+    scale on which small slivers and large openings differ."""
+    return (np.log2(1.0 + np.asarray(group_size, dtype=np.float64)) / 4.0).astype(np.float32)
+
+
+def compact_from_obs(
+    obs: dict, voxel_size_m: float | None = None, k: int | None = None, group_feature: bool = False
+) -> CompactCloud:
     """The observation dict (points / frontier_mask / valid_mask) as a compact cloud, optionally
     voxel-down-sampled (frontier and obstacle points separately, so no frontier voxel is lost), with its
-    spatial ``k``-NN graph when ``k`` is given (:func:`frontier4d.nets.knn.spatial_knn`)."""
+    spatial ``k``-NN graph when ``k`` is given (:func:`frontier4d.nets.knn.spatial_knn`).
+    ``group_feature``: append :func:`group_channel` of the observation's ``group_size`` as a fifth
+    column (group sizes are counted on the full frontier set, so down-sampling does not change them)."""
     pts = np.asarray(obs["points"], dtype=np.float32)
     valid = np.asarray(obs["valid_mask"]).astype(bool)
     front = np.asarray(obs["frontier_mask"]).astype(bool) & valid
@@ -65,6 +78,15 @@ def compact_from_obs(obs: dict, voxel_size_m: float | None = None, k: int | None
         o_rows = o_rows[voxel_keep(pts[o_rows], voxel_size_m)]
     rows = np.concatenate([f_rows, o_rows]).astype(np.int64)
     p = pts[rows]
+    if group_feature:
+        if "group_size" not in obs:
+            raise ConfigError(
+                "this net reads the group channel (NetConfig.group_feature) but the observation has no "
+                "'group_size' (an ExploreEnv observation has it)"
+            )
+        g = group_channel(np.asarray(obs["group_size"])[rows])
+        g[len(f_rows) :] = 0.0
+        p = np.concatenate([p, g[:, None]], axis=1)
     graph = spatial_knn(p[:, :2], k) if k is not None else None
     return CompactCloud(points=p, n_frontier=int(len(f_rows)), rows=rows, graph=graph)
 
@@ -155,11 +177,15 @@ def pack(
     lengths = np.array([p[0].shape[0] for p in parts], dtype=np.int64)
     offsets = np.zeros(b + 1, dtype=np.int64)
     np.cumsum(lengths, out=offsets[1:])
+    cols = {int(np.shape(p[0])[1]) for p in parts if np.ndim(p[0]) == 2} or {4}
+    if len(cols) != 1:
+        raise ConfigError(f"pack: the clouds have different column counts {sorted(cols)}")
+    (n_cols,) = cols
     pts = (
         np.concatenate([np.asarray(p[0], dtype=np.float32) for p in parts])
         if b
-        else np.zeros((0, 4), np.float32)
-    ).reshape(-1, 4)
+        else np.zeros((0, n_cols), np.float32)
+    ).reshape(-1, n_cols)
     if frontier_rows is None:
         frontier_rows = [np.arange(p[1], dtype=np.int64) for p in parts]
     n_front = np.array([len(f) for f in frontier_rows], dtype=np.int64)

@@ -39,6 +39,16 @@ class NetConfig:
     """Coordinates and distances are divided by this many metres before the first layer."""
     voxel_size_m: float | None = 0.25
     """Voxel down-sampling applied to the observation before the net (None = every contour cell)."""
+    group_feature: bool = False
+    """Add a fifth input channel to every point: ``log2(1 + group size) / 4`` for a frontier point (its
+    8-connected frontier group's cell count, the observation's ``group_size``), 0 for an obstacle point.
+    An extension of the paper's 4-D input: a max over neighbours cannot count, so without it the net
+    cannot tell a large frontier from a sliver of a few cells."""
+
+    @property
+    def in_channels(self) -> int:
+        """Input channels per point: 4 (x, y, b, d), plus the group channel when ``group_feature``."""
+        return 4 + int(self.group_feature)
 
     def validate(self) -> NetConfig:
         if self.k < 1:

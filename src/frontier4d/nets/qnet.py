@@ -4,6 +4,8 @@ Paper -> code:
 
 * Input ``X_t = {F_t, O_t}``: the 4-D cloud ``(x, y, b, d)``, frontier rows first, as a padded batch
   ``points [B, N, 4]`` with ``valid [B, N]`` and ``frontier [B, N]`` masks (the environment contract).
+* Extension: with ``NetConfig.group_feature`` each point carries a fifth channel, the size of its
+  frontier group (:func:`frontier4d.nets.cloud.group_channel`), passed through the normalisation as is.
 * "EdgeConv (D_in, D_out)" x 4: :class:`EdgeConv`, ``h(x_i, x_j - x_i)`` = one linear layer + LeakyReLU,
   max over the k nearest neighbours of ``x_i``. ``NetConfig.dynamic_graph`` chooses DGCNN's dynamic
   graph (kNN in each layer's input feature space) or one spatial graph on (x, y) shared by all layers.
@@ -37,7 +39,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from frontier4d.nets.cloud import PackedBatch, pack
+from frontier4d.errors import ConfigError
+from frontier4d.nets.cloud import CompactCloud, PackedBatch, compact_from_obs, pack
 from frontier4d.nets.config import NetConfig
 from frontier4d.nets.kernels import gather_max, segment_max
 from frontier4d.nets.knn import gather_neighbours, knn
@@ -130,7 +133,7 @@ def normalise_points(points: torch.Tensor, valid: torch.Tensor, scale_m: float) 
     anchor_idx = d.argmin(dim=1)  # [B]
     anchor = points[torch.arange(points.shape[0], device=points.device), anchor_idx, :2]
     xy = (points[..., :2] - anchor.unsqueeze(1)) / scale_m
-    out = torch.cat([xy, points[..., 2:3], points[..., 3:4] / scale_m], dim=-1)
+    out = torch.cat([xy, points[..., 2:3], points[..., 3:4] / scale_m, points[..., 4:]], dim=-1)
     return out * valid.unsqueeze(-1).to(out.dtype)
 
 
@@ -138,7 +141,7 @@ def normalise_packed(batch: PackedBatch, scale_m: float) -> torch.Tensor:
     """Packed form of :func:`normalise_points` (anchor = ``batch.anchor`` of each row's cloud)."""
     p = batch.points
     anchor_xy = p[:, :2].index_select(0, batch.anchor)
-    return torch.cat([(p[:, :2] - anchor_xy) / scale_m, p[:, 2:3], p[:, 3:4] / scale_m], dim=1)
+    return torch.cat([(p[:, :2] - anchor_xy) / scale_m, p[:, 2:3], p[:, 3:4] / scale_m, p[:, 4:]], dim=1)
 
 
 def _feature_graph(x: torch.Tensor, batch: PackedBatch, k: int) -> tuple[np.ndarray, torch.Tensor]:
@@ -200,7 +203,7 @@ class CloudEncoderNet(nn.Module):
         self.config = config.validate()
         self.use_numba = True
         cfg = self.config
-        dims = [4, *cfg.edge_widths]
+        dims = [4 + int(getattr(cfg, "group_feature", False)), *cfg.edge_widths]
         self.edge_convs = nn.ModuleList(
             EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
         )
@@ -218,6 +221,14 @@ class CloudEncoderNet(nn.Module):
         """k of the shared spatial graph the batches must carry (None for the dynamic-graph net)."""
         return None if self.config.dynamic_graph else self.config.k
 
+    def cloud_from_obs(self, obs: dict) -> CompactCloud:
+        """The observation as this net reads it: voxel size, spatial graph and input channels of its
+        config (:func:`frontier4d.nets.compact_from_obs`)."""
+        cfg = self.config
+        return compact_from_obs(
+            obs, cfg.voxel_size_m, k=self.graph_k, group_feature=getattr(cfg, "group_feature", False)
+        )
+
     def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
         """:func:`frontier4d.nets.pack` with this net's graph and device."""
         if device is None:
@@ -228,6 +239,13 @@ class CloudEncoderNet(nn.Module):
         """``edge_convs`` on the normalised rows, concatenated (``local [M, sum(widths)]``), ``global_mlp``
         + LeakyReLU, max over each cloud's rows (``glob [B, global_width]``)."""
         cfg = self.config
+        want = self.edge_convs[0].in_dim
+        if batch.points.shape[1] != want:
+            raise ConfigError(
+                f"{type(self).__name__}: the points have {batch.points.shape[1]} columns, this net reads "
+                f"{want} (NetConfig.group_feature={getattr(cfg, 'group_feature', False)}); build clouds "
+                "with net.cloud_from_obs(obs)"
+            )
         x = normalise_packed(batch, cfg.coord_scale_m)
         if not cfg.dynamic_graph:
             if batch.graph is None or batch.graph_np.shape[1] != cfg.k:
