@@ -141,3 +141,39 @@ def test_cli_errors(tmp_path, capsys) -> None:
         main(["imitate", "--out", str(tmp_path / "x"), "--resume", "--seed", "0", "--set", "epochs=2"]) == 1
     )
     assert "--resume continues the run" in capsys.readouterr().err
+
+
+def test_soft_labels_and_group_channel_run(tmp_path, init_weights) -> None:
+    out = tmp_path / "soft"
+    cfg = _cfg(iterations=1, soft_tau_m=1.0, group_feature=True, tour={"k": 4, "min_cells": 0})
+    imitate(out, MAPS, init_weights, cfg, seed=3, log=lambda s: None)
+    ds = Dataset.load(out / "dataset.npz")
+    assert len(ds.soft) == len(ds) > 0
+    assert all(p.shape[1] == 5 for p in ds.points)  # the group channel is stored with the clouds
+    several = 0
+    for (rows, prob), lab, nf in zip(ds.soft, ds.labels, ds.n_frontier, strict=True):
+        assert np.all((rows >= 0) & (rows < nf)) and len(np.unique(rows)) == len(rows)
+        assert prob.sum() == pytest.approx(1.0) and np.all(prob > 0)
+        assert rows[np.argmax(prob)] == lab or prob.max() == pytest.approx(prob[rows == lab][0])
+        several += len(rows) > 1
+    assert several > 0  # the tour ranked more than one stop somewhere
+    from frontier4d.agents import make_policy
+
+    pol = make_policy("dgcnn", checkpoint=str(out))
+    assert pol.net.config.group_feature
+    with pytest.raises(ConfigError, match="soft_tau_m must be >= 0"):
+        _cfg(soft_tau_m=-1.0).validate()
+
+
+def test_hard_label_dataset_of_an_older_run_loads_as_one_hot(tmp_path) -> None:
+    pts = np.zeros((3, 4), np.float32)
+    np.savez(
+        tmp_path / "old.npz",
+        points=pts,
+        lengths=np.array([3]),
+        n_frontier=np.array([2]),
+        labels=np.array([1]),
+    )
+    ds = Dataset.load(tmp_path / "old.npz")
+    rows, prob = ds.soft[0]
+    assert list(rows) == [1] and list(prob) == [1.0]

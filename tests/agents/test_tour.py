@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from frontier4d.agents import available_policies, make_policy
-from frontier4d.agents.tour import MAX_STOPS, TourConfig, open_tour_first, tour_stops
+from frontier4d.agents.tour import MAX_STOPS, TourConfig, open_tour_costs, open_tour_first, tour_stops
 from frontier4d.errors import ConfigError
 
 
@@ -92,3 +92,20 @@ def test_stops_are_one_per_group_nearest_first(small_env) -> None:
     for s, g in zip(stops, groups, strict=True):
         rows = np.flatnonzero(st.frontier_group_of_point[: st.n_frontier] == g)
         assert st.points[s, 3] == st.points[rows, 3].min()
+
+
+def test_first_stop_costs_match_brute_force() -> None:
+    rng = np.random.default_rng(7)
+    for k in (1, 2, 4, 6):
+        xy = rng.uniform(0, 10, (k, 2))
+        d0 = np.linalg.norm(xy - [5.0, 5.0], axis=1)
+        dd = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+        costs = open_tour_costs(d0, dd)
+        for i in range(k):
+            best = min(
+                d0[i] + sum(dd[a, b] for a, b in itertools.pairwise((i, *rest)))
+                for rest in itertools.permutations([j for j in range(k) if j != i])
+            )
+            assert costs[i] == pytest.approx(best)
+        first, length = open_tour_first(d0, dd)
+        assert costs.min() == pytest.approx(length) and costs[first] == pytest.approx(length)

@@ -39,7 +39,7 @@ import numpy as np
 import torch
 
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
-from frontier4d.agents.tour import TourConfig, choose_tour_row
+from frontier4d.agents.tour import TourConfig, choose_tour_row, tour_first_costs
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet, obs_action
@@ -65,6 +65,11 @@ class ImitateConfig:
     """Processes that roll episodes (training stays in the main process)."""
     tour: dict = field(default_factory=lambda: asdict(TourConfig()))
     """The teacher's :class:`~frontier4d.agents.tour.TourConfig`."""
+    soft_tau_m: float = 0.0
+    """0: the label is the teacher's choice (one-hot). > 0: a soft label over every stop the tour
+    considers, ``p_i ~ exp(-(C_i - min C) / soft_tau_m)`` with ``C_i`` the length of the shortest open tour
+    that visits stop ``i`` first (:func:`~frontier4d.agents.tour.tour_first_costs`): the teacher's ranking
+    of all its candidates, not only its pick. The teacher then acts on ``argmin C``."""
     group_feature: bool = False
     """Train a net with the group-size input channel (``NetConfig.group_feature``). Initial weights
     without it are widened by :func:`with_group_channel` (the new channel starts at weight 0, so the net
@@ -79,6 +84,8 @@ class ImitateConfig:
                 raise ConfigError(f"ImitateConfig.{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.lr > 0:
             raise ConfigError(f"ImitateConfig.lr must be > 0, got {self.lr}")
+        if not (np.isfinite(self.soft_tau_m) and self.soft_tau_m >= 0):
+            raise ConfigError(f"ImitateConfig.soft_tau_m must be >= 0, got {self.soft_tau_m}")
         TourConfig(**self.tour).validate()
         return self
 
@@ -120,6 +127,8 @@ class Episode:
     labels: list[int]
     student: list[int]
     """The net's argmax at each stored state (asked whoever acts, for the agreement metric)."""
+    soft: list[tuple[np.ndarray, np.ndarray]]
+    """Per state, (compact frontier rows, probabilities) of the label distribution."""
     path_at_goal_m: float | None
     path_m: float
     explored: float
@@ -134,6 +143,7 @@ def roll_episode(
     beta: float,
     seed: int,
     max_decisions: int,
+    soft_tau_m: float = 0.0,
 ) -> Episode:
     """One DAgger episode: teacher with probability ``beta`` per decision, else the net's argmax."""
     from frontier4d.env import ExploreEnv
@@ -141,14 +151,20 @@ def roll_episode(
     env = ExploreEnv(maps=maps, config=env_config)
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    ep = Episode([], [], [], [], None, 0.0, 0.0, 0)
+    ep = Episode([], [], [], [], [], None, 0.0, 0.0, 0)
     for _ in range(max_decisions):
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
         cloud = net.cloud_from_obs(obs)
-        t_row = choose_tour_row(state, tour)
-        label = teacher_label(cloud, t_row, np.asarray(obs["points"]))
+        obs_pts = np.asarray(obs["points"])
+        if soft_tau_m > 0:
+            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m)
+        else:
+            t_row = choose_tour_row(state, tour)
+            soft = None
+        label = teacher_label(cloud, t_row, obs_pts)
+        ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
         with torch.no_grad():
             s_act = int(np.argmax(net.forward_packed(net.pack([cloud])).numpy()))
         ep.points.append(cloud.points.copy())
@@ -166,11 +182,25 @@ def roll_episode(
     return ep
 
 
+def soft_teacher(
+    state: Any, cloud: Any, obs_points: np.ndarray, tour: TourConfig, tau_m: float
+) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
+    """(the teacher's observation row: the stop of least first-visit tour length, (compact rows,
+    probabilities) of its soft label)."""
+    reps, costs = tour_first_costs(state, tour)
+    logits = -(costs - costs.min()) / tau_m
+    prob = np.exp(logits - logits.max())
+    prob /= prob.sum()
+    rows = np.array([teacher_label(cloud, int(r), obs_points) for r in reps], dtype=np.int64)
+    uniq, inv = np.unique(rows, return_inverse=True)  # two stops in one voxel share their mass
+    return int(reps[int(np.argmin(costs))]), (uniq, np.bincount(inv, weights=prob))
+
+
 def _worker_roll(args: tuple) -> Episode:
-    maps, env_cfg, weights, tour, beta, seed, max_dec = args
+    maps, env_cfg, weights, tour, beta, seed, max_dec, tau = args
     torch.set_num_threads(1)
     net = load_policy_weights(weights)
-    return roll_episode(maps, env_cfg, net, tour, beta, seed, max_dec)
+    return roll_episode(maps, env_cfg, net, tour, beta, seed, max_dec, tau)
 
 
 class Dataset:
@@ -180,6 +210,7 @@ class Dataset:
         self.points: list[np.ndarray] = []
         self.n_frontier: list[int] = []
         self.labels: list[int] = []
+        self.soft: list[tuple[np.ndarray, np.ndarray]] = []
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -188,6 +219,7 @@ class Dataset:
         self.points.extend(ep.points)
         self.n_frontier.extend(ep.n_frontier)
         self.labels.extend(ep.labels)
+        self.soft.extend(ep.soft)
 
     def save(self, path: Path) -> None:
         lengths = np.array([len(p) for p in self.points], dtype=np.int64)
@@ -198,6 +230,9 @@ class Dataset:
             lengths=lengths,
             n_frontier=np.array(self.n_frontier, dtype=np.int64),
             labels=np.array(self.labels, dtype=np.int64),
+            soft_lengths=np.array([len(r) for r, _ in self.soft], dtype=np.int64),
+            soft_rows=np.concatenate([r for r, _ in self.soft]) if self.soft else np.zeros(0, np.int64),
+            soft_probs=np.concatenate([p for _, p in self.soft]) if self.soft else np.zeros(0),
         )
         os.replace(tmp, path)
 
@@ -208,20 +243,35 @@ class Dataset:
             pts, lengths = z["points"], z["lengths"]
             ds.n_frontier = [int(v) for v in z["n_frontier"]]
             ds.labels = [int(v) for v in z["labels"]]
+            if "soft_lengths" in z:
+                so = np.concatenate([[0], np.cumsum(z["soft_lengths"])])
+                rows, probs = z["soft_rows"], z["soft_probs"]
+                ds.soft = [(rows[so[i] : so[i + 1]], probs[so[i] : so[i + 1]]) for i in range(len(so) - 1)]
+            else:  # a dataset of hard labels only (written before soft labels existed)
+                ds.soft = [(np.array([lab]), np.array([1.0])) for lab in ds.labels]
         off = np.concatenate([[0], np.cumsum(lengths)])
         ds.points = [pts[off[i] : off[i + 1]] for i in range(len(lengths))]
         return ds
 
 
-def bc_loss(net: FrontierQNet, clouds: list[tuple[np.ndarray, int]], labels: np.ndarray) -> torch.Tensor:
-    """Mean cross-entropy of the per-cloud softmax over frontier scores against the teacher's rows."""
+def bc_loss(
+    net: FrontierQNet,
+    clouds: list[tuple[np.ndarray, int]],
+    labels: list[tuple[np.ndarray, np.ndarray]] | np.ndarray,
+) -> torch.Tensor:
+    """Mean cross-entropy of the per-cloud softmax over frontier scores against the teacher's label:
+    a row index (one-hot) or a (rows, probabilities) distribution per cloud."""
     batch = net.pack(clouds)
     q = net.forward_packed(batch)
     sizes = np.diff(batch.front_offsets).tolist()
-    losses = [
-        torch.logsumexp(part, 0) - part[int(lab)]
-        for part, lab in zip(torch.split(q, sizes), labels, strict=True)
-    ]
+    losses = []
+    for part, lab in zip(torch.split(q, sizes), labels, strict=True):
+        if isinstance(lab, tuple):
+            rows, prob = lab
+            target = (part[torch.from_numpy(np.asarray(rows))] * torch.from_numpy(prob).to(part.dtype)).sum()
+        else:
+            target = part[int(lab)]
+        losses.append(torch.logsumexp(part, 0) - target)
     return torch.stack(losses).mean()
 
 
@@ -236,7 +286,7 @@ def train_epochs(
         for s in range(0, n, cfg.batch_size):
             idx = order[s : s + cfg.batch_size]
             clouds = [(ds.points[i], ds.n_frontier[i]) for i in idx]
-            loss = bc_loss(net, clouds, np.array([ds.labels[i] for i in idx]))
+            loss = bc_loss(net, clouds, [ds.soft[i] for i in idx])
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -311,7 +361,16 @@ def imitate(
         beta = config.beta0 * config.beta_decay**it
         src = out / ("init.safetensors" if it == 0 else "dgcnn.safetensors")
         jobs = [
-            (maps, env_config, src, tour, beta, episode_seed(seed, it, e), config.max_decisions)
+            (
+                maps,
+                env_config,
+                src,
+                tour,
+                beta,
+                episode_seed(seed, it, e),
+                config.max_decisions,
+                config.soft_tau_m,
+            )
             for e in range(config.episodes_per_iter)
         ]
         if config.workers > 1:
@@ -320,7 +379,7 @@ def imitate(
             with mp.get_context("spawn").Pool(config.workers) as pool:
                 eps = pool.map(_worker_roll, jobs, chunksize=1)
         else:
-            eps = [roll_episode(maps, env_config, net, tour, beta, j[5], j[6]) for j in jobs]
+            eps = [roll_episode(maps, env_config, net, tour, beta, j[5], j[6], j[7]) for j in jobs]
         t_roll = time.perf_counter() - t0
         asked = [(s, lab) for ep in eps for s, lab in zip(ep.student, ep.labels, strict=True) if s >= 0]
         agree = float(np.mean([s == lab for s, lab in asked])) if asked else None

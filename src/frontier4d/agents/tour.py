@@ -76,6 +76,37 @@ def open_tour_first(d0: np.ndarray, dd: np.ndarray) -> tuple[int, float]:  # pra
     return bi, best
 
 
+@numba.njit(cache=True)
+def open_tour_costs(d0: np.ndarray, dd: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
+    """For every stop ``i``, the length of the shortest open path robot -> ``i`` first -> every other stop.
+
+    ``dd`` must be symmetric: a shortest path that starts at ``i`` and covers a set is the reverse of one
+    that ends at ``i``, so one Held-Karp table ``h[set, end]`` over paths with a free start gives all of
+    them: ``cost_i = d0[i] + h[all, i]``. Its minimum is :func:`open_tour_first`'s length.
+    """
+    k = d0.shape[0]
+    full = 1 << k
+    h = np.full((full, k), np.inf)
+    for i in range(k):
+        h[1 << i, i] = 0.0
+    for s in range(1, full):
+        for j in range(k):
+            c = h[s, j]
+            if c == np.inf:
+                continue
+            for n in range(k):
+                if s & (1 << n):
+                    continue
+                t = s | (1 << n)
+                nc = c + dd[j, n]
+                if nc < h[t, n]:
+                    h[t, n] = nc
+    out = np.empty(k)
+    for i in range(k):
+        out[i] = d0[i] + h[full - 1, i]
+    return out
+
+
 @dataclass(frozen=True)
 class TourConfig:
     k: int = 10
@@ -116,6 +147,18 @@ def choose_tour_row(state: Any, config: TourConfig) -> int:
     d0 = state.points[reps, 3].astype(np.float64)
     first, _ = open_tour_first(d0, dd)
     return int(reps[first])
+
+
+def tour_first_costs(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
+    first): the tour's view of every candidate it considers, for soft imitation labels."""
+    reps = tour_stops(state, config)
+    if len(reps) == 1:
+        return reps, state.points[reps, 3].astype(np.float64)
+    dd = distances_between(state.walkable, state.cells[reps])
+    dd = np.minimum(dd, dd.T) * state.resolution_m
+    d0 = state.points[reps, 3].astype(np.float64)
+    return reps, open_tour_costs(d0, dd)
 
 
 @register_policy("tour")

@@ -102,11 +102,12 @@ def collate(
     clouds: list[tuple[np.ndarray, int]],
     device: torch.device | str = "cpu",
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Pad ``[(points [n_i, 4], n_frontier_i), ...]`` to ``max n_i`` -> (points, valid, frontier) tensors."""
+    """Pad ``[(points [n_i, C], n_frontier_i), ...]`` to ``max n_i`` -> (points, valid, frontier) tensors."""
     b = len(clouds)
     n = max((c[0].shape[0] for c in clouds), default=0)
     n = max(n, 1)
-    pts = np.zeros((b, n, 4), dtype=np.float32)
+    n_cols = int(clouds[0][0].shape[1]) if clouds else 4
+    pts = np.zeros((b, n, n_cols), dtype=np.float32)
     valid = np.zeros((b, n), dtype=bool)
     front = np.zeros((b, n), dtype=bool)
     for i, (p, nf) in enumerate(clouds):
