@@ -177,3 +177,20 @@ def test_hard_label_dataset_of_an_older_run_loads_as_one_hot(tmp_path) -> None:
     ds = Dataset.load(tmp_path / "old.npz")
     rows, prob = ds.soft[0]
     assert list(rows) == [1] and list(prob) == [1.0]
+
+
+def test_init_dataset_starts_the_aggregate(tmp_path, init_weights) -> None:
+    first = tmp_path / "first"
+    imitate(first, MAPS, init_weights, _cfg(iterations=1), seed=0, log=lambda s: None)
+    n0 = len(Dataset.load(first / "dataset.npz"))
+    with pytest.raises(ConfigError, match="does not exist"):
+        imitate(tmp_path / "x", MAPS, init_weights, _cfg(init_dataset=str(tmp_path / "no.npz")), seed=0)
+    with pytest.raises(ConfigError, match="columns, the net reads 5"):
+        cfg = _cfg(init_dataset=str(first / "dataset.npz"), group_feature=True)
+        imitate(tmp_path / "x", MAPS, init_weights, cfg, seed=0)
+    assert not (tmp_path / "x").exists()
+    second = tmp_path / "second"
+    cfg = _cfg(iterations=1, init_dataset=str(first / "dataset.npz"), soft_tau_m=0.5)
+    imitate(second, MAPS, first / "dgcnn.safetensors", cfg, seed=1, log=lambda s: None)
+    rec = json.loads((second / "metrics.jsonl").read_text().splitlines()[-1])
+    assert rec["samples"] == n0 + rec["new_samples"] == len(Dataset.load(second / "dataset.npz"))

@@ -70,6 +70,9 @@ class ImitateConfig:
     considers, ``p_i ~ exp(-(C_i - min C) / soft_tau_m)`` with ``C_i`` the length of the shortest open tour
     that visits stop ``i`` first (:func:`~frontier4d.agents.tour.tour_first_costs`): the teacher's ranking
     of all its candidates, not only its pick. The teacher then acts on ``argmin C``."""
+    init_dataset: str = ""
+    """Optional ``dataset.npz`` of an earlier run to start the aggregated dataset from (its clouds must
+    have this net's input channels), e.g. to continue a run with another label rule."""
     group_feature: bool = False
     """Train a net with the group-size input channel (``NetConfig.group_feature``). Initial weights
     without it are widened by :func:`with_group_channel` (the new channel starts at weight 0, so the net
@@ -254,6 +257,24 @@ class Dataset:
         return ds
 
 
+def load_init_dataset(path: Path, net: FrontierQNet) -> Dataset:
+    """``ImitateConfig.init_dataset``, checked against the net's input channels."""
+    if not path.is_file():
+        raise ConfigError(f"init_dataset {path} does not exist")
+    try:
+        ds = Dataset.load(path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ConfigError(f"init_dataset {path} is not an imitation dataset.npz ({exc})") from exc
+    want = net.config.in_channels
+    bad = {p.shape[1] for p in ds.points} - {want}
+    if bad:
+        raise ConfigError(
+            f"init_dataset {path} holds clouds of {sorted(bad)} columns, the net reads {want} "
+            "(NetConfig.group_feature must match the run that wrote it)"
+        )
+    return ds
+
+
 def bc_loss(
     net: FrontierQNet,
     clouds: list[tuple[np.ndarray, int]],
@@ -326,6 +347,8 @@ def imitate(
         net = load_policy_weights(init_weights)  # a bad checkpoint fails before the folder exists
         if config.group_feature:
             net = with_group_channel(net)
+        if config.init_dataset:  # so does a bad init dataset
+            init_ds = load_init_dataset(Path(config.init_dataset), net)
         out.mkdir(parents=True, exist_ok=True)
         _atomic_write_text(
             cfg_path,
@@ -351,6 +374,8 @@ def imitate(
             net = with_group_channel(net)
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     ds = Dataset()
+    if not done and config.init_dataset:
+        ds = init_ds if not resume else load_init_dataset(Path(config.init_dataset), net)
     if done:
         ds = Dataset.load(out / "dataset.npz")
         opt.load_state_dict(torch.load(out / "optimizer.pt", weights_only=True))
