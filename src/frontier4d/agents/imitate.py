@@ -14,6 +14,10 @@ maps, so the net is taught to copy it instead:
   whole aggregated dataset, ``epochs`` passes per iteration with Adam. The output stays one score per
   frontier point and the policy is still ``argmax_f Q(X_t, f)``, so the result loads and runs as the
   ``dgcnn`` policy; the scores are then logits of the teacher's choice rather than returns.
+  ``soft_tau_m > 0`` replaces the one-hot label by a distribution over all the tour's stops.
+* **Input.** ``group_feature`` trains a net that also reads each point's frontier-group size (a fifth
+  channel, ``NetConfig.group_feature``); without it the net cannot tell a sliver from an opening, which
+  is most of what the teacher's choice depends on. The shipped weights are such a net.
 * **Run folder** (``--out RUN``): ``config.json``, ``metrics.jsonl`` (per iteration: samples, episode
   paths, the net's agreement with the teacher on the iteration's new states before it trains on them,
   loss, times), ``dataset.npz`` (every labelled state), ``dgcnn.safetensors`` (+ ``.json`` sidecar) and
