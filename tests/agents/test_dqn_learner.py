@@ -306,7 +306,7 @@ def test_init_weights_warm_starts_a_new_run(tmp_path: Path) -> None:
     wb = load_file(str(tmp_path / "b" / "dgcnn.safetensors"))  # no update ran: the weights are the init
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     wide = dataclasses.replace(TINY, edge_widths=tuple(2 * w for w in TINY.edge_widths))
-    with pytest.raises(CheckpointError, match="do not fit"):
+    with pytest.raises(CheckpointError, match=r"do not fit.*edge_widths=\(16, 16\) \(this run: \(32, 32\)\)"):
         train(MaxXEnv, tmp_path / "c", net_config=wide, config=zero, seed=1, init_weights=weights)
     assert not (tmp_path / "c" / "config.json").exists()  # refused before anything was written
     with pytest.raises(ConfigError, match="cannot be combined with resume"):

@@ -47,3 +47,16 @@ def test_shipped_cnn_loads_and_acts(two_rooms) -> None:
     assert set(actions) <= {0, 1, 2}
     q = pol.q_values(obs)
     assert q.shape == (3,) and np.isfinite(q).all()
+
+
+def test_shipped_dgcnn_warm_starts_training_with_its_config(tmp_path, capsys) -> None:
+    from frontier4d.cli import main
+
+    _shipped("dgcnn")
+    weights = str(WEIGHTS_DIR / "dgcnn.safetensors")
+    base = ["train", "--maps", "generated:1", "--total-steps", "1", "--init-weights", weights]
+    assert main([*base, "--out", str(tmp_path / "bad"), "--config", "default"]) == 1
+    assert "their network differs: group_feature=True (this run: False)" in capsys.readouterr().err
+    assert not (tmp_path / "bad" / "config.json").exists()
+    assert main([*base, "--out", str(tmp_path / "ok"), "--config", "group"]) == 0
+    assert (tmp_path / "ok" / "dgcnn.safetensors").is_file()

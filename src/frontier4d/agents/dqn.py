@@ -872,12 +872,22 @@ def train(
     init_state = None
     if init_weights is not None:  # checked before anything is written, so a bad file leaves no run behind
         probe = learner_cls(net_config, config.validate(), seed=seed, device=resolve_device(device))
-        init_state = probe.load_weights(init_weights).state_dict()
+        loaded = probe.load_weights(init_weights)
+        init_state = loaded.state_dict()
         try:
             probe.q.load_state_dict(init_state)
         except RuntimeError as exc:
-            first = str(exc).splitlines()[0]
-            msg = f"{init_weights}: weights do not fit this run's network ({first})"
+            theirs, ours = getattr(loaded, "config", None), getattr(probe.q, "config", None)
+            if dataclasses.is_dataclass(theirs) and type(theirs) is type(ours):
+                diff = [
+                    f"{f.name}={getattr(theirs, f.name)!r} (this run: {getattr(ours, f.name)!r})"
+                    for f in dataclasses.fields(theirs)
+                    if getattr(theirs, f.name) != getattr(ours, f.name)
+                ]
+                why = "their network differs: " + ", ".join(diff)
+            else:
+                why = str(exc).splitlines()[0]
+            msg = f"{init_weights}: weights do not fit this run's network ({why})"
             raise CheckpointError(msg) from None
     run = Path(out_dir)
     cfg_path = run / "config.json"

@@ -29,7 +29,7 @@ _HEX = re.compile(r"[0-9a-f]{32}")
 
 
 def run_configs(name: str):
-    """(NetConfig, DQNConfig) of a named training setup (``paper`` or ``default``)."""
+    """(NetConfig, DQNConfig) of a named training setup (``paper``, ``default`` or ``group``)."""
     from frontier4d.agents.dqn import DQNConfig
     from frontier4d.nets import get_net_config
 
@@ -128,7 +128,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=["dgcnn", "weight", "cnn"],
         help="what to train: the DGCNN frontier policy, the weight method or the cnn baseline",
     )
-    p.add_argument("--config", default="default", choices=["default", "paper"], help="training setup")
+    p.add_argument(
+        "--config",
+        default="default",
+        choices=["default", "group", "paper"],
+        help="training setup (group: the default net plus the group-size channel, as the shipped weights)",
+    )
     p.add_argument(
         "--maps",
         nargs="+",

@@ -5,7 +5,8 @@ recomputed in feature space in every layer (as in DGCNN, Wang et al. 2019), a 10
 descriptor and a 256-256-128 head. ``"default"`` is the fast variant measured in
 ``frontier4d bench net`` and NOTES-performance.md: 32x4 EdgeConv, global 128, head 64-32, one spatial kNN
 graph on (x, y) shared by every layer, and the observation voxel-down-sampled to 0.25 m before the
-network sees it.
+network sees it. ``"group"`` is ``"default"`` plus the group-size input channel (``group_feature``): the
+architecture of the shipped ``dgcnn`` weights.
 """
 
 from __future__ import annotations
@@ -91,6 +92,7 @@ NET_CONFIGS: dict[str, NetConfig] = {
         voxel_size_m=None,
     ),
     "default": NetConfig(),
+    "group": NetConfig(group_feature=True),
 }
 
 
