@@ -75,12 +75,15 @@ def _synthetic_state(rng: np.random.Generator):
     return pts, len(front)
 
 
-def _obs(points: np.ndarray, nf: int) -> dict:
+def _obs(points: np.ndarray, nf: int, group_size: np.ndarray | None = None) -> dict:
     n = len(points)
+    if group_size is None:  # the synthetic cloud: its frontier is one arc, one group
+        group_size = np.r_[np.full(nf, float(nf), np.float32), np.zeros(n - nf, np.float32)]
     return {
         "points": points,
         "frontier_mask": np.r_[np.ones(nf, np.int8), np.zeros(n - nf, np.int8)],
         "valid_mask": np.ones(n, np.int8),
+        "group_size": group_size,
     }
 
 
@@ -147,6 +150,7 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
 def run(quick: bool = False) -> dict:
     from frontier4d.nets import FrontierQNet, compact_from_obs, get_net_config
 
+    groups = None
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
@@ -154,17 +158,21 @@ def run(quick: bool = False) -> dict:
         build, explored = _belief_state()
         st = build()
         points, nf = np.asarray(st.points, np.float32), int(st.n_frontier)
+        from frontier4d.env.explore import frontier_group_sizes
+
+        groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
         state_ms = _median_ms(build, 3 if quick else 10)
     except ImportError as exc:
         points, nf = _synthetic_state(rng)
         source = f"synthetic contour-like cloud (mapping/maps unavailable: {exc})"
         state_ms = None
-    obs = _obs(points, nf)
+    obs = _obs(points, nf, groups)
     reps = 3 if quick else 15
     cases = []
     variants = [
         ("default", get_net_config("default")),
+        ("group", get_net_config("group")),
         ("paper", get_net_config("paper")),
         ("default-no-voxel", None),
     ]
@@ -175,15 +183,15 @@ def run(quick: bool = False) -> dict:
             cfg = dataclasses.replace(get_net_config("default"), voxel_size_m=None)
         torch.manual_seed(0)
         net = FrontierQNet(cfg).eval()
-        cloud = compact_from_obs(obs, cfg.voxel_size_m, k=net.graph_k)
+        cloud = net.cloud_from_obs(obs)
         batch = net.pack([cloud])
 
         def fwd(net=net, batch=batch):
             with torch.no_grad():
                 net.forward_packed(batch)
 
-        def prep(cfg=cfg, net=net):
-            compact_from_obs(obs, cfg.voxel_size_m, k=net.graph_k)
+        def prep(net=net):
+            net.cloud_from_obs(obs)
 
         fwd_ms = _median_ms(fwd, reps)
         prep_ms = _median_ms(prep, reps)
