@@ -194,3 +194,19 @@ def test_init_dataset_starts_the_aggregate(tmp_path, init_weights) -> None:
     imitate(second, MAPS, first / "dgcnn.safetensors", cfg, seed=1, log=lambda s: None)
     rec = json.loads((second / "metrics.jsonl").read_text().splitlines()[-1])
     assert rec["samples"] == n0 + rec["new_samples"] == len(Dataset.load(second / "dataset.npz"))
+
+
+def test_resume_extends_a_finished_run_as_if_it_had_been_longer(tmp_path, init_weights, capsys) -> None:
+    imitate(tmp_path / "long", MAPS, init_weights, _cfg(iterations=2), seed=4, log=lambda s: None)
+    imitate(tmp_path / "short", MAPS, init_weights, _cfg(iterations=1), seed=4, log=lambda s: None)
+    assert main(["imitate", "--out", str(tmp_path / "short"), "--resume", "--set", "iterations=2"]) == 0
+    meta = json.loads((tmp_path / "short" / "config.json").read_text())
+    assert meta["config"]["iterations"] == 2
+    wl = load_file(str(tmp_path / "long" / "dgcnn.safetensors"))
+    ws = load_file(str(tmp_path / "short" / "dgcnn.safetensors"))
+    assert all(bool((wl[k] == ws[k]).all()) for k in wl)
+    capsys.readouterr()
+    assert main(["imitate", "--out", str(tmp_path / "short"), "--resume", "--set", "epochs=3"]) == 1
+    assert "but --set iterations=N" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="extends a resumed run"):
+        imitate(tmp_path / "new", MAPS, init_weights, _cfg(), seed=0, iterations=3)

@@ -329,11 +329,17 @@ def imitate(
     resume: bool = False,
     env_config: EnvConfig | None = None,
     log: Callable[[str], None] = print,
+    iterations: int | None = None,
 ) -> Path:
-    """Run (or resume) DAgger into ``out``; returns the path of the trained ``dgcnn.safetensors``."""
+    """Run (or resume) DAgger into ``out``; returns the path of the trained ``dgcnn.safetensors``.
+
+    ``iterations`` (with ``resume``) extends or shortens the recorded total: a finished run continues
+    with iteration ``done``, beta following the same schedule; ``config.json`` records the new total."""
     out = Path(out)
     cfg_path = out / "config.json"
     env_config = env_config or EnvConfig()
+    if iterations is not None and not resume:
+        raise ConfigError("iterations= extends a resumed run; a new run takes config.iterations")
     if resume:
         if not cfg_path.is_file():
             raise CheckpointError(f"--resume: {out} holds no config.json of an imitation run")
@@ -342,6 +348,10 @@ def imitate(
             raise CheckpointError(f"--resume: {cfg_path} is not an imitation run (kind {meta.get('kind')!r})")
         config = ImitateConfig(**meta["config"]).validate()
         seed, maps = int(meta["seed"]), list(meta["maps"])
+        if iterations is not None and int(iterations) != config.iterations:
+            config = replace(config, iterations=int(iterations)).validate()
+            meta["config"] = asdict(config)
+            _atomic_write_text(cfg_path, json.dumps(meta, indent=2))
     else:
         config = (config or ImitateConfig()).validate()
         if cfg_path.exists():

@@ -54,11 +54,16 @@ def _run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     if args.resume:
-        if args.maps or args.set or args.init_weights:
+        extend = [s for s in (args.set or []) if s.split("=", 1)[0].strip() == "iterations"]
+        if args.maps or args.init_weights or len(extend) != len(args.set or []):
             raise ConfigError(
-                "--resume continues the run as configured; drop --maps, --set and --init-weights"
+                "--resume continues the run as configured; drop --maps, --init-weights and every --set "
+                "but --set iterations=N (which extends the run)"
             )
-        imitate(out, [], "", resume=True, log=_log)
+        iterations = None
+        if extend:
+            iterations = apply_overrides(ImitateConfig(), extend[-1:]).iterations
+        imitate(out, [], "", resume=True, log=_log, iterations=iterations)
         return 0
     cfg = apply_overrides(ImitateConfig(), args.set)
     maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
