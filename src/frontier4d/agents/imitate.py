@@ -23,7 +23,7 @@ maps, so the net is taught to copy it instead:
   loss, times), ``dataset.npz`` (every labelled state), ``dgcnn.safetensors`` (+ ``.json`` sidecar) and
   ``optimizer.pt`` after each iteration, written atomically, and ``learning_curve.png``
   (:func:`frontier4d.viz.training.plot_imitation_curve`). ``resume`` continues after the last finished
-  iteration.
+  iteration; with ``iterations=N`` (``--resume --set iterations=N``) it extends a finished run.
 
 Every random choice comes from ``seed``: episode ``e`` of iteration ``i`` resets with
 ``seed * 1_000_003 + i * 1_000 + e`` and draws its mixture coin from the same number.
