@@ -88,7 +88,6 @@ from frontier4d.nets import (
     FrontierQNet,
     NetConfig,
     collate,
-    compact_from_obs,
     obs_action,
     segment_argmax,
 )
@@ -292,13 +291,7 @@ class DQNLearner:
     def encode(self, obs: Any) -> CompactCloud:
         """Observation -> the state stored in the replay buffer and fed to the network (with its spatial
         kNN graph for the shared-graph net: computed once here, reused by acting and every update)."""
-        cfg = self.net_config
-        return compact_from_obs(
-            obs,
-            cfg.voxel_size_m,
-            k=getattr(self.q, "graph_k", None),
-            group_feature=getattr(cfg, "group_feature", False),
-        )
+        return self.q.cloud_from_obs(obs)
 
     def n_actions(self, state: CompactCloud) -> int:
         """Number of valid actions in ``state`` (0 ends the episode)."""

@@ -113,6 +113,12 @@ def with_group_channel(net: FrontierQNet) -> FrontierQNet:
     return wide
 
 
+def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
+    """The net a run starts (or resumes) from: ``weights``, widened when ``config.group_feature``."""
+    net = load_policy_weights(weights)
+    return with_group_channel(net) if config.group_feature else net
+
+
 def episode_seed(seed: int, iteration: int, episode: int) -> int:
     return int(seed) * 1_000_003 + int(iteration) * 1_000 + int(episode)
 
@@ -358,9 +364,7 @@ def imitate(
             raise ConfigError(f"{out} already holds a run (config.json); pass --resume or another --out")
         if not maps:
             raise ConfigError("imitation needs at least one training map")
-        net = load_policy_weights(init_weights)  # a bad checkpoint fails before the folder exists
-        if config.group_feature:
-            net = with_group_channel(net)
+        net = _start_net(init_weights, config)  # a bad checkpoint fails before the folder exists
         if config.init_dataset:  # so does a bad init dataset
             init_ds = load_init_dataset(Path(config.init_dataset), net)
         out.mkdir(parents=True, exist_ok=True)
@@ -383,9 +387,7 @@ def imitate(
     progress = out / "progress.json"
     done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
     if resume:
-        net = load_policy_weights(weights if done else meta["init_weights"])
-        if config.group_feature:
-            net = with_group_channel(net)
+        net = _start_net(weights if done else meta["init_weights"], config)
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     ds = Dataset()
     if not done and config.init_dataset:

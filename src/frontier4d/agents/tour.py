@@ -41,18 +41,16 @@ MAX_STOPS = 14
 
 
 @numba.njit(cache=True)
-def open_tour_first(d0: np.ndarray, dd: np.ndarray) -> tuple[int, float]:  # pragma: no cover - numba
-    """Exact shortest open path from the robot through all ``K`` stops (Held-Karp).
-
-    ``d0[i]`` is the distance robot -> stop i, ``dd[i, j]`` stop i -> stop j. Returns (the first stop of
-    an optimal path, its length); ties go to the lower index.
-    """
-    k = d0.shape[0]
+def _held_karp(start: np.ndarray, dd: np.ndarray):  # pragma: no cover - numba
+    """Held-Karp tables over open paths through stop subsets: ``cost[set, end]`` (the shortest path that
+    begins at some stop ``i`` with cost ``start[i]``, covers ``set`` and ends at ``end``) and
+    ``first[set, end]``, that path's first stop."""
+    k = start.shape[0]
     full = 1 << k
     cost = np.full((full, k), np.inf)
     first = np.full((full, k), -1, dtype=np.int64)
     for i in range(k):
-        cost[1 << i, i] = d0[i]
+        cost[1 << i, i] = start[i]
         first[1 << i, i] = i
     for s in range(1, full):
         for j in range(k):
@@ -67,9 +65,21 @@ def open_tour_first(d0: np.ndarray, dd: np.ndarray) -> tuple[int, float]:  # pra
                 if nc < cost[t, n]:
                     cost[t, n] = nc
                     first[t, n] = first[s, j]
+    return cost, first
+
+
+@numba.njit(cache=True)
+def open_tour_first(d0: np.ndarray, dd: np.ndarray) -> tuple[int, float]:  # pragma: no cover - numba
+    """Exact shortest open path from the robot through all ``K`` stops (Held-Karp).
+
+    ``d0[i]`` is the distance robot -> stop i, ``dd[i, j]`` stop i -> stop j. Returns (the first stop of
+    an optimal path, its length); ties go to the lower index.
+    """
+    cost, first = _held_karp(d0, dd)
+    full = cost.shape[0]
     best = np.inf
     bi = 0
-    for j in range(k):
+    for j in range(d0.shape[0]):
         if cost[full - 1, j] < best:
             best = cost[full - 1, j]
             bi = first[full - 1, j]
@@ -81,30 +91,11 @@ def open_tour_costs(d0: np.ndarray, dd: np.ndarray) -> np.ndarray:  # pragma: no
     """For every stop ``i``, the length of the shortest open path robot -> ``i`` first -> every other stop.
 
     ``dd`` must be symmetric: a shortest path that starts at ``i`` and covers a set is the reverse of one
-    that ends at ``i``, so one Held-Karp table ``h[set, end]`` over paths with a free start gives all of
+    that ends at ``i``, so one Held-Karp table over paths with a free start (start cost 0) gives all of
     them: ``cost_i = d0[i] + h[all, i]``. Its minimum is :func:`open_tour_first`'s length.
     """
-    k = d0.shape[0]
-    full = 1 << k
-    h = np.full((full, k), np.inf)
-    for i in range(k):
-        h[1 << i, i] = 0.0
-    for s in range(1, full):
-        for j in range(k):
-            c = h[s, j]
-            if c == np.inf:
-                continue
-            for n in range(k):
-                if s & (1 << n):
-                    continue
-                t = s | (1 << n)
-                nc = c + dd[j, n]
-                if nc < h[t, n]:
-                    h[t, n] = nc
-    out = np.empty(k)
-    for i in range(k):
-        out[i] = d0[i] + h[full - 1, i]
-    return out
+    h, _ = _held_karp(np.zeros(d0.shape[0]), dd)
+    return d0 + h[h.shape[0] - 1]
 
 
 @dataclass(frozen=True)
@@ -137,14 +128,22 @@ def tour_stops(state: Any, config: TourConfig) -> np.ndarray:
     return reps[: config.k]
 
 
+def _stop_distances(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(the stops' frontier rows, robot -> stop metres ``d0``, stop -> stop metres ``dd``; ``dd`` is None
+    for a single stop)."""
+    reps = tour_stops(state, config)
+    d0 = state.points[reps, 3].astype(np.float64)
+    if len(reps) == 1:
+        return reps, d0, None
+    dd = distances_between(state.walkable, state.cells[reps])
+    return reps, d0, np.minimum(dd, dd.T) * state.resolution_m
+
+
 def choose_tour_row(state: Any, config: TourConfig) -> int:
     """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`."""
-    reps = tour_stops(state, config)
-    if len(reps) == 1:
+    reps, d0, dd = _stop_distances(state, config)
+    if dd is None:
         return int(reps[0])
-    dd = distances_between(state.walkable, state.cells[reps])
-    dd = np.minimum(dd, dd.T) * state.resolution_m
-    d0 = state.points[reps, 3].astype(np.float64)
     first, _ = open_tour_first(d0, dd)
     return int(reps[first])
 
@@ -152,13 +151,8 @@ def choose_tour_row(state: Any, config: TourConfig) -> int:
 def tour_first_costs(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndarray]:
     """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
     first): the tour's view of every candidate it considers, for soft imitation labels."""
-    reps = tour_stops(state, config)
-    if len(reps) == 1:
-        return reps, state.points[reps, 3].astype(np.float64)
-    dd = distances_between(state.walkable, state.cells[reps])
-    dd = np.minimum(dd, dd.T) * state.resolution_m
-    d0 = state.points[reps, 3].astype(np.float64)
-    return reps, open_tour_costs(d0, dd)
+    reps, d0, dd = _stop_distances(state, config)
+    return reps, (d0 if dd is None else open_tour_costs(d0, dd))
 
 
 @register_policy("tour")

@@ -42,7 +42,7 @@ from frontier4d.agents.dqn import (
 )
 from frontier4d.agents.replay import StateReplay, StateSample
 from frontier4d.errors import ActionError, ConfigError
-from frontier4d.nets import CompactCloud, compact_from_obs
+from frontier4d.nets import CompactCloud
 from frontier4d.nets.weightnet import WEIGHT_NET_CONFIGS, WeightNetConfig, WeightQNet
 
 WEIGHT_FORMAT = "frontier4d-weight-v1"
@@ -207,7 +207,7 @@ class WeightPolicy:
     @torch.no_grad()
     def q_values(self, obs: dict) -> np.ndarray:
         """Q-value of every candidate weight (``config.weights`` order)."""
-        cloud = compact_from_obs(obs, self.config.voxel_size_m, k=self.net.graph_k)
+        cloud = self.net.cloud_from_obs(obs)
         if cloud.n_frontier == 0:
             raise ActionError("weight: the observation has no frontier point to choose")
         return self.net.forward_packed(self.net.pack([cloud], self.device))[0].cpu().numpy()
