@@ -422,8 +422,8 @@ def imitate(
         else:
             eps = [roll_episode(maps, env_config, net, tour, beta, j[5], j[6], j[7]) for j in jobs]
         t_roll = time.perf_counter() - t0
-        asked = [(s, lab) for ep in eps for s, lab in zip(ep.student, ep.labels, strict=True) if s >= 0]
-        agree = float(np.mean([s == lab for s, lab in asked])) if asked else None
+        hits = [s == lab for ep in eps for s, lab in zip(ep.student, ep.labels, strict=True)]
+        agree = float(np.mean(hits)) if hits else None
         for ep in eps:
             ds.add(ep)
         rng = np.random.default_rng(episode_seed(seed, it, 999))
