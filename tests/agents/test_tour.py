@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 
 from frontier4d.agents import available_policies, make_policy
-from frontier4d.agents.tour import MAX_STOPS, TourConfig, open_tour_costs, open_tour_first, tour_stops
+from frontier4d.agents.tour import (
+    MAX_STOPS,
+    TourConfig,
+    choose_tour_row,
+    open_tour_costs,
+    open_tour_first,
+    tour_first_costs,
+    tour_stops,
+)
 from frontier4d.errors import ConfigError
 
 
@@ -55,6 +63,8 @@ def test_registered_and_config_errors() -> None:
         make_policy("tour", k=MAX_STOPS + 1)
     with pytest.raises(ConfigError, match="min_cells must be >= 0"):
         make_policy("tour", min_cells=-1)
+    with pytest.raises(ConfigError, match="discount must be in"):
+        make_policy("tour", discount=1.5)
     with pytest.raises(ConfigError, match="needs reset"):
         make_policy("tour").act({"points": np.zeros((2, 4)), "frontier_mask": np.array([1, 0])})
 
@@ -109,3 +119,28 @@ def test_first_stop_costs_match_brute_force() -> None:
             assert costs[i] == pytest.approx(best)
         first, length = open_tour_first(d0, dd)
         assert costs.min() == pytest.approx(length) and costs[first] == pytest.approx(length)
+
+
+def test_discount_spans_nearest_stop_to_full_tour(small_env) -> None:
+    env = small_env()
+    env.reset(seed=0)
+    full = TourConfig(k=MAX_STOPS, min_cells=0)
+    for _ in range(40):  # walk greedily until the state has a few frontier groups
+        st = env.unwrapped.state
+        stops = tour_stops(st, full)
+        if len(stops) >= 3:
+            break
+        env.step(0)
+    assert len(stops) >= 3
+    # discount 0: the nearest kept stop; discount 1: the tour's first stop
+    assert choose_tour_row(st, TourConfig(k=MAX_STOPS, min_cells=0, discount=0.0)) == stops[0]
+    reps, costs = tour_first_costs(st, full)
+    assert choose_tour_row(st, full) == reps[np.argmin(costs)]
+    # in between: d0 + discount * tail, the tail being the full cost minus d0
+    d0 = st.points[reps, 3]
+    for lam in (0.25, 0.5, 0.75):
+        cfg = TourConfig(k=MAX_STOPS, min_cells=0, discount=lam)
+        reps_l, costs_l = tour_first_costs(st, cfg)
+        assert np.array_equal(reps_l, reps)
+        np.testing.assert_allclose(costs_l, d0 + lam * (costs - d0))
+        assert choose_tour_row(st, cfg) == reps[np.argmin(costs_l)]

@@ -16,7 +16,9 @@ the frontiers by a travelling-salesman tour and follow its first leg. This is th
   state itself.
 * The shortest open path robot -> every stop (any end) is solved exactly with Held-Karp dynamic
   programming (``O(2^k k^2)``; ``k = 10`` takes about a millisecond).
-* The action is the frontier row of the tour's first stop.
+* The action is the frontier row of the tour's first stop. With ``discount < 1`` the tour's tail (the
+  legs after the first stop, which the frontiers found on the way will change) counts less: stop ``i``
+  costs ``d0[i] + discount * tail[i]``, so ``discount = 0`` is greedy over the kept groups.
 
 It reads only the belief map of the bound environment (like the cost method), never the true map. It is
 also the teacher that the shipped dgcnn policy imitates (:mod:`frontier4d.agents.imitate`).
@@ -104,12 +106,18 @@ class TourConfig:
     """Stops of the tour: the k nearest frontier groups (after the size filter)."""
     min_cells: int = 8
     """Groups with fewer frontier cells are skipped while a bigger group exists."""
+    discount: float = 1.0
+    """Weight of the tour's tail: stop ``i`` costs ``d0[i] + discount * (shortest open path from i
+    through the other stops)``. 1 is the shortest tour; 0 is the nearest stop (greedy over the kept
+    groups); in between, the far legs of the tour, which new frontiers will change, count less."""
 
     def validate(self) -> TourConfig:
         if not 1 <= self.k <= MAX_STOPS:
             raise ConfigError(f"tour k must be in 1..{MAX_STOPS}, got {self.k}")
         if self.min_cells < 0:
             raise ConfigError(f"tour min_cells must be >= 0, got {self.min_cells}")
+        if not 0.0 <= self.discount <= 1.0:
+            raise ConfigError(f"tour discount must be in [0, 1], got {self.discount}")
         return self
 
 
@@ -144,15 +152,22 @@ def choose_tour_row(state: Any, config: TourConfig) -> int:
     reps, d0, dd = _stop_distances(state, config)
     if dd is None:
         return int(reps[0])
-    first, _ = open_tour_first(d0, dd)
+    if config.discount == 1.0:
+        first, _ = open_tour_first(d0, dd)
+    else:
+        tail = open_tour_costs(d0, dd) - d0
+        first = int(np.argmin(d0 + config.discount * tail))
     return int(reps[first])
 
 
 def tour_first_costs(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndarray]:
     """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
-    first): the tour's view of every candidate it considers, for soft imitation labels."""
+    first, its tail weighted by ``config.discount``): the tour's view of every candidate it considers,
+    for soft imitation labels. Its argmin is :func:`choose_tour_row`'s stop."""
     reps, d0, dd = _stop_distances(state, config)
-    return reps, (d0 if dd is None else open_tour_costs(d0, dd))
+    if dd is None:
+        return reps, d0
+    return reps, d0 + config.discount * (open_tour_costs(d0, dd) - d0)
 
 
 @register_policy("tour")
@@ -161,10 +176,16 @@ class TourPolicy:
 
     name = "tour"
 
-    def __init__(self, k: int | None = None, min_cells: int | None = None, config: TourConfig | None = None):
-        given = {"k": k, "min_cells": min_cells}
+    def __init__(
+        self,
+        k: int | None = None,
+        min_cells: int | None = None,
+        discount: float | None = None,
+        config: TourConfig | None = None,
+    ):
+        given = {"k": (k, int), "min_cells": (min_cells, int), "discount": (discount, float)}
         cfg = dataclasses.replace(
-            config or TourConfig(), **{n: int(v) for n, v in given.items() if v is not None}
+            config or TourConfig(), **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
         )
         self.config = cfg.validate()
         self._env = None
