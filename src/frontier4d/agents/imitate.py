@@ -43,7 +43,7 @@ import numpy as np
 import torch
 
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
-from frontier4d.agents.tour import TourConfig, choose_tour_row, tour_first_costs
+from frontier4d.agents.tour import TourConfig, choose_tour_row, env_hidden_areas, tour_first_costs
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet, obs_action
@@ -68,7 +68,9 @@ class ImitateConfig:
     workers: int = 1
     """Processes that roll episodes (training stays in the main process)."""
     tour: dict = field(default_factory=lambda: asdict(TourConfig()))
-    """The teacher's :class:`~frontier4d.agents.tour.TourConfig`."""
+    """The teacher's :class:`~frontier4d.agents.tour.TourConfig`. With ``hidden_min_cells > 0`` it is the
+    privileged ``ptour`` teacher (it reads the true map; the student still sees only its observation),
+    e.g. ``--set 'tour={"hidden_min_cells": 256}'``."""
     soft_tau_m: float = 0.0
     """0: the label is the teacher's choice (one-hot). > 0: a soft label over every stop the tour
     considers, ``p_i ~ exp(-(C_i - min C) / soft_tau_m)`` with ``C_i`` the length of the shortest open tour
@@ -171,10 +173,11 @@ def roll_episode(
             break
         cloud = net.cloud_from_obs(obs)
         obs_pts = np.asarray(obs["points"])
+        hidden = env_hidden_areas(env) if tour.privileged else None
         if soft_tau_m > 0:
-            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m)
+            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m, hidden)
         else:
-            t_row = choose_tour_row(state, tour)
+            t_row = choose_tour_row(state, tour, hidden)
             soft = None
         label = teacher_label(cloud, t_row, obs_pts)
         ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
@@ -196,11 +199,16 @@ def roll_episode(
 
 
 def soft_teacher(
-    state: Any, cloud: Any, obs_points: np.ndarray, tour: TourConfig, tau_m: float
+    state: Any,
+    cloud: Any,
+    obs_points: np.ndarray,
+    tour: TourConfig,
+    tau_m: float,
+    hidden: np.ndarray | None = None,
 ) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """(the teacher's observation row: the stop of least first-visit tour length, (compact rows,
-    probabilities) of its soft label)."""
-    reps, costs = tour_first_costs(state, tour)
+    probabilities) of its soft label); ``hidden`` as in :func:`~frontier4d.agents.tour.tour_stops`."""
+    reps, costs = tour_first_costs(state, tour, hidden)
     logits = -(costs - costs.min()) / tau_m
     prob = np.exp(logits - logits.max())
     prob /= prob.sum()

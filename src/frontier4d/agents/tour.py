@@ -20,8 +20,15 @@ the frontiers by a travelling-salesman tour and follow its first leg. This is th
   legs after the first stop, which the frontiers found on the way will change) counts less: stop ``i``
   costs ``d0[i] + discount * tail[i]``, so ``discount = 0`` is greedy over the kept groups.
 
-It reads only the belief map of the bound environment (like the cost method), never the true map. It is
-also the teacher that the shipped dgcnn policy imitates (:mod:`frontier4d.agents.imitate`).
+It reads only the belief map of the bound environment (like the cost method), never the true map.
+
+``ptour`` is the same tour with one piece of *privileged* knowledge, for use as a teacher
+(:mod:`frontier4d.agents.imitate`) and as a reference, never as a fair baseline: it reads the true map
+and drops the frontier groups behind which less than ``hidden_min_cells`` free cells are still unseen
+(:func:`group_hidden_areas`: the unknown cells of the true free space, in the connected pieces that touch
+the group). Those are the frontiers that only look open: a gap between furniture and a wall, the far side
+of a closed room already seen through its door. A real robot learns to guess them from the shape of the
+map; the teacher knows them.
 """
 
 from __future__ import annotations
@@ -32,10 +39,12 @@ from typing import Any
 
 import numba
 import numpy as np
+from scipy import ndimage
 
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.classic import frontier_rows
 from frontier4d.errors import ConfigError
+from frontier4d.grid import UNKNOWN
 from frontier4d.mapping.dijkstra import distances_between
 
 MAX_STOPS = 14
@@ -106,6 +115,9 @@ class TourConfig:
     """Stops of the tour: the k nearest frontier groups (after the size filter)."""
     min_cells: int = 8
     """Groups with fewer frontier cells are skipped while a bigger group exists."""
+    hidden_min_cells: int = 0
+    """Privileged (the ``ptour`` teacher; 0 = off): also drop the groups with fewer unseen true free cells
+    behind them (:func:`group_hidden_areas`) while a group with as many exists."""
     discount: float = 1.0
     """Weight of the tour's tail: stop ``i`` costs ``d0[i] + discount * (shortest open path from i
     through the other stops)``. 1 is the shortest tour; 0 is the nearest stop (greedy over the kept
@@ -118,17 +130,62 @@ class TourConfig:
             raise ConfigError(f"tour min_cells must be >= 0, got {self.min_cells}")
         if not 0.0 <= self.discount <= 1.0:
             raise ConfigError(f"tour discount must be in [0, 1], got {self.discount}")
+        if self.hidden_min_cells < 0:
+            raise ConfigError(f"tour hidden_min_cells must be >= 0, got {self.hidden_min_cells}")
         return self
 
+    @property
+    def privileged(self) -> bool:
+        """True when the stops depend on the true map (``hidden_min_cells > 0``)."""
+        return self.hidden_min_cells > 0
 
-def tour_stops(state: Any, config: TourConfig) -> np.ndarray:
-    """Frontier rows of the tour's stops (each group's nearest row), nearest first."""
+
+def group_hidden_areas(belief: np.ndarray, true_free: np.ndarray, state: Any) -> np.ndarray:
+    """Privileged: for every frontier group of ``state``, how many cells of the true free space are still
+    unknown in the connected pieces (4-connected) that touch the group (``int64 [n_frontier_groups]``).
+
+    ``belief`` is the belief map the state was built from, ``true_free`` the true free cells (for the
+    simulator: ``sim.reachable_free``, the free component the robot is in), both of the state's grid.
+    A group facing only unknown wall cells gets 0.
+    """
+    n_groups = int(state.n_frontier_groups)
+    area = np.zeros(n_groups, dtype=np.int64)
+    if n_groups == 0 or len(state.frontier_cells) == 0:
+        return area
+    labels, n = ndimage.label((belief == UNKNOWN) & true_free)
+    if n == 0:
+        return area
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    h, w = labels.shape
+    fc, fg = state.frontier_cells, state.frontier_groups
+    pairs = []
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            lab = labels[np.clip(fc[:, 0] + dr, 0, h - 1), np.clip(fc[:, 1] + dc, 0, w - 1)]
+            hit = lab > 0
+            pairs.append(fg[hit] * (n + 1) + lab[hit])
+    uniq = np.unique(np.concatenate(pairs))
+    np.add.at(area, uniq // (n + 1), sizes[uniq % (n + 1)])
+    return area
+
+
+def tour_stops(state: Any, config: TourConfig, hidden: np.ndarray | None = None) -> np.ndarray:
+    """Frontier rows of the tour's stops (each group's nearest row), nearest first.
+
+    ``hidden``: :func:`group_hidden_areas` of the state, required when ``config.privileged``. Groups
+    below ``min_cells`` or below ``hidden_min_cells`` are dropped; when that leaves none, the hidden-area
+    rule alone, then the size rule alone, then every group."""
     nf = state.n_frontier
     groups_of_row = state.frontier_group_of_point[:nf]
     # rows are sorted by distance, so the first row of each group is its nearest one
     groups, first_row = np.unique(groups_of_row, return_index=True)
     sizes = np.bincount(state.frontier_groups, minlength=int(groups.max()) + 1)[groups]
     keep = sizes >= config.min_cells
+    if config.privileged:
+        if hidden is None:
+            raise ConfigError("this tour config is privileged (hidden_min_cells > 0): pass the hidden areas")
+        open_behind = hidden[groups] >= config.hidden_min_cells
+        keep = next((m for m in (keep & open_behind, open_behind, keep) if m.any()), keep)
     if not keep.any():
         keep[:] = True
     reps = first_row[keep]
@@ -136,10 +193,12 @@ def tour_stops(state: Any, config: TourConfig) -> np.ndarray:
     return reps[: config.k]
 
 
-def _stop_distances(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _stop_distances(
+    state: Any, config: TourConfig, hidden: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(the stops' frontier rows, robot -> stop metres ``d0``, stop -> stop metres ``dd``; ``dd`` is None
     for a single stop)."""
-    reps = tour_stops(state, config)
+    reps = tour_stops(state, config, hidden)
     d0 = state.points[reps, 3].astype(np.float64)
     if len(reps) == 1:
         return reps, d0, None
@@ -147,9 +206,10 @@ def _stop_distances(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndar
     return reps, d0, np.minimum(dd, dd.T) * state.resolution_m
 
 
-def choose_tour_row(state: Any, config: TourConfig) -> int:
-    """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`."""
-    reps, d0, dd = _stop_distances(state, config)
+def choose_tour_row(state: Any, config: TourConfig, hidden: np.ndarray | None = None) -> int:
+    """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`
+    (``hidden``: see :func:`tour_stops`)."""
+    reps, d0, dd = _stop_distances(state, config, hidden)
     if dd is None:
         return int(reps[0])
     if config.discount == 1.0:
@@ -160,14 +220,28 @@ def choose_tour_row(state: Any, config: TourConfig) -> int:
     return int(reps[first])
 
 
-def tour_first_costs(state: Any, config: TourConfig) -> tuple[np.ndarray, np.ndarray]:
+def tour_first_costs(
+    state: Any, config: TourConfig, hidden: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
     first, its tail weighted by ``config.discount``): the tour's view of every candidate it considers,
     for soft imitation labels. Its argmin is :func:`choose_tour_row`'s stop."""
-    reps, d0, dd = _stop_distances(state, config)
+    reps, d0, dd = _stop_distances(state, config, hidden)
     if dd is None:
         return reps, d0
     return reps, d0 + config.discount * (open_tour_costs(d0, dd) - d0)
+
+
+def env_hidden_areas(env: Any) -> np.ndarray:
+    """Privileged: :func:`group_hidden_areas` of an :class:`~frontier4d.env.ExploreEnv`'s current state,
+    from its simulator's belief and true free space."""
+    u = env.unwrapped
+    return group_hidden_areas(u.sim.belief, u.sim.reachable_free, u.state)
+
+
+PTOUR_CONFIG = TourConfig(hidden_min_cells=256)
+"""The ``ptour`` teacher: the tour over the groups with at least 1 m^2 (256 cells at 16 px/m) of unseen
+free space behind them."""
 
 
 @register_policy("tour")
@@ -175,17 +249,24 @@ class TourPolicy:
     """Follow the first leg of the shortest open tour through the nearest frontier groups (see module)."""
 
     name = "tour"
+    default_config = TourConfig()
 
     def __init__(
         self,
         k: int | None = None,
         min_cells: int | None = None,
         discount: float | None = None,
+        hidden_min_cells: int | None = None,
         config: TourConfig | None = None,
     ):
-        given = {"k": (k, int), "min_cells": (min_cells, int), "discount": (discount, float)}
+        given = {
+            "k": (k, int),
+            "min_cells": (min_cells, int),
+            "discount": (discount, float),
+            "hidden_min_cells": (hidden_min_cells, int),
+        }
         cfg = dataclasses.replace(
-            config or TourConfig(), **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
+            config or self.default_config, **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
         )
         self.config = cfg.validate()
         self._env = None
@@ -195,6 +276,17 @@ class TourPolicy:
 
     def act(self, obs: dict[str, np.ndarray]) -> int:
         if self._env is None:
-            raise ConfigError("the tour policy needs reset(env) before act(): it reads the walkable map")
+            raise ConfigError(
+                f"the {self.name} policy needs reset(env) before act(): it reads the walkable map"
+            )
         frontier_rows(obs)  # a clear error when there is nothing to choose
-        return choose_tour_row(self._env.unwrapped.state, self.config)
+        hidden = env_hidden_areas(self._env) if self.config.privileged else None
+        return choose_tour_row(self._env.unwrapped.state, self.config, hidden)
+
+
+@register_policy("ptour")
+class PrivilegedTourPolicy(TourPolicy):
+    """The tour that knows which frontier groups hide no free space (privileged: reads the true map)."""
+
+    name = "ptour"
+    default_config = PTOUR_CONFIG
