@@ -210,3 +210,27 @@ def test_resume_extends_a_finished_run_as_if_it_had_been_longer(tmp_path, init_w
     assert "but --set iterations=N" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="extends a resumed run"):
         imitate(tmp_path / "new", MAPS, init_weights, _cfg(), seed=0, iterations=3)
+
+
+def test_privileged_teacher_episode_is_the_ptour_episode(init_weights) -> None:
+    from frontier4d.agents import make_policy
+    from frontier4d.agents.dqn import load_policy_weights
+    from frontier4d.agents.imitate import roll_episode
+    from frontier4d.agents.tour import TourConfig
+    from frontier4d.config import EnvConfig
+    from frontier4d.env import ExploreEnv
+
+    tour = TourConfig(hidden_min_cells=256)
+    net = load_policy_weights(init_weights)
+    ep = roll_episode(MAPS, EnvConfig(), net, tour, beta=1.0, seed=11, max_decisions=40)
+    env = ExploreEnv(maps=MAPS)
+    obs, _ = env.reset(seed=11)
+    pol = make_policy("ptour")
+    pol.reset(env)
+    path = []
+    for _ in range(ep.decisions):
+        obs, _, term, trunc, info = env.step(pol.act(obs))
+        path.append(info["path_length_m"])
+        if term or trunc:
+            break
+    assert len(path) == ep.decisions and path[-1] == ep.path_m

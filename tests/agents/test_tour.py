@@ -144,3 +144,86 @@ def test_discount_spans_nearest_stop_to_full_tour(small_env) -> None:
         assert np.array_equal(reps_l, reps)
         np.testing.assert_allclose(costs_l, d0 + lam * (costs - d0))
         assert choose_tour_row(st, cfg) == reps[np.argmin(costs_l)]
+
+
+def _flood_count(hidden: np.ndarray, seeds: list[tuple[int, int]]) -> int:
+    """Cells of ``hidden`` 4-connected to any seed (a plain BFS)."""
+    seen = np.zeros_like(hidden)
+    todo = [s for s in seeds if hidden[s]]
+    for s in todo:
+        seen[s] = True
+    while todo:
+        r, c = todo.pop()
+        for nr, nc in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
+            if (
+                0 <= nr < hidden.shape[0]
+                and 0 <= nc < hidden.shape[1]
+                and hidden[nr, nc]
+                and not seen[nr, nc]
+            ):
+                seen[nr, nc] = True
+                todo.append((nr, nc))
+    return int(seen.sum())
+
+
+def test_hidden_areas_match_a_flood_fill_of_the_true_map(small_env) -> None:
+    from frontier4d.agents.tour import env_hidden_areas
+    from frontier4d.grid import UNKNOWN
+
+    env = small_env()
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(0)
+    u = env.unwrapped
+    st = u.state
+    areas = env_hidden_areas(env)
+    assert areas.shape == (st.n_frontier_groups,) and areas.dtype == np.int64
+    hidden = (u.sim.belief == UNKNOWN) & u.sim.reachable_free
+    for g in range(st.n_frontier_groups):
+        seeds = [
+            (int(r + dr), int(c + dc))
+            for r, c in st.frontier_cells[st.frontier_groups == g]
+            for dr in (-1, 0, 1)
+            for dc in (-1, 0, 1)
+        ]
+        assert areas[g] == _flood_count(hidden, seeds)
+    assert areas.max() > 0
+
+
+def test_ptour_is_the_tour_without_its_privilege_and_needs_the_areas(small_env) -> None:
+    assert "ptour" in available_policies()
+    env = small_env()
+    env.reset(seed=0)
+    st = env.unwrapped.state
+    with pytest.raises(ConfigError, match="privileged"):
+        choose_tour_row(st, TourConfig(hidden_min_cells=1))
+    with pytest.raises(ConfigError, match="hidden_min_cells must be >= 0"):
+        make_policy("ptour", hidden_min_cells=-1)
+    p_off = make_policy("ptour", hidden_min_cells=0)
+    assert p_off.config == TourConfig()
+    assert _episode(small_env(), p_off, seed=5) == _episode(small_env(), make_policy("tour"), seed=5)
+    pol = make_policy("ptour")
+    assert pol.config.privileged
+    p1, a1 = _episode(small_env(), pol, seed=5)
+    p2, a2 = _episode(small_env(), pol, seed=5)
+    assert p1 is not None and (p1, a1) == (p2, a2)
+
+
+def test_privileged_stops_drop_groups_hiding_too_little(small_env) -> None:
+    env = small_env()
+    env.reset(seed=0)
+    cfg = TourConfig(k=MAX_STOPS, min_cells=0)
+    for _ in range(40):
+        st = env.unwrapped.state
+        stops = tour_stops(st, cfg)
+        if len(stops) >= 3:
+            break
+        env.step(0)
+    assert len(stops) >= 3
+    groups = st.frontier_group_of_point[stops]
+    hidden = np.full(st.n_frontier_groups, 1000, dtype=np.int64)
+    hidden[groups[0]] = 10  # the nearest group hides little: it is skipped
+    priv = TourConfig(k=MAX_STOPS, min_cells=0, hidden_min_cells=100)
+    assert np.array_equal(tour_stops(st, priv, hidden), stops[1:])
+    hidden[:] = 0  # nothing hides enough: the rule is dropped, not the frontier
+    assert np.array_equal(tour_stops(st, priv, hidden), stops)

@@ -15,6 +15,9 @@ maps, so the net is taught to copy it instead:
   frontier point and the policy is still ``argmax_f Q(X_t, f)``, so the result loads and runs as the
   ``dgcnn`` policy; the scores are then logits of the teacher's choice rather than returns.
   ``soft_tau_m > 0`` replaces the one-hot label by a distribution over all the tour's stops.
+* **Teacher.** The tour of ``ImitateConfig.tour``; with ``hidden_min_cells > 0`` it is the privileged
+  ``ptour``, which skips the frontier groups that hide no free space in the true map. The student never
+  sees the true map: it learns to guess, from the shape of its own observation, what the teacher knows.
 * **Input.** ``group_feature`` trains a net that also reads each point's frontier-group size (a fifth
   channel, ``NetConfig.group_feature``); without it the net cannot tell a sliver from an opening, which
   is most of what the teacher's choice depends on. The shipped weights are such a net.
