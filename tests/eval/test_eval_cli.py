@@ -133,3 +133,44 @@ def test_max_points_reaches_the_env(tmp_path, capsys):
     assert rc == 0
     (row,) = read_episodes(out / "episodes.csv")
     assert row["success"] == "0" and "max_points=10" in row["error"]
+
+
+@pytest.mark.parametrize(
+    ("option", "needle"),
+    [
+        ("tour.discount=abc", "could not convert string to float"),
+        ("tour.bogus=1", "has no option 'bogus' (its options: discount, hidden_min_cells, k, min_cells)"),
+        ("tour.config=1", "has no option 'config'"),
+        ("greedy.x=1", "policy 'greedy' is not among --policies tour"),
+        ("tour=1", "expected POLICY.NAME=VALUE"),
+        ("tour.discount=2.0", "tour discount must be in [0, 1]"),
+    ],
+)
+def test_bad_policy_option_is_one_line(tmp_path, capsys, option, needle):
+    argv = ["evaluate", "--maps", "generated:0:small", "--policies", "tour", "--trials", "1"]
+    rc, err = _err(capsys, [*argv, "--out", str(tmp_path / "o"), "--no-progress", "--option", option])
+    assert rc == 1 and len(err) == 1 and needle in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_policy_option_reaches_the_policy_and_is_recorded(tmp_path, capsys):
+    import json
+
+    from frontier4d.eval import read_episodes
+
+    rows = {}
+    # one stop, no size filter: a tour that looks no further than the nearest group
+    as_greedy = ["--option", "tour.min_cells=0", "--option", "tour.k=1"]
+    for name, opts in (("plain", []), ("greedyish", as_greedy)):
+        out = tmp_path / name
+        argv = ["evaluate", "--maps", "generated:2:small", "--policies", "tour,greedy", "--trials", "1"]
+        assert main([*argv, "--out", str(out), "--no-progress", "--no-figures", *opts]) == 0
+        rows[name] = {r["policy"]: r["path_length_m"] for r in read_episodes(out / "episodes.csv")}
+    run = json.loads((tmp_path / "greedyish" / "run.json").read_text())
+    assert run["policy_kwargs"]["tour"] == {"min_cells": 0, "k": 1}
+    assert rows["greedyish"]["tour"] != rows["plain"]["tour"]  # the options reached the tour ...
+    assert rows["greedyish"]["greedy"] == rows["plain"]["greedy"]  # ... and only the tour
+    # resuming the folder with other options is refused
+    argv = ["evaluate", "--maps", "generated:2:small", "--policies", "tour", "--trials", "1", "--no-progress"]
+    rc, err = _err(capsys, [*argv, "--out", str(tmp_path / "greedyish"), "--option", "tour.k=2"])
+    assert rc == 1 and "was recorded with" in err[-1]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import inspect
+import json
 import sys
 import time
 from pathlib import Path
@@ -56,6 +57,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "argument), or for one policy with POLICY=PATH; repeatable",
     )
     p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="POLICY.NAME=VALUE",
+        help="a keyword argument for one policy (JSON value, else a string), e.g. "
+        "--option tour.discount=0.5; repeatable; recorded in DIR/run.json",
+        dest="options",
+    )
+    p.add_argument(
         "--max-decisions",
         type=int,
         default=None,
@@ -87,19 +97,51 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(func=_run_report)
 
 
-def _accepts_checkpoint(name: str) -> bool:
-    """Whether the registered factory of policy ``name`` takes a ``checkpoint`` keyword."""
+def _policy_params(name: str) -> dict[str, inspect.Parameter] | None:
+    """Keyword parameters of the registered factory of policy ``name`` (None: unknown or unreadable)."""
     from frontier4d.agents import base
 
     base._load_builtin()
     factory = base._REGISTRY.get(name)
     if factory is None:
-        return False
+        return None
     try:
-        params = inspect.signature(factory).parameters
+        return dict(inspect.signature(factory).parameters)
     except (TypeError, ValueError):
-        return False
-    return "checkpoint" in params  # an explicit parameter: a factory swallowing **kwargs does not count
+        return None
+
+
+def _accepts_checkpoint(name: str) -> bool:
+    """Whether the registered factory of policy ``name`` takes a ``checkpoint`` keyword."""
+    params = _policy_params(name)
+    return params is not None and "checkpoint" in params  # a factory swallowing **kwargs does not count
+
+
+def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
+    """``--option POLICY.NAME=VALUE`` arguments as policy keyword arguments, checked against the policies'
+    signatures (``config`` objects and ``checkpoint``, which has its own flag, are not options)."""
+    out: dict[str, dict] = {}
+    for v in values:
+        key, sep, raw = v.partition("=")
+        policy, dot, name = key.strip().partition(".")
+        if not (sep and dot and policy and name):
+            raise ConfigError(f"--option {v!r}: expected POLICY.NAME=VALUE, e.g. tour.discount=0.5")
+        if policy not in policies:
+            raise ConfigError(f"--option {v}: policy {policy!r} is not among --policies {','.join(policies)}")
+        params = _policy_params(policy)
+        takes_any = params is not None and any(
+            p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()
+        )
+        allowed = sorted(n for n in (params or {}) if n not in ("config", "checkpoint", "self", "kwargs"))
+        if name in ("config", "checkpoint") or not (takes_any or name in allowed):
+            hint = f"its options: {', '.join(allowed)}" if allowed else "it takes no options"
+            raise ConfigError(f"--option {v}: policy {policy!r} has no option {name!r} ({hint})")
+        try:
+            value = json.loads(raw)
+        except ValueError:
+            value = raw
+        out.setdefault(policy, {})[name] = value
+    return out
 
 
 def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
@@ -123,6 +165,10 @@ def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]
     return out
 
 
+def _merge_kwargs(a: dict[str, dict], b: dict[str, dict]) -> dict[str, dict]:
+    return {p: {**a.get(p, {}), **b.get(p, {})} for p in {**a, **b}}
+
+
 def _run_evaluate(args: argparse.Namespace) -> int:
     from frontier4d.eval import evaluate
     from frontier4d.eval.harness import _policy_list
@@ -142,7 +188,9 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         workers=args.workers,
         out_dir=args.out,
         env_config=env_config,
-        policy_kwargs=checkpoint_kwargs(policies, args.checkpoint),
+        policy_kwargs=_merge_kwargs(
+            checkpoint_kwargs(policies, args.checkpoint), option_kwargs(policies, args.options)
+        ),
         progress=not args.no_progress,
         trace_trials=args.trace_trials,
     )

@@ -570,8 +570,11 @@ def evaluate(
     env_config.sim.validate()
     policy_list = _policy_list(policies)
     kwargs = _normalise_policy_kwargs(policy_list, policy_kwargs)
-    for p in policy_list:  # unknown names / bad checkpoints fail here, once, before any episode runs
-        backend.make_policy(p, kwargs[p])
+    for p in policy_list:  # unknown names / bad checkpoints / bad options fail here, before any episode
+        try:
+            backend.make_policy(p, kwargs[p])
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"policy {p!r} with {kwargs[p]}: {exc}") from None
     entries = _load_maps(maps, env_config, backend)
 
     out = output_folder(out_dir, "evaluation folder")
