@@ -68,6 +68,9 @@ class ImitateConfig:
     lr: float = 3e-4
     max_decisions: int = 600
     """Decisions per collected episode at most (a lost student is cut off)."""
+    max_points: int = 32768
+    """``EnvConfig.max_points`` of the collection episodes: the cloud of a large generated building
+    outgrows the default 8,192 (only the valid rows are stored, so this costs nothing on small maps)."""
     workers: int = 1
     """Processes that roll episodes (training stays in the main process)."""
     tour: dict = field(default_factory=lambda: asdict(TourConfig()))
@@ -88,7 +91,15 @@ class ImitateConfig:
     starts out acting exactly as the initial weights do)."""
 
     def validate(self) -> ImitateConfig:
-        for name in ("iterations", "episodes_per_iter", "epochs", "batch_size", "max_decisions", "workers"):
+        for name in (
+            "iterations",
+            "episodes_per_iter",
+            "epochs",
+            "batch_size",
+            "max_decisions",
+            "max_points",
+            "workers",
+        ):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"ImitateConfig.{name} must be >= 1, got {getattr(self, name)}")
         for name in ("beta0", "beta_decay"):
@@ -354,7 +365,6 @@ def imitate(
     with iteration ``done``, beta following the same schedule; ``config.json`` records the new total."""
     out = Path(out)
     cfg_path = out / "config.json"
-    env_config = env_config or EnvConfig()
     if iterations is not None and not resume:
         raise ConfigError("iterations= extends a resumed run; a new run takes config.iterations")
     if resume:
@@ -394,6 +404,7 @@ def imitate(
             ),
         )
     tour = TourConfig(**config.tour)
+    env_config = env_config or replace(EnvConfig(), max_points=int(config.max_points))
     weights = out / "dgcnn.safetensors"
     progress = out / "progress.json"
     done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
@@ -463,8 +474,11 @@ def imitate(
         from frontier4d.viz.training import plot_imitation_curve
 
         plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
+        goal = [e.path_at_goal_m for e in eps if e.path_at_goal_m is not None]
+        paths = f", mean path {np.mean(goal):.1f} m" if goal else ""
         log(
             f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
-            f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {rec['total_s']:.0f} s"
+            f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {len(goal)}/{len(eps)} episodes "
+            f"reached the goal{paths}, {rec['total_s']:.0f} s"
         )
     return weights
