@@ -74,6 +74,7 @@ def test_learned_policies_without_weights_are_skipped_with_a_reason():
     run, skipped = available_policies_for_results()
     assert run[-4:] == ["greedy", "tour", "cost", "random"]
     assert not set(run) & set(skipped)
+    assert "ptour" not in run and "true map" in skipped["ptour"]  # privileged: never in the comparison
     if dgcnn.SHIPPED_WEIGHTS.is_file():
         assert run[0] == "dgcnn" or "dgcnn" in run
     else:

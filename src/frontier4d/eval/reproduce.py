@@ -61,6 +61,8 @@ SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "cost", "random")
+PRIVILEGED_POLICIES: tuple[str, ...] = ("ptour",)
+"""Policies that read the true map (teachers / references, like the oracle): never in the comparison."""
 SCALABILITY_POLICIES: tuple[str, ...] = ("dgcnn", "greedy", "cost", "tour")
 """The policies of the scalability steps (paper Sec. V-C: the learned policy against greedy and cost)."""
 
@@ -144,7 +146,8 @@ def default_map_sets(data: Path | None = None) -> MapSets:
 def available_policies_for_results() -> tuple[list[str], dict[str, str]]:
     """(policies to run, {skipped policy: why}): every registered policy that can be built without
     arguments; a learned one whose weights are not shipped raises CheckpointError and is skipped with
-    that message. Learned policies come first, then greedy, tour, cost, random."""
+    that message. Learned policies come first, then greedy, tour, cost, random. Privileged policies
+    (:data:`PRIVILEGED_POLICIES`) are skipped: they are not fair competitors."""
     from frontier4d.agents import available_policies, make_policy
     from frontier4d.errors import CheckpointError
 
@@ -152,6 +155,9 @@ def available_policies_for_results() -> tuple[list[str], dict[str, str]]:
     skipped: dict[str, str] = {}
     for p in available_policies():
         if p in CLASSIC_POLICIES:
+            continue
+        if p in PRIVILEGED_POLICIES:
+            skipped[p] = f"{p} reads the true map (a privileged reference); run it with --policies {p}"
             continue
         try:
             make_policy(p)
