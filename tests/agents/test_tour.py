@@ -121,17 +121,22 @@ def test_first_stop_costs_match_brute_force() -> None:
         assert costs.min() == pytest.approx(length) and costs[first] == pytest.approx(length)
 
 
-def test_discount_spans_nearest_stop_to_full_tour(small_env) -> None:
+def _state_with_stops(small_env, config: TourConfig, n: int = 3):
+    """(a state of a short greedy walk with at least ``n`` tour stops under ``config``, its stops)."""
     env = small_env()
     env.reset(seed=0)
-    full = TourConfig(k=MAX_STOPS, min_cells=0)
     for _ in range(40):  # walk greedily until the state has a few frontier groups
         st = env.unwrapped.state
-        stops = tour_stops(st, full)
-        if len(stops) >= 3:
-            break
+        stops = tour_stops(st, config)
+        if len(stops) >= n:
+            return st, stops
         env.step(0)
-    assert len(stops) >= 3
+    raise AssertionError(f"no state with {n} tour stops in 40 decisions")
+
+
+def test_discount_spans_nearest_stop_to_full_tour(small_env) -> None:
+    full = TourConfig(k=MAX_STOPS, min_cells=0)
+    st, stops = _state_with_stops(small_env, full)
     # discount 0: the nearest kept stop; discount 1: the tour's first stop
     assert choose_tour_row(st, TourConfig(k=MAX_STOPS, min_cells=0, discount=0.0)) == stops[0]
     reps, costs = tour_first_costs(st, full)
@@ -210,16 +215,7 @@ def test_ptour_is_the_tour_without_its_privilege_and_needs_the_areas(small_env) 
 
 
 def test_privileged_stops_drop_groups_hiding_too_little(small_env) -> None:
-    env = small_env()
-    env.reset(seed=0)
-    cfg = TourConfig(k=MAX_STOPS, min_cells=0)
-    for _ in range(40):
-        st = env.unwrapped.state
-        stops = tour_stops(st, cfg)
-        if len(stops) >= 3:
-            break
-        env.step(0)
-    assert len(stops) >= 3
+    st, stops = _state_with_stops(small_env, TourConfig(k=MAX_STOPS, min_cells=0))
     groups = st.frontier_group_of_point[stops]
     hidden = np.full(st.n_frontier_groups, 1000, dtype=np.int64)
     hidden[groups[0]] = 10  # the nearest group hides little: it is skipped
