@@ -206,6 +206,11 @@ def _stop_distances(
     return reps, d0, np.minimum(dd, dd.T) * state.resolution_m
 
 
+def _first_costs(d0: np.ndarray, dd: np.ndarray, discount: float) -> np.ndarray:
+    """Per stop ``i``: ``d0[i] + discount * (shortest open path from i through the other stops)``."""
+    return d0 + discount * (open_tour_costs(d0, dd) - d0)
+
+
 def choose_tour_row(state: Any, config: TourConfig, hidden: np.ndarray | None = None) -> int:
     """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`
     (``hidden``: see :func:`tour_stops`)."""
@@ -215,8 +220,7 @@ def choose_tour_row(state: Any, config: TourConfig, hidden: np.ndarray | None = 
     if config.discount == 1.0:
         first, _ = open_tour_first(d0, dd)
     else:
-        tail = open_tour_costs(d0, dd) - d0
-        first = int(np.argmin(d0 + config.discount * tail))
+        first = int(np.argmin(_first_costs(d0, dd, config.discount)))
     return int(reps[first])
 
 
@@ -225,11 +229,9 @@ def tour_first_costs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
     first, its tail weighted by ``config.discount``): the tour's view of every candidate it considers,
-    for soft imitation labels. Its argmin is :func:`choose_tour_row`'s stop."""
+    for soft imitation labels. Its argmin is :func:`choose_tour_row`'s stop (up to ties)."""
     reps, d0, dd = _stop_distances(state, config, hidden)
-    if dd is None:
-        return reps, d0
-    return reps, d0 + config.discount * (open_tour_costs(d0, dd) - d0)
+    return reps, (d0 if dd is None else _first_costs(d0, dd, config.discount))
 
 
 def env_hidden_areas(env: Any) -> np.ndarray:
