@@ -117,6 +117,10 @@ def _accepts_checkpoint(name: str) -> bool:
     return params is not None and "checkpoint" in params  # a factory swallowing **kwargs does not count
 
 
+_NOT_OPTIONS = ("config", "checkpoint")
+"""Factory parameters that ``--option`` does not set (``checkpoint`` has its own flag)."""
+
+
 def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
     """``--option POLICY.NAME=VALUE`` arguments as policy keyword arguments, checked against the policies'
     signatures (``config`` objects and ``checkpoint``, which has its own flag, are not options)."""
@@ -128,12 +132,11 @@ def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
             raise ConfigError(f"--option {v!r}: expected POLICY.NAME=VALUE, e.g. tour.discount=0.5")
         if policy not in policies:
             raise ConfigError(f"--option {v}: policy {policy!r} is not among --policies {','.join(policies)}")
-        params = _policy_params(policy)
-        takes_any = params is not None and any(
-            p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()
-        )
-        allowed = sorted(n for n in (params or {}) if n not in ("config", "checkpoint", "self", "kwargs"))
-        if name in ("config", "checkpoint") or not (takes_any or name in allowed):
+        params = (_policy_params(policy) or {}).values()
+        takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+        named = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+        allowed = sorted(p.name for p in params if p.kind in named and p.name not in _NOT_OPTIONS)
+        if name in _NOT_OPTIONS or not (takes_any or name in allowed):
             hint = f"its options: {', '.join(allowed)}" if allowed else "it takes no options"
             raise ConfigError(f"--option {v}: policy {policy!r} has no option {name!r} ({hint})")
         try:
