@@ -54,6 +54,7 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
 _BUILTIN_MODULES = (
     "frontier4d.agents.classic",
     "frontier4d.agents.tour",
+    "frontier4d.agents.ltour",
     "frontier4d.agents.dgcnn",
     "frontier4d.agents.weight",
     "frontier4d.agents.cnn",
