@@ -50,7 +50,8 @@ def test_labels_are_the_true_hidden_areas_of_each_points_group(small_env, filter
     st = env.unwrapped.state
     cloud = net.cloud_from_obs(obs)
     groups = point_groups(st, cloud)
-    assert np.array_equal(groups, ep.groups[0])
+    sizes = np.bincount(st.frontier_groups, minlength=st.n_frontier_groups)[groups]
+    assert np.array_equal(np.where(sizes >= LTOUR_TOUR.min_cells, groups, -1), ep.groups[0])
     assert np.array_equal(ep.points[0], cloud.points)
     want = (env_hidden_areas(env)[groups] >= 256).astype(np.float32)
     assert np.array_equal(ep.labels[0], want)
