@@ -78,6 +78,27 @@ def test_loss_weighs_groups_equally_and_trains(small_env, filter_ckpt) -> None:
     assert float(loss.detach()) < 0.5 * loss0
 
 
+def test_area_weights_grow_with_the_hidden_area(small_env, filter_ckpt) -> None:
+    net, _ = filter_ckpt
+    ep = collect_episode([], None, net, 256, seed=2, max_decisions=3, env=small_env())
+    assert [a.shape for a in ep.areas] == [lab.shape for lab in ep.labels]
+    assert all(np.array_equal(a >= 256, lab > 0) for a, lab in zip(ep.areas, ep.labels, strict=True))
+    clouds = list(zip(ep.points, ep.n_frontier, strict=True))
+    ones = [np.ones_like(lab) for lab in ep.labels]
+    with torch.no_grad():
+        plain = float(filter_loss(net, clouds, ones, ep.groups))
+        zero = float(filter_loss(net, clouds, ones, ep.groups, [np.zeros_like(a) for a in ep.areas]))
+        # every group open with 256 cells behind it: every weight doubles (1 + log2(2))
+        flat = float(filter_loss(net, clouds, ones, ep.groups, [np.full_like(a, 256) for a in ep.areas]))
+        # closed groups keep weight 1 whatever the area says
+        closed = [np.zeros_like(lab) for lab in ep.labels]
+        same = float(filter_loss(net, clouds, closed, ep.groups, [np.full_like(a, 9999) for a in ep.areas]))
+        base = float(filter_loss(net, clouds, closed, ep.groups))
+    assert zero == pytest.approx(plain)
+    assert flat == pytest.approx(2 * plain, rel=1e-5)
+    assert same == pytest.approx(base)
+
+
 def test_policy_keeps_the_groups_the_filter_believes_open(small_env, filter_ckpt, monkeypatch) -> None:
     _, path = filter_ckpt
     assert "ltour" in available_policies()
@@ -145,7 +166,11 @@ def test_episodes_round_trip_and_train_cli(small_env, filter_ckpt, tmp_path, cap
     ltour.save_episode(ep, data / "ep1.npz")
     back, episode = ltour.load_episodes(data)
     assert len(back.points) == len(ep.points) and set(episode.tolist()) == {0}
-    for a, b in zip(back.labels + back.groups + back.points, ep.labels + ep.groups + ep.points, strict=True):
+    got, want = (
+        back.labels + back.groups + back.points + back.areas,
+        ep.labels + ep.groups + ep.points + ep.areas,
+    )
+    for a, b in zip(got, want, strict=True):
         assert np.array_equal(a, b)
     assert len(ltour.load_episodes(data, stride=2)[0].points) == (len(ep.points) + 1) // 2
     assert ltour.main(["train", "--data", str(tmp_path / "none"), "--out", str(tmp_path / "r")]) == 2

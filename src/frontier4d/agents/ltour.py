@@ -17,7 +17,8 @@ Here the question is asked separately, where the answer can be graded:
   tour. At every decision the compact cloud is stored with each frontier point's label, computed from the
   true map; points of groups the tour drops by size carry no label.
 * **Loss** (:func:`filter_loss`). Binary cross-entropy, each labelled group weighing as much as any
-  other within its cloud.
+  other within its cloud; ``--area-weight`` weighs an open group by its hidden area (the episodes
+  store it) so that calling a large room closed costs more than calling a sliver open.
 * **The policy.** The discount-0.5 tour over the groups whose predicted probability is at least
   ``threshold`` (``near_m``: only groups within that path distance may be closed), with the tour's
   fallbacks when that leaves none; or, with ``penalty_m``, the tour over every group with that many
@@ -80,6 +81,9 @@ class FilterEpisode:
     groups: list[np.ndarray]
     """Per state, int64 [n_frontier]: each point's group (for the per-group loss weights), -1 for the
     points of groups smaller than the tour's ``min_cells`` (the tour drops those anyway: no loss)."""
+    areas: list[np.ndarray] = dataclasses.field(default_factory=list)
+    """Per state, int64 [n_frontier]: the unseen free cells behind each point's group (the label before
+    its threshold; empty for episodes written before it was stored)."""
 
 
 def collect_episode(
@@ -112,15 +116,18 @@ def collect_episode(
         ep.n_frontier.append(cloud.n_frontier)
         ep.labels.append((hidden[groups] >= hidden_min_cells).astype(np.float32))
         ep.groups.append(np.where(sizes[groups] >= tour.min_cells, groups, -1))
+        ep.areas.append(hidden[groups].astype(np.int64))
         obs, _, term, trunc, _ = env.step(choose_tour_row(state, tour))
         if term or trunc:
             break
     return ep
 
 
-def filter_loss(net: FrontierQNet, clouds, labels, groups) -> torch.Tensor:
+def filter_loss(net: FrontierQNet, clouds, labels, groups, areas=None) -> torch.Tensor:
     """Binary cross-entropy of the per-point logits, each group of a cloud weighing as much as any other
-    and each cloud as much as any other; points of group -1 carry no loss."""
+    and each cloud as much as any other; points of group -1 carry no loss. With ``areas`` (per cloud, the
+    hidden cells behind each point's group), an open group weighs ``1 + log2(1 + area / 256)`` instead
+    of 1: calling a large room closed is the costly mistake."""
     q = net.forward_packed(net.pack(clouds))
     y = torch.from_numpy(np.concatenate(labels))
     w = []
@@ -129,6 +136,11 @@ def filter_loss(net: FrontierQNet, clouds, labels, groups) -> torch.Tensor:
         _, inv, cnt = np.unique(g, return_inverse=True, return_counts=True)
         n_groups = int(np.unique(g[g >= 0]).size)
         w.append(np.where(g >= 0, 1.0 / (cnt[inv] * max(n_groups, 1)), 0.0))
+    if areas is not None:
+        w = [
+            wi * np.where(lab > 0, 1.0 + np.log2(1.0 + np.asarray(a, dtype=np.float64) / 256.0), 1.0)
+            for wi, a, lab in zip(w, areas, labels, strict=True)
+        ]
     wt = torch.from_numpy(np.concatenate(w)).to(q.dtype)
     bce = torch.nn.functional.binary_cross_entropy_with_logits(q, y, reduction="none")
     return (bce * wt).sum() / len(clouds)
@@ -221,6 +233,7 @@ def save_episode(ep: FilterEpisode, path: Path) -> None:
         n_frontier=np.array(ep.n_frontier, dtype=np.int64),
         labels=np.concatenate(ep.labels) if ep.labels else np.zeros(0, np.float32),
         groups=np.concatenate(ep.groups) if ep.groups else np.zeros(0, np.int64),
+        areas=np.concatenate(ep.areas) if ep.areas else np.zeros(0, np.int64),
     )
     tmp.replace(path)
 
@@ -237,6 +250,7 @@ def load_episodes(folder: Path, stride: int = 1) -> tuple[FilterEpisode, np.ndar
         try:
             with np.load(f, allow_pickle=False) as z:
                 arr = {name: z[name] for name in ("points", "lengths", "n_frontier", "labels", "groups")}
+                areas = z["areas"] if "areas" in z.files else None
         except (OSError, ValueError, KeyError) as exc:
             raise ConfigError(f"{f} is not an ltour episode file ({exc})") from exc
         off = np.concatenate([[0], np.cumsum(arr["lengths"])])
@@ -246,6 +260,8 @@ def load_episodes(folder: Path, stride: int = 1) -> tuple[FilterEpisode, np.ndar
             out.n_frontier.append(int(arr["n_frontier"][i]))
             out.labels.append(arr["labels"][foff[i] : foff[i + 1]])
             out.groups.append(arr["groups"][foff[i] : foff[i + 1]])
+            if areas is not None and len(areas) == len(arr["labels"]):
+                out.areas.append(areas[foff[i] : foff[i + 1]])
             episode.append(k)
     return out, np.array(episode, dtype=np.int64)
 
@@ -283,9 +299,13 @@ def train_filter(
     lr: float = 3e-4,
     batch_size: int = 32,
     after_epoch: Any = None,
+    area_weight: bool = False,
 ) -> list[float]:
-    """Adam on :func:`filter_loss`, ``epochs`` passes over the states ``train_idx``; ``after_epoch(e,
-    mean_loss)`` is called after each. Returns the mean loss of each epoch."""
+    """Adam on :func:`filter_loss`, ``epochs`` passes over the states ``train_idx`` (``area_weight``: the
+    loss weighted by the hidden areas); ``after_epoch(e, mean_loss)`` is called after each. Returns the
+    mean loss of each epoch."""
+    if area_weight and len(data.areas) != len(data.points):
+        raise ConfigError("area_weight needs episodes that stored the hidden areas (collect them again)")
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     means = []
     for e in range(epochs):
@@ -299,6 +319,7 @@ def train_filter(
                 [(data.points[i], data.n_frontier[i]) for i in b],
                 [data.labels[i] for i in b],
                 [data.groups[i] for i in b],
+                [data.areas[i] for i in b] if area_weight else None,
             )
             opt.zero_grad()
             loss.backward()
@@ -364,7 +385,7 @@ def _cli_train(a: Any) -> None:
             msg += f"; p<{thr}: closes {shut.mean():.3f}, precision {prec:.3f}, recall {rec:.3f}"
         print(msg, flush=True)
 
-    train_filter(net, data, tr, a.epochs, rng, after_epoch=report)
+    train_filter(net, data, tr, a.epochs, rng, after_epoch=report, area_weight=a.area_weight)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -386,6 +407,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--epochs", type=int, default=3)
     t.add_argument("--stride", type=int, default=3, help="keep every N-th state of an episode")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--area-weight", action="store_true", help="weigh open groups by their hidden area")
     a = ap.parse_args(argv)
     for name in ("episodes", "max_decisions", "workers", "epochs", "stride"):
         if getattr(a, name, 1) < 1:
