@@ -7,7 +7,10 @@ a DGCNN Q-network trained with double DQN, classical baselines and the paper's e
 Data flows one way: ``maps -> sim -> mapping -> agents -> planning -> sim``.
 """
 
+from frontier4d._numba_cache import purge_stale_caches
 from frontier4d.errors import Frontier4DError, MapError
+
+purge_stale_caches()  # before any jitted module loads a cache built from older sources
 
 __version__ = "0.1.0"
 __all__ = ["Frontier4DError", "MapError", "__version__"]
