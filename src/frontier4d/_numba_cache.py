@@ -32,7 +32,7 @@ def purge_stale_caches(root: Path = PACKAGE, stamp: Path | None = None) -> bool:
     """Delete the numba cache files under ``root`` when its sources changed since the stamp was written.
     Returns True when it purged. Any OS error (read-only install, a race with another process) is
     ignored: numba then recompiles or uses what it finds, as it would without this."""
-    stamp = stamp or root / "__pycache__" / "numba-sources.sha1"
+    stamp = stamp or root / "__pycache__" / STAMP.name
     try:
         digest = sources_digest(root)
         if stamp.is_file() and stamp.read_text().strip() == digest:

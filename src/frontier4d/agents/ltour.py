@@ -48,7 +48,13 @@ import torch
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.classic import frontier_rows
 from frontier4d.agents.dqn import WEIGHTS_DIR, load_policy_weights, resolve_weights
-from frontier4d.agents.tour import TourConfig, choose_tour_row, env_hidden_areas, tour_first_costs
+from frontier4d.agents.tour import (
+    TourConfig,
+    choose_tour_row,
+    env_hidden_areas,
+    group_cell_counts,
+    tour_first_costs,
+)
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet
 
@@ -111,7 +117,7 @@ def collect_episode(
         cloud = net.cloud_from_obs(obs)
         groups = point_groups(state, cloud)
         hidden = env_hidden_areas(env)
-        sizes = np.bincount(state.frontier_groups, minlength=int(state.n_frontier_groups))
+        sizes = group_cell_counts(state)
         ep.points.append(cloud.points.copy())
         ep.n_frontier.append(cloud.n_frontier)
         ep.labels.append((hidden[groups] >= hidden_min_cells).astype(np.float32))
@@ -171,6 +177,7 @@ class LearnedTourPolicy:
         cfg = LTOUR_TOUR if discount is None else dataclasses.replace(LTOUR_TOUR, discount=float(discount))
         # the filter's verdict enters as pseudo hidden areas: 1 cell (open) or 0 (closed)
         self.tour = dataclasses.replace(cfg, hidden_min_cells=1).validate()
+        self._plain_tour = cfg  # the unfiltered tour the penalty rule ranks
         self._env = None
 
     def reset(self, env: Any = None, seed: int | None = None) -> None:
@@ -185,7 +192,7 @@ class LearnedTourPolicy:
         prob = group_probabilities(logits, point_groups(state, cloud), n_groups)
         # the filter is trained on the groups the tour keeps by size; a smaller one is never "open", so
         # when every kept group looks closed the tour falls back to all of them, not to the slivers
-        big = np.bincount(state.frontier_groups, minlength=n_groups) >= self.tour.min_cells
+        big = group_cell_counts(state) >= self.tour.min_cells
         nf = state.n_frontier
         near = np.full(n_groups, np.inf)
         np.minimum.at(near, state.frontier_group_of_point[:nf], state.points[:nf, 3])
@@ -199,8 +206,7 @@ class LearnedTourPolicy:
         open_ = self.open_groups(obs, state)
         if self.penalty_m is None:
             return choose_tour_row(state, self.tour, open_.astype(np.int64))
-        base = dataclasses.replace(self.tour, hidden_min_cells=0)
-        reps, costs = tour_first_costs(state, base)
+        reps, costs = tour_first_costs(state, self._plain_tour)
         closed = ~open_[state.frontier_group_of_point[reps]]
         return int(reps[int(np.argmin(costs + self.penalty_m * closed))])
 

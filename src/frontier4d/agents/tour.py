@@ -169,6 +169,11 @@ def group_hidden_areas(belief: np.ndarray, true_free: np.ndarray, state: Any) ->
     return area
 
 
+def group_cell_counts(state: Any) -> np.ndarray:
+    """Cells of each frontier group of ``state`` (``int64``, indexed by group)."""
+    return np.bincount(state.frontier_groups, minlength=int(state.n_frontier_groups))
+
+
 def tour_stops(state: Any, config: TourConfig, hidden: np.ndarray | None = None) -> np.ndarray:
     """Frontier rows of the tour's stops (each group's nearest row), nearest first.
 
@@ -179,7 +184,7 @@ def tour_stops(state: Any, config: TourConfig, hidden: np.ndarray | None = None)
     groups_of_row = state.frontier_group_of_point[:nf]
     # rows are sorted by distance, so the first row of each group is its nearest one
     groups, first_row = np.unique(groups_of_row, return_index=True)
-    sizes = np.bincount(state.frontier_groups, minlength=int(groups.max()) + 1)[groups]
+    sizes = group_cell_counts(state)[groups]
     keep = sizes >= config.min_cells
     if config.privileged:
         if hidden is None:
