@@ -223,3 +223,91 @@ def test_privileged_stops_drop_groups_hiding_too_little(small_env) -> None:
     assert np.array_equal(tour_stops(st, priv, hidden), stops[1:])
     hidden[:] = 0  # nothing hides enough: the rule is dropped, not the frontier
     assert np.array_equal(tour_stops(st, priv, hidden), stops)
+
+
+def _corridor_state():
+    """A known corridor between a closed 50-cell unknown pocket (west, walled off) and an unknown hall
+    that reaches the map's border (east)."""
+    from frontier4d.config import StateConfig
+    from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+    from frontier4d.mapping import build_state
+
+    b = np.full((60, 170), OCCUPIED, dtype=np.uint8)
+    b[25:35, 10:120] = FREE
+    b[25:35, 5:10] = UNKNOWN
+    b[0:60, 120:170] = UNKNOWN
+    return b, build_state(b, (30, 30), None, 1 / 16, StateConfig(), 0.15)
+
+
+def _group_at(state, col_lo: int, col_hi: int) -> int:
+    cols = state.frontier_cells[:, 1]
+    (groups,) = [np.unique(state.frontier_groups[(cols >= col_lo) & (cols < col_hi)])]
+    assert len(groups) == 1
+    return int(groups[0])
+
+
+def test_pocket_bounds_tell_a_closed_pocket_from_open_unknown_space() -> None:
+    from frontier4d.agents.deadends import OPEN_POCKET, group_pocket_bounds
+
+    b, st = _corridor_state()
+    west, east = _group_at(st, 0, 60), _group_at(st, 60, 170)
+    bounds = group_pocket_bounds(b, st)
+    assert bounds.dtype == np.int64 and bounds.shape == (st.n_frontier_groups,)
+    assert bounds[west] == 50 and bounds[east] == OPEN_POCKET
+    # eroded by 2 cells, the 10 x 5 pocket keeps its 6 x 1 core (rows 27..32, col 7) and stays closed
+    eroded = group_pocket_bounds(b, st, erode_cells=2)
+    assert eroded[west] == 6 and eroded[east] == OPEN_POCKET
+    # eroded by 3 cells nothing of the pocket is left: the west group can reveal nothing
+    assert group_pocket_bounds(b, st, erode_cells=3)[west] == 0
+
+
+def test_unknown_fractions_are_window_means_over_each_group() -> None:
+    from frontier4d.agents.deadends import group_unknown_fractions
+    from frontier4d.grid import UNKNOWN
+
+    b, st = _corridor_state()
+    r = 5
+    frac = group_unknown_fractions(b, st, radius_cells=r)
+    pad = np.pad(b == UNKNOWN, r)  # cells beyond the grid count as known
+    for g in range(st.n_frontier_groups):
+        cells = st.frontier_cells[st.frontier_groups == g]
+        means = [pad[rr : rr + 2 * r + 1, cc : cc + 2 * r + 1].mean() for rr, cc in cells]
+        assert frac[g] == pytest.approx(np.mean(means))
+    west, east = _group_at(st, 0, 60), _group_at(st, 60, 170)
+    assert frac[west] < frac[east]
+
+
+def test_dead_end_rules_drop_the_closed_pocket_but_never_every_group() -> None:
+    import dataclasses
+
+    from frontier4d.agents.deadends import dead_end_groups, group_cell_counts, group_unknown_fractions
+
+    b, st = _corridor_state()
+    west = _group_at(st, 0, 60)
+    cfg = TourConfig(k=MAX_STOPS, min_cells=0, pocket_min_cells=256)
+    closed = dead_end_groups(b, st, cfg)
+    assert closed.tolist() == [g == west for g in range(st.n_frontier_groups)]
+    stops = tour_stops(st, cfg, closed=closed)
+    assert west not in st.frontier_group_of_point[stops].tolist() and len(stops) >= 1
+    every = np.ones(st.n_frontier_groups, dtype=bool)
+    plain = tour_stops(st, TourConfig(k=MAX_STOPS, min_cells=0))
+    assert np.array_equal(tour_stops(st, cfg, closed=every), plain)
+    with pytest.raises(ConfigError, match="dead ends"):
+        tour_stops(st, cfg)
+    frac = group_unknown_fractions(b, st, radius_cells=16)
+    between = float(frac.mean())  # the west group's fraction is below it, the east group's above
+    sparse = TourConfig(k=MAX_STOPS, min_cells=0, sparse_max_cells=10_000, sparse_frac=between)
+    assert dead_end_groups(b, st, sparse).tolist() == [g == west for g in range(st.n_frontier_groups)]
+    small_only = dataclasses.replace(sparse, sparse_max_cells=int(group_cell_counts(st)[west]))
+    assert not dead_end_groups(b, st, small_only).any()  # only groups of fewer cells are closed
+    with pytest.raises(ConfigError, match="pocket_min_cells"):
+        make_policy("tour", pocket_min_cells=-1)
+    with pytest.raises(ConfigError, match="sparse_frac"):
+        make_policy("tour", sparse_frac=1.5)
+
+
+def test_dead_end_tour_explores_reproducibly(small_env) -> None:
+    pol = make_policy("tour", discount=0.5, pocket_min_cells=256, pocket_erode_cells=2, sparse_max_cells=40)
+    p1, a1 = _episode(small_env(), pol, seed=3)
+    p2, a2 = _episode(small_env(), pol, seed=3)
+    assert p1 is not None and (p1, a1) == (p2, a2)

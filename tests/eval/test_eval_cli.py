@@ -139,7 +139,11 @@ def test_max_points_reaches_the_env(tmp_path, capsys):
     ("option", "needle"),
     [
         ("tour.discount=abc", "could not convert string to float"),
-        ("tour.bogus=1", "has no option 'bogus' (its options: discount, hidden_min_cells, k, min_cells)"),
+        (
+            "tour.bogus=1",
+            "has no option 'bogus' (its options: discount, hidden_min_cells, k, min_cells, "
+            "pocket_erode_cells, pocket_min_cells, sparse_frac, sparse_max_cells, sparse_radius_cells)",
+        ),
         ("tour.config=1", "has no option 'config'"),
         ("greedy.x=1", "policy 'greedy' is not among --policies tour"),
         ("tour=1", "expected POLICY.NAME=VALUE"),

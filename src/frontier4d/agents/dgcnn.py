@@ -6,6 +6,11 @@
 latest checkpoint) or a checkpoint folder. The observation is voxel-down-sampled exactly as in training
 (``NetConfig.voxel_size_m``, with the same spatial kNN graph) and the chosen compact frontier index is
 mapped back to its observation row.
+
+Weights trained with ``NetConfig.dead_ends`` (the shipped ones are) choose only among the frontier rows
+the fair dead-end rules keep (:func:`frontier4d.agents.deadends.env_allowed_rows`). That reads the belief
+map of the environment bound by ``reset(env)``, like the ``tour`` and ``cost`` policies; ``dead_ends=False``
+scores every frontier row from the observation alone.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import torch
 
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.dqn import WEIGHTS_DIR, load_policy_weights, resolve_device, resolve_weights
-from frontier4d.errors import ActionError, CheckpointError
+from frontier4d.errors import ActionError, CheckpointError, ConfigError
 from frontier4d.nets import obs_action
 
 SHIPPED_WEIGHTS = WEIGHTS_DIR / "dgcnn.safetensors"
@@ -40,14 +45,37 @@ class DGCNNPolicy:
 
     name = "dgcnn"
 
-    def __init__(self, checkpoint: str | Path | None = None, device: str = "cpu") -> None:
+    def __init__(
+        self, checkpoint: str | Path | None = None, device: str = "cpu", dead_ends: bool | None = None
+    ) -> None:
         self.device = resolve_device(device)
         self.checkpoint = resolve_checkpoint(checkpoint)
         self.net = load_policy_weights(self.checkpoint, self.device)
         self.config = self.net.config
+        if dead_ends is not None and not isinstance(dead_ends, bool):
+            raise ConfigError(f"dgcnn dead_ends must be true or false, got {dead_ends!r}")
+        self.dead_ends = bool(self.config.dead_ends if dead_ends is None else dead_ends)
+        self._env = None
 
     def reset(self, env: Any = None, seed: int | None = None) -> None:
-        """Nothing to reset: the policy is deterministic and reads only the observation."""
+        """Bind the environment (read for the dead-end mask); the policy itself is deterministic."""
+        self._env = env
+
+    def _allowed(self, n_rows: int) -> np.ndarray | None:
+        """``bool [n_rows]`` observation rows the dead-end rules keep, or None when the mask is off."""
+        if not self.dead_ends:
+            return None
+        if self._env is None:
+            raise ConfigError(
+                "this dgcnn policy masks dead-end frontiers (NetConfig.dead_ends): it needs reset(env) "
+                "before act(), or dead_ends=False to score the observation alone"
+            )
+        from frontier4d.agents.deadends import env_allowed_rows
+
+        allowed = np.zeros(n_rows, dtype=bool)
+        rows = env_allowed_rows(self._env)
+        allowed[: len(rows)] = rows
+        return allowed
 
     def _encode(self, obs: dict):
         return self.net.cloud_from_obs(obs)
@@ -57,7 +85,8 @@ class DGCNNPolicy:
         return self.net.forward_packed(self.net.pack([cloud], self.device)).cpu().numpy()
 
     def q_values(self, obs: dict) -> np.ndarray:
-        """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows)."""
+        """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows; not
+        masked by the dead-end rules)."""
         cloud = self._encode(obs)
         out = np.full(len(np.asarray(obs["valid_mask"])), -np.inf, dtype=np.float32)
         if cloud.n_frontier == 0:
@@ -69,9 +98,23 @@ class DGCNNPolicy:
         cloud = self._encode(obs)
         if cloud.n_frontier == 0:
             raise ActionError("dgcnn: the observation has no frontier point to choose")
-        return obs_action(cloud, int(np.argmax(self._q(cloud))))
+        q = self._q(cloud)
+        allowed = self._allowed(len(np.asarray(obs["valid_mask"])))
+        if allowed is not None:
+            q = masked_scores(q, allowed[cloud.rows[: cloud.n_frontier]])
+        return obs_action(cloud, int(np.argmax(q)))
+
+
+def masked_scores(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """``q`` with the entries not ``allowed`` set to ``-inf`` (``q`` itself when none is allowed: a
+    voxel can merge the kept rows into a dropped representative)."""
+    if not allowed.any():
+        return q
+    return np.where(allowed, q, -np.inf).astype(q.dtype)
 
 
 @register_policy("dgcnn")
-def make_dgcnn(checkpoint: str | None = None, device: str = "cpu") -> DGCNNPolicy:
-    return DGCNNPolicy(checkpoint=checkpoint, device=device)
+def make_dgcnn(
+    checkpoint: str | None = None, device: str = "cpu", dead_ends: bool | None = None
+) -> DGCNNPolicy:
+    return DGCNNPolicy(checkpoint=checkpoint, device=device, dead_ends=dead_ends)

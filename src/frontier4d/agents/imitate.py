@@ -45,6 +45,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from frontier4d.agents.deadends import dead_end_groups, env_allowed_rows
+from frontier4d.agents.dgcnn import masked_scores
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
 from frontier4d.agents.tour import TourConfig, choose_tour_row, env_hidden_areas, tour_first_costs
 from frontier4d.config import EnvConfig
@@ -89,6 +91,10 @@ class ImitateConfig:
     """Train a net with the group-size input channel (``NetConfig.group_feature``). Initial weights
     without it are widened by :func:`with_group_channel` (the new channel starts at weight 0, so the net
     starts out acting exactly as the initial weights do)."""
+    dead_ends: bool = False
+    """Train a net that chooses only among the frontier rows the fair dead-end rules keep
+    (``NetConfig.dead_ends``, :func:`~frontier4d.agents.deadends.env_allowed_rows`): the student acts
+    on the masked scores and the softmax of its loss runs over the kept rows only."""
 
     def validate(self) -> ImitateConfig:
         for name in (
@@ -130,9 +136,15 @@ def with_group_channel(net: FrontierQNet) -> FrontierQNet:
 
 
 def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
-    """The net a run starts (or resumes) from: ``weights``, widened when ``config.group_feature``."""
+    """The net a run starts (or resumes) from: ``weights``, widened when ``config.group_feature``, and
+    marked ``NetConfig.dead_ends`` when ``config.dead_ends``."""
     net = load_policy_weights(weights)
-    return with_group_channel(net) if config.group_feature else net
+    net = with_group_channel(net) if config.group_feature else net
+    if config.dead_ends and not net.config.dead_ends:
+        marked = FrontierQNet(replace(net.config, dead_ends=True))
+        marked.load_state_dict(net.state_dict())
+        net = marked.eval()
+    return net
 
 
 def episode_seed(seed: int, iteration: int, episode: int) -> int:
@@ -158,6 +170,9 @@ class Episode:
     """The net's argmax at each stored state (asked whoever acts, for the agreement metric)."""
     soft: list[tuple[np.ndarray, np.ndarray]]
     """Per state, (compact frontier rows, probabilities) of the label distribution."""
+    allowed: list[np.ndarray]
+    """Per state, ``bool [n_frontier]``: the compact frontier rows the student may choose (all of them
+    unless ``NetConfig.dead_ends``)."""
     path_at_goal_m: float | None
     path_m: float
     explored: float
@@ -180,7 +195,7 @@ def roll_episode(
     env = ExploreEnv(maps=maps, config=env_config)
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    ep = Episode([], [], [], [], [], None, 0.0, 0.0, 0)
+    ep = Episode([], [], [], [], [], [], None, 0.0, 0.0, 0)
     for _ in range(max_decisions):
         state = env.unwrapped.state
         if state.n_frontier == 0:
@@ -188,15 +203,23 @@ def roll_episode(
         cloud = net.cloud_from_obs(obs)
         obs_pts = np.asarray(obs["points"])
         hidden = env_hidden_areas(env) if tour.privileged else None
+        belief = env.unwrapped.sim.belief
+        closed = dead_end_groups(belief, state, tour) if tour.filters_dead_ends else None
         if soft_tau_m > 0:
-            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m, hidden)
+            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m, hidden, closed)
         else:
-            t_row = choose_tour_row(state, tour, hidden)
+            t_row = choose_tour_row(state, tour, hidden, closed)
             soft = None
         label = teacher_label(cloud, t_row, obs_pts)
         ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
+        allowed = np.ones(cloud.n_frontier, dtype=bool)
+        if net.config.dead_ends:
+            allowed = env_allowed_rows(env)[cloud.rows[: cloud.n_frontier]]
+            allowed[ep.soft[-1][0]] = True  # the teacher's points are always choosable
         with torch.no_grad():
-            s_act = int(np.argmax(net.forward_packed(net.pack([cloud])).numpy()))
+            q = net.forward_packed(net.pack([cloud])).numpy()
+        s_act = int(np.argmax(masked_scores(q, allowed)))
+        ep.allowed.append(allowed)
         ep.points.append(cloud.points.copy())
         ep.n_frontier.append(cloud.n_frontier)
         ep.labels.append(label)
@@ -219,10 +242,12 @@ def soft_teacher(
     tour: TourConfig,
     tau_m: float,
     hidden: np.ndarray | None = None,
+    closed: np.ndarray | None = None,
 ) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """(the teacher's observation row: the stop of least first-visit tour length, (compact rows,
-    probabilities) of its soft label); ``hidden`` as in :func:`~frontier4d.agents.tour.tour_stops`."""
-    reps, costs = tour_first_costs(state, tour, hidden)
+    probabilities) of its soft label); ``hidden`` and ``closed`` as in
+    :func:`~frontier4d.agents.tour.tour_stops`."""
+    reps, costs = tour_first_costs(state, tour, hidden, closed)
     logits = -(costs - costs.min()) / tau_m
     prob = np.exp(logits - logits.max())
     prob /= prob.sum()
@@ -246,6 +271,7 @@ class Dataset:
         self.n_frontier: list[int] = []
         self.labels: list[int] = []
         self.soft: list[tuple[np.ndarray, np.ndarray]] = []
+        self.allowed: list[np.ndarray] = []
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -255,6 +281,7 @@ class Dataset:
         self.n_frontier.extend(ep.n_frontier)
         self.labels.extend(ep.labels)
         self.soft.extend(ep.soft)
+        self.allowed.extend(ep.allowed)
 
     def save(self, path: Path) -> None:
         lengths = np.array([len(p) for p in self.points], dtype=np.int64)
@@ -268,6 +295,7 @@ class Dataset:
             soft_lengths=np.array([len(r) for r, _ in self.soft], dtype=np.int64),
             soft_rows=np.concatenate([r for r, _ in self.soft]) if self.soft else np.zeros(0, np.int64),
             soft_probs=np.concatenate([p for _, p in self.soft]) if self.soft else np.zeros(0),
+            allowed=np.concatenate(self.allowed) if self.allowed else np.zeros(0, bool),
         )
         os.replace(tmp, path)
 
@@ -284,6 +312,12 @@ class Dataset:
                 ds.soft = [(rows[so[i] : so[i + 1]], probs[so[i] : so[i + 1]]) for i in range(len(so) - 1)]
             else:  # a dataset of hard labels only (written before soft labels existed)
                 ds.soft = [(np.array([lab]), np.array([1.0])) for lab in ds.labels]
+            nf_off = np.concatenate([[0], np.cumsum(ds.n_frontier)]).astype(np.int64)
+            if "allowed" in z:
+                allowed = np.asarray(z["allowed"], dtype=bool)
+                ds.allowed = [allowed[nf_off[i] : nf_off[i + 1]] for i in range(len(ds.labels))]
+            else:  # written before the dead-end mask existed: every row was choosable
+                ds.allowed = [np.ones(n, dtype=bool) for n in ds.n_frontier]
         off = np.concatenate([[0], np.cumsum(lengths)])
         ds.points = [pts[off[i] : off[i + 1]] for i in range(len(lengths))]
         return ds
@@ -311,14 +345,22 @@ def bc_loss(
     net: FrontierQNet,
     clouds: list[tuple[np.ndarray, int]],
     labels: list[tuple[np.ndarray, np.ndarray]] | np.ndarray,
+    allowed: list[np.ndarray] | None = None,
 ) -> torch.Tensor:
     """Mean cross-entropy of the per-cloud softmax over frontier scores against the teacher's label:
-    a row index (one-hot) or a (rows, probabilities) distribution per cloud."""
+    a row index (one-hot) or a (rows, probabilities) distribution per cloud. ``allowed`` (per cloud,
+    ``bool [n_frontier]``, holding every labelled row) restricts each softmax to those rows."""
     batch = net.pack(clouds)
     q = net.forward_packed(batch)
     sizes = np.diff(batch.front_offsets).tolist()
+    parts = list(torch.split(q, sizes))
+    if allowed is not None:
+        parts = [
+            p.masked_fill(~torch.from_numpy(np.asarray(a, dtype=bool)), float("-inf"))
+            for p, a in zip(parts, allowed, strict=True)
+        ]
     losses = []
-    for part, lab in zip(torch.split(q, sizes), labels, strict=True):
+    for part, lab in zip(parts, labels, strict=True):
         if isinstance(lab, tuple):
             rows, prob = lab
             target = (part[torch.from_numpy(np.asarray(rows))] * torch.from_numpy(prob).to(part.dtype)).sum()
@@ -339,7 +381,8 @@ def train_epochs(
         for s in range(0, n, cfg.batch_size):
             idx = order[s : s + cfg.batch_size]
             clouds = [(ds.points[i], ds.n_frontier[i]) for i in idx]
-            loss = bc_loss(net, clouds, [ds.soft[i] for i in idx])
+            mask = [ds.allowed[i] for i in idx] if net.config.dead_ends else None
+            loss = bc_loss(net, clouds, [ds.soft[i] for i in idx], mask)
             opt.zero_grad()
             loss.backward()
             opt.step()

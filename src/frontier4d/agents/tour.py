@@ -43,6 +43,13 @@ from scipy import ndimage
 
 from frontier4d.agents.base import register_policy
 from frontier4d.agents.classic import frontier_rows
+from frontier4d.agents.deadends import (
+    DEFAULT_RULES,
+    check_rules,
+    dead_end_groups,
+    group_cell_counts,
+    rules_active,
+)
 from frontier4d.errors import ConfigError
 from frontier4d.grid import UNKNOWN
 from frontier4d.mapping.dijkstra import distances_between
@@ -118,6 +125,19 @@ class TourConfig:
     hidden_min_cells: int = 0
     """Privileged (the ``ptour`` teacher; 0 = off): also drop the groups with fewer unseen true free cells
     behind them (:func:`group_hidden_areas`) while a group with as many exists."""
+    pocket_min_cells: int = 0
+    """Fair dead-end rule (reads only the belief; 0 = off; :mod:`frontier4d.agents.deadends`): also drop
+    the groups whose unknown side is a closed pocket of fewer cells while an open group exists."""
+    pocket_erode_cells: int = 0
+    """Before the pockets are labelled, erode the unknown cells by a disc of this radius (cells), so
+    thin unknown strips (gaps between rays, the unseen side of a wall) count as closed."""
+    sparse_max_cells: int = 0
+    """Fair (0 = off): also drop the groups of fewer cells than this whose surroundings are mostly known
+    (``deadends.group_unknown_fractions`` below ``sparse_frac``): a gap between rays, a sliver at a corner."""
+    sparse_frac: float = 0.3
+    """See ``sparse_max_cells``."""
+    sparse_radius_cells: int = 16
+    """Half side of the square windows of that rule (16 cells = 1 m at 16 px/m)."""
     discount: float = 1.0
     """Weight of the tour's tail: stop ``i`` costs ``d0[i] + discount * (shortest open path from i
     through the other stops)``. 1 is the shortest tour; 0 is the nearest stop (greedy over the kept
@@ -130,9 +150,15 @@ class TourConfig:
             raise ConfigError(f"tour min_cells must be >= 0, got {self.min_cells}")
         if not 0.0 <= self.discount <= 1.0:
             raise ConfigError(f"tour discount must be in [0, 1], got {self.discount}")
+        check_rules(self)
         if self.hidden_min_cells < 0:
             raise ConfigError(f"tour hidden_min_cells must be >= 0, got {self.hidden_min_cells}")
         return self
+
+    @property
+    def filters_dead_ends(self) -> bool:
+        """True when fair dead-end rules read the belief (``pocket_min_cells`` or ``sparse_max_cells``)."""
+        return rules_active(self)
 
     @property
     def privileged(self) -> bool:
@@ -169,12 +195,9 @@ def group_hidden_areas(belief: np.ndarray, true_free: np.ndarray, state: Any) ->
     return area
 
 
-def group_cell_counts(state: Any) -> np.ndarray:
-    """Cells of each frontier group of ``state`` (``int64``, indexed by group)."""
-    return np.bincount(state.frontier_groups, minlength=int(state.n_frontier_groups))
-
-
-def tour_stops(state: Any, config: TourConfig, hidden: np.ndarray | None = None) -> np.ndarray:
+def tour_stops(
+    state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
+) -> np.ndarray:
     """Frontier rows of the tour's stops (each group's nearest row), nearest first.
 
     ``hidden``: :func:`group_hidden_areas` of the state, required when ``config.privileged``. Groups
@@ -186,6 +209,11 @@ def tour_stops(state: Any, config: TourConfig, hidden: np.ndarray | None = None)
     groups, first_row = np.unique(groups_of_row, return_index=True)
     sizes = group_cell_counts(state)[groups]
     keep = sizes >= config.min_cells
+    if config.filters_dead_ends:
+        if closed is None:
+            raise ConfigError("this tour config drops dead ends: pass dead_end_groups(...) as closed")
+        open_side = ~closed[groups]
+        keep = next((m for m in (keep & open_side, open_side) if m.any()), keep)
     if config.privileged:
         if hidden is None:
             raise ConfigError("this tour config is privileged (hidden_min_cells > 0): pass the hidden areas")
@@ -199,11 +227,11 @@ def tour_stops(state: Any, config: TourConfig, hidden: np.ndarray | None = None)
 
 
 def _stop_distances(
-    state: Any, config: TourConfig, hidden: np.ndarray | None
+    state: Any, config: TourConfig, hidden: np.ndarray | None, closed: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(the stops' frontier rows, robot -> stop metres ``d0``, stop -> stop metres ``dd``; ``dd`` is None
     for a single stop)."""
-    reps = tour_stops(state, config, hidden)
+    reps = tour_stops(state, config, hidden, closed)
     d0 = state.points[reps, 3].astype(np.float64)
     if len(reps) == 1:
         return reps, d0, None
@@ -216,10 +244,12 @@ def _first_costs(d0: np.ndarray, dd: np.ndarray, discount: float) -> np.ndarray:
     return d0 + discount * (open_tour_costs(d0, dd) - d0)
 
 
-def choose_tour_row(state: Any, config: TourConfig, hidden: np.ndarray | None = None) -> int:
+def choose_tour_row(
+    state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
+) -> int:
     """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`
     (``hidden``: see :func:`tour_stops`)."""
-    reps, d0, dd = _stop_distances(state, config, hidden)
+    reps, d0, dd = _stop_distances(state, config, hidden, closed)
     if dd is None:
         return int(reps[0])
     if config.discount == 1.0:
@@ -230,12 +260,12 @@ def choose_tour_row(state: Any, config: TourConfig, hidden: np.ndarray | None = 
 
 
 def tour_first_costs(
-    state: Any, config: TourConfig, hidden: np.ndarray | None = None
+    state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
     first, its tail weighted by ``config.discount``): the tour's view of every candidate it considers,
     for soft imitation labels. Its argmin is :func:`choose_tour_row`'s stop (up to ties)."""
-    reps, d0, dd = _stop_distances(state, config, hidden)
+    reps, d0, dd = _stop_distances(state, config, hidden, closed)
     return reps, (d0 if dd is None else _first_costs(d0, dd, config.discount))
 
 
@@ -264,6 +294,11 @@ class TourPolicy:
         min_cells: int | None = None,
         discount: float | None = None,
         hidden_min_cells: int | None = None,
+        pocket_min_cells: int | None = None,
+        pocket_erode_cells: int | None = None,
+        sparse_max_cells: int | None = None,
+        sparse_frac: float | None = None,
+        sparse_radius_cells: int | None = None,
         config: TourConfig | None = None,
     ):
         given = {
@@ -271,6 +306,11 @@ class TourPolicy:
             "min_cells": (min_cells, int),
             "discount": (discount, float),
             "hidden_min_cells": (hidden_min_cells, int),
+            "pocket_min_cells": (pocket_min_cells, int),
+            "pocket_erode_cells": (pocket_erode_cells, int),
+            "sparse_max_cells": (sparse_max_cells, int),
+            "sparse_frac": (sparse_frac, float),
+            "sparse_radius_cells": (sparse_radius_cells, int),
         }
         cfg = dataclasses.replace(
             config or self.default_config, **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
@@ -288,7 +328,10 @@ class TourPolicy:
             )
         frontier_rows(obs)  # a clear error when there is nothing to choose
         hidden = env_hidden_areas(self._env) if self.config.privileged else None
-        return choose_tour_row(self._env.unwrapped.state, self.config, hidden)
+        u = self._env.unwrapped
+        cfg = self.config
+        closed = dead_end_groups(u.sim.belief, u.state, cfg) if cfg.filters_dead_ends else None
+        return choose_tour_row(u.state, cfg, hidden, closed)
 
 
 @register_policy("ptour")
@@ -297,3 +340,22 @@ class PrivilegedTourPolicy(TourPolicy):
 
     name = "ptour"
     default_config = PTOUR_CONFIG
+
+
+DTOUR_CONFIG = TourConfig(
+    discount=0.5,
+    pocket_min_cells=DEFAULT_RULES.pocket_min_cells,
+    pocket_erode_cells=DEFAULT_RULES.pocket_erode_cells,
+    sparse_max_cells=DEFAULT_RULES.sparse_max_cells,
+    sparse_frac=DEFAULT_RULES.sparse_frac,
+    sparse_radius_cells=DEFAULT_RULES.sparse_radius_cells,
+)
+"""The ``dtour`` policy: the discount-0.5 tour that skips the groups the fair dead-end rules close."""
+
+
+@register_policy("dtour")
+class DeadEndTourPolicy(TourPolicy):
+    """The tour over the frontier groups that the belief-only dead-end rules keep (fair: no true map)."""
+
+    name = "dtour"
+    default_config = DTOUR_CONFIG

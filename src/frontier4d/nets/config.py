@@ -45,6 +45,10 @@ class NetConfig:
     8-connected frontier group's cell count, the observation's ``group_size``), 0 for an obstacle point.
     An extension of the paper's 4-D input: a max over neighbours cannot count, so without it the net
     cannot tell a large frontier from a sliver of a few cells."""
+    dead_ends: bool = False
+    """How the policy reads the scores, not part of the net: True = the net was trained to choose only
+    among the frontier points that the fair dead-end rules keep (:mod:`frontier4d.agents.deadends`,
+    :func:`~frontier4d.agents.deadends.env_allowed_rows`), and the ``dgcnn`` policy masks the others."""
 
     @property
     def in_channels(self) -> int:
