@@ -7,7 +7,9 @@ the environment runs). If the mapping / maps packages are missing, a contour-lik
 and ``state_source`` says so. Everything runs on one CPU thread.
 
 ``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
-(``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs. Training: the same
+(``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs; for a net with
+``NetConfig.dead_ends`` (case ``group-dead-ends``, the shipped policy's) it includes the dead-end mask
+(``dead_end_mask_ms``: :mod:`frontier4d.agents.deadends` on the same belief). Training: the same
 default net and the same replayed clouds (stored graphs, packed batches), ``transitions per second`` of
 the default batched update (one batch of 32) vs the paper's batch-1 updates; both run the same kernels.
 """
@@ -57,7 +59,7 @@ def _belief_state(seed: int = 3):
     def build():
         return build_state(belief, start, None, occ.resolution_m)
 
-    return build, float(known.sum() / reach.sum())
+    return build, float(known.sum() / reach.sum()), belief
 
 
 def _synthetic_state(rng: np.random.Generator):
@@ -155,7 +157,7 @@ def run(quick: bool = False) -> dict:
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
     try:
-        build, explored = _belief_state()
+        build, explored, belief = _belief_state()
         st = build()
         points, nf = np.asarray(st.points, np.float32), int(st.n_frontier)
         from frontier4d.env.explore import frontier_group_sizes
@@ -163,24 +165,38 @@ def run(quick: bool = False) -> dict:
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
         state_ms = _median_ms(build, 3 if quick else 10)
+        from frontier4d.agents.deadends import (
+            DEFAULT_RULES,
+            MASK_MIN_CELLS,
+            allowed_frontier_rows,
+            dead_end_groups,
+        )
+
+        def mask(st=st):
+            allowed_frontier_rows(dead_end_groups(belief, st, DEFAULT_RULES), st, MASK_MIN_CELLS)
+
+        mask_ms = _median_ms(mask, 3 if quick else 10)
     except ImportError as exc:
         points, nf = _synthetic_state(rng)
         source = f"synthetic contour-like cloud (mapping/maps unavailable: {exc})"
-        state_ms = None
+        state_ms = mask_ms = None
     obs = _obs(points, nf, groups)
     reps = 3 if quick else 15
     cases = []
     variants = [
         ("default", get_net_config("default")),
         ("group", get_net_config("group")),
+        ("group-dead-ends", None),
         ("paper", get_net_config("paper")),
         ("default-no-voxel", None),
     ]
-    for name, cfg in variants:
-        if cfg is None:
-            import dataclasses
+    import dataclasses
 
+    for name, cfg in variants:
+        if name == "default-no-voxel":
             cfg = dataclasses.replace(get_net_config("default"), voxel_size_m=None)
+        elif name == "group-dead-ends":  # the shipped policy: the group net + the dead-end mask
+            cfg = dataclasses.replace(get_net_config("group"), dead_ends=True)
         torch.manual_seed(0)
         net = FrontierQNet(cfg).eval()
         cloud = net.cloud_from_obs(obs)
@@ -195,6 +211,8 @@ def run(quick: bool = False) -> dict:
 
         fwd_ms = _median_ms(fwd, reps)
         prep_ms = _median_ms(prep, reps)
+        extra_ms = (mask_ms or 0.0) if cfg.dead_ends else 0.0
+        case_mask_ms = (None if mask_ms is None else round(mask_ms, 3)) if cfg.dead_ends else 0.0
         cases.append(
             {
                 "config": name,
@@ -203,7 +221,8 @@ def run(quick: bool = False) -> dict:
                 "forward_ms": round(fwd_ms, 3),
                 "prepare_ms": round(prep_ms, 3),
                 "state_ms": None if state_ms is None else round(state_ms, 3),
-                "decision_ms": None if state_ms is None else round(state_ms + prep_ms + fwd_ms, 3),
+                "dead_end_mask_ms": case_mask_ms,
+                "decision_ms": None if state_ms is None else round(state_ms + extra_ms + prep_ms + fwd_ms, 3),
             }
         )
 
