@@ -22,6 +22,10 @@ the frontiers by a travelling-salesman tour and follow its first leg. This is th
 
 It reads only the belief map of the bound environment (like the cost method), never the true map.
 
+``dtour`` is the discount-0.5 tour that also skips the groups the fair dead-end rules of
+:mod:`frontier4d.agents.deadends` close (belief only: gaps between rays, slivers in corners, closed
+unknown pockets).
+
 ``ptour`` is the same tour with one piece of *privileged* knowledge, for use as a teacher
 (:mod:`frontier4d.agents.imitate`) and as a reference, never as a fair baseline: it reads the true map
 and drops the frontier groups behind which less than ``hidden_min_cells`` free cells are still unseen
@@ -200,9 +204,11 @@ def tour_stops(
 ) -> np.ndarray:
     """Frontier rows of the tour's stops (each group's nearest row), nearest first.
 
-    ``hidden``: :func:`group_hidden_areas` of the state, required when ``config.privileged``. Groups
-    below ``min_cells`` or below ``hidden_min_cells`` are dropped; when that leaves none, the hidden-area
-    rule alone, then the size rule alone, then every group."""
+    ``hidden``: :func:`group_hidden_areas` of the state, required when ``config.privileged``.
+    ``closed``: :func:`~frontier4d.agents.deadends.dead_end_groups` of the state, required when
+    ``config.filters_dead_ends``. Groups below ``min_cells`` are dropped; so are closed groups, while an
+    open one exists (the open groups regardless of size when every open group is small); then the
+    groups below ``hidden_min_cells``, by the same pattern. When nothing is left, every group."""
     nf = state.n_frontier
     groups_of_row = state.frontier_group_of_point[:nf]
     # rows are sorted by distance, so the first row of each group is its nearest one
@@ -248,7 +254,7 @@ def choose_tour_row(
     state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
 ) -> int:
     """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`
-    (``hidden``: see :func:`tour_stops`)."""
+    (``hidden``, ``closed``: see :func:`tour_stops`)."""
     reps, d0, dd = _stop_distances(state, config, hidden, closed)
     if dd is None:
         return int(reps[0])
