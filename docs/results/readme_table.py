@@ -1,9 +1,9 @@
 """Print the README's comparison table from an evaluation's ``summary.csv``.
 
 Usage: ``python3 docs/results/readme_table.py docs/results/houseexpo4/summary.csv [POLICIES]``; POLICIES
-is a comma-separated column order (default dgcnn,weight,greedy,tour,dtour,cost,random,cnn). Each cell is the mean
-path at 95% (min, variance; successes / trials); the last row averages the per-map means and divides by
-greedy's. Standard library only.
+is a comma-separated column order (default dgcnn,weight,greedy,tour,dtour,cost,random,cnn). Each cell is
+the mean path at 95% (min, variance; successes / trials); the last row averages the per-map means and
+divides by greedy's. Standard library only.
 """
 
 import csv
