@@ -165,3 +165,30 @@ def test_imitation_with_dead_ends_stores_masks_and_ships_the_flag(tmp_path) -> N
         assert allowed.shape == (nf,) and allowed[rows].all()
     pol = make_policy("dgcnn", checkpoint=str(out))
     assert pol.net.config.dead_ends and pol.dead_ends
+
+
+def test_the_known_window_changes_no_rule(small_env, monkeypatch) -> None:
+    """The rules run on the box of known cells plus a margin; on the whole grid they close the same
+    groups (a real episode, where most of the grid is still unknown early on)."""
+    from frontier4d.agents import deadends
+
+    env = small_env()
+    obs, _ = env.reset(seed=1)
+    pol = make_policy("dtour")
+    pol.reset(env)
+    rules = [DEFAULT_RULES, dataclasses.replace(DEFAULT_RULES, sparse_frac=0.6, pocket_min_cells=2000)]
+    windowed = 0
+    for _ in range(25):
+        u = env.unwrapped
+        for r in rules:
+            box, _ = deadends._known_window(u.sim.belief, u.state, r)
+            windowed += box.shape != u.sim.belief.shape
+            got = dead_end_groups(u.sim.belief, u.state, r)
+            with monkeypatch.context() as m:
+                m.setattr(deadends, "_known_window", lambda b, s, c: (b, s))
+                want = dead_end_groups(u.sim.belief, u.state, r)
+            assert np.array_equal(got, want)
+        obs, _, term, trunc, _ = env.step(pol.act(obs))
+        if term or trunc:
+            break
+    assert windowed > 0  # the window was smaller than the grid somewhere

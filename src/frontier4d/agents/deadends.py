@@ -23,6 +23,7 @@ when nothing else is left (the episode still has to reach 95%).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -140,6 +141,9 @@ def dead_end_groups(belief: np.ndarray, state: Any, config: DeadEndRules) -> np.
     ``config`` is a :class:`DeadEndRules` or anything with its fields (a
     :class:`~frontier4d.agents.tour.TourConfig`)."""
     closed = np.zeros(int(state.n_frontier_groups), dtype=bool)
+    if not rules_active(config) or len(state.frontier_cells) == 0:
+        return closed
+    belief, state = _known_window(belief, state, config)
     if config.pocket_min_cells > 0:
         closed |= group_pocket_bounds(belief, state, config.pocket_erode_cells) < config.pocket_min_cells
     if config.sparse_max_cells > 0:
@@ -147,6 +151,31 @@ def dead_end_groups(belief: np.ndarray, state: Any, config: DeadEndRules) -> np.
         frac = group_unknown_fractions(belief, state, config.sparse_radius_cells)
         closed |= small & (frac < config.sparse_frac)
     return closed
+
+
+def _known_window(belief: np.ndarray, state: Any, config: Any) -> tuple[np.ndarray, Any]:
+    """The part of ``belief`` the rules can tell from the whole grid: the box of its known cells grown
+    by a margin wider than every window and erosion of ``config``, and the state's frontier cells in
+    that box's coordinates. Beyond the box every cell is unknown, so a pocket reaching the box's edge
+    reaches the grid's border, each window of a frontier cell lies inside the box (or is cut by the
+    grid's own border, as before) and each erosion inside the box sees what it saw before: the rules
+    give the same groups on the box, at a fraction of the cost early in an episode on a large grid."""
+    rows = np.flatnonzero((belief != UNKNOWN).any(axis=1))
+    cols = np.flatnonzero((belief != UNKNOWN).any(axis=0))
+    if rows.size == 0:
+        return belief, state
+    m = max(int(config.sparse_radius_cells), int(config.pocket_erode_cells) + 1) + 2
+    h, w = belief.shape
+    r0, r1 = max(0, int(rows[0]) - m), min(h, int(rows[-1]) + m + 1)
+    c0, c1 = max(0, int(cols[0]) - m), min(w, int(cols[-1]) + m + 1)
+    if (r0, r1, c0, c1) == (0, h, 0, w):
+        return belief, state
+    window = SimpleNamespace(
+        frontier_cells=state.frontier_cells - np.array([r0, c0]),
+        frontier_groups=state.frontier_groups,
+        n_frontier_groups=state.n_frontier_groups,
+    )
+    return belief[r0:r1, c0:c1], window
 
 
 def allowed_frontier_rows(closed: np.ndarray, state: Any, min_cells: int = 0) -> np.ndarray:
