@@ -85,16 +85,15 @@ def test_dtour_is_the_discount_half_tour_with_the_default_rules(small_env) -> No
     assert term
 
 
-def _dead_end_weights(tmp_path):
+def _tiny_weights(tmp_path, dead_ends: bool):
     torch.manual_seed(0)
-    net = FrontierQNet(dataclasses.replace(TINY, dead_ends=True))
-    path = tmp_path / "de.safetensors"
-    save_policy_weights(net, path)
+    path = tmp_path / f"tiny_dead_ends_{dead_ends}.safetensors"
+    save_policy_weights(FrontierQNet(dataclasses.replace(TINY, dead_ends=dead_ends)), path)
     return path
 
 
 def test_dgcnn_masks_dead_ends_when_its_weights_say_so(tmp_path, small_env) -> None:
-    path = _dead_end_weights(tmp_path)
+    path = _tiny_weights(tmp_path, dead_ends=True)
     pol = make_policy("dgcnn", checkpoint=str(path))
     assert pol.dead_ends and pol.net.config.dead_ends  # the sidecar carries the flag
     env = small_env()
@@ -144,9 +143,7 @@ def test_bc_loss_softmax_runs_over_the_allowed_rows_only() -> None:
 
 
 def test_imitation_with_dead_ends_stores_masks_and_ships_the_flag(tmp_path) -> None:
-    init = tmp_path / "init.safetensors"
-    torch.manual_seed(0)
-    save_policy_weights(FrontierQNet(TINY), init)
+    init = _tiny_weights(tmp_path, dead_ends=False)
     teacher = {"discount": 0.5, "pocket_min_cells": 256, "pocket_erode_cells": 2, "sparse_max_cells": 40}
     cfg = ImitateConfig(
         iterations=1,

@@ -74,6 +74,28 @@ def group_cell_counts(state: Any) -> np.ndarray:
     return np.bincount(state.frontier_groups, minlength=int(state.n_frontier_groups))
 
 
+def group_component_totals(labels: np.ndarray, sizes: np.ndarray, state: Any, reach: int = 1) -> np.ndarray:
+    """For every frontier group of ``state``, the total of ``sizes[label]`` over the distinct labelled
+    components (``labels > 0``, e.g. from ``ndimage.label``; ``sizes`` has one entry per label, 0 included)
+    within ``reach`` cells (Chebyshev) of any of
+    its cells (``int64 [n_frontier_groups]``)."""
+    total = np.zeros(int(state.n_frontier_groups), dtype=np.int64)
+    n = len(sizes) - 1  # sizes is indexed by label, 0 = unlabelled
+    if n == 0 or len(state.frontier_cells) == 0:
+        return total
+    h, w = labels.shape
+    fc, fg = state.frontier_cells, state.frontier_groups
+    pairs = []
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            lab = labels[np.clip(fc[:, 0] + dr, 0, h - 1), np.clip(fc[:, 1] + dc, 0, w - 1)]
+            hit = lab > 0
+            pairs.append(fg[hit] * (n + 1) + lab[hit])
+    uniq = np.unique(np.concatenate(pairs))
+    np.add.at(total, uniq // (n + 1), sizes[uniq % (n + 1)])
+    return total
+
+
 OPEN_POCKET = np.iinfo(np.int64).max // 4
 """The bound :func:`group_pocket_bounds` gives a group whose unknown side reaches the map's border."""
 
@@ -90,9 +112,8 @@ def group_pocket_bounds(belief: np.ndarray, state: Any, erode_cells: int = 0) ->
     strip of unknown cells that opens onto the rest of the unknown space only through a wall's unseen
     cells no longer counts.
     """
-    n_groups = int(state.n_frontier_groups)
-    bound = np.zeros(n_groups, dtype=np.int64)
-    if n_groups == 0 or len(state.frontier_cells) == 0:
+    bound = np.zeros(int(state.n_frontier_groups), dtype=np.int64)
+    if len(bound) == 0 or len(state.frontier_cells) == 0:
         return bound
     unknown = belief == UNKNOWN
     reach = 1
@@ -102,22 +123,10 @@ def group_pocket_bounds(belief: np.ndarray, state: Any, erode_cells: int = 0) ->
         unknown = ndimage.binary_erosion(unknown, structure=(yy**2 + xx**2) <= r * r, border_value=1)
         reach = r + 1
     labels, n = ndimage.label(unknown, structure=np.ones((3, 3), dtype=bool))
-    if n == 0:
-        return bound
     sizes = np.bincount(labels.ravel(), minlength=n + 1).astype(np.int64)
     edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     sizes[edge[edge > 0]] = OPEN_POCKET
-    h, w = labels.shape
-    fc, fg = state.frontier_cells, state.frontier_groups
-    pairs = []
-    for dr in range(-reach, reach + 1):
-        for dc in range(-reach, reach + 1):
-            lab = labels[np.clip(fc[:, 0] + dr, 0, h - 1), np.clip(fc[:, 1] + dc, 0, w - 1)]
-            hit = lab > 0
-            pairs.append(fg[hit] * (n + 1) + lab[hit])
-    uniq = np.unique(np.concatenate(pairs))
-    np.add.at(bound, uniq // (n + 1), sizes[uniq % (n + 1)])
-    return np.minimum(bound, OPEN_POCKET)
+    return np.minimum(group_component_totals(labels, sizes, state, reach), OPEN_POCKET)
 
 
 def group_unknown_fractions(belief: np.ndarray, state: Any, radius_cells: int = 16) -> np.ndarray:
@@ -196,8 +205,13 @@ MASK_MIN_CELLS = 8
 """Frontier groups below this size are masked too (the tour's ``min_cells``), while a bigger one exists."""
 
 
+def frontier_mask(belief: np.ndarray, state: Any, rules: DeadEndRules = DEFAULT_RULES) -> np.ndarray:
+    """``bool [n_frontier]``: :func:`allowed_frontier_rows` of ``state`` (built from ``belief``) under
+    ``rules``, with groups below :data:`MASK_MIN_CELLS` cells masked too."""
+    return allowed_frontier_rows(dead_end_groups(belief, state, rules), state, MASK_MIN_CELLS)
+
+
 def env_allowed_rows(env: Any, rules: DeadEndRules = DEFAULT_RULES) -> np.ndarray:
-    """``bool [n_frontier]``: :func:`allowed_frontier_rows` of an :class:`~frontier4d.env.ExploreEnv`'s
-    current state under ``rules``, with groups below :data:`MASK_MIN_CELLS` cells masked too."""
+    """:func:`frontier_mask` of an :class:`~frontier4d.env.ExploreEnv`'s current state."""
     u = env.unwrapped
-    return allowed_frontier_rows(dead_end_groups(u.sim.belief, u.state, rules), u.state, MASK_MIN_CELLS)
+    return frontier_mask(u.sim.belief, u.state, rules)

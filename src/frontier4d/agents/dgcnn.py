@@ -61,22 +61,6 @@ class DGCNNPolicy:
         """Bind the environment (read for the dead-end mask); the policy itself is deterministic."""
         self._env = env
 
-    def _allowed(self, n_rows: int) -> np.ndarray | None:
-        """``bool [n_rows]`` observation rows the dead-end rules keep, or None when the mask is off."""
-        if not self.dead_ends:
-            return None
-        if self._env is None:
-            raise ConfigError(
-                "this dgcnn policy masks dead-end frontiers (NetConfig.dead_ends): it needs reset(env) "
-                "before act(), or dead_ends=False to score the observation alone"
-            )
-        from frontier4d.agents.deadends import env_allowed_rows
-
-        allowed = np.zeros(n_rows, dtype=bool)
-        rows = env_allowed_rows(self._env)
-        allowed[: len(rows)] = rows
-        return allowed
-
     def _encode(self, obs: dict):
         return self.net.cloud_from_obs(obs)
 
@@ -99,10 +83,23 @@ class DGCNNPolicy:
         if cloud.n_frontier == 0:
             raise ActionError("dgcnn: the observation has no frontier point to choose")
         q = self._q(cloud)
-        allowed = self._allowed(len(np.asarray(obs["valid_mask"])))
-        if allowed is not None:
-            q = masked_scores(q, allowed[cloud.rows[: cloud.n_frontier]])
+        if self.dead_ends:
+            if self._env is None:
+                raise ConfigError(
+                    "this dgcnn policy masks dead-end frontiers (NetConfig.dead_ends): it needs reset(env) "
+                    "before act(), or dead_ends=False to score the observation alone"
+                )
+            q = masked_scores(q, compact_allowed(self._env, cloud))
         return obs_action(cloud, int(np.argmax(q)))
+
+
+def compact_allowed(env: Any, cloud: Any) -> np.ndarray:
+    """``bool [cloud.n_frontier]``: the compact frontier points whose observation rows the dead-end rules
+    keep (:func:`~frontier4d.agents.deadends.env_allowed_rows`; frontier rows come first in the
+    observation, so a compact frontier point's row indexes the state's frontier rows)."""
+    from frontier4d.agents.deadends import env_allowed_rows
+
+    return env_allowed_rows(env)[cloud.rows[: cloud.n_frontier]]
 
 
 def masked_scores(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:

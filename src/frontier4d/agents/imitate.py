@@ -45,8 +45,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from frontier4d.agents.deadends import dead_end_groups, env_allowed_rows
-from frontier4d.agents.dgcnn import masked_scores
+from frontier4d.agents.deadends import dead_end_groups
+from frontier4d.agents.dgcnn import compact_allowed, masked_scores
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
 from frontier4d.agents.tour import TourConfig, choose_tour_row, env_hidden_areas, tour_first_costs
 from frontier4d.config import EnvConfig
@@ -214,7 +214,7 @@ def roll_episode(
         ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
         allowed = np.ones(cloud.n_frontier, dtype=bool)
         if net.config.dead_ends:
-            allowed = env_allowed_rows(env)[cloud.rows[: cloud.n_frontier]]
+            allowed = compact_allowed(env, cloud)
             allowed[ep.soft[-1][0]] = True  # the teacher's points are always choosable
         with torch.no_grad():
             q = net.forward_packed(net.pack([cloud])).numpy()

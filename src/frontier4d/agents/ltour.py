@@ -175,9 +175,7 @@ class LearnedTourPolicy:
         self.checkpoint = resolve_weights(checkpoint, SHIPPED_FILTER, "ltour.safetensors", "ltour")
         self.net = load_policy_weights(self.checkpoint)
         cfg = LTOUR_TOUR if discount is None else dataclasses.replace(LTOUR_TOUR, discount=float(discount))
-        # the filter's verdict enters as pseudo hidden areas: 1 cell (open) or 0 (closed)
-        self.tour = dataclasses.replace(cfg, hidden_min_cells=1).validate()
-        self._plain_tour = cfg  # the unfiltered tour the penalty rule ranks
+        self.tour = cfg.validate()
         self._env = None
 
     def reset(self, env: Any = None, seed: int | None = None) -> None:
@@ -205,8 +203,8 @@ class LearnedTourPolicy:
         state = self._env.unwrapped.state
         open_ = self.open_groups(obs, state)
         if self.penalty_m is None:
-            return choose_tour_row(state, self.tour, open_.astype(np.int64))
-        reps, costs = tour_first_costs(state, self._plain_tour)
+            return choose_tour_row(state, self.tour, closed=~open_)
+        reps, costs = tour_first_costs(state, self.tour)
         closed = ~open_[state.frontier_group_of_point[reps]]
         return int(reps[int(np.argmin(costs + self.penalty_m * closed))])
 

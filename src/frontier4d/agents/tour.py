@@ -52,6 +52,7 @@ from frontier4d.agents.deadends import (
     check_rules,
     dead_end_groups,
     group_cell_counts,
+    group_component_totals,
     rules_active,
 )
 from frontier4d.errors import ConfigError
@@ -178,25 +179,10 @@ def group_hidden_areas(belief: np.ndarray, true_free: np.ndarray, state: Any) ->
     simulator: ``sim.reachable_free``, the free component the robot is in), both of the state's grid.
     A group facing only unknown wall cells gets 0.
     """
-    n_groups = int(state.n_frontier_groups)
-    area = np.zeros(n_groups, dtype=np.int64)
-    if n_groups == 0 or len(state.frontier_cells) == 0:
-        return area
+    if int(state.n_frontier_groups) == 0 or len(state.frontier_cells) == 0:
+        return np.zeros(int(state.n_frontier_groups), dtype=np.int64)
     labels, n = ndimage.label((belief == UNKNOWN) & true_free)
-    if n == 0:
-        return area
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
-    h, w = labels.shape
-    fc, fg = state.frontier_cells, state.frontier_groups
-    pairs = []
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            lab = labels[np.clip(fc[:, 0] + dr, 0, h - 1), np.clip(fc[:, 1] + dc, 0, w - 1)]
-            hit = lab > 0
-            pairs.append(fg[hit] * (n + 1) + lab[hit])
-    uniq = np.unique(np.concatenate(pairs))
-    np.add.at(area, uniq // (n + 1), sizes[uniq % (n + 1)])
-    return area
+    return group_component_totals(labels, np.bincount(labels.ravel(), minlength=n + 1), state)
 
 
 def tour_stops(
@@ -205,31 +191,36 @@ def tour_stops(
     """Frontier rows of the tour's stops (each group's nearest row), nearest first.
 
     ``hidden``: :func:`group_hidden_areas` of the state, required when ``config.privileged``.
-    ``closed``: :func:`~frontier4d.agents.deadends.dead_end_groups` of the state, required when
-    ``config.filters_dead_ends``. Groups below ``min_cells`` are dropped; so are closed groups, while an
-    open one exists (the open groups regardless of size when every open group is small); then the
-    groups below ``hidden_min_cells``, by the same pattern. When nothing is left, every group."""
+    ``closed``: ``bool [n_frontier_groups]``, the groups to skip; required when
+    ``config.filters_dead_ends`` (then :func:`~frontier4d.agents.deadends.dead_end_groups` of the state)
+    and applied whenever given (``ltour`` passes its filter's verdict). Groups below ``min_cells`` are
+    dropped; so are closed groups, while an open one exists (the open groups regardless of size when
+    every open group is small); then the groups below ``hidden_min_cells``, by the same pattern. When
+    nothing is left, every group."""
     nf = state.n_frontier
     groups_of_row = state.frontier_group_of_point[:nf]
     # rows are sorted by distance, so the first row of each group is its nearest one
     groups, first_row = np.unique(groups_of_row, return_index=True)
     sizes = group_cell_counts(state)[groups]
     keep = sizes >= config.min_cells
-    if config.filters_dead_ends:
-        if closed is None:
-            raise ConfigError("this tour config drops dead ends: pass dead_end_groups(...) as closed")
-        open_side = ~closed[groups]
-        keep = next((m for m in (keep & open_side, open_side) if m.any()), keep)
+    if config.filters_dead_ends and closed is None:
+        raise ConfigError("this tour config drops dead ends: pass dead_end_groups(...) as closed")
+    if closed is not None:
+        keep = _prefer(keep, ~closed[groups])
     if config.privileged:
         if hidden is None:
             raise ConfigError("this tour config is privileged (hidden_min_cells > 0): pass the hidden areas")
-        open_behind = hidden[groups] >= config.hidden_min_cells
-        keep = next((m for m in (keep & open_behind, open_behind, keep) if m.any()), keep)
+        keep = _prefer(keep, hidden[groups] >= config.hidden_min_cells)
     if not keep.any():
         keep[:] = True
     reps = first_row[keep]
     reps = reps[np.argsort(state.points[reps, 3], kind="stable")]
     return reps[: config.k]
+
+
+def _prefer(keep: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """``keep & wanted`` if that keeps a group, else ``wanted`` if it does, else ``keep``."""
+    return next((m for m in (keep & wanted, wanted) if m.any()), keep)
 
 
 def _stop_distances(
@@ -348,14 +339,7 @@ class PrivilegedTourPolicy(TourPolicy):
     default_config = PTOUR_CONFIG
 
 
-DTOUR_CONFIG = TourConfig(
-    discount=0.5,
-    pocket_min_cells=DEFAULT_RULES.pocket_min_cells,
-    pocket_erode_cells=DEFAULT_RULES.pocket_erode_cells,
-    sparse_max_cells=DEFAULT_RULES.sparse_max_cells,
-    sparse_frac=DEFAULT_RULES.sparse_frac,
-    sparse_radius_cells=DEFAULT_RULES.sparse_radius_cells,
-)
+DTOUR_CONFIG = TourConfig(discount=0.5, **dataclasses.asdict(DEFAULT_RULES))
 """The ``dtour`` policy: the discount-0.5 tour that skips the groups the fair dead-end rules close."""
 
 

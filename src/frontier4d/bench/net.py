@@ -165,15 +165,10 @@ def run(quick: bool = False) -> dict:
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
         state_ms = _median_ms(build, 3 if quick else 10)
-        from frontier4d.agents.deadends import (
-            DEFAULT_RULES,
-            MASK_MIN_CELLS,
-            allowed_frontier_rows,
-            dead_end_groups,
-        )
+        from frontier4d.agents.deadends import frontier_mask
 
         def mask(st=st):
-            allowed_frontier_rows(dead_end_groups(belief, st, DEFAULT_RULES), st, MASK_MIN_CELLS)
+            frontier_mask(belief, st)
 
         mask_ms = _median_ms(mask, 3 if quick else 10)
     except ImportError as exc:
