@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 from frontier4d.sim.raycast import (
+    DIR_EPS,
     RAY_CORNER,
     RAY_FREE,
     RAY_HIT,
@@ -71,13 +72,16 @@ def test_diagonal_ray_steps_through_corners_and_corner_rule():
     ang=st.floats(-math.pi, math.pi),
     max_t=st.floats(0.5, 12.0),
 )
+@example(u0=1.0, v0=1.0, ang=-3.1415926535897927, max_t=3.0)  # sin(ang) = -5.7e-16, on a grid line
 def test_traversal_is_exact_partition_of_the_segment(u0, v0, ang, max_t):
     """On an empty grid the visited cells are consecutive neighbours, their entry distances increase, and
     the midpoint of each cell's [entry, next entry] piece of the ray lies inside that cell (every cell the
-    ray passes is visited, in order, and no other)."""
+    ray passes is visited, in order, and no other). The ray is the one the traversal defines: direction
+    components below ``DIR_EPS`` are exactly 0 (a ray starting on a grid line then runs along it)."""
     g = np.zeros((50, 50), np.uint8)
     dx, dy = math.cos(ang), math.sin(ang)
     cells, ts, kind, _, _, _ = _trace(g, u0 + 15, v0 + 15, dx, dy, max_t)
+    dx, dy = (0.0 if abs(d) < DIR_EPS else d for d in (dx, dy))
     assert kind == RAY_FREE
     # the start cell is always visited; its piece has length 0 only when the origin is on a grid line
     uu, vv = u0 + 15, v0 + 15
