@@ -61,8 +61,29 @@ class DGCNNPolicy:
         """Bind the environment (read for the dead-end mask); the policy itself is deterministic."""
         self._env = env
 
-    def _encode(self, obs: dict):
-        return self.net.cloud_from_obs(obs)
+    def _bound_env(self) -> Any:
+        if self._env is None:
+            what = "masks dead-end frontiers (NetConfig.dead_ends)" if self.dead_ends else ""
+            what = what or "reads the tour channel (NetConfig.tour_feature)"
+            raise ConfigError(
+                f"this dgcnn policy {what}: it needs reset(env) before act()"
+                + (
+                    ", or dead_ends=False to score the observation alone"
+                    if not self.config.tour_feature
+                    else ""
+                )
+            )
+        return self._env
+
+    def _encode(self, obs: dict) -> tuple[Any, np.ndarray | None]:
+        """(the compact cloud, the allowed compact frontier points or None)."""
+        if not (self.dead_ends or self.config.tour_feature):
+            return self.net.cloud_from_obs(obs), None
+        allowed, tour_cost = decision_inputs(self._bound_env(), self.config, mask=self.dead_ends)
+        if tour_cost is not None:
+            obs = {**obs, "tour_cost": tour_cost}
+        cloud = self.net.cloud_from_obs(obs)
+        return cloud, None if allowed is None else allowed[cloud.rows[: cloud.n_frontier]]
 
     @torch.no_grad()
     def _q(self, cloud) -> np.ndarray:
@@ -71,7 +92,7 @@ class DGCNNPolicy:
     def q_values(self, obs: dict) -> np.ndarray:
         """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows; not
         masked by the dead-end rules)."""
-        cloud = self._encode(obs)
+        cloud, _ = self._encode(obs)
         out = np.full(len(np.asarray(obs["valid_mask"])), -np.inf, dtype=np.float32)
         if cloud.n_frontier == 0:
             return out
@@ -79,27 +100,44 @@ class DGCNNPolicy:
         return out
 
     def act(self, obs: dict) -> int:
-        cloud = self._encode(obs)
-        if cloud.n_frontier == 0:
+        if not np.asarray(obs["frontier_mask"]).any():
             raise ActionError("dgcnn: the observation has no frontier point to choose")
+        cloud, allowed = self._encode(obs)
         q = self._q(cloud)
-        if self.dead_ends:
-            if self._env is None:
-                raise ConfigError(
-                    "this dgcnn policy masks dead-end frontiers (NetConfig.dead_ends): it needs reset(env) "
-                    "before act(), or dead_ends=False to score the observation alone"
-                )
-            q = masked_scores(q, compact_allowed(self._env, cloud))
+        if allowed is not None:
+            q = masked_scores(q, allowed)
         return obs_action(cloud, int(np.argmax(q)))
 
 
-def compact_allowed(env: Any, cloud: Any) -> np.ndarray:
-    """``bool [cloud.n_frontier]``: the compact frontier points whose observation rows the dead-end rules
-    keep (:func:`~frontier4d.agents.deadends.env_allowed_rows`; frontier rows come first in the
-    observation, so a compact frontier point's row indexes the state's frontier rows)."""
-    from frontier4d.agents.deadends import env_allowed_rows
+def decision_inputs(
+    env: Any, config: Any, mask: bool | None = None
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """What a net of ``config`` (:class:`~frontier4d.nets.NetConfig`) reads from the bound environment
+    besides the observation, from one pass of the fair dead-end rules over its belief:
 
-    return env_allowed_rows(env)[cloud.rows[: cloud.n_frontier]]
+    * ``allowed``, ``bool [n_frontier]``: the frontier rows the rules keep
+      (:func:`~frontier4d.agents.deadends.frontier_mask`), when ``mask`` (default
+      ``config.dead_ends``), else None;
+    * ``tour_cost``, ``float32 [n_frontier]``: :func:`~frontier4d.agents.tour.tour_cost_rows` of the
+      ``dtour`` tour, the observation's ``tour_cost`` for ``config.tour_feature``, else None.
+
+    Frontier rows come first in the observation, so both index observation rows too."""
+    from frontier4d.agents.deadends import (
+        DEFAULT_RULES,
+        MASK_MIN_CELLS,
+        allowed_frontier_rows,
+        dead_end_groups,
+    )
+    from frontier4d.agents.tour import DTOUR_CONFIG, tour_cost_rows
+
+    mask = config.dead_ends if mask is None else mask
+    u = env.unwrapped
+    if not (mask or config.tour_feature):
+        return None, None
+    closed = dead_end_groups(u.sim.belief, u.state, DEFAULT_RULES)
+    allowed = allowed_frontier_rows(closed, u.state, MASK_MIN_CELLS) if mask else None
+    tour_cost = tour_cost_rows(u.state, DTOUR_CONFIG, closed) if config.tour_feature else None
+    return allowed, tour_cost
 
 
 def masked_scores(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:

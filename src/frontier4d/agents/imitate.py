@@ -46,7 +46,7 @@ import numpy as np
 import torch
 
 from frontier4d.agents.deadends import dead_end_groups
-from frontier4d.agents.dgcnn import compact_allowed, masked_scores
+from frontier4d.agents.dgcnn import decision_inputs, masked_scores
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
 from frontier4d.agents.tour import TourConfig, choose_tour_row, env_hidden_areas, tour_first_costs
 from frontier4d.config import EnvConfig
@@ -91,6 +91,11 @@ class ImitateConfig:
     """Train a net with the group-size input channel (``NetConfig.group_feature``). Initial weights
     without it are widened by :func:`with_group_channel` (the new channel starts at weight 0, so the net
     starts out acting exactly as the initial weights do)."""
+    tour_feature: bool = False
+    """Train a net with the tour input channel (``NetConfig.tour_feature``: the ``dtour`` cost of
+    visiting each point's group first). Initial weights without it are widened the same way, its
+    channel at weight 0. With a privileged teacher (``hidden_min_cells``) the net learns where that
+    teacher departs from the fair tour it is shown."""
     dead_ends: bool = False
     """Train a net that chooses only among the frontier rows the fair dead-end rules keep
     (``NetConfig.dead_ends``, :func:`~frontier4d.agents.deadends.env_allowed_rows`): the student acts
@@ -119,27 +124,52 @@ class ImitateConfig:
         return self
 
 
-def with_group_channel(net: FrontierQNet) -> FrontierQNet:
-    """A copy of ``net`` that reads the group channel (``NetConfig.group_feature``), acting as ``net``
-    does: the first EdgeConv gains one input column of zero weight for the channel. A net that already
-    reads it is returned as is."""
-    if net.config.group_feature:
+def with_input_channels(
+    net: FrontierQNet, group_feature: bool = False, tour_feature: bool = False
+) -> FrontierQNet:
+    """A copy of ``net`` that also reads the group channel (``NetConfig.group_feature``) and/or the tour
+    channel (``NetConfig.tour_feature``) when asked, acting as ``net`` does: the first EdgeConv gains an
+    input column of zero weight for each new channel, at its place in the column order. A net that
+    already reads what is asked is returned as is (a flag left False never removes a channel)."""
+    cfg = net.config
+    want = replace(
+        cfg, group_feature=cfg.group_feature or group_feature, tour_feature=cfg.tour_feature or tour_feature
+    )
+    if want == cfg:
         return net
-    wide = FrontierQNet(replace(net.config, group_feature=True))
+    wide = FrontierQNet(want)
     state = {k: v.clone() for k, v in net.state_dict().items()}
-    w = state["edge_convs.0.lin.weight"]  # [out, 2 * 4]: [W1 (x_i) | W2 (x_j - x_i)]
+    w = state["edge_convs.0.lin.weight"]  # [out, 2 * C]: [W1 (x_i) | W2 (x_j - x_i)]
+    c = cfg.in_channels
     zero = torch.zeros((w.shape[0], 1), dtype=w.dtype)
-    state["edge_convs.0.lin.weight"] = torch.cat([w[:, :4], zero, w[:, 4:], zero], dim=1)
+
+    def widen(half: torch.Tensor) -> torch.Tensor:
+        cols = [half[:, :4]]
+        at = 4
+        for old, new in ((cfg.group_feature, want.group_feature), (cfg.tour_feature, want.tour_feature)):
+            if old:
+                cols.append(half[:, at : at + 1])
+                at += 1
+            elif new:
+                cols.append(zero)
+        return torch.cat(cols, dim=1)
+
+    state["edge_convs.0.lin.weight"] = torch.cat([widen(w[:, :c]), widen(w[:, c:])], dim=1)
     wide.load_state_dict(state)
     wide.eval()
     return wide
 
 
+def with_group_channel(net: FrontierQNet) -> FrontierQNet:
+    """:func:`with_input_channels` with the group channel."""
+    return with_input_channels(net, group_feature=True)
+
+
 def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
-    """The net a run starts (or resumes) from: ``weights``, widened when ``config.group_feature``, and
+    """The net a run starts (or resumes) from: ``weights``, widened to the channels ``config`` asks, and
     marked ``NetConfig.dead_ends`` when ``config.dead_ends``."""
     net = load_policy_weights(weights)
-    net = with_group_channel(net) if config.group_feature else net
+    net = with_input_channels(net, config.group_feature, config.tour_feature)
     if config.dead_ends and not net.config.dead_ends:
         marked = FrontierQNet(replace(net.config, dead_ends=True))
         marked.load_state_dict(net.state_dict())
@@ -200,7 +230,8 @@ def roll_episode(
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
-        cloud = net.cloud_from_obs(obs)
+        rows_allowed, tour_cost = decision_inputs(env, net.config)
+        cloud = net.cloud_from_obs(obs if tour_cost is None else {**obs, "tour_cost": tour_cost})
         obs_pts = np.asarray(obs["points"])
         hidden = env_hidden_areas(env) if tour.privileged else None
         belief = env.unwrapped.sim.belief
@@ -213,8 +244,8 @@ def roll_episode(
         label = teacher_label(cloud, t_row, obs_pts)
         ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
         allowed = np.ones(cloud.n_frontier, dtype=bool)
-        if net.config.dead_ends:
-            allowed = compact_allowed(env, cloud)
+        if rows_allowed is not None:
+            allowed = rows_allowed[cloud.rows[: cloud.n_frontier]]
             allowed[ep.soft[-1][0]] = True  # the teacher's points are always choosable
         with torch.no_grad():
             q = net.forward_packed(net.pack([cloud])).numpy()

@@ -266,6 +266,21 @@ def tour_first_costs(
     return reps, (d0 if dd is None else _first_costs(d0, dd, config.discount))
 
 
+def tour_cost_rows(state: Any, config: TourConfig, closed: np.ndarray | None = None) -> np.ndarray:
+    """``float32 [n_frontier]``: for every frontier row, how many metres longer the tour of ``config``
+    (fair: no ``hidden``) is when it visits the row's group first than the best such tour
+    (:func:`tour_first_costs`): 0 on the group the tour drives to, ``inf`` on the groups that are not
+    among its stops. ``closed`` as in :func:`tour_stops`. The input of ``NetConfig.tour_feature``."""
+    nf = int(state.n_frontier)
+    if nf == 0:
+        return np.zeros(0, dtype=np.float32)
+    reps, costs = tour_first_costs(state, config, None, closed)
+    group = state.frontier_group_of_point[:nf]
+    per_group = np.full(int(state.n_frontier_groups), np.inf)
+    per_group[group[reps]] = costs - costs.min()
+    return per_group[group].astype(np.float32)
+
+
 def env_hidden_areas(env: Any) -> np.ndarray:
     """Privileged: :func:`group_hidden_areas` of an :class:`~frontier4d.env.ExploreEnv`'s current state,
     from its simulator's belief and true free space."""

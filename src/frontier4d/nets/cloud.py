@@ -1,7 +1,8 @@
 """Compact clouds: from the padded observation to (points, n_frontier), voxel down-sampling, batching.
 
 A compact cloud is ``points`` float ``[n, C]`` (only valid rows, frontier rows first; ``C`` = 4 columns
-(x, y, b, d), or 5 with the group channel of :func:`group_channel`) plus
+(x, y, b, d), then the group channel of :func:`group_channel` and the tour channel of
+:func:`tour_channel` when the net reads them) plus
 ``n_frontier`` and, for the shared-graph nets, its spatial kNN ``graph`` (computed once, when the state is
 observed). The replay buffer stores these instead of the padded ``N_max`` arrays. The network runs on a
 *packed* batch (:func:`pack`): the clouds concatenated row-wise, no padding at all, so a batch costs
@@ -60,14 +61,49 @@ def group_channel(group_size: np.ndarray) -> np.ndarray:
     return (np.log2(1.0 + np.asarray(group_size, dtype=np.float64)) / 4.0).astype(np.float32)
 
 
+TOUR_CHANNEL_CAP_M = 16.0
+"""Tour costs at or above this many metres (and the groups the tour does not consider) read the same."""
+
+
+def tour_channel(tour_cost_m: np.ndarray) -> np.ndarray:
+    """The tour input channel: ``2 * min(cost, cap) / cap`` with ``cap =`` :data:`TOUR_CHANNEL_CAP_M`, so
+    the tour's choice reads 0, a stop 4 m worse 0.5, and a group the tour leaves out (``inf``) 2."""
+    c = np.minimum(np.asarray(tour_cost_m, dtype=np.float64), TOUR_CHANNEL_CAP_M)
+    return (2.0 * c / TOUR_CHANNEL_CAP_M).astype(np.float32)
+
+
+def _frontier_column(obs: dict, key: str, flag: str, rows: np.ndarray, nf: int, fn) -> np.ndarray:
+    """``fn`` of the observation's per-row ``key`` at ``rows``, 0 on the obstacle rows (after ``nf``)."""
+    if key not in obs:
+        raise ConfigError(
+            f"this net reads the {key} channel (NetConfig.{flag}) but the observation has no {key!r}"
+            + (
+                " (an ExploreEnv observation has it)"
+                if key == "group_size"
+                else " (the dgcnn policy and frontier4d imitate add it: agents.dgcnn.decision_inputs)"
+            )
+        )
+    col = np.asarray(obs[key])
+    if col.shape[0] < (int(rows[:nf].max()) + 1 if nf else 0):
+        raise ConfigError(f"the observation's {key!r} has {col.shape[0]} rows, fewer than its frontier rows")
+    out = np.zeros(len(rows), dtype=np.float32)
+    out[:nf] = fn(col[rows[:nf]])
+    return out
+
+
 def compact_from_obs(
-    obs: dict, voxel_size_m: float | None = None, k: int | None = None, group_feature: bool = False
+    obs: dict,
+    voxel_size_m: float | None = None,
+    k: int | None = None,
+    group_feature: bool = False,
+    tour_feature: bool = False,
 ) -> CompactCloud:
     """The observation dict (points / frontier_mask / valid_mask) as a compact cloud, optionally
     voxel-down-sampled (frontier and obstacle points separately, so no frontier voxel is lost), with its
     spatial ``k``-NN graph when ``k`` is given (:func:`frontier4d.nets.knn.spatial_knn`).
     ``group_feature``: append :func:`group_channel` of the observation's ``group_size`` as a fifth
-    column (group sizes are counted on the full frontier set, so down-sampling does not change them)."""
+    column (group sizes are counted on the full frontier set, so down-sampling does not change them);
+    ``tour_feature``: then :func:`tour_channel` of the observation's ``tour_cost`` (per frontier row)."""
     pts = np.asarray(obs["points"], dtype=np.float32)
     valid = np.asarray(obs["valid_mask"]).astype(bool)
     front = np.asarray(obs["frontier_mask"]).astype(bool) & valid
@@ -78,17 +114,19 @@ def compact_from_obs(
         o_rows = o_rows[voxel_keep(pts[o_rows], voxel_size_m)]
     rows = np.concatenate([f_rows, o_rows]).astype(np.int64)
     p = pts[rows]
-    if group_feature:
-        if "group_size" not in obs:
-            raise ConfigError(
-                "this net reads the group channel (NetConfig.group_feature) but the observation has no "
-                "'group_size' (an ExploreEnv observation has it)"
-            )
-        g = group_channel(np.asarray(obs["group_size"])[rows])
-        g[len(f_rows) :] = 0.0
-        p = np.concatenate([p, g[:, None]], axis=1)
+    nf = len(f_rows)
+    extra = [
+        _frontier_column(obs, key, flag, rows, nf, fn)
+        for key, flag, fn, on in (
+            ("group_size", "group_feature", group_channel, group_feature),
+            ("tour_cost", "tour_feature", tour_channel, tour_feature),
+        )
+        if on
+    ]
+    if extra:
+        p = np.concatenate([p, np.stack(extra, axis=1)], axis=1)
     graph = spatial_knn(p[:, :2], k) if k is not None else None
-    return CompactCloud(points=p, n_frontier=int(len(f_rows)), rows=rows, graph=graph)
+    return CompactCloud(points=p, n_frontier=int(nf), rows=rows, graph=graph)
 
 
 def obs_action(cloud: CompactCloud, action: int) -> int:

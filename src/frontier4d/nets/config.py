@@ -45,6 +45,15 @@ class NetConfig:
     8-connected frontier group's cell count, the observation's ``group_size``), 0 for an obstacle point.
     An extension of the paper's 4-D input: a max over neighbours cannot count, so without it the net
     cannot tell a large frontier from a sliver of a few cells."""
+    tour_feature: bool = False
+    """Add an input channel (after the group channel) to every point: for a frontier point, how much
+    longer in metres the ``dtour`` tour is when it visits the point's group first than the best tour
+    (:func:`frontier4d.agents.tour.tour_cost_rows`; 0 for the tour's own choice, the cap for groups the
+    tour does not consider), mapped by :func:`frontier4d.nets.cloud.tour_channel`; 0 for an obstacle
+    point. An extension of the paper's input: it hands the net the geodesic distances *between* frontier
+    groups (the tour order), which a max over spatial neighbours cannot see. The observation must carry
+    ``tour_cost`` (the ``dgcnn`` policy and ``frontier4d imitate`` add it from the bound environment;
+    :func:`frontier4d.agents.dgcnn.decision_inputs`)."""
     dead_ends: bool = False
     """How the policy reads the scores, not part of the net: True = the net was trained to choose only
     among the frontier points that the fair dead-end rules keep (:mod:`frontier4d.agents.deadends`,
@@ -52,8 +61,9 @@ class NetConfig:
 
     @property
     def in_channels(self) -> int:
-        """Input channels per point: 4 (x, y, b, d), plus the group channel when ``group_feature``."""
-        return 4 + int(self.group_feature)
+        """Input channels per point: 4 (x, y, b, d), plus the group channel when ``group_feature``, plus
+        the tour channel when ``tour_feature``."""
+        return 4 + int(self.group_feature) + int(self.tour_feature)
 
     def validate(self) -> NetConfig:
         if self.k < 1:

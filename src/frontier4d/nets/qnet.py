@@ -5,7 +5,9 @@ Paper -> code:
 * Input ``X_t = {F_t, O_t}``: the 4-D cloud ``(x, y, b, d)``, frontier rows first, as a padded batch
   ``points [B, N, 4]`` with ``valid [B, N]`` and ``frontier [B, N]`` masks (the environment contract).
 * Extension: with ``NetConfig.group_feature`` each point carries a fifth channel, the size of its
-  frontier group (:func:`frontier4d.nets.cloud.group_channel`), passed through the normalisation as is.
+  frontier group (:func:`frontier4d.nets.cloud.group_channel`), and with ``NetConfig.tour_feature`` one
+  more, the cost of visiting its group first in the ``dtour`` tour
+  (:func:`frontier4d.nets.cloud.tour_channel`); both pass through the normalisation as is.
 * "EdgeConv (D_in, D_out)" x 4: :class:`EdgeConv`, ``h(x_i, x_j - x_i)`` = one linear layer + LeakyReLU,
   max over the k nearest neighbours of ``x_i``. ``NetConfig.dynamic_graph`` chooses DGCNN's dynamic
   graph (kNN in each layer's input feature space) or one spatial graph on (x, y) shared by all layers.
@@ -189,6 +191,12 @@ def pack_padded(
     return batch, bi, ri
 
 
+def input_channels(cfg) -> int:
+    """Point columns a net of config ``cfg`` reads: (x, y, b, d) plus its optional channels (the weight
+    method's config has none of them)."""
+    return 4 + int(getattr(cfg, "group_feature", False)) + int(getattr(cfg, "tour_feature", False))
+
+
 class CloudEncoderNet(nn.Module):
     """The DGCNN encoder shared by :class:`FrontierQNet` and the weight method's net, plus a head.
 
@@ -203,7 +211,7 @@ class CloudEncoderNet(nn.Module):
         self.config = config.validate()
         self.use_numba = True
         cfg = self.config
-        dims = [4 + int(getattr(cfg, "group_feature", False)), *cfg.edge_widths]
+        dims = [input_channels(cfg), *cfg.edge_widths]
         self.edge_convs = nn.ModuleList(
             EdgeConv(dims[i], dims[i + 1], cfg.negative_slope) for i in range(len(cfg.edge_widths))
         )
@@ -226,7 +234,11 @@ class CloudEncoderNet(nn.Module):
         config (:func:`frontier4d.nets.compact_from_obs`)."""
         cfg = self.config
         return compact_from_obs(
-            obs, cfg.voxel_size_m, k=self.graph_k, group_feature=getattr(cfg, "group_feature", False)
+            obs,
+            cfg.voxel_size_m,
+            k=self.graph_k,
+            group_feature=getattr(cfg, "group_feature", False),
+            tour_feature=getattr(cfg, "tour_feature", False),
         )
 
     def pack(self, clouds, device: torch.device | str | None = None) -> PackedBatch:
@@ -243,7 +255,8 @@ class CloudEncoderNet(nn.Module):
         if batch.points.shape[1] != want:
             raise ConfigError(
                 f"{type(self).__name__}: the points have {batch.points.shape[1]} columns, this net reads "
-                f"{want} (NetConfig.group_feature={getattr(cfg, 'group_feature', False)}); build clouds "
+                f"{want} (NetConfig.group_feature={getattr(cfg, 'group_feature', False)}, "
+                f"tour_feature={getattr(cfg, 'tour_feature', False)}); build clouds "
                 "with net.cloud_from_obs(obs)"
             )
         x = normalise_packed(batch, cfg.coord_scale_m)

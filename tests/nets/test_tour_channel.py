@@ -1,0 +1,151 @@
+"""The tour channel (``NetConfig.tour_feature``): the dtour costs per frontier row, the sixth point column,
+widening a net, and the dgcnn policy and the imitation that add it from the bound environment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from frontier4d.agents import make_policy
+from frontier4d.agents.dgcnn import decision_inputs
+from frontier4d.agents.dqn import save_policy_weights
+from frontier4d.agents.imitate import Dataset, ImitateConfig, imitate, with_input_channels
+from frontier4d.agents.tour import DTOUR_CONFIG, choose_tour_row, tour_cost_rows
+from frontier4d.env import ExploreEnv
+from frontier4d.errors import ConfigError
+from frontier4d.nets import FrontierQNet, NetConfig, compact_from_obs
+from frontier4d.nets.cloud import TOUR_CHANNEL_CAP_M, group_channel, tour_channel
+
+SMALL = NetConfig(k=8, edge_widths=(8, 8), global_width=16, head_widths=(8,), voxel_size_m=0.25)
+
+
+@pytest.fixture(scope="module")
+def env_obs():
+    """An env 22 dtour decisions in: 4 frontier groups, 3 of them stops with distinct costs."""
+    env = ExploreEnv(maps=["generated:5"])
+    obs, _ = env.reset(seed=4)
+    pol = make_policy("dtour")
+    pol.reset(env)
+    for _ in range(22):
+        obs, *_ = env.step(pol.act(obs))
+    return env, obs
+
+
+def test_tour_costs_are_zero_on_the_dtour_choice_and_inf_off_its_stops(env_obs) -> None:
+    env, _ = env_obs
+    u = env.unwrapped
+    st = u.state
+    allowed, cost = decision_inputs(env, NetConfig(tour_feature=True, dead_ends=True))
+    assert cost.shape == allowed.shape == (st.n_frontier,) and cost.dtype == np.float32
+    from frontier4d.agents.deadends import dead_end_groups
+
+    closed = dead_end_groups(u.sim.belief, st, DTOUR_CONFIG)
+    choice = choose_tour_row(st, DTOUR_CONFIG, None, closed)
+    group = st.frontier_group_of_point[: st.n_frontier]
+    assert np.all(cost[group == group[choice]] == 0.0)
+    finite = np.isfinite(cost)
+    assert np.all(cost[finite] >= 0.0)
+    assert len(np.unique(group[finite])) <= DTOUR_CONFIG.k
+    assert len(np.unique(cost[finite])) >= 3 and not finite.all()  # the fixture's state, see above
+    # one cost per group: every row of a group reads the same
+    for g in np.unique(group):
+        assert len(np.unique(cost[group == g])) == 1
+    np.testing.assert_array_equal(cost, tour_cost_rows(st, DTOUR_CONFIG, closed))
+    none, nothing = decision_inputs(env, NetConfig())
+    assert none is None and nothing is None
+
+
+def test_sixth_column_follows_rows_and_maps_the_costs(env_obs) -> None:
+    env, obs = env_obs
+    _, cost = decision_inputs(env, NetConfig(tour_feature=True))
+    full = {**obs, "tour_cost": cost}
+    c = compact_from_obs(full, voxel_size_m=0.5, k=4, group_feature=True, tour_feature=True)
+    assert c.points.shape[1] == 6
+    nf = c.n_frontier
+    np.testing.assert_array_equal(c.points[:nf, 4], group_channel(np.asarray(obs["group_size"])[c.rows[:nf]]))
+    np.testing.assert_array_equal(c.points[:nf, 5], tour_channel(cost[c.rows[:nf]]))
+    assert np.all(c.points[nf:, 4:] == 0.0)
+    only = compact_from_obs(full, voxel_size_m=0.5, tour_feature=True)
+    np.testing.assert_array_equal(only.points[:, 4], c.points[:, 5])
+    np.testing.assert_array_equal(tour_channel(np.array([0.0, 4.0, TOUR_CHANNEL_CAP_M, np.inf])), [0, 0.5, 2, 2])
+    with pytest.raises(ConfigError, match="tour_cost.*decision_inputs"):
+        compact_from_obs(obs, tour_feature=True)
+    with pytest.raises(ConfigError, match="fewer than its frontier rows"):
+        compact_from_obs({**obs, "tour_cost": cost[:1]}, tour_feature=True)
+
+
+def test_widening_keeps_the_outputs_and_puts_each_channel_in_its_place(env_obs) -> None:
+    env, obs = env_obs
+    _, cost = decision_inputs(env, NetConfig(tour_feature=True))
+    full = {**obs, "tour_cost": cost}
+    torch.manual_seed(0)
+    base = FrontierQNet(SMALL).eval()
+    group = with_input_channels(base, group_feature=True)
+    with torch.no_grad():
+        group.edge_convs[0].lin.weight[:, 4] = 0.7  # the group channel matters now (x_i half)
+        group.edge_convs[0].lin.weight[:, 9] = -0.3  # and its x_j - x_i half
+
+    def q(net):
+        with torch.no_grad():
+            return net.forward_packed(net.pack([net.cloud_from_obs(full)]))
+
+    both = with_input_channels(group, tour_feature=True)
+    assert both.config.in_channels == 6 and both.config.group_feature and both.config.tour_feature
+    assert torch.equal(q(group), q(both))
+    w = both.edge_convs[0].lin.weight
+    assert torch.all(w[:, 5] == 0) and torch.all(w[:, 11] == 0)
+    assert torch.all(w[:, 4] == 0.7) and torch.all(w[:, 10] == -0.3)
+    assert with_input_channels(both, group_feature=True) is both
+    tour_only = with_input_channels(base, tour_feature=True)
+    assert tour_only.config.in_channels == 5 and not tour_only.config.group_feature
+    assert torch.equal(q(base), q(tour_only))
+    with torch.no_grad():
+        tour_only.edge_convs[0].lin.weight[:, 4] = 1.0
+    assert not torch.equal(q(base), q(tour_only))
+
+
+def test_policy_adds_the_channel_and_needs_the_env(env_obs, tmp_path) -> None:
+    env, obs = env_obs
+    torch.manual_seed(2)
+    net = FrontierQNet(NetConfig(**{**SMALL.to_dict(), "tour_feature": True})).eval()
+    with torch.no_grad():
+        net.edge_convs[0].lin.weight[:, 4] = -5.0  # a net that prefers the cheap stops
+    path = tmp_path / "tour.safetensors"
+    save_policy_weights(net, path)
+    pol = make_policy("dgcnn", checkpoint=str(path))
+    with pytest.raises(ConfigError, match="tour channel.*reset\\(env\\)"):
+        pol.act(obs)
+    pol.reset(env)
+    a = pol.act(obs)
+    _, cost = decision_inputs(env, net.config)
+    assert 0 <= a < env.unwrapped.state.n_frontier
+    q = pol.q_values(obs)
+    assert np.isfinite(q[a]) and q[a] == np.max(q[np.isfinite(q)])
+    assert pol.act(obs) == a  # deterministic
+    assert np.isfinite(cost[a])
+
+
+def test_imitation_trains_and_ships_a_tour_channel_net(tmp_path) -> None:
+    torch.manual_seed(0)
+    init = tmp_path / "init.safetensors"
+    save_policy_weights(FrontierQNet(SMALL), init)
+    teacher = {**{k: getattr(DTOUR_CONFIG, k) for k in ("discount", "pocket_min_cells", "sparse_max_cells")}}
+    cfg = ImitateConfig(
+        iterations=2,
+        episodes_per_iter=1,
+        epochs=1,
+        batch_size=8,
+        max_decisions=6,
+        group_feature=True,
+        tour_feature=True,
+        dead_ends=True,
+        tour={**teacher, "hidden_min_cells": 256},
+    )
+    out = tmp_path / "run"
+    imitate(out, ["generated:3"], init, cfg, seed=0, log=lambda s: None)
+    ds = Dataset.load(out / "dataset.npz")
+    assert len(ds) > 0 and all(p.shape[1] == 6 for p in ds.points)
+    assert any((p[:nf, 5] < 2.0).any() and (p[:nf, 5] == 0.0).any() for p, nf in zip(ds.points, ds.n_frontier))
+    pol = make_policy("dgcnn", checkpoint=str(out))
+    assert pol.net.config.tour_feature and pol.net.config.group_feature and pol.dead_ends
