@@ -68,7 +68,9 @@ def test_sixth_column_follows_rows_and_maps_the_costs(env_obs) -> None:
     assert np.all(c.points[nf:, 4:] == 0.0)
     only = compact_from_obs(full, voxel_size_m=0.5, tour_feature=True)
     np.testing.assert_array_equal(only.points[:, 4], c.points[:, 5])
-    np.testing.assert_array_equal(tour_channel(np.array([0.0, 4.0, TOUR_CHANNEL_CAP_M, np.inf])), [0, 0.5, 2, 2])
+    np.testing.assert_array_equal(
+        tour_channel(np.array([0.0, 4.0, TOUR_CHANNEL_CAP_M, np.inf])), [0, 0.5, 2, 2]
+    )
     with pytest.raises(ConfigError, match="tour_cost.*decision_inputs"):
         compact_from_obs(obs, tour_feature=True)
     with pytest.raises(ConfigError, match="fewer than its frontier rows"):
@@ -146,6 +148,10 @@ def test_imitation_trains_and_ships_a_tour_channel_net(tmp_path) -> None:
     imitate(out, ["generated:3"], init, cfg, seed=0, log=lambda s: None)
     ds = Dataset.load(out / "dataset.npz")
     assert len(ds) > 0 and all(p.shape[1] == 6 for p in ds.points)
-    assert any((p[:nf, 5] < 2.0).any() and (p[:nf, 5] == 0.0).any() for p, nf in zip(ds.points, ds.n_frontier))
+    tour = [p[:nf, 5] for p, nf in zip(ds.points, ds.n_frontier, strict=True)]
+    assert all(
+        ((t >= 0) & (t <= 2)).all() for t in tour
+    )  # the channel's range: 0 .. 2 (capped / off the stops)
+    assert sum((t == 0).any() for t in tour) >= 0.9 * len(tour)  # the tour's choice is (nearly always) kept
     pol = make_policy("dgcnn", checkpoint=str(out))
     assert pol.net.config.tour_feature and pol.net.config.group_feature and pol.dead_ends

@@ -10,7 +10,9 @@ mapped back to its observation row.
 Weights trained with ``NetConfig.dead_ends`` (the shipped ones are) choose only among the frontier rows
 the fair dead-end rules keep (:func:`frontier4d.agents.deadends.env_allowed_rows`). That reads the belief
 map of the environment bound by ``reset(env)``, like the ``tour`` and ``cost`` policies; ``dead_ends=False``
-scores every frontier row from the observation alone.
+scores every frontier row from the observation alone. Weights with ``NetConfig.tour_feature`` also read
+the tour channel (the ``dtour`` cost of visiting each frontier group first) off the same environment
+(:func:`decision_inputs`: one pass of the dead-end rules serves both).
 """
 
 from __future__ import annotations
@@ -58,20 +60,23 @@ class DGCNNPolicy:
         self._env = None
 
     def reset(self, env: Any = None, seed: int | None = None) -> None:
-        """Bind the environment (read for the dead-end mask); the policy itself is deterministic."""
+        """Bind the environment (read for the dead-end mask and the tour channel); the policy itself is
+        deterministic."""
         self._env = env
 
     def _bound_env(self) -> Any:
         if self._env is None:
-            what = "masks dead-end frontiers (NetConfig.dead_ends)" if self.dead_ends else ""
-            what = what or "reads the tour channel (NetConfig.tour_feature)"
-            raise ConfigError(
-                f"this dgcnn policy {what}: it needs reset(env) before act()"
-                + (
-                    ", or dead_ends=False to score the observation alone"
-                    if not self.config.tour_feature
-                    else ""
+            reads = [
+                what
+                for what, on in (
+                    ("the dead-end mask (NetConfig.dead_ends; dead_ends=False turns it off)", self.dead_ends),
+                    ("the tour channel (NetConfig.tour_feature)", self.config.tour_feature),
                 )
+                if on
+            ]
+            raise ConfigError(
+                f"this dgcnn policy reads {' and '.join(reads)} from the environment: call reset(env) "
+                "before act()"
             )
         return self._env
 
@@ -122,6 +127,14 @@ def decision_inputs(
       ``dtour`` tour, the observation's ``tour_cost`` for ``config.tour_feature``, else None.
 
     Frontier rows come first in the observation, so both index observation rows too."""
+    u = env.unwrapped
+    return state_decision_inputs(u.sim.belief, u.state, config, mask)
+
+
+def state_decision_inputs(
+    belief: np.ndarray, state: Any, config: Any, mask: bool | None = None
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """:func:`decision_inputs` of a :class:`~frontier4d.mapping.FrontierState` built from ``belief``."""
     from frontier4d.agents.deadends import (
         DEFAULT_RULES,
         MASK_MIN_CELLS,
@@ -131,12 +144,11 @@ def decision_inputs(
     from frontier4d.agents.tour import DTOUR_CONFIG, tour_cost_rows
 
     mask = config.dead_ends if mask is None else mask
-    u = env.unwrapped
     if not (mask or config.tour_feature):
         return None, None
-    closed = dead_end_groups(u.sim.belief, u.state, DEFAULT_RULES)
-    allowed = allowed_frontier_rows(closed, u.state, MASK_MIN_CELLS) if mask else None
-    tour_cost = tour_cost_rows(u.state, DTOUR_CONFIG, closed) if config.tour_feature else None
+    closed = dead_end_groups(belief, state, DEFAULT_RULES)
+    allowed = allowed_frontier_rows(closed, state, MASK_MIN_CELLS) if mask else None
+    tour_cost = tour_cost_rows(state, DTOUR_CONFIG, closed) if config.tour_feature else None
     return allowed, tour_cost
 
 

@@ -8,14 +8,17 @@ and ``state_source`` says so. Everything runs on one CPU thread.
 
 ``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
 (``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs; for a net with
-``NetConfig.dead_ends`` (case ``group-dead-ends``, the shipped policy's) it includes the dead-end mask
-(``dead_end_mask_ms``: :mod:`frontier4d.agents.deadends` on the same belief). Training: the same
+``NetConfig.dead_ends`` or ``NetConfig.tour_feature`` (cases ``group-dead-ends`` and
+``group-tour-dead-ends``) it includes what the policy reads from the environment (``env_inputs_ms``:
+the dead-end mask and the tour channel, :func:`frontier4d.agents.dgcnn.state_decision_inputs` on the same
+belief). Training: the same
 default net and the same replayed clouds (stored graphs, packed batches), ``transitions per second`` of
 the default batched update (one batch of 32) vs the paper's batch-1 updates; both run the same kernels.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import deque
 
@@ -165,33 +168,37 @@ def run(quick: bool = False) -> dict:
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
         state_ms = _median_ms(build, 3 if quick else 10)
-        from frontier4d.agents.deadends import frontier_mask
+        from frontier4d.agents.dgcnn import state_decision_inputs
 
-        def mask(st=st):
-            frontier_mask(belief, st)
+        def inputs_ms(cfg) -> float:
+            """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs)."""
+            return _median_ms(lambda: state_decision_inputs(belief, st, cfg), 3 if quick else 10)
 
-        mask_ms = _median_ms(mask, 3 if quick else 10)
+        tour_cfg = dataclasses.replace(get_net_config("group"), tour_feature=True)
+        tour_cost = state_decision_inputs(belief, st, tour_cfg)[1]
     except ImportError as exc:
         points, nf = _synthetic_state(rng)
         source = f"synthetic contour-like cloud (mapping/maps unavailable: {exc})"
-        state_ms = mask_ms = None
+        state_ms = inputs_ms = tour_cost = None
     obs = _obs(points, nf, groups)
+    if tour_cost is not None:
+        obs["tour_cost"] = np.r_[tour_cost, np.zeros(len(points) - nf, np.float32)]
     reps = 3 if quick else 15
     cases = []
     variants = [
         ("default", get_net_config("default")),
         ("group", get_net_config("group")),
-        ("group-dead-ends", None),
+        ("group-dead-ends", dataclasses.replace(get_net_config("group"), dead_ends=True)),
+        (
+            "group-tour-dead-ends",
+            dataclasses.replace(get_net_config("group"), tour_feature=True, dead_ends=True),
+        ),
         ("paper", get_net_config("paper")),
-        ("default-no-voxel", None),
+        ("default-no-voxel", dataclasses.replace(get_net_config("default"), voxel_size_m=None)),
     ]
-    import dataclasses
-
     for name, cfg in variants:
-        if name == "default-no-voxel":
-            cfg = dataclasses.replace(get_net_config("default"), voxel_size_m=None)
-        elif name == "group-dead-ends":  # the shipped policy: the group net + the dead-end mask
-            cfg = dataclasses.replace(get_net_config("group"), dead_ends=True)
+        if cfg.tour_feature and tour_cost is None:
+            continue  # the synthetic cloud has no state to run the tour on
         torch.manual_seed(0)
         net = FrontierQNet(cfg).eval()
         cloud = net.cloud_from_obs(obs)
@@ -206,8 +213,8 @@ def run(quick: bool = False) -> dict:
 
         fwd_ms = _median_ms(fwd, reps)
         prep_ms = _median_ms(prep, reps)
-        extra_ms = (mask_ms or 0.0) if cfg.dead_ends else 0.0
-        case_mask_ms = (None if mask_ms is None else round(mask_ms, 3)) if cfg.dead_ends else 0.0
+        reads_env = cfg.dead_ends or cfg.tour_feature
+        extra_ms = inputs_ms(cfg) if reads_env and inputs_ms is not None else (None if reads_env else 0.0)
         cases.append(
             {
                 "config": name,
@@ -216,7 +223,7 @@ def run(quick: bool = False) -> dict:
                 "forward_ms": round(fwd_ms, 3),
                 "prepare_ms": round(prep_ms, 3),
                 "state_ms": None if state_ms is None else round(state_ms, 3),
-                "dead_end_mask_ms": case_mask_ms,
+                "env_inputs_ms": None if extra_ms is None else round(extra_ms, 3),
                 "decision_ms": None if state_ms is None else round(state_ms + extra_ms + prep_ms + fwd_ms, 3),
             }
         )
