@@ -96,6 +96,10 @@ class ImitateConfig:
     visiting each point's group first). Initial weights without it are widened the same way, its
     channel at weight 0. With a privileged teacher (``hidden_min_cells``) the net learns where that
     teacher departs from the fair tour it is shown."""
+    tour_prior: float = 0.0
+    """When the tour channel is new to the initial weights: the starting value of its learned skip
+    weight (``NetConfig.tour_prior``); e.g. 8 starts the net out choosing the groups the fair tour
+    chooses."""
     dead_ends: bool = False
     """Train a net that chooses only among the frontier rows the fair dead-end rules keep
     (``NetConfig.dead_ends``, :func:`~frontier4d.agents.deadends.env_allowed_rows`): the student acts
@@ -118,6 +122,8 @@ class ImitateConfig:
                 raise ConfigError(f"ImitateConfig.{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.lr > 0:
             raise ConfigError(f"ImitateConfig.lr must be > 0, got {self.lr}")
+        if not np.isfinite(self.tour_prior):
+            raise ConfigError(f"ImitateConfig.tour_prior must be a finite number, got {self.tour_prior}")
         if not (np.isfinite(self.soft_tau_m) and self.soft_tau_m >= 0):
             raise ConfigError(f"ImitateConfig.soft_tau_m must be >= 0, got {self.soft_tau_m}")
         TourConfig(**self.tour).validate()
@@ -125,15 +131,21 @@ class ImitateConfig:
 
 
 def with_input_channels(
-    net: FrontierQNet, group_feature: bool = False, tour_feature: bool = False
+    net: FrontierQNet, group_feature: bool = False, tour_feature: bool = False, tour_prior: float = 0.0
 ) -> FrontierQNet:
     """A copy of ``net`` that also reads the group channel (``NetConfig.group_feature``) and/or the tour
-    channel (``NetConfig.tour_feature``) when asked, acting as ``net`` does: the first EdgeConv gains an
-    input column of zero weight for each new channel, at its place in the column order. A net that
-    already reads what is asked is returned as is (a flag left False never removes a channel)."""
+    channel (``NetConfig.tour_feature``) when asked: the first EdgeConv gains an input column of zero
+    weight for each new channel, at its place in the column order, and a new tour channel's skip weight
+    starts at ``tour_prior`` (``NetConfig.tour_prior``). With ``tour_prior = 0`` the copy acts exactly as
+    ``net`` does. A net that already reads what is asked is returned as is (a flag left False never
+    removes a channel)."""
     cfg = net.config
+    new_tour = tour_feature and not cfg.tour_feature
     want = replace(
-        cfg, group_feature=cfg.group_feature or group_feature, tour_feature=cfg.tour_feature or tour_feature
+        cfg,
+        group_feature=cfg.group_feature or group_feature,
+        tour_feature=cfg.tour_feature or tour_feature,
+        tour_prior=float(tour_prior) if new_tour else cfg.tour_prior,
     )
     if want == cfg:
         return net
@@ -155,6 +167,8 @@ def with_input_channels(
         return torch.cat(cols, dim=1)
 
     state["edge_convs.0.lin.weight"] = torch.cat([widen(w[:, :c]), widen(w[:, c:])], dim=1)
+    if new_tour:
+        state["tour_weight"] = torch.tensor(float(tour_prior), dtype=w.dtype)
     wide.load_state_dict(state)
     wide.eval()
     return wide
@@ -169,7 +183,7 @@ def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
     """The net a run starts (or resumes) from: ``weights``, widened to the channels ``config`` asks, and
     marked ``NetConfig.dead_ends`` when ``config.dead_ends``."""
     net = load_policy_weights(weights)
-    net = with_input_channels(net, config.group_feature, config.tour_feature)
+    net = with_input_channels(net, config.group_feature, config.tour_feature, config.tour_prior)
     if config.dead_ends and not net.config.dead_ends:
         marked = FrontierQNet(replace(net.config, dead_ends=True))
         marked.load_state_dict(net.state_dict())

@@ -12,6 +12,7 @@ architecture of the shipped ``dgcnn`` weights.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 from frontier4d.config import check_fields
@@ -54,6 +55,11 @@ class NetConfig:
     groups (the tour order), which a max over spatial neighbours cannot see. The observation must carry
     ``tour_cost`` (the ``dgcnn`` policy and ``frontier4d imitate`` add it from the bound environment;
     :func:`frontier4d.agents.dgcnn.decision_inputs`)."""
+    tour_prior: float = 0.0
+    """With ``tour_feature``: the initial value of the learned weight ``w`` of a skip connection from the
+    tour channel to the output, ``Q_i = head_i - w * tour_channel_i``. A large value starts the net out
+    ranking the groups as the tour does, leaving the layers to learn where to depart from it; 0 leaves
+    the channel to the EdgeConv layers alone. The learned ``w`` is saved with the weights."""
     dead_ends: bool = False
     """How the policy reads the scores, not part of the net: True = the net was trained to choose only
     among the frontier points that the fair dead-end rules keep (:mod:`frontier4d.agents.deadends`,
@@ -76,6 +82,8 @@ class NetConfig:
             raise ConfigError(f"NetConfig.coord_scale_m must be > 0, got {self.coord_scale_m}")
         if self.voxel_size_m is not None and not self.voxel_size_m > 0:
             raise ConfigError(f"NetConfig.voxel_size_m must be > 0 or None, got {self.voxel_size_m}")
+        if not math.isfinite(self.tour_prior):
+            raise ConfigError(f"NetConfig.tour_prior must be a finite number, got {self.tour_prior}")
         if not 0 <= self.negative_slope < 1:
             raise ConfigError(f"NetConfig.negative_slope must be in [0, 1), got {self.negative_slope}")
         return self

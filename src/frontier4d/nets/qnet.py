@@ -7,7 +7,8 @@ Paper -> code:
 * Extension: with ``NetConfig.group_feature`` each point carries a fifth channel, the size of its
   frontier group (:func:`frontier4d.nets.cloud.group_channel`), and with ``NetConfig.tour_feature`` one
   more, the cost of visiting its group first in the ``dtour`` tour
-  (:func:`frontier4d.nets.cloud.tour_channel`); both pass through the normalisation as is.
+  (:func:`frontier4d.nets.cloud.tour_channel`); both pass through the normalisation as is. The tour
+  channel also reaches the output through a learned skip weight (``NetConfig.tour_prior``).
 * "EdgeConv (D_in, D_out)" x 4: :class:`EdgeConv`, ``h(x_i, x_j - x_i)`` = one linear layer + LeakyReLU,
   max over the k nearest neighbours of ``x_i``. ``NetConfig.dynamic_graph`` chooses DGCNN's dynamic
   graph (kNN in each layer's input feature space) or one spatial graph on (x, y) shared by all layers.
@@ -296,6 +297,8 @@ class FrontierQNet(CloudEncoderNet):
         cfg = config or NetConfig()
         # the head reads [EdgeConv outputs, global descriptor] of each frontier row -> one Q-value
         super().__init__(cfg, sum(cfg.edge_widths) + cfg.global_width, 1)
+        if cfg.tour_feature:  # the skip connection of NetConfig.tour_prior
+            self.tour_weight = nn.Parameter(torch.tensor(float(cfg.tour_prior)))
 
     def forward_packed(self, batch: PackedBatch, max_identity: bool | None = None) -> torch.Tensor:
         cfg = self.config
@@ -307,9 +310,10 @@ class FrontierQNet(CloudEncoderNet):
         nl = local.shape[1]
         h = torch.addmm(first.bias, local.index_select(0, batch.front_rows), first.weight[:, :nl].T)
         h = h + (glob @ first.weight[:, nl:].T).index_select(0, batch.front_seg)
-        if len(self.head) == 1:
-            return h.squeeze(-1)
-        return self.head[1:](h).squeeze(-1)
+        q = (h if len(self.head) == 1 else self.head[1:](h)).squeeze(-1)
+        if cfg.tour_feature:  # the tour channel is the last column
+            q = q - self.tour_weight * batch.points[:, -1].index_select(0, batch.front_rows)
+        return q
 
     def forward(
         self,
