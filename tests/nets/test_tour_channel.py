@@ -155,3 +155,36 @@ def test_imitation_trains_and_ships_a_tour_channel_net(tmp_path) -> None:
     assert sum((t == 0).any() for t in tour) >= 0.9 * len(tour)  # the tour's choice is (nearly always) kept
     pol = make_policy("dgcnn", checkpoint=str(out))
     assert pol.net.config.tour_feature and pol.net.config.group_feature and pol.dead_ends
+
+
+def test_tour_prior_is_a_learned_skip_weight_saved_with_the_weights(env_obs, tmp_path) -> None:
+    env, obs = env_obs
+    _, cost = decision_inputs(env, NetConfig(tour_feature=True))
+    full = {**obs, "tour_cost": cost}
+    torch.manual_seed(0)
+    base = FrontierQNet(SMALL).eval()
+    plain = with_input_channels(base, tour_feature=True)
+    prior = with_input_channels(base, tour_feature=True, tour_prior=3.0)
+    assert prior.config.tour_prior == 3.0 and prior.tour_weight.item() == 3.0
+    cloud = prior.cloud_from_obs(full)
+    with torch.no_grad():
+        q0 = plain.forward_packed(plain.pack([cloud]))
+        q3 = prior.forward_packed(prior.pack([cloud]))
+    chan = torch.from_numpy(cloud.points[: cloud.n_frontier, -1])
+    torch.testing.assert_close(q3, q0 - 3.0 * chan)
+    # the weight is a parameter: a step of the optimiser moves it, and the saved file keeps the new value
+    opt = torch.optim.SGD(prior.parameters(), lr=0.1)
+    prior.forward_packed(prior.pack([cloud])).sum().backward()
+    opt.step()
+    learned = prior.tour_weight.item()
+    assert learned != 3.0
+    path = tmp_path / "prior.safetensors"
+    save_policy_weights(prior, path)
+    from frontier4d.agents.dqn import load_policy_weights
+
+    back = load_policy_weights(path)
+    assert back.tour_weight.item() == pytest.approx(learned) and back.config.tour_prior == 3.0
+    with pytest.raises(ConfigError, match="tour_prior must be a finite number"):
+        NetConfig(tour_feature=True, tour_prior=float("nan")).validate()
+    with pytest.raises(ConfigError, match="tour_prior must be a finite number"):
+        ImitateConfig(tour_prior=float("inf")).validate()
