@@ -188,3 +188,23 @@ def test_tour_prior_is_a_learned_skip_weight_saved_with_the_weights(env_obs, tmp
         NetConfig(tour_feature=True, tour_prior=float("nan")).validate()
     with pytest.raises(ConfigError, match="tour_prior must be a finite number"):
         ImitateConfig(tour_prior=float("inf")).validate()
+
+
+def test_dqn_training_reads_the_tour_channel_off_its_env(tmp_path) -> None:
+    from frontier4d.agents.dqn import DQNConfig, DQNLearner, load_policy_weights
+    from frontier4d.cli import main
+    from frontier4d.nets import get_net_config
+
+    cfg = get_net_config("tour")
+    assert cfg.tour_feature and cfg.tour_prior == 8.0
+    learner = DQNLearner(cfg, DQNConfig(), seed=0)
+    env = ExploreEnv(maps=["generated:1"])
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ConfigError, match="needs encode\\(obs, env\\)"):
+        learner.encode(obs)
+    assert learner.encode(obs, env).points.shape[1] == 6
+    out = tmp_path / "run"
+    steps = ["--total-steps", "4", "--set", "learning_starts=2", "--set", "batch_size=2"]
+    assert main(["train", "--maps", "generated:1", "--config", "tour", "--out", str(out), *steps]) == 0
+    net = load_policy_weights(out / "dgcnn.safetensors")
+    assert net.config.tour_feature and net.tour_weight.item() != 8.0  # updates ran and moved the weight

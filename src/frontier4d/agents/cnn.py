@@ -157,7 +157,7 @@ class CNNLearner(DQNLearner):
     def net_config_from_dict(cls, data: dict) -> CNNConfig:
         return CNNConfig.from_dict(data)
 
-    def encode(self, obs: Any) -> np.ndarray:
+    def encode(self, obs: Any, env: Any = None) -> np.ndarray:
         crop = np.asarray(obs, dtype=np.uint8)
         s = self.net_config.crop_px
         if crop.shape != (s, s):

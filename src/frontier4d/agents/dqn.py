@@ -288,9 +288,19 @@ class DQNLearner:
     def net_config_from_dict(cls, data: dict) -> Any:
         return NetConfig.from_dict(data)
 
-    def encode(self, obs: Any) -> CompactCloud:
+    def encode(self, obs: Any, env: Any = None) -> CompactCloud:
         """Observation -> the state stored in the replay buffer and fed to the network (with its spatial
-        kNN graph for the shared-graph net: computed once here, reused by acting and every update)."""
+        kNN graph for the shared-graph net: computed once here, reused by acting and every update).
+        A net with ``NetConfig.tour_feature`` also reads its tour channel off ``env``, the environment
+        that gave ``obs`` (:func:`frontier4d.agents.dgcnn.decision_inputs`)."""
+        if getattr(self.net_config, "tour_feature", False):
+            if env is None:
+                raise ConfigError(
+                    "a net with the tour channel (NetConfig.tour_feature) needs encode(obs, env)"
+                )
+            from frontier4d.agents.dgcnn import decision_inputs
+
+            obs = {**obs, "tour_cost": decision_inputs(env, self.net_config, mask=False)[1]}
         return self.q.cloud_from_obs(obs)
 
     def n_actions(self, state: CompactCloud) -> int:
@@ -770,13 +780,13 @@ def collect_demonstrations(
     ep = 0
     while state.demo_steps < config.pretrain_demos:
         obs, info = env.reset(seed=episode_seed(seed, -1 - ep))
-        cloud = learner.encode(obs)
+        cloud = learner.encode(obs, env)
         n, ret, t0 = 0, 0.0, time.perf_counter()
         while learner.n_actions(cloud) > 0:
             a = learner.teacher(cloud)
             prev = info
             obs, reward, term, trunc, info = env.step(learner.env_action(cloud, a))
-            next_cloud = learner.encode(obs)
+            next_cloud = learner.encode(obs, env)
             state.demo_steps += 1
             n += 1
             ret += float(reward)
@@ -998,7 +1008,7 @@ def _train_loop(
 
         while state.env_steps < config.total_steps and not killed:
             obs, info = env.reset(seed=episode_seed(seed, state.episodes))
-            cloud = learner.encode(obs)
+            cloud = learner.encode(obs, env)
             ep_return, ep_learn, ep_len, term, trunc = 0.0, 0.0, 0, False, False
             while learner.n_actions(cloud) > 0:
                 warm = state.env_steps < config.learning_starts
@@ -1006,7 +1016,7 @@ def _train_loop(
                 a = learner.act(cloud, eps, config.prefill_teacher_prob if warm else 0.0)
                 prev_info = info
                 obs, reward, term, trunc, info = env.step(learner.env_action(cloud, a))
-                next_cloud = learner.encode(obs)
+                next_cloud = learner.encode(obs, env)
                 state.env_steps += 1
                 ep_return += float(reward)
                 r_learn = shaped_reward(reward, prev_info, info, config)

@@ -29,7 +29,7 @@ _HEX = re.compile(r"[0-9a-f]{32}")
 
 
 def run_configs(name: str):
-    """(NetConfig, DQNConfig) of a named training setup (``paper``, ``default`` or ``group``)."""
+    """(NetConfig, DQNConfig) of a named training setup (a key of ``frontier4d.nets.NET_CONFIGS``)."""
     from frontier4d.agents.dqn import DQNConfig
     from frontier4d.nets import get_net_config
 
@@ -131,8 +131,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--config",
         default="default",
-        choices=["default", "group", "paper"],
-        help="training setup (group: the default net plus the group-size channel, as the shipped weights)",
+        choices=["default", "group", "tour", "paper"],
+        help="training setup (group: the default net plus the group-size channel; tour: plus the tour "
+        "channel, the architecture of the shipped weights)",
     )
     p.add_argument(
         "--maps",

@@ -6,7 +6,10 @@ descriptor and a 256-256-128 head. ``"default"`` is the fast variant measured in
 ``frontier4d bench net`` and NOTES-performance.md: 32x4 EdgeConv, global 128, head 64-32, one spatial kNN
 graph on (x, y) shared by every layer, and the observation voxel-down-sampled to 0.25 m before the
 network sees it. ``"group"`` is ``"default"`` plus the group-size input channel (``group_feature``): the
-architecture of the shipped ``dgcnn`` weights.
+architecture of the ``dgcnn`` weights shipped up to session 7. ``"tour"`` adds the tour channel with its
+skip weight starting at 8 (``tour_feature``, ``tour_prior``): the architecture of the shipped weights
+since session 8 (they also carry ``dead_ends``, which is how the policy reads the scores, not a part of
+the net; DQN training acts on every frontier row).
 """
 
 from __future__ import annotations
@@ -115,11 +118,12 @@ NET_CONFIGS: dict[str, NetConfig] = {
     ),
     "default": NetConfig(),
     "group": NetConfig(group_feature=True),
+    "tour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0),
 }
 
 
 def get_net_config(name: str) -> NetConfig:
-    """The named configuration (``"paper"`` or ``"default"``); unknown names are a ConfigError."""
+    """The named configuration (a key of :data:`NET_CONFIGS`); unknown names are a ConfigError."""
     if name not in NET_CONFIGS:
         raise ConfigError(f"unknown net config {name!r}; available: {', '.join(sorted(NET_CONFIGS))}")
     return NET_CONFIGS[name]
