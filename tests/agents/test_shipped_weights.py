@@ -58,5 +58,5 @@ def test_shipped_dgcnn_warm_starts_training_with_its_config(tmp_path, capsys) ->
     assert main([*base, "--out", str(tmp_path / "bad"), "--config", "default"]) == 1
     assert "their network differs: group_feature=True (this run: False)" in capsys.readouterr().err
     assert not (tmp_path / "bad" / "config.json").exists()
-    assert main([*base, "--out", str(tmp_path / "ok"), "--config", "group"]) == 0
+    assert main([*base, "--out", str(tmp_path / "ok"), "--config", "tour"]) == 0
     assert (tmp_path / "ok" / "dgcnn.safetensors").is_file()
