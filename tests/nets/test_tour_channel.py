@@ -208,3 +208,14 @@ def test_dqn_training_reads_the_tour_channel_off_its_env(tmp_path) -> None:
     assert main(["train", "--maps", "generated:1", "--config", "tour", "--out", str(out), *steps]) == 0
     net = load_policy_weights(out / "dgcnn.safetensors")
     assert net.config.tour_feature and net.tour_weight.item() != 8.0  # updates ran and moved the weight
+
+
+def test_no_finite_tour_reads_as_the_cap_never_nan(env_obs, monkeypatch) -> None:
+    from frontier4d.agents import tour
+
+    env, _ = env_obs
+    st = env.unwrapped.state
+    reps, costs = tour.tour_first_costs(st, DTOUR_CONFIG, None, None)
+    monkeypatch.setattr(tour, "tour_first_costs", lambda *a: (reps, np.full(len(costs), np.inf)))
+    out = tour.tour_cost_rows(st, DTOUR_CONFIG)
+    assert np.all(np.isinf(out)) and np.all(tour_channel(out) == 2.0)
