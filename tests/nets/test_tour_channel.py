@@ -215,7 +215,8 @@ def test_no_finite_tour_reads_as_the_cap_never_nan(env_obs, monkeypatch) -> None
 
     env, _ = env_obs
     st = env.unwrapped.state
-    reps, costs = tour.tour_first_costs(st, DTOUR_CONFIG, None, None)
+    closed = np.zeros(st.n_frontier_groups, dtype=bool)
+    reps, costs = tour.tour_first_costs(st, DTOUR_CONFIG, None, closed)
     monkeypatch.setattr(tour, "tour_first_costs", lambda *a: (reps, np.full(len(costs), np.inf)))
-    out = tour.tour_cost_rows(st, DTOUR_CONFIG)
+    out = tour.tour_cost_rows(st, DTOUR_CONFIG, closed)
     assert np.all(np.isinf(out)) and np.all(tour_channel(out) == 2.0)
