@@ -277,8 +277,9 @@ def tour_cost_rows(state: Any, config: TourConfig, closed: np.ndarray | None = N
     reps, costs = tour_first_costs(state, config, None, closed)
     group = state.frontier_group_of_point[:nf]
     per_group = np.full(int(state.n_frontier_groups), np.inf)
-    rel = costs - costs.min()
-    per_group[group[reps]] = np.where(np.isnan(rel), np.inf, rel)  # inf - inf: no finite tour at all
+    best = costs.min()
+    # no finite tour at all (inf - inf): every stop reads inf
+    per_group[group[reps]] = costs - best if np.isfinite(best) else np.inf
     return per_group[group].astype(np.float32)
 
 
