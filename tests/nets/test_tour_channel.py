@@ -32,6 +32,11 @@ def env_obs():
     return env, obs
 
 
+def _with_tour_cost(env, obs) -> dict:
+    """The observation plus the ``tour_cost`` a tour-channel net reads (as the dgcnn policy adds it)."""
+    return {**obs, "tour_cost": decision_inputs(env, NetConfig(tour_feature=True))[1]}
+
+
 def test_tour_costs_are_zero_on_the_dtour_choice_and_inf_off_its_stops(env_obs) -> None:
     env, _ = env_obs
     u = env.unwrapped
@@ -78,9 +83,7 @@ def test_sixth_column_follows_rows_and_maps_the_costs(env_obs) -> None:
 
 
 def test_widening_keeps_the_outputs_and_puts_each_channel_in_its_place(env_obs) -> None:
-    env, obs = env_obs
-    _, cost = decision_inputs(env, NetConfig(tour_feature=True))
-    full = {**obs, "tour_cost": cost}
+    full = _with_tour_cost(*env_obs)
     torch.manual_seed(0)
     base = FrontierQNet(SMALL).eval()
     group = with_input_channels(base, group_feature=True)
@@ -158,9 +161,7 @@ def test_imitation_trains_and_ships_a_tour_channel_net(tmp_path) -> None:
 
 
 def test_tour_prior_is_a_learned_skip_weight_saved_with_the_weights(env_obs, tmp_path) -> None:
-    env, obs = env_obs
-    _, cost = decision_inputs(env, NetConfig(tour_feature=True))
-    full = {**obs, "tour_cost": cost}
+    full = _with_tour_cost(*env_obs)
     torch.manual_seed(0)
     base = FrontierQNet(SMALL).eval()
     plain = with_input_channels(base, tour_feature=True)

@@ -174,8 +174,7 @@ def run(quick: bool = False) -> dict:
             """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs)."""
             return _median_ms(lambda: state_decision_inputs(belief, st, cfg), 3 if quick else 10)
 
-        tour_cfg = dataclasses.replace(get_net_config("group"), tour_feature=True)
-        tour_cost = state_decision_inputs(belief, st, tour_cfg)[1]
+        tour_cost = state_decision_inputs(belief, st, get_net_config("tour"))[1]
     except ImportError as exc:
         points, nf = _synthetic_state(rng)
         source = f"synthetic contour-like cloud (mapping/maps unavailable: {exc})"
@@ -189,10 +188,8 @@ def run(quick: bool = False) -> dict:
         ("default", get_net_config("default")),
         ("group", get_net_config("group")),
         ("group-dead-ends", dataclasses.replace(get_net_config("group"), dead_ends=True)),
-        (
-            "group-tour-dead-ends",
-            dataclasses.replace(get_net_config("group"), tour_feature=True, dead_ends=True),
-        ),
+        # the shipped policy's architecture (the named "tour" config) with its dead-end mask
+        ("group-tour-dead-ends", dataclasses.replace(get_net_config("tour"), dead_ends=True)),
         ("paper", get_net_config("paper")),
         ("default-no-voxel", dataclasses.replace(get_net_config("default"), voxel_size_m=None)),
     ]
