@@ -11,9 +11,9 @@ the frontiers by a travelling-salesman tour and follow its first leg. This is th
 * The ``k`` stops nearest the robot (geodesic distance) are kept. Each is represented by its
   nearest frontier cell, the cell greedy would drive to.
 * Geodesic distances between the stops come from one Dijkstra pass per stop on the walkable map (the
-  same C-space graph as the state), each stopped once all stops are closed
-  (:func:`~frontier4d.mapping.dijkstra.distances_between`); the distance from the robot comes from the
-  state itself.
+  same C-space graph as the state; a bucket-queue search that keeps only distances), each stopped once
+  all stops are final (:func:`~frontier4d.mapping.dijkstra.distances_between`); the distance from the
+  robot comes from the state itself.
 * The shortest open path robot -> every stop (any end) is solved exactly with Held-Karp dynamic
   programming (``O(2^k k^2)``; ``k = 10`` takes about a millisecond).
 * The action is the frontier row of the tour's first stop. With ``discount < 1`` the tour's tail (the

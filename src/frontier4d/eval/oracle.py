@@ -30,7 +30,8 @@ How the tour is built (:func:`oracle_tour`):
      where it is cheapest (exact lazy evaluation of the gains), until the target is reached; then the
      same pruning and 2-opt + or-opt.
 
-   Geodesic distances are :func:`frontier4d.mapping.modified_dijkstra` on the ground-truth C-space
+   Geodesic distances are :func:`frontier4d.mapping.geodesic_distances` (the distances of
+   :func:`~frontier4d.mapping.modified_dijkstra`, bit for bit, without parents) on the ground-truth C-space
    (walkable = ``cspace_free``; 8-connected, diagonal steps only when both orthogonal cells are free),
    one search per viewpoint used. Finally the tour is cut after the first viewpoint at which the target
    coverage is reached.
@@ -407,10 +408,10 @@ class _Problem:
     def row(self, j: int) -> np.ndarray:
         """Geodesic distances (m) from candidate ``j`` to every candidate (cached Dijkstra)."""
         if j not in self.rows:
-            from frontier4d.mapping import modified_dijkstra
+            from frontier4d.mapping import geodesic_distances
 
             r, c = (int(v) for v in self.cand_cells[j])
-            dist = modified_dijkstra(self.sim.cspace_free, (r, c)).dist
+            dist = geodesic_distances(self.sim.cspace_free, (r, c))
             self.rows[j] = dist[self.cand_cells[:, 0], self.cand_cells[:, 1]] * self.res
         return self.rows[j]
 
@@ -458,7 +459,7 @@ def _check_args(coverage: float, spacing_m: float, sim_config: SimConfig) -> Non
 def _build_problem(
     occ_map: Any, start_pose: Any, sim_config: SimConfig, coverage: float, spacing_m: float
 ) -> _Problem:
-    from frontier4d.mapping import modified_dijkstra
+    from frontier4d.mapping import geodesic_distances
     from frontier4d.sim import Simulator
 
     cfg = dataclasses.replace(sim_config, laser_noise_sigma_m=0.0, start_rotation_scan=True)
@@ -472,7 +473,7 @@ def _build_problem(
     base = np.zeros(n_ids, dtype=bool)
     base[reach_id[reach & (sim.belief == FREE)]] = True
     start_rc = sim.robot_cell
-    d0 = modified_dijkstra(sim.cspace_free, start_rc).dist
+    d0 = geodesic_distances(sim.cspace_free, start_rc)
     step = max(1, int(round(spacing_m / res)))
     lattice = np.zeros(reach.shape, dtype=bool)
     lattice[::step, ::step] = True

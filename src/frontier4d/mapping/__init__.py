@@ -5,6 +5,7 @@ from frontier4d.mapping.dijkstra import (
     DijkstraResult,
     distances_between,
     frontier_flags,
+    geodesic_distances,
     label_cells,
     modified_dijkstra,
 )
@@ -19,6 +20,7 @@ __all__ = [
     "distances_between",
     "frame_function",
     "frontier_flags",
+    "geodesic_distances",
     "label_cells",
     "modified_dijkstra",
     "nearest_walkable",
