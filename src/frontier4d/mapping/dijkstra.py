@@ -72,6 +72,18 @@ class DijkstraResult:
 
 
 @numba.njit(cache=True)
+def _target_flags(targets, n_cells):  # pragma: no cover - numba
+    # (bool [n_cells] flags of the distinct targets, or an empty array when there are none; their count)
+    is_target = np.zeros(n_cells if targets.size > 0 else 0, dtype=np.bool_)
+    remaining = 0
+    for t in targets:
+        if not is_target[t]:
+            is_target[t] = True
+            remaining += 1
+    return is_target, remaining
+
+
+@numba.njit(cache=True)
 def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
     # ``targets`` (flat indices): when non-empty, stop as soon as all of them are closed (their distances
     # are final then, and equal to a full run's; the contour and the other cells are left incomplete).
@@ -89,12 +101,7 @@ def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
     contour = np.empty(n_cells, dtype=np.int64)  # untouched pages cost nothing
     n_contour = 0
     sqrt2 = np.sqrt(2.0)
-    remaining = 0
-    is_target = np.zeros(n_cells if targets.size > 0 else 0, dtype=np.bool_)
-    for t in targets:
-        if not is_target[t]:
-            is_target[t] = True
-            remaining += 1
+    is_target, remaining = _target_flags(targets, n_cells)
     dist[s] = 0.0
     keys[0] = 0.0
     vals[0] = s
@@ -194,12 +201,7 @@ def _bucket_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
     ring = np.empty((3, n_cells), dtype=np.int32)
     fill = np.zeros(3, dtype=np.int64)
     sqrt2 = np.sqrt(2.0)
-    remaining = 0
-    is_target = np.zeros(n_cells if targets.size > 0 else 0, dtype=np.bool_)
-    for t in targets:
-        if not is_target[t]:
-            is_target[t] = True
-            remaining += 1
+    is_target, remaining = _target_flags(targets, n_cells)
     dist[s] = 0.0
     ring[0, 0] = s
     fill[0] = 1
@@ -222,6 +224,8 @@ def _bucket_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
             d = dist[u]
             r = u // w
             c = u - r * w
+            # the graph's step rule, written out as in _dijkstra_kernel (an inlined helper for it made
+            # both kernels 1.5-4x slower)
             for k in range(8):
                 rr = r + dr8[k]
                 cc = c + dc8[k]
@@ -248,16 +252,22 @@ def _bucket_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
     return dist
 
 
+def _checked_grid(walkable: np.ndarray) -> np.ndarray:
+    """:func:`~frontier4d.mapping.walkable.check_walkable`, and a grid small enough for int32 cell ids."""
+    w = check_walkable(walkable)
+    if w.size >= 2**31:
+        raise MapError(f"grid of {w.shape[0]}x{w.shape[1]} cells is too large (at most 2^31 - 1 cells)")
+    return w
+
+
 def geodesic_distances(
     walkable: np.ndarray, start_rc: tuple[int, int], max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS
 ) -> np.ndarray:
     """``float64 [H, W]``: :func:`modified_dijkstra`'s ``dist``, bit for bit (the same start rule and
     errors), from the bucket-queue search that keeps no parents and no contour (about 3x faster)."""
-    w = check_walkable(walkable)
+    w = _checked_grid(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
-    if h * wd >= 2**31:
-        raise MapError(f"grid of {h}x{wd} cells is too large (at most 2^31 - 1 cells)")
     return _bucket_kernel(w, src[0] * wd + src[1], _DR, _DC, _NO_TARGETS).reshape(h, wd)
 
 
@@ -266,7 +276,7 @@ def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
     same graph as :func:`modified_dijkstra`, bit for bit equal to its distances; one bucket-queue search
     per cell (distances only, about 4x faster than the heap's), each stopped once every other cell is
     final. ``inf`` where no path exists."""
-    w = check_walkable(walkable)
+    w = _checked_grid(walkable)
     flat = (np.asarray(cells, dtype=np.int64) @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
     out = np.empty((len(flat), len(flat)))
     for i in range(len(flat)):
@@ -302,11 +312,9 @@ def modified_dijkstra(
     measured from that cell. Raises :class:`~frontier4d.errors.PoseError` when the start is outside the
     grid or no walkable cell is that close.
     """
-    w = check_walkable(walkable)
+    w = _checked_grid(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
-    if h * wd >= 2**31:
-        raise MapError(f"grid of {h}x{wd} cells is too large (at most 2^31 - 1 cells)")
     dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], _DR, _DC, _NO_TARGETS)
     return DijkstraResult(
         dist=dist.reshape(h, wd),
