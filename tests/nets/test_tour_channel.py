@@ -221,3 +221,50 @@ def test_no_finite_tour_reads_as_the_cap_never_nan(env_obs, monkeypatch) -> None
     monkeypatch.setattr(tour, "tour_first_costs", lambda *a: (reps, np.full(len(costs), np.inf)))
     out = tour.tour_cost_rows(st, DTOUR_CONFIG, closed)
     assert np.all(np.isinf(out)) and np.all(tour_channel(out) == 2.0)
+
+
+def test_one_tour_pass_gives_the_channel_and_the_choice(env_obs) -> None:
+    import dataclasses
+
+    from frontier4d.agents.deadends import dead_end_groups
+    from frontier4d.agents.tour import TourConfig, tour_costs_and_choice
+
+    env, _ = env_obs
+    u = env.unwrapped
+    st = u.state
+    closed = dead_end_groups(u.sim.belief, st, DTOUR_CONFIG)
+    for cfg in (DTOUR_CONFIG, dataclasses.replace(DTOUR_CONFIG, discount=1.0), TourConfig(k=2)):
+        c = closed if cfg.filters_dead_ends else None
+        rows, choice = tour_costs_and_choice(st, cfg, c)
+        np.testing.assert_array_equal(rows, tour_cost_rows(st, cfg, c))
+        assert choice == choose_tour_row(st, cfg, None, c)
+    with pytest.raises(ConfigError, match="fair tour config"):
+        tour_costs_and_choice(st, TourConfig(hidden_min_cells=256))
+
+
+def test_dagger_episode_with_one_shared_tour_pass_is_unchanged(monkeypatch) -> None:
+    # the dtour teacher and its tour-channel student share one pass of the rules and the tour; with
+    # the sharing switched off (the teacher no longer reads as DTOUR_CONFIG) the episode is the same
+    import frontier4d.agents.imitate as imitate_mod
+    from frontier4d.config import EnvConfig
+
+    torch.manual_seed(0)
+    net = FrontierQNet(
+        NetConfig(**{**SMALL.__dict__, "group_feature": True, "tour_feature": True, "dead_ends": True})
+    ).eval()
+    calls = []
+    real = imitate_mod.tour_costs_and_choice
+    monkeypatch.setattr(imitate_mod, "tour_costs_and_choice", lambda *a: calls.append(1) or real(*a))
+    shared = imitate_mod.roll_episode(["generated:3"], EnvConfig(), net, DTOUR_CONFIG, 0.5, 7, 25)
+    assert len(calls) == shared.decisions > 5
+    monkeypatch.setattr(imitate_mod, "DTOUR_CONFIG", None)
+    alone = imitate_mod.roll_episode(["generated:3"], EnvConfig(), net, DTOUR_CONFIG, 0.5, 7, 25)
+    assert len(calls) == shared.decisions  # not called again
+    assert (shared.path_m, shared.decisions, shared.labels, shared.student) == (
+        alone.path_m,
+        alone.decisions,
+        alone.labels,
+        alone.student,
+    )
+    assert all(np.array_equal(a, b) for a, b in zip(shared.points, alone.points, strict=True))
+    assert all(np.array_equal(a, b) for a, b in zip(shared.allowed, alone.allowed, strict=True))

@@ -132,9 +132,18 @@ def decision_inputs(
 
 
 def state_decision_inputs(
-    belief: np.ndarray, state: Any, config: Any, mask: bool | None = None
+    belief: np.ndarray,
+    state: Any,
+    config: Any,
+    mask: bool | None = None,
+    closed: np.ndarray | None = None,
+    tour_cost: np.ndarray | None = None,
 ) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """:func:`decision_inputs` of a :class:`~frontier4d.mapping.FrontierState` built from ``belief``."""
+    """:func:`decision_inputs` of a :class:`~frontier4d.mapping.FrontierState` built from ``belief``.
+
+    ``closed`` (:func:`~frontier4d.agents.deadends.dead_end_groups` of the default rules) and
+    ``tour_cost`` (the ``dtour`` tour's :func:`~frontier4d.agents.tour.tour_cost_rows`), when a caller
+    has them already for this state (a ``dtour`` teacher), are used instead of being computed again."""
     from frontier4d.agents.deadends import (
         DEFAULT_RULES,
         MASK_MIN_CELLS,
@@ -146,9 +155,13 @@ def state_decision_inputs(
     mask = config.dead_ends if mask is None else mask
     if not (mask or config.tour_feature):
         return None, None
-    closed = dead_end_groups(belief, state, DEFAULT_RULES)
+    if closed is None:
+        closed = dead_end_groups(belief, state, DEFAULT_RULES)
     allowed = allowed_frontier_rows(closed, state, MASK_MIN_CELLS) if mask else None
-    tour_cost = tour_cost_rows(state, DTOUR_CONFIG, closed) if config.tour_feature else None
+    if not config.tour_feature:
+        tour_cost = None
+    elif tour_cost is None:
+        tour_cost = tour_cost_rows(state, DTOUR_CONFIG, closed)
     return allowed, tour_cost
 
 

@@ -46,9 +46,16 @@ import numpy as np
 import torch
 
 from frontier4d.agents.deadends import dead_end_groups
-from frontier4d.agents.dgcnn import decision_inputs, masked_scores
+from frontier4d.agents.dgcnn import decision_inputs, masked_scores, state_decision_inputs
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
-from frontier4d.agents.tour import TourConfig, choose_tour_row, env_hidden_areas, tour_first_costs
+from frontier4d.agents.tour import (
+    DTOUR_CONFIG,
+    TourConfig,
+    choose_tour_row,
+    env_hidden_areas,
+    tour_costs_and_choice,
+    tour_first_costs,
+)
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet, obs_action
@@ -240,21 +247,29 @@ def roll_episode(
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     ep = Episode([], [], [], [], [], [], None, 0.0, 0.0, 0)
+    shared = tour == DTOUR_CONFIG and soft_tau_m == 0
     for _ in range(max_decisions):
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
-        rows_allowed, tour_cost = decision_inputs(env, net.config)
+        belief = env.unwrapped.sim.belief
+        closed = dead_end_groups(belief, state, tour) if tour.filters_dead_ends else None
+        if shared:
+            # the student's mask and tour channel come from this very tour: one pass for both
+            cost_rows, t_row = tour_costs_and_choice(state, tour, closed)
+            rows_allowed, tour_cost = state_decision_inputs(
+                belief, state, net.config, None, closed, cost_rows
+            )
+        else:
+            rows_allowed, tour_cost = decision_inputs(env, net.config)
         cloud = net.cloud_from_obs(obs if tour_cost is None else {**obs, "tour_cost": tour_cost})
         obs_pts = np.asarray(obs["points"])
         hidden = env_hidden_areas(env) if tour.privileged else None
-        belief = env.unwrapped.sim.belief
-        closed = dead_end_groups(belief, state, tour) if tour.filters_dead_ends else None
+        soft = None
         if soft_tau_m > 0:
             t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m, hidden, closed)
-        else:
+        elif not shared:
             t_row = choose_tour_row(state, tour, hidden, closed)
-            soft = None
         label = teacher_label(cloud, t_row, obs_pts)
         ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
         allowed = np.ones(cloud.n_frontier, dtype=bool)

@@ -271,10 +271,35 @@ def tour_cost_rows(state: Any, config: TourConfig, closed: np.ndarray | None = N
     (fair: no ``hidden``) is when it visits the row's group first than the best such tour
     (:func:`tour_first_costs`): 0 on the group the tour drives to, ``inf`` on the groups that are not
     among its stops. ``closed`` as in :func:`tour_stops`. The input of ``NetConfig.tour_feature``."""
-    nf = int(state.n_frontier)
-    if nf == 0:
+    if int(state.n_frontier) == 0:
         return np.zeros(0, dtype=np.float32)
     reps, costs = tour_first_costs(state, config, None, closed)
+    return _cost_rows(state, reps, costs)
+
+
+def tour_costs_and_choice(
+    state: Any, config: TourConfig, closed: np.ndarray | None = None
+) -> tuple[np.ndarray, int]:
+    """(:func:`tour_cost_rows`, :func:`choose_tour_row`) of a fair ``config`` on a state with frontier
+    rows, from one pass of the tour (its Dijkstra passes and Held-Karp run once, not twice): what a
+    ``dtour`` teacher and the tour channel of its student both read."""
+    if config.privileged:
+        raise ConfigError("tour_costs_and_choice takes a fair tour config (hidden_min_cells = 0)")
+    if int(state.n_frontier) == 0:
+        raise ConfigError("the state has no frontier row for the tour to choose")
+    reps, d0, dd = _stop_distances(state, config, None, closed)
+    if dd is None:
+        costs, first = d0, 0
+    else:
+        costs = _first_costs(d0, dd, config.discount)
+        # the choice exactly as choose_tour_row makes it (its own tie-breaking at discount 1)
+        first = open_tour_first(d0, dd)[0] if config.discount == 1.0 else int(np.argmin(costs))
+    return _cost_rows(state, reps, costs), int(reps[first])
+
+
+def _cost_rows(state: Any, reps: np.ndarray, costs: np.ndarray) -> np.ndarray:
+    """:func:`tour_cost_rows` from the stops' rows and first-visit tour lengths."""
+    nf = int(state.n_frontier)
     group = state.frontier_group_of_point[:nf]
     per_group = np.full(int(state.n_frontier_groups), np.inf)
     best = costs.min()
