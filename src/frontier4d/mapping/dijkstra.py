@@ -274,7 +274,7 @@ def geodesic_distances(
 def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """``float64 [K, K]`` geodesic distances (cells) between walkable ``cells`` (``int [K, 2]``), on the
     same graph as :func:`modified_dijkstra`, bit for bit equal to its distances; one bucket-queue search
-    per cell (distances only, about 4x faster than the heap's), each stopped once every other cell is
+    per cell (distances only, about 3x faster than the heap's), each stopped once every other cell is
     final. ``inf`` where no path exists."""
     w = _checked_grid(walkable)
     flat = (np.asarray(cells, dtype=np.int64) @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
