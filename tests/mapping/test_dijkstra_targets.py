@@ -52,3 +52,19 @@ def test_geodesic_distances_long_distances_and_start_rule() -> None:
     assert np.array_equal(geodesic_distances(walk, (20, 300)), modified_dijkstra(walk, (20, 300)).dist)
     with pytest.raises(PoseError):
         geodesic_distances(np.zeros((5, 5), dtype=bool), (2, 2))
+
+
+def test_distances_between_on_a_small_known_patch_of_a_large_grid() -> None:
+    # the searches run on the walkable cells' bounding box; the distances are the full grid's
+    rng = np.random.default_rng(3)
+    walk = np.zeros((300, 400), dtype=bool)
+    walk[120:170, 250:330] = rng.random((50, 80)) > 0.2
+    free = np.argwhere(walk)
+    cells = free[rng.choice(len(free), size=6, replace=False)]
+    cells[0] = free[free[:, 0].argmin()]  # stops on the box's edges
+    cells[1] = free[free[:, 1].argmax()]
+    dd = distances_between(walk, cells)
+    for i, (r, c) in enumerate(cells):
+        full = modified_dijkstra(walk, (int(r), int(c)), 0).dist
+        assert np.array_equal(dd[i], full[cells[:, 0], cells[:, 1]])
+    assert distances_between(walk, cells[:0]).shape == (0, 0)

@@ -275,9 +275,23 @@ def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """``float64 [K, K]`` geodesic distances (cells) between walkable ``cells`` (``int [K, 2]``), on the
     same graph as :func:`modified_dijkstra`, bit for bit equal to its distances; one bucket-queue search
     per cell (distances only, about 3x faster than the heap's), each stopped once every other cell is
-    final. ``inf`` where no path exists."""
+    final. ``inf`` where no path exists.
+
+    The searches run on the bounding box of the walkable cells (plus the cells asked for): outside it
+    nothing is walkable, so the graph and every distance are the same, and a search on a large, mostly
+    unknown grid does not fill arrays of the whole grid."""
     w = _checked_grid(walkable)
-    flat = (np.asarray(cells, dtype=np.int64) @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    rows = np.flatnonzero(w.any(axis=1))
+    if len(rows) and len(cells):
+        cols = np.flatnonzero(w.any(axis=0))
+        r0 = min(int(rows[0]), int(cells[:, 0].min()))
+        r1 = max(int(rows[-1]), int(cells[:, 0].max())) + 1
+        c0 = min(int(cols[0]), int(cells[:, 1].min()))
+        c1 = max(int(cols[-1]), int(cells[:, 1].max())) + 1
+        w = np.ascontiguousarray(w[r0:r1, c0:c1])
+        cells = cells - np.array([r0, c0], dtype=np.int64)
+    flat = (cells @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
     out = np.empty((len(flat), len(flat)))
     for i in range(len(flat)):
         out[i] = _bucket_kernel(w, int(flat[i]), _DR, _DC, flat)[flat]
