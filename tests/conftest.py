@@ -73,3 +73,23 @@ def small_env(two_rooms: OccupancyMap) -> Callable[..., ExploreEnv]:
         return ExploreEnv(maps=[two_rooms], config=EnvConfig(max_points=2048, **kw))
 
     return make
+
+
+@pytest.fixture(scope="session")
+def dtour_env() -> Callable[[str, int, int], tuple[ExploreEnv, dict]]:
+    """``dtour_env(spec, seed, decisions)``: (env, obs) after that many dtour decisions on ``spec`` from
+    ``reset(seed=seed)``; a state deep in an episode, for the tests of what the policies and learners
+    read off the environment."""
+    from frontier4d.agents import make_policy
+    from frontier4d.env import ExploreEnv
+
+    def make(spec: str, seed: int, decisions: int) -> tuple[ExploreEnv, dict]:
+        env = ExploreEnv(maps=[spec])
+        obs, _ = env.reset(seed=seed)
+        pol = make_policy("dtour")
+        pol.reset(env)
+        for _ in range(decisions):
+            obs, *_ = env.step(pol.act(obs))
+        return env, obs
+
+    return make

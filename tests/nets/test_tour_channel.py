@@ -21,15 +21,9 @@ SMALL = NetConfig(k=8, edge_widths=(8, 8), global_width=16, head_widths=(8,), vo
 
 
 @pytest.fixture(scope="module")
-def env_obs():
+def env_obs(dtour_env):
     """An env 22 dtour decisions in: 4 frontier groups, 3 of them stops with distinct costs."""
-    env = ExploreEnv(maps=["generated:5"])
-    obs, _ = env.reset(seed=4)
-    pol = make_policy("dtour")
-    pol.reset(env)
-    for _ in range(22):
-        obs, *_ = env.step(pol.act(obs))
-    return env, obs
+    return dtour_env("generated:5", 4, 22)
 
 
 def _with_tour_cost(env, obs) -> dict:

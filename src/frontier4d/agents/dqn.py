@@ -292,16 +292,29 @@ class DQNLearner:
         """Observation -> the state stored in the replay buffer and fed to the network (with its spatial
         kNN graph for the shared-graph net: computed once here, reused by acting and every update).
         A net with ``NetConfig.tour_feature`` also reads its tour channel off ``env``, the environment
-        that gave ``obs`` (:func:`frontier4d.agents.dgcnn.decision_inputs`)."""
-        if getattr(self.net_config, "tour_feature", False):
+        that gave ``obs``, and a net with ``NetConfig.dead_ends`` the frontier rows the dead-end rules
+        keep (:func:`frontier4d.agents.dgcnn.decision_inputs`): ``CompactCloud.allowed``, which acting
+        and the bootstrap of the next state respect (None when the rules keep none of the compact rows:
+        then every row, as the ``dgcnn`` policy does)."""
+        cfg = self.net_config
+        allowed = None
+        if getattr(cfg, "tour_feature", False) or getattr(cfg, "dead_ends", False):
             if env is None:
                 raise ConfigError(
-                    "a net with the tour channel (NetConfig.tour_feature) needs encode(obs, env)"
+                    "a net with the tour channel (NetConfig.tour_feature) or the dead-end mask "
+                    "(NetConfig.dead_ends) needs encode(obs, env)"
                 )
             from frontier4d.agents.dgcnn import decision_inputs
 
-            obs = {**obs, "tour_cost": decision_inputs(env, self.net_config, mask=False)[1]}
-        return self.q.cloud_from_obs(obs)
+            allowed, tour_cost = decision_inputs(env, cfg)
+            if tour_cost is not None:
+                obs = {**obs, "tour_cost": tour_cost}
+        cloud = self.q.cloud_from_obs(obs)
+        if allowed is not None:
+            keep = allowed[cloud.rows[: cloud.n_frontier]]
+            if keep.any() and not keep.all():
+                cloud = dataclasses.replace(cloud, allowed=keep)
+        return cloud
 
     def n_actions(self, state: CompactCloud) -> int:
         """Number of valid actions in ``state`` (0 ends the episode)."""
@@ -357,11 +370,15 @@ class DQNLearner:
     def act(self, cloud: CompactCloud, epsilon: float, teacher_prob: float = 0.0) -> int:
         """Epsilon-greedy over the frontier rows; an exploratory action is the teacher's with
         probability ``teacher_prob``."""
+        allowed = getattr(cloud, "allowed", None)
         if self.rng.random() < epsilon:
             if teacher_prob > 0 and self.rng.random() < teacher_prob:
                 return self.teacher(cloud)
+            if allowed is not None:
+                return int(self.rng.choice(np.flatnonzero(allowed)))
             return int(self.rng.integers(self.n_actions(cloud)))
-        return int(np.argmax(self.q_values(cloud)))
+        q = self.q_values(cloud)
+        return int(np.argmax(q if allowed is None else np.where(allowed, q, -np.inf)))
 
     # ---- learning ----
     def td_loss(self, batch: Sample | StateSample) -> tuple[torch.Tensor, torch.Tensor]:
@@ -413,7 +430,12 @@ class DQNLearner:
         q_sa = qf.index_select(0, torch.from_numpy(rows).to(dev))
         with torch.no_grad():
             nxt = q.pack(batch.next_obs, dev)
-            a_star = segment_argmax(q.forward_packed(nxt).cpu().numpy(), nxt.front_offsets)  # online
+            q_online = q.forward_packed(nxt).cpu().numpy()
+            for j, keep in enumerate(batch.next_allowed or ()):
+                if keep is not None:  # the next state's dead-end mask: bootstrap over the kept rows
+                    seg = q_online[nxt.front_offsets[j] : nxt.front_offsets[j + 1]]
+                    seg[~keep] = -np.inf
+            a_star = segment_argmax(q_online, nxt.front_offsets)  # online
             has = (a_star >= 0) & ~batch.terminated
             q_next = torch.zeros(len(rows), dtype=qf.dtype, device=dev)
             if has.any():

@@ -212,9 +212,14 @@ class StateSample:
     discounts: np.ndarray
     demo: np.ndarray
     """True for demonstration transitions (the large-margin loss applies to them)."""
+    next_allowed: list[np.ndarray | None] | None = None
+    """Per transition, the next state's ``CompactCloud.allowed`` (None: every frontier row)."""
 
     @staticmethod
     def concat(parts: list[StateSample]) -> StateSample:
+        masks = None
+        if any(p.next_allowed is not None for p in parts):
+            masks = [m for p in parts for m in (p.next_allowed or [None] * len(p.actions))]
         return StateSample(
             obs=[o for p in parts for o in p.obs],
             actions=np.concatenate([p.actions for p in parts]),
@@ -223,6 +228,7 @@ class StateSample:
             terminated=np.concatenate([p.terminated for p in parts]),
             discounts=np.concatenate([p.discounts for p in parts]),
             demo=np.concatenate([p.demo for p in parts]),
+            next_allowed=masks,
         )
 
 
@@ -261,6 +267,7 @@ class StateReplay(TransitionRing):
         self.demo = bool(demo)
         self.share_window = int(share_window)
         self._states: dict[int, tuple[np.ndarray, int, np.ndarray | None]] = {}
+        self._allowed: dict[int, np.ndarray] = {}  # the states that carry a dead-end mask
         self._refs: dict[int, int] = {}
         self._next_sid = 0
         self._recent: deque = deque()  # (cloud object, sid), newest last
@@ -271,7 +278,9 @@ class StateReplay(TransitionRing):
     def n_states(self) -> int:
         return len(self._states)
 
-    def _new_state(self, points: np.ndarray, nf: int, graph: np.ndarray | None) -> int:
+    def _new_state(
+        self, points: np.ndarray, nf: int, graph: np.ndarray | None, allowed: np.ndarray | None = None
+    ) -> int:
         sid = self._next_sid
         self._next_sid += 1
         p = np.ascontiguousarray(points, dtype=self.dtype)
@@ -279,6 +288,11 @@ class StateReplay(TransitionRing):
         if self.store_graphs and graph is not None:
             g = np.ascontiguousarray(graph, dtype=np.int16 if len(p) < 2**15 else np.int32)
         self._states[sid] = (p, int(nf), g)
+        if allowed is not None:
+            a = np.asarray(allowed, dtype=bool)
+            if a.shape != (int(nf),):
+                raise ConfigError(f"replay: allowed has shape {a.shape}, expected ({int(nf)},)")
+            self._allowed[sid] = a.copy()
         self._refs[sid] = 0
         return sid
 
@@ -289,7 +303,9 @@ class StateReplay(TransitionRing):
         if isinstance(cloud, tuple):
             sid = self._new_state(cloud[0], cloud[1], cloud[2] if len(cloud) > 2 else None)
         else:
-            sid = self._new_state(cloud.points, cloud.n_frontier, cloud.graph)
+            sid = self._new_state(
+                cloud.points, cloud.n_frontier, cloud.graph, getattr(cloud, "allowed", None)
+            )
         self._recent.append((cloud, sid))
         while len(self._recent) > self.share_window:
             self._recent.popleft()
@@ -300,6 +316,7 @@ class StateReplay(TransitionRing):
         if self._refs[sid] <= 0:
             del self._refs[sid]
             del self._states[sid]
+            self._allowed.pop(sid, None)
 
     def add(self, state, action: int, reward: float, next_state, terminated: bool, discount: float) -> None:
         """Store ``(X, f, G, X')``; ``state`` / ``next_state`` are ``CompactCloud`` or
@@ -323,10 +340,12 @@ class StateReplay(TransitionRing):
 
     def take(self, idx: np.ndarray) -> StateSample:
         """The transitions at ring positions ``idx``."""
+        masks = [self._allowed.get(int(self._next_sid_of[i])) for i in idx] if self._allowed else None
         return StateSample(
             obs=[self._cloud(self._obs_sid[i]) for i in idx],
             next_obs=[self._cloud(self._next_sid_of[i]) for i in idx],
             demo=np.full(len(idx), self.demo),
+            next_allowed=masks,
             **self._columns(idx),
         )
 
@@ -367,6 +386,12 @@ class StateReplay(TransitionRing):
                 if has_g.any()
                 else np.zeros((0, 1), np.int32)
             ),
+            has_allowed=np.array([s in self._allowed for s in sids], dtype=bool),
+            allowed=(
+                np.concatenate([self._allowed[s] for s in sids if s in self._allowed])
+                if self._allowed
+                else np.zeros(0, bool)
+            ),
             obs_state=remap(self._obs_sid[:n]) if n else np.zeros(0, np.int64),
             next_state=remap(self._next_sid_of[:n]) if n else np.zeros(0, np.int64),
             **self._ring_arrays(),
@@ -388,9 +413,14 @@ class StateReplay(TransitionRing):
         has_g = z["has_graph"]
         g_len = lengths[has_g]
         gs = iter(np.split(z["graphs"], np.cumsum(g_len)[:-1]) if len(g_len) else [])
+        nfs = z["n_frontier"]
+        # written before the dead-end mask existed: no state carries one
+        has_a = z["has_allowed"] if "has_allowed" in z else np.zeros(len(pts), dtype=bool)
+        a_len = nfs[has_a]
+        masks = iter(np.split(z["allowed"], np.cumsum(a_len)[:-1]) if len(a_len) else [])
         for j, p in enumerate(pts):
             g = next(gs) if has_g[j] else None
-            buf._new_state(p, int(z["n_frontier"][j]), g)
+            buf._new_state(p, int(nfs[j]), g, next(masks) if has_a[j] else None)
         n = int(z["size"])
         buf._obs_sid[:n], buf._next_sid_of[:n] = z["obs_state"], z["next_state"]
         for s in np.concatenate([z["obs_state"], z["next_state"]]):

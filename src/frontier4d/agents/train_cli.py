@@ -149,6 +149,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="PATH",
         help="start a new run from saved dgcnn weights (e.g. src/frontier4d/weights/dgcnn.safetensors)",
     )
+    p.add_argument(
+        "--dead-ends",
+        action="store_true",
+        help="dgcnn: act and bootstrap only over the frontier rows the dead-end rules keep, as the shipped "
+        "policy acts (NetConfig.dead_ends; a new run only)",
+    )
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
@@ -270,6 +276,12 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_run_folder(out, args.resume)
     resolve_device(args.device)  # a bad --device fails before the run folder is written
+    if getattr(args, "dead_ends", False) and (args.resume or algo != "dgcnn"):
+        raise ConfigError(
+            "--dead-ends sets the network of a new dgcnn run; a resumed run keeps its own"
+            if args.resume
+            else f"--dead-ends is for --algo dgcnn, not {algo}"
+        )
     if args.resume:
         saved = read_run_config(out)
         maps = saved.get("maps") or default_train_maps()
@@ -284,6 +296,8 @@ def _run(args: argparse.Namespace) -> int:
         from frontier4d.agents.dqn import DQNLearner
 
         net_cfg, dqn_cfg = run_configs(args.config)
+        if args.dead_ends:
+            net_cfg = dataclasses.replace(net_cfg, dead_ends=True)
         learner_cls, env_factory = DQNLearner, make_env_factory(maps)
     else:
         import importlib

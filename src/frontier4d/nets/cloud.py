@@ -25,12 +25,14 @@ from frontier4d.nets.knn import spatial_knn
 @dataclass(frozen=True)
 class CompactCloud:
     """One state: ``points[:n_frontier]`` are frontier points; ``rows[i]`` is row i's observation index;
-    ``graph`` (``int [n, k]`` local rows, or None) its spatial kNN graph."""
+    ``graph`` (``int [n, k]`` local rows, or None) its spatial kNN graph; ``allowed`` (``bool
+    [n_frontier]``, or None = every row) the frontier rows a net with ``NetConfig.dead_ends`` may choose."""
 
     points: np.ndarray
     n_frontier: int
     rows: np.ndarray
     graph: np.ndarray | None = None
+    allowed: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
