@@ -9,7 +9,7 @@ network sees it. ``"group"`` is ``"default"`` plus the group-size input channel 
 architecture of the ``dgcnn`` weights shipped up to session 7. ``"tour"`` adds the tour channel with its
 skip weight starting at 8 (``tour_feature``, ``tour_prior``): the architecture of the shipped weights
 since session 8 (they also carry ``dead_ends``, which is how the policy reads the scores, not a part of
-the net; DQN training acts on every frontier row).
+the net; DQN training acts on every frontier row unless ``frontier4d train --dead-ends`` sets it).
 """
 
 from __future__ import annotations
