@@ -84,11 +84,7 @@ class DGCNNPolicy:
         """(the compact cloud, the allowed compact frontier points or None)."""
         if not (self.dead_ends or self.config.tour_feature):
             return self.net.cloud_from_obs(obs), None
-        allowed, tour_cost = decision_inputs(self._bound_env(), self.config, mask=self.dead_ends)
-        if tour_cost is not None:
-            obs = {**obs, "tour_cost": tour_cost}
-        cloud = self.net.cloud_from_obs(obs)
-        return cloud, None if allowed is None else allowed[cloud.rows[: cloud.n_frontier]]
+        return cloud_and_mask(self.net, obs, self._bound_env(), self.config, self.dead_ends)
 
     @torch.no_grad()
     def _q(self, cloud) -> np.ndarray:
@@ -129,6 +125,19 @@ def decision_inputs(
     Frontier rows come first in the observation, so both index observation rows too."""
     u = env.unwrapped
     return state_decision_inputs(u.sim.belief, u.state, config, mask)
+
+
+def cloud_and_mask(
+    net: Any, obs: dict, env: Any, config: Any, mask: bool | None = None
+) -> tuple[Any, np.ndarray | None]:
+    """(``net``'s compact cloud of ``obs`` with the tour channel a ``config`` net reads off ``env``, the
+    dead-end mask of :func:`decision_inputs` on the cloud's frontier rows or None): what the ``dgcnn``
+    policy and the DQN learner act on."""
+    allowed, tour_cost = decision_inputs(env, config, mask)
+    if tour_cost is not None:
+        obs = {**obs, "tour_cost": tour_cost}
+    cloud = net.cloud_from_obs(obs)
+    return cloud, None if allowed is None else allowed[cloud.rows[: cloud.n_frontier]]
 
 
 def state_decision_inputs(

@@ -297,23 +297,18 @@ class DQNLearner:
         and the bootstrap of the next state respect (None when the rules keep none of the compact rows:
         then every row, as the ``dgcnn`` policy does)."""
         cfg = self.net_config
-        allowed = None
-        if getattr(cfg, "tour_feature", False) or getattr(cfg, "dead_ends", False):
-            if env is None:
-                raise ConfigError(
-                    "a net with the tour channel (NetConfig.tour_feature) or the dead-end mask "
-                    "(NetConfig.dead_ends) needs encode(obs, env)"
-                )
-            from frontier4d.agents.dgcnn import decision_inputs
+        if not (getattr(cfg, "tour_feature", False) or getattr(cfg, "dead_ends", False)):
+            return self.q.cloud_from_obs(obs)
+        if env is None:
+            raise ConfigError(
+                "a net with the tour channel (NetConfig.tour_feature) or the dead-end mask "
+                "(NetConfig.dead_ends) needs encode(obs, env)"
+            )
+        from frontier4d.agents.dgcnn import cloud_and_mask
 
-            allowed, tour_cost = decision_inputs(env, cfg)
-            if tour_cost is not None:
-                obs = {**obs, "tour_cost": tour_cost}
-        cloud = self.q.cloud_from_obs(obs)
-        if allowed is not None:
-            keep = allowed[cloud.rows[: cloud.n_frontier]]
-            if keep.any() and not keep.all():
-                cloud = dataclasses.replace(cloud, allowed=keep)
+        cloud, keep = cloud_and_mask(self.q, obs, env, cfg)
+        if keep is not None and keep.any() and not keep.all():
+            cloud = dataclasses.replace(cloud, allowed=keep)
         return cloud
 
     def n_actions(self, state: CompactCloud) -> int:
@@ -378,7 +373,11 @@ class DQNLearner:
                 return int(self.rng.choice(np.flatnonzero(allowed)))
             return int(self.rng.integers(self.n_actions(cloud)))
         q = self.q_values(cloud)
-        return int(np.argmax(q if allowed is None else np.where(allowed, q, -np.inf)))
+        if allowed is not None:
+            from frontier4d.agents.dgcnn import masked_scores
+
+            q = masked_scores(q, allowed)
+        return int(np.argmax(q))
 
     # ---- learning ----
     def td_loss(self, batch: Sample | StateSample) -> tuple[torch.Tensor, torch.Tensor]:

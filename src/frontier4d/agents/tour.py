@@ -247,13 +247,20 @@ def choose_tour_row(
     """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`
     (``hidden``, ``closed``: see :func:`tour_stops`)."""
     reps, d0, dd = _stop_distances(state, config, hidden, closed)
+    return int(reps[_first_stop(d0, dd, config.discount)])
+
+
+def _first_stop(
+    d0: np.ndarray, dd: np.ndarray | None, discount: float, costs: np.ndarray | None = None
+) -> int:
+    """Index of the stop the tour visits first: the only one, the first of an exact shortest open tour
+    at ``discount`` 1 (:func:`open_tour_first`'s tie-breaking), else the least ``costs``
+    (:func:`_first_costs`, computed here when not given)."""
     if dd is None:
-        return int(reps[0])
-    if config.discount == 1.0:
-        first, _ = open_tour_first(d0, dd)
-    else:
-        first = int(np.argmin(_first_costs(d0, dd, config.discount)))
-    return int(reps[first])
+        return 0
+    if discount == 1.0:
+        return int(open_tour_first(d0, dd)[0])
+    return int(np.argmin(_first_costs(d0, dd, discount) if costs is None else costs))
 
 
 def tour_first_costs(
@@ -288,13 +295,8 @@ def tour_costs_and_choice(
     if int(state.n_frontier) == 0:
         raise ConfigError("the state has no frontier row for the tour to choose")
     reps, d0, dd = _stop_distances(state, config, None, closed)
-    if dd is None:
-        costs, first = d0, 0
-    else:
-        costs = _first_costs(d0, dd, config.discount)
-        # the choice exactly as choose_tour_row makes it (its own tie-breaking at discount 1)
-        first = open_tour_first(d0, dd)[0] if config.discount == 1.0 else int(np.argmin(costs))
-    return _cost_rows(state, reps, costs), int(reps[first])
+    costs = d0 if dd is None else _first_costs(d0, dd, config.discount)
+    return _cost_rows(state, reps, costs), int(reps[_first_stop(d0, dd, config.discount, costs)])
 
 
 def _cost_rows(state: Any, reps: np.ndarray, costs: np.ndarray) -> np.ndarray:
