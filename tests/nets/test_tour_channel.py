@@ -211,8 +211,7 @@ def test_no_finite_tour_reads_as_the_cap_never_nan(env_obs, monkeypatch) -> None
     env, _ = env_obs
     st = env.unwrapped.state
     closed = np.zeros(st.n_frontier_groups, dtype=bool)
-    reps, costs = tour.tour_first_costs(st, DTOUR_CONFIG, None, closed)
-    monkeypatch.setattr(tour, "tour_first_costs", lambda *a: (reps, np.full(len(costs), np.inf)))
+    monkeypatch.setattr(tour, "_first_costs", lambda d0, dd, discount: np.full(len(d0), np.inf))
     out = tour.tour_cost_rows(st, DTOUR_CONFIG, closed)
     assert np.all(np.isinf(out)) and np.all(tour_channel(out) == 2.0)
 
@@ -236,23 +235,26 @@ def test_one_tour_pass_gives_the_channel_and_the_choice(env_obs) -> None:
         tour_costs_and_choice(st, TourConfig(hidden_min_cells=256))
 
 
-def test_dagger_episode_with_one_shared_tour_pass_is_unchanged(monkeypatch) -> None:
-    # the dtour teacher and its tour-channel student share one pass of the rules and the tour; with
-    # the sharing switched off (the teacher no longer reads as DTOUR_CONFIG) the episode is the same
+@pytest.mark.parametrize("commit", [0.0, 1.0])
+def test_dagger_episode_with_one_shared_tour_pass_is_unchanged(monkeypatch, commit) -> None:
+    # the dtour (or ctour) teacher and its tour-channel student share one pass of the rules and the
+    # tour; with the sharing switched off (the teacher no longer reads as the student's channel tour)
+    # the episode is the same
     import frontier4d.agents.imitate as imitate_mod
+    from frontier4d.agents.tour import CTOUR_CONFIG
     from frontier4d.config import EnvConfig
 
     torch.manual_seed(0)
-    net = FrontierQNet(
-        NetConfig(**{**SMALL.__dict__, "group_feature": True, "tour_feature": True, "dead_ends": True})
-    ).eval()
+    fields = {"group_feature": True, "tour_feature": True, "dead_ends": True, "tour_commit_m": commit}
+    net = FrontierQNet(NetConfig(**{**SMALL.__dict__, **fields})).eval()
+    teacher = CTOUR_CONFIG if commit else DTOUR_CONFIG
     calls = []
     real = imitate_mod.tour_costs_and_choice
     monkeypatch.setattr(imitate_mod, "tour_costs_and_choice", lambda *a: calls.append(1) or real(*a))
-    shared = imitate_mod.roll_episode(["generated:3"], EnvConfig(), net, DTOUR_CONFIG, 0.5, 7, 25)
+    shared = imitate_mod.roll_episode(["generated:3"], EnvConfig(), net, teacher, 0.5, 7, 25)
     assert len(calls) == shared.decisions > 5
-    monkeypatch.setattr(imitate_mod, "DTOUR_CONFIG", None)
-    alone = imitate_mod.roll_episode(["generated:3"], EnvConfig(), net, DTOUR_CONFIG, 0.5, 7, 25)
+    monkeypatch.setattr(imitate_mod, "channel_tour_config", lambda config: None)
+    alone = imitate_mod.roll_episode(["generated:3"], EnvConfig(), net, teacher, 0.5, 7, 25)
     assert len(calls) == shared.decisions  # not called again
     assert (shared.path_m, shared.decisions, shared.labels, shared.student) == (
         alone.path_m,

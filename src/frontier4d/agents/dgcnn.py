@@ -17,6 +17,7 @@ the tour channel (the ``dtour`` cost of visiting each frontier group first) off 
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -124,7 +125,8 @@ def decision_inputs(
 
     Frontier rows come first in the observation, so both index observation rows too."""
     u = env.unwrapped
-    return state_decision_inputs(u.sim.belief, u.state, config, mask)
+    prev_goal = u.last_goal_rc if getattr(config, "tour_commit_m", 0.0) > 0.0 else None
+    return state_decision_inputs(u.sim.belief, u.state, config, mask, prev_goal=prev_goal)
 
 
 def cloud_and_mask(
@@ -147,19 +149,21 @@ def state_decision_inputs(
     mask: bool | None = None,
     closed: np.ndarray | None = None,
     tour_cost: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray | None, np.ndarray | None]:
     """:func:`decision_inputs` of a :class:`~frontier4d.mapping.FrontierState` built from ``belief``.
 
     ``closed`` (:func:`~frontier4d.agents.deadends.dead_end_groups` of the default rules) and
-    ``tour_cost`` (the ``dtour`` tour's :func:`~frontier4d.agents.tour.tour_cost_rows`), when a caller
-    has them already for this state (a ``dtour`` teacher), are used instead of being computed again."""
+    ``tour_cost`` (the channel tour's :func:`~frontier4d.agents.tour.tour_cost_rows`), when a caller
+    has them already for this state (a teacher running that tour), are used instead of being computed
+    again. ``prev_goal``: the previous decision's goal cell, read when ``config.tour_commit_m > 0``."""
     from frontier4d.agents.deadends import (
         DEFAULT_RULES,
         MASK_MIN_CELLS,
         allowed_frontier_rows,
         dead_end_groups,
     )
-    from frontier4d.agents.tour import DTOUR_CONFIG, tour_cost_rows
+    from frontier4d.agents.tour import tour_cost_rows
 
     mask = config.dead_ends if mask is None else mask
     if not (mask or config.tour_feature):
@@ -170,8 +174,17 @@ def state_decision_inputs(
     if not config.tour_feature:
         tour_cost = None
     elif tour_cost is None:
-        tour_cost = tour_cost_rows(state, DTOUR_CONFIG, closed)
+        tour_cost = tour_cost_rows(state, channel_tour_config(config), closed, prev_goal)
     return allowed, tour_cost
+
+
+def channel_tour_config(config: Any) -> Any:
+    """The :class:`~frontier4d.agents.tour.TourConfig` whose :func:`~frontier4d.agents.tour.tour_cost_rows`
+    a net of ``config`` reads as its tour channel: ``dtour``'s, committed by ``config.tour_commit_m``."""
+    from frontier4d.agents.tour import DTOUR_CONFIG
+
+    commit = float(getattr(config, "tour_commit_m", 0.0))
+    return DTOUR_CONFIG if commit == 0.0 else dataclasses.replace(DTOUR_CONFIG, commit_m=commit)
 
 
 def masked_scores(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:

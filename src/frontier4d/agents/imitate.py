@@ -46,10 +46,9 @@ import numpy as np
 import torch
 
 from frontier4d.agents.deadends import dead_end_groups
-from frontier4d.agents.dgcnn import decision_inputs, masked_scores, state_decision_inputs
+from frontier4d.agents.dgcnn import channel_tour_config, decision_inputs, masked_scores, state_decision_inputs
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
 from frontier4d.agents.tour import (
-    DTOUR_CONFIG,
     TourConfig,
     choose_tour_row,
     env_hidden_areas,
@@ -107,6 +106,10 @@ class ImitateConfig:
     """When the tour channel is new to the initial weights: the starting value of its learned skip
     weight (``NetConfig.tour_prior``); e.g. 8 starts the net out choosing the groups the fair tour
     chooses."""
+    tour_commit_m: float = 0.0
+    """> 0: the student's tour channel commits that many metres to the previous goal
+    (``NetConfig.tour_commit_m``; one value per row). Give the teacher the same ``tour.commit_m``, so
+    that the channel is the teacher's own tour."""
     dead_ends: bool = False
     """Train a net that chooses only among the frontier rows the fair dead-end rules keep
     (``NetConfig.dead_ends``, :func:`~frontier4d.agents.deadends.env_allowed_rows`): the student acts
@@ -131,6 +134,8 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig.lr must be > 0, got {self.lr}")
         if not np.isfinite(self.tour_prior):
             raise ConfigError(f"ImitateConfig.tour_prior must be a finite number, got {self.tour_prior}")
+        if not (np.isfinite(self.tour_commit_m) and self.tour_commit_m >= 0):
+            raise ConfigError(f"ImitateConfig.tour_commit_m must be >= 0, got {self.tour_commit_m}")
         if not (np.isfinite(self.soft_tau_m) and self.soft_tau_m >= 0):
             raise ConfigError(f"ImitateConfig.soft_tau_m must be >= 0, got {self.soft_tau_m}")
         TourConfig(**self.tour).validate()
@@ -188,11 +193,18 @@ def with_group_channel(net: FrontierQNet) -> FrontierQNet:
 
 def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
     """The net a run starts (or resumes) from: ``weights``, widened to the channels ``config`` asks, and
-    marked ``NetConfig.dead_ends`` when ``config.dead_ends``."""
+    marked ``NetConfig.dead_ends`` / ``tour_commit_m`` when ``config`` sets them."""
     net = load_policy_weights(weights)
     net = with_input_channels(net, config.group_feature, config.tour_feature, config.tour_prior)
+    marks = {}
     if config.dead_ends and not net.config.dead_ends:
-        marked = FrontierQNet(replace(net.config, dead_ends=True))
+        marks["dead_ends"] = True
+    if config.tour_commit_m > 0 and net.config.tour_commit_m != config.tour_commit_m:
+        if not net.config.tour_feature:
+            raise ConfigError("ImitateConfig.tour_commit_m needs the tour channel (tour_feature=true)")
+        marks["tour_commit_m"] = float(config.tour_commit_m)
+    if marks:
+        marked = FrontierQNet(replace(net.config, **marks))
         marked.load_state_dict(net.state_dict())
         net = marked.eval()
     return net
@@ -247,16 +259,17 @@ def roll_episode(
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     ep = Episode([], [], [], [], [], [], None, 0.0, 0.0, 0)
-    shared = tour == DTOUR_CONFIG and soft_tau_m == 0
+    shared = tour == channel_tour_config(net.config) and soft_tau_m == 0
     for _ in range(max_decisions):
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
         belief = env.unwrapped.sim.belief
         closed = dead_end_groups(belief, state, tour) if tour.filters_dead_ends else None
+        prev_goal = env.unwrapped.last_goal_rc if tour.commit_m > 0 else None
         if shared:
             # the student's mask and tour channel come from this very tour: one pass for both
-            cost_rows, t_row = tour_costs_and_choice(state, tour, closed)
+            cost_rows, t_row = tour_costs_and_choice(state, tour, closed, prev_goal)
             rows_allowed, tour_cost = state_decision_inputs(
                 belief, state, net.config, None, closed, cost_rows
             )
@@ -267,9 +280,9 @@ def roll_episode(
         hidden = env_hidden_areas(env) if tour.privileged else None
         soft = None
         if soft_tau_m > 0:
-            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m, hidden, closed)
+            t_row, soft = soft_teacher(state, cloud, obs_pts, tour, soft_tau_m, hidden, closed, prev_goal)
         elif not shared:
-            t_row = choose_tour_row(state, tour, hidden, closed)
+            t_row = choose_tour_row(state, tour, hidden, closed, prev_goal)
         label = teacher_label(cloud, t_row, obs_pts)
         ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
         allowed = np.ones(cloud.n_frontier, dtype=bool)
@@ -303,11 +316,12 @@ def soft_teacher(
     tau_m: float,
     hidden: np.ndarray | None = None,
     closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
 ) -> tuple[int, tuple[np.ndarray, np.ndarray]]:
     """(the teacher's observation row: the stop of least first-visit tour length, (compact rows,
-    probabilities) of its soft label); ``hidden`` and ``closed`` as in
+    probabilities) of its soft label); ``hidden``, ``closed`` and ``prev_goal`` as in
     :func:`~frontier4d.agents.tour.tour_stops`."""
-    reps, costs = tour_first_costs(state, tour, hidden, closed)
+    reps, costs = tour_first_costs(state, tour, hidden, closed, prev_goal)
     logits = -(costs - costs.min()) / tau_m
     prob = np.exp(logits - logits.max())
     prob /= prob.sum()

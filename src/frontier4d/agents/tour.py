@@ -38,6 +38,7 @@ map; the teacher knows them.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -147,6 +148,15 @@ class TourConfig:
     """Weight of the tour's tail: stop ``i`` costs ``d0[i] + discount * (shortest open path from i
     through the other stops)``. 1 is the shortest tour; 0 is the nearest stop (greedy over the kept
     groups); in between, the far legs of the tour, which new frontiers will change, count less."""
+    commit_m: float = 0.0
+    """Commitment (0 = off): the frontier rows closer than ``commit_radius_m`` to the previous decision's
+    goal cell (``ExploreEnv.last_goal_rc``) count this many metres nearer, both when each group's stop
+    row is picked and in the tour's costs. A decision often ends before its goal is reached (the paper's stop
+    rule: 1 m^2 of new area); the robot then keeps heading for the spot it was driving to instead of
+    turning to a frontier cell that has become a little nearer, so in open space it sweeps in straight
+    lines rather than tracing the edge of what it has seen."""
+    commit_radius_m: float = 0.5
+    """See ``commit_m``."""
 
     def validate(self) -> TourConfig:
         if not 1 <= self.k <= MAX_STOPS:
@@ -155,6 +165,10 @@ class TourConfig:
             raise ConfigError(f"tour min_cells must be >= 0, got {self.min_cells}")
         if not 0.0 <= self.discount <= 1.0:
             raise ConfigError(f"tour discount must be in [0, 1], got {self.discount}")
+        if not (math.isfinite(self.commit_m) and self.commit_m >= 0.0):
+            raise ConfigError(f"tour commit_m must be a finite number >= 0, got {self.commit_m}")
+        if not (math.isfinite(self.commit_radius_m) and self.commit_radius_m > 0.0):
+            raise ConfigError(f"tour commit_radius_m must be a finite number > 0, got {self.commit_radius_m}")
         check_rules(self)
         if self.hidden_min_cells < 0:
             raise ConfigError(f"tour hidden_min_cells must be >= 0, got {self.hidden_min_cells}")
@@ -185,10 +199,28 @@ def group_hidden_areas(belief: np.ndarray, true_free: np.ndarray, state: Any) ->
     return group_component_totals(labels, np.bincount(labels.ravel(), minlength=n + 1), state)
 
 
+def row_costs(state: Any, config: TourConfig, prev_goal: tuple[int, int] | None = None) -> np.ndarray:
+    """``float64 [n_frontier]``: what reaching each frontier row costs the tour, in metres: its path
+    distance (the state's ``d``), less ``config.commit_m`` for the rows closer than ``commit_radius_m`` to
+    ``prev_goal`` (the previous decision's goal cell; None, or ``commit_m`` 0, leaves ``d`` as is)."""
+    nf = int(state.n_frontier)
+    cost = state.points[:nf, 3].astype(np.float64)
+    if config.commit_m > 0.0 and prev_goal is not None and nf:
+        off = (state.cells[:nf] - np.asarray(prev_goal, dtype=np.int64)).astype(np.float64)
+        near = np.hypot(off[:, 0], off[:, 1]) * state.resolution_m < config.commit_radius_m
+        cost[near] -= config.commit_m
+    return cost
+
+
 def tour_stops(
-    state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
+    state: Any,
+    config: TourConfig,
+    hidden: np.ndarray | None = None,
+    closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
 ) -> np.ndarray:
-    """Frontier rows of the tour's stops (each group's nearest row), nearest first.
+    """Frontier rows of the tour's stops (each group's row of least :func:`row_costs`: its nearest row,
+    unless ``config.commit_m`` favours a row near ``prev_goal``), cheapest first.
 
     ``hidden``: :func:`group_hidden_areas` of the state, required when ``config.privileged``.
     ``closed``: ``bool [n_frontier_groups]``, the groups to skip; required when
@@ -199,8 +231,12 @@ def tour_stops(
     nothing is left, every group."""
     nf = state.n_frontier
     groups_of_row = state.frontier_group_of_point[:nf]
-    # rows are sorted by distance, so the first row of each group is its nearest one
-    groups, first_row = np.unique(groups_of_row, return_index=True)
+    cost = row_costs(state, config, prev_goal)
+    # rows are sorted by distance, so with a stable sort by cost the first row of each group is its
+    # cheapest one, the nearest among equals
+    order = np.argsort(cost, kind="stable")
+    groups, first = np.unique(groups_of_row[order], return_index=True)
+    first_row = order[first]
     sizes = group_cell_counts(state)[groups]
     keep = sizes >= config.min_cells
     if config.filters_dead_ends and closed is None:
@@ -214,7 +250,7 @@ def tour_stops(
     if not keep.any():
         keep[:] = True
     reps = first_row[keep]
-    reps = reps[np.argsort(state.points[reps, 3], kind="stable")]
+    reps = reps[np.argsort(cost[reps], kind="stable")]
     return reps[: config.k]
 
 
@@ -224,16 +260,21 @@ def _prefer(keep: np.ndarray, wanted: np.ndarray) -> np.ndarray:
 
 
 def _stop_distances(
-    state: Any, config: TourConfig, hidden: np.ndarray | None, closed: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(the stops' frontier rows, robot -> stop metres ``d0``, stop -> stop metres ``dd``; ``dd`` is None
-    for a single stop)."""
-    reps = tour_stops(state, config, hidden, closed)
-    d0 = state.points[reps, 3].astype(np.float64)
+    state: Any,
+    config: TourConfig,
+    hidden: np.ndarray | None,
+    closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(the stops' frontier rows, robot -> stop metres ``d0`` (:func:`row_costs`), stop -> stop metres
+    ``dd`` (None for a single stop), every frontier row's :func:`row_costs`)."""
+    reps = tour_stops(state, config, hidden, closed, prev_goal)
+    cost = row_costs(state, config, prev_goal)
+    d0 = cost[reps]
     if len(reps) == 1:
-        return reps, d0, None
+        return reps, d0, None, cost
     dd = distances_between(state.walkable, state.cells[reps])
-    return reps, d0, np.minimum(dd, dd.T) * state.resolution_m
+    return reps, d0, np.minimum(dd, dd.T) * state.resolution_m, cost
 
 
 def _first_costs(d0: np.ndarray, dd: np.ndarray, discount: float) -> np.ndarray:
@@ -242,11 +283,15 @@ def _first_costs(d0: np.ndarray, dd: np.ndarray, discount: float) -> np.ndarray:
 
 
 def choose_tour_row(
-    state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
+    state: Any,
+    config: TourConfig,
+    hidden: np.ndarray | None = None,
+    closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
 ) -> int:
     """The frontier row the tour policy drives to on a :class:`~frontier4d.mapping.FrontierState`
-    (``hidden``, ``closed``: see :func:`tour_stops`)."""
-    reps, d0, dd = _stop_distances(state, config, hidden, closed)
+    (``hidden``, ``closed``, ``prev_goal``: see :func:`tour_stops`)."""
+    reps, d0, dd, _ = _stop_distances(state, config, hidden, closed, prev_goal)
     return int(reps[_first_stop(d0, dd, config.discount)])
 
 
@@ -264,28 +309,43 @@ def _first_stop(
 
 
 def tour_first_costs(
-    state: Any, config: TourConfig, hidden: np.ndarray | None = None, closed: np.ndarray | None = None
+    state: Any,
+    config: TourConfig,
+    hidden: np.ndarray | None = None,
+    closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(the stops' frontier rows, for each the length in metres of the shortest open tour that visits it
     first, its tail weighted by ``config.discount``): the tour's view of every candidate it considers,
     for soft imitation labels. Its argmin is :func:`choose_tour_row`'s stop (up to ties)."""
-    reps, d0, dd = _stop_distances(state, config, hidden, closed)
+    reps, d0, dd, _ = _stop_distances(state, config, hidden, closed, prev_goal)
     return reps, (d0 if dd is None else _first_costs(d0, dd, config.discount))
 
 
-def tour_cost_rows(state: Any, config: TourConfig, closed: np.ndarray | None = None) -> np.ndarray:
+def tour_cost_rows(
+    state: Any,
+    config: TourConfig,
+    closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
+) -> np.ndarray:
     """``float32 [n_frontier]``: for every frontier row, how many metres longer the tour of ``config``
     (fair: no ``hidden``) is when it visits the row's group first than the best such tour
     (:func:`tour_first_costs`): 0 on the group the tour drives to, ``inf`` on the groups that are not
-    among its stops. ``closed`` as in :func:`tour_stops`. The input of ``NetConfig.tour_feature``."""
+    among its stops. ``closed`` as in :func:`tour_stops`. The input of ``NetConfig.tour_feature``.
+
+    With ``config.commit_m > 0`` the rows of one group differ: each row also carries how much more
+    it costs than its group's stop (:func:`row_costs`, which reads ``prev_goal``), so the value is that
+    of the tour which starts at that very row, and 0 marks the tour's own row."""
     if int(state.n_frontier) == 0:
         return np.zeros(0, dtype=np.float32)
-    reps, costs = tour_first_costs(state, config, None, closed)
-    return _cost_rows(state, reps, costs)
+    return tour_costs_and_choice(state, config, closed, prev_goal)[0]
 
 
 def tour_costs_and_choice(
-    state: Any, config: TourConfig, closed: np.ndarray | None = None
+    state: Any,
+    config: TourConfig,
+    closed: np.ndarray | None = None,
+    prev_goal: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray, int]:
     """(:func:`tour_cost_rows`, :func:`choose_tour_row`) of a fair ``config`` on a state with frontier
     rows, from one pass of the tour (its Dijkstra passes and Held-Karp run once, not twice): what a
@@ -294,20 +354,30 @@ def tour_costs_and_choice(
         raise ConfigError("tour_costs_and_choice takes a fair tour config (hidden_min_cells = 0)")
     if int(state.n_frontier) == 0:
         raise ConfigError("the state has no frontier row for the tour to choose")
-    reps, d0, dd = _stop_distances(state, config, None, closed)
+    reps, d0, dd, cost = _stop_distances(state, config, None, closed, prev_goal)
     costs = d0 if dd is None else _first_costs(d0, dd, config.discount)
-    return _cost_rows(state, reps, costs), int(reps[_first_stop(d0, dd, config.discount, costs)])
+    rows = _cost_rows(state, reps, costs, cost if config.commit_m > 0.0 else None)
+    return rows, int(reps[_first_stop(d0, dd, config.discount, costs)])
 
 
-def _cost_rows(state: Any, reps: np.ndarray, costs: np.ndarray) -> np.ndarray:
-    """:func:`tour_cost_rows` from the stops' rows and first-visit tour lengths."""
+def _cost_rows(
+    state: Any, reps: np.ndarray, costs: np.ndarray, row_cost: np.ndarray | None = None
+) -> np.ndarray:
+    """:func:`tour_cost_rows` from the stops' rows and first-visit tour lengths; with ``row_cost``
+    (:func:`row_costs`), per row rather than per group."""
     nf = int(state.n_frontier)
     group = state.frontier_group_of_point[:nf]
     per_group = np.full(int(state.n_frontier_groups), np.inf)
     best = costs.min()
     # no finite tour at all (inf - inf): every stop reads inf
     per_group[group[reps]] = costs - best if np.isfinite(best) else np.inf
-    return per_group[group].astype(np.float32)
+    out = per_group[group]
+    if row_cost is not None:
+        stop_cost = np.zeros(int(state.n_frontier_groups))
+        stop_cost[group[reps]] = row_cost[reps]
+        extra = row_cost - stop_cost[group]
+        out = np.where(np.isfinite(out), out + extra, out)
+    return out.astype(np.float32)
 
 
 def env_hidden_areas(env: Any) -> np.ndarray:
@@ -340,6 +410,8 @@ class TourPolicy:
         sparse_max_cells: int | None = None,
         sparse_frac: float | None = None,
         sparse_radius_cells: int | None = None,
+        commit_m: float | None = None,
+        commit_radius_m: float | None = None,
         config: TourConfig | None = None,
     ):
         given = {
@@ -352,6 +424,8 @@ class TourPolicy:
             "sparse_max_cells": (sparse_max_cells, int),
             "sparse_frac": (sparse_frac, float),
             "sparse_radius_cells": (sparse_radius_cells, int),
+            "commit_m": (commit_m, float),
+            "commit_radius_m": (commit_radius_m, float),
         }
         cfg = dataclasses.replace(
             config or self.default_config, **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
@@ -372,7 +446,8 @@ class TourPolicy:
         u = self._env.unwrapped
         cfg = self.config
         closed = dead_end_groups(u.sim.belief, u.state, cfg) if cfg.filters_dead_ends else None
-        return choose_tour_row(u.state, cfg, hidden, closed)
+        prev_goal = u.last_goal_rc if cfg.commit_m > 0.0 else None
+        return choose_tour_row(u.state, cfg, hidden, closed, prev_goal)
 
 
 @register_policy("ptour")
@@ -393,3 +468,16 @@ class DeadEndTourPolicy(TourPolicy):
 
     name = "dtour"
     default_config = DTOUR_CONFIG
+
+
+CTOUR_CONFIG = dataclasses.replace(DTOUR_CONFIG, commit_m=1.0)
+"""The ``ctour`` policy: ``dtour`` committed by 1 m to the previous decision's goal (``commit_m``)."""
+
+
+@register_policy("ctour")
+class CommittedTourPolicy(TourPolicy):
+    """``dtour`` that keeps heading for where it was driving: the frontier rows closer than 0.5 m to the
+    previous goal count 1 m nearer (``TourConfig.commit_m``; fair: the robot's own memory)."""
+
+    name = "ctour"
+    default_config = CTOUR_CONFIG

@@ -111,6 +111,7 @@ class ExploreEnv(SimEnvBase):
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
         self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
+        self._last_goal: tuple[int, int] | None = None
         self._update_state()
         self._check_goal()
         return self._obs(), self._info()
@@ -135,6 +136,7 @@ class ExploreEnv(SimEnvBase):
             on_step=self._on_primitive_step,
         )
         self._decisions += 1
+        self._last_goal = goal_rc
         if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
             group = state.frontier_group_of_point[a]
             cells = state.frontier_cells[state.frontier_groups == group]
@@ -154,6 +156,15 @@ class ExploreEnv(SimEnvBase):
         info = self._info()
         info["decision_end"] = result.reason
         return self._obs(), float(reward), bool(terminated), bool(truncated), info
+
+    @property
+    def last_goal_rc(self) -> tuple[int, int] | None:
+        """The goal cell ``(row, col)`` (padded grid, the state's) of the last decision, None before the
+        first one of an episode: the robot's own memory of where it was driving (read by a tour with
+        ``TourConfig.commit_m``)."""
+        if self.sim is None:
+            raise ActionError("call reset() before reading last_goal_rc")
+        return self._last_goal
 
     # ------------------------------------------------------------------ internals
     def _update_state(self) -> None:

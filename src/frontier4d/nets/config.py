@@ -63,6 +63,12 @@ class NetConfig:
     tour channel to the output, ``Q_i = head_i - w * tour_channel_i``. A large value starts the net out
     ranking the groups as the tour does, leaving the layers to learn where to depart from it; 0 leaves
     the channel to the EdgeConv layers alone. The learned ``w`` is saved with the weights."""
+    tour_commit_m: float = 0.0
+    """With ``tour_feature``, how the channel is computed, not part of the net's shape: the channel's
+    tour commits this many metres to the previous decision's goal (``TourConfig.commit_m`` on the
+    ``dtour`` tour; :func:`frontier4d.agents.dgcnn.channel_tour_config`). 0 is the plain ``dtour``
+    channel, one value per frontier group; > 0 gives every row its own value (the tour that starts at
+    that very row), and the policy reads the last goal off its environment."""
     dead_ends: bool = False
     """How the policy reads the scores, not part of the net: True = the net was trained to choose only
     among the frontier points that the fair dead-end rules keep (:mod:`frontier4d.agents.deadends`,
@@ -87,6 +93,8 @@ class NetConfig:
             raise ConfigError(f"NetConfig.voxel_size_m must be > 0 or None, got {self.voxel_size_m}")
         if not math.isfinite(self.tour_prior):
             raise ConfigError(f"NetConfig.tour_prior must be a finite number, got {self.tour_prior}")
+        if not (math.isfinite(self.tour_commit_m) and self.tour_commit_m >= 0):
+            raise ConfigError(f"NetConfig.tour_commit_m must be finite and >= 0, got {self.tour_commit_m}")
         if not 0 <= self.negative_slope < 1:
             raise ConfigError(f"NetConfig.negative_slope must be in [0, 1), got {self.negative_slope}")
         return self
