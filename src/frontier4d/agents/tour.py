@@ -26,6 +26,12 @@ It reads only the belief map of the bound environment (like the cost method), ne
 :mod:`frontier4d.agents.deadends` close (belief only: gaps between rays, slivers in corners, closed
 unknown pockets).
 
+``ctour`` is ``dtour`` with a memory (``TourConfig.commit_m``): the frontier rows closer than 0.5 m to
+the previous decision's goal count 1 m nearer. A decision usually ends before its goal is reached (the
+paper's stop rule fires after 1 m^2 of new area), and without the memory the robot then turns to
+whichever frontier cell has become nearest: in open space it traces the edge of what it has seen. With
+it, it keeps heading where it was going and sweeps in straight lines.
+
 ``ptour`` is the same tour with one piece of *privileged* knowledge, for use as a teacher
 (:mod:`frontier4d.agents.imitate`) and as a reference, never as a fair baseline: it reads the true map
 and drops the frontier groups behind which less than ``hidden_min_cells`` free cells are still unseen
@@ -151,10 +157,10 @@ class TourConfig:
     commit_m: float = 0.0
     """Commitment (0 = off): the frontier rows closer than ``commit_radius_m`` to the previous decision's
     goal cell (``ExploreEnv.last_goal_rc``) count this many metres nearer, both when each group's stop
-    row is picked and in the tour's costs. A decision often ends before its goal is reached (the paper's stop
-    rule: 1 m^2 of new area); the robot then keeps heading for the spot it was driving to instead of
-    turning to a frontier cell that has become a little nearer, so in open space it sweeps in straight
-    lines rather than tracing the edge of what it has seen."""
+    row is picked and in the tour's costs. A decision often ends before its goal is reached (the
+    paper's stop rule: 1 m^2 of new area); the robot then keeps heading for the spot it was driving to
+    instead of turning to a frontier cell that has become a little nearer, so in open space it sweeps in
+    straight lines rather than tracing the edge of what it has seen."""
     commit_radius_m: float = 0.5
     """See ``commit_m``."""
 
