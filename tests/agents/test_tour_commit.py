@@ -162,3 +162,22 @@ def test_ctour_is_dtour_committed_and_reproducible(small_env) -> None:
     a, b = episode("ctour"), episode("ctour")
     assert a == b and a[0] > 0
     assert episode("ctour") != episode("dtour")  # the commitment changes the episode
+
+
+def test_dqn_learner_reads_the_committed_channel_off_its_env() -> None:
+    from frontier4d.agents.dqn import DQNConfig, DQNLearner
+    from frontier4d.nets import get_net_config
+    from frontier4d.nets.cloud import tour_channel
+
+    cfg = get_net_config("ctour")
+    assert cfg.tour_commit_m == CTOUR_CONFIG.commit_m and cfg.in_channels == 6
+    learner = DQNLearner(cfg, DQNConfig(), seed=0)
+    env = ExploreEnv(maps=["generated:1"])
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = env.step(0)
+    u = env.unwrapped
+    closed = dead_end_groups(u.sim.belief, u.state, DTOUR_CONFIG)
+    want = tour_channel(tour_cost_rows(u.state, CTOUR_CONFIG, closed, u.last_goal_rc))
+    cloud = learner.encode(obs, env)
+    np.testing.assert_array_equal(cloud.points[: cloud.n_frontier, 5], want[cloud.rows[: cloud.n_frontier]])

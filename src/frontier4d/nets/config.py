@@ -10,6 +10,8 @@ architecture of the ``dgcnn`` weights shipped up to session 7. ``"tour"`` adds t
 skip weight starting at 8 (``tour_feature``, ``tour_prior``): the architecture of the shipped weights
 since session 8 (they also carry ``dead_ends``, which is how the policy reads the scores, not a part of
 the net; DQN training acts on every frontier row unless ``frontier4d train --dead-ends`` sets it).
+``"ctour"`` is ``"tour"`` whose channel is the committed tour's (``tour_commit_m``, one value per row):
+the same net, reading the inputs of the ``ctour`` teacher.
 """
 
 from __future__ import annotations
@@ -127,6 +129,7 @@ NET_CONFIGS: dict[str, NetConfig] = {
     "default": NetConfig(),
     "group": NetConfig(group_feature=True),
     "tour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0),
+    "ctour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0, tour_commit_m=1.0),
 }
 
 
