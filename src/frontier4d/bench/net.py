@@ -8,10 +8,10 @@ and ``state_source`` says so. Everything runs on one CPU thread.
 
 ``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
 (``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs; for a net with
-``NetConfig.dead_ends`` or ``NetConfig.tour_feature`` (cases ``group-dead-ends`` and
-``group-tour-dead-ends``) it includes what the policy reads from the environment (``env_inputs_ms``:
-the dead-end mask and the tour channel, :func:`frontier4d.agents.dgcnn.state_decision_inputs` on the same
-belief). Training: the same
+``NetConfig.dead_ends`` or ``NetConfig.tour_feature`` (cases ``group-dead-ends``,
+``group-tour-dead-ends`` and ``group-ctour-dead-ends``, the shipped policy) it includes what the policy
+reads from the environment (``env_inputs_ms``: the dead-end mask and the tour channel,
+:func:`frontier4d.agents.dgcnn.state_decision_inputs` on the same belief). Training: the same
 default net and the same replayed clouds (stored graphs, packed batches), ``transitions per second`` of
 the default batched update (one batch of 32) vs the paper's batch-1 updates; both run the same kernels.
 """
@@ -171,8 +171,11 @@ def run(quick: bool = False) -> dict:
         from frontier4d.agents.dgcnn import state_decision_inputs
 
         def inputs_ms(cfg) -> float:
-            """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs)."""
-            return _median_ms(lambda: state_decision_inputs(belief, st, cfg), 3 if quick else 10)
+            """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs);
+            a committed channel (``tour_commit_m``) as if the last goal were the nearest frontier cell."""
+            goal = tuple(int(v) for v in st.cells[0]) if cfg.tour_commit_m > 0 and nf else None
+            reps = 3 if quick else 10
+            return _median_ms(lambda: state_decision_inputs(belief, st, cfg, prev_goal=goal), reps)
 
         tour_cost = state_decision_inputs(belief, st, get_net_config("tour"))[1]
     except ImportError as exc:
@@ -188,8 +191,10 @@ def run(quick: bool = False) -> dict:
         ("default", get_net_config("default")),
         ("group", get_net_config("group")),
         ("group-dead-ends", dataclasses.replace(get_net_config("group"), dead_ends=True)),
-        # the shipped policy's architecture (the named "tour" config) with its dead-end mask
+        # the architecture of the weights shipped in sessions 8-9 (the named "tour" config) with its mask
         ("group-tour-dead-ends", dataclasses.replace(get_net_config("tour"), dead_ends=True)),
+        # the shipped policy since session 10: the same net reading the committed tour's channel
+        ("group-ctour-dead-ends", dataclasses.replace(get_net_config("ctour"), dead_ends=True)),
         ("paper", get_net_config("paper")),
         ("default-no-voxel", dataclasses.replace(get_net_config("default"), voxel_size_m=None)),
     ]
