@@ -58,5 +58,9 @@ def test_shipped_dgcnn_warm_starts_training_with_its_config(tmp_path, capsys) ->
     assert main([*base, "--out", str(tmp_path / "bad"), "--config", "default"]) == 1
     assert "their network differs: group_feature=True (this run: False)" in capsys.readouterr().err
     assert not (tmp_path / "bad" / "config.json").exists()
-    assert main([*base, "--out", str(tmp_path / "ok"), "--config", "tour"]) == 0
+    # the same shapes as "tour", but the shipped channel is the committed tour's: a clear refusal
+    assert main([*base, "--out", str(tmp_path / "plain"), "--config", "tour"]) == 1
+    assert "committed tour's (tour_commit_m=1.0; this run: 0.0)" in capsys.readouterr().err
+    assert not (tmp_path / "plain" / "config.json").exists()
+    assert main([*base, "--out", str(tmp_path / "ok"), "--config", "ctour"]) == 0
     assert (tmp_path / "ok" / "dgcnn.safetensors").is_file()

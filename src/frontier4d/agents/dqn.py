@@ -913,6 +913,14 @@ def train(
                 why = str(exc).splitlines()[0]
             msg = f"{init_weights}: weights do not fit this run's network ({why})"
             raise CheckpointError(msg) from None
+        theirs = getattr(getattr(loaded, "config", None), "tour_commit_m", 0.0)
+        ours = getattr(net_config, "tour_commit_m", 0.0)
+        if theirs != ours:  # same shapes, another tour channel: the start would read inputs it never saw
+            raise CheckpointError(
+                f"{init_weights}: their tour channel is the committed tour's (tour_commit_m={theirs!r}; "
+                f"this run: {ours!r}); start from them with the net config that matches (--config ctour "
+                "for tour_commit_m=1.0)"
+            )
     run = Path(out_dir)
     cfg_path = run / "config.json"
     if resume:
