@@ -235,9 +235,14 @@ def tour_stops(
     dropped; so are closed groups, while an open one exists (the open groups regardless of size when
     every open group is small); then the groups below ``hidden_min_cells``, by the same pattern. When
     nothing is left, every group."""
-    nf = state.n_frontier
-    groups_of_row = state.frontier_group_of_point[:nf]
-    cost = row_costs(state, config, prev_goal)
+    return _stops(state, config, row_costs(state, config, prev_goal), hidden, closed)
+
+
+def _stops(
+    state: Any, config: TourConfig, cost: np.ndarray, hidden: np.ndarray | None, closed: np.ndarray | None
+) -> np.ndarray:
+    """:func:`tour_stops` from the frontier rows' :func:`row_costs`."""
+    groups_of_row = state.frontier_group_of_point[: state.n_frontier]
     # rows are sorted by distance, so with a stable sort by cost the first row of each group is its
     # cheapest one, the nearest among equals
     order = np.argsort(cost, kind="stable")
@@ -274,8 +279,8 @@ def _stop_distances(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(the stops' frontier rows, robot -> stop metres ``d0`` (:func:`row_costs`), stop -> stop metres
     ``dd`` (None for a single stop), every frontier row's :func:`row_costs`)."""
-    reps = tour_stops(state, config, hidden, closed, prev_goal)
     cost = row_costs(state, config, prev_goal)
+    reps = _stops(state, config, cost, hidden, closed)
     d0 = cost[reps]
     if len(reps) == 1:
         return reps, d0, None, cost
