@@ -37,3 +37,13 @@ def grid_to_world(row, col, resolution_m: float):
     if x.ndim == 0:
         return float(x), float(y)
     return x, y
+
+
+def mask_bbox(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """``(r0, r1, c0, c1)``: the half-open bounding box of the True cells of a 2-D ``mask`` (rows
+    ``r0:r1``, columns ``c0:c1``); None when no cell is True."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1

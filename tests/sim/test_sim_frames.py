@@ -64,3 +64,16 @@ def test_sim_start_frame_puts_robot_at_origin_heading_x():
     np.testing.assert_allclose(
         sim.start_frame.grid_to_start([r], [c], sim.resolution_m), [[0.0, 0.0]], atol=1e-12
     )
+
+
+def test_mask_bbox_is_the_half_open_box_of_the_true_cells() -> None:
+    import numpy as np
+
+    from frontier4d.grid import mask_bbox
+
+    m = np.zeros((7, 9), dtype=bool)
+    assert mask_bbox(m) is None
+    m[2, 3] = m[5, 1] = True
+    r0, r1, c0, c1 = mask_bbox(m)
+    assert (r0, r1, c0, c1) == (2, 6, 1, 4)
+    assert m[r0:r1, c0:c1].sum() == m.sum()

@@ -30,7 +30,7 @@ import numpy as np
 from scipy import ndimage
 
 from frontier4d.errors import ConfigError
-from frontier4d.grid import UNKNOWN
+from frontier4d.grid import UNKNOWN, mask_bbox
 
 
 @dataclass(frozen=True)
@@ -169,14 +169,13 @@ def _known_window(belief: np.ndarray, state: Any, config: Any) -> tuple[np.ndarr
     reaches the grid's border, each window of a frontier cell lies inside the box (or is cut by the
     grid's own border, as before) and each erosion inside the box sees what it saw before: the rules
     give the same groups on the box, at a fraction of the cost early in an episode on a large grid."""
-    rows = np.flatnonzero((belief != UNKNOWN).any(axis=1))
-    cols = np.flatnonzero((belief != UNKNOWN).any(axis=0))
-    if rows.size == 0:
+    box = mask_bbox(belief != UNKNOWN)
+    if box is None:
         return belief, state
     m = max(int(config.sparse_radius_cells), int(config.pocket_erode_cells) + 1) + 2
     h, w = belief.shape
-    r0, r1 = max(0, int(rows[0]) - m), min(h, int(rows[-1]) + m + 1)
-    c0, c1 = max(0, int(cols[0]) - m), min(w, int(cols[-1]) + m + 1)
+    r0, r1 = max(0, box[0] - m), min(h, box[1] + m)
+    c0, c1 = max(0, box[2] - m), min(w, box[3] + m)
     if (r0, r1, c0, c1) == (0, h, 0, w):
         return belief, state
     window = SimpleNamespace(

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from frontier4d.errors import ActionError, MapError
-from frontier4d.grid import UNKNOWN
+from frontier4d.grid import UNKNOWN, mask_bbox
 from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_walkable, nearest_walkable
 
 SQRT2 = float(np.sqrt(2.0))
@@ -282,13 +282,12 @@ def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
     unknown grid does not fill arrays of the whole grid."""
     w = _checked_grid(walkable)
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    rows = np.flatnonzero(w.any(axis=1))
-    if len(rows) and len(cells):
-        cols = np.flatnonzero(w.any(axis=0))
-        r0 = min(int(rows[0]), int(cells[:, 0].min()))
-        r1 = max(int(rows[-1]), int(cells[:, 0].max())) + 1
-        c0 = min(int(cols[0]), int(cells[:, 1].min()))
-        c1 = max(int(cols[-1]), int(cells[:, 1].max())) + 1
+    box = mask_bbox(w)
+    if box is not None and len(cells):
+        r0 = min(box[0], int(cells[:, 0].min()))
+        r1 = max(box[1], int(cells[:, 0].max()) + 1)
+        c0 = min(box[2], int(cells[:, 1].min()))
+        c1 = max(box[3], int(cells[:, 1].max()) + 1)
         w = np.ascontiguousarray(w[r0:r1, c0:c1])
         cells = cells - np.array([r0, c0], dtype=np.int64)
     flat = (cells @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)

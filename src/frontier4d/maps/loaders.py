@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from frontier4d.errors import MapError
+from frontier4d.grid import mask_bbox
 from frontier4d.maps.contour import drop_collinear, simplify_closed, trace_outer_boundary
 from frontier4d.maps.occupancy import OccupancyMap
 from frontier4d.maps.raster import rasterize_houseexpo
@@ -276,13 +277,10 @@ def _looks_like_houseexpo_png(gray: np.ndarray) -> bool:
     vals = np.unique(gray)
     if not np.isin(vals, (0, 255)).all():
         return False
-    rows = np.flatnonzero((gray == 255).any(axis=1))
-    cols = np.flatnonzero((gray == 255).any(axis=0))
-    if rows.size == 0:
-        return False
+    box = mask_bbox(gray == 255)
     b = HOUSEEXPO_PNG_BORDER
     h, w = gray.shape
-    return rows[0] == b and cols[0] == b and rows[-1] == h - b and cols[-1] == w - b
+    return box == (b, h - b + 1, b, w - b + 1)
 
 
 # ---------------------------------------------------------------------------------- images and arrays
