@@ -84,3 +84,47 @@ def test_state_sets_match_reference(case):
     np.testing.assert_allclose(st_.points, ref.points, atol=1e-6)
     assert np.all(st_.points[: st_.n_frontier, 2] == 1.0)
     assert np.all(st_.points[st_.n_frontier :, 2] == 0.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(belief_and_start(), st.integers(0, 30), st.integers(0, 30), st.integers(0, 30), st.integers(0, 30))
+def test_windowed_state_on_a_large_unknown_grid_matches_reference(case, top, left, bottom, right):
+    # build_state searches the known part of the grid only: with the map inside a wide unknown border,
+    # every output (and each whole-grid view) is still the reference's on the whole grid
+    small, (r, c), radius = case
+    h, w = small.shape
+    belief = np.full((h + top + bottom, w + left + right), UNKNOWN, dtype=np.uint8)
+    belief[top : top + h, left : left + w] = small
+    start = (r + top, c + left)
+    radius_m = radius * RES
+    try:
+        ref = reference_state(belief, start, RES, radius_m)
+    except PoseError:
+        with pytest.raises(PoseError, match=rf"start cell \({start[0]}, {start[1]}\)"):
+            build_state(belief, start, None, RES, None, radius_m)
+        return
+    st_ = build_state(belief, start, None, RES, None, radius_m)
+    r0, r1, c0, c1 = st_.window
+    assert r0 >= top - 5 and c0 >= left - 5 and r1 <= top + h + 5 and c1 <= left + w + 5
+    np.testing.assert_allclose(st_.points, ref.points, atol=1e-6)
+    assert st_.n_frontier_groups == ref.n_frontier_groups
+    assert st_.source_rc == ref.source_rc
+    np.testing.assert_array_equal(st_.walkable, ref.walkable)
+    np.testing.assert_array_equal(np.isfinite(st_.dist_cells), np.isfinite(ref.dist))
+    fin = np.isfinite(ref.dist)
+    np.testing.assert_allclose(st_.dist_cells[fin], ref.dist[fin], rtol=0, atol=1e-9)
+    for i in range(st_.n_points):
+        path = st_.point_path(i)
+        assert tuple(path[0]) == st_.source_rc and tuple(path[-1]) == tuple(st_.cells[i])
+        np.testing.assert_array_equal(path, walk_whole_grid_parents(st_, *st_.cells[i]))
+
+
+def walk_whole_grid_parents(state, row, col):
+    """The path read off the whole-grid ``parent`` view (flat indices of the grid), cell by cell."""
+    w = state.grid_shape[1]
+    out = [(int(row), int(col))]
+    u = int(row) * w + int(col)
+    while state.parent[u] >= 0:
+        u = int(state.parent[u])
+        out.append(divmod(u, w))
+    return np.array(out[::-1], dtype=np.int64)

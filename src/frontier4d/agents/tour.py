@@ -284,7 +284,7 @@ def _stop_distances(
     d0 = cost[reps]
     if len(reps) == 1:
         return reps, d0, None, cost
-    dd = distances_between(state.walkable, state.cells[reps])
+    dd = distances_between(state.walkable_window, state.cells[reps] - state.origin)
     return reps, d0, np.minimum(dd, dd.T) * state.resolution_m, cost
 
 

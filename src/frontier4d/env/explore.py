@@ -111,6 +111,7 @@ class ExploreEnv(SimEnvBase):
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
         self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
+        self._n_blacklisted = 0  # cells marked in _blacklist (counted when it changes, not per step)
         self._last_goal: tuple[int, int] | None = None
         self._update_state()
         self._check_goal()
@@ -142,6 +143,7 @@ class ExploreEnv(SimEnvBase):
             cells = state.frontier_cells[state.frontier_groups == group]
             self._blacklist[cells[:, 0], cells[:, 1]] = True
             self._blacklist[goal_rc] = True
+            self._n_blacklisted = int(self._blacklist.sum())
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
         rc = self.config.reward
@@ -176,7 +178,7 @@ class ExploreEnv(SimEnvBase):
             sim.resolution_m,
             self.config.state,
             self.config.sim.robot_radius_m,
-            excluded_frontier=self._blacklist if self._blacklist.any() else None,
+            excluded_frontier=self._blacklist if self._n_blacklisted else None,
         )
         n = len(self.state.points)
         if n > self.config.max_points:
@@ -224,7 +226,7 @@ class ExploreEnv(SimEnvBase):
             "n_frontier_points": int(self.state.n_frontier),
             "n_frontier_groups": int(self.state.n_frontier_groups),
             "n_points": int(len(self.state.points)),
-            "n_blacklisted_cells": int(self._blacklist.sum()),
+            "n_blacklisted_cells": self._n_blacklisted,
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(self._decisions),

@@ -13,6 +13,13 @@ metric frame); in every voxel one representative per class (frontier / obstacle)
 the smallest distance (ties by flat index). ``cells`` keeps each kept point's cell, so an action (a
 frontier row) always maps back to a cell of the map. Frontier groups are always counted on the full
 frontier set, before down-sampling.
+
+The search runs on a window of the grid: the bounding box of the known (not ``UNKNOWN``) cells and the
+cells around the robot where a walkable start is looked for, plus a one-cell ring. Outside it no cell
+is free, so no cell is walkable, and the walkable map, the search, the contour, every distance and
+every parent are those of the whole grid, bit for bit (the heap compares distances only, never cell
+indices). A state of a large, mostly unknown map therefore costs what its known part costs; the
+whole-grid arrays (:attr:`FrontierState.walkable`, ``dist_cells``, ``parent``) are built on first use.
 """
 
 from __future__ import annotations
@@ -24,7 +31,8 @@ from typing import Any
 import numpy as np
 
 from frontier4d.config import StateConfig
-from frontier4d.errors import ActionError, ConfigError
+from frontier4d.errors import ActionError, ConfigError, PoseError
+from frontier4d.grid import UNKNOWN, mask_bbox
 from frontier4d.mapping.dijkstra import (
     DijkstraResult,
     frontier_flags,
@@ -71,16 +79,21 @@ class FrontierState:
         cells: ``int64 [N, 2]`` ``(row, col)`` of each point's cell.
         n_frontier_groups: number of 8-connected groups of frontier cells (on the full frontier set).
         frontier_group_of_point: ``int64 [N]`` group of each frontier row, ``-1`` for obstacle rows.
-        walkable: ``bool [H, W]`` the walkable (C-space) map used.
-        dist_cells: ``float64 [H, W]`` geodesic distance field in cells (``inf`` = unreachable);
-            :attr:`dist` gives it in metres.
-        parent: ``int64 [H * W]`` Dijkstra parents (flat indices, -1 = source / unreachable).
         robot_rc: the robot's cell as given.
         source_rc: the cell the search started from (``robot_rc`` unless that was not walkable).
         resolution_m: metres per cell.
         frontier_cells: ``int64 [F, 2]`` every frontier cell before down-sampling (same order rule).
         obstacle_cells: ``int64 [O, 2]`` every obstacle-set cell before down-sampling.
         frontier_groups: ``int64 [F]`` group of each row of ``frontier_cells``.
+        grid_shape: ``(H, W)`` of the belief grid.
+        window: ``(r0, r1, c0, c1)``, the half-open box of the grid the search ran on (module docstring);
+            no cell outside it is walkable or reachable.
+        walkable_window: ``bool [r1 - r0, c1 - c0]`` the walkable (C-space) map on the window.
+        dist_window: ``float64`` geodesic distances in cells on the window (``inf`` = unreachable).
+        parent_window: ``int64`` Dijkstra parents, flat indices of the window (-1 = source / unreachable).
+
+    The whole-grid views :attr:`walkable`, :attr:`dist_cells`, :attr:`dist` and :attr:`parent` are built
+    from the window on first use.
     """
 
     points: np.ndarray
@@ -88,16 +101,18 @@ class FrontierState:
     cells: np.ndarray
     n_frontier_groups: int
     frontier_group_of_point: np.ndarray
-    walkable: np.ndarray
-    dist_cells: np.ndarray
-    parent: np.ndarray
     robot_rc: tuple[int, int]
     source_rc: tuple[int, int]
     resolution_m: float
     frontier_cells: np.ndarray
     obstacle_cells: np.ndarray
     frontier_groups: np.ndarray
-    _dist_m: np.ndarray | None = field(default=None, repr=False)
+    grid_shape: tuple[int, int]
+    window: tuple[int, int, int, int]
+    walkable_window: np.ndarray
+    dist_window: np.ndarray
+    parent_window: np.ndarray
+    _full: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def n_points(self) -> int:
@@ -108,26 +123,62 @@ class FrontierState:
         return self.n_points - self.n_frontier
 
     @property
+    def origin(self) -> np.ndarray:
+        """``int64 [2]``: the grid cell ``(r0, c0)`` of the window's cell ``(0, 0)``."""
+        return np.array([self.window[0], self.window[2]], dtype=np.int64)
+
+    def _whole(self, name: str, fill: Any, window: np.ndarray) -> np.ndarray:
+        if name not in self._full:
+            r0, r1, c0, c1 = self.window
+            out = np.full(self.grid_shape, fill, dtype=window.dtype)
+            out[r0:r1, c0:c1] = window
+            self._full[name] = out
+        return self._full[name]
+
+    @property
+    def walkable(self) -> np.ndarray:
+        """``bool [H, W]`` the walkable (C-space) map used."""
+        return self._whole("walkable", False, self.walkable_window)
+
+    @property
+    def dist_cells(self) -> np.ndarray:
+        """``float64 [H, W]`` geodesic distance field in cells (``inf`` = unreachable)."""
+        return self._whole("dist_cells", np.inf, self.dist_window)
+
+    @property
     def dist(self) -> np.ndarray:
         """``float64 [H, W]`` geodesic distance from the robot in metres (``inf`` = unreachable)."""
-        if self._dist_m is None:
-            self._dist_m = self.dist_cells * self.resolution_m
-        return self._dist_m
+        if "dist" not in self._full:
+            self._full["dist"] = self.dist_cells * self.resolution_m
+        return self._full["dist"]
+
+    @property
+    def parent(self) -> np.ndarray:
+        """``int64 [H * W]`` Dijkstra parents (flat indices of the grid, -1 = source / unreachable)."""
+        if "parent" not in self._full:
+            r0, r1, c0, c1 = self.window
+            pw = self.parent_window.reshape(r1 - r0, c1 - c0)
+            rows, cols = np.divmod(pw, c1 - c0)
+            whole = np.where(pw >= 0, (rows + r0) * self.grid_shape[1] + cols + c0, -1)
+            self._full["parent"] = self._whole("parent_grid", -1, whole).reshape(-1)
+        return self._full["parent"]
 
     @property
     def reachable_cells(self) -> int:
-        return int(np.isfinite(self.dist_cells).sum())
+        return int(np.isfinite(self.dist_window).sum())
 
     def path_to(self, row: int, col: int) -> np.ndarray:
         """Cells ``int64 [L, 2]`` of a shortest walkable path from :attr:`source_rc` (the robot cell, or the
         nearest walkable cell to it) to ``(row, col)``, read back from the Dijkstra parents (no search)."""
-        h, w = self.dist_cells.shape
+        h, w = self.grid_shape
         row, col = int(row), int(col)
         if not (0 <= row < h and 0 <= col < w):
             raise ActionError(f"cell {(row, col)} is outside the {h}x{w} grid")
-        if not np.isfinite(self.dist_cells[row, col]):
+        r0, r1, c0, c1 = self.window
+        if not (r0 <= row < r1 and c0 <= col < c1 and np.isfinite(self.dist_window[row - r0, col - c0])):
             raise ActionError(f"cell {(row, col)} is not reachable from the robot cell {self.source_rc}")
-        return walk_parents(self.parent, row * w + col, w)
+        local = walk_parents(self.parent_window, (row - r0) * (c1 - c0) + (col - c0), c1 - c0)
+        return local + self.origin
 
     def point_path(self, index: int) -> np.ndarray:
         """:meth:`path_to` the cell of point row ``index``."""
@@ -137,27 +188,26 @@ class FrontierState:
         return self.path_to(int(r), int(c))
 
 
-def _order(flat: np.ndarray, dist_flat: np.ndarray) -> np.ndarray:
-    """Permutation sorting cells by (distance, flat index).
+def _order(flat: np.ndarray, d: np.ndarray, n_cells: int) -> np.ndarray:
+    """Permutation sorting cells (flat indices of a grid of ``n_cells``) by (distance ``d``, flat index).
 
     Contour cells come in Dijkstra closing order (non-decreasing distance), so only runs of equal
     distance need sorting by flat index: one stable sort of ``run_id * n_cells + flat`` (fast on such
     nearly sorted keys); a general lexsort otherwise.
     """
-    d = dist_flat[flat]
     if flat.size < 2:
         return np.arange(flat.size)
     step = d[1:] != d[:-1]
     if np.any(d[1:] < d[:-1]):
         return np.lexsort((flat, d))
     run = np.concatenate([[0], np.cumsum(step)])
-    return np.argsort(run * dist_flat.size + flat, kind="stable")
+    return np.argsort(run * n_cells + flat, kind="stable")
 
 
 def _voxel_keep(
-    flat: np.ndarray, dist_flat: np.ndarray, width: int, resolution_m: float, voxel_size_m: float
+    flat: np.ndarray, d: np.ndarray, width: int, resolution_m: float, voxel_size_m: float
 ) -> np.ndarray:
-    """Indices into ``flat`` of one representative per voxel: smallest distance, ties by flat index."""
+    """Indices into ``flat`` of one representative per voxel: smallest distance ``d``, ties by flat index."""
     if flat.size == 0:
         return np.zeros(0, dtype=np.int64)
     rows = flat // width
@@ -166,11 +216,27 @@ def _voxel_keep(
     vr = np.floor((rows + 0.5) * scale).astype(np.int64)
     vc = np.floor((cols + 0.5) * scale).astype(np.int64)
     key = vr * (int(np.floor(width * scale)) + 2) + vc
-    order = np.lexsort((flat, dist_flat[flat], key))
+    order = np.lexsort((flat, d, key))
     k_sorted = key[order]
     first = np.ones(order.size, dtype=bool)
     first[1:] = k_sorted[1:] != k_sorted[:-1]
     return order[first]
+
+
+def search_window(
+    belief: np.ndarray, robot_rc: tuple[int, int], reach_cells: int
+) -> tuple[int, int, int, int]:
+    """``(r0, r1, c0, c1)``: the half-open window :func:`build_state` searches (module docstring): the
+    bounding box of the known cells of ``belief`` and of the cells within ``reach_cells`` of ``robot_rc``
+    (Chebyshev), grown by one cell and clipped to the grid."""
+    h, w = belief.shape
+    r, c = int(robot_rc[0]), int(robot_rc[1])
+    r0, r1, c0, c1 = r - reach_cells, r + reach_cells + 1, c - reach_cells, c + reach_cells + 1
+    known = mask_bbox(belief != UNKNOWN)
+    if known is not None:
+        r0, r1 = min(r0, known[0]), max(r1, known[1])
+        c0, c1 = min(c0, known[2]), max(c1, known[3])
+    return max(r0 - 1, 0), min(r1 + 1, h), max(c0 - 1, 0), min(c1 + 1, w)
 
 
 def build_state(
@@ -206,30 +272,50 @@ def build_state(
         raise ConfigError(f"StateConfig.voxel_size_m must be > 0 or None, got {cfg.voxel_size_m!r}")
     to_start = frame_function(frame)
     b = check_belief(belief)
-    radius_cells = float(robot_radius_m) / float(resolution_m) if cfg.inflate_obstacles else 0.0
-    walk = walkable_map(b, radius_cells)
-    res: DijkstraResult = modified_dijkstra(walk, robot_rc, max_start_offset_cells)
     h, w = b.shape
-    dist_flat = res.dist.reshape(-1)
-    contour = res.contour
+    if excluded_frontier is not None and excluded_frontier.shape != b.shape:
+        raise ConfigError(f"excluded_frontier has shape {excluded_frontier.shape}, expected {b.shape}")
+    radius_cells = float(robot_radius_m) / float(resolution_m) if cfg.inflate_obstacles else 0.0
+    try:
+        rr, rc = int(robot_rc[0]), int(robot_rc[1])
+        inside = 0 <= rr < h and 0 <= rc < w
+    except (TypeError, ValueError, IndexError):
+        inside = False
+    # a robot cell that is no (row, col) of the grid: the whole-grid search raises its own clear error
+    r0, r1, c0, c1 = search_window(b, (rr, rc), max_start_offset_cells) if inside else (0, h, 0, w)
+    walk = walkable_map(np.ascontiguousarray(b[r0:r1, c0:c1]), radius_cells)
+    try:
+        res: DijkstraResult = modified_dijkstra(
+            walk, (rr - r0, rc - c0) if inside else robot_rc, max_start_offset_cells
+        )
+    except PoseError:
+        if (r0, r1, c0, c1) == (0, h, 0, w):
+            raise
+        # the same search on the whole grid fails alike, with the grid's own cell coordinates
+        modified_dijkstra(walkable_map(b, radius_cells), robot_rc, max_start_offset_cells)
+        raise
+    ww = c1 - c0
+    dist_w = res.dist.reshape(-1)
+    d_contour = dist_w[res.contour]
+    crow, ccol = np.divmod(res.contour, ww)
+    contour = (crow + r0) * w + (ccol + c0)
     is_f = frontier_flags(b, contour)
     if excluded_frontier is not None:
-        if excluded_frontier.shape != b.shape:
-            raise ConfigError(f"excluded_frontier has shape {excluded_frontier.shape}, expected {b.shape}")
         is_f &= ~excluded_frontier.reshape(-1)[contour]
-    f_all = contour[is_f]
-    o_all = contour[~is_f]
-    f_all = f_all[_order(f_all, dist_flat)]
-    o_all = o_all[_order(o_all, dist_flat)]
+    f_all, f_d = contour[is_f], d_contour[is_f]
+    o_all, o_d = contour[~is_f], d_contour[~is_f]
+    fo = _order(f_all, f_d, h * w)
+    oo = _order(o_all, o_d, h * w)
+    f_all, f_d, o_all, o_d = f_all[fo], f_d[fo], o_all[oo], o_d[oo]
     groups_all, n_groups = label_cells(f_all, w)
 
     if cfg.voxel_size_m is not None:
-        kf = np.sort(_voxel_keep(f_all, dist_flat, w, resolution_m, cfg.voxel_size_m))
-        ko = np.sort(_voxel_keep(o_all, dist_flat, w, resolution_m, cfg.voxel_size_m))
-        f_kept, g_kept = f_all[kf], groups_all[kf]
-        o_kept = o_all[ko]
+        kf = np.sort(_voxel_keep(f_all, f_d, w, resolution_m, cfg.voxel_size_m))
+        ko = np.sort(_voxel_keep(o_all, o_d, w, resolution_m, cfg.voxel_size_m))
+        f_kept, g_kept, fk_d = f_all[kf], groups_all[kf], f_d[kf]
+        o_kept, ok_d = o_all[ko], o_d[ko]
     else:
-        f_kept, g_kept, o_kept = f_all, groups_all, o_all
+        f_kept, g_kept, fk_d, o_kept, ok_d = f_all, groups_all, f_d, o_all, o_d
 
     flat = np.concatenate([f_kept, o_kept])
     rows = flat // w
@@ -244,7 +330,7 @@ def build_state(
         points[:, :2] = xy
     points[:, 2] = 0.0
     points[: f_kept.size, 2] = 1.0
-    points[:, 3] = dist_flat[flat] * resolution_m
+    points[:, 3] = np.concatenate([fk_d, ok_d]) * resolution_m
     group_of_point = np.full(n, -1, dtype=np.int64)
     group_of_point[: f_kept.size] = g_kept
 
@@ -258,13 +344,15 @@ def build_state(
         cells=np.stack([rows, cols], axis=1).astype(np.int64),
         n_frontier_groups=n_groups,
         frontier_group_of_point=group_of_point,
-        walkable=walk,
-        dist_cells=res.dist,
-        parent=res.parent,
         robot_rc=(int(robot_rc[0]), int(robot_rc[1])),
-        source_rc=res.source_rc,
+        source_rc=(res.source_rc[0] + r0, res.source_rc[1] + c0),
         resolution_m=float(resolution_m),
         frontier_cells=_rc(f_all),
         obstacle_cells=_rc(o_all),
         frontier_groups=groups_all,
+        grid_shape=(h, w),
+        window=(r0, r1, c0, c1),
+        walkable_window=walk,
+        dist_window=res.dist,
+        parent_window=res.parent,
     )

@@ -47,7 +47,7 @@ import numpy as np
 
 from frontier4d.config import NavConfig, StateConfig
 from frontier4d.errors import ActionError, ConfigError, PoseError
-from frontier4d.grid import UNKNOWN
+from frontier4d.grid import UNKNOWN, mask_bbox
 from frontier4d.mapping.walkable import walkable_map
 from frontier4d.planning.astar import astar
 
@@ -132,6 +132,10 @@ class _Tracker:
         self.max_start_offset_cells = max_start_offset_cells
         self.goal_xy = np.array([(goal_rc[1] + 0.5) * self.res, (goal_rc[0] + 0.5) * self.res])
         self.safety_blocked: np.ndarray | None = None
+        # the bounding box (r0, r1, c0, c1) of the robot cells scanned from since the last safety refresh
+        self.scanned: tuple[int, int, int, int] | None = None
+        # how far (cells, Chebyshev) a scan may change the belief around the robot's cell
+        self.scan_reach = int(math.ceil(float(cfg.laser_range_m) / self.res)) + 3
         self.path_xy = np.zeros((0, 2))
         self.arc = np.zeros(0)
         self.idx = 0
@@ -142,8 +146,45 @@ class _Tracker:
 
     # -------------------------------------------------------------- maps and plans
     def refresh_safety(self) -> None:
-        walk = walkable_map(self.sim.belief, self.radius_cells)
-        self.safety_blocked = np.ascontiguousarray((~walk).astype(np.uint8))
+        """The swept-path check's obstacle grid: 1 where the belief C-space is not walkable.
+
+        Bit for bit ``~walkable_map(belief)``, without a pass over the whole grid: the first refresh
+        computes the walkable cells on the bounding box of the known cells (outside it nothing is
+        free), the later ones only where the scans since the last refresh can have changed the belief
+        (:meth:`note_scan`), which is all a cell's walkability depends on."""
+        b = self.sim.belief
+        if self.safety_blocked is None:
+            self.safety_blocked = np.ones(b.shape, dtype=np.uint8)
+            box = mask_bbox(b != UNKNOWN)
+        elif self.scanned is None:
+            return
+        else:
+            reach = self.scan_reach
+            r0, r1, c0, c1 = self.scanned
+            box = (
+                max(r0 - reach, 0),
+                min(r1 + reach, b.shape[0]),
+                max(c0 - reach, 0),
+                min(c1 + reach, b.shape[1]),
+            )
+        self.scanned = None
+        if box is None:
+            return
+        r0, r1, c0, c1 = box
+        pad = int(math.ceil(self.radius_cells)) + 1
+        p0, p1 = max(r0 - pad, 0), min(r1 + pad, b.shape[0])
+        q0, q1 = max(c0 - pad, 0), min(c1 + pad, b.shape[1])
+        walk = walkable_map(np.ascontiguousarray(b[p0:p1, q0:q1]), self.radius_cells)
+        self.safety_blocked[r0:r1, c0:c1] = ~walk[r0 - p0 : r1 - p0, c0 - q0 : c1 - q0]
+
+    def note_scan(self) -> None:
+        """Record that the simulator scanned (changing the belief) from the robot's current cell."""
+        r, c = self.sim.robot_cell
+        if self.scanned is None:
+            self.scanned = (r, r + 1, c, c + 1)
+        else:
+            r0, r1, c0, c1 = self.scanned
+            self.scanned = (min(r0, r), max(r1, r + 1), min(c0, c), max(c1, c + 1))
 
     def set_path(self, path: np.ndarray) -> None:
         p = np.asarray(path, dtype=np.float64)
@@ -298,6 +339,7 @@ def execute_decision(
     def issue(cmd: str) -> Any:
         nonlocal new_known
         out = sim.forward() if cmd == "F" else sim.rotate(1 if cmd == "+" else -1)
+        tr.note_scan()
         commands.append(cmd)
         new_known += int(out.new_known_cells)
         if on_step is not None:
