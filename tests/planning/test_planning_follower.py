@@ -137,3 +137,30 @@ def test_goal_within_tolerance_only_turns_to_face_it():
     assert "F" not in result.commands and result.path_length_m == 0.0
     # turned from heading 0 towards +90 degrees in 15-degree steps, within the tolerance
     assert set(result.commands) <= {"+"} and 5 <= len(result.commands) <= 6
+
+
+def test_swept_path_grid_updated_by_window_equals_the_whole_grid(monkeypatch):
+    # the tracker refreshes its obstacle grid only where the scans since the last refresh can have
+    # changed the belief; on a noisy episode every refresh must equal ~walkable_map of the whole belief
+    from frontier4d.env import ExploreEnv
+    from frontier4d.maps import generate_floorplan
+    from frontier4d.mapping import walkable_map
+    from frontier4d.planning import follower
+
+    refresh = follower._Tracker.refresh_safety
+    checked = []
+
+    def checked_refresh(tracker):
+        refresh(tracker)
+        whole = (~walkable_map(tracker.sim.belief, tracker.radius_cells)).astype(np.uint8)
+        checked.append(np.array_equal(whole, tracker.safety_blocked))
+
+    monkeypatch.setattr(follower._Tracker, "refresh_safety", checked_refresh)
+    env = ExploreEnv(maps=[generate_floorplan(4, (160, 220))])
+    obs, _ = env.reset(seed=2)
+    for _ in range(25):
+        nearest = int(np.flatnonzero(obs["frontier_mask"])[0])
+        obs, _, terminated, truncated, _ = env.step(nearest)
+        if terminated or truncated:
+            break
+    assert len(checked) > 25 and all(checked)
