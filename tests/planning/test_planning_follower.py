@@ -143,8 +143,8 @@ def test_swept_path_grid_updated_by_window_equals_the_whole_grid(monkeypatch):
     # the tracker refreshes its obstacle grid only where the scans since the last refresh can have
     # changed the belief; on a noisy episode every refresh must equal ~walkable_map of the whole belief
     from frontier4d.env import ExploreEnv
-    from frontier4d.maps import generate_floorplan
     from frontier4d.mapping import walkable_map
+    from frontier4d.maps import generate_floorplan
     from frontier4d.planning import follower
 
     refresh = follower._Tracker.refresh_safety

@@ -18,7 +18,8 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
    the four evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
-   (:mod:`frontier4d.eval.scalability`) for greedy, tour, dtour and, when its weights are shipped, dgcnn.
+   (:mod:`frontier4d.eval.scalability`) for greedy, tour, dtour, ctour and, when its weights are shipped,
+   dgcnn.
 
 "Every available policy" = the classic ``greedy``, ``tour``, ``dtour``, ``ctour``, ``cost`` and ``random``,
 plus each registered learned policy whose shipped weights exist (``dgcnn``, ``weight``, ``cnn``:
@@ -280,7 +281,7 @@ def reproduce(
             ratio_table(out / name, d)
 
         step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
-    cloud_pols = ("greedy", "dgcnn", "tour", "dtour")  # the frontier-cloud policies
+    cloud_pols = ("greedy", "dgcnn", "tour", "dtour", "ctour")  # the frontier-cloud policies
     timing_pols = [p for p in pols if p in cloud_pols] or pols[:1]
     for p in timing_pols:
         step(
