@@ -85,13 +85,13 @@ def group_component_totals(labels: np.ndarray, sizes: np.ndarray, state: Any, re
         return total
     h, w = labels.shape
     fc, fg = state.frontier_cells, state.frontier_groups
-    pairs = []
-    for dr in range(-reach, reach + 1):
-        for dc in range(-reach, reach + 1):
-            lab = labels[np.clip(fc[:, 0] + dr, 0, h - 1), np.clip(fc[:, 1] + dc, 0, w - 1)]
-            hit = lab > 0
-            pairs.append(fg[hit] * (n + 1) + lab[hit])
-    uniq = np.unique(np.concatenate(pairs))
+    # every cell of the (2 reach + 1)^2 square around every frontier cell at once, clipped to the grid
+    off = np.arange(-reach, reach + 1)
+    rows = np.clip(fc[:, 0, None] + off, 0, h - 1)[:, :, None]
+    cols = np.clip(fc[:, 1, None] + off, 0, w - 1)[:, None, :]
+    lab = labels[rows, cols].reshape(len(fc), -1)
+    hit = lab > 0
+    uniq = np.unique((fg[:, None] * (n + 1) + lab)[hit])
     np.add.at(total, uniq // (n + 1), sizes[uniq % (n + 1)])
     return total
 
