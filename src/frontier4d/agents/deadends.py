@@ -168,8 +168,14 @@ def _known_window(belief: np.ndarray, state: Any, config: Any) -> tuple[np.ndarr
     that box's coordinates. Beyond the box every cell is unknown, so a pocket reaching the box's edge
     reaches the grid's border, each window of a frontier cell lies inside the box (or is cut by the
     grid's own border, as before) and each erosion inside the box sees what it saw before: the rules
-    give the same groups on the box, at a fraction of the cost early in an episode on a large grid."""
-    box = mask_bbox(belief != UNKNOWN)
+    give the same groups on the box, at a fraction of the cost early in an episode on a large grid.
+
+    A :class:`~frontier4d.mapping.FrontierState` built from ``belief`` already holds a box around every
+    known cell (its search ``window``); any such box gives the same groups, so it is used instead of
+    scanning the grid again. Other states get the box of the known cells."""
+    box = getattr(state, "window", None)
+    if box is None:
+        box = mask_bbox(belief != UNKNOWN)
     if box is None:
         return belief, state
     m = max(int(config.sparse_radius_cells), int(config.pocket_erode_cells) + 1) + 2
