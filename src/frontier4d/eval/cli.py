@@ -87,6 +87,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="keep trajectories/curves only for trials below N (default: all)",
     )
+    p.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="run the episodes on --workers Ray actors (the optional extra frontier4d[ray]): `local` "
+        "starts Ray on this machine; `auto`, HOST:PORT or ray://HOST:PORT join a running cluster",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=_run_evaluate)
@@ -196,6 +203,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         ),
         progress=not args.no_progress,
         trace_trials=args.trace_trials,
+        ray_address=args.ray,
     )
     _report(out, args.no_figures)
     print(f"evaluate: done in {time.perf_counter() - t0:.1f} s -> {out}", file=sys.stderr)

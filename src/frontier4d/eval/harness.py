@@ -280,16 +280,21 @@ class _Worker:
             self.named_envs[env_id] = self.backend.make_named_env(env_id, self.env_config)
         return self.named_envs[env_id]
 
-    def run(self, job: Job) -> dict[str, Any]:
+    def run(self, job: Job, keep_trace: bool = False) -> Any:
+        """The episode's row; the trace (when ``job.save_trace``) goes into ``out_dir``, or, with
+        ``keep_trace`` (a worker on another machine), is returned: ``(row, trace or None)``."""
         t0 = time.perf_counter()
         row = _blank_row(job)
+        kept = None
         try:
             policy = self._policy(job.policy)
             result, trace = run_episode(
                 self._env_for(policy), policy, self._map(job.map_key), job, self.env_config
             )
             row.update(result)
-            if job.save_trace:
+            if job.save_trace and keep_trace:
+                kept = trace
+            elif job.save_trace:
                 save_trace(trace_path(self.out_dir, job.map_name, job.policy, job.trial), **trace)
         except Exception as exc:  # one failing episode is a recorded failure, never a crash
             row.update(success=False, termination="error", error=_error_text(exc))
@@ -297,7 +302,7 @@ class _Worker:
             self.named_envs.clear()
             self.policies.pop(job.policy, None)
         row["wall_s"] = round(time.perf_counter() - t0, 4)
-        return row
+        return (row, kept) if keep_trace else row
 
 
 def _error_text(exc: BaseException) -> str:
@@ -535,6 +540,7 @@ def evaluate(
     *,
     trace_trials: int | None = None,
     backend: Backend | None = None,
+    ray_address: str | None = None,
 ) -> Path:
     """Run every policy ``trials`` times on every map from the same seeded starts; stream the results.
 
@@ -554,6 +560,10 @@ def evaluate(
         trace_trials: keep traces (trajectory, decision points, explored curve) for trials below this
             number only; None keeps every trial's.
         backend: where env, maps and policies come from (tests use fakes).
+        ray_address: None runs ``workers`` local processes; otherwise the episodes run on ``workers``
+            Ray actors (the optional ``ray`` extra; :mod:`frontier4d.eval.ray_pool`): ``"local"``
+            starts Ray on this machine, ``"auto"`` / ``"HOST:PORT"`` / ``"ray://HOST:PORT"`` join a
+            cluster. The rows are the same either way, ``wall_s`` aside.
 
     Returns:
         ``out_dir`` as a Path; it holds ``episodes.csv``, ``run.json``, ``traces/`` and ``maps/``.
@@ -562,6 +572,11 @@ def evaluate(
     trials = _check_int("trials", trials, 1)
     workers = _check_int("workers", workers, 1)
     seed = _check_int("seed", seed, 0)
+    if ray_address is not None:  # a missing extra or a bad address fails before any file is written
+        from frontier4d.eval.ray_pool import check_address, import_ray
+
+        ray_address = check_address(ray_address)
+        import_ray()
     if trace_trials is not None:
         trace_trials = _check_int("trace_trials", trace_trials, 0)
     if not isinstance(env_config, EnvConfig):
@@ -577,6 +592,45 @@ def evaluate(
             raise ConfigError(f"policy {p!r} with {kwargs[p]}: {exc}") from None
     entries = _load_maps(maps, env_config, backend)
 
+    # on Ray, connect before the output folder is made: an unreachable cluster leaves no files
+    session = contextlib.nullcontext()
+    if ray_address is not None:
+        from frontier4d.eval.ray_pool import RaySession
+
+        session = RaySession(ray_address, workers)
+    with session:
+        return _run_evaluation(
+            out_dir,
+            seed,
+            env_config,
+            entries,
+            policy_list,
+            trials,
+            kwargs,
+            backend,
+            trace_trials,
+            workers,
+            progress,
+            ray_address is not None,
+        )
+
+
+def _run_evaluation(
+    out_dir: str | Path,
+    seed: int,
+    env_config: EnvConfig,
+    entries: list[_MapEntry],
+    policy_list: list[str],
+    trials: int,
+    kwargs: dict[str, dict],
+    backend: Backend,
+    trace_trials: int | None,
+    workers: int,
+    progress: bool,
+    on_ray: bool,
+) -> Path:
+    """:func:`evaluate` once its arguments are checked and its maps loaded (inside a Ray session when
+    ``on_ray``)."""
     out = output_folder(out_dir, "evaluation folder")
     _check_run_json(out, seed, env_config, entries, policy_list, trials, kwargs)
     for e in entries:
@@ -623,7 +677,16 @@ def evaluate(
             # every worker is certain to explore exactly the map the start poses were drawn on
             worker.maps.update({e.key: e.occ_map for e in entries})
             n_proc = min(workers, len(jobs))
-            if n_proc == 1:
+            if on_ray:
+                from frontier4d.eval.ray_pool import run_on_ray
+
+                def record_with_trace(row: dict[str, Any], trace: dict[str, Any] | None) -> None:
+                    if trace is not None:  # before its row: a recorded episode always has its trace
+                        save_trace(trace_path(out, row["map"], row["policy"], int(row["trial"])), **trace)
+                    record(row)
+
+                run_on_ray(worker, jobs, n_proc, record_with_trace)
+            elif n_proc == 1:
                 with _one_torch_thread():  # as in a worker process: the same speed at any --workers
                     for job in jobs:
                         record(worker.run(job))

@@ -195,6 +195,7 @@ def reproduce(
     workers: int = 1,
     progress: bool = True,
     plan: Plan | None = None,
+    ray_address: str | None = None,
     log: Callable[[str, bool], None] = _log,
 ) -> Report:
     """Run every step of the module docstring into ``out_dir`` (resumable); returns what was done.
@@ -206,6 +207,8 @@ def reproduce(
         policies: override the policy list (default :func:`available_policies_for_results`).
         workers: worker processes for the evaluations and the oracle.
         plan: override trials / sizes (default :func:`full_plan` or :func:`quick_plan`).
+        ray_address: run the evaluation steps' episodes on ``workers`` Ray actors (see
+            :func:`frontier4d.eval.evaluate`); the oracle and the timing steps stay on this machine.
     """
     from frontier4d.eval import evaluate, make_figures, summarize
     from frontier4d.eval.oracle import ratio_table, run_oracle
@@ -213,6 +216,11 @@ def reproduce(
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    if ray_address is not None:  # a missing extra or a bad address fails before any step runs
+        from frontier4d.eval.ray_pool import check_address, import_ray
+
+        ray_address = check_address(ray_address)
+        import_ray()
     sets = map_sets if map_sets is not None else default_map_sets()
     plan = plan or (quick_plan() if quick else full_plan())
     if policies is None:
@@ -259,6 +267,7 @@ def reproduce(
                 env_config=env_cfg,
                 progress=progress,
                 trace_trials=plan.trace_trials,
+                ray_address=ray_address,
             )
             summarize(d)
             make_figures(d)
@@ -320,6 +329,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="few trials and small sizes (a check, not results)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="run the evaluation steps on --workers Ray actors (frontier4d[ray]; see evaluate --ray)",
+    )
+    p.add_argument(
         "--maps-override",
         nargs="+",
         default=None,
@@ -344,6 +359,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         policies=pols,
         workers=args.workers,
         progress=not args.no_progress,
+        ray_address=args.ray,
     )
     print(f"reproduce: {len(rep.steps)} steps done -> {args.out} (see reproduce.json)", file=sys.stderr)
     return 0

@@ -1,0 +1,178 @@
+"""Episodes on Ray actors: :func:`frontier4d.eval.evaluate` across the cores of several machines.
+
+The optional extra (``pip install "frontier4d[ray]"``). ``evaluate(..., ray_address=ADDRESS)`` and
+``frontier4d evaluate --ray ADDRESS`` run the same jobs as the local process pool, on ``workers`` Ray
+actors of one CPU each:
+
+* ``ADDRESS = "local"`` starts a private Ray instance on this machine with ``workers`` CPUs and stops
+  it afterwards;
+* ``"auto"``, ``"HOST:PORT"`` or ``"ray://HOST:PORT"`` join a running cluster (``ray start --head`` on
+  one machine, ``ray start --address HOST:PORT`` on the others) and leave it running.
+
+Each actor is one evaluation worker (:class:`frontier4d.eval.harness._Worker`: one env, one policy
+object per name), built once from the parent's worker, maps included: the maps are loaded and checked
+by the parent and shipped through Ray's object store, so the other machines need frontier4d, not the
+map data. A ``--checkpoint PATH`` is read where the policy is built, so on a cluster it must exist at
+that path on every machine. The actors return each episode's row and trace, and the parent writes both
+into the output folder, so a run on a cluster streams into the same resumable ``episodes.csv``. A job's
+start pose and seeds are fixed before it is sent: the rows are those of a local run, bit for bit, but
+``wall_s`` and the row order.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from frontier4d.errors import ConfigError
+from frontier4d.eval.records import EvaluationError
+
+LOCAL = "local"
+"""The ``ray_address`` that starts (and stops) a Ray instance on this machine."""
+
+
+def import_ray() -> Any:
+    """The ``ray`` module, or a ConfigError naming the optional extra that provides it."""
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(
+            'running on Ray needs the optional extra: pip install "frontier4d[ray]" (or pip install ray)'
+        ) from None
+    return ray
+
+
+def check_address(address: Any) -> str:
+    """``address`` as a non-empty string (``local``, ``auto``, ``HOST:PORT``, ``ray://HOST:PORT``)."""
+    if not isinstance(address, str) or not address.strip():
+        raise ConfigError(
+            f"the Ray address must be local, auto, HOST:PORT or ray://HOST:PORT, got {address!r}"
+        )
+    return address.strip()
+
+
+def _host_port(address: str) -> tuple[str, int] | None:
+    """``(host, port)`` of a ``HOST:PORT`` or ``ray://HOST:PORT`` address (None for ``local`` / ``auto``)."""
+    rest = address[len("ray://") :] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return None
+    return host.strip("[]"), int(port)
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Fail fast when nothing listens at an explicit address (Ray itself retries for minutes)."""
+    hp = _host_port(address)
+    if hp is None:
+        return
+    try:
+        socket.create_connection(hp, timeout=timeout_s).close()
+    except OSError as exc:
+        raise EvaluationError(
+            f"no Ray cluster answers at {address!r} ({exc.strerror or exc}); start one with "
+            "`ray start --head`, or use --ray local"
+        ) from None
+
+
+class RaySession:
+    """Start or join Ray for one run (a context manager): ``local`` starts a private instance with
+    ``n_cpus`` CPUs and stops it on exit; another address joins that cluster and disconnects on exit;
+    a Ray session the caller already opened is used as it is and left open."""
+
+    def __init__(self, address: str, n_cpus: int) -> None:
+        self.ray = import_ray()
+        self.address = check_address(address)
+        self.n_cpus = n_cpus
+        self.opened = False
+
+    def __enter__(self) -> RaySession:
+        ray = self.ray
+        if ray.is_initialized():
+            return self
+        if self.address != LOCAL and self.address != "auto":
+            _check_reachable(self.address)
+        # Ray's C++ core logs connection retries to stderr; keep errors only unless the user chose
+        os.environ.setdefault("RAY_BACKEND_LOG_LEVEL", "error")
+        try:
+            if self.address == LOCAL:
+                ray.init(
+                    num_cpus=self.n_cpus,
+                    include_dashboard=False,
+                    log_to_driver=False,
+                    configure_logging=False,
+                )
+            else:
+                ray.init(address=self.address, log_to_driver=False, configure_logging=False)
+        except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError, ... by version
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise EvaluationError(f"could not start or join Ray at {self.address!r}: {msg}") from None
+        self.opened = True
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.opened:
+            self.ray.shutdown()  # stops a "local" instance; from a cluster it only disconnects
+            self.opened = False
+
+
+class _EpisodeActor:
+    """One evaluation worker inside a Ray actor (one CPU): runs jobs, returns (row, trace or None)."""
+
+    def __init__(self, worker: Any) -> None:
+        # as in a process-pool worker: one BLAS / torch thread, the actors are the parallelism
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
+        if "torch" in sys.modules:
+            sys.modules["torch"].set_num_threads(1)
+        self.worker = worker
+
+    def run(self, job: Any) -> tuple[dict[str, Any], dict[str, Any] | None]:
+        return self.worker.run(job, keep_trace=True)
+
+
+def run_on_ray(
+    worker: Any,
+    jobs: list,
+    n_actors: int,
+    record: Callable[[dict[str, Any], dict[str, Any] | None], None],
+) -> None:
+    """Run ``jobs`` on ``n_actors`` actors built from ``worker``, inside an open :class:`RaySession`;
+    ``record(row, trace)`` each result in the parent as it arrives. A short queue (two jobs per actor)
+    keeps little work in flight, so an interrupt or a lost machine costs only the episodes running then:
+    the rest are recorded, and the same command resumes."""
+    ray = import_ray()
+    actors: list = []
+    try:
+        actor_cls = ray.remote(num_cpus=1)(_EpisodeActor)
+        shared = ray.put(worker)
+        actors = [actor_cls.remote(shared) for _ in range(n_actors)]
+        it = iter(jobs)
+        pending: dict[Any, Any] = {}  # object ref -> actor
+
+        def submit(actor: Any) -> None:
+            job = next(it, None)
+            if job is not None:
+                pending[actor.run.remote(job)] = actor
+
+        for actor in actors:
+            submit(actor)
+            submit(actor)
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            ref = done[0]
+            actor = pending.pop(ref)
+            try:
+                row, trace = ray.get(ref)
+            except ray.exceptions.RayError as exc:
+                raise EvaluationError(
+                    f"a Ray worker failed ({type(exc).__name__}); the episodes finished so far are "
+                    "saved, run the same command again to resume"
+                ) from None
+            record(row, trace)
+            submit(actor)
+    finally:
+        for actor in actors:
+            ray.kill(actor)
