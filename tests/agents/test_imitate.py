@@ -234,3 +234,37 @@ def test_privileged_teacher_episode_is_the_ptour_episode(init_weights) -> None:
         if term or trunc:
             break
     assert len(path) == ep.decisions and path[-1] == ep.path_m
+
+
+def test_rollouts_on_ray_equal_local_rollouts(tmp_path, init_weights) -> None:
+    pytest.importorskip("ray")
+    maps = ["generated:3:small", "generated:4:small"]
+    cfg = _cfg(episodes_per_iter=3)
+    imitate(tmp_path / "a", maps, init_weights, cfg, seed=2, log=lambda s: None)
+    on_ray = {"workers": 2, "ray_address": "local"}
+    imitate(tmp_path / "b", maps, init_weights, cfg, seed=2, log=lambda s: None, **on_ray)
+    da, db = np.load(tmp_path / "a" / "dataset.npz"), np.load(tmp_path / "b" / "dataset.npz")
+    assert sorted(da.files) == sorted(db.files) and len(Dataset.load(tmp_path / "a" / "dataset.npz")) > 0
+    for k in da.files:
+        np.testing.assert_array_equal(da[k], db[k])
+    wa = load_file(str(tmp_path / "a" / "dgcnn.safetensors"))
+    wb = load_file(str(tmp_path / "b" / "dgcnn.safetensors"))
+    assert all(bool((wa[k] == wb[k]).all()) for k in wa)
+    # --workers and --ray may change on --resume (here: extend the local run on Ray)
+    imitate(tmp_path / "a", [], "", resume=True, log=lambda s: None, iterations=3, ray_address="local")
+    assert json.loads((tmp_path / "a" / "progress.json").read_text())["iterations_done"] == 3
+
+
+def test_imitate_without_ray_is_one_clear_error_and_no_files(tmp_path, init_weights, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(ConfigError, match=r"frontier4d\[ray\]"):
+        imitate(tmp_path / "x", MAPS, init_weights, _cfg(), ray_address="local", log=lambda s: None)
+    assert not (tmp_path / "x").exists()
+    code = main(["imitate", "--out", str(tmp_path / "y"), "--maps", MAPS[0], "--ray", "local"])
+    err = capsys.readouterr().err
+    assert code != 0 and "frontier4d[ray]" in err and "Traceback" not in err
+    assert not (tmp_path / "y").exists()
+    with pytest.raises(ConfigError, match="workers must be an integer >= 1"):
+        imitate(tmp_path / "z", MAPS, init_weights, _cfg(), workers=0, log=lambda s: None)

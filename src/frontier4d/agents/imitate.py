@@ -34,6 +34,7 @@ Every random choice comes from ``seed``: episode ``e`` of iteration ``i`` resets
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import time
@@ -330,6 +331,41 @@ def soft_teacher(
     return int(reps[int(np.argmin(costs))]), (uniq, np.bincount(inv, weights=prob))
 
 
+def _ray_rollout_pool(maps: list, env_config: EnvConfig, n_actors: int) -> Any:
+    """Ray actors that roll DAgger episodes, each holding the training maps, loaded here once (the env
+    would load the same specs the same way, so the episodes are those of a local run)."""
+    from frontier4d.eval.ray_pool import ActorPool
+    from frontier4d.maps import OccupancyMap, load_map
+
+    m2p = env_config.sim.meter2pixel
+    loaded = tuple(m if isinstance(m, OccupancyMap) else load_map(m, meter2pixel=m2p) for m in maps)
+    return ActorPool(loaded, n_actors)
+
+
+def _ray_roll(maps: tuple, job: tuple, weights: tuple[bytes, str]) -> Episode:
+    """One rollout job in a Ray actor: ``job`` is a local job without its map list, ``weights`` the
+    iteration's ``.safetensors`` bytes and sidecar text (the file may not exist on this machine)."""
+    import tempfile
+
+    _, env_cfg, _, tour, beta, seed, max_dec, tau = job
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "dgcnn.safetensors"
+        path.write_bytes(weights[0])
+        path.with_suffix(".json").write_text(weights[1])
+        net = load_policy_weights(path)
+    torch.set_num_threads(1)
+    return roll_episode(list(maps), env_cfg, net, tour, beta, seed, max_dec, tau)
+
+
+def _rollouts_on_ray(pool: Any, jobs: list[tuple], src: Path) -> list[Episode]:
+    """The jobs' episodes, in job order, rolled on ``pool`` with the weights in ``src``."""
+    weights = (src.read_bytes(), src.with_suffix(".json").read_text())
+    eps: list[Any] = [None] * len(jobs)
+    for i, ep in pool.stream(_ray_roll, [(None, *j[1:]) for j in jobs], extra=(weights,)):
+        eps[i] = copy.deepcopy(ep)  # own, writable arrays, not read-only views of Ray's object store
+    return eps
+
+
 def _worker_roll(args: tuple) -> Episode:
     maps, env_cfg, weights, tour, beta, seed, max_dec, tau = args
     torch.set_num_threads(1)
@@ -475,11 +511,47 @@ def imitate(
     env_config: EnvConfig | None = None,
     log: Callable[[str], None] = print,
     iterations: int | None = None,
+    workers: int | None = None,
+    ray_address: str | None = None,
 ) -> Path:
     """Run (or resume) DAgger into ``out``; returns the path of the trained ``dgcnn.safetensors``.
 
     ``iterations`` (with ``resume``) extends or shortens the recorded total: a finished run continues
-    with iteration ``done``, beta following the same schedule; ``config.json`` records the new total."""
+    with iteration ``done``, beta following the same schedule; ``config.json`` records the new total.
+
+    ``workers`` (default ``config.workers``) and ``ray_address`` choose where the episodes are rolled,
+    not what they are (each episode has its own seed, and the results are gathered in order), so they
+    may change on ``resume``: ``ray_address`` rolls them on that many Ray actors (the optional ``ray``
+    extra; ``"local"``, ``"auto"``, ``"HOST:PORT"``, see :mod:`frontier4d.eval.ray_pool`). The parent
+    loads the maps once and sends them, and sends each iteration's weights, so the other machines need
+    frontier4d, not the map data. Training stays in this process."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    if ray_address is None:
+        return _imitate(out, maps, init_weights, config, seed, resume, env_config, log, iterations, workers)
+    from frontier4d.eval.ray_pool import RaySession
+
+    session = RaySession(ray_address, workers or os.cpu_count() or 1)  # CPUs of a "local" instance
+    with session:  # connected before anything is written: an unreachable cluster leaves no files
+        return _imitate(
+            out, maps, init_weights, config, seed, resume, env_config, log, iterations, workers, on_ray=True
+        )
+
+
+def _imitate(
+    out: str | Path,
+    maps: list[str],
+    init_weights: str | Path,
+    config: ImitateConfig | None,
+    seed: int,
+    resume: bool,
+    env_config: EnvConfig | None,
+    log: Callable[[str], None],
+    iterations: int | None,
+    workers: int | None,
+    on_ray: bool = False,
+) -> Path:
+    """:func:`imitate` (inside a Ray session when ``on_ray``)."""
     out = Path(out)
     cfg_path = out / "config.json"
     if iterations is not None and not resume:
@@ -536,66 +608,74 @@ def imitate(
         opt.load_state_dict(torch.load(out / "optimizer.pt", weights_only=True))
     else:
         save_policy_weights(net, out / "init.safetensors")
-    for it in range(done, config.iterations):
-        t0 = time.perf_counter()
-        beta = config.beta0 * config.beta_decay**it
-        src = out / ("init.safetensors" if it == 0 else "dgcnn.safetensors")
-        jobs = [
-            (
-                maps,
-                env_config,
-                src,
-                tour,
-                beta,
-                episode_seed(seed, it, e),
-                config.max_decisions,
-                config.soft_tau_m,
+    n_workers = workers if workers is not None else config.workers
+    pool = _ray_rollout_pool(maps, env_config, n_workers) if on_ray else None
+    try:
+        for it in range(done, config.iterations):
+            t0 = time.perf_counter()
+            beta = config.beta0 * config.beta_decay**it
+            src = out / ("init.safetensors" if it == 0 else "dgcnn.safetensors")
+            jobs = [
+                (
+                    maps,
+                    env_config,
+                    src,
+                    tour,
+                    beta,
+                    episode_seed(seed, it, e),
+                    config.max_decisions,
+                    config.soft_tau_m,
+                )
+                for e in range(config.episodes_per_iter)
+            ]
+            if pool is not None:
+                eps = _rollouts_on_ray(pool, jobs, src)
+            elif n_workers > 1:
+                import multiprocessing as mp
+
+                with mp.get_context("spawn").Pool(n_workers) as mp_pool:
+                    eps = mp_pool.map(_worker_roll, jobs, chunksize=1)
+            else:
+                eps = [roll_episode(maps, env_config, net, tour, beta, j[5], j[6], j[7]) for j in jobs]
+            t_roll = time.perf_counter() - t0
+            hits = [s == lab for ep in eps for s, lab in zip(ep.student, ep.labels, strict=True)]
+            agree = float(np.mean(hits)) if hits else None
+            for ep in eps:
+                ds.add(ep)
+            rng = np.random.default_rng(episode_seed(seed, it, 999))
+            torch.manual_seed(episode_seed(seed, it, 998))
+            loss = train_epochs(net, opt, ds, config, rng)
+            save_policy_weights(net, weights)
+            tmp = out / "optimizer.pt.tmp"
+            torch.save(opt.state_dict(), tmp)
+            os.replace(tmp, out / "optimizer.pt")
+            ds.save(out / "dataset.npz")
+            rec = {
+                "iteration": it,
+                "beta": beta,
+                "samples": len(ds),
+                "new_samples": sum(len(e.labels) for e in eps),
+                "agreement_before": agree,
+                "loss": loss,
+                "episode_path_at_goal_m": [e.path_at_goal_m for e in eps],
+                "episode_explored": [e.explored for e in eps],
+                "rollout_s": t_roll,
+                "total_s": time.perf_counter() - t0,
+            }
+            with open(out / "metrics.jsonl", "a") as fh:
+                fh.write(json.dumps(rec) + "\n")
+            _atomic_write_text(progress, json.dumps({"iterations_done": it + 1}))
+            from frontier4d.viz.training import plot_imitation_curve
+
+            plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
+            goal = [e.path_at_goal_m for e in eps if e.path_at_goal_m is not None]
+            paths = f", mean path {np.mean(goal):.1f} m" if goal else ""
+            log(
+                f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
+                f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {len(goal)}/{len(eps)} "
+                f"episodes reached the goal{paths}, {rec['total_s']:.0f} s"
             )
-            for e in range(config.episodes_per_iter)
-        ]
-        if config.workers > 1:
-            import multiprocessing as mp
-
-            with mp.get_context("spawn").Pool(config.workers) as pool:
-                eps = pool.map(_worker_roll, jobs, chunksize=1)
-        else:
-            eps = [roll_episode(maps, env_config, net, tour, beta, j[5], j[6], j[7]) for j in jobs]
-        t_roll = time.perf_counter() - t0
-        hits = [s == lab for ep in eps for s, lab in zip(ep.student, ep.labels, strict=True)]
-        agree = float(np.mean(hits)) if hits else None
-        for ep in eps:
-            ds.add(ep)
-        rng = np.random.default_rng(episode_seed(seed, it, 999))
-        torch.manual_seed(episode_seed(seed, it, 998))
-        loss = train_epochs(net, opt, ds, config, rng)
-        save_policy_weights(net, weights)
-        tmp = out / "optimizer.pt.tmp"
-        torch.save(opt.state_dict(), tmp)
-        os.replace(tmp, out / "optimizer.pt")
-        ds.save(out / "dataset.npz")
-        rec = {
-            "iteration": it,
-            "beta": beta,
-            "samples": len(ds),
-            "new_samples": sum(len(e.labels) for e in eps),
-            "agreement_before": agree,
-            "loss": loss,
-            "episode_path_at_goal_m": [e.path_at_goal_m for e in eps],
-            "episode_explored": [e.explored for e in eps],
-            "rollout_s": t_roll,
-            "total_s": time.perf_counter() - t0,
-        }
-        with open(out / "metrics.jsonl", "a") as fh:
-            fh.write(json.dumps(rec) + "\n")
-        _atomic_write_text(progress, json.dumps({"iterations_done": it + 1}))
-        from frontier4d.viz.training import plot_imitation_curve
-
-        plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
-        goal = [e.path_at_goal_m for e in eps if e.path_at_goal_m is not None]
-        paths = f", mean path {np.mean(goal):.1f} m" if goal else ""
-        log(
-            f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
-            f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {len(goal)}/{len(eps)} episodes "
-            f"reached the goal{paths}, {rec['total_s']:.0f} s"
-        )
+    finally:
+        if pool is not None:
+            pool.close()
     return weights

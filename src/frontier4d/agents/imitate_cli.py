@@ -39,6 +39,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FIELD=VALUE",
         help="override an ImitateConfig field, e.g. --set iterations=8 (JSON values)",
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="processes (or Ray actors) that roll the episodes; default: the run's config (workers); "
+        "the episodes do not depend on it, so it may change on --resume",
+    )
+    p.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="roll the episodes on Ray actors (frontier4d[ray]): `local` starts Ray on this machine; "
+        "`auto`, HOST:PORT or ray://HOST:PORT join a running cluster; allowed with --resume",
+    )
     p.set_defaults(func=_run)
 
 
@@ -63,12 +78,13 @@ def _run(args: argparse.Namespace) -> int:
         iterations = None
         if extend:
             iterations = apply_overrides(ImitateConfig(), extend[-1:]).iterations
-        imitate(out, [], "", resume=True, log=_log, iterations=iterations)
+        where = {"workers": args.workers, "ray_address": args.ray}
+        imitate(out, [], "", resume=True, log=_log, iterations=iterations, **where)
         return 0
     cfg = apply_overrides(ImitateConfig(), args.set)
     maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     check_maps_for_training(maps, bool(args.maps), "imitate")
     init = Path(args.init_weights) if args.init_weights else SHIPPED_WEIGHTS
-    imitate(out, maps, init, cfg, seed=args.seed, log=_log)
+    imitate(out, maps, init, cfg, seed=args.seed, log=_log, workers=args.workers, ray_address=args.ray)
     print(out / "dgcnn.safetensors")
     return 0

@@ -24,7 +24,7 @@ from __future__ import annotations
 import os
 import socket
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 from frontier4d.errors import ConfigError
@@ -118,19 +118,84 @@ class RaySession:
             self.opened = False
 
 
-class _EpisodeActor:
-    """One evaluation worker inside a Ray actor (one CPU): runs jobs, returns (row, trace or None)."""
+class _Actor:
+    """A Ray actor (one CPU) holding one copy of the caller's ``shared`` object (its own, mutable: an
+    evaluation worker keeps its env and policies in it), calling ``fn(shared, job, *extra)``."""
 
-    def __init__(self, worker: Any) -> None:
+    def __init__(self, shared: Any) -> None:
         # as in a process-pool worker: one BLAS / torch thread, the actors are the parallelism
         for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
             os.environ.setdefault(var, "1")
         if "torch" in sys.modules:
             sys.modules["torch"].set_num_threads(1)
-        self.worker = worker
+        self.shared = shared
 
-    def run(self, job: Any) -> tuple[dict[str, Any], dict[str, Any] | None]:
-        return self.worker.run(job, keep_trace=True)
+    def call(self, fn: Callable, job: Any, *extra: Any) -> Any:
+        return fn(self.shared, job, *extra)
+
+
+class ActorPool:
+    """``n_actors`` actors (at most one per CPU of the cluster), each built once from ``shared`` (sent
+    through the object store once), inside an open :class:`RaySession`. :meth:`stream` runs jobs on
+    them; :meth:`close` (or leaving the ``with`` block) kills them."""
+
+    def __init__(self, shared: Any, n_actors: int) -> None:
+        self.ray = import_ray()
+        # an actor the cluster has no CPU for would wait forever, and so would the jobs queued on it
+        n_cpus = int(self.ray.cluster_resources().get("CPU", 1))
+        self.n_actors = max(1, min(int(n_actors), n_cpus))
+        ref = self.ray.put(shared)
+        actor_cls = self.ray.remote(num_cpus=1)(_Actor)
+        self.actors = [actor_cls.remote(ref) for _ in range(self.n_actors)]
+
+    def __enter__(self) -> ActorPool:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def close(self) -> None:
+        for actor in self.actors:
+            self.ray.kill(actor)
+        self.actors = []
+
+    def stream(self, fn: Callable, jobs: Iterable, extra: tuple = ()) -> Iterator[tuple[int, Any]]:
+        """``(index, fn(shared, job, *extra))`` for every job, as they finish. ``fn`` must be importable
+        (a module-level function); ``extra`` are sent once (``ray.put``) and shared by every call. A
+        short queue (two jobs per actor) keeps little work in flight, so an interrupt or a lost machine
+        costs only the jobs running then. A failed call (a Ray error, or an exception ``fn`` raised)
+        raises EvaluationError."""
+        ray = self.ray
+        extra_refs = [ray.put(x) for x in extra]
+        it = iter(enumerate(jobs))
+        pending: dict[Any, tuple[Any, int]] = {}  # object ref -> (actor, job index)
+
+        def submit(actor: Any) -> None:
+            nxt = next(it, None)
+            if nxt is not None:
+                pending[actor.call.remote(fn, nxt[1], *extra_refs)] = (actor, nxt[0])
+
+        for actor in self.actors:
+            submit(actor)
+            submit(actor)
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            actor, index = pending.pop(done[0])
+            try:
+                result = ray.get(done[0])
+            except ray.exceptions.RayError as exc:
+                cause = getattr(exc, "cause", None) or exc
+                first = (str(cause).strip().splitlines() or [type(cause).__name__])[-1][:300]
+                raise EvaluationError(
+                    f"a Ray worker failed ({type(exc).__name__}: {first}); the results finished so far "
+                    "are saved, run the same command again to resume"
+                ) from None
+            yield index, result
+            submit(actor)
+
+
+def _run_episode(worker: Any, job: Any) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    return worker.run(job, keep_trace=True)
 
 
 def run_on_ray(
@@ -139,40 +204,8 @@ def run_on_ray(
     n_actors: int,
     record: Callable[[dict[str, Any], dict[str, Any] | None], None],
 ) -> None:
-    """Run ``jobs`` on ``n_actors`` actors built from ``worker``, inside an open :class:`RaySession`;
-    ``record(row, trace)`` each result in the parent as it arrives. A short queue (two jobs per actor)
-    keeps little work in flight, so an interrupt or a lost machine costs only the episodes running then:
-    the rest are recorded, and the same command resumes."""
-    ray = import_ray()
-    actors: list = []
-    try:
-        actor_cls = ray.remote(num_cpus=1)(_EpisodeActor)
-        shared = ray.put(worker)
-        actors = [actor_cls.remote(shared) for _ in range(n_actors)]
-        it = iter(jobs)
-        pending: dict[Any, Any] = {}  # object ref -> actor
-
-        def submit(actor: Any) -> None:
-            job = next(it, None)
-            if job is not None:
-                pending[actor.run.remote(job)] = actor
-
-        for actor in actors:
-            submit(actor)
-            submit(actor)
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            ref = done[0]
-            actor = pending.pop(ref)
-            try:
-                row, trace = ray.get(ref)
-            except ray.exceptions.RayError as exc:
-                raise EvaluationError(
-                    f"a Ray worker failed ({type(exc).__name__}); the episodes finished so far are "
-                    "saved, run the same command again to resume"
-                ) from None
+    """The evaluation's jobs on ``n_actors`` actors built from ``worker`` (an evaluation worker), inside
+    an open :class:`RaySession`; ``record(row, trace)`` each result in the parent as it arrives."""
+    with ActorPool(worker, n_actors) as pool:
+        for _, (row, trace) in pool.stream(_run_episode, jobs):
             record(row, trace)
-            submit(actor)
-    finally:
-        for actor in actors:
-            ray.kill(actor)
