@@ -1,9 +1,9 @@
 """Print the README's comparison table from an evaluation's ``summary.csv``.
 
 Usage: ``python3 docs/results/readme_table.py docs/results/houseexpo4/summary.csv [POLICIES]``; POLICIES
-is a comma-separated column order (default dgcnn,weight,greedy,tour,dtour,ctour,cost,random,cnn). Each cell is
-the mean path at 95% (min, variance; successes / trials); the last row averages the per-map means and
-divides by greedy's. Standard library only.
+is a comma-separated column order (default dgcnn,weight,greedy,tour,dtour,ctour,stour,cost,random,cnn).
+Each cell is the mean path at 95% (min, variance; successes / trials); the last row averages the per-map
+means and divides by greedy's. Standard library only.
 """
 
 import csv
@@ -43,5 +43,5 @@ def main(path: str, policies: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    order = sys.argv[2] if len(sys.argv) > 2 else "dgcnn,weight,greedy,tour,dtour,ctour,cost,random,cnn"
+    order = sys.argv[2] if len(sys.argv) > 2 else "dgcnn,weight,greedy,tour,dtour,ctour,stour,cost,random,cnn"
     main(sys.argv[1], order.split(","))

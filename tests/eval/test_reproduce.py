@@ -72,7 +72,7 @@ def test_learned_policies_without_weights_are_skipped_with_a_reason():
     from frontier4d.agents import dgcnn
 
     run, skipped = available_policies_for_results()
-    assert run[-6:] == ["greedy", "tour", "dtour", "ctour", "cost", "random"]
+    assert run[-7:] == ["greedy", "tour", "dtour", "ctour", "stour", "cost", "random"]
     assert not set(run) & set(skipped)
     assert "ptour" not in run and "true map" in skipped["ptour"]  # privileged: never in the comparison
     if dgcnn.SHIPPED_WEIGHTS.is_file():

@@ -163,6 +163,12 @@ class TourConfig:
     straight lines rather than tracing the edge of what it has seen."""
     commit_radius_m: float = 0.5
     """See ``commit_m``."""
+    split_m: float = 0.0
+    """Split (0 = off; FUEL-style): the frontier groups the filters keep are cut into pieces no longer
+    than this many metres along their main axis (:func:`split_group_rows`), and every piece is a stop
+    of its own, represented by its row of least :func:`row_costs`. A long frontier (the open edge of a
+    room) is then several stops, so the tour plans how to sweep along it, instead of one stop at its
+    nearest cell, after which the robot turns to whatever is nearest."""
 
     def validate(self) -> TourConfig:
         if not 1 <= self.k <= MAX_STOPS:
@@ -175,6 +181,8 @@ class TourConfig:
             raise ConfigError(f"tour commit_m must be a finite number >= 0, got {self.commit_m}")
         if not (math.isfinite(self.commit_radius_m) and self.commit_radius_m > 0.0):
             raise ConfigError(f"tour commit_radius_m must be a finite number > 0, got {self.commit_radius_m}")
+        if not (math.isfinite(self.split_m) and self.split_m >= 0.0):
+            raise ConfigError(f"tour split_m must be a finite number >= 0, got {self.split_m}")
         check_rules(self)
         if self.hidden_min_cells < 0:
             raise ConfigError(f"tour hidden_min_cells must be >= 0, got {self.hidden_min_cells}")
@@ -260,9 +268,60 @@ def _stops(
         keep = _prefer(keep, hidden[groups] >= config.hidden_min_cells)
     if not keep.any():
         keep[:] = True
-    reps = first_row[keep]
+    if config.split_m > 0.0:
+        reps = _piece_rows(state, cost, groups[keep], config.split_m / state.resolution_m)
+    else:
+        reps = first_row[keep]
     reps = reps[np.argsort(cost[reps], kind="stable")]
     return reps[: config.k]
+
+
+def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> list[np.ndarray]:
+    """Cut one frontier group into pieces: while a piece spans more than ``max_cells`` along its main
+    axis (the first principal direction of its cells), split it at the median along that axis.
+
+    ``rows`` are the group's frontier rows, ``cells`` their ``(row, col)`` cells. Returns the pieces'
+    rows, in a fixed order (the axis' sign is made canonical, so the order does not depend on the
+    linear-algebra library). Every piece but a single cell spans at most ``max_cells`` or cannot be
+    split further (all its cells project to one median)."""
+    rows = np.asarray(rows)
+    xy = np.asarray(cells, dtype=np.float64)
+    out: list[np.ndarray] = []
+    todo = [(rows, xy)]
+    while todo:
+        r, c = todo.pop()
+        if len(r) < 2:
+            out.append(r)
+            continue
+        centred = c - c.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):
+            axis = -axis
+        proj = centred @ axis
+        if proj.max() - proj.min() <= max_cells:
+            out.append(r)
+            continue
+        low = proj <= np.median(proj)
+        if low.all():
+            out.append(r)
+            continue
+        todo.append((r[~low], c[~low]))  # popped second: pieces come out low side first
+        todo.append((r[low], c[low]))
+    return out
+
+
+def _piece_rows(state: Any, cost: np.ndarray, groups: np.ndarray, max_cells: float) -> np.ndarray:
+    """The stops of ``TourConfig.split_m``: for every piece (:func:`split_group_rows`) of every group in
+    ``groups``, its row of least ``cost`` (the first such row)."""
+    nf = int(state.n_frontier)
+    group_of_row = state.frontier_group_of_point[:nf]
+    cells = state.cells[:nf]
+    reps = []
+    for g in groups:
+        rows = np.flatnonzero(group_of_row == g)
+        for piece in split_group_rows(rows, cells[rows], max_cells):
+            reps.append(piece[np.argmin(cost[piece])])
+    return np.asarray(reps, dtype=np.int64)
 
 
 def _prefer(keep: np.ndarray, wanted: np.ndarray) -> np.ndarray:
@@ -363,6 +422,8 @@ def tour_costs_and_choice(
     ``dtour`` teacher and the tour channel of its student both read."""
     if config.privileged:
         raise ConfigError("tour_costs_and_choice takes a fair tour config (hidden_min_cells = 0)")
+    if config.split_m > 0.0:  # several stops of one group would need per-piece rows
+        raise ConfigError("the tour channel (tour_cost_rows) takes a tour config without split_m")
     if int(state.n_frontier) == 0:
         raise ConfigError("the state has no frontier row for the tour to choose")
     reps, d0, dd, cost = _stop_distances(state, config, None, closed, prev_goal)
@@ -423,6 +484,7 @@ class TourPolicy:
         sparse_radius_cells: int | None = None,
         commit_m: float | None = None,
         commit_radius_m: float | None = None,
+        split_m: float | None = None,
         config: TourConfig | None = None,
     ):
         given = {
@@ -437,6 +499,7 @@ class TourPolicy:
             "sparse_radius_cells": (sparse_radius_cells, int),
             "commit_m": (commit_m, float),
             "commit_radius_m": (commit_radius_m, float),
+            "split_m": (split_m, float),
         }
         cfg = dataclasses.replace(
             config or self.default_config, **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
@@ -492,3 +555,16 @@ class CommittedTourPolicy(TourPolicy):
 
     name = "ctour"
     default_config = CTOUR_CONFIG
+
+
+STOUR_CONFIG = dataclasses.replace(CTOUR_CONFIG, split_m=2.0)
+"""The ``stour`` policy: ``ctour`` whose stops are pieces of at most 2 m of the frontier groups."""
+
+
+@register_policy("stour")
+class SplitTourPolicy(TourPolicy):
+    """``ctour`` over pieces of the frontier groups (``TourConfig.split_m``: long frontiers are cut into
+    pieces of at most 2 m, each a stop of the tour; fair: the belief only)."""
+
+    name = "stour"
+    default_config = STOUR_CONFIG

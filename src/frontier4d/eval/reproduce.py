@@ -13,16 +13,16 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    3 trials each, with the episode limits of :data:`KTH_ENV_LIMITS` (a floor needs thousands of decisions
    and tens of thousands of cloud points; the defaults stop greedy at ~60% explored). Both
    steps run :data:`SCALABILITY_POLICIES` only, as the paper's Sec. V-C (the learned frontier policy
-   against greedy and cost, plus ``tour``, ``dtour`` and ``ctour``); ``random``, ``weight`` and ``cnn``
-   are left out.
+   against greedy and cost, plus ``tour``, ``dtour``, ``ctour`` and ``stour``); ``random``, ``weight``
+   and ``cnn`` are left out.
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
    the four evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
-   (:mod:`frontier4d.eval.scalability`) for greedy, tour, dtour, ctour and, when its weights are shipped,
-   dgcnn.
+   (:mod:`frontier4d.eval.scalability`) for greedy, tour, dtour, ctour, stour and, when its weights are
+   shipped, dgcnn.
 
-"Every available policy" = the classic ``greedy``, ``tour``, ``dtour``, ``ctour``, ``cost`` and ``random``,
-plus each registered learned policy whose shipped weights exist (``dgcnn``, ``weight``, ``cnn``:
+"Every available policy" = the classic ``greedy``, ``tour``, ``dtour``, ``ctour``, ``stour``, ``cost`` and
+``random``, plus each registered learned policy whose shipped weights exist (``dgcnn``, ``weight``, ``cnn``:
 ``frontier4d/weights/<name>.safetensors``); a learned policy without shipped weights is skipped and said
 so (in the log and in ``OUT/reproduce.json``). Each step is resumable
 (finished episodes, tours and sizes are skipped), so re-running the command continues an interrupted run.
@@ -62,10 +62,10 @@ SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
 """The two smallest distinct KTH MapEx floors (25.6 x 78.6 m and 43.5 x 85.7 m)."""
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
-CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "dtour", "ctour", "cost", "random")
+CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "dtour", "ctour", "stour", "cost", "random")
 PRIVILEGED_POLICIES: tuple[str, ...] = ("ptour",)
 """Policies that read the true map (teachers / references, like the oracle): never in the comparison."""
-SCALABILITY_POLICIES: tuple[str, ...] = ("dgcnn", "greedy", "cost", "tour", "dtour", "ctour")
+SCALABILITY_POLICIES: tuple[str, ...] = ("dgcnn", "greedy", "cost", "tour", "dtour", "ctour", "stour")
 """The policies of the scalability steps (paper Sec. V-C: the learned policy against greedy and cost)."""
 
 
@@ -148,8 +148,8 @@ def default_map_sets(data: Path | None = None) -> MapSets:
 def available_policies_for_results() -> tuple[list[str], dict[str, str]]:
     """(policies to run, {skipped policy: why}): every registered policy that can be built without
     arguments; a learned one whose weights are not shipped raises CheckpointError and is skipped with
-    that message. Learned policies come first, then greedy, tour, dtour, ctour, cost, random. Privileged
-    policies (:data:`PRIVILEGED_POLICIES`) are skipped: they are not fair competitors."""
+    that message. Learned policies come first, then greedy, tour, dtour, ctour, stour, cost, random.
+    Privileged policies (:data:`PRIVILEGED_POLICIES`) are skipped: they are not fair competitors."""
     from frontier4d.agents import available_policies, make_policy
     from frontier4d.errors import CheckpointError
 
@@ -290,7 +290,7 @@ def reproduce(
             ratio_table(out / name, d)
 
         step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
-    cloud_pols = ("greedy", "dgcnn", "tour", "dtour", "ctour")  # the frontier-cloud policies
+    cloud_pols = ("greedy", "dgcnn", "tour", "dtour", "ctour", "stour")  # the frontier-cloud policies
     timing_pols = [p for p in pols if p in cloud_pols] or pols[:1]
     for p in timing_pols:
         step(
