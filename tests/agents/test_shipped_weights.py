@@ -60,7 +60,10 @@ def test_shipped_dgcnn_warm_starts_training_with_its_config(tmp_path, capsys) ->
     assert not (tmp_path / "bad" / "config.json").exists()
     # the same shapes as "tour", but the shipped channel is the committed tour's: a clear refusal
     assert main([*base, "--out", str(tmp_path / "plain"), "--config", "tour"]) == 1
-    assert "committed tour's (tour_commit_m=1.0; this run: 0.0)" in capsys.readouterr().err
+    assert "another tour's (tour_commit_m=1.0; this run: 0.0)" in capsys.readouterr().err
     assert not (tmp_path / "plain" / "config.json").exists()
+    # nor does the split tour's channel match the shipped one
+    assert main([*base, "--out", str(tmp_path / "split"), "--config", "stour"]) == 1
+    assert "another tour's (tour_split_m=0.0; this run: 2.0)" in capsys.readouterr().err
     assert main([*base, "--out", str(tmp_path / "ok"), "--config", "ctour"]) == 0
     assert (tmp_path / "ok" / "dgcnn.safetensors").is_file()

@@ -20,6 +20,8 @@ from frontier4d.agents.tour import (
     row_costs,
     split_group_rows,
     tour_cost_rows,
+    tour_costs_and_choice,
+    tour_first_costs,
     tour_stops,
 )
 from frontier4d.env import ExploreEnv
@@ -135,5 +137,51 @@ def test_stour_chooses_a_stop_and_refuses_bad_configs(deep_env) -> None:
             TourConfig(split_m=bad).validate()
         with pytest.raises(ConfigError, match="split_m"):
             make_policy("stour", split_m=bad)
-    with pytest.raises(ConfigError, match="split_m"):
-        tour_cost_rows(u.state, STOUR_CONFIG, closed=closed)
+
+
+def test_the_split_tour_channel_has_one_value_per_piece(deep_env) -> None:
+    env, _ = deep_env
+    u = env.unwrapped
+    st = u.state
+    closed = dead_end_groups(u.sim.belief, st, STOUR_CONFIG)
+    nosplit = dataclasses.replace(STOUR_CONFIG, commit_m=0.0)
+    rows = tour_cost_rows(st, nosplit, closed=closed)
+    reps, firsts = tour_first_costs(st, nosplit, closed=closed)
+    # every row reads the tour that visits its piece first: the piece's stop value, within each piece
+    nf = int(st.n_frontier)
+    group = st.frontier_group_of_point[:nf]
+    finite = np.isfinite(rows)
+    assert set(group[finite]) == set(group[reps])
+    np.testing.assert_allclose(rows[reps], firsts - firsts.min(), rtol=0, atol=1e-4)
+    assert rows[reps[np.argmin(firsts)]] == 0.0
+    values_per_group = {g: set(np.round(rows[(group == g) & finite], 4)) for g in set(group[reps])}
+    assert any(len(v) > 1 for v in values_per_group.values())  # a long group: several pieces
+    for i in np.flatnonzero(finite):  # a row reads the value of a stop of its own group
+        assert group[i] in set(group[reps[np.isclose(firsts - firsts.min(), rows[i], atol=1e-4)]])
+    # the committed split channel adds each row's own cost over its piece's stop; the choice row reads 0
+    goal = u.last_goal_rc
+    rows_c, choice = tour_costs_and_choice(st, STOUR_CONFIG, closed, goal)
+    assert rows_c[choice] == 0.0
+    assert choice == choose_tour_row(st, STOUR_CONFIG, closed=closed, prev_goal=goal)
+
+
+def test_the_stour_net_config_reads_the_stour_channel(tmp_path) -> None:
+    from frontier4d.agents.dgcnn import channel_tour_config
+    from frontier4d.agents.dqn import save_policy_weights
+    from frontier4d.agents.imitate import ImitateConfig, _start_net
+    from frontier4d.nets import FrontierQNet, NetConfig, get_net_config
+
+    assert channel_tour_config(get_net_config("stour")) == STOUR_CONFIG
+    assert channel_tour_config(get_net_config("ctour")) == CTOUR_CONFIG
+    with pytest.raises(ConfigError, match="tour_split_m"):
+        NetConfig(tour_split_m=-1.0).validate()
+    with pytest.raises(ConfigError, match="tour_split_m"):
+        ImitateConfig(tour_split_m=float("nan")).validate()
+    # DAgger marks a net with the split channel, and refuses one without a tour channel
+    path = tmp_path / "w.safetensors"
+    save_policy_weights(FrontierQNet(get_net_config("ctour")), path)
+    net = _start_net(path, ImitateConfig(tour_feature=True, tour_commit_m=1.0, tour_split_m=2.0))
+    assert net.config == get_net_config("stour")
+    save_policy_weights(FrontierQNet(get_net_config("default")), path)
+    with pytest.raises(ConfigError, match="tour_split_m needs the tour channel"):
+        _start_net(path, ImitateConfig(tour_split_m=2.0))

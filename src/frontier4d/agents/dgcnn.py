@@ -180,11 +180,15 @@ def state_decision_inputs(
 
 def channel_tour_config(config: Any) -> Any:
     """The :class:`~frontier4d.agents.tour.TourConfig` whose :func:`~frontier4d.agents.tour.tour_cost_rows`
-    a net of ``config`` reads as its tour channel: ``dtour``'s, committed by ``config.tour_commit_m``."""
+    a net of ``config`` reads as its tour channel: ``dtour``'s, committed by ``config.tour_commit_m``
+    and cut into pieces by ``config.tour_split_m``."""
     from frontier4d.agents.tour import DTOUR_CONFIG
 
     commit = float(getattr(config, "tour_commit_m", 0.0))
-    return DTOUR_CONFIG if commit == 0.0 else dataclasses.replace(DTOUR_CONFIG, commit_m=commit)
+    split = float(getattr(config, "tour_split_m", 0.0))
+    if commit == 0.0 and split == 0.0:
+        return DTOUR_CONFIG
+    return dataclasses.replace(DTOUR_CONFIG, commit_m=commit, split_m=split)
 
 
 def masked_scores(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:

@@ -84,6 +84,7 @@ from frontier4d.agents.replay import ReplayBuffer, Sample, StateReplay, StateSam
 from frontier4d.config import check_fields
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import (
+    NET_CONFIGS,
     CompactCloud,
     FrontierQNet,
     NetConfig,
@@ -913,14 +914,15 @@ def train(
                 why = str(exc).splitlines()[0]
             msg = f"{init_weights}: weights do not fit this run's network ({why})"
             raise CheckpointError(msg) from None
-        theirs = getattr(getattr(loaded, "config", None), "tour_commit_m", 0.0)
-        ours = getattr(net_config, "tour_commit_m", 0.0)
-        if theirs != ours:  # same shapes, another tour channel: the start would read inputs it never saw
-            raise CheckpointError(
-                f"{init_weights}: their tour channel is the committed tour's (tour_commit_m={theirs!r}; "
-                f"this run: {ours!r}); start from them with the net config that matches (--config ctour "
-                "for tour_commit_m=1.0)"
-            )
+        for field_name, preset in (("tour_commit_m", "ctour"), ("tour_split_m", "stour")):
+            theirs = getattr(getattr(loaded, "config", None), field_name, 0.0)
+            ours = getattr(net_config, field_name, 0.0)
+            if theirs != ours:  # same shapes, another tour channel: the start would read inputs it never saw
+                raise CheckpointError(
+                    f"{init_weights}: their tour channel is another tour's ({field_name}={theirs!r}; "
+                    f"this run: {ours!r}); start from them with the net config that matches (--config "
+                    f"{preset} has {field_name}={getattr(NET_CONFIGS[preset], field_name)!r})"
+                )
     run = Path(out_dir)
     cfg_path = run / "config.json"
     if resume:

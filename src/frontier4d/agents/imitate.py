@@ -111,6 +111,9 @@ class ImitateConfig:
     """> 0: the student's tour channel commits that many metres to the previous goal
     (``NetConfig.tour_commit_m``; one value per row). Give the teacher the same ``tour.commit_m``, so
     that the channel is the teacher's own tour."""
+    tour_split_m: float = 0.0
+    """> 0: the student's tour channel cuts the frontier groups into pieces of at most that many metres
+    (``NetConfig.tour_split_m``; the ``stour`` channel). Give the teacher the same ``tour.split_m``."""
     dead_ends: bool = False
     """Train a net that chooses only among the frontier rows the fair dead-end rules keep
     (``NetConfig.dead_ends``, :func:`~frontier4d.agents.deadends.env_allowed_rows`): the student acts
@@ -137,6 +140,8 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig.tour_prior must be a finite number, got {self.tour_prior}")
         if not (np.isfinite(self.tour_commit_m) and self.tour_commit_m >= 0):
             raise ConfigError(f"ImitateConfig.tour_commit_m must be >= 0, got {self.tour_commit_m}")
+        if not (np.isfinite(self.tour_split_m) and self.tour_split_m >= 0):
+            raise ConfigError(f"ImitateConfig.tour_split_m must be >= 0, got {self.tour_split_m}")
         if not (np.isfinite(self.soft_tau_m) and self.soft_tau_m >= 0):
             raise ConfigError(f"ImitateConfig.soft_tau_m must be >= 0, got {self.soft_tau_m}")
         TourConfig(**self.tour).validate()
@@ -194,7 +199,7 @@ def with_group_channel(net: FrontierQNet) -> FrontierQNet:
 
 def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
     """The net a run starts (or resumes) from: ``weights``, widened to the channels ``config`` asks, and
-    marked ``NetConfig.dead_ends`` / ``tour_commit_m`` when ``config`` sets them."""
+    marked ``NetConfig.dead_ends`` / ``tour_commit_m`` / ``tour_split_m`` when ``config`` sets them."""
     net = load_policy_weights(weights)
     net = with_input_channels(net, config.group_feature, config.tour_feature, config.tour_prior)
     marks = {}
@@ -204,6 +209,10 @@ def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
         if not net.config.tour_feature:
             raise ConfigError("ImitateConfig.tour_commit_m needs the tour channel (tour_feature=true)")
         marks["tour_commit_m"] = float(config.tour_commit_m)
+    if config.tour_split_m > 0 and net.config.tour_split_m != config.tour_split_m:
+        if not net.config.tour_feature:
+            raise ConfigError("ImitateConfig.tour_split_m needs the tour channel (tour_feature=true)")
+        marks["tour_split_m"] = float(config.tour_split_m)
     if marks:
         marked = FrontierQNet(replace(net.config, **marks))
         marked.load_state_dict(net.state_dict())

@@ -247,9 +247,16 @@ def tour_stops(
 
 
 def _stops(
-    state: Any, config: TourConfig, cost: np.ndarray, hidden: np.ndarray | None, closed: np.ndarray | None
-) -> np.ndarray:
-    """:func:`tour_stops` from the frontier rows' :func:`row_costs`."""
+    state: Any,
+    config: TourConfig,
+    cost: np.ndarray,
+    hidden: np.ndarray | None,
+    closed: np.ndarray | None,
+    with_units: bool = False,
+) -> Any:
+    """:func:`tour_stops` from the frontier rows' :func:`row_costs`. With ``with_units``: ``(stops,
+    unit of every frontier row, unit count)``, a unit being what one stop stands for: its frontier group,
+    or with ``split_m`` its piece (-1 for the rows of groups the filters drop)."""
     groups_of_row = state.frontier_group_of_point[: state.n_frontier]
     # rows are sorted by distance, so with a stable sort by cost the first row of each group is its
     # cheapest one, the nearest among equals
@@ -269,11 +276,12 @@ def _stops(
     if not keep.any():
         keep[:] = True
     if config.split_m > 0.0:
-        reps = _piece_rows(state, cost, groups[keep], config.split_m / state.resolution_m)
+        reps, unit = _piece_rows(state, cost, groups[keep], config.split_m / state.resolution_m)
+        n_units = len(reps)
     else:
-        reps = first_row[keep]
-    reps = reps[np.argsort(cost[reps], kind="stable")]
-    return reps[: config.k]
+        reps, unit, n_units = first_row[keep], groups_of_row, int(state.n_frontier_groups)
+    reps = reps[np.argsort(cost[reps], kind="stable")][: config.k]
+    return (reps, unit, n_units) if with_units else reps
 
 
 def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> list[np.ndarray]:
@@ -310,18 +318,23 @@ def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> l
     return out
 
 
-def _piece_rows(state: Any, cost: np.ndarray, groups: np.ndarray, max_cells: float) -> np.ndarray:
+def _piece_rows(
+    state: Any, cost: np.ndarray, groups: np.ndarray, max_cells: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The stops of ``TourConfig.split_m``: for every piece (:func:`split_group_rows`) of every group in
-    ``groups``, its row of least ``cost`` (the first such row)."""
+    ``groups``, its row of least ``cost`` (the first such row); and every frontier row's piece (the
+    index of its piece's stop in that list; -1 outside ``groups``)."""
     nf = int(state.n_frontier)
     group_of_row = state.frontier_group_of_point[:nf]
     cells = state.cells[:nf]
     reps = []
+    piece_of_row = np.full(nf, -1, dtype=np.int64)
     for g in groups:
         rows = np.flatnonzero(group_of_row == g)
         for piece in split_group_rows(rows, cells[rows], max_cells):
+            piece_of_row[piece] = len(reps)
             reps.append(piece[np.argmin(cost[piece])])
-    return np.asarray(reps, dtype=np.int64)
+    return np.asarray(reps, dtype=np.int64), piece_of_row
 
 
 def _prefer(keep: np.ndarray, wanted: np.ndarray) -> np.ndarray:
@@ -335,16 +348,19 @@ def _stop_distances(
     hidden: np.ndarray | None,
     closed: np.ndarray | None = None,
     prev_goal: tuple[int, int] | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    with_units: bool = False,
+) -> tuple:
     """(the stops' frontier rows, robot -> stop metres ``d0`` (:func:`row_costs`), stop -> stop metres
-    ``dd`` (None for a single stop), every frontier row's :func:`row_costs`)."""
+    ``dd`` (None for a single stop), every frontier row's :func:`row_costs`); with ``with_units``, also
+    ``(unit of every row, unit count)`` (:func:`_stops`)."""
     cost = row_costs(state, config, prev_goal)
-    reps = _stops(state, config, cost, hidden, closed)
+    reps, unit, n_units = _stops(state, config, cost, hidden, closed, with_units=True)
     d0 = cost[reps]
+    extra = ((unit, n_units),) if with_units else ()
     if len(reps) == 1:
-        return reps, d0, None, cost
+        return (reps, d0, None, cost, *extra)
     dd = distances_between(state.walkable_window, state.cells[reps] - state.origin)
-    return reps, d0, np.minimum(dd, dd.T) * state.resolution_m, cost
+    return (reps, d0, np.minimum(dd, dd.T) * state.resolution_m, cost, *extra)
 
 
 def _first_costs(d0: np.ndarray, dd: np.ndarray, discount: float) -> np.ndarray:
@@ -422,32 +438,38 @@ def tour_costs_and_choice(
     ``dtour`` teacher and the tour channel of its student both read."""
     if config.privileged:
         raise ConfigError("tour_costs_and_choice takes a fair tour config (hidden_min_cells = 0)")
-    if config.split_m > 0.0:  # several stops of one group would need per-piece rows
-        raise ConfigError("the tour channel (tour_cost_rows) takes a tour config without split_m")
     if int(state.n_frontier) == 0:
         raise ConfigError("the state has no frontier row for the tour to choose")
-    reps, d0, dd, cost = _stop_distances(state, config, None, closed, prev_goal)
+    reps, d0, dd, cost, (unit, n_units) = _stop_distances(state, config, None, closed, prev_goal, True)
     costs = d0 if dd is None else _first_costs(d0, dd, config.discount)
-    rows = _cost_rows(state, reps, costs, cost if config.commit_m > 0.0 else None)
+    rows = _cost_rows(state, reps, costs, cost if config.commit_m > 0.0 else None, unit, n_units)
     return rows, int(reps[_first_stop(d0, dd, config.discount, costs)])
 
 
 def _cost_rows(
-    state: Any, reps: np.ndarray, costs: np.ndarray, row_cost: np.ndarray | None = None
+    state: Any,
+    reps: np.ndarray,
+    costs: np.ndarray,
+    row_cost: np.ndarray | None = None,
+    unit: np.ndarray | None = None,
+    n_units: int | None = None,
 ) -> np.ndarray:
     """:func:`tour_cost_rows` from the stops' rows and first-visit tour lengths; with ``row_cost``
-    (:func:`row_costs`), per row rather than per group."""
+    (:func:`row_costs`), per row rather than per unit. A unit is what one stop stands for: by default
+    the rows' frontier groups; ``unit`` / ``n_units`` give others (the pieces of ``split_m``; -1 = a row
+    of no unit, which reads inf)."""
     nf = int(state.n_frontier)
-    group = state.frontier_group_of_point[:nf]
-    per_group = np.full(int(state.n_frontier_groups), np.inf)
+    if unit is None:
+        unit, n_units = state.frontier_group_of_point[:nf], int(state.n_frontier_groups)
+    per_unit = np.full(int(n_units) + 1, np.inf)  # the last entry: the rows of no unit (-1)
     best = costs.min()
     # no finite tour at all (inf - inf): every stop reads inf
-    per_group[group[reps]] = costs - best if np.isfinite(best) else np.inf
-    out = per_group[group]
+    per_unit[unit[reps]] = costs - best if np.isfinite(best) else np.inf
+    out = per_unit[unit]
     if row_cost is not None:
-        stop_cost = np.zeros(int(state.n_frontier_groups))
-        stop_cost[group[reps]] = row_cost[reps]
-        extra = row_cost - stop_cost[group]
+        stop_cost = np.zeros(int(n_units) + 1)
+        stop_cost[unit[reps]] = row_cost[reps]
+        extra = row_cost - stop_cost[unit]
         out = np.where(np.isfinite(out), out + extra, out)
     return out.astype(np.float32)
 

@@ -131,10 +131,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--config",
         default="default",
-        choices=["default", "group", "tour", "ctour", "paper"],
+        choices=["default", "group", "tour", "ctour", "stour", "paper"],
         help="training setup (group: the default net plus the group-size channel; tour: plus the tour "
         "channel, the architecture of the shipped weights; ctour: the same net reading the committed "
-        "tour's channel)",
+        "tour's channel; stour: reading the split tour's channel)",
     )
     p.add_argument(
         "--maps",

@@ -71,6 +71,10 @@ class NetConfig:
     ``dtour`` tour; :func:`frontier4d.agents.dgcnn.channel_tour_config`). 0 is the plain ``dtour``
     channel, one value per frontier group; > 0 gives every row its own value (the tour that starts at
     that very row), and the policy reads the last goal off its environment."""
+    tour_split_m: float = 0.0
+    """With ``tour_feature``, how the channel is computed, not part of the net's shape: the channel's
+    tour cuts the frontier groups into pieces of at most this many metres (``TourConfig.split_m``, the
+    ``stour`` tour); each row then reads the tour that visits its piece first. 0 = whole groups."""
     dead_ends: bool = False
     """How the policy reads the scores, not part of the net: True = the net was trained to choose only
     among the frontier points that the fair dead-end rules keep (:mod:`frontier4d.agents.deadends`,
@@ -97,6 +101,8 @@ class NetConfig:
             raise ConfigError(f"NetConfig.tour_prior must be a finite number, got {self.tour_prior}")
         if not (math.isfinite(self.tour_commit_m) and self.tour_commit_m >= 0):
             raise ConfigError(f"NetConfig.tour_commit_m must be finite and >= 0, got {self.tour_commit_m}")
+        if not (math.isfinite(self.tour_split_m) and self.tour_split_m >= 0):
+            raise ConfigError(f"NetConfig.tour_split_m must be finite and >= 0, got {self.tour_split_m}")
         if not 0 <= self.negative_slope < 1:
             raise ConfigError(f"NetConfig.negative_slope must be in [0, 1), got {self.negative_slope}")
         return self
@@ -130,6 +136,9 @@ NET_CONFIGS: dict[str, NetConfig] = {
     "group": NetConfig(group_feature=True),
     "tour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0),
     "ctour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0, tour_commit_m=1.0),
+    "stour": NetConfig(
+        group_feature=True, tour_feature=True, tour_prior=8.0, tour_commit_m=1.0, tour_split_m=2.0
+    ),
 }
 
 
