@@ -329,8 +329,12 @@ def _piece_rows(
     cells = state.cells[:nf]
     reps = []
     piece_of_row = np.full(nf, -1, dtype=np.int64)
-    for g in groups:
-        rows = np.flatnonzero(group_of_row == g)
+    by_group = np.argsort(group_of_row, kind="stable")  # each group's rows, in row order
+    sorted_groups = group_of_row[by_group]
+    starts = np.searchsorted(sorted_groups, groups, side="left")
+    ends = np.searchsorted(sorted_groups, groups, side="right")
+    for lo, hi in zip(starts, ends, strict=True):
+        rows = by_group[lo:hi]
         for piece in split_group_rows(rows, cells[rows], max_cells):
             piece_of_row[piece] = len(reps)
             reps.append(piece[np.argmin(cost[piece])])
