@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from frontier4d.agents import make_policy
-from frontier4d.agents.dqn import WEIGHTS_DIR
+from frontier4d.agents.dqn import WEIGHTS_DIR, load_policy_weights
 
 
 def _shipped(name: str) -> None:
@@ -62,8 +62,12 @@ def test_shipped_dgcnn_warm_starts_training_with_its_config(tmp_path, capsys) ->
     assert main([*base, "--out", str(tmp_path / "plain"), "--config", "tour"]) == 1
     assert "another tour's (tour_commit_m=1.0; this run: 0.0)" in capsys.readouterr().err
     assert not (tmp_path / "plain" / "config.json").exists()
-    # nor does the split tour's channel match the shipped one
-    assert main([*base, "--out", str(tmp_path / "split"), "--config", "stour"]) == 1
-    assert "another tour's (tour_split_m=0.0; this run: 2.0)" in capsys.readouterr().err
-    assert main([*base, "--out", str(tmp_path / "ok"), "--config", "ctour"]) == 0
+    # of the two presets with the shipped shapes, the one whose tour channel is not the shipped one is
+    # refused, naming the field, and the other starts
+    split = load_policy_weights(weights).config.tour_split_m
+    ours, other = ("stour", "ctour") if split > 0 else ("ctour", "stour")
+    assert main([*base, "--out", str(tmp_path / "other"), "--config", other]) == 1
+    theirs = f"tour_split_m={split!r}; this run: {0.0 if split > 0 else 2.0!r}"
+    assert f"another tour's ({theirs})" in capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "ok"), "--config", ours]) == 0
     assert (tmp_path / "ok" / "dgcnn.safetensors").is_file()
