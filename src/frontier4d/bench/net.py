@@ -9,7 +9,8 @@ and ``state_source`` says so. Everything runs on one CPU thread.
 ``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
 (``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs; for a net with
 ``NetConfig.dead_ends`` or ``NetConfig.tour_feature`` (cases ``group-dead-ends``,
-``group-tour-dead-ends`` and ``group-ctour-dead-ends``, the shipped policy) it includes what the policy
+``group-tour-dead-ends``, ``group-ctour-dead-ends`` and ``group-stour-dead-ends``, the channel of the
+committed tour over 2 m pieces of the frontier groups) it includes what the policy
 reads from the environment (``env_inputs_ms``: the dead-end mask and the tour channel,
 :func:`frontier4d.agents.dgcnn.state_decision_inputs` on the same belief). Training: the same
 default net and the same replayed clouds (stored graphs, packed batches), ``transitions per second`` of
@@ -195,6 +196,8 @@ def run(quick: bool = False) -> dict:
         ("group-tour-dead-ends", dataclasses.replace(get_net_config("tour"), dead_ends=True)),
         # the shipped policy since session 10: the same net reading the committed tour's channel
         ("group-ctour-dead-ends", dataclasses.replace(get_net_config("ctour"), dead_ends=True)),
+        # the same net reading the split committed tour's channel (NetConfig.tour_split_m, "stour")
+        ("group-stour-dead-ends", dataclasses.replace(get_net_config("stour"), dead_ends=True)),
         ("paper", get_net_config("paper")),
         ("default-no-voxel", dataclasses.replace(get_net_config("default"), voxel_size_m=None)),
     ]
