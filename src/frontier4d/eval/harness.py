@@ -3,8 +3,9 @@
 :func:`evaluate` builds the job list (map x trial x policy), draws each trial's start pose from
 :mod:`frontier4d.eval.seeding` (so it depends only on the run seed, the map and the trial), runs the
 episodes in worker processes (``spawn`` context; each worker builds one environment, one policy object
-per policy name, and receives each map once, loaded by the parent), and streams one row per finished
-episode to ``out_dir/episodes.csv`` (see :mod:`frontier4d.eval.records`). Re-running with the same ``out_dir``
+per policy name, and receives each map once, loaded by the parent), or on Ray actors
+(``ray_address``, :mod:`frontier4d.eval.ray_pool`), and streams one row per finished episode to
+``out_dir/episodes.csv`` (see :mod:`frontier4d.eval.records`). Re-running with the same ``out_dir``
 skips the episodes already recorded; the run's seed and environment configuration are kept in
 ``out_dir/run.json`` and a rerun with different ones is refused (:class:`EvaluationError`), while new
 maps, policies or more trials may be added to an existing run.
