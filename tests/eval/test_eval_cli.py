@@ -143,7 +143,7 @@ def test_max_points_reaches_the_env(tmp_path, capsys):
             "tour.bogus=1",
             "has no option 'bogus' (its options: commit_m, commit_radius_m, discount, hidden_min_cells, k, "
             "min_cells, pocket_erode_cells, pocket_min_cells, sparse_frac, sparse_max_cells, "
-            "sparse_radius_cells)",
+            "sparse_radius_cells, split_m)",
         ),
         ("tour.config=1", "has no option 'config'"),
         ("greedy.x=1", "policy 'greedy' is not among --policies tour"),
