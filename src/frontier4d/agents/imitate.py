@@ -356,14 +356,11 @@ def _ray_roll(maps: tuple, job: tuple, weights: tuple[bytes, str]) -> Episode:
     iteration's ``.safetensors`` bytes and sidecar text (the file may not exist on this machine)."""
     import tempfile
 
-    _, env_cfg, _, tour, beta, seed, max_dec, tau = job
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "dgcnn.safetensors"
         path.write_bytes(weights[0])
         path.with_suffix(".json").write_text(weights[1])
-        net = load_policy_weights(path)
-    torch.set_num_threads(1)
-    return roll_episode(list(maps), env_cfg, net, tour, beta, seed, max_dec, tau)
+        return _worker_roll((list(maps), job[1], path, *job[3:]))  # the local worker's job, here
 
 
 def _rollouts_on_ray(pool: Any, jobs: list[tuple], src: Path) -> list[Episode]:

@@ -574,10 +574,9 @@ def evaluate(
     workers = _check_int("workers", workers, 1)
     seed = _check_int("seed", seed, 0)
     if ray_address is not None:  # a missing extra or a bad address fails before any file is written
-        from frontier4d.eval.ray_pool import check_address, import_ray
+        from frontier4d.eval.ray_pool import checked_address
 
-        ray_address = check_address(ray_address)
-        import_ray()
+        ray_address = checked_address(ray_address)
     if trace_trials is not None:
         trace_trials = _check_int("trace_trials", trace_trials, 0)
     if not isinstance(env_config, EnvConfig):

@@ -118,6 +118,13 @@ class RaySession:
             self.opened = False
 
 
+def checked_address(address: Any) -> str:
+    """:func:`check_address`, once the ``ray`` module is known to import (:func:`import_ray`): what a
+    run checks before it writes anything."""
+    import_ray()
+    return check_address(address)
+
+
 class _Actor:
     """A Ray actor (one CPU) holding one copy of the caller's ``shared`` object (its own, mutable: an
     evaluation worker keeps its env and policies in it), calling ``fn(shared, job, *extra)``."""

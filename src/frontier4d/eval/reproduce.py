@@ -217,10 +217,9 @@ def reproduce(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
     if ray_address is not None:  # a missing extra or a bad address fails before any step runs
-        from frontier4d.eval.ray_pool import check_address, import_ray
+        from frontier4d.eval.ray_pool import checked_address
 
-        ray_address = check_address(ray_address)
-        import_ray()
+        ray_address = checked_address(ray_address)
     sets = map_sets if map_sets is not None else default_map_sets()
     plan = plan or (quick_plan() if quick else full_plan())
     if policies is None:
