@@ -131,6 +131,14 @@ def _positive(cfg: Any, *names: str) -> None:
             raise ConfigError(f"{type(cfg).__name__}.{n} must be > 0, got {v!r}")
 
 
+def check_int(name: str, value: Any, minimum: int) -> int:
+    """``value`` if it is an ``int`` (not a ``bool``) of at least ``minimum``, else a ConfigError naming
+    ``name``: the check of every integer argument of the Python API (trials, workers, seed, ...)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
 def check_fields(cls: type, data: dict) -> None:
     """ConfigError naming every key of ``data`` that is not a field of the dataclass ``cls``."""
     unknown = set(data) - {f.name for f in dataclasses.fields(cls)}

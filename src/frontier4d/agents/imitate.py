@@ -56,7 +56,7 @@ from frontier4d.agents.tour import (
     tour_costs_and_choice,
     tour_first_costs,
 )
-from frontier4d.config import EnvConfig
+from frontier4d.config import EnvConfig, check_int
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet, obs_action
 
@@ -531,21 +531,31 @@ def imitate(
     extra; ``"local"``, ``"auto"``, ``"HOST:PORT"``, see :mod:`frontier4d.eval.ray_pool`). The parent
     loads the maps once and sends them, and sends each iteration's weights, so the other machines need
     frontier4d, not the map data. Training stays in this process."""
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers is not None:
+        check_int("workers", workers, 1)
+    kwargs = dict(
+        maps=maps,
+        init_weights=init_weights,
+        config=config,
+        seed=seed,
+        resume=resume,
+        env_config=env_config,
+        log=log,
+        iterations=iterations,
+        workers=workers,
+    )
     if ray_address is None:
-        return _imitate(out, maps, init_weights, config, seed, resume, env_config, log, iterations, workers)
+        return _imitate(out, **kwargs)
     from frontier4d.eval.ray_pool import RaySession
 
     session = RaySession(ray_address, workers or os.cpu_count() or 1)  # CPUs of a "local" instance
     with session:  # connected before anything is written: an unreachable cluster leaves no files
-        return _imitate(
-            out, maps, init_weights, config, seed, resume, env_config, log, iterations, workers, on_ray=True
-        )
+        return _imitate(out, **kwargs, on_ray=True)
 
 
 def _imitate(
     out: str | Path,
+    *,
     maps: list[str],
     init_weights: str | Path,
     config: ImitateConfig | None,

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from frontier4d.config import EnvConfig, to_dict
+from frontier4d.config import EnvConfig, check_int, to_dict
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.eval.records import (
     EPISODES_CSV,
@@ -155,12 +155,6 @@ def _policy_list(policies: str | Sequence[str]) -> list[str]:
     if not out:
         raise ConfigError("no policy given (e.g. --policies greedy,cost,random)")
     return out
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return value
 
 
 def _load_maps(maps: Iterable[Any], env_config: EnvConfig, backend: Backend) -> list[_MapEntry]:
@@ -570,18 +564,18 @@ def evaluate(
         ``out_dir`` as a Path; it holds ``episodes.csv``, ``run.json``, ``traces/`` and ``maps/``.
     """
     backend = backend or Backend()
-    trials = _check_int("trials", trials, 1)
-    workers = _check_int("workers", workers, 1)
-    seed = _check_int("seed", seed, 0)
+    trials = check_int("trials", trials, 1)
+    workers = check_int("workers", workers, 1)
+    seed = check_int("seed", seed, 0)
     if ray_address is not None:  # a missing extra or a bad address fails before any file is written
         from frontier4d.eval.ray_pool import checked_address
 
         ray_address = checked_address(ray_address)
     if trace_trials is not None:
-        trace_trials = _check_int("trace_trials", trace_trials, 0)
+        trace_trials = check_int("trace_trials", trace_trials, 0)
     if not isinstance(env_config, EnvConfig):
         raise ConfigError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
-    _check_int("max_decisions", env_config.max_decisions, 1)
+    check_int("max_decisions", env_config.max_decisions, 1)
     env_config.sim.validate()
     policy_list = _policy_list(policies)
     kwargs = _normalise_policy_kwargs(policy_list, policy_kwargs)
@@ -601,22 +595,23 @@ def evaluate(
     with session:
         return _run_evaluation(
             out_dir,
-            seed,
-            env_config,
-            entries,
-            policy_list,
-            trials,
-            kwargs,
-            backend,
-            trace_trials,
-            workers,
-            progress,
-            ray_address is not None,
+            seed=seed,
+            env_config=env_config,
+            entries=entries,
+            policy_list=policy_list,
+            trials=trials,
+            kwargs=kwargs,
+            backend=backend,
+            trace_trials=trace_trials,
+            workers=workers,
+            progress=progress,
+            on_ray=ray_address is not None,
         )
 
 
 def _run_evaluation(
     out_dir: str | Path,
+    *,
     seed: int,
     env_config: EnvConfig,
     entries: list[_MapEntry],

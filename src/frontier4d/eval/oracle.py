@@ -764,12 +764,13 @@ def run_oracle(
     same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
     simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
     """
-    from frontier4d.eval.harness import Backend, _check_int, _load_maps, _map_record, build_jobs
+    from frontier4d.config import check_int
+    from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs
 
     backend = backend or Backend()
-    trials = _check_int("trials", trials, 1)
-    workers = _check_int("workers", workers, 1)
-    seed = _check_int("seed", seed, 0)
+    trials = check_int("trials", trials, 1)
+    workers = check_int("workers", workers, 1)
+    seed = check_int("seed", seed, 0)
     _check_args(coverage, spacing_m, sim_config)
     env_config = EnvConfig(sim=sim_config)
     entries = _load_maps(maps, env_config, backend)
