@@ -3,7 +3,8 @@
 Usage: ``python3 docs/results/readme_table.py docs/results/houseexpo4/summary.csv [POLICIES]``; POLICIES
 is a comma-separated column order (default dgcnn,weight,greedy,tour,dtour,ctour,stour,cost,random,cnn).
 Each cell is the mean path at 95% (min, variance; successes / trials); the last row averages the per-map
-means and divides by greedy's. Standard library only.
+means and gives the mean of the per-map ratios to greedy's mean (as ``summary.md`` does). Standard
+library only.
 """
 
 import csv
@@ -31,12 +32,12 @@ def main(path: str, policies: list[str]) -> None:
     for m in maps:
         cells = [cell(by[(m, p)], means[p]) if (m, p) in by else "—" for p in policies]
         print(f"| `{m[:8]}` | " + " | ".join(cells) + " |")
-    ref = sum(means["greedy"]) / len(means["greedy"])
     last = []
     for p in policies:
         if len(means[p]) == len(maps):
             mm = sum(means[p]) / len(maps)
-            last.append(f"{mm:.1f} ({mm / ref:.3f}x greedy)")
+            ratio = sum(a / g for a, g in zip(means[p], means["greedy"], strict=True)) / len(maps)
+            last.append(f"{mm:.1f} ({ratio:.3f}x greedy)")
         else:
             last.append(f"— (95% reached on {len(means[p])} of {len(maps)} maps)")
     print(f"| mean of the {len(maps)} maps | " + " | ".join(last) + " |")
