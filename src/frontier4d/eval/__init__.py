@@ -1,6 +1,8 @@
 """The evaluation harness (paper Sec. V-B): every policy on the same seeded starts, streamed results,
-summary tables and figures. See :func:`evaluate`, :func:`summarize`, :func:`make_figures`."""
+summary tables and figures. See :func:`evaluate`, :func:`summarize`, :func:`make_figures`, and
+:func:`paired_comparison` for two policies start by start."""
 
+from frontier4d.eval.compare import PairedComparison, paired_comparison
 from frontier4d.eval.figures import make_figures
 from frontier4d.eval.harness import Backend, Job, build_jobs, evaluate, run_episode
 from frontier4d.eval.records import COLUMNS, EvaluationError, read_episodes
@@ -13,12 +15,14 @@ __all__ = [
     "Backend",
     "EvaluationError",
     "Job",
+    "PairedComparison",
     "SummaryRow",
     "TrialSeeds",
     "build_jobs",
     "evaluate",
     "make_figures",
     "map_hash",
+    "paired_comparison",
     "read_episodes",
     "run_episode",
     "summarize",

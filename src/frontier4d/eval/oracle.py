@@ -932,12 +932,11 @@ def ratio_table(
 def ratio_markdown(rows: list[RatioRow]) -> str:
     """The ratio table as Markdown (2 decimals)."""
     head = ["map", "policy", "n", "mean", "median", "p10", "p90", "min", "max"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        lines.append(
-            "| " + " | ".join([r.map, r.policy, str(r.n)] + [f"{getattr(r, c):.2f}" for c in head[3:]]) + " |"
-        )
-    return "\n".join(lines) + "\n"
+    from frontier4d.eval.summary import markdown_table
+
+    return markdown_table(
+        head, [[r.map, r.policy, str(r.n)] + [f"{getattr(r, c):.2f}" for c in head[3:]] for r in rows]
+    )
 
 
 # ------------------------------------------------------------------------------------------------ CLI

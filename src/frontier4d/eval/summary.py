@@ -113,6 +113,13 @@ def _cell(v: object, digits: int = 4) -> str:
     return str(v)
 
 
+def markdown_table(head: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table of ``head`` and the string cells of ``rows``, newline-terminated."""
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
+    return "\n".join(lines) + "\n"
+
+
 def summary_markdown(summary: list[SummaryRow]) -> str:
     """The summary as a Markdown table (path lengths in metres, 2 decimals)."""
     head = [
@@ -129,9 +136,8 @@ def summary_markdown(summary: list[SummaryRow]) -> str:
         "decisions",
         "s/episode",
     ]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for s in summary:
-        cells = [
+    rows = [
+        [
             s.map,
             s.policy,
             str(s.n),
@@ -145,8 +151,9 @@ def summary_markdown(summary: list[SummaryRow]) -> str:
             _cell(s.mean_decisions, 1),
             _cell(s.mean_wall_s, 2),
         ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        for s in summary
+    ]
+    return markdown_table(head, rows)
 
 
 @dataclass(frozen=True)
@@ -223,19 +230,18 @@ def across_maps_markdown(rows: list[AcrossMapsRow], reference: str = "greedy") -
         f"mean ratio to {reference} (maps)",
         "lowest mean on",
     ]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        ratio = "" if r.ratio_to_reference is None else f"{r.ratio_to_reference:.3f} ({r.n_ratio_maps})"
-        cells = [
+    cells = [
+        [
             r.policy,
             str(r.n_maps),
             f"{r.n_success}/{r.n}",
             _cell(r.mean_of_map_means_m, 2),
-            ratio,
+            "" if r.ratio_to_reference is None else f"{r.ratio_to_reference:.3f} ({r.n_ratio_maps})",
             f"{r.lowest_mean_maps} maps",
         ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        for r in rows
+    ]
+    return markdown_table(head, cells)
 
 
 def summarize(out_dir: str | Path) -> list[SummaryRow]:
