@@ -136,3 +136,12 @@ def test_two_runs_of_one_seed_pair_exactly(tmp_path: Path) -> None:
     assert vs.n_starts == 6
     with pytest.raises(EvaluationError, match="different poses"):
         paired_comparison(read_rows(a), "rand", "rand", read_rows(run(tmp_path / "c", 6)))
+
+
+def test_summary_pairs_every_policy_with_the_reference() -> None:
+    from frontier4d.eval.summary import _paired_section
+
+    text = _paired_section(ROWS, ["a", "b"], reference="b")
+    assert "## Paired with b" in text and "| a | b | 2 | 3 of 4 | 1.050 (+- 0.150) |" in text
+    assert _paired_section(ROWS, ["a"], reference="b") == ""  # no reference rows: no section
+    assert _paired_section(ROWS, ["b"], reference="b") == ""  # nothing to pair with it

@@ -250,7 +250,8 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
     path = out_dir / EPISODES_CSV
     if not path.exists():
         raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")
-    summary = summarize_rows(read_episodes(path))
+    episodes = read_episodes(path)
+    summary = summarize_rows(episodes)
     with open(out_dir / SUMMARY_CSV, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(SUMMARY_COLUMNS)
@@ -274,5 +275,22 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
             "this policy's mean path over greedy's (maps where both reached 95% at least once).\n\n"
             + across_maps_markdown(across_maps(summary))
         )
+    text += _paired_section(episodes, [r.policy for r in summary])
     (out_dir / SUMMARY_MD).write_text(text, encoding="utf-8")
     return summary
+
+
+def _paired_section(episodes: list[dict[str, str]], policies: list[str], reference: str = "greedy") -> str:
+    """``summary.md``'s table of every policy paired with ``reference`` start by start
+    (:mod:`frontier4d.eval.compare`); empty without the reference or another policy."""
+    from frontier4d.eval.compare import comparison_markdown, paired_comparison
+
+    others = [p for p in dict.fromkeys(policies) if p != reference]
+    if reference not in policies or not others:
+        return ""
+    comps = [paired_comparison(episodes, p, reference) for p in others]
+    return (
+        f"\n## Paired with {reference}\n\nThe starts both finished only: per map, the ratio of the summed "
+        f"paths; its mean over the maps (+- standard error) and the ratio of the totals "
+        f"(`frontier4d compare DIR --policies ... --reference {reference}`).\n\n" + comparison_markdown(comps)
+    )
