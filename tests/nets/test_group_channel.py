@@ -61,7 +61,9 @@ def test_widened_net_acts_exactly_as_the_original_and_round_trips(env_obs, tmp_p
     with torch.no_grad():
         q4 = net.forward_packed(net.pack([net.cloud_from_obs(obs)]))
         q5 = wide.forward_packed(wide.pack([wide.cloud_from_obs(obs)]))
-    assert torch.equal(q4, q5)
+    # equal up to float rounding: a zero weight column adds nothing, but the matrix kernels may sum the
+    # wider product in another order (a few ulp on some CPUs); the choice is the same
+    assert torch.allclose(q4, q5, rtol=0.0, atol=1e-6) and int(q4.argmax()) == int(q5.argmax())
     # once the channel's weights are not zero, the group sizes change the scores
     with torch.no_grad():
         wide.edge_convs[0].lin.weight[:, 4] = 1.0

@@ -76,6 +76,12 @@ def test_sixth_column_follows_rows_and_maps_the_costs(env_obs) -> None:
         compact_from_obs({**obs, "tour_cost": cost[:1]}, tour_feature=True)
 
 
+def _same_scores(a: torch.Tensor, b: torch.Tensor) -> None:
+    """Equal up to float rounding, and the same choice: a zero weight column adds nothing, but the matrix
+    kernels may sum the wider product in another order (a few ulp on some CPUs)."""
+    assert torch.allclose(a, b, rtol=0.0, atol=1e-6) and int(a.argmax()) == int(b.argmax())
+
+
 def test_widening_keeps_the_outputs_and_puts_each_channel_in_its_place(env_obs) -> None:
     full = _with_tour_cost(*env_obs)
     torch.manual_seed(0)
@@ -91,14 +97,14 @@ def test_widening_keeps_the_outputs_and_puts_each_channel_in_its_place(env_obs) 
 
     both = with_input_channels(group, tour_feature=True)
     assert both.config.in_channels == 6 and both.config.group_feature and both.config.tour_feature
-    assert torch.equal(q(group), q(both))
+    _same_scores(q(group), q(both))
     w = both.edge_convs[0].lin.weight
     assert torch.all(w[:, 5] == 0) and torch.all(w[:, 11] == 0)
     assert torch.all(w[:, 4] == 0.7) and torch.all(w[:, 10] == -0.3)
     assert with_input_channels(both, group_feature=True) is both
     tour_only = with_input_channels(base, tour_feature=True)
     assert tour_only.config.in_channels == 5 and not tour_only.config.group_feature
-    assert torch.equal(q(base), q(tour_only))
+    _same_scores(q(base), q(tour_only))
     with torch.no_grad():
         tour_only.edge_convs[0].lin.weight[:, 4] = 1.0
     assert not torch.equal(q(base), q(tour_only))
