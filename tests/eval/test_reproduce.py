@@ -93,7 +93,7 @@ def test_default_map_sets_from_the_data_folder(data_dir: Path):
     assert [Path(s).stem for s in sets.houseexpo4] == list(HOUSEEXPO4)
     assert len(sets.test37) == 37 and all(Path(s).exists() for s in sets.test37)
     assert set(sets.houseexpo4) <= set(sets.test37)
-    assert len(sets.scalability) == 2 and len(sets.kth) == 2
+    assert len(sets.scalability) == 2 and len(sets.kth) == 3
 
 
 def test_cli_without_data_fails_in_one_line(tmp_path, monkeypatch, capsys):

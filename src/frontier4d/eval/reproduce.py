@@ -9,7 +9,7 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    ``in_map_id_test`` of ``houseexpo/index.csv``), 10 trials each.
 3. ``OUT/scalability_maps/``: larger maps (paper Sec. V-C): the HouseExpo test maps
    :data:`SCALABILITY_HOUSEEXPO`, 10 trials each.
-   ``OUT/scalability_kth/``: two KTH MapEx campus floors (:data:`SCALABILITY_KTH`, resampled to 16 px/m),
+   ``OUT/scalability_kth/``: three KTH MapEx campus floors (:data:`SCALABILITY_KTH`, resampled to 16 px/m),
    3 trials each, with the episode limits of :data:`KTH_ENV_LIMITS` (a floor needs thousands of decisions
    and tens of thousands of cloud points; the defaults stop greedy at ~60% explored). Both
    steps run :data:`SCALABILITY_POLICIES` only, as the paper's Sec. V-C (the learned frontier policy
@@ -58,8 +58,11 @@ SCALABILITY_HOUSEEXPO: tuple[str, ...] = (
     "4244ce9026a4eb5e1dff61d805612849",
     "c4513f5dfd084681ed2d0c24e85b9cf7",
 )
-SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748")
-"""The two smallest distinct KTH MapEx floors (25.6 x 78.6 m and 43.5 x 85.7 m)."""
+SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748", "50052753")
+"""Three KTH MapEx floors: the two smallest distinct ones (25.6 x 78.6 m and 43.5 x 85.7 m), and a
+second floor of the first's building (25.6 x 78.6 m). The largest part of a floor that a 0.15 m
+robot can reach (where the starts are drawn) holds about 92% / 27% / 69% of its free space: the
+second floor's starts stay in one wing, so the third is the better test of a large reachable area."""
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "dtour", "ctour", "stour", "cost", "random")
