@@ -26,10 +26,12 @@ SUBFOLDERS = (
     "houseexpo_test37",
     "scalability_maps",
     "scalability_kth",
+    "dungeon_test",
     "oracle_houseexpo4",
     "oracle_houseexpo_test37",
     "oracle_scalability_maps",
     "oracle_scalability_kth",
+    "oracle_dungeon_test",
     "scalability_timing",
 )
 
@@ -40,8 +42,9 @@ def test_quick_reproduce_on_generated_maps_and_resume(tmp_path):
         test37=("generated:2:small",),
         scalability=("generated:3:small",),
         kth=("generated:4:small",),
+        dungeon=("generated:5:small",),
     )
-    plan = Plan(1, 1, 1, 1, (64,), 1, 1)
+    plan = Plan(1, 1, 1, 1, (64,), 1, 1, trials_dungeon=1)
     rep = reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
     assert [s["step"] for s in rep.steps] == list(SUBFOLDERS)
     for name in SUBFOLDERS:
@@ -93,7 +96,7 @@ def test_default_map_sets_from_the_data_folder(data_dir: Path):
     assert [Path(s).stem for s in sets.houseexpo4] == list(HOUSEEXPO4)
     assert len(sets.test37) == 37 and all(Path(s).exists() for s in sets.test37)
     assert set(sets.houseexpo4) <= set(sets.test37)
-    assert len(sets.scalability) == 2 and len(sets.kth) == 3
+    assert len(sets.scalability) == 2 and len(sets.kth) == 3 and len(sets.dungeon) == 20
 
 
 def test_cli_without_data_fails_in_one_line(tmp_path, monkeypatch, capsys):

@@ -15,8 +15,10 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    steps run :data:`SCALABILITY_POLICIES` only, as the paper's Sec. V-C (the learned frontier policy
    against greedy and cost, plus ``tour``, ``dtour``, ``ctour`` and ``stour``); ``random``, ``weight``
    and ``cnn`` are left out.
+   ``OUT/dungeon_test/``: out of distribution, 20 DungeonMaps test maps (:data:`DUNGEON_TEST`, the
+   procedural maps of Chen et al. and ARiADNE), 3 trials each, the same policies.
 4. ``OUT/oracle_<set>/``: the oracle tour (:mod:`frontier4d.eval.oracle`) for the same starts as each of
-   the four evaluations, and the path / oracle ratio table of that evaluation.
+   the five evaluations, and the path / oracle ratio table of that evaluation.
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
    (:mod:`frontier4d.eval.scalability`) for greedy, tour, dtour, ctour, stour and, when its weights are
    shipped, dgcnn.
@@ -63,6 +65,31 @@ SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748", "50052753")
 second floor of the first's building (25.6 x 78.6 m). The largest part of a floor that a 0.15 m
 robot can reach (where the starts are drawn) holds about 92% / 27% / 69% of its free space: the
 second floor's starts stay in one wing, so the third is the better test of a large reachable area."""
+DUNGEON_TEST: tuple[str, ...] = (
+    "img_10000",
+    "img_10261",
+    "img_10522",
+    "img_10783",
+    "img_11044",
+    "img_6087",
+    "img_6348",
+    "img_6609",
+    "img_6870",
+    "img_7131",
+    "img_7392",
+    "img_7653",
+    "img_7914",
+    "img_8175",
+    "img_8436",
+    "img_8697",
+    "img_8958",
+    "img_9219",
+    "img_9480",
+    "img_9741",
+)
+"""Every 261st file of the DungeonMaps test split in name order (``dungeon_maps/test/<name>.png``, 640x480
+px at 0.05 m/px: 32 x 24 m), 20 maps: procedural rooms and corridors no frontier4d policy was trained
+or tuned on."""
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "dtour", "ctour", "stour", "cost", "random")
@@ -80,6 +107,7 @@ class MapSets:
     test37: tuple[str, ...]
     scalability: tuple[str, ...]
     kth: tuple[str, ...] = ()
+    dungeon: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -95,6 +123,7 @@ class Plan:
     timing_decisions: int
     seed: int = 0
     trace_trials: int = 1
+    trials_dungeon: int = 3
 
 
 def full_plan() -> Plan:
@@ -102,7 +131,7 @@ def full_plan() -> Plan:
 
 
 def quick_plan() -> Plan:
-    return Plan(2, 1, 1, 1, (64, 128), 1, 2)
+    return Plan(2, 1, 1, 1, (64, 128), 1, 2, trials_dungeon=1)
 
 
 def default_map_sets(data: Path | None = None) -> MapSets:
@@ -117,13 +146,14 @@ def default_map_sets(data: Path | None = None) -> MapSets:
         data = data_dir()
     if data is None or not Path(data).is_dir():
         raise MapError(
-            "frontier4d reproduce needs the map data folder (houseexpo/ and kth_mapex/); none was "
-            "found: set FRONTIER4D_DATA to it, or pass --maps-override for other maps"
+            "frontier4d reproduce needs the map data folder (houseexpo/, kth_mapex/, dungeon_maps/); none "
+            "was found: set FRONTIER4D_DATA to it, or pass --maps-override for other maps"
         )
     data = Path(data)
     png = data / "houseexpo" / "png_100ppm"
     index = data / "houseexpo" / "index.csv"
-    missing = [p for p in (png, index, data / "kth_mapex") if not p.exists()]
+    dungeon = data / "dungeon_maps" / "test"
+    missing = [p for p in (png, index, data / "kth_mapex", dungeon) if not p.exists()]
     if missing:
         raise MapError(f"the data folder {data} lacks {', '.join(str(m) for m in missing)}")
     with open(index, newline="", encoding="utf-8") as f:
@@ -140,8 +170,9 @@ def default_map_sets(data: Path | None = None) -> MapSets:
         test37=tuple(test),
         scalability=tuple(str(png / f"{i}.png") for i in SCALABILITY_HOUSEEXPO),
         kth=tuple(str(data / "kth_mapex" / k) for k in SCALABILITY_KTH),
+        dungeon=tuple(str(dungeon / f"{n}.png") for n in DUNGEON_TEST),
     )
-    every = (*sets.houseexpo4, *sets.test37, *sets.scalability, *sets.kth)
+    every = (*sets.houseexpo4, *sets.test37, *sets.scalability, *sets.kth, *sets.dungeon)
     absent = [s for s in every if not Path(s).exists()]
     if absent:
         raise MapError(f"the data folder {data} lacks {len(absent)} map(s), e.g. {absent[0]}")
@@ -252,6 +283,7 @@ def reproduce(
         ("houseexpo_test37", sets.test37, plan.trials_test37, pols, EnvConfig()),
         ("scalability_maps", sets.scalability, plan.trials_scalability, large, EnvConfig()),
         ("scalability_kth", sets.kth, plan.trials_kth, large, kth_env),
+        ("dungeon_test", sets.dungeon, plan.trials_dungeon, large, EnvConfig()),
     )
     for name, maps, trials, step_pols, env_cfg in evals:
         if not maps or not step_pols:
@@ -324,7 +356,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "reproduce",
         help="regenerate every results table and figure (resumable; --quick for a check)",
         description="Run, in order: the paper-protocol comparison on the four HouseExpo test maps, the 37 "
-        "HouseExpo test-split maps, the larger scalability maps, the oracle bound for the same starts, and "
+        "HouseExpo test-split maps, the larger scalability maps, the DungeonMaps test maps, the oracle bound "
+        "for the same starts, and "
         "the decision-time scalability study; each into its own sub-folder of --out, each resumable.",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="results folder (docs/results)")
@@ -352,7 +385,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     sets = None
     if args.maps_override:
         m = tuple(args.maps_override)
-        sets = MapSets(houseexpo4=m, test37=m, scalability=m, kth=m)
+        sets = MapSets(houseexpo4=m, test37=m, scalability=m, kth=m, dungeon=m)
     pols = [p.strip() for p in args.policies.split(",") if p.strip()] if args.policies else None
     rep = reproduce(
         args.out,
