@@ -51,12 +51,10 @@ def test_pieces_partition_the_group_and_are_short(cells, max_cells) -> None:
         assert len(p) > 0 and np.all(np.diff(p) > 0)  # rows keep their order
         c = cells[p - 100].astype(np.float64)
         if len(p) > 1 and _span(c) > max_cells + 1e-9:
-            # a long piece is left whole only when every cell lies at or below the median along the
-            # canonical axis (more than half share the highest projection)
+            # only a piece whose cells all project onto its median cannot be cut further
             ax = np.linalg.svd(c - c.mean(0), full_matrices=False)[2][0]
-            ax = -ax if ax[0] < 0 or (ax[0] == 0 and ax[1] < 0) else ax
             proj = (c - c.mean(0)) @ ax
-            assert np.all(proj <= np.median(proj))
+            assert np.allclose(proj, np.median(proj))
     # the pieces and their order do not depend on the sign of the axis the linear algebra returns
     svd = np.linalg.svd
 
@@ -72,14 +70,14 @@ def test_pieces_partition_the_group_and_are_short(cells, max_cells) -> None:
     assert [list(p) for p in again] == [list(p) for p in pieces]
 
 
-def test_a_piece_whose_top_cells_tie_is_left_whole() -> None:
-    # hypothesis found this case: at the canonical sign two of three cells share the highest
-    # projection, the median is that projection, and no cut at it separates the cells (documented)
+def test_cells_tied_at_the_top_are_cut_from_the_rest() -> None:
+    # more than half the cells share the highest projection, so "at or below the median" is every
+    # cell; the cut then goes below the tied cells (hypothesis found this case; it was left whole)
     cells = np.array([[46, 45], [8, 54], [47, 56]])
     pieces = split_group_rows(np.arange(3), cells, 2.0)
-    assert [list(p) for p in pieces] == [[0, 1, 2]]
+    assert sorted(len(p) for p in pieces) == [1, 1, 1]
     every = split_group_rows(np.arange(5), np.array([[0, 5], [46, 45], [8, 54], [47, 56], [60, 0]]), 2.0)
-    assert sorted(len(p) for p in every) == [1, 1, 3]
+    assert sorted(len(p) for p in every) == [1] * 5
 
 
 def test_a_straight_frontier_is_cut_into_even_pieces() -> None:

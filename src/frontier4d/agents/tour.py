@@ -290,11 +290,10 @@ def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> l
 
     ``rows`` are the group's frontier rows, ``cells`` their ``(row, col)`` cells. Returns the pieces'
     rows, in a fixed order (the axis' sign is made canonical, so the order does not depend on the
-    linear-algebra library). Every piece but a single cell spans at most ``max_cells``, or no cut at
-    its median separates it: more than half of its cells share its highest projection, so every cell
-    lies at or below the median. (Such a piece could still be cut below the tied cells; that rule
-    would change about one episode in 200 of the committed stour / dgcnn rows, 1 of 193 when
-    measured, so it waits for their next full re-run.)"""
+    linear-algebra library). The cut puts the cells at or below the median on one side; when that is
+    every cell (more than half of them share the highest projection), the cells below the median.
+    Every piece but a single cell spans at most ``max_cells`` or cannot be split further (all its
+    cells project to one median)."""
     rows = np.asarray(rows)
     xy = np.asarray(cells, dtype=np.float64)
     out: list[np.ndarray] = []
@@ -312,10 +311,13 @@ def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> l
         if proj.max() - proj.min() <= max_cells:
             out.append(r)
             continue
-        low = proj <= np.median(proj)
-        if low.all():  # the median is the highest projection: no cut at it separates the cells
-            out.append(r)
-            continue
+        median = np.median(proj)
+        low = proj <= median
+        if low.all():  # more than half the cells share the highest projection: cut below them
+            low = proj < median
+            if not low.any():  # every cell projects to the median
+                out.append(r)
+                continue
         todo.append((r[~low], c[~low]))  # popped second: pieces come out low side first
         todo.append((r[low], c[low]))
     return out
