@@ -533,24 +533,24 @@ def imitate(
     frontier4d, not the map data. Training stays in this process."""
     if workers is not None:
         check_int("workers", workers, 1)
-    kwargs = dict(
-        maps=maps,
-        init_weights=init_weights,
-        config=config,
-        seed=seed,
-        resume=resume,
-        env_config=env_config,
-        log=log,
-        iterations=iterations,
-        workers=workers,
-    )
-    if ray_address is None:
-        return _imitate(out, **kwargs)
-    from frontier4d.eval.ray_pool import RaySession
+    from frontier4d.eval import ray_pool
 
-    session = RaySession(ray_address, workers or os.cpu_count() or 1)  # CPUs of a "local" instance
-    with session:  # connected before anything is written: an unreachable cluster leaves no files
-        return _imitate(out, **kwargs, on_ray=True)
+    # on Ray, connected before anything is written (an unreachable cluster leaves no files); the CPUs
+    # are those of a "local" instance
+    with ray_pool.session(ray_address, workers or os.cpu_count() or 1):
+        return _imitate(
+            out,
+            maps=maps,
+            init_weights=init_weights,
+            config=config,
+            seed=seed,
+            resume=resume,
+            env_config=env_config,
+            log=log,
+            iterations=iterations,
+            workers=workers,
+            on_ray=ray_address is not None,
+        )
 
 
 def _imitate(

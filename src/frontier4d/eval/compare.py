@@ -18,8 +18,7 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from frontier4d.eval.records import EPISODES_CSV, EvaluationError, read_episodes
-from frontier4d.eval.summary import markdown_table
+from frontier4d.eval.records import EPISODES_CSV, EvaluationError, markdown_table, read_episodes
 
 START_COLUMNS: tuple[str, ...] = ("seed", "start_x_m", "start_y_m", "start_theta_rad")
 """Columns that must agree for two rows of one (map, trial) to be the same start."""

@@ -586,13 +586,10 @@ def evaluate(
             raise ConfigError(f"policy {p!r} with {kwargs[p]}: {exc}") from None
     entries = _load_maps(maps, env_config, backend)
 
-    # on Ray, connect before the output folder is made: an unreachable cluster leaves no files
-    session = contextlib.nullcontext()
-    if ray_address is not None:
-        from frontier4d.eval.ray_pool import RaySession
+    from frontier4d.eval import ray_pool
 
-        session = RaySession(ray_address, workers)
-    with session:
+    # on Ray, connect before the output folder is made: an unreachable cluster leaves no files
+    with ray_pool.session(ray_address, workers):
         return _run_evaluation(
             out_dir,
             seed=seed,

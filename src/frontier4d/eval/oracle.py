@@ -68,13 +68,14 @@ from typing import Any
 import numba
 import numpy as np
 
-from frontier4d.config import EnvConfig, SimConfig, to_dict
+from frontier4d.config import EnvConfig, SimConfig, check_int, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.eval.records import (
     EPISODES_CSV,
     EvaluationError,
     csv_cell,
     existing_folder,
+    markdown_table,
     output_folder,
     read_episodes,
     read_stream_csv,
@@ -764,7 +765,6 @@ def run_oracle(
     same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
     simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
     """
-    from frontier4d.config import check_int
     from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs
 
     backend = backend or Backend()
@@ -932,8 +932,6 @@ def ratio_table(
 def ratio_markdown(rows: list[RatioRow]) -> str:
     """The ratio table as Markdown (2 decimals)."""
     head = ["map", "policy", "n", "mean", "median", "p10", "p90", "min", "max"]
-    from frontier4d.eval.summary import markdown_table
-
     return markdown_table(
         head, [[r.map, r.policy, str(r.n)] + [f"{getattr(r, c):.2f}" for c in head[3:]] for r in rows]
     )

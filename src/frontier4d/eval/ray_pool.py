@@ -21,6 +21,7 @@ start pose and seeds are fixed before it is sent: the rows are those of a local 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import sys
@@ -116,6 +117,13 @@ class RaySession:
         if self.opened:
             self.ray.shutdown()  # stops a "local" instance; from a cluster it only disconnects
             self.opened = False
+
+
+def session(address: str | None, n_cpus: int) -> contextlib.AbstractContextManager:
+    """A :class:`RaySession` for ``address``, or a context that does nothing when it is None (the run
+    stays in local processes); entered before a run writes anything, so an unreachable cluster leaves
+    no files."""
+    return contextlib.nullcontext() if address is None else RaySession(address, n_cpus)
 
 
 def checked_address(address: Any) -> str:

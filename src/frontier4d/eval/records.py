@@ -105,6 +105,13 @@ def csv_cell(value: Any) -> str:
     return re.sub(r"[\r\n]+", " ", str(value))
 
 
+def markdown_table(head: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table of ``head`` and the string cells of ``rows``, newline-terminated."""
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
+    return "\n".join(lines) + "\n"
+
+
 def format_row(row: dict[str, Any]) -> list[str]:
     """The CSV cells of an episode row (floats at full precision, booleans as 1/0, None as empty)."""
     missing = [c for c in COLUMNS if c not in row]

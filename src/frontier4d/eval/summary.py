@@ -15,12 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
+from frontier4d.eval.compare import comparison_markdown, paired_comparison
 from frontier4d.eval.records import (
     EPISODES_CSV,
     SUMMARY_CSV,
     SUMMARY_MD,
     EvaluationError,
     existing_folder,
+    markdown_table,
     read_episodes,
 )
 
@@ -111,13 +113,6 @@ def _cell(v: object, digits: int = 4) -> str:
     if isinstance(v, float):
         return "" if math.isnan(v) else f"{v:.{digits}f}"
     return str(v)
-
-
-def markdown_table(head: list[str], rows: list[list[str]]) -> str:
-    """A Markdown table of ``head`` and the string cells of ``rows``, newline-terminated."""
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
-    return "\n".join(lines) + "\n"
 
 
 def summary_markdown(summary: list[SummaryRow]) -> str:
@@ -283,8 +278,6 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
 def _paired_section(episodes: list[dict[str, str]], policies: list[str], reference: str = "greedy") -> str:
     """``summary.md``'s table of every policy paired with ``reference`` start by start
     (:mod:`frontier4d.eval.compare`); empty without the reference or another policy."""
-    from frontier4d.eval.compare import comparison_markdown, paired_comparison
-
     others = [p for p in dict.fromkeys(policies) if p != reference]
     if reference not in policies or not others:
         return ""
