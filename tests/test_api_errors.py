@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from frontier4d.config import SimConfig
-from frontier4d.errors import MapError, PoseError
+from frontier4d.errors import ActionError, ConfigError, MapError, PoseError
 from frontier4d.maps import OccupancyMap
 from frontier4d.sim import Simulator
 
@@ -86,3 +86,83 @@ def test_env_reset_bad_map_option(tmp_path) -> None:
     env = ExploreEnv(maps=[room()])
     with pytest.raises(MapError, match="missing.json"):
         env.reset(seed=0, options={"map": str(tmp_path / "missing.json")})
+
+
+@pytest.mark.parametrize(
+    ("grid", "res", "match"),
+    [
+        (np.zeros((5, 5), np.uint8), "0.1", "resolution must be a positive number"),
+        (np.zeros((5, 5), np.uint8), None, "resolution must be a positive number"),
+        (np.zeros((5, 5), np.uint8), math.inf, "resolution must be a positive number"),
+        ([[0, 1], [0]], RES, "rows of equal length"),
+    ],
+    ids=["str-res", "none-res", "inf-res", "ragged"],
+)
+def test_bad_occupancy_map_types(grid, res, match) -> None:
+    with pytest.raises(MapError, match=match):
+        OccupancyMap(grid, res, source="bad.npy")
+
+
+@pytest.mark.parametrize("env_name", ["explore", "local"])
+def test_env_map_list_and_reset_options(env_name) -> None:
+    from frontier4d.env import ExploreEnv
+    from frontier4d.env.local import LocalExploreEnv
+
+    make = ExploreEnv if env_name == "explore" else LocalExploreEnv
+    assert make(maps=room()).reset(seed=0)[1]["map_name"] == "room"  # one map, not a list of one
+    for bad in ([5], [None], [["room.npy"]]):
+        with pytest.raises(ConfigError, match="a map must be a map spec"):
+            make(maps=bad)
+    env = make(maps=[room()])
+    for options, match in [
+        ("start", "reset options must be a dict"),
+        ({"start-pose": (0.5, 0.5, 0.0)}, "unknown reset option.*'start-pose'.*available: map, start_pose"),
+        ({"map": 5}, "reset option 'map': a map must be a map spec"),
+        ({"map": ["room.npy"]}, "reset option 'map'"),
+    ]:
+        with pytest.raises(ConfigError, match=match):
+            env.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize("env_name", ["explore", "local"])
+def test_env_failed_reset_leaves_no_episode(env_name) -> None:
+    from frontier4d.env import ExploreEnv
+    from frontier4d.env.local import LocalExploreEnv
+
+    env = (ExploreEnv if env_name == "explore" else LocalExploreEnv)(maps=[room()])
+    env.reset(seed=0)
+    with pytest.raises(PoseError, match="inside an obstacle"):
+        env.reset(seed=0, options={"start_pose": (14.5 * RES, 10.5 * RES, 0.0)})
+    with pytest.raises(ActionError, match=r"call reset\(\) before step\(\)"):
+        env.step(0)  # neither the old episode nor a simulator that was never reset
+
+
+@pytest.mark.parametrize("env_name", ["explore", "local"])
+@pytest.mark.parametrize("action", [1.5, True, np.bool_(False), "1", np.float64(np.nan)])
+def test_env_non_integer_actions(env_name, action) -> None:
+    from frontier4d.env import ExploreEnv
+    from frontier4d.env.local import LocalExploreEnv
+
+    env = (ExploreEnv if env_name == "explore" else LocalExploreEnv)(maps=[room()])
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match="action must be"):
+        env.step(action)
+    env.step(np.int64(1))  # numpy integers are fine
+
+
+def test_sample_start_pose_bad_config() -> None:
+    from frontier4d.env import sample_start_pose
+
+    with pytest.raises(ConfigError, match="sim_config must be a SimConfig, got NoneType"):
+        sample_start_pose(room(), None, np.random.default_rng(0))
+
+
+def test_env_state_overflow_leaves_no_episode() -> None:
+    from frontier4d.config import EnvConfig
+    from frontier4d.env import ExploreEnv
+
+    env = ExploreEnv(maps=[room()], config=EnvConfig(max_points=8))
+    with pytest.raises(ConfigError, match="more than EnvConfig.max_points=8"):
+        env.reset(seed=0)
+    with pytest.raises(ActionError, match=r"call reset\(\) before step\(\)"):
+        env.step(0)  # not a decision on the state that did not fit

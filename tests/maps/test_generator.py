@@ -79,3 +79,19 @@ def test_generated_specs():
         load_map("generated:3:gigantic")
     with pytest.raises(MapError, match="too small"):
         generate_floorplan(0, size=(8, 8))
+
+
+@pytest.mark.parametrize(
+    ("spec", "kw", "match"),
+    [
+        ("generated:-1:small", {}, "seed must be a non-negative integer, got -1"),
+        ("generated", {"seed": 1.5}, "seed must be a non-negative integer, got 1.5"),
+        ("generated", {"seed": "abc"}, "seed must be a non-negative integer"),
+        ("generated:0:100000x100000", {}, r"100000 x 100000 cells, more than the limit"),
+        ("generated:0:small", {"meter2pixel": float("inf")}, "meter2pixel must be a positive number"),
+        ("generated:0:small", {"meter2pixel": True}, "meter2pixel must be a positive number"),
+    ],
+)
+def test_bad_generated_specs(spec, kw, match):
+    with pytest.raises(MapError, match=match):
+        load_map(spec, **kw)

@@ -210,3 +210,91 @@ def test_every_bad_input_is_a_maperror_naming_the_file(tmp_path):
     assert "at least 3" in msgs["two.json"]
     assert "gone.pgm" in msgs["noimg.yaml"] and "not found" in msgs["noimg.yaml"]
     assert "resolution" in msgs["negres.yaml"]
+
+
+def _write_yaml(tmp_path, name: str, body: str) -> str:
+    _write_pgm(tmp_path / "room.pgm", np.pad(np.full((20, 20), 254, np.uint8), 2))
+    (tmp_path / name).write_text("image: room.pgm\n" * ("image:" not in body) + body)
+    return str(tmp_path / name)
+
+
+@pytest.mark.parametrize(
+    ("name", "body", "match"),
+    [
+        ("boolres.yaml", "resolution: true\n", "resolution must be a positive number"),
+        ("nullimg.yaml", "image: null\nresolution: 0.05\n", "'image' must be an image file name, got None"),
+        ("listimg.yaml", "image: [a, b]\nresolution: 0.05\n", "'image' must be an image file name"),
+        ("nanorigin.yaml", "resolution: 0.05\norigin: [.nan, 0, 0]\n", "origin must be finite"),
+        ("nanthresh.yaml", "resolution: 0.05\nfree_thresh: .nan\n", "free_thresh must be a number in"),
+        ("bigthresh.yaml", "resolution: 0.05\noccupied_thresh: 65\n", r"occupied_thresh must be a number in"),
+        ("infnegate.yaml", "resolution: 0.05\nnegate: .inf\n", "must be numbers"),
+        ("hugeres.yaml", "resolution: 1000.0\n", "more than the limit"),
+    ],
+)
+def test_bad_ros_yaml_fields(tmp_path, name, body, match):
+    path = _write_yaml(tmp_path, name, body)
+    with pytest.raises(MapError, match=match) as ei:
+        load_map(path)
+    assert name in str(ei.value)
+
+
+def test_ros_resolution_written_without_exponent_sign(tmp_path):
+    # YAML 1.1 reads 5e-2 (no dot, no exponent sign) as a string; ROS (yaml-cpp) reads it as a number
+    m = load_map(_write_yaml(tmp_path, "e.yaml", "resolution: 5e-2\n"))
+    assert m.metadata["source_resolution_m"] == 0.05 and m.shape == (19, 19)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        (json.dumps({"verts": [["0", "0"], ["1", "0"], ["0", "1"]]}), "pairs of numbers"),
+        (json.dumps({"verts": {"x": 1}}), "pairs of numbers"),
+        (json.dumps({"verts": [[0, 0], [10**400, 0], [0, 1]]}), "pairs of numbers"),
+        (json.dumps({"verts": [[0, 0], [1e6, 0], [0, 1e6]]}), "more than the limit"),
+        (json.dumps({"verts": [[0, 0], [1e300, 0], [0, 1e300]]}), "more than the limit"),
+    ],
+    ids=["deep", "strings", "dict", "bigint", "huge", "huger"],
+)
+def test_bad_houseexpo_json(tmp_path, text, match):
+    (tmp_path / "bad.json").write_text(text)
+    with pytest.raises(MapError, match=match) as ei:
+        load_map(str(tmp_path / "bad.json"))
+    assert "bad.json" in str(ei.value)
+
+
+def test_image_size_limits(tmp_path, monkeypatch):
+    a = np.zeros((60, 60), np.uint8)
+    a[5:55, 5:55] = 255
+    Image.fromarray(a).save(tmp_path / "plain.png")
+    with pytest.raises(MapError, match=r"plain\.png: the map would be 96000 x 96000 cells, more than"):
+        load_map(str(tmp_path / "plain.png"), kind="image", resolution_m=100.0)  # no MemoryError
+    with pytest.raises(MapError, match="resolution must be a positive number"):
+        load_map(str(tmp_path / "plain.png"), kind="image", resolution_m=True)
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 1000)  # 3600 pixels: a "decompression bomb"
+    with pytest.raises(MapError, match=r"plain\.png: image too large"):
+        load_map(str(tmp_path / "plain.png"), kind="image")
+
+
+@pytest.mark.parametrize(
+    ("spec", "kw", "match"),
+    [
+        (5, {}, "a map spec must be a path or string, got int 5"),
+        (None, {}, "got NoneType None"),
+        ("", {}, "empty map spec"),
+        ("generated:0:small", {"kind": "bogus"}, "unknown map kind 'bogus'"),
+    ],
+)
+def test_bad_map_specs(spec, kw, match):
+    with pytest.raises(MapError, match=match):
+        load_map(spec, **kw)
+
+
+def test_bad_spec_lists(tmp_path):
+    (tmp_path / "ids.txt").write_text("# nothing here yet\n\n")
+    with pytest.raises(MapError, match=r"ids\.txt: map list holds no maps"):
+        resolve_map_specs([str(tmp_path / "ids.txt")])
+    with pytest.raises(MapError, match="empty map spec"):
+        resolve_map_specs([""])  # not the current folder
+    with pytest.raises(MapError, match="got int 3"):
+        resolve_map_specs([3])

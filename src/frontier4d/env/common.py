@@ -9,6 +9,8 @@ environments report. The environments differ in their observation, action and re
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -20,6 +22,28 @@ from frontier4d.sim import Simulator
 
 DEFAULT_MAPS: tuple[str, ...] = tuple(f"generated:{i}" for i in range(16))
 """Built-in training/demo maps when none are given: procedurally generated floor plans."""
+
+RESET_OPTIONS: tuple[str, ...] = ("map", "start_pose")
+"""The keys ``reset(options=...)`` takes (both environments)."""
+
+
+def as_int_action(action) -> int:
+    """``int(action)`` for an integral action (an int, a numpy integer, a one-element integer array, a whole
+    float); TypeError / ValueError for anything else (a fraction, a bool, a string, ``None``)."""
+    if isinstance(action, (bool, np.bool_, str, bytes)):
+        raise TypeError(f"not an integer: {action!r}")
+    a = int(action)
+    if a != action:
+        raise ValueError(f"not an integer: {action!r}")
+    return a
+
+
+def _check_map(spec, where: str) -> None:
+    if not isinstance(spec, (str, os.PathLike, OccupancyMap)):
+        raise ConfigError(
+            f"{where}: a map must be a map spec (a path or string) or an OccupancyMap, "
+            f"got {type(spec).__name__} {spec!r}"
+        )
 
 
 class SimEnvBase(gym.Env):
@@ -38,9 +62,13 @@ class SimEnvBase(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"unsupported render_mode {render_mode!r}; use 'rgb_array' or None")
         self.render_mode = render_mode
+        if isinstance(maps, (str, os.PathLike, OccupancyMap)):
+            maps = [maps]  # one map, not a sequence of characters
         self._map_specs = list(maps) if maps is not None else list(DEFAULT_MAPS)
         if not self._map_specs:
             raise ConfigError(f"{name} needs at least one map")
+        for spec in self._map_specs:
+            _check_map(spec, name)
         self._map_cache: dict[str, OccupancyMap] = {}
         self.sim: Simulator | None = None
         self.occ_map: OccupancyMap | None = None
@@ -55,15 +83,26 @@ class SimEnvBase(gym.Env):
     def _start_episode(self, options: dict | None) -> None:
         """The episode's map (``options["map"]``, else drawn uniformly), a new simulator seeded from
         ``np_random``, its reset (``options["start_pose"]`` in the map frame, else a random pose) and a
-        fresh explored curve starting at path length 0."""
-        options = options or {}
+        fresh explored curve starting at path length 0. Until it succeeds the env has no episode (a failed
+        reset is not followed by steps of the previous one)."""
+        self.sim = None
+        if options is None:
+            options = {}
+        if not isinstance(options, Mapping):
+            raise ConfigError(f"reset options must be a dict, got {type(options).__name__} {options!r}")
+        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
+        if unknown:
+            names = ", ".join(map(repr, unknown))
+            raise ConfigError(f"unknown reset option(s) {names}; available: {', '.join(RESET_OPTIONS)}")
         if options.get("map") is not None:
+            _check_map(options["map"], "reset option 'map'")
             self.occ_map = self._get_map(options["map"])
         else:
             self.occ_map = self._get_map(self._map_specs[int(self.np_random.integers(len(self._map_specs)))])
         sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
-        self.sim = Simulator(self.occ_map, self.config.sim, sim_rng)
-        self.sim.reset(start_pose=options.get("start_pose"))
+        sim = Simulator(self.occ_map, self.config.sim, sim_rng)
+        sim.reset(start_pose=options.get("start_pose"))
+        self.sim = sim
         self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)
         self._curve: list[tuple[float, float]] = [(0.0, self.sim.explored_ratio())]
         self._path_at_goal: float | None = None

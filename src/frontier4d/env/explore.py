@@ -26,7 +26,7 @@ import numpy as np
 from gymnasium import spaces
 
 from frontier4d.config import EnvConfig
-from frontier4d.env.common import DEFAULT_MAPS, SimEnvBase
+from frontier4d.env.common import DEFAULT_MAPS, SimEnvBase, as_int_action
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.mapping import FrontierState, build_state
 from frontier4d.maps import OccupancyMap
@@ -72,13 +72,15 @@ class ExploreEnv(SimEnvBase):
 
     Args:
         maps: map specs (anything :func:`frontier4d.maps.load_map` takes) or :class:`OccupancyMap`\\ s; one
-            is drawn uniformly at every reset. ``None`` uses :data:`DEFAULT_MAPS`.
+            is drawn uniformly at every reset. ``None`` uses :data:`DEFAULT_MAPS`; a single spec or map is a
+            list of one.
         config: the environment configuration (simulator, state, navigation, reward).
         render_mode: ``"rgb_array"`` or ``None``.
 
     Reset options:
         ``map``: a spec or :class:`OccupancyMap` to use for this episode (pins the map).
         ``start_pose``: ``(x_m, y_m, theta_rad)`` in the map's metric frame (pins the start).
+        Any other key is a ConfigError; a reset that fails leaves no episode to step.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -107,6 +109,7 @@ class ExploreEnv(SimEnvBase):
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self.state = None
         self._start_episode(options)
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
@@ -171,7 +174,8 @@ class ExploreEnv(SimEnvBase):
     # ------------------------------------------------------------------ internals
     def _update_state(self) -> None:
         sim = self.sim
-        self.state = build_state(
+        self.state = None  # until the new state fits: an env whose state overflowed needs a reset
+        state = build_state(
             sim.belief,
             sim.robot_cell,
             sim.start_frame,
@@ -180,16 +184,17 @@ class ExploreEnv(SimEnvBase):
             self.config.sim.robot_radius_m,
             excluded_frontier=self._blacklist if self._n_blacklisted else None,
         )
-        n = len(self.state.points)
+        n = len(state.points)
         if n > self.config.max_points:
             raise ConfigError(
                 f"the state has {n} points, more than EnvConfig.max_points={self.config.max_points}; "
                 "raise max_points or enable StateConfig.voxel_size_m"
             )
+        self.state = state
 
     def _validate_action(self, action) -> int:
         try:
-            a = int(action)
+            a = as_int_action(action)
         except (TypeError, ValueError):
             raise ActionError(f"action must be an integer frontier index, got {action!r}") from None
         if np.ndim(action) not in (0,) and np.size(action) != 1:

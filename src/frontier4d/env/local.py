@@ -39,7 +39,7 @@ import numpy as np
 from gymnasium import spaces
 
 from frontier4d.config import EnvConfig, SimConfig
-from frontier4d.env.common import SimEnvBase
+from frontier4d.env.common import SimEnvBase, as_int_action
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.grid import OCCUPIED, UNKNOWN
 from frontier4d.maps import OccupancyMap
@@ -136,7 +136,7 @@ class LocalExploreEnv(SimEnvBase):
 
     Args:
         maps: map specs or :class:`OccupancyMap`\\ s, one drawn uniformly per reset (``None``: the
-            generated floor plans of :data:`frontier4d.env.DEFAULT_MAPS`).
+            generated floor plans of :data:`frontier4d.env.DEFAULT_MAPS`; a single spec: a list of one).
         config: :class:`LocalEnvConfig`.
         render_mode: ``"rgb_array"`` or ``None``.
 
@@ -174,7 +174,7 @@ class LocalExploreEnv(SimEnvBase):
         if self.sim is None:
             raise ActionError("call reset() before step()")
         try:
-            a = int(action)
+            a = as_int_action(action)
         except (TypeError, ValueError):
             raise ActionError(
                 f"action must be 0 (forward), 1 (rotate left) or 2 (rotate right), got {action!r}"

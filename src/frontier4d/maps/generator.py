@@ -17,7 +17,7 @@ import numpy as np
 from scipy import ndimage
 
 from frontier4d.errors import MapError
-from frontier4d.maps.occupancy import OccupancyMap
+from frontier4d.maps.occupancy import OccupancyMap, check_map_size
 
 SIZES_M: dict[str, float] = {"small": 6.25, "medium": 16.0, "large": 32.0, "huge": 128.0}
 """Square building sizes in metres; at 16 px/m: small 100x100, medium 256x256, large 512x512,
@@ -203,15 +203,23 @@ def generate_floorplan(
         An :class:`OccupancyMap` named ``generated-SEED-SIZE`` whose free space is one component the
         0.15 m-radius robot disc can traverse.
     """
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise MapError(f"generated:{seed}: the seed must be a non-negative integer, got {seed!r}")
     size = parse_size(size)
-    if not (isinstance(meter2pixel, (int, float)) and meter2pixel > 0):
-        raise MapError(f"generated:{seed}: meter2pixel must be positive, got {meter2pixel!r}")
+    if not (
+        isinstance(meter2pixel, (int, float))
+        and not isinstance(meter2pixel, bool)
+        and math.isfinite(meter2pixel)
+        and meter2pixel > 0
+    ):
+        raise MapError(f"generated:{seed}: meter2pixel must be a positive number, got {meter2pixel!r}")
     if isinstance(size, str):
         h = w = int(round(SIZES_M[size] * meter2pixel))
         label = size
     else:
         h, w = size
         label = f"{h}x{w}"
+    check_map_size(h, w, f"generated:{seed}:{label}")
     rng = np.random.default_rng(seed)
     plan = _Plan(h, w, meter2pixel, rng)
     t = plan.t

@@ -33,7 +33,7 @@ import numpy as np
 from frontier4d.errors import MapError
 from frontier4d.grid import mask_bbox
 from frontier4d.maps.contour import drop_collinear, simplify_closed, trace_outer_boundary
-from frontier4d.maps.occupancy import OccupancyMap
+from frontier4d.maps.occupancy import OccupancyMap, check_map_size
 from frontier4d.maps.raster import rasterize_houseexpo
 
 KINDS: tuple[str, ...] = ("houseexpo-json", "houseexpo-png", "dungeon", "image", "ros", "kth", "npy")
@@ -62,8 +62,13 @@ _HEX_ID = re.compile(r"^[0-9a-f]{32}$")
 # --------------------------------------------------------------------------------------------- helpers
 
 
+def _is_number(v) -> bool:
+    """A real number (int or float, numpy ones included), not a bool."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
 def _check_resolution(res: float | None, where: str) -> None:
-    if res is not None and not (isinstance(res, (int, float)) and math.isfinite(res) and res > 0):
+    if res is not None and not (_is_number(res) and math.isfinite(res) and res > 0):
         raise MapError(f"{where}: resolution must be a positive number of metres per pixel, got {res!r}")
 
 
@@ -79,6 +84,8 @@ def _read_image(path: Path) -> np.ndarray:
             if im.mode in ("P", "PA", "CMYK", "YCbCr", "1"):
                 im = im.convert("RGBA" if "A" in im.mode or "transparency" in im.info else "L")
             a = np.asarray(im)
+    except Image.DecompressionBombError as exc:
+        raise MapError(f"{path}: image too large ({exc})") from None
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
         raise MapError(f"{path}: unreadable image ({exc})") from None
     if a.ndim not in (2, 3) or a.size == 0:
@@ -155,6 +162,8 @@ def _finish(
     meta = {"kind": kind, "source_shape": tuple(int(s) for s in obstacle.shape)}
     if src_res_m is not None:
         meta["source_resolution_m"] = float(src_res_m)
+        scale = src_res_m / res_m
+        check_map_size(round(obstacle.shape[0] * scale), round(obstacle.shape[1] * scale), str(path))
         obstacle = resample_obstacles(obstacle, src_res_m, res_m)
         if obstacle.all():
             raise MapError(f"{path}: the map has no free space after resampling to {res_m:g} m/cell")
@@ -165,7 +174,7 @@ def _finish(
 
 
 def _target_res(meter2pixel: float, where: str) -> float:
-    if not (isinstance(meter2pixel, (int, float)) and math.isfinite(meter2pixel) and meter2pixel > 0):
+    if not (_is_number(meter2pixel) and math.isfinite(meter2pixel) and meter2pixel > 0):
         raise MapError(f"{where}: meter2pixel must be a positive number, got {meter2pixel!r}")
     return 1.0 / float(meter2pixel)
 
@@ -184,12 +193,17 @@ def read_houseexpo_verts(path: Path | str) -> np.ndarray:
         raise MapError(f"{path}: invalid JSON (not a text file)") from None
     except json.JSONDecodeError as exc:
         raise MapError(f"{path}: invalid JSON ({exc})") from None
+    except RecursionError:
+        raise MapError(f"{path}: invalid JSON (nested too deeply)") from None
     if not isinstance(data, dict) or "verts" not in data:
         raise MapError(f"{path}: not a HouseExpo record (no 'verts' key)")
     try:
-        verts = np.asarray(data["verts"], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise MapError(f"{path}: 'verts' must be a list of [x, y] pairs") from None
+        verts = np.asarray(data["verts"])
+        if verts.dtype.kind in "bUS":  # true/false or strings: not coordinates
+            raise TypeError
+        verts = verts.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise MapError(f"{path}: 'verts' must be a list of [x, y] pairs of numbers") from None
     if verts.ndim != 2 or verts.shape[1] != 2:
         raise MapError(f"{path}: 'verts' must be a list of [x, y] pairs, got shape {verts.shape}")
     if len(verts) < 3:
@@ -204,6 +218,8 @@ def load_houseexpo_json(path: Path | str, *, meter2pixel: float = 16) -> Occupan
     path = Path(path)
     res = _target_res(meter2pixel, str(path))
     verts = read_houseexpo_verts(path)
+    w_m, h_m = np.ptp(verts, axis=0)
+    check_map_size(h_m * meter2pixel + 3, w_m * meter2pixel + 3, str(path))
     free = rasterize_houseexpo(verts, meter2pixel, border_pad=1)
     return _finish(~free, res, path, path.stem, "houseexpo-json", metadata={"n_vertices": int(len(verts))})
 
@@ -400,21 +416,33 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         if key not in doc:
             raise MapError(f"{path}: missing required key {key!r}")
     src = doc["resolution"] if resolution_m is None else resolution_m
+    if isinstance(src, str):  # 1.0e6 or 5e-2 (no exponent sign, no dot) are strings to YAML 1.1, not to ROS
+        try:
+            src = float(src)
+        except ValueError:
+            pass
     _check_resolution(src, str(path))
-    img_path = Path(str(doc["image"]))
+    if not isinstance(doc["image"], str) or not doc["image"].strip():
+        raise MapError(f"{path}: 'image' must be an image file name, got {doc['image']!r}")
+    img_path = Path(doc["image"])
     if not img_path.is_absolute():
         img_path = path.parent / img_path
     if not img_path.is_file():
-        raise MapError(f"{path}: image {img_path} not found")
+        raise MapError(f"{path}: image {img_path} not found" + (" (a folder)" if img_path.is_dir() else ""))
     try:
         negate = int(doc.get("negate", 0))
         occ_t = float(doc.get("occupied_thresh", 0.65))
         free_t = float(doc.get("free_thresh", 0.196))
         origin = [float(v) for v in doc.get("origin", [0.0, 0.0, 0.0])]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise MapError(f"{path}: negate/occupied_thresh/free_thresh/origin must be numbers") from None
     if len(origin) < 2:
         raise MapError(f"{path}: origin must be [x, y, yaw]")
+    if not all(math.isfinite(v) for v in origin):
+        raise MapError(f"{path}: origin must be finite, got {origin}")
+    for key, t in (("occupied_thresh", occ_t), ("free_thresh", free_t)):
+        if not 0.0 <= t <= 1.0:
+            raise MapError(f"{path}: {key} must be a number in [0, 1], got {t!r}")
     mode = str(doc.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
         raise MapError(f"{path}: unknown mode {mode!r} (trinary, scale or raw)")
@@ -509,6 +537,17 @@ def infer_kind(path: Path) -> str:
     )
 
 
+def _spec_str(spec) -> str:
+    """A map spec as a string; MapError for anything but a non-empty string or path."""
+    try:
+        s = os.fsdecode(spec)
+    except TypeError:
+        raise MapError(f"a map spec must be a path or string, got {type(spec).__name__} {spec!r}") from None
+    if not s.strip():
+        raise MapError("empty map spec: expected a map file, a folder, a HouseExpo id or generated:SEED")
+    return s
+
+
 _GEN = re.compile(r"^generated:(-?\d+)(?::([A-Za-z]+|\d+x\d+))?$")
 
 
@@ -534,8 +573,10 @@ def load_map(
     """
     from frontier4d.maps.generator import generate_floorplan, parse_size
 
-    s = os.fspath(spec)
+    s = _spec_str(spec)
     _check_resolution(resolution_m, s)
+    if kind is not None and kind not in (*KINDS, "generated"):
+        raise MapError(f"{s}: unknown map kind {kind!r} (one of {', '.join(KINDS)}, generated)")
     m = _GEN.match(s)
     if m or s == "generated" or kind == "generated":
         if m:
@@ -543,7 +584,7 @@ def load_map(
         else:
             if seed is None:
                 raise MapError(f"{s}: a generated map needs a seed (generated:SEED or --seed)")
-            gseed, size = int(seed), "medium"
+            gseed, size = seed, "medium"
         return generate_floorplan(gseed, size=parse_size(size, s), meter2pixel=meter2pixel)
     if s.startswith("generated:") and not Path(s).exists():
         raise MapError(
@@ -558,8 +599,6 @@ def load_map(
         raise MapError(f"{path}: file not found")
     if kind is None:
         kind = infer_kind(path)
-    if kind not in KINDS:
-        raise MapError(f"{path}: unknown map kind {kind!r} (one of {', '.join(KINDS)}, generated)")
     if kind == "houseexpo-json":
         return load_houseexpo_json(path, meter2pixel=meter2pixel)
     if kind == "houseexpo-png":
@@ -587,7 +626,7 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
     """
     out: list[str] = []
     for spec in specs:
-        s = os.fspath(spec)
+        s = _spec_str(spec)
         p = Path(s)
         if s.startswith("generated"):
             out.append(s)
@@ -611,6 +650,7 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
                 text = p.read_text()
             except (UnicodeDecodeError, OSError) as exc:
                 raise MapError(f"{p}: unreadable map list ({exc})") from None
+            n_before = len(out)
             for n, line in enumerate(text.splitlines(), 1):
                 line = line.split("#", 1)[0].strip()
                 if not line:
@@ -623,6 +663,8 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
                     if not q.exists():
                         raise MapError(f"{q}: file not found (listed in {p}, line {n})")
                     out.append(str(q))
+            if len(out) == n_before:
+                raise MapError(f"{p}: map list holds no maps")
         else:
             out.append(s)
     return out

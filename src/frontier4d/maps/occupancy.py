@@ -2,11 +2,26 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from frontier4d.errors import MapError
+
+MAX_MAP_CELLS = 2**26
+"""The most cells a map grid may have (8192 x 8192: 512 m square at 16 px/m; the largest map data
+in use is under a million cells). The loaders and the generator check a grid's size before they allocate
+it, so an absurd size is a MapError rather than a MemoryError."""
+
+
+def check_map_size(h: float, w: float, where: str) -> None:
+    """MapError naming ``where`` when an ``h x w`` grid would exceed :data:`MAX_MAP_CELLS`."""
+    if not (float(h) * float(w) <= MAX_MAP_CELLS):
+        raise MapError(
+            f"{where}: the map would be {h:.0f} x {w:.0f} cells, more than the limit of {MAX_MAP_CELLS:,} "
+            "cells (check its size and resolution)"
+        )
 
 
 @dataclass
@@ -34,11 +49,20 @@ class OccupancyMap:
 
     def __post_init__(self) -> None:
         where = self.source or self.name or "map"
-        grid = np.asarray(self.grid)
+        try:
+            grid = np.asarray(self.grid)
+        except ValueError:  # ragged nested lists
+            raise MapError(f"{where}: grid must be a non-empty 2-D array (rows of equal length)") from None
         if grid.ndim != 2 or grid.shape[0] < 1 or grid.shape[1] < 1:
             raise MapError(f"{where}: grid must be a non-empty 2-D array, got shape {grid.shape}")
-        if not self.resolution_m > 0:
-            raise MapError(f"{where}: resolution must be positive, got {self.resolution_m!r}")
+        res = self.resolution_m
+        if not (
+            isinstance(res, (int, float, np.integer, np.floating))
+            and not isinstance(res, (bool, np.bool_))
+            and math.isfinite(res)
+            and res > 0
+        ):
+            raise MapError(f"{where}: resolution must be a positive number of metres per cell, got {res!r}")
         grid = (grid != 0).astype(np.uint8)
         if not (grid == 0).any():
             raise MapError(f"{where}: the map has no free space")
