@@ -66,8 +66,10 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "file.txt").write_text("not a folder\n")
     (d / "random.bin").write_bytes(np.random.default_rng(0).bytes(256))
     (d / "list.txt").write_text("# maps\ngenerated:1:small\nnothere.npy\n")
+    (d / "comments.txt").write_text("# no map here\n\n")
     _checkpoints(d)
     _train_runs(d)
+    _eval_folders(d)
     return d
 
 
@@ -108,6 +110,47 @@ def _train_runs(d: Path) -> None:
             {"algo": "dgcnn", "net_config": {}, "dqn_config": {}, "seed": 0, "maps": ["generated:0:small"]}
         )
     )
+
+
+def _episode_row(**over) -> dict:
+    from frontier4d.eval.records import COLUMNS
+
+    row = {c: "" for c in COLUMNS}
+    row.update(map="m", policy="greedy", trial="0", seed="0", start_x_m="1.0", start_y_m="1.0")
+    row.update(start_theta_rad="0.0", success="1", path_length_m="5.0", explored_ratio="0.96")
+    row.update(decisions="3", steps="9", collisions="0", wall_s="0.1", total_path_m="5.0")
+    row.update(termination="goal", **over)
+    return row
+
+
+def _write_episodes(folder: Path, rows: list[dict]) -> None:
+    from frontier4d.eval.records import COLUMNS
+
+    folder.mkdir()
+    lines = [",".join(COLUMNS)] + [",".join(r[c] for c in COLUMNS) for r in rows]
+    (folder / "episodes.csv").write_text("\n".join(lines) + "\n")
+
+
+def _eval_folders(d: Path) -> None:
+    """Evaluation folders with a damaged episodes.csv, run.json or trace."""
+    _write_episodes(d / "ev_header_only", [])
+    _write_episodes(d / "ev_bad_cells", [_episode_row(trial="abc"), _episode_row(path_length_m="xyz")])
+    (d / "ev_binary").mkdir()
+    (d / "ev_binary" / "episodes.csv").write_bytes(b"\x93\xff\x00garbage\n")
+    (d / "ev_csv_dir").mkdir()
+    (d / "ev_csv_dir" / "episodes.csv").mkdir()
+    _write_episodes(d / "ev_run_list", [_episode_row()])
+    (d / "ev_run_list" / "run.json").write_text("[1]")
+    _write_episodes(d / "ev_bad_trace", [_episode_row()])
+    _write_episodes(d / "ev_no_run", [_episode_row()])  # rows, but no run.json saying how they were run
+    (d / "ev_bad_trace" / "traces").mkdir()
+    (d / "ev_bad_trace" / "traces" / "m__greedy__0.npz").write_bytes(b"junk")
+    (d / "or_list").mkdir()  # an oracle folder whose oracle.json is not a record
+    (d / "or_list" / "oracle.json").write_text("[1]")
+    for name, latest in (("ck_list", "[1]"), ("ck_nokey", "{}")):  # checkpoint folders, bad latest.json
+        (d / name / "checkpoints").mkdir(parents=True)
+        (d / name / "checkpoints" / "latest.json").write_text(latest)
+    (d / "ck_nokey" / "config.json").write_text((d / "fresh" / "config.json").read_text())
 
 
 G = "generated:0:small"
@@ -312,6 +355,82 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("train-no-free-map", "train --out {d}/tr --maps {d}/allwall.npy", ["allwall.npy"]),
     ("train-disc-fits-nowhere", "train --out {d}/tr --maps {d}/slit.npy", ["slit.npy", "disc"]),
     ("train-unknown-algo", "train --out {d}/tr --algo nope", ["--algo"]),
+    # ---- found by the bad-input sweep (each a traceback, a misleading line or a wrong exit 0 before)
+    (
+        "eval-list-of-comments",
+        "evaluate --maps {d}/comments.txt $EV --out {d}/ev",
+        ["comments.txt", "no map"],
+    ),
+    ("eval-out-run-json-list", "evaluate --maps $G $EV --out {d}/ev_run_list", ["run.json", "not the run"]),
+    ("eval-out-no-run-json", "evaluate --maps $G $EV --out {d}/ev_no_run", ["episodes.csv", "no run.json"]),
+    ("eval-out-binary-csv", "evaluate --maps $G $EV --out {d}/ev_binary", ["episodes.csv", "UTF-8"]),
+    ("eval-out-csv-is-dir", "evaluate --maps $G $EV --out {d}/ev_csv_dir", ["episodes.csv", "folder"]),
+    (
+        "eval-option-greedy",
+        "evaluate --maps $G $EV --option greedy.x=1 --out {d}/ev",
+        ["greedy", "no option"],
+    ),
+    (
+        "eval-ckpt-for-greedy-named",
+        "evaluate --maps $G $EV --checkpoint greedy={d}/wrong.safetensors --out {d}/ev",
+        ["greedy", "takes no checkpoint"],
+    ),
+    (
+        "eval-ckpt-empty-named",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint dgcnn= --out {d}/ev",
+        ["empty"],
+    ),
+    (
+        "eval-ckpt-latest-list",
+        "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/ck_list --out {d}/ev",
+        ["latest.json", "unreadable"],
+    ),
+    (
+        "report-header-only",
+        "evaluate-report {d}/ev_header_only --no-figures",
+        ["episodes.csv", "no episodes"],
+    ),
+    ("report-bad-cells", "evaluate-report {d}/ev_bad_cells --no-figures", ["no episodes"]),
+    ("report-binary-csv", "evaluate-report {d}/ev_binary", ["episodes.csv", "UTF-8"]),
+    ("report-csv-is-dir", "evaluate-report {d}/ev_csv_dir", ["episodes.csv", "folder"]),
+    ("report-run-json-list", "evaluate-report {d}/ev_run_list", ["run.json", "unreadable"]),
+    ("report-bad-trace", "evaluate-report {d}/ev_bad_trace", ["m__greedy__0.npz", "unreadable"]),
+    ("compare-bad-cells", "compare {d}/ev_bad_cells --policies greedy", ["no episode rows"]),
+    ("compare-binary-csv", "compare {d}/ev_binary --policies greedy", ["episodes.csv", "UTF-8"]),
+    ("ratio-binary-csv", "oracle-ratio {d}/ev_binary {d}/adir", ["episodes.csv", "UTF-8"]),
+    ("ratio-csv-is-dir", "oracle-ratio {d}/ev_csv_dir {d}/adir", ["episodes.csv", "folder"]),
+    ("oracle-eval-binary", "oracle --maps $G --trials 1 --out {d}/or --eval {d}/ev_binary", ["UTF-8"]),
+    ("oracle-json-list", "oracle --maps $G --trials 1 --out {d}/or_list", ["oracle.json", "not the record"]),
+    (
+        "scal-ckpt-for-greedy",
+        "scalability --sizes 64 --checkpoint {d}/wrong.safetensors --out {d}/sc",
+        ["greedy"],
+    ),
+    ("demo-seed-neg", "demo --map $G --seed -1 --out {d}/demo1", ["--seed", "-1"]),
+    ("train-seed-neg", "train --out {d}/tr --maps $G --seed -1 --quiet", ["--seed", "-1"]),
+    ("train-set-not-int", "train --out {d}/tr --maps $G --set batch_size=abc", ["batch_size", "integer"]),
+    (
+        "train-set-float-for-int",
+        "train --out {d}/tr --maps $G --set batch_size=1.5 --total-steps 1",
+        ["batch_size", "integer"],
+    ),
+    (
+        "train-set-int-for-bool",
+        "train --out {d}/tr --maps $G --set paper_updates=3 --total-steps 1",
+        ["paper_updates", "true"],
+    ),
+    (
+        "train-set-not-number",
+        "train --out {d}/tr --maps $G --set learning_rate=x",
+        ["learning_rate", "number"],
+    ),
+    ("train-init-weights-dir", "train --out {d}/tr --maps $G --init-weights {d}/adir", ["adir", "folder"]),
+    ("train-resume-latest-nokey", "train --out {d}/ck_nokey --resume", ["latest.json", "'checkpoint'"]),
+    ("imitate-seed-neg", "imitate --out {d}/im --maps $G --seed -1", ["--seed", "-1"]),
+    ("imitate-set-not-int", "imitate --out {d}/im --maps $G --set iterations=abc", ["iterations", "integer"]),
+    ("imitate-set-not-dict", "imitate --out {d}/im --maps $G --set tour=5", ["tour", "JSON object"]),
+    ("imitate-out-is-file", "imitate --out {d}/file.txt --maps $G", ["file.txt", "not a folder"]),
+    ("imitate-out-under-file", "imitate --out {d}/file.txt/im --maps $G", ["file.txt", "not a folder"]),
 ]
 
 
@@ -387,3 +506,62 @@ def test_unwritable_output_folder(tmp_path: Path, capsys) -> None:
             assert_one_error(*run_cli(capsys, argv), str(ro))
     finally:
         ro.chmod(0o700)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--maps", G, *EV, "--out", ""],
+        ["oracle", "--maps", G, "--trials", "1", "--out", " "],
+        ["demo", "--map", G, "--out", ""],
+        ["scalability", "--sizes", "64", "--out", ""],
+        ["reproduce", "--quick", "--no-progress", "--maps-override", G, "--policies", "greedy", "--out", ""],
+        ["train", "--maps", G, "--total-steps", "1", "--quiet", "--out", ""],
+        ["imitate", "--maps", G, "--set", "iterations=1", "--set", "episodes_per_iter=1", "--out", ""],
+        ["evaluate-report", ""],
+        ["compare", "", "--policies", "greedy"],
+        ["oracle-ratio", "", ""],
+    ],
+    ids=lambda a: a[0],
+)
+def test_empty_path_is_a_usage_error(tmp_path: Path, capsys, monkeypatch, argv: list[str]) -> None:
+    """An empty path (an unset shell variable) is refused, not taken as the current folder."""
+    monkeypatch.chdir(tmp_path)
+    rc, err = run_cli(capsys, argv)
+    assert rc == 2
+    assert_one_error(rc, err, "empty path")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--checkpoint", ""), ("--policy", "")])
+def test_empty_checkpoint_or_policy_is_refused(d: Path, capsys, flag: str, value: str) -> None:
+    cmd = "evaluate" if flag == "--checkpoint" else "demo"
+    if cmd == "evaluate":
+        argv = ["evaluate", "--maps", G, *EV, "--policies", "dgcnn", flag, value, "--out", str(d / "ev")]
+    else:
+        argv = ["demo", "--map", G, flag, value, "--out", str(d / "demo1")]
+    assert_one_error(*run_cli(capsys, argv), "''")
+
+
+def test_foreign_episodes_file_is_kept(tmp_path: Path, capsys) -> None:
+    """An --out whose episodes.csv is some other one-line file is refused, and the file left whole (it
+    was cut to nothing as a "torn line", then overwritten)."""
+    out = tmp_path / "ev"
+    out.mkdir()
+    (out / "episodes.csv").write_bytes(b"precious,data,without,newline")
+    assert_one_error(*run_cli(capsys, ["evaluate", "--maps", G, *EV, "--out", str(out)]), "episodes.csv")
+    assert (out / "episodes.csv").read_bytes() == b"precious,data,without,newline"
+
+
+def test_oracle_checks_eval_rows_before_planning(d: Path, capsys) -> None:
+    """``oracle --eval`` with no episode rows fails before any tour is planned or written."""
+    out = d / "or_early"
+    argv = ["oracle", "--maps", G, "--trials", "1", "--out", str(out), "--eval", str(d / "ev_header_only")]
+    assert_one_error(*run_cli(capsys, argv), "no episodes")
+    assert not out.exists()
+
+
+def test_failed_train_seed_writes_no_run(d: Path, capsys) -> None:
+    out = d / "seedrun"
+    assert_one_error(*run_cli(capsys, ["train", "--out", str(out), "--maps", G, "--seed", "-1", "--quiet"]))
+    assert not (out / "config.json").exists()

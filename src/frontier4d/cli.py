@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 from frontier4d import __version__
 from frontier4d.errors import Frontier4DError
@@ -33,6 +34,14 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one clear line, exit code 2
         self.print_usage(sys.stderr)
         self.exit(2, f"frontier4d: error: {message}\n")
+
+
+def path_arg(text: str) -> Path:
+    """``type=`` of a file or folder argument: an empty one (e.g. an unset shell variable) is a usage
+    error, not the current folder."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path")
+    return Path(text)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -6,7 +6,8 @@ import argparse
 import json
 import time
 
-from frontier4d.config import EnvConfig
+from frontier4d.cli import path_arg
+from frontier4d.config import EnvConfig, check_int
 
 
 def default_policy() -> str:
@@ -23,7 +24,7 @@ def default_policy() -> str:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="explore one map (default: a built-in generated floor plan) and draw it")
-    p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--out", default="demo_out", type=path_arg, help="output folder (default: demo_out)")
     p.add_argument("--map", default="generated:0", help="map spec (default: generated:0)")
     p.add_argument("--policy", default=None, help="policy name (default: dgcnn if shipped, else greedy)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (start pose, laser noise)")
@@ -37,7 +38,8 @@ def _run(args: argparse.Namespace) -> int:
     from frontier4d.viz.sim import draw_belief
 
     # every input is checked (policy, map, start, output folder) before the episode runs
-    name = args.policy or default_policy()
+    check_int("--seed", args.seed, 0)
+    name = args.policy if args.policy is not None else default_policy()
     policy = make_policy(name)
     config = EnvConfig()
     env = ExploreEnv(maps=[args.map], config=config)

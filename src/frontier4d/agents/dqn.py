@@ -599,7 +599,8 @@ def load_net_weights(
     path = Path(path)
     side = path.with_suffix(".json")
     if not path.is_file():
-        raise CheckpointError(f"checkpoint {path} does not exist")
+        problem = "is a folder, not a .safetensors file" if path.is_dir() else "does not exist"
+        raise CheckpointError(f"checkpoint {path} {problem}")
     if not side.is_file():
         raise CheckpointError(f"checkpoint {path} has no sidecar {side.name} naming its net config")
     try:
@@ -645,8 +646,9 @@ def resolve_weights(checkpoint: str | Path | None, shipped: Path, final_name: st
         if latest.is_file():
             try:
                 name = json.loads(latest.read_text())["checkpoint"]
-            except (ValueError, KeyError) as exc:
-                raise CheckpointError(f"{latest} is unreadable: {exc}") from exc
+            except (ValueError, KeyError, TypeError) as exc:
+                why = f"no key {exc}" if isinstance(exc, KeyError) else exc
+                raise CheckpointError(f"{latest} is unreadable: {why}") from exc
             return p / "checkpoints" / name / "model.safetensors"
         raise CheckpointError(
             f"{p} holds no {algo} weights ({final_name}, model.safetensors or checkpoints/latest.json)"
@@ -728,8 +730,9 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     try:
         ck = run / "checkpoints" / json.loads(latest.read_text())["checkpoint"]
         meta = json.loads((ck / "state.json").read_text())
-    except (OSError, ValueError, KeyError) as exc:
-        raise CheckpointError(f"--resume: cannot read the latest checkpoint of {run}: {exc}") from exc
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        why = f"no key {exc} in {latest.name}" if isinstance(exc, KeyError) else exc
+        raise CheckpointError(f"--resume: cannot read the latest checkpoint of {run}: {why}") from exc
     net = learner.load_weights(ck / "model.safetensors")
     if net.config != learner.net_config:
         raise CheckpointError(f"checkpoint {ck} has a different net config than the run's config.json")

@@ -10,14 +10,19 @@ import argparse
 import sys
 from pathlib import Path
 
+from frontier4d.config import check_int
 from frontier4d.errors import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from frontier4d.cli import path_arg
+
     p = sub.add_parser(
         "imitate", help="teach the dgcnn network the tour teacher's frontier choices (DAgger, resumable)"
     )
-    p.add_argument("--out", required=True, help="run folder (config, metrics, dataset, weights)")
+    p.add_argument(
+        "--out", required=True, type=path_arg, help="run folder (config, metrics, dataset, weights)"
+    )
     p.add_argument(
         "--maps",
         nargs="+",
@@ -64,10 +69,17 @@ def _log(msg: str) -> None:
 def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents.dgcnn import SHIPPED_WEIGHTS
     from frontier4d.agents.imitate import ImitateConfig, imitate
-    from frontier4d.agents.train_cli import apply_overrides, check_maps_for_training, default_train_maps
+    from frontier4d.agents.train_cli import (
+        apply_overrides,
+        check_maps_for_training,
+        check_run_folder,
+        default_train_maps,
+    )
     from frontier4d.maps import resolve_map_specs
 
     out = Path(args.out)
+    check_int("--seed", args.seed, 0)
+    check_run_folder(out, args.resume)  # a file, or a folder that cannot be made, fails before any work
     if args.resume:
         extend = [s for s in (args.set or []) if s.split("=", 1)[0].strip() == "iterations"]
         if args.maps or args.init_weights or len(extend) != len(args.set or []):

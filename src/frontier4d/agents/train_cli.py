@@ -23,6 +23,7 @@ import re
 import sys
 from pathlib import Path
 
+from frontier4d.config import check_int
 from frontier4d.errors import CheckpointError, ConfigError, MapError
 
 _HEX = re.compile(r"[0-9a-f]{32}")
@@ -120,8 +121,12 @@ def make_env_factory(maps: list[str]):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from frontier4d.cli import path_arg
+
     p = sub.add_parser("train", help="train the DGCNN frontier policy (or --algo weight|cnn) with double DQN")
-    p.add_argument("--out", required=True, help="run folder (config, metrics, checkpoints, weights)")
+    p.add_argument(
+        "--out", required=True, type=path_arg, help="run folder (config, metrics, checkpoints, weights)"
+    )
     p.add_argument(
         "--algo",
         default="dgcnn",
@@ -197,10 +202,37 @@ def apply_overrides(cfg, items: list[str]):
             known = ", ".join(sorted(fields))
             raise ConfigError(f"--set: unknown {type(cfg).__name__} field {k!r} (fields: {known})")
         try:
-            kw[k] = json.loads(v)
+            value = json.loads(v)
         except ValueError:
-            kw[k] = v
-    return dataclasses.replace(cfg, **kw).validate()
+            value = v
+        kw[k] = _typed(item, getattr(cfg, k), value, v)
+    try:
+        return dataclasses.replace(cfg, **kw).validate()
+    except (TypeError, ValueError) as exc:  # e.g. a nested dict field with a bad entry
+        raise ConfigError(f"--set {' '.join(items)}: {exc}") from None
+
+
+def _typed(item: str, default, value, raw: str):
+    """``value`` of ``--set item`` checked against the type of the field's ``default`` (an integer is a
+    number too; a string field takes the text as given); fields of other types are left to
+    ``validate()``."""
+    if isinstance(default, str):
+        return value if isinstance(value, str) else raw
+    if isinstance(default, bool):
+        ok, what = isinstance(value, bool), "true or false"
+    elif isinstance(default, int):
+        ok, what = isinstance(value, int) and not isinstance(value, bool), "an integer"
+    elif isinstance(default, float):
+        ok, what = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+        value = float(value) if ok else value
+    elif isinstance(default, dict):
+        ok, what = isinstance(value, dict), "a JSON object"
+    else:
+        return value
+    if not ok:
+        like = "" if isinstance(default, dict) else f", like the default {json.dumps(default)}"
+        raise ConfigError(f"--set {item}: expected {what}{like}")
+    return value
 
 
 _RUN_KEYS = ("net_config", "dqn_config", "seed")
@@ -275,6 +307,9 @@ def _run(args: argparse.Namespace) -> int:
 
     algo = getattr(args, "algo", "dgcnn")
     out = Path(args.out)
+    check_int("--seed", args.seed, 0)  # like every argument, checked before config.json is written
+    if args.total_steps is not None:
+        check_int("--total-steps", args.total_steps, 1)
     check_run_folder(out, args.resume)
     resolve_device(args.device)  # a bad --device fails before the run folder is written
     if getattr(args, "dead_ends", False) and (args.resume or algo != "dgcnn"):
@@ -307,8 +342,6 @@ def _run(args: argparse.Namespace) -> int:
         learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
     dqn_cfg = apply_overrides(dqn_cfg, args.set)
     if args.total_steps is not None:
-        if args.total_steps < 1:
-            raise ConfigError(f"--total-steps must be >= 1, got {args.total_steps}")
         dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
     pre = {
         k: v

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+from frontier4d.cli import path_arg
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 
@@ -28,7 +29,7 @@ def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help
     p.add_argument("--trials", type=int, default=100, help=trials_help)
     p.add_argument("--seed", type=int, default=0, help=seed_help)
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (resumed)")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="result folder (resumed)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -99,7 +100,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run_evaluate)
 
     r = sub.add_parser("evaluate-report", help="rewrite summary.csv/.md and figures of an evaluation folder")
-    r.add_argument("out", type=Path, metavar="DIR")
+    r.add_argument("out", type=path_arg, metavar="DIR")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
     r.set_defaults(func=_run_report)
 
@@ -111,12 +112,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "maps with a standard error, the ratio of the totals, and on how many maps and starts the policy "
         "was shorter.",
     )
-    c.add_argument("episodes", type=Path, metavar="DIR_OR_CSV", help="an evaluation folder or episodes CSV")
+    c.add_argument(
+        "episodes", type=path_arg, metavar="DIR_OR_CSV", help="an evaluation folder or episodes CSV"
+    )
     c.add_argument("--policies", required=True, help="comma-separated policies to compare")
     c.add_argument("--reference", default="greedy", help="the policy to compare with (default greedy)")
     c.add_argument(
         "--reference-from",
-        type=Path,
+        type=path_arg,
         metavar="DIR_OR_CSV",
         help="read the reference's rows from this evaluation instead (run with the same --seed)",
     )
@@ -161,7 +164,10 @@ def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
         if policy not in policies:
             raise ConfigError(f"--option {v}: policy {policy!r} is not among --policies {','.join(policies)}")
         params = (_policy_params(policy) or {}).values()
-        takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+        # a ``**kwargs`` factory takes any option; ``**_`` (greedy) discards them, so takes none
+        takes_any = any(
+            p.kind is inspect.Parameter.VAR_KEYWORD and not p.name.startswith("_") for p in params
+        )
         named = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
         allowed = sorted(p.name for p in params if p.kind in named and p.name not in _NOT_OPTIONS)
         if name in _NOT_OPTIONS or not (takes_any or name in allowed):
@@ -177,10 +183,17 @@ def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
 
 def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
     """``--checkpoint`` values -> per-policy keyword arguments."""
+    from frontier4d.agents import available_policies
+
     out: dict[str, dict] = {}
+    unknown = [p for p in policies if p not in available_policies()] if values else []
+    if unknown:  # said as such, not as "takes no checkpoint"
+        raise ConfigError(f"unknown policy {unknown[0]!r}; available: {', '.join(available_policies())}")
     for v in values:
         name, sep, path = v.partition("=")
         if sep and name in policies:
+            if not _accepts_checkpoint(name):
+                raise ConfigError(f"--checkpoint {v}: policy {name!r} takes no checkpoint")
             targets = [name]
         elif sep and name and "/" not in name and not Path(v).exists():
             raise ConfigError(
@@ -191,6 +204,8 @@ def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]
             targets = [p for p in policies if _accepts_checkpoint(p)]
             if not targets:
                 raise ConfigError(f"--checkpoint given but none of {','.join(policies)} takes a checkpoint")
+        if not path.strip():
+            raise ConfigError(f"--checkpoint {v!r}: empty path")
         for t in targets:
             out.setdefault(t, {})["checkpoint"] = path
     return out

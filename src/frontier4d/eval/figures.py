@@ -34,7 +34,12 @@ def make_figures(out_dir: str | Path) -> list[Path]:
     goal = 0.95
     run_json = out_dir / RUN_JSON
     if run_json.exists():
-        goal = float(json.loads(run_json.read_text(encoding="utf-8"))["env_config"]["explored_ratio_goal"])
+        try:
+            run = json.loads(run_json.read_text(encoding="utf-8"))
+            goal = float(run["env_config"]["explored_ratio_goal"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            why = f"{type(exc).__name__}: {exc}"
+            raise EvaluationError(f"{run_json}: unreadable run record ({why})") from None
     maps: list[str] = []
     policies: list[str] = []
     for r in rows:

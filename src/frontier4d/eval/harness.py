@@ -172,6 +172,8 @@ def _load_maps(maps: Iterable[Any], env_config: EnvConfig, backend: Backend) -> 
             raise MapError(f"not a map specification or OccupancyMap: {occ!r}")
         name = occ.name or "map"
         entries.append(_MapEntry(key=f"<object:{name}>", name=name, occ_map=occ, spec=None))
+    if not entries:  # e.g. a list file of comments only
+        raise MapError(f"no map in {', '.join(specs)}")
     seen: dict[str, str] = {}
     for e in entries:
         if e.name in seen:
@@ -451,11 +453,20 @@ def _check_run_json(
     cfg = _jsonable(to_dict(env_config))
     maps = {e.name: _map_record(e) for e in entries}
     kwargs = _jsonable(policy_kwargs)
+    if not path.exists() and read_episodes(out_dir / EPISODES_CSV):
+        raise EvaluationError(
+            f"{out_dir / EPISODES_CSV} holds episodes but there is no {RUN_JSON} saying how they were run "
+            "(seed, maps, configuration); restore it or use another --out folder"
+        )
     if path.exists():
         try:
             old = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+        if not isinstance(old, dict) or not all(
+            isinstance(old.get(k, {}), dict) for k in ("maps", "policy_kwargs")
+        ):
+            raise EvaluationError(f"{path}: not the run record of an evaluation; use another output folder")
         if old.get("seed") != seed:
             raise EvaluationError(
                 f"{out_dir} holds results for --seed {old.get('seed')}, not {seed}; "

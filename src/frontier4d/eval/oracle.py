@@ -76,6 +76,7 @@ from frontier4d.eval.records import (
     csv_cell,
     existing_folder,
     markdown_table,
+    numbers_ok,
     output_folder,
     read_episodes,
     read_stream_csv,
@@ -645,9 +646,24 @@ ORACLE_COLUMNS: tuple[str, ...] = (
 length of each variant; the start pose is the one ``frontier4d evaluate`` uses for (seed, map, trial)."""
 
 
-def read_oracle(path: str | Path) -> list[dict[str, str]]:
-    """Rows of an ``oracle.csv`` (string dicts; a torn last line is dropped)."""
-    return read_stream_csv(Path(path), ORACLE_COLUMNS, kind="an oracle file")
+def _oracle_ok(row: dict[str, str]) -> bool:
+    """A row :func:`read_oracle` keeps: its numbers parse, ``success`` is 1 or 0, and a success has a
+    length."""
+    numbers = ("seed", "start_x_m", "start_y_m", "start_theta_rad", "length_m", "coverage", "start_coverage")
+    numbers += ("n_viewpoints", "n_candidates", "setcover_m", "costaware_m", "spacing_m", "wall_s")
+    return (
+        numbers_ok(row, ("trial",), numbers)
+        and row["success"] in ("0", "1")
+        and (row["success"] == "0" or row["length_m"] != "")
+    )
+
+
+def read_oracle(path: str | Path, *, repair: bool = False) -> list[dict[str, str]]:
+    """Rows of an ``oracle.csv`` (string dicts; a torn last line, or a row whose numbers do not parse, is
+    dropped)."""
+    return read_stream_csv(
+        Path(path), ORACLE_COLUMNS, repair=repair, kind="an oracle file", row_ok=_oracle_ok
+    )
 
 
 @dataclass(frozen=True)
@@ -723,6 +739,8 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
             old = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+        if not (isinstance(old, dict) and isinstance(old.get("maps", {}), dict)):
+            raise EvaluationError(f"{path}: not the record of an oracle run; use another output folder")
         for key in ("seed", "coverage", "spacing_m", "sim_config"):
             if old.get(key) != record[key]:
                 raise EvaluationError(
@@ -787,10 +805,7 @@ def run_oracle(
         },
     )
     csv_path = out / ORACLE_CSV
-    done = {
-        (r["map"], int(r["trial"]))
-        for r in read_stream_csv(csv_path, ORACLE_COLUMNS, repair=True, kind="an oracle file")
-    }
+    done = {(r["map"], int(r["trial"])) for r in read_oracle(csv_path, repair=True)}
     occ = {e.name: e.occ_map for e in entries}
     jobs = [
         _OracleJob(j.map_name, j.trial, seed, j.start_pose)
@@ -873,7 +888,7 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
         if o is None:
             continue
         for k in ("start_x_m", "start_y_m"):
-            if abs(float(e[k]) - float(o[k])) > 1e-6:
+            if "" in (e[k], o[k]) or abs(float(e[k]) - float(o[k])) > 1e-6:
                 raise EvaluationError(
                     f"map {e['map']!r} trial {e['trial']}: the evaluation started at {k}={e[k]} but the "
                     f"oracle at {o[k]}; run both with the same --seed and maps"
@@ -948,6 +963,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "tour from which the laser sees the target coverage of the free space, knowing the map in advance "
         "(greedy / cost-aware set cover + 2-opt). Writes DIR/oracle.csv (streamed, resumable).",
     )
+    from frontier4d.cli import path_arg
     from frontier4d.eval.cli import add_run_arguments
 
     add_run_arguments(
@@ -965,7 +981,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--eval",
-        type=Path,
+        type=path_arg,
         default=None,
         metavar="EVAL_DIR",
         help="also write the path/oracle ratio table against this evaluation folder",
@@ -979,8 +995,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Join EVAL_DIR/episodes.csv with ORACLE_DIR/oracle.csv by (map, trial) "
         "and write ORACLE_DIR/oracle_ratio.csv, .md and figures/oracle_ratio.png.",
     )
-    r.add_argument("eval_dir", type=Path, metavar="EVAL_DIR")
-    r.add_argument("oracle_dir", type=Path, metavar="ORACLE_DIR")
+    r.add_argument("eval_dir", type=path_arg, metavar="EVAL_DIR")
+    r.add_argument("oracle_dir", type=path_arg, metavar="ORACLE_DIR")
     r.add_argument("--no-figures", action="store_true", help="skip the figure")
     r.set_defaults(func=_run_ratio_cli)
 
@@ -990,6 +1006,8 @@ def _run_cli(args: argparse.Namespace) -> int:
         eval_dir = existing_folder(args.eval, "an evaluation folder holding episodes.csv")
         if not (eval_dir / EPISODES_CSV).is_file():
             raise EvaluationError(f"--eval {eval_dir}: no {EPISODES_CSV} (run `frontier4d evaluate` first)")
+        if not read_episodes(eval_dir / EPISODES_CSV):
+            raise EvaluationError(f"--eval {eval_dir / EPISODES_CSV}: no episodes recorded")
     out = run_oracle(
         args.maps,
         args.trials,

@@ -16,6 +16,8 @@ import csv
 import io
 import os
 import re
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -120,8 +122,40 @@ def format_row(row: dict[str, Any]) -> list[str]:
     return [csv_cell(row[c]) for c in COLUMNS]
 
 
+def numbers_ok(row: dict[str, str], ints: tuple[str, ...], numbers: tuple[str, ...]) -> bool:
+    """Whether ``row``'s ``ints`` cells are integers and its ``numbers`` cells numbers or empty."""
+    try:
+        for c in ints:
+            int(row[c])
+        for c in numbers:
+            if row[c] != "":
+                float(row[c])
+    except ValueError:
+        return False
+    return True
+
+
+_EPISODE_NUMBERS = ("seed", "start_x_m", "start_y_m", "start_theta_rad", "path_length_m", "explored_ratio")
+_EPISODE_NUMBERS += ("decisions", "steps", "collisions", "wall_s", "total_path_m")
+
+
+def _episode_ok(row: dict[str, str]) -> bool:
+    """A row :func:`read_episodes` keeps: an integer trial, numbers (or nothing) in the number columns,
+    ``success`` 1 or 0, and a path length when it is 1."""
+    return (
+        numbers_ok(row, ("trial",), _EPISODE_NUMBERS)
+        and row["success"] in ("0", "1")
+        and (row["success"] == "0" or row["path_length_m"] != "")
+    )
+
+
 def read_stream_csv(
-    path: Path, columns: tuple[str, ...], *, repair: bool = False, kind: str = "an episodes file"
+    path: Path,
+    columns: tuple[str, ...],
+    *,
+    repair: bool = False,
+    kind: str = "an episodes file",
+    row_ok: Callable[[dict[str, str]], bool] | None = None,
 ) -> list[dict[str, str]]:
     """Rows of a CSV streamed one flushed line at a time (``episodes.csv``, ``oracle.csv``), as string
     dicts; a cut-off last line is dropped, and so is any damaged line.
@@ -129,46 +163,55 @@ def read_stream_csv(
     Args:
         path: the CSV file (a missing or empty file gives ``[]``).
         columns: the header the file must have.
-        repair: also truncate the file to its last complete line, so appending continues cleanly.
+        repair: also truncate the file to its last complete line, so appending continues cleanly (only
+            once its header is known to be ``columns``: a foreign file is never cut).
         kind: what the file is, for the error message.
+        row_ok: rows it rejects (cells that do not parse) count as damaged lines too.
 
     Raises:
-        EvaluationError: the header is not ``columns``.
+        EvaluationError: the path is a folder, the file is not UTF-8 text, or its header is not
+            ``columns``.
     """
     path = Path(path)
     if not path.exists():
         return []
+    if path.is_dir():
+        raise EvaluationError(f"{path}: is a folder, not {kind}")
     data = path.read_bytes()
     if not data:
         return []
-    if not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        data = data[:cut]
-        if repair:
-            with open(path, "r+b") as f:
-                f.truncate(cut)
-    if not data:
-        return []
-    reader = csv.reader(io.StringIO(data.decode("utf-8"), newline=""))
+    cut = len(data) if data.endswith(b"\n") else data.rfind(b"\n") + 1
+    try:
+        text = data[:cut].decode("utf-8")
+    except UnicodeDecodeError:
+        raise EvaluationError(f"{path}: not {kind} (not UTF-8 text); use another output folder") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, None)
-    if header is None:
-        return []
-    if tuple(header) != columns:
+    if header is None:  # a header cut off mid-write: repairable only if it is the start of ours
+        if not ",".join(columns).encode().startswith(data.rstrip(b"\r")):
+            raise EvaluationError(f"{path}: not {kind} of this frontier4d version; use another output folder")
+    elif tuple(header) != columns:
         raise EvaluationError(
             f"{path}: not {kind} of this frontier4d version (columns {header[:4]}...); "
             "use another output folder"
         )
+    if repair and cut < len(data):
+        with open(path, "r+b") as f:
+            f.truncate(cut)
     rows = []
     for line in reader:
         if len(line) != len(columns):  # a damaged line (e.g. a crash during an earlier repair): skip it
             continue
-        rows.append(dict(zip(columns, line, strict=True)))
+        row = dict(zip(columns, line, strict=True))
+        if row_ok is None or row_ok(row):
+            rows.append(row)
     return rows
 
 
 def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
-    """Rows of an ``episodes.csv`` (:func:`read_stream_csv` with this harness's :data:`COLUMNS`)."""
-    return read_stream_csv(path, COLUMNS, repair=repair)
+    """Rows of an ``episodes.csv`` (:func:`read_stream_csv` with this harness's :data:`COLUMNS`; a row
+    whose numbers do not parse is a damaged line)."""
+    return read_stream_csv(path, COLUMNS, repair=repair, row_ok=_episode_ok)
 
 
 class EpisodeWriter:
@@ -240,9 +283,12 @@ def save_trace(
 
 
 def load_trace(path: Path) -> dict[str, np.ndarray]:
-    """The arrays written by :func:`save_trace`."""
-    with np.load(path) as z:
-        return {k: z[k] for k in z.files}
+    """The arrays written by :func:`save_trace`; EvaluationError naming the file when it is unreadable."""
+    try:
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise EvaluationError(f"{path}: unreadable trace ({exc}); delete it to redraw without it") from None
 
 
 def save_map_grid(out_dir: Path, name: str, grid: np.ndarray, resolution_m: float) -> Path:
@@ -260,5 +306,8 @@ def load_map_grid(out_dir: Path, name: str) -> tuple[np.ndarray, float] | None:
     path = Path(out_dir) / MAPS_DIR / f"{safe_name(name)}.npz"
     if not path.exists():
         return None
-    with np.load(path) as z:
-        return z["grid"], float(z["resolution_m"])
+    try:
+        with np.load(path) as z:
+            return z["grid"], float(z["resolution_m"])
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise EvaluationError(f"{path}: unreadable map grid ({exc}); delete it to redraw") from None

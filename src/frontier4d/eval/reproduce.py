@@ -352,6 +352,8 @@ def _write_report(out: Path, report: Report) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from frontier4d.cli import path_arg
+
     p = sub.add_parser(
         "reproduce",
         help="regenerate every results table and figure (resumable; --quick for a check)",
@@ -360,7 +362,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "for the same starts, and "
         "the decision-time scalability study; each into its own sub-folder of --out, each resumable.",
     )
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="results folder (docs/results)")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="results folder (docs/results)")
     p.add_argument("--quick", action="store_true", help="few trials and small sizes (a check, not results)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument(

@@ -251,6 +251,8 @@ def scalability_study(
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from frontier4d.cli import path_arg
+
     p = sub.add_parser(
         "scalability",
         help="decision time and memory against map size on generated floor plans",
@@ -260,7 +262,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sizes", default="256,512,1024,2048", help="comma-separated map sizes in cells per side")
     p.add_argument("--policy", default="greedy", help="policy name (greedy, dgcnn, ...)")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="result folder (appended)")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="result folder (appended)")
     p.add_argument("--episodes", type=int, default=2, help="episodes per size (default 2)")
     p.add_argument("--decisions", type=int, default=5, help="decisions measured per episode (default 5)")
     p.add_argument("--seed", type=int, default=0, help="map and episode seed")
@@ -269,7 +271,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    kwargs = {"checkpoint": str(args.checkpoint)} if args.checkpoint else None
+    from frontier4d.eval.cli import checkpoint_kwargs
+
+    kwargs = None
+    if args.checkpoint is not None:  # a policy that takes none, or an empty path, is refused
+        kwargs = checkpoint_kwargs([args.policy], [args.checkpoint]).get(args.policy)
     out = scalability_study(
         args.sizes,
         args.policy,

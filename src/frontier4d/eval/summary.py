@@ -246,6 +246,8 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
     if not path.exists():
         raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")
     episodes = read_episodes(path)
+    if not episodes:
+        raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")
     summary = summarize_rows(episodes)
     with open(out_dir / SUMMARY_CSV, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
