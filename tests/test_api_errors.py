@@ -59,8 +59,10 @@ def test_robot_fits_nowhere_names_the_map() -> None:
         ((math.nan, 0.5, 0.0), "finite"),
         ((0.5, 0.5), "three numbers"),
         ("here", "three numbers"),
+        (("1", "1", "0"), "three numbers"),  # float("1") would read it
+        ((True, 0.5, 0.0), "three numbers"),
     ],
-    ids=["pillar", "wall", "disc-overlap", "x<0", "y>h", "nan", "two-numbers", "string"],
+    ids=["pillar", "wall", "disc-overlap", "x<0", "y>h", "nan", "two-numbers", "string", "strings", "bool"],
 )
 def test_bad_start_pose(pose, match) -> None:
     sim = Simulator(room(), SimConfig(), np.random.default_rng(0))

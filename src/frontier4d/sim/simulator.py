@@ -271,6 +271,10 @@ class Simulator:
 
     def _check_start_pose(self, start_pose) -> tuple[float, float, float]:
         try:
+            if isinstance(start_pose, (str, bytes)) or any(
+                isinstance(v, (str, bytes, bool, np.bool_)) for v in start_pose
+            ):  # float("1") and float(True) would pass: a pose is numbers
+                raise TypeError
             x, y, theta = (float(v) for v in start_pose)
         except (TypeError, ValueError):
             raise PoseError(
