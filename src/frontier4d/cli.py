@@ -12,10 +12,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from pathlib import Path
 
 from frontier4d import __version__
-from frontier4d.errors import Frontier4DError
+from frontier4d.errors import Frontier4DError, Frontier4DWarning
 
 _COMMAND_MODULES: tuple[str, ...] = (
     "frontier4d.bench.cli",
@@ -53,7 +54,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    if issubclass(category, Frontier4DWarning):  # one line, without the source location
+        print(f"frontier4d: warning: {message}", file=sys.stderr if file is None else file)
+    else:
+        _default_showwarning(message, category, filename, lineno, file, line)
+
+
+_default_showwarning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:

@@ -23,3 +23,8 @@ class CheckpointError(Frontier4DError):
 
 class ActionError(Frontier4DError):
     """An action that is not a valid frontier index for the current observation."""
+
+
+class Frontier4DWarning(UserWarning):
+    """Something the user should know that does not stop the command (e.g. damaged lines skipped in a
+    results file); the CLI prints it as one ``frontier4d: warning: ...`` line."""

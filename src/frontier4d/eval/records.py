@@ -16,6 +16,7 @@ import csv
 import io
 import os
 import re
+import warnings
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from frontier4d.errors import Frontier4DError
+from frontier4d.errors import Frontier4DError, Frontier4DWarning
 
 EPISODES_CSV = "episodes.csv"
 SUMMARY_CSV = "summary.csv"
@@ -198,13 +199,18 @@ def read_stream_csv(
     if repair and cut < len(data):
         with open(path, "r+b") as f:
             f.truncate(cut)
-    rows = []
+    rows, damaged = [], 0
     for line in reader:
         if len(line) != len(columns):  # a damaged line (e.g. a crash during an earlier repair): skip it
+            damaged += 1
             continue
         row = dict(zip(columns, line, strict=True))
         if row_ok is None or row_ok(row):
             rows.append(row)
+        else:
+            damaged += 1
+    if damaged:
+        warnings.warn(f"{path}: skipped {damaged} damaged line(s)", Frontier4DWarning, stacklevel=2)
     return rows
 
 
