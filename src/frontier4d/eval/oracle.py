@@ -726,6 +726,16 @@ def _oracle_row(
     return row
 
 
+def _init_oracle_worker(parent_pid: int) -> None:
+    """A pool worker watches its parent, as the evaluation's do: one killed outright (SIGKILL) cannot
+    stop its workers, and a worker of a dead parent would otherwise wait for work forever."""
+    import threading
+
+    from frontier4d.eval.harness import _exit_when_orphaned
+
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
+
+
 def _oracle_worker(args: tuple) -> dict[str, Any]:
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
@@ -837,7 +847,12 @@ def run_oracle(
                     record(_oracle_row(*a))
             else:
                 ctx = mp.get_context("spawn")
-                with cf.ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+                with cf.ProcessPoolExecutor(
+                    max_workers=min(workers, len(jobs)),
+                    mp_context=ctx,
+                    initializer=_init_oracle_worker,
+                    initargs=(os.getpid(),),
+                ) as pool:
                     for row in pool.map(_oracle_worker, args):
                         record(row)
         finally:
