@@ -680,6 +680,10 @@ class TrainState:
     """Teacher demonstration transitions collected (DQfD warm start; not counted in env_steps)."""
     pretrained: bool = False
     """True once the pretraining updates are done (a resumed run does not repeat them)."""
+    log_window: dict = dataclasses.field(default_factory=dict)
+    """The losses, mean Qs and margin losses of the updates since the last ``train`` metrics line (a
+    checkpoint falls between two lines: the first line after a resume averages the same updates as an
+    uninterrupted run's)."""
 
 
 def _rng_states(learner: DQNLearner) -> dict:
@@ -1028,9 +1032,10 @@ def _train_loop(
     nstep = NStepAccumulator(config.n_step, config.gamma)
     t_log, steps_log, updates_log = time.perf_counter(), state.env_steps, learner.updates
     t_upd = 0.0
-    losses: list[float] = []
-    qs: list[float] = []
-    margins: list[float] = []
+    window = state.log_window
+    losses: list[float] = list(window.get("loss", []))
+    qs: list[float] = list(window.get("mean_q", []))
+    margins: list[float] = list(window.get("margin_loss", []))
     killed = False
     with open(metrics_path, "a") as mfile:
 
@@ -1121,6 +1126,7 @@ def _train_loop(
                 state.last_checkpoint_step = state.env_steps
                 mfile.flush()
                 state.metrics_bytes = metrics_path.stat().st_size
+                state.log_window = {"loss": losses, "mean_q": qs, "margin_loss": margins}
                 save_checkpoint(run, learner, state, config.keep_checkpoints)
     if hasattr(env, "close"):
         env.close()

@@ -24,7 +24,8 @@ maps, so the net is taught to copy it instead:
 * **Run folder** (``--out RUN``): ``config.json``, ``metrics.jsonl`` (per iteration: samples, episode
   paths, the net's agreement with the teacher on the iteration's new states before it trains on them,
   loss, times), ``dataset.npz`` (every labelled state), ``dgcnn.safetensors`` (+ ``.json`` sidecar) and
-  ``optimizer.pt`` after each iteration, written atomically, and ``learning_curve.png``
+  ``optimizer.pt`` after each iteration (staged in ``next_iteration/`` and committed by ``progress.json``,
+  so a run killed at any point resumes as if it had not been), and ``learning_curve.png``
   (:func:`frontier4d.viz.training.plot_imitation_curve`). ``resume`` continues after the last finished
   iteration; with ``iterations=N`` (``--resume --set iterations=N``) it extends a finished run.
 
@@ -372,6 +373,63 @@ def _rollouts_on_ray(pool: Any, jobs: list[tuple], src: Path) -> list[Episode]:
     return eps
 
 
+_STAGE_DIR = "next_iteration"
+"""Where an iteration's weights, optimizer state, dataset and metrics record are written before
+``progress.json`` commits them (see :func:`_commit_iteration`)."""
+_STAGED_FILES = ("dgcnn.safetensors", "dgcnn.json", "optimizer.pt", "dataset.npz")
+
+
+def _commit_iteration(
+    out: Path, net: FrontierQNet, opt: torch.optim.Optimizer, ds: Dataset, rec: dict
+) -> None:
+    """Save iteration ``rec["iteration"]`` so that a kill at any point resumes as if it had not happened.
+
+    Everything is first written to ``out/next_iteration/`` (the metrics record last); replacing
+    ``progress.json`` is the commit; then the files are moved into place and the record written to
+    ``metrics.jsonl`` (:func:`_finish_commit`, which a resume repeats). Until the commit, ``out`` holds
+    the previous iteration's state untouched, which is what a resumed run starts this iteration from."""
+    import shutil
+
+    stage = out / _STAGE_DIR
+    if stage.exists():
+        shutil.rmtree(stage)
+    stage.mkdir()
+    save_policy_weights(net, stage / "dgcnn.safetensors")
+    torch.save(opt.state_dict(), stage / "optimizer.pt")
+    ds.save(stage / "dataset.npz")
+    _atomic_write_text(stage / "record.json", json.dumps(rec))
+    _atomic_write_text(out / "progress.json", json.dumps({"iterations_done": int(rec["iteration"]) + 1}))
+    _finish_commit(out)
+
+
+def _finish_commit(out: Path) -> None:
+    """Put a staged iteration in place if ``progress.json`` committed it, else drop it (idempotent)."""
+    import shutil
+
+    stage = out / _STAGE_DIR
+    if not stage.is_dir():
+        return
+    progress = out / "progress.json"
+    done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
+    record = stage / "record.json"
+    rec = json.loads(record.read_text()) if record.is_file() else None
+    if rec is not None and int(rec["iteration"]) == done - 1:
+        for name in _STAGED_FILES:
+            if (stage / name).exists():
+                os.replace(stage / name, out / name)
+        metrics = out / "metrics.jsonl"
+        lines = metrics.read_text().splitlines() if metrics.is_file() else []
+        kept = []
+        for line in lines:  # earlier iterations' records (a torn or repeated line is dropped)
+            try:
+                if int(json.loads(line)["iteration"]) < int(rec["iteration"]):
+                    kept.append(line + "\n")
+            except (ValueError, KeyError, TypeError):
+                continue
+        _atomic_write_text(metrics, "".join(kept) + json.dumps(rec) + "\n")
+    shutil.rmtree(stage)
+
+
 def _worker_roll(args: tuple) -> Episode:
     maps, env_cfg, weights, tour, beta, seed, max_dec, tau = args
     torch.set_num_threads(1)
@@ -608,6 +666,8 @@ def _imitate(
                 indent=2,
             ),
         )
+    if resume:  # an iteration killed while its files were put in place: finish (or drop) it
+        _finish_commit(out)
     tour = TourConfig(**config.tour)
     env_config = env_config or replace(EnvConfig(), max_points=int(config.max_points))
     weights = out / "dgcnn.safetensors"
@@ -661,11 +721,6 @@ def _imitate(
             rng = np.random.default_rng(episode_seed(seed, it, 999))
             torch.manual_seed(episode_seed(seed, it, 998))
             loss = train_epochs(net, opt, ds, config, rng)
-            save_policy_weights(net, weights)
-            tmp = out / "optimizer.pt.tmp"
-            torch.save(opt.state_dict(), tmp)
-            os.replace(tmp, out / "optimizer.pt")
-            ds.save(out / "dataset.npz")
             rec = {
                 "iteration": it,
                 "beta": beta,
@@ -678,9 +733,7 @@ def _imitate(
                 "rollout_s": t_roll,
                 "total_s": time.perf_counter() - t0,
             }
-            with open(out / "metrics.jsonl", "a") as fh:
-                fh.write(json.dumps(rec) + "\n")
-            _atomic_write_text(progress, json.dumps({"iterations_done": it + 1}))
+            _commit_iteration(out, net, opt, ds, rec)
             from frontier4d.viz.training import plot_imitation_curve
 
             plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
