@@ -364,3 +364,37 @@ def test_cli_oracle_then_ratio(tmp_path, capsys):
         == 1
     )
     assert "coverage" in capsys.readouterr().err
+
+
+def test_ratio_means_do_not_depend_on_row_order(tmp_path):
+    """Episodes finish in a different order with more workers or after a resume: the table is the same."""
+    rng = np.random.default_rng(1)
+    paths = rng.uniform(10.0, 90.0, size=40) * (1 + 1e-9 * rng.standard_normal(40))
+    eps = [
+        {
+            "map": "m",
+            "policy": "greedy",
+            "trial": t,
+            "seed": 0,
+            "start_x_m": 1.0 + t,
+            "start_y_m": 2.0,
+            "start_theta_rad": 0.0,
+            "success": "1",
+            "path_length_m": repr(float(p)),
+        }
+        for t, p in enumerate(paths)
+    ]
+    orc = tmp_path / "o"
+    orc.mkdir()
+    orows = [
+        {"map": "m", "trial": t, "start_x_m": 1.0 + t, "start_y_m": 2.0, "success": "1", "length_m": 3.0 + t}
+        for t in range(40)
+    ]
+    _write_csv(orc / ORACLE_CSV, ORACLE_COLUMNS, orows)
+    means = set()
+    for k in range(6):
+        ev = tmp_path / f"e{k}"
+        ev.mkdir()
+        _write_csv(ev / "episodes.csv", COLUMNS, [eps[i] for i in rng.permutation(40)] if k else eps)
+        means |= {(r.map, r.mean) for r in ratio_table(ev, orc, out_dir=tmp_path / f"r{k}", figure=False)}
+    assert len(means) == 2  # one mean for m, one for ALL, bit for bit

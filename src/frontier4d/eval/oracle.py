@@ -920,7 +920,7 @@ def _stats(m: str, p: str, v: list[float]) -> RatioRow:
         m,
         p,
         int(a.size),
-        float(a.mean()),
+        math.fsum(v) / a.size,  # exactly rounded: the same whatever order the episodes finished in
         float(np.median(a)),
         float(np.percentile(a, 10)),
         float(np.percentile(a, 90)),
