@@ -39,6 +39,11 @@ def test_study_rows_resume_and_figure(tmp_path):
     before = (out / SCALABILITY_CSV).read_text()
     scalability_study("64", "greedy", tmp_path, episodes=1, decisions=2, seed=1, figure=False)
     assert (out / SCALABILITY_CSV).read_text() == before  # (greedy, 64) already measured: skipped
+    with open(out / SCALABILITY_CSV, "a") as f:
+        f.write("greedy,128,12")  # a row cut off by a crash
+    assert [int(r["size"]) for r in read_scalability(out / SCALABILITY_CSV)] == [64, 96]
+    scalability_study("64", "greedy", tmp_path, episodes=1, decisions=2, seed=1, figure=False)
+    assert (out / SCALABILITY_CSV).read_text() == before  # the torn line is cut, not appended to
 
 
 def test_bad_arguments(tmp_path):

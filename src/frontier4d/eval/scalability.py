@@ -41,7 +41,7 @@ import numpy as np
 
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
-from frontier4d.eval.records import EvaluationError, output_folder
+from frontier4d.eval.records import EvaluationError, output_folder, read_stream_csv
 
 SCALABILITY_CSV = "scalability.csv"
 SCALABILITY_PNG = "scalability.png"
@@ -185,16 +185,12 @@ def measure_size(
     }
 
 
-def read_scalability(path: str | Path) -> list[dict[str, str]]:
-    """Rows of a ``scalability.csv`` (string dicts)."""
-    path = Path(path)
-    if not path.exists() or path.stat().st_size == 0:
-        return []
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    if rows and tuple(rows[0].keys()) != COLUMNS:
-        raise EvaluationError(f"{path}: not a scalability file of this frontier4d version")
-    return rows
+def read_scalability(path: str | Path, *, repair: bool = False) -> list[dict[str, str]]:
+    """Rows of a ``scalability.csv`` (string dicts; a torn last line is dropped, and with ``repair`` cut
+    off, so appending continues cleanly)."""
+    return read_stream_csv(
+        Path(path), COLUMNS, repair=repair, kind="a scalability file", row_ok=lambda r: r["size"].isdigit()
+    )
 
 
 def scalability_study(
@@ -219,7 +215,7 @@ def scalability_study(
     make_policy(policy, **(policy_kwargs or {}))  # unknown names / missing weights fail here, once
     out = output_folder(out_dir, "scalability folder")
     path = out / SCALABILITY_CSV
-    done = {(r["policy"], int(r["size"])) for r in read_scalability(path)}
+    done = {(r["policy"], int(r["size"])) for r in read_scalability(path, repair=True)}
     warm = False
     for size in size_list:
         if (policy, size) in done:
