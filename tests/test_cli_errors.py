@@ -336,7 +336,11 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("unknown-command", "frobnicate", ["frobnicate"]),
     # ---- train
     ("train-resume-no-run", "train --out {d}/norun --resume", ["norun", "no config.json"]),
-    ("train-resume-no-checkpoint", "train --out {d}/fresh --resume", ["fresh", "no checkpoint"]),
+    (
+        "train-resume-no-checkpoint",
+        "train --out {d}/fresh --resume",
+        ["fresh", "no checkpoint", "delete the folder"],
+    ),
     ("train-resume-other-algo", "train --out {d}/weightrun --resume", ["weightrun", "--algo weight"]),
     ("train-resume-broken-config", "train --out {d}/brokenrun --resume", ["config.json", "unreadable"]),
     ("train-resume-partial-config", "train --out {d}/partrun --resume", ["config.json", "net_config"]),

@@ -730,7 +730,10 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
 def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     latest = run / "checkpoints" / "latest.json"
     if not latest.is_file():
-        raise CheckpointError(f"--resume: {run} has no checkpoint yet (no checkpoints/latest.json)")
+        raise CheckpointError(
+            f"--resume: {run} has no checkpoint yet (no checkpoints/latest.json): the run stopped before "
+            "its first checkpoint, so there is nothing to continue; delete the folder and start it again"
+        )
     try:
         ck = run / "checkpoints" / json.loads(latest.read_text())["checkpoint"]
         meta = json.loads((ck / "state.json").read_text())
