@@ -15,7 +15,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from frontier4d import __version__
+from frontier4d import __version__, interrupt
 from frontier4d.errors import Frontier4DError, Frontier4DWarning
 
 _COMMAND_MODULES: tuple[str, ...] = (
@@ -77,7 +77,8 @@ def _main(argv: list[str] | None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        with interrupt.installed():
+            return int(args.func(args) or 0)
     except Frontier4DError as exc:
         print(f"frontier4d: error: {exc}", file=sys.stderr)
         return 1

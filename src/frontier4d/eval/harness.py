@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from frontier4d import interrupt
 from frontier4d.config import EnvConfig, check_int, to_dict
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.eval.records import (
@@ -675,6 +676,7 @@ def _run_evaluation(
                 n_fail += not row["success"]
                 bar.update(1)
                 bar.set_postfix(failures=n_fail, refresh=False)
+                interrupt.check()  # a Ctrl-C swallowed during the episode stops the run here
 
             # the maps loaded here go to every worker (pickled once per process): no reloading, and
             # every worker is certain to explore exactly the map the start poses were drawn on

@@ -68,6 +68,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from frontier4d import interrupt
 from frontier4d.config import EnvConfig, SimConfig, check_int, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.eval.records import (
@@ -840,6 +841,7 @@ def run_oracle(
             f.flush()
             os.fsync(f.fileno())
             bar.update(1)
+            interrupt.check()  # a Ctrl-C swallowed during the tour stops the run here
 
         try:
             if workers == 1 or len(jobs) == 1:

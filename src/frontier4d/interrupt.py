@@ -1,0 +1,50 @@
+"""A Ctrl-C that is not lost.
+
+Python turns SIGINT into a KeyboardInterrupt raised wherever the main thread is; raised inside a C
+routine that clears errors (an attribute probe in a C extension, for one), it vanishes, and the command
+runs on. Measured: ``frontier4d evaluate --workers 1`` on small maps, interrupted mid-run, finished its
+18 episodes in 4 of 24 tries. :func:`installed` keeps a flag beside the KeyboardInterrupt, and the loops
+that write results call :func:`check` between items, so a swallowed interrupt still stops the command at
+the next row, with every finished row kept.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+
+_requested = False
+
+
+def _handler(signum, frame) -> None:
+    global _requested
+    _requested = True
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def installed():
+    """SIGINT sets the flag and raises KeyboardInterrupt while the block runs (main thread only;
+    elsewhere, or when SIGINT is ignored, the handlers are left as they are)."""
+    global _requested
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    prev = signal.getsignal(signal.SIGINT)
+    if prev is signal.SIG_IGN:
+        yield
+        return
+    _requested = False
+    signal.signal(signal.SIGINT, _handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, prev)
+        _requested = False
+
+
+def check() -> None:
+    """KeyboardInterrupt if a Ctrl-C came while :func:`installed` was active, even one swallowed."""
+    if _requested:
+        raise KeyboardInterrupt
