@@ -80,6 +80,7 @@ import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
+from frontier4d import interrupt
 from frontier4d.agents.replay import ReplayBuffer, Sample, StateReplay, StateSample
 from frontier4d.config import check_fields
 from frontier4d.errors import CheckpointError, ConfigError
@@ -1057,6 +1058,7 @@ def _train_loop(
                 eps = 1.0 if warm else linear_epsilon(state.env_steps, config)
                 a = learner.act(cloud, eps, config.prefill_teacher_prob if warm else 0.0)
                 prev_info = info
+                interrupt.check()  # a Ctrl-C swallowed during the last step stops the run here
                 obs, reward, term, trunc, info = env.step(learner.env_action(cloud, a))
                 next_cloud = learner.encode(obs, env)
                 state.env_steps += 1
