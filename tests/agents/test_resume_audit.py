@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file
+from test_dqn_learner import TINY
 from test_dqn_toyenv import MaxXEnv
 
 import frontier4d.agents.imitate as im
@@ -41,8 +42,6 @@ def _same_weights(a: Path, b: Path) -> bool:
 
 
 # ------------------------------------------------------------------------------------------------ train
-
-TINY = NetConfig(k=8, edge_widths=(16, 16), global_width=32, head_widths=(32,), voxel_size_m=None)
 
 
 def test_train_resume_between_log_lines_logs_the_uninterrupted_losses(tmp_path: Path) -> None:

@@ -38,6 +38,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
@@ -388,8 +389,6 @@ def _commit_iteration(
     ``progress.json`` is the commit; then the files are moved into place and the record written to
     ``metrics.jsonl`` (:func:`_finish_commit`, which a resume repeats). Until the commit, ``out`` holds
     the previous iteration's state untouched, which is what a resumed run starts this iteration from."""
-    import shutil
-
     stage = out / _STAGE_DIR
     if stage.exists():
         shutil.rmtree(stage)
@@ -404,8 +403,6 @@ def _commit_iteration(
 
 def _finish_commit(out: Path) -> None:
     """Put a staged iteration in place if ``progress.json`` committed it, else drop it (idempotent)."""
-    import shutil
-
     stage = out / _STAGE_DIR
     if not stage.is_dir():
         return

@@ -403,7 +403,13 @@ def _init_worker(worker: _Worker, parent_pid: int) -> None:
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
     _WORKER = worker
-    # a parent killed outright (SIGTERM/SIGKILL) cannot terminate its workers: they watch it and exit
+    watch_parent(parent_pid)
+
+
+def watch_parent(parent_pid: int) -> None:
+    """In a pool worker: exit once the parent ``parent_pid`` is gone. A parent killed outright
+    (SIGTERM/SIGKILL) cannot terminate its workers, and one of a dead parent would wait for work forever;
+    the evaluation's and the oracle's workers start this thread."""
     threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
 
 

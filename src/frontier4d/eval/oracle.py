@@ -727,16 +727,6 @@ def _oracle_row(
     return row
 
 
-def _init_oracle_worker(parent_pid: int) -> None:
-    """A pool worker watches its parent, as the evaluation's do: one killed outright (SIGKILL) cannot
-    stop its workers, and a worker of a dead parent would otherwise wait for work forever."""
-    import threading
-
-    from frontier4d.eval.harness import _exit_when_orphaned
-
-    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
-
-
 def _oracle_worker(args: tuple) -> dict[str, Any]:
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
@@ -794,7 +784,7 @@ def run_oracle(
     same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
     simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
     """
-    from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs
+    from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs, watch_parent
 
     backend = backend or Backend()
     trials = check_int("trials", trials, 1)
@@ -852,7 +842,7 @@ def run_oracle(
                 with cf.ProcessPoolExecutor(
                     max_workers=min(workers, len(jobs)),
                     mp_context=ctx,
-                    initializer=_init_oracle_worker,
+                    initializer=watch_parent,
                     initargs=(os.getpid(),),
                 ) as pool:
                     for row in pool.map(_oracle_worker, args):

@@ -243,9 +243,7 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
     """Read ``out_dir/episodes.csv``, write ``summary.csv`` and ``summary.md`` there, return the rows."""
     out_dir = existing_folder(out_dir, "an evaluation folder holding episodes.csv")
     path = out_dir / EPISODES_CSV
-    if not path.exists():
-        raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")
-    episodes = read_episodes(path)
+    episodes = read_episodes(path)  # [] for a missing file
     if not episodes:
         raise EvaluationError(f"{path}: no episodes recorded (run `frontier4d evaluate` first)")
     summary = summarize_rows(episodes)
