@@ -30,3 +30,57 @@ def test_an_ignored_sigint_stays_ignored() -> None:
             assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def _disguised_interrupt(*args, **kwargs):
+    """What numba's dispatcher does with a KeyboardInterrupt raised while it runs: a SystemError."""
+    try:
+        signal.raise_signal(signal.SIGINT)
+    except KeyboardInterrupt:
+        pass
+    raise SystemError("CPUDispatcher(<function _kernel>) returned a result with an exception set")
+
+
+def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkeypatch) -> None:
+    """Seen in CI: a SIGINT during a numba call turned into a SystemError, recorded as the episode's
+    error row; the resumed run kept that row instead of running the episode again."""
+    from frontier4d.eval import harness, read_episodes
+
+    real = harness.run_episode
+    calls = []
+
+    def second_call_interrupted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs) if len(calls) == 1 else _disguised_interrupt()
+
+    monkeypatch.setattr(harness, "run_episode", second_call_interrupted)
+    out = tmp_path / "ev"
+    with interrupt.installed(), pytest.raises(KeyboardInterrupt):
+        harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
+    rows = read_episodes(out / "episodes.csv")
+    assert [r["trial"] for r in rows] == ["0"] and rows[0]["termination"] != "error"
+    # with no interrupt, the same failure is a recorded error row
+    monkeypatch.setattr(harness, "run_episode", lambda *a, **k: (_ for _ in ()).throw(SystemError("x")))
+    harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
+    rows = read_episodes(out / "episodes.csv")
+    assert [r["termination"] for r in rows] == ["goal", "error", "error"]
+
+
+def test_a_tour_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkeypatch) -> None:
+    from frontier4d.eval import oracle
+
+    monkeypatch.setattr(oracle, "oracle_tour", _disguised_interrupt)
+    out = tmp_path / "or"
+    with interrupt.installed(), pytest.raises(KeyboardInterrupt):
+        oracle.run_oracle(["generated:0:small"], 2, 0, out_dir=out, progress=False)
+    assert oracle.read_oracle(out / oracle.ORACLE_CSV) == []
+
+
+def test_the_cli_reports_an_interrupt_in_disguise_as_an_interrupt(tmp_path, monkeypatch, capsys) -> None:
+    import frontier4d.eval
+    from frontier4d import cli
+
+    monkeypatch.setattr(frontier4d.eval, "evaluate", _disguised_interrupt)
+    args = ["evaluate", "--maps", "generated:0:small", "--policies", "greedy", "--trials", "1"]
+    assert cli.main([*args, "--no-progress", "--out", str(tmp_path / "ev")]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "frontier4d: interrupted"

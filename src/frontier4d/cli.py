@@ -78,7 +78,11 @@ def _main(argv: list[str] | None) -> int:
         return 2
     try:
         with interrupt.installed():
-            return int(args.func(args) or 0)
+            try:
+                return int(args.func(args) or 0)
+            except Exception:
+                interrupt.check()  # an error raised by a Ctrl-C in disguise is an interrupt
+                raise
     except Frontier4DError as exc:
         print(f"frontier4d: error: {exc}", file=sys.stderr)
         return 1

@@ -6,6 +6,11 @@ runs on. Measured: ``frontier4d evaluate --workers 1`` on small maps, interrupte
 18 episodes in 4 of 24 tries. :func:`installed` keeps a flag beside the KeyboardInterrupt, and the loops
 that write results call :func:`check` between items, so a swallowed interrupt still stops the command at
 the next row, with every finished row kept.
+
+Raised inside a compiled routine's dispatcher (numba's, for one), the KeyboardInterrupt comes out as
+another error, a ``SystemError`` ("returned a result with an exception set"). The loops that record a
+failing item as a failure call :func:`check` first, so such an item is not recorded: it is run again when
+the command resumes.
 """
 
 from __future__ import annotations
@@ -42,6 +47,11 @@ def installed():
     finally:
         signal.signal(signal.SIGINT, prev)
         _requested = False
+
+
+def requested() -> bool:
+    """Whether a Ctrl-C came while :func:`installed` was active (the flag :func:`check` raises on)."""
+    return _requested
 
 
 def check() -> None:

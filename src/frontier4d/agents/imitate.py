@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from frontier4d import interrupt
 from frontier4d.agents.deadends import dead_end_groups
 from frontier4d.agents.dgcnn import channel_tour_config, decision_inputs, masked_scores, state_decision_inputs
 from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
@@ -273,6 +274,7 @@ def roll_episode(
     ep = Episode([], [], [], [], [], [], None, 0.0, 0.0, 0)
     shared = tour == channel_tour_config(net.config) and soft_tau_m == 0
     for _ in range(max_decisions):
+        interrupt.check()  # a Ctrl-C swallowed during the last decision stops the run here
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break

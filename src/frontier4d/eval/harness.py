@@ -295,6 +295,7 @@ class _Worker:
             elif job.save_trace:
                 save_trace(trace_path(self.out_dir, job.map_name, job.policy, job.trial), **trace)
         except Exception as exc:  # one failing episode is a recorded failure, never a crash
+            interrupt.check()  # ... unless it is a Ctrl-C in disguise: then the run stops, unrecorded
             row.update(success=False, termination="error", error=_error_text(exc))
             self.env = None  # the env may be in a broken state: rebuild it for the next episode
             self.named_envs.clear()
@@ -395,14 +396,19 @@ _WORKER: _Worker | None = None
 
 def _init_worker(worker: _Worker, parent_pid: int) -> None:
     global _WORKER
-    # Ctrl-C is the parent's to handle (it terminates the workers); a worker must not die mid-row
+    init_pool_worker(parent_pid)
+    _WORKER = worker
+
+
+def init_pool_worker(parent_pid: int) -> None:
+    """Start a pool worker of the evaluation or the oracle: it ignores Ctrl-C (the parent's to handle:
+    it terminates the workers, so a worker never records a row cut short), runs one BLAS/torch thread
+    (the workers are the parallelism) and exits once its parent ``parent_pid`` is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # one BLAS/torch thread per worker process: the workers are the parallelism
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
-    _WORKER = worker
     watch_parent(parent_pid)
 
 
@@ -726,19 +732,37 @@ def _one_torch_thread():
 
 
 def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[dict], None]) -> None:
+    run_pool(_run_job, jobs, n_proc, record, _init_worker, (worker, os.getpid()))
+
+
+def run_pool(
+    fn: Callable[[Any], dict[str, Any]],
+    items: Iterable[Any],
+    n_proc: int,
+    record: Callable[[dict], None],
+    initializer: Callable[..., None] = init_pool_worker,
+    initargs: tuple | None = None,
+) -> None:
+    """``record(fn(item))`` for every item, on ``n_proc`` spawned worker processes, in the order the
+    items finish. The initializer (default :func:`init_pool_worker` with this process's pid) must make
+    the workers ignore SIGINT. On any exception here (Ctrl-C, a dead worker, a full disk) the workers are
+    terminated at once and the exception goes on: what ``record`` saved is kept, nothing else runs."""
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(
-        max_workers=n_proc, mp_context=ctx, initializer=_init_worker, initargs=(worker, os.getpid())
+        max_workers=n_proc,
+        mp_context=ctx,
+        initializer=initializer,
+        initargs=(os.getpid(),) if initargs is None else initargs,
     )
     pending: set[cf.Future] = set()
-    it = iter(jobs)
+    it = iter(items)
     try:
         while True:
             while len(pending) < 2 * n_proc:  # a short queue: an interrupt leaves little work in flight
-                job = next(it, None)
-                if job is None:
+                item = next(it, None)
+                if item is None:
                     break
-                pending.add(pool.submit(_run_job, job))
+                pending.add(pool.submit(fn, item))
             if not pending:
                 break
             finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
@@ -747,10 +771,10 @@ def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[d
                     record(fut.result())
                 except cf.process.BrokenProcessPool:
                     raise EvaluationError(
-                        "a worker process died (out of memory?); the episodes finished so far are saved, "
+                        "a worker process died (out of memory?); the rows finished so far are saved, "
                         "run the same command again to resume"
                     ) from None
-    except BaseException:  # Ctrl-C, a dead worker, a full disk: stop the workers now, keep what is saved
+    except BaseException:  # stop the workers now, keep what is saved
         procs = list(getattr(pool, "_processes", {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
         for p in procs:

@@ -51,12 +51,10 @@ is a heuristic solution of an offline problem that is itself not a relaxation of
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import csv
 import dataclasses
 import json
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -722,14 +720,13 @@ def _oracle_row(
             )
             os.replace(tmp, path)
     except Exception as exc:  # one failing start is a recorded failure, never a crash of the batch
+        interrupt.check()  # ... unless it is a Ctrl-C in disguise: then the run stops, unrecorded
         row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:400])
     row["wall_s"] = round(time.perf_counter() - t0, 4)
     return row
 
 
 def _oracle_worker(args: tuple) -> dict[str, Any]:
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
     return _oracle_row(*args)
 
 
@@ -784,7 +781,7 @@ def run_oracle(
     same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
     simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
     """
-    from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs, watch_parent
+    from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs, run_pool
 
     backend = backend or Backend()
     trials = check_int("trials", trials, 1)
@@ -838,15 +835,8 @@ def run_oracle(
                 for a in args:
                     record(_oracle_row(*a))
             else:
-                ctx = mp.get_context("spawn")
-                with cf.ProcessPoolExecutor(
-                    max_workers=min(workers, len(jobs)),
-                    mp_context=ctx,
-                    initializer=watch_parent,
-                    initargs=(os.getpid(),),
-                ) as pool:
-                    for row in pool.map(_oracle_worker, args):
-                        record(row)
+                # rows in the order the tours finish; workers ignore Ctrl-C and are terminated on one
+                run_pool(_oracle_worker, args, min(workers, len(jobs)), record)
         finally:
             bar.close()
     return out
