@@ -110,6 +110,10 @@ def _train_runs(d: Path) -> None:
             {"algo": "dgcnn", "net_config": {}, "dqn_config": {}, "seed": 0, "maps": ["generated:0:small"]}
         )
     )
+    (d / "fresh_init").mkdir()  # the same, started from weights that are not in the folder
+    (d / "fresh_init" / "config.json").write_text(
+        json.dumps({**json.loads((d / "fresh" / "config.json").read_text()), "init_weights": "w.safetensors"})
+    )
 
 
 def _episode_row(**over) -> dict:
@@ -338,8 +342,8 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("train-resume-no-run", "train --out {d}/norun --resume", ["norun", "no config.json"]),
     (
         "train-resume-no-checkpoint",
-        "train --out {d}/fresh --resume",
-        ["fresh", "no checkpoint", "delete the folder"],
+        "train --out {d}/fresh_init --resume",
+        ["fresh_init", "no checkpoint", "w.safetensors", "--init-weights"],
     ),
     ("train-resume-other-algo", "train --out {d}/weightrun --resume", ["weightrun", "--algo weight"]),
     ("train-resume-broken-config", "train --out {d}/brokenrun --resume", ["config.json", "unreadable"]),

@@ -126,13 +126,39 @@ def test_kill_and_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
     assert names == ["latest.json", "step_00000060", "step_00000066"]
 
 
+def test_a_run_killed_before_its_first_checkpoint_resumes_from_step_0(tmp_path: Path) -> None:
+    """It used to be refused ("nothing to continue"), and a new run in the same folder too ("already
+    holds a run"): the folder had to be deleted by hand."""
+    cfg = DQNConfig(
+        total_steps=30, learning_starts=6, batch_size=2, log_every=3, checkpoint_every=20, buffer_size=40
+    )
+    full = train(MaxXEnv, tmp_path / "full", net_config=TINY, config=cfg, seed=4)
+    killed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=4, stop_at_step=10)
+    assert killed["killed"] and not (tmp_path / "k" / "checkpoints" / "latest.json").exists()
+    assert _losses(tmp_path / "k")  # metrics lines of the killed run, to be dropped
+    # the seed given here is not the run's: the saved config.json rules
+    resumed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=99, resume=True)
+    assert resumed["env_steps"] == full["env_steps"] and resumed["updates"] == full["updates"]
+    assert _losses(tmp_path / "k") == _losses(tmp_path / "full")
+    wa = load_file(str(tmp_path / "full" / "dgcnn.safetensors"))
+    wb = load_file(str(tmp_path / "k" / "dgcnn.safetensors"))
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_a_run_from_init_weights_killed_before_its_first_checkpoint_is_refused(tmp_path: Path) -> None:
+    cfg = DQNConfig(total_steps=30, learning_starts=6, batch_size=2, log_every=3, checkpoint_every=20)
+    train(MaxXEnv, tmp_path / "a", net_config=TINY, config=cfg, seed=4)
+    init = tmp_path / "a" / "dgcnn.safetensors"
+    train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=4, stop_at_step=10, init_weights=init)
+    with pytest.raises(CheckpointError, match="no checkpoint yet .* started from .*--init-weights"):
+        train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, resume=True)
+
+
 def test_run_folder_errors(tmp_path: Path) -> None:
     cfg = DQNConfig(total_steps=6, learning_starts=3, batch_size=2, log_every=3)
     with pytest.raises(CheckpointError, match="no config.json"):
         train(MaxXEnv, tmp_path / "none", net_config=TINY, config=cfg, resume=True)
     train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg, seed=0, stop_at_step=2)
-    with pytest.raises(CheckpointError, match="no checkpoint"):
-        train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg, resume=True)
     with pytest.raises(ConfigError, match="already holds a run"):
         train(MaxXEnv, tmp_path / "r", net_config=TINY, config=cfg)
     meta = json.loads((tmp_path / "r" / "config.json").read_text())

@@ -732,8 +732,8 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     latest = run / "checkpoints" / "latest.json"
     if not latest.is_file():
         raise CheckpointError(
-            f"--resume: {run} has no checkpoint yet (no checkpoints/latest.json): the run stopped before "
-            "its first checkpoint, so there is nothing to continue; delete the folder and start it again"
+            f"--resume: {run}/checkpoints/latest.json is not a file: the run's checkpoints are damaged; "
+            "delete the folder and start it again"
         )
     try:
         ck = run / "checkpoints" / json.loads(latest.read_text())["checkpoint"]
@@ -896,7 +896,8 @@ def train(
     ``metrics.jsonl`` (one JSON object per line, ``"kind": "train"`` every ``log_every`` steps and
     ``"kind": "episode"`` per episode), ``checkpoints/``, the final ``dgcnn.safetensors`` + ``.json`` and
     ``learning_curve.png``. ``resume=True`` continues from the latest checkpoint (the saved configuration
-    is used; ``config.total_steps`` may extend it). ``stop_at_step`` ends the loop abruptly at that step,
+    is used; ``config.total_steps`` may extend it); a run killed before its first checkpoint starts again
+    from step 0 under its saved configuration. ``stop_at_step`` ends the loop abruptly at that step,
     without a checkpoint (tests use it to simulate a killed run). ``learner_cls`` is a
     :class:`DQNLearner` subclass for another network / action set (its ``weights_file`` replaces
     ``dgcnn.safetensors``). ``init_weights`` (a new run only) starts the online and target networks from
@@ -936,6 +937,7 @@ def train(
                 )
     run = Path(out_dir)
     cfg_path = run / "config.json"
+    restart = False
     if resume:
         if not cfg_path.is_file():
             raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
@@ -948,6 +950,15 @@ def train(
         net_config = learner_cls.net_config_from_dict(saved["net_config"])
         config = dataclasses.replace(DQNConfig.from_dict(saved["dqn_config"]), total_steps=config.total_steps)
         seed = int(saved["seed"])
+        if not (run / "checkpoints" / "latest.json").exists():
+            if saved.get("init_weights"):  # its start weights are not in the run folder
+                raise CheckpointError(
+                    f"--resume: {run} has no checkpoint yet (no checkpoints/latest.json) and started from "
+                    f"{saved['init_weights']}: delete the folder and start it again with --init-weights"
+                )
+            # killed before its first checkpoint: start it again from step 0 under its saved config (the
+            # same seed gives the same run as one never killed)
+            restart = True
     elif cfg_path.exists():
         raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
     env = env_factory()  # a bad map or env setting fails here, before a fresh run folder is written
@@ -979,7 +990,7 @@ def train(
             config,
             seed,
             dev,
-            resume,
+            resume and not restart,
             stop_at_step,
             progress,
             learner_cls,
