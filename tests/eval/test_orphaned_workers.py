@@ -27,6 +27,13 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _cmdline(pid: int) -> str:
+    try:  # a child may exit between the listing and the read
+        return (Path("/proc") / str(pid) / "cmdline").read_text()
+    except OSError:
+        return ""
+
+
 def _alive(pid: int) -> bool:
     try:
         state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -60,9 +67,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
         workers: list[int] = []
         while time.monotonic() < deadline and len(workers) < 2:
             time.sleep(0.5)
-            workers = [
-                p for p in _children(parent.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()
-            ]
+            workers = [p for p in _children(parent.pid) if "spawn_main" in _cmdline(p)]
         assert len(workers) >= 2, "the workers never started"
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait()
