@@ -23,6 +23,17 @@ def test_a_swallowed_interrupt_is_still_seen() -> None:
     interrupt.check()  # the flag ends with the block
 
 
+def test_an_inner_block_keeps_the_outer_flag() -> None:
+    with interrupt.installed():
+        try:
+            with interrupt.installed():
+                signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()
+
+
 def test_an_ignored_sigint_stays_ignored() -> None:
     before = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
@@ -55,7 +66,7 @@ def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, mo
 
     monkeypatch.setattr(harness, "run_episode", second_call_interrupted)
     out = tmp_path / "ev"
-    with interrupt.installed(), pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt):  # the library call alone, no CLI around it
         harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
     rows = read_episodes(out / "episodes.csv")
     assert [r["trial"] for r in rows] == ["0"] and rows[0]["termination"] != "error"
@@ -71,7 +82,7 @@ def test_a_tour_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkey
 
     monkeypatch.setattr(oracle, "oracle_tour", _disguised_interrupt)
     out = tmp_path / "or"
-    with interrupt.installed(), pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt):
         oracle.run_oracle(["generated:0:small"], 2, 0, out_dir=out, progress=False)
     assert oracle.read_oracle(out / oracle.ORACLE_CSV) == []
 

@@ -31,13 +31,14 @@ def _handler(signum, frame) -> None:
 @contextlib.contextmanager
 def installed():
     """SIGINT sets the flag and raises KeyboardInterrupt while the block runs (main thread only;
-    elsewhere, or when SIGINT is ignored, the handlers are left as they are)."""
+    elsewhere, when SIGINT is ignored, or inside a block already installed, the handlers and the flag
+    are left as they are: the CLI installs it, and so do the library's loops that record results)."""
     global _requested
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     prev = signal.getsignal(signal.SIGINT)
-    if prev is signal.SIG_IGN:
+    if prev is signal.SIG_IGN or prev is _handler:
         yield
         return
     _requested = False

@@ -680,7 +680,7 @@ def _run_evaluation(
     )
     n_fail = 0
     try:
-        with EpisodeWriter(out / EPISODES_CSV) as writer:
+        with interrupt.installed(), EpisodeWriter(out / EPISODES_CSV) as writer:
 
             def record(row: dict[str, Any]) -> None:
                 nonlocal n_fail

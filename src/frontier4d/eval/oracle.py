@@ -818,7 +818,7 @@ def run_oracle(
     args = [(occ[j.map_name], j, sim_config, float(coverage), float(spacing_m), tours) for j in jobs]
     new = not csv_path.exists() or csv_path.stat().st_size == 0
     bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, desc="oracle", unit="tour")
-    with open(csv_path, "a", newline="", encoding="utf-8") as f:
+    with interrupt.installed(), open(csv_path, "a", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         if new:
             w.writerow(ORACLE_COLUMNS)
