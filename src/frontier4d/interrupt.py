@@ -50,11 +50,6 @@ def installed():
         _requested = False
 
 
-def requested() -> bool:
-    """Whether a Ctrl-C came while :func:`installed` was active (the flag :func:`check` raises on)."""
-    return _requested
-
-
 def check() -> None:
     """KeyboardInterrupt if a Ctrl-C came while :func:`installed` was active, even one swallowed."""
     if _requested:
