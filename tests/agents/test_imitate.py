@@ -268,3 +268,30 @@ def test_imitate_without_ray_is_one_clear_error_and_no_files(tmp_path, init_weig
     assert not (tmp_path / "y").exists()
     with pytest.raises(ConfigError, match="workers must be an integer >= 1"):
         imitate(tmp_path / "z", MAPS, init_weights, _cfg(), workers=0, log=lambda s: None)
+
+
+def test_a_swallowed_interrupt_stops_a_rollout_at_the_next_decision(init_weights, monkeypatch) -> None:
+    import signal
+
+    from frontier4d import interrupt
+    from frontier4d.agents import imitate as imitate_mod
+    from frontier4d.agents.dqn import load_policy_weights
+    from frontier4d.agents.tour import TourConfig
+    from frontier4d.config import EnvConfig
+
+    real, labels = imitate_mod.teacher_label, []
+
+    def label_then_swallowed_ctrl_c(*args, **kwargs):
+        labels.append(real(*args, **kwargs))
+        if len(labels) == 2:
+            try:
+                signal.raise_signal(signal.SIGINT)
+            except KeyboardInterrupt:
+                pass  # lost, as inside a C routine that clears errors
+        return labels[-1]
+
+    monkeypatch.setattr(imitate_mod, "teacher_label", label_then_swallowed_ctrl_c)
+    net = load_policy_weights(init_weights)
+    with interrupt.installed(), pytest.raises(KeyboardInterrupt):
+        imitate_mod.roll_episode(MAPS, EnvConfig(), net, TourConfig(), beta=1.0, seed=11, max_decisions=40)
+    assert len(labels) == 2
