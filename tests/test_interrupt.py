@@ -71,7 +71,10 @@ def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, mo
     rows = read_episodes(out / "episodes.csv")
     assert [r["trial"] for r in rows] == ["0"] and rows[0]["termination"] != "error"
     # with no interrupt, the same failure is a recorded error row
-    monkeypatch.setattr(harness, "run_episode", lambda *a, **k: (_ for _ in ()).throw(SystemError("x")))
+    def plain_failure(*args, **kwargs):
+        raise SystemError("x")
+
+    monkeypatch.setattr(harness, "run_episode", plain_failure)
     harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
     rows = read_episodes(out / "episodes.csv")
     assert [r["termination"] for r in rows] == ["goal", "error", "error"]
