@@ -70,6 +70,7 @@ def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, mo
         harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
     rows = read_episodes(out / "episodes.csv")
     assert [r["trial"] for r in rows] == ["0"] and rows[0]["termination"] != "error"
+
     # with no interrupt, the same failure is a recorded error row
     def plain_failure(*args, **kwargs):
         raise SystemError("x")
