@@ -42,6 +42,12 @@ FAST = DQNConfig(
 )
 
 
+def same_weights(a: Path, b: Path) -> bool:
+    """Whether two safetensors files hold the same tensors, bit for bit."""
+    wa, wb = load_file(str(a)), load_file(str(b))
+    return wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
 def _losses(run: Path) -> list[float]:
     return [
         json.loads(line)["loss"]
@@ -118,9 +124,7 @@ def test_kill_and_resume_matches_uninterrupted_run(tmp_path: Path) -> None:
     assert resumed["episodes"] == full["episodes"] == 22
     assert resumed["updates"] == full["updates"]
     assert _losses(tmp_path / "k") == _losses(tmp_path / "full")
-    wa = load_file(str(tmp_path / "full" / "dgcnn.safetensors"))
-    wb = load_file(str(tmp_path / "k" / "dgcnn.safetensors"))
-    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert same_weights(tmp_path / "full" / "dgcnn.safetensors", tmp_path / "k" / "dgcnn.safetensors")
     # only the last keep_checkpoints folders remain, no temporary ones
     names = sorted(p.name for p in (tmp_path / "k" / "checkpoints").iterdir())
     assert names == ["latest.json", "step_00000060", "step_00000066"]
@@ -140,9 +144,7 @@ def test_a_run_killed_before_its_first_checkpoint_resumes_from_step_0(tmp_path: 
     resumed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=99, resume=True)
     assert resumed["env_steps"] == full["env_steps"] and resumed["updates"] == full["updates"]
     assert _losses(tmp_path / "k") == _losses(tmp_path / "full")
-    wa = load_file(str(tmp_path / "full" / "dgcnn.safetensors"))
-    wb = load_file(str(tmp_path / "k" / "dgcnn.safetensors"))
-    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert same_weights(tmp_path / "full" / "dgcnn.safetensors", tmp_path / "k" / "dgcnn.safetensors")
 
 
 def test_a_run_from_init_weights_killed_before_its_first_checkpoint_is_refused(tmp_path: Path) -> None:
@@ -328,9 +330,7 @@ def test_init_weights_warm_starts_a_new_run(tmp_path: Path) -> None:
     weights = tmp_path / "a" / "dgcnn.safetensors"
     zero = DQNConfig(total_steps=1, learning_starts=10, batch_size=2, log_every=1, checkpoint_every=10**6)
     train(MaxXEnv, tmp_path / "b", net_config=TINY, config=zero, seed=1, init_weights=weights)
-    wa = load_file(str(weights))
-    wb = load_file(str(tmp_path / "b" / "dgcnn.safetensors"))  # no update ran: the weights are the init
-    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert same_weights(weights, tmp_path / "b" / "dgcnn.safetensors")  # no update ran: the init weights
     wide = dataclasses.replace(TINY, edge_widths=tuple(2 * w for w in TINY.edge_widths))
     with pytest.raises(CheckpointError, match=r"do not fit.*edge_widths=\(16, 16\) \(this run: \(32, 32\)\)"):
         train(MaxXEnv, tmp_path / "c", net_config=wide, config=zero, seed=1, init_weights=weights)

@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from safetensors.torch import load_file
-from test_dqn_learner import TINY
+from test_dqn_learner import TINY, same_weights
 from test_dqn_toyenv import MaxXEnv
 
 import frontier4d.agents.imitate as im
@@ -34,11 +33,6 @@ TIMING = ("env_steps_per_s", "updates_per_s", "rollout_s", "total_s")
 def _metrics(run: Path) -> list[dict]:
     recs = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if k not in TIMING} for r in recs]
-
-
-def _same_weights(a: Path, b: Path) -> bool:
-    wa, wb = load_file(str(a)), load_file(str(b))
-    return wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
 
 
 # ------------------------------------------------------------------------------------------------ train
@@ -66,7 +60,7 @@ def test_train_resume_between_log_lines_logs_the_uninterrupted_losses(tmp_path: 
     resumed = train(MaxXEnv, tmp_path / "k", net_config=TINY, config=cfg, seed=5, resume=True)
     assert resumed["updates"] == full["updates"]
     assert _metrics(tmp_path / "k") == _metrics(tmp_path / "full")
-    assert _same_weights(tmp_path / "full" / "dgcnn.safetensors", tmp_path / "k" / "dgcnn.safetensors")
+    assert same_weights(tmp_path / "full" / "dgcnn.safetensors", tmp_path / "k" / "dgcnn.safetensors")
 
 
 TRAIN_ARGS = [
@@ -120,7 +114,7 @@ def test_train_cli_killed_by_sigkill_resumes_to_the_uninterrupted_run(tmp_path: 
     resume = [*cli, "--out", str(run), "--resume", "--total-steps", "60", "--device", "cpu", "--quiet"]
     subprocess.run(resume, env=env, check=True, capture_output=True)
     assert _metrics(run) == _metrics(tmp_path / "full")
-    assert _same_weights(tmp_path / "full" / "dgcnn.safetensors", run / "dgcnn.safetensors")
+    assert same_weights(tmp_path / "full" / "dgcnn.safetensors", run / "dgcnn.safetensors")
 
 
 # ---------------------------------------------------------------------------------------------- imitate
@@ -221,7 +215,7 @@ def test_imitate_killed_while_saving_an_iteration_resumes_to_the_uninterrupted_r
     k = tmp_path / "k"
     assert json.loads((k / "progress.json").read_text())["iterations_done"] == 2
     assert _metrics(k) == _metrics(full) and [r["iteration"] for r in _metrics(k)] == [0, 1]
-    assert _same_weights(full / "dgcnn.safetensors", k / "dgcnn.safetensors")
+    assert same_weights(full / "dgcnn.safetensors", k / "dgcnn.safetensors")
     da, db = im.Dataset.load(full / "dataset.npz"), im.Dataset.load(k / "dataset.npz")
     assert da.labels == db.labels and np.array_equal(np.concatenate(da.points), np.concatenate(db.points))
     assert not (k / "next_iteration").exists()  # no staged iteration left behind
@@ -235,4 +229,4 @@ def test_imitate_rollouts_in_two_local_processes_equal_one(tmp_path, uninterrupt
     for name, workers in (("one", 1), ("two", 2)):
         im.imitate(tmp_path / name, MAPS, init, cfg, seed=4, log=lambda s: None, workers=workers)
     assert _metrics(tmp_path / "one") == _metrics(tmp_path / "two")
-    assert _same_weights(tmp_path / "one" / "dgcnn.safetensors", tmp_path / "two" / "dgcnn.safetensors")
+    assert same_weights(tmp_path / "one" / "dgcnn.safetensors", tmp_path / "two" / "dgcnn.safetensors")
