@@ -33,7 +33,7 @@ import numpy as np
 from frontier4d.errors import MapError
 from frontier4d.grid import mask_bbox
 from frontier4d.maps.contour import drop_collinear, simplify_closed, trace_outer_boundary
-from frontier4d.maps.occupancy import OccupancyMap, check_map_size
+from frontier4d.maps.occupancy import OccupancyMap, check_map_size, is_positive_number
 from frontier4d.maps.raster import rasterize_houseexpo
 
 KINDS: tuple[str, ...] = ("houseexpo-json", "houseexpo-png", "dungeon", "image", "ros", "kth", "npy")
@@ -62,13 +62,8 @@ _HEX_ID = re.compile(r"^[0-9a-f]{32}$")
 # --------------------------------------------------------------------------------------------- helpers
 
 
-def _is_number(v) -> bool:
-    """A real number (int or float, numpy ones included), not a bool."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-
-
 def _check_resolution(res: float | None, where: str) -> None:
-    if res is not None and not (_is_number(res) and math.isfinite(res) and res > 0):
+    if res is not None and not is_positive_number(res):
         raise MapError(f"{where}: resolution must be a positive number of metres per pixel, got {res!r}")
 
 
@@ -174,7 +169,7 @@ def _finish(
 
 
 def _target_res(meter2pixel: float, where: str) -> float:
-    if not (_is_number(meter2pixel) and math.isfinite(meter2pixel) and meter2pixel > 0):
+    if not is_positive_number(meter2pixel):
         raise MapError(f"{where}: meter2pixel must be a positive number, got {meter2pixel!r}")
     return 1.0 / float(meter2pixel)
 

@@ -15,6 +15,16 @@ in use is under a million cells). The loaders and the generator check a grid's s
 it, so an absurd size is a MapError rather than a MemoryError."""
 
 
+def is_positive_number(v) -> bool:
+    """A finite real number > 0 (int or float, numpy ones included), not a bool."""
+    return (
+        isinstance(v, (int, float, np.integer, np.floating))
+        and not isinstance(v, (bool, np.bool_))
+        and math.isfinite(v)
+        and v > 0
+    )
+
+
 def check_map_size(h: float, w: float, where: str) -> None:
     """MapError naming ``where`` when an ``h x w`` grid would exceed :data:`MAX_MAP_CELLS`."""
     if not (float(h) * float(w) <= MAX_MAP_CELLS):
@@ -55,14 +65,10 @@ class OccupancyMap:
             raise MapError(f"{where}: grid must be a non-empty 2-D array (rows of equal length)") from None
         if grid.ndim != 2 or grid.shape[0] < 1 or grid.shape[1] < 1:
             raise MapError(f"{where}: grid must be a non-empty 2-D array, got shape {grid.shape}")
-        res = self.resolution_m
-        if not (
-            isinstance(res, (int, float, np.integer, np.floating))
-            and not isinstance(res, (bool, np.bool_))
-            and math.isfinite(res)
-            and res > 0
-        ):
-            raise MapError(f"{where}: resolution must be a positive number of metres per cell, got {res!r}")
+        if not is_positive_number(self.resolution_m):
+            raise MapError(
+                f"{where}: resolution must be a positive number of metres per cell, got {self.resolution_m!r}"
+            )
         grid = (grid != 0).astype(np.uint8)
         if not (grid == 0).any():
             raise MapError(f"{where}: the map has no free space")
