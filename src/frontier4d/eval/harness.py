@@ -409,13 +409,8 @@ def init_pool_worker(parent_pid: int) -> None:
         os.environ.setdefault(var, "1")
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
-    watch_parent(parent_pid)
-
-
-def watch_parent(parent_pid: int) -> None:
-    """In a pool worker: exit once the parent ``parent_pid`` is gone. A parent killed outright
-    (SIGTERM/SIGKILL) cannot terminate its workers, and one of a dead parent would wait for work forever;
-    the evaluation's and the oracle's workers start this thread."""
+    # a parent killed outright (SIGTERM/SIGKILL) cannot terminate its workers, and a worker of a dead
+    # parent would wait for work forever: each watches its parent and exits
     threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
 
 
@@ -708,7 +703,7 @@ def _run_evaluation(
                     for job in jobs:
                         record(worker.run(job))
             else:
-                _run_pool(worker, jobs, n_proc, record)
+                run_pool(_run_job, jobs, n_proc, record, _init_worker, (worker, os.getpid()))
     finally:
         bar.close()
     return out
@@ -731,28 +726,21 @@ def _one_torch_thread():
         torch.set_num_threads(prev)
 
 
-def _run_pool(worker: _Worker, jobs: list[Job], n_proc: int, record: Callable[[dict], None]) -> None:
-    run_pool(_run_job, jobs, n_proc, record, _init_worker, (worker, os.getpid()))
-
-
 def run_pool(
     fn: Callable[[Any], dict[str, Any]],
     items: Iterable[Any],
     n_proc: int,
     record: Callable[[dict], None],
-    initializer: Callable[..., None] = init_pool_worker,
-    initargs: tuple | None = None,
+    initializer: Callable[..., None],
+    initargs: tuple,
 ) -> None:
     """``record(fn(item))`` for every item, on ``n_proc`` spawned worker processes, in the order the
-    items finish. The initializer (default :func:`init_pool_worker` with this process's pid) must make
-    the workers ignore SIGINT. On any exception here (Ctrl-C, a dead worker, a full disk) the workers are
-    terminated at once and the exception goes on: what ``record`` saved is kept, nothing else runs."""
+    items finish. The initializer must make the workers ignore SIGINT (:func:`init_pool_worker` does).
+    On any exception here (Ctrl-C, a dead worker, a full disk) the workers are terminated at once and
+    the exception goes on: what ``record`` saved is kept, nothing else runs."""
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(
-        max_workers=n_proc,
-        mp_context=ctx,
-        initializer=initializer,
-        initargs=(os.getpid(),) if initargs is None else initargs,
+        max_workers=n_proc, mp_context=ctx, initializer=initializer, initargs=initargs
     )
     pending: set[cf.Future] = set()
     it = iter(items)

@@ -75,7 +75,7 @@ from frontier4d.eval.records import (
     csv_cell,
     existing_folder,
     markdown_table,
-    numbers_ok,
+    outcome_row_ok,
     output_folder,
     read_episodes,
     read_stream_csv,
@@ -645,16 +645,14 @@ ORACLE_COLUMNS: tuple[str, ...] = (
 length of each variant; the start pose is the one ``frontier4d evaluate`` uses for (seed, map, trial)."""
 
 
+_ORACLE_NUMBERS = ("seed", "start_x_m", "start_y_m", "start_theta_rad", "length_m", "coverage")
+_ORACLE_NUMBERS += ("start_coverage", "n_viewpoints", "n_candidates", "setcover_m", "costaware_m")
+_ORACLE_NUMBERS += ("spacing_m", "wall_s")
+
+
 def _oracle_ok(row: dict[str, str]) -> bool:
-    """A row :func:`read_oracle` keeps: its numbers parse, ``success`` is 1 or 0, and a success has a
-    length."""
-    numbers = ("seed", "start_x_m", "start_y_m", "start_theta_rad", "length_m", "coverage", "start_coverage")
-    numbers += ("n_viewpoints", "n_candidates", "setcover_m", "costaware_m", "spacing_m", "wall_s")
-    return (
-        numbers_ok(row, ("trial",), numbers)
-        and row["success"] in ("0", "1")
-        and (row["success"] == "0" or row["length_m"] != "")
-    )
+    """A row :func:`read_oracle` keeps (:func:`~frontier4d.eval.records.outcome_row_ok`)."""
+    return outcome_row_ok(row, _ORACLE_NUMBERS, "length_m")
 
 
 def read_oracle(path: str | Path, *, repair: bool = False) -> list[dict[str, str]]:
@@ -781,7 +779,14 @@ def run_oracle(
     same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
     simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
     """
-    from frontier4d.eval.harness import Backend, _load_maps, _map_record, build_jobs, run_pool
+    from frontier4d.eval.harness import (
+        Backend,
+        _load_maps,
+        _map_record,
+        build_jobs,
+        init_pool_worker,
+        run_pool,
+    )
 
     backend = backend or Backend()
     trials = check_int("trials", trials, 1)
@@ -836,7 +841,8 @@ def run_oracle(
                     record(_oracle_row(*a))
             else:
                 # rows in the order the tours finish; workers ignore Ctrl-C and are terminated on one
-                run_pool(_oracle_worker, args, min(workers, len(jobs)), record)
+                n_proc = min(workers, len(jobs))
+                run_pool(_oracle_worker, args, n_proc, record, init_pool_worker, (os.getpid(),))
         finally:
             bar.close()
     return out

@@ -123,17 +123,17 @@ def format_row(row: dict[str, Any]) -> list[str]:
     return [csv_cell(row[c]) for c in COLUMNS]
 
 
-def numbers_ok(row: dict[str, str], ints: tuple[str, ...], numbers: tuple[str, ...]) -> bool:
-    """Whether ``row``'s ``ints`` cells are integers and its ``numbers`` cells numbers or empty."""
+def outcome_row_ok(row: dict[str, str], numbers: tuple[str, ...], length: str) -> bool:
+    """Whether a result row (an episode, an oracle tour) parses: an integer trial, numbers (or nothing)
+    in the ``numbers`` cells, ``success`` 1 or 0, and a ``length`` cell when it is 1."""
     try:
-        for c in ints:
-            int(row[c])
+        int(row["trial"])
         for c in numbers:
             if row[c] != "":
                 float(row[c])
     except ValueError:
         return False
-    return True
+    return row["success"] in ("0", "1") and (row["success"] == "0" or row[length] != "")
 
 
 _EPISODE_NUMBERS = ("seed", "start_x_m", "start_y_m", "start_theta_rad", "path_length_m", "explored_ratio")
@@ -141,13 +141,8 @@ _EPISODE_NUMBERS += ("decisions", "steps", "collisions", "wall_s", "total_path_m
 
 
 def _episode_ok(row: dict[str, str]) -> bool:
-    """A row :func:`read_episodes` keeps: an integer trial, numbers (or nothing) in the number columns,
-    ``success`` 1 or 0, and a path length when it is 1."""
-    return (
-        numbers_ok(row, ("trial",), _EPISODE_NUMBERS)
-        and row["success"] in ("0", "1")
-        and (row["success"] == "0" or row["path_length_m"] != "")
-    )
+    """A row :func:`read_episodes` keeps (:func:`outcome_row_ok`)."""
+    return outcome_row_ok(row, _EPISODE_NUMBERS, "path_length_m")
 
 
 def read_stream_csv(
