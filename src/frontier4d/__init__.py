@@ -9,8 +9,10 @@ Data flows one way: ``maps -> sim -> mapping -> agents -> planning -> sim``.
 
 from frontier4d._numba_cache import purge_stale_caches
 from frontier4d.errors import Frontier4DError, MapError
+from frontier4d.registration import register_envs
 
 purge_stale_caches()  # before any jitted module loads a cache built from older sources
+register_envs()  # gymnasium.make("frontier4d/Explore-v0") works after `import frontier4d`
 
 __version__ = "0.1.0"
 __all__ = ["Frontier4DError", "MapError", "__version__"]

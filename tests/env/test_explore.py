@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pickle
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +21,22 @@ def test_registered_and_check_env(two_rooms: OccupancyMap):
     assert "frontier4d/Explore-v0" in register_envs()
     env = gym.make("frontier4d/Explore-v0", maps=[two_rooms], config=EnvConfig(max_points=2048))
     check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_import_frontier4d_alone_registers_the_ids():
+    # a fresh interpreter: `import frontier4d` is all a Gymnasium user should need, and it loads no
+    # environment code until gymnasium.make does
+    code = (
+        "import sys, gymnasium as gym, frontier4d\n"
+        "assert 'frontier4d.env.explore' not in sys.modules\n"
+        "env = gym.make('frontier4d/Explore-v0', maps=['generated:1:small'])\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "print(type(env.unwrapped).__name__, int(obs['frontier_mask'].sum()) > 0)\n"
+        "print(type(gym.make('frontier4d/LocalExplore-v0', maps=['generated:1:small']).unwrapped).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["ExploreEnv", "True", "LocalExploreEnv"]
 
 
 def test_observation_layout_frontier_first(small_env):
