@@ -65,7 +65,7 @@ def test_same_seed_same_rollout(small_env):
             ratios.append(info["explored_ratio"])
             if term or trunc:
                 break
-        return rewards, ratios, info["trajectory"], obs["points"]
+        return rewards, ratios, env.episode_trace().trajectory, obs["points"]
 
     a, b = rollout(), rollout()
     assert a[0] == b[0] and a[1] == b[1]
@@ -110,6 +110,38 @@ def test_greedy_episode_terminates_at_goal(small_env):
     assert info["path_at_goal_m"] is not None and info["path_at_goal_m"] > 0
     assert info["collisions"] == 0
     assert total > 0
+    trace = info["episode_trace"]
+    assert trace.decision_points.shape == (info["decisions"], 2)
+    assert trace.trajectory.shape == (info["steps"] + 1, 3)
+    assert trace.explored_curve[-1, 1] == info["explored_ratio"]
+    np.testing.assert_array_equal(env.episode_trace().trajectory, trace.trajectory)
+    with pytest.raises(ActionError, match="the episode has ended"):
+        env.step(0)  # a finished episode takes no further decision
+    assert env.episode_trace().decision_points.shape == (info["decisions"], 2)
+
+
+def test_vector_env_steps_through_episodes_of_different_lengths(two_rooms: OccupancyMap):
+    # the per-step info must stack across envs (no arrays that grow with the episode); the episode
+    # trace of a finished episode is kept whole as an object
+    envs = gym.make_vec(
+        "frontier4d/Explore-v0",
+        num_envs=2,
+        vectorization_mode="sync",
+        maps=[two_rooms],
+        config=EnvConfig(max_points=2048, max_decisions=3),
+    )
+    obs, info = envs.reset(seed=[1, 2])
+    ended = np.zeros(2, bool)
+    for _ in range(12):
+        obs, _r, term, trunc, info = envs.step(np.zeros(2, dtype=np.int64))  # frontier row 0 in each
+        done = term | trunc
+        if done.any():
+            for i in np.flatnonzero(done):
+                trace = info["episode_trace"][i]
+                assert trace.trajectory.shape[1] == 3 and len(trace.decision_points) == info["decisions"][i]
+        ended |= done
+    assert ended.all()
+    envs.close()
 
 
 def test_unthreadable_passage_is_stuck_then_blacklisted(data_dir):

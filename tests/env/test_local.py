@@ -102,14 +102,19 @@ def test_goal_and_step_limit(two_rooms: OccupancyMap, closet: OccupancyMap) -> N
     _, info = env.reset(seed=0)
     assert info["explored_ratio"] >= 0.95 and info["path_at_goal_m"] == 0.0
     _, _, term, trunc, info = env.step(ROTATE_LEFT)
-    assert term and not trunc and info["explored_curve"].shape == (2, 2)
-    assert info["trajectory"].shape == (2, 3) and info["decision_points"].shape == (0, 2)
+    trace = info["episode_trace"]
+    assert term and not trunc and trace.explored_curve.shape == (2, 2)
+    assert trace.trajectory.shape == (2, 3) and trace.decision_points.shape == (0, 2)
+    with pytest.raises(ActionError, match="the episode has ended"):
+        env.step(ROTATE_LEFT)  # after the goal: no further step is counted
     env = LocalExploreEnv(maps=[two_rooms], config=LocalEnvConfig(sim=NOISELESS, max_steps=3))
     _, info = env.reset(seed=0, options={"start_pose": (1.0, 1.5, 0.0)})
     assert info["path_at_goal_m"] is None
     ends = [env.step(ROTATE_LEFT)[2:4] for _ in range(3)]
     assert ends == [(False, False), (False, False), (False, True)]
     assert env.max_steps == 3
+    with pytest.raises(ActionError, match="the episode has ended"):
+        env.step(ROTATE_LEFT)  # after truncation too
 
 
 def test_same_seed_same_rollout(two_rooms: OccupancyMap) -> None:

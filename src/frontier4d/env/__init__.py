@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from frontier4d.env.common import EpisodeTrace
 from frontier4d.env.explore import DEFAULT_MAPS, ExploreEnv, FrontierActionSpace
 from frontier4d.env.starts import sample_start_pose
 from frontier4d.registration import ENV_IDS, register_envs
@@ -10,6 +11,7 @@ from frontier4d.registration import ENV_IDS, register_envs
 __all__ = [
     "DEFAULT_MAPS",
     "ENV_IDS",
+    "EpisodeTrace",
     "ExploreEnv",
     "FrontierActionSpace",
     "register_envs",

@@ -3,20 +3,22 @@
 :class:`SimEnvBase` holds the map list and its cache, builds a fresh :class:`~frontier4d.sim.Simulator`
 per episode from the env's ``np_random`` (map draw, then the simulator's own seed: start pose and laser
 noise), keeps the episode's explored curve (path length vs explored ratio after every primitive command)
-and the path length at which the goal ratio was first reached, and builds the ``info`` keys both
-environments report. The environments differ in their observation, action and reward.
+and the path length at which the goal ratio was first reached, builds the ``info`` keys both
+environments report and the :class:`EpisodeTrace` of the episode, and refuses a ``step`` after the episode
+has ended. The environments differ in their observation, action and reward.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from frontier4d.errors import ConfigError
+from frontier4d.errors import ActionError, ConfigError
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.sim import Simulator
 
@@ -38,6 +40,26 @@ def as_int_action(action) -> int:
     return a
 
 
+@dataclass(frozen=True, eq=False)
+class EpisodeTrace:
+    """What an episode has left behind so far, in the unpadded map's metric frame.
+
+    ``trajectory`` ``float64 [T, 3]``: (x_m, y_m, theta_rad), the start pose and then the pose after every
+    primitive command; ``decision_points`` ``[D, 2]``: the robot's position at each frontier decision
+    (always empty in ``LocalExplore-v0``, which has none); ``explored_curve`` ``[C, 2]``: (path length m,
+    explored ratio) at the start and after every primitive command.
+
+    The final ``info`` of an episode carries it as ``info["episode_trace"]``. It is one object rather than
+    arrays in ``info`` because the arrays grow during the episode: Gymnasium's vector environments stack
+    every array of the per-step ``info`` and would fail on arrays of different lengths, while an object
+    is kept as it is.
+    """
+
+    trajectory: np.ndarray
+    decision_points: np.ndarray
+    explored_curve: np.ndarray
+
+
 def _check_map(spec, where: str) -> None:
     if not isinstance(spec, (str, os.PathLike, OccupancyMap)):
         raise ConfigError(
@@ -51,7 +73,9 @@ class SimEnvBase(gym.Env):
 
     A subclass sets ``self.config`` (with ``.sim`` and ``.explored_ratio_goal``), calls
     :meth:`_init_maps` in ``__init__`` and :meth:`_start_episode` in ``reset`` (after
-    ``super().reset(seed=seed)``), and reports every primitive command with :meth:`_on_primitive_step`.
+    ``super().reset(seed=seed)``), begins ``step`` with :meth:`_check_can_step`, reports every primitive
+    command with :meth:`_on_primitive_step` and passes the ``info`` of every step through
+    :meth:`_end_of_step`.
     """
 
     config: Any
@@ -86,6 +110,7 @@ class SimEnvBase(gym.Env):
         fresh explored curve starting at path length 0. Until it succeeds the env has no episode (a failed
         reset is not followed by steps of the previous one)."""
         self.sim = None
+        self._ended = False
         if options is None:
             options = {}
         if not isinstance(options, Mapping):
@@ -141,6 +166,30 @@ class SimEnvBase(gym.Env):
 
     def _explored_curve(self) -> np.ndarray:
         return np.asarray(self._curve, dtype=np.float64).reshape(-1, 2)
+
+    def _decision_array(self) -> np.ndarray:
+        """The decision points ``[D, 2]`` of :class:`EpisodeTrace` (none unless a subclass records them)."""
+        return np.zeros((0, 2), dtype=np.float64)
+
+    def episode_trace(self) -> EpisodeTrace:
+        """The current episode's :class:`EpisodeTrace` (also in the final step's ``info``)."""
+        if self.sim is None:
+            raise ActionError("call reset() before episode_trace()")
+        return EpisodeTrace(self._map_trajectory(), self._decision_array(), self._explored_curve())
+
+    def _check_can_step(self) -> None:
+        """ActionError unless an episode is running: none was reset, or the last one has ended."""
+        if self.sim is None:
+            raise ActionError("call reset() before step()")
+        if self._ended:
+            raise ActionError("the episode has ended (terminated or truncated); call reset()")
+
+    def _end_of_step(self, info: dict[str, Any], terminated: bool, truncated: bool) -> dict[str, Any]:
+        """``info`` of a step; once the episode ends: with ``episode_trace``, and no further steps."""
+        if terminated or truncated:
+            self._ended = True
+            info["episode_trace"] = self.episode_trace()
+        return info
 
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:

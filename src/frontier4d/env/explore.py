@@ -15,6 +15,12 @@ fixed-shape dict: the padded float32 ``points`` (x, y, b, d), the ``frontier_mas
 counted on the full frontier set before any down-sampling; 0 for obstacle and padding rows). Exceeding
 ``EnvConfig.max_points`` is an error, never a silent crop.
 
+``info`` holds numbers of fixed shape (``explored_ratio``, ``path_length_m``, ``path_at_goal_m``,
+``decisions``, ...), so Gymnasium's vector environments can stack it; the final step's ``info`` adds
+the episode's trajectory, decision points and explored curve as one
+:class:`~frontier4d.env.common.EpisodeTrace` (``info["episode_trace"]``, or ``env.episode_trace()`` at
+any time). A ``step`` after the episode has ended is an ``ActionError``.
+
 Every random choice (map, start pose, laser noise) comes from ``self.np_random``.
 """
 
@@ -91,8 +97,9 @@ class ExploreEnv(SimEnvBase):
         config: EnvConfig | None = None,
         render_mode: str | None = None,
     ):
-        self.config = config if config is not None else EnvConfig()
-        self.config.sim.validate()
+        if config is not None and not isinstance(config, EnvConfig):
+            raise ConfigError(f"config must be an EnvConfig, got {type(config).__name__}")
+        self.config = (config if config is not None else EnvConfig()).validate()
         self._init_maps(maps, render_mode, "ExploreEnv")
         n = self.config.max_points
         self.observation_space = spaces.Dict(
@@ -121,7 +128,8 @@ class ExploreEnv(SimEnvBase):
         return self._obs(), self._info()
 
     def step(self, action):
-        if self.sim is None or self.state is None:
+        self._check_can_step()
+        if self.state is None:
             raise ActionError("call reset() before step()")
         a = self._validate_action(action)
         state = self.state
@@ -160,6 +168,7 @@ class ExploreEnv(SimEnvBase):
         truncated = (not terminated) and self._decisions >= self.config.max_decisions
         info = self._info()
         info["decision_end"] = result.reason
+        info = self._end_of_step(info, terminated, truncated)
         return self._obs(), float(reward), bool(terminated), bool(truncated), info
 
     @property
@@ -235,7 +244,7 @@ class ExploreEnv(SimEnvBase):
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(self._decisions),
-            "trajectory": self._map_trajectory(),
-            "decision_points": np.asarray(self._decision_points, dtype=np.float64).reshape(-1, 2),
-            "explored_curve": self._explored_curve(),
         }
+
+    def _decision_array(self) -> np.ndarray:
+        return np.asarray(self._decision_points, dtype=np.float64).reshape(-1, 2)

@@ -20,10 +20,9 @@ movement command; there is no frontier, planner or path follower in the loop.
   ``truncated`` after ``max_steps`` commands.
 
 ``info`` has the keys of :class:`frontier4d.env.ExploreEnv` (``explored_ratio``, ``path_length_m``,
-``path_at_goal_m``, ``steps``, ``collisions``, ``decisions`` = commands issued, ...). The per-episode
-arrays ``trajectory``, ``decision_points`` (always empty: there are no frontier decisions) and
-``explored_curve`` are built only at ``reset`` and when the episode ends, because rebuilding them after
-every one of thousands of commands would make an episode quadratic in its length.
+``path_at_goal_m``, ``steps``, ``collisions``, ``decisions`` = commands issued, ...); the final step's
+``info`` carries the episode's :class:`~frontier4d.env.common.EpisodeTrace` (``episode_trace``; its
+``decision_points`` are empty: there are no frontier decisions).
 
 Every random choice (map, start pose, laser noise) comes from ``self.np_random``.
 """
@@ -152,6 +151,8 @@ class LocalExploreEnv(SimEnvBase):
         config: LocalEnvConfig | None = None,
         render_mode: str | None = None,
     ):
+        if config is not None and not isinstance(config, LocalEnvConfig):
+            raise ConfigError(f"config must be a LocalEnvConfig, got {type(config).__name__}")
         self.config = (config if config is not None else LocalEnvConfig()).validate()
         self._init_maps(maps, render_mode, "LocalExploreEnv")
         s = self.config.crop_px
@@ -168,11 +169,10 @@ class LocalExploreEnv(SimEnvBase):
         super().reset(seed=seed)
         self._start_episode(options)
         self._check_goal()
-        return self.observation(), self._info(full=True)
+        return self.observation(), self._info()
 
     def step(self, action):
-        if self.sim is None:
-            raise ActionError("call reset() before step()")
+        self._check_can_step()
         try:
             a = as_int_action(action)
         except (TypeError, ValueError):
@@ -195,27 +195,23 @@ class LocalExploreEnv(SimEnvBase):
         self._on_primitive_step(sim)
         terminated = self._check_goal()
         truncated = (not terminated) and sim.steps >= cfg.max_steps
-        info = self._info(full=terminated or truncated)
+        info = self._info()
         info["collided"] = bool(res.collided)
+        info = self._end_of_step(info, terminated, truncated)
         return self.observation(), float(reward), bool(terminated), bool(truncated), info
 
     def observation(self) -> np.ndarray:
         """The current local crop (see the module docstring)."""
         return local_crop(self.sim.belief, self.sim.pose, self.sim.resolution_m, self._offsets)
 
-    def _info(self, full: bool) -> dict[str, Any]:
+    def _info(self) -> dict[str, Any]:
         sim = self.sim
-        info: dict[str, Any] = {
+        return {
             **self._base_info(),
             "steps": int(sim.steps),
             "collisions": int(sim.collisions),
             "decisions": int(sim.steps),
         }
-        if full:
-            info["trajectory"] = self._map_trajectory()
-            info["decision_points"] = np.zeros((0, 2), dtype=np.float64)
-            info["explored_curve"] = self._explored_curve()
-        return info
 
 
 def make_env_from_id(env_id: str, env_config: EnvConfig, **kwargs: Any) -> gym.Env:

@@ -382,12 +382,14 @@ def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvCo
         "total_path_m": total_path,
         "termination": termination,
     }
-    trace = {
-        "trajectory": info.get("trajectory"),
-        "decision_points": info.get("decision_points"),
-        "explored_curve": info.get("explored_curve"),
-        "start_pose": job.start_pose,
-    }
+    keys = ("trajectory", "decision_points", "explored_curve")
+    episode_trace = getattr(getattr(env, "unwrapped", env), "episode_trace", None)
+    if episode_trace is not None:  # a frontier4d env (EpisodeTrace)
+        arrays = episode_trace()
+        trace = {key: getattr(arrays, key) for key in keys}
+    else:  # another env: whatever arrays of these names its last info holds
+        trace = {key: info.get(key) for key in keys}
+    trace["start_pose"] = job.start_pose
     return fields, trace
 
 
@@ -582,6 +584,7 @@ def evaluate(
     Returns:
         ``out_dir`` as a Path; it holds ``episodes.csv``, ``run.json``, ``traces/`` and ``maps/``.
     """
+    refuse_in_worker_bootstrap("evaluate()")
     backend = backend or Backend()
     trials = check_int("trials", trials, 1)
     workers = check_int("workers", workers, 1)
@@ -594,8 +597,7 @@ def evaluate(
         trace_trials = check_int("trace_trials", trace_trials, 0)
     if not isinstance(env_config, EnvConfig):
         raise ConfigError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
-    check_int("max_decisions", env_config.max_decisions, 1)
-    env_config.sim.validate()
+    env_config.validate()
     policy_list = _policy_list(policies)
     kwargs = _normalise_policy_kwargs(policy_list, policy_kwargs)
     for p in policy_list:  # unknown names / bad checkpoints / bad options fail here, before any episode
@@ -726,6 +728,21 @@ def _one_torch_thread():
         torch.set_num_threads(prev)
 
 
+def refuse_in_worker_bootstrap(what: str) -> None:
+    """EvaluationError when ``what`` runs while a spawned worker process imports the main script.
+
+    Worker processes are spawned: each one imports the ``__main__`` module. A script that calls
+    ``evaluate(workers=2)`` at its top level, without ``if __name__ == "__main__":``, would have every
+    worker run the whole evaluation again (multiprocessing stops it with a RuntimeError about the
+    bootstrapping phase, and the parent only sees its workers die); this says what to change instead.
+    """
+    if getattr(mp.current_process(), "_inheriting", False):
+        raise EvaluationError(
+            f"{what} was called while a worker process was importing your script: worker processes "
+            'import the main module, so put the call under `if __name__ == "__main__":`'
+        )
+
+
 def run_pool(
     fn: Callable[[Any], dict[str, Any]],
     items: Iterable[Any],
@@ -759,8 +776,8 @@ def run_pool(
                     record(fut.result())
                 except cf.process.BrokenProcessPool:
                     raise EvaluationError(
-                        "a worker process died (out of memory?); the rows finished so far are saved, "
-                        "run the same command again to resume"
+                        "a worker process died (out of memory, or see its error above); the rows "
+                        "finished so far are saved, run the same command again to resume"
                     ) from None
     except BaseException:  # stop the workers now, keep what is saved
         procs = list(getattr(pool, "_processes", {}).values())
