@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from frontier4d.config import SimConfig
+from frontier4d.config import EnvConfig, NavConfig, RewardConfig, SimConfig, StateConfig
 from frontier4d.errors import ActionError, ConfigError, MapError, PoseError
 from frontier4d.maps import OccupancyMap
 from frontier4d.sim import Simulator
@@ -168,3 +168,44 @@ def test_env_state_overflow_leaves_no_episode() -> None:
         env.reset(seed=0)
     with pytest.raises(ActionError, match=r"call reset\(\) before step\(\)"):
         env.step(0)  # not a decision on the state that did not fit
+
+
+@pytest.mark.parametrize(
+    ("fields", "match"),
+    [
+        ({"max_points": 0}, "EnvConfig.max_points must be an integer >= 1, got 0"),
+        ({"max_points": -5}, "EnvConfig.max_points must be an integer >= 1"),
+        ({"max_decisions": "a"}, "EnvConfig.max_decisions must be an integer >= 1, got 'a'"),
+        ({"max_decisions": 0}, "EnvConfig.max_decisions"),
+        ({"explored_ratio_goal": 2.0}, r"explored_ratio_goal must be in \(0, 1\], got 2.0"),
+        ({"explored_ratio_goal": -1.0}, "explored_ratio_goal"),
+        ({"explored_ratio_goal": math.nan}, "explored_ratio_goal"),
+        ({"sim": {"meter2pixel": 16}}, "EnvConfig.sim must be a SimConfig, got dict"),
+        ({"sim": SimConfig(laser_range_m=0)}, "laser_range_m must be > 0"),
+        ({"state": StateConfig(voxel_size_m=0.0)}, "StateConfig.voxel_size_m must be > 0 or None"),
+        ({"nav": NavConfig(goal_tolerance_m=-1)}, "NavConfig.goal_tolerance_m must be a number >= 0"),
+        ({"nav": NavConfig(replan_distance_m=math.inf)}, "NavConfig.replan_distance_m must be a number > 0"),
+        ({"nav": NavConfig(map_change_stop_m2=0)}, "NavConfig.map_change_stop_m2 must be > 0"),
+        ({"nav": NavConfig(max_steps_per_decision=2.5)}, "NavConfig.max_steps_per_decision"),
+        ({"reward": RewardConfig(frontier_weight=math.nan)}, "RewardConfig.frontier_weight must be a finite"),
+        ({"reward": RewardConfig(action_penalty="x")}, "RewardConfig.action_penalty"),
+    ],
+)
+def test_env_config_fields_checked_at_construction(fields, match) -> None:
+    from frontier4d.env import ExploreEnv
+
+    with pytest.raises(ConfigError, match=match):
+        ExploreEnv(maps=["generated:1:small"], config=EnvConfig(**fields))
+
+
+def test_env_config_of_the_wrong_type() -> None:
+    from frontier4d.env import ExploreEnv
+    from frontier4d.env.local import LocalExploreEnv
+
+    with pytest.raises(ConfigError, match="config must be an EnvConfig, got dict"):
+        ExploreEnv(config={"max_points": 100})
+    with pytest.raises(ConfigError, match="config must be a LocalEnvConfig, got EnvConfig"):
+        LocalExploreEnv(config=EnvConfig())
+    # the limits a user may want: no stop rule, an exact goal, the whole map
+    cfg = EnvConfig(nav=NavConfig(map_change_stop_m2=math.inf, goal_tolerance_m=0.0), explored_ratio_goal=1)
+    assert cfg.validate() is cfg

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from frontier4d.errors import ConfigError
 
 
@@ -91,6 +93,19 @@ class NavConfig:
     max_steps_per_decision: int = 400
     """Primitive-command budget of one decision."""
 
+    def validate(self) -> NavConfig:
+        for n in ("replan_distance_m", "heading_tolerance_deg"):
+            if not is_positive_number(getattr(self, n)):
+                raise ConfigError(f"NavConfig.{n} must be a number > 0, got {getattr(self, n)!r}")
+        tol = self.goal_tolerance_m
+        if not (is_positive_number(tol) or (is_real(tol) and tol == 0)):
+            raise ConfigError(f"NavConfig.goal_tolerance_m must be a number >= 0, got {tol!r}")
+        stop = self.map_change_stop_m2
+        if not (is_positive_number(stop) or stop == math.inf):
+            raise ConfigError(f"NavConfig.map_change_stop_m2 must be > 0 (inf: never stop), got {stop!r}")
+        check_int("NavConfig.max_steps_per_decision", self.max_steps_per_decision, 1)
+        return self
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -123,12 +138,50 @@ class EnvConfig:
     are moved from the frontier set to the obstacle set (b = 0) for the rest of the episode, so no policy
     can pick a frontier the path tracker has just failed to reach (explore_lite-style)."""
 
+    def validate(self) -> EnvConfig:
+        """``self``, or a ConfigError naming the first field that no environment can run with."""
+        for name, cls in (
+            ("sim", SimConfig),
+            ("state", StateConfig),
+            ("nav", NavConfig),
+            ("reward", RewardConfig),
+        ):
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(
+                    f"EnvConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
+                )
+        self.sim.validate()
+        voxel = self.state.voxel_size_m
+        if voxel is not None and not is_positive_number(voxel):
+            raise ConfigError(f"StateConfig.voxel_size_m must be > 0 or None, got {voxel!r}")
+        self.nav.validate()
+        for n in ("area_weight_per_m2", "frontier_weight", "action_penalty"):
+            v = getattr(self.reward, n)
+            if not (is_real(v) and math.isfinite(v)):
+                raise ConfigError(f"RewardConfig.{n} must be a finite number, got {v!r}")
+        goal = self.explored_ratio_goal
+        if not is_positive_number(goal) or goal > 1:
+            raise ConfigError(f"EnvConfig.explored_ratio_goal must be in (0, 1], got {goal!r}")
+        check_int("EnvConfig.max_decisions", self.max_decisions, 1)
+        check_int("EnvConfig.max_points", self.max_points, 1)
+        return self
+
 
 def _positive(cfg: Any, *names: str) -> None:
     for n in names:
         v = getattr(cfg, n)
         if not v > 0:
             raise ConfigError(f"{type(cfg).__name__}.{n} must be > 0, got {v!r}")
+
+
+def is_real(v: Any) -> bool:
+    """An int or float (numpy ones included), not a bool; it may be infinite or NaN."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def is_positive_number(v: Any) -> bool:
+    """A finite real number > 0 (int or float, numpy ones included), not a bool."""
+    return is_real(v) and math.isfinite(v) and v > 0
 
 
 def check_int(name: str, value: Any, minimum: int) -> int:

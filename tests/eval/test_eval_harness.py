@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import subprocess
+import sys
 
 import eval_fakes
 import numpy as np
@@ -343,3 +345,20 @@ def test_in_process_episodes_use_one_torch_thread():
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(prev)
+
+
+def test_script_without_main_guard_is_told_what_to_change(tmp_path):
+    # spawned workers import the main script; one that calls evaluate(workers=2) at its top level would
+    # have every worker start the evaluation again: each worker refuses, naming the guard
+    script = tmp_path / "no_guard.py"
+    out = tmp_path / "out"
+    script.write_text(
+        "from frontier4d.eval import evaluate\n"
+        f"evaluate(['generated:1:small'], 'greedy', trials=2, seed=0, workers=2, out_dir={str(out)!r},"
+        " progress=False)\n"
+    )
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert res.returncode != 0
+    assert "evaluate() was called while a worker process was importing your script" in res.stderr
+    assert 'if __name__ == "__main__":' in res.stderr
+    assert "a worker process died (out of memory, or see its error above)" in res.stderr

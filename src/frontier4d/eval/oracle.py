@@ -785,11 +785,13 @@ def run_oracle(
         _map_record,
         build_jobs,
         init_pool_worker,
+        refuse_in_worker_bootstrap,
         run_pool,
     )
 
     backend = backend or Backend()
     trials = check_int("trials", trials, 1)
+    refuse_in_worker_bootstrap("run_oracle()")
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     _check_args(coverage, spacing_m, sim_config)

@@ -2,27 +2,17 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from frontier4d.config import is_positive_number
 from frontier4d.errors import MapError
 
 MAX_MAP_CELLS = 2**26
 """The most cells a map grid may have (8192 x 8192: 512 m square at 16 px/m; the largest map data
 in use is under a million cells). The loaders and the generator check a grid's size before they allocate
 it, so an absurd size is a MapError rather than a MemoryError."""
-
-
-def is_positive_number(v) -> bool:
-    """A finite real number > 0 (int or float, numpy ones included), not a bool."""
-    return (
-        isinstance(v, (int, float, np.integer, np.floating))
-        and not isinstance(v, (bool, np.bool_))
-        and math.isfinite(v)
-        and v > 0
-    )
 
 
 def check_map_size(h: float, w: float, where: str) -> None:

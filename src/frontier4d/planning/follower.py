@@ -302,8 +302,7 @@ def execute_decision(
     scfg = state_cfg if state_cfg is not None else StateConfig()
     if not isinstance(nav, NavConfig):
         raise ConfigError(f"nav_cfg must be a NavConfig, got {type(nav).__name__}")
-    if nav.max_steps_per_decision < 1 or nav.goal_tolerance_m < 0 or nav.replan_distance_m <= 0:
-        raise ConfigError(f"invalid NavConfig {nav}")
+    nav.validate()
     h, w = sim.belief.shape
     try:
         goal = (int(goal_rc[0]), int(goal_rc[1]))
