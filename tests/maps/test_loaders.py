@@ -127,10 +127,31 @@ def test_plain_image_needs_kind(tmp_path):
     a[5:15, 5:15] = 255
     a[0, 0] = 100
     Image.fromarray(a).save(tmp_path / "plain.png")
-    with pytest.raises(MapError, match=r"plain\.png.*--kind"):
+    with pytest.raises(MapError, match=r"plain\.png: cannot tell .* image:.*plain\.png .*kind="):
         load_map(str(tmp_path / "plain.png"))
     m = load_map(str(tmp_path / "plain.png"), kind="image", resolution_m=1 / 16)
     np.testing.assert_array_equal(m.grid == 0, a == 255)
+    # the kind named in the spec, where only a spec can be given (frontier4d evaluate --maps)
+    np.testing.assert_array_equal(
+        load_map(f"image:{tmp_path / 'plain.png'}", resolution_m=1 / 16).grid, m.grid
+    )
+    with pytest.raises(MapError, match="names kind 'image' but kind='npy'"):
+        load_map(f"image:{tmp_path / 'plain.png'}", kind="npy")
+    with pytest.raises(MapError, match="file not found"):
+        load_map(f"image:{tmp_path / 'absent.png'}")
+    with pytest.raises(MapError, match="a folder, not a map file"):
+        load_map(str(tmp_path), kind="image")
+
+
+def test_kind_prefix_reaches_every_map_of_a_folder_or_list(tmp_path):
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    for name in ("b.png", "a.png"):
+        Image.fromarray(np.full((8, 8), 255, np.uint8)).save(maps / name)
+    want = [f"image:{maps / 'a.png'}", f"image:{maps / 'b.png'}"]
+    assert resolve_map_specs([f"image:{maps}"]) == want
+    (tmp_path / "list.txt").write_text("image:maps/a.png\nimage:maps/b.png  # two plain images\n")
+    assert resolve_map_specs([str(tmp_path / "list.txt")]) == want
 
 
 def test_npy_roundtrip(tmp_path):

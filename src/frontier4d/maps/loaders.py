@@ -30,10 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
+from frontier4d.config import is_positive_number
 from frontier4d.errors import MapError
 from frontier4d.grid import mask_bbox
 from frontier4d.maps.contour import drop_collinear, simplify_closed, trace_outer_boundary
-from frontier4d.maps.occupancy import OccupancyMap, check_map_size, is_positive_number
+from frontier4d.maps.occupancy import OccupancyMap, check_map_size
 from frontier4d.maps.raster import rasterize_houseexpo
 
 KINDS: tuple[str, ...] = ("houseexpo-json", "houseexpo-png", "dungeon", "image", "ros", "kth", "npy")
@@ -71,8 +72,7 @@ def _read_image(path: Path) -> np.ndarray:
     """Read an image as an array (L, LA, RGB, RGBA, I;16 ...) with Pillow; MapError when unreadable."""
     from PIL import Image, UnidentifiedImageError
 
-    if not path.is_file():
-        raise MapError(f"{path}: file not found")
+    _check_file(path)
     try:
         with Image.open(path) as im:
             im.load()
@@ -180,8 +180,7 @@ def _target_res(meter2pixel: float, where: str) -> float:
 def read_houseexpo_verts(path: Path | str) -> np.ndarray:
     """The ``verts`` polygon (metres, ``float [N, 2]``) of a HouseExpo JSON record."""
     path = Path(path)
-    if not path.is_file():
-        raise MapError(f"{path}: file not found")
+    _check_file(path)
     try:
         data = json.loads(path.read_text())
     except UnicodeDecodeError:
@@ -343,8 +342,7 @@ def load_npy(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     src = DEFAULT_RESOLUTION_M["npy"] if resolution_m is None else resolution_m
     _check_resolution(src, str(path))
     res = _target_res(meter2pixel, str(path))
-    if not path.is_file():
-        raise MapError(f"{path}: file not found")
+    _check_file(path)
     with open(path, "rb") as fh:
         if fh.read(6) != b"\x93NUMPY":
             raise MapError(f"{path}: not a .npy file (no NumPy header)")
@@ -397,8 +395,7 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
 
     path = Path(path)
     res = _target_res(meter2pixel, str(path))
-    if not path.is_file():
-        raise MapError(f"{path}: file not found")
+    _check_file(path)
     try:
         doc = yaml.safe_load(path.read_text())
     except UnicodeDecodeError:
@@ -501,6 +498,13 @@ def _is_kth_folder(p: Path) -> bool:
     return p.is_dir() and (p / "occ_map.png").is_file() and (p / "valid_space.png").is_file()
 
 
+def _name_the_kind(path: Path) -> str:
+    return (
+        f"name its kind in the spec, e.g. image:{path} (kinds: {', '.join(KINDS)}), or pass kind= "
+        "(--kind for `frontier4d maps`)"
+    )
+
+
 def infer_kind(path: Path) -> str:
     """The map kind of a file from its extension, folder layout and content; MapError if undecidable."""
     ext = path.suffix.lower()
@@ -524,12 +528,16 @@ def infer_kind(path: Path) -> str:
         vals = set(np.unique(gray).tolist())
         if {127} <= vals and vals & {194, 195} and vals <= {127, 194, 195, DUNGEON_START_GREY}:
             return "dungeon"
-        raise MapError(
-            f"{path}: cannot tell what kind of map this image is; pass --kind (one of {', '.join(KINDS)})"
-        )
-    raise MapError(
-        f"{path}: unknown map file type {ext or '(no extension)'!r}; pass --kind (one of {', '.join(KINDS)})"
-    )
+        raise MapError(f"{path}: cannot tell what kind of map this image is; {_name_the_kind(path)}")
+    raise MapError(f"{path}: unknown map file type {ext or '(no extension)'!r}; {_name_the_kind(path)}")
+
+
+def _check_file(path: Path) -> None:
+    """MapError unless ``path`` is a file: not found, or a folder where a map file was expected."""
+    if path.is_dir():
+        raise MapError(f"{path}: a folder, not a map file")
+    if not path.is_file():
+        raise MapError(f"{path}: file not found")
 
 
 def _spec_str(spec) -> str:
@@ -546,6 +554,16 @@ def _spec_str(spec) -> str:
 _GEN = re.compile(r"^generated:(-?\d+)(?::([A-Za-z]+|\d+x\d+))?$")
 
 
+def split_kind(spec: str) -> tuple[str | None, str]:
+    """``("image", "plan.png")`` for the spec ``image:plan.png`` (any of :data:`KINDS` as a prefix: the
+    way to name a map's kind wherever only a spec can be given, e.g. ``frontier4d evaluate --maps``);
+    ``(None, spec)`` for every other spec, and for a file whose own name has that form."""
+    head, sep, rest = spec.partition(":")
+    if sep and head in KINDS and rest and not Path(spec).exists():
+        return head, rest
+    return None, spec
+
+
 def load_map(
     spec: str | os.PathLike,
     *,
@@ -559,7 +577,8 @@ def load_map(
     Args:
         spec: a file path (or KTH folder), ``generated:SEED`` / ``generated:SEED:SIZE`` (SIZE =
             small | medium | large | huge | HxW), ``generated`` (uses ``seed``), or a bare 32-hex-digit
-            HouseExpo id looked up in ``data_dir()/houseexpo/{json,png_100ppm}``.
+            HouseExpo id looked up in ``data_dir()/houseexpo/{json,png_100ppm}``; ``KIND:PATH`` (e.g.
+            ``image:plan.png``) names the kind of the file.
         kind: one of :data:`KINDS` (or ``generated``); inferred when None.
         meter2pixel: simulator resolution, cells per metre (Table 1: 16).
         seed: seed for ``generated`` specs without one.
@@ -572,6 +591,11 @@ def load_map(
     _check_resolution(resolution_m, s)
     if kind is not None and kind not in (*KINDS, "generated"):
         raise MapError(f"{s}: unknown map kind {kind!r} (one of {', '.join(KINDS)}, generated)")
+    prefixed, s = split_kind(s)
+    if prefixed is not None:
+        if kind is not None and kind != prefixed:
+            raise MapError(f"{prefixed}:{s}: the spec names kind {prefixed!r} but kind={kind!r} was given")
+        kind = prefixed
     m = _GEN.match(s)
     if m or s == "generated" or kind == "generated":
         if m:
@@ -616,12 +640,16 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
 
     A folder gives every map file in it, sorted (a KTH map folder stays one map; a folder of KTH map
     folders gives each); a ``.txt`` file gives one HouseExpo id or path per line (``#`` comments, blank
-    lines skipped; relative paths are relative to the list file); ``generated:...`` and everything else
-    pass through unchanged.
+    lines skipped; relative paths are relative to the list file); ``KIND:PATH`` gives ``KIND:`` before
+    each map of ``PATH``; ``generated:...`` and everything else pass through unchanged.
     """
     out: list[str] = []
     for spec in specs:
         s = _spec_str(spec)
+        kind, rest = split_kind(s)
+        if kind is not None:  # KIND:PATH: every map the path gives, of that kind
+            out.extend(f"{kind}:{q}" for q in resolve_map_specs([rest]))
+            continue
         p = Path(s)
         if s.startswith("generated"):
             out.append(s)
@@ -653,11 +681,12 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
                 if _HEX_ID.match(line) or line.startswith("generated"):
                     out.append(line)
                 else:
-                    q = Path(line)
+                    kind, rest = split_kind(line)
+                    q = Path(rest)
                     q = q if q.is_absolute() else p.parent / q
                     if not q.exists():
                         raise MapError(f"{q}: file not found (listed in {p}, line {n})")
-                    out.append(str(q))
+                    out.append(f"{kind}:{q}" if kind else str(q))
             if len(out) == n_before:
                 raise MapError(f"{p}: map list holds no maps")
         else:
