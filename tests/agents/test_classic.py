@@ -27,6 +27,24 @@ def test_registry_and_unknown_name():
         make_policy("nope")
 
 
+@pytest.mark.parametrize(
+    ("name", "kwargs", "match"),
+    [
+        ("greedy", {"bogus": 1}, "policy 'greedy' has no option.s. bogus; its options: none"),
+        ("random", {"bogus": 1}, "policy 'random' has no option.s. bogus; its options: seed"),
+        (
+            "dgcnn",
+            {"bogus": 1, "zz": 2},
+            r"policy 'dgcnn' has no option.s. bogus, zz; its options: .*checkpoint",
+        ),
+        ("random", {"seed": "x"}, "policy 'random' with {'seed': 'x'}: "),
+    ],
+)
+def test_policy_options_are_checked(name, kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        make_policy(name, **kwargs)
+
+
 def test_greedy_picks_the_nearest_frontier():
     env = ExploreEnv(maps=[corridor_two_ends()], config=EnvConfig(max_points=4096))
     greedy = make_policy("greedy")

@@ -180,3 +180,13 @@ def test_episodes_round_trip_and_train_cli(small_env, filter_ckpt, tmp_path, cap
     assert "not an ltour episode file" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         ltour.main(["train", "--data", str(data), "--out", str(tmp_path / "r"), "--epochs", "0"])
+
+
+def test_no_shipped_filter_says_what_to_pass(tmp_path, monkeypatch) -> None:
+    import frontier4d.agents.ltour as module
+
+    monkeypatch.setattr(module, "SHIPPED_FILTER", tmp_path / "absent.safetensors")
+    with pytest.raises(
+        CheckpointError, match=r"no ltour filter weights .* pass checkpoint=RUN/ltour\.safetensors"
+    ):
+        make_policy("ltour")

@@ -59,6 +59,8 @@ def test_policy_is_the_cost_method_with_the_argmax_weight(tmp_path: Path, small_
     assert pol.name == "weight"
     env = small_env()
     obs, _ = env.reset(seed=4)
+    with pytest.raises(ConfigError, match="the weight policy needs reset"):
+        pol.act(obs)
     pol.reset(env, seed=9)
     q = pol.q_values(obs)
     w = TINY.weights[int(np.argmax(q))]

@@ -87,6 +87,17 @@ def test_different_starts_are_an_error() -> None:
         paired_comparison(ROWS, "a", "b", other, "mine.csv", "theirs.csv")
 
 
+def test_rows_from_a_run_folder_or_file(tmp_path: Path) -> None:
+    f = _write(tmp_path / "episodes.csv", ROWS)
+    want = paired_comparison(ROWS, "a", "b")
+    assert paired_comparison(tmp_path, "a", "b") == want
+    assert paired_comparison(str(f), "a", "b", reference_rows=tmp_path) == want
+    with pytest.raises(EvaluationError, match=f"{tmp_path}: no rows of policy 'c'"):
+        paired_comparison(tmp_path, "c", "b")
+    with pytest.raises(EvaluationError, match="rows must be a run folder, an episodes.csv path or a list"):
+        paired_comparison(42, "a", "b")
+
+
 def test_a_missing_policy_names_the_present_ones() -> None:
     with pytest.raises(EvaluationError, match=r"no rows of policy 'c' \(it has a, b\)"):
         paired_comparison(ROWS, "c", "b")

@@ -8,6 +8,7 @@ read it from ``env.unwrapped`` after ``reset``; the evaluation harness treats ev
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
@@ -43,12 +44,34 @@ def available_policies() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make_policy(name: str, **kwargs: Any) -> Policy:
-    """Build the policy registered as ``name`` (e.g. ``"greedy"``); unknown names are a ConfigError."""
+def policy_options(name: str) -> list[str] | None:
+    """The keyword options the factory of policy ``name`` takes (None: it takes any ``**kwargs``)."""
     _load_builtin()
     if name not in _REGISTRY:
         raise ConfigError(f"unknown policy {name!r}; available: {', '.join(sorted(_REGISTRY))}")
-    return _REGISTRY[name](**kwargs)
+    params = inspect.signature(_REGISTRY[name]).parameters.values()
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return None
+    keyword = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return [p.name for p in params if p.kind in keyword]
+
+
+def make_policy(name: str, **kwargs: Any) -> Policy:
+    """Build the policy registered as ``name`` (e.g. ``"greedy"``) with its keyword options.
+
+    An unknown name, an option the policy does not take, or an option value its factory rejects
+    (TypeError / ValueError) is a ConfigError naming the policy.
+    """
+    options = policy_options(name)
+    if options is not None:
+        unknown = sorted(set(kwargs) - set(options))
+        if unknown:
+            takes = ", ".join(options) if options else "none"
+            raise ConfigError(f"policy {name!r} has no option(s) {', '.join(unknown)}; its options: {takes}")
+    try:
+        return _REGISTRY[name](**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"policy {name!r} with {kwargs}: {exc}") from None
 
 
 _BUILTIN_MODULES = (

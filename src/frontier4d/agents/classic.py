@@ -51,9 +51,6 @@ class GreedyPolicy:
 
     name = "greedy"
 
-    def __init__(self, **_: Any):
-        pass
-
     def reset(self, env: Any = None, seed: int | None = None) -> None:
         pass
 

@@ -171,7 +171,11 @@ class LearnedTourPolicy:
         self.near_m = np.inf if near_m is None else float(near_m)
         self.penalty_m = None if penalty_m is None else float(penalty_m)
         if checkpoint is None and not SHIPPED_FILTER.is_file():
-            raise CheckpointError(f"no ltour filter weights are shipped ({SHIPPED_FILTER} does not exist)")
+            raise CheckpointError(
+                f"no ltour filter weights are shipped ({SHIPPED_FILTER} does not exist); train one with "
+                "`python -m frontier4d.agents.ltour collect` and `... train --out RUN`, and pass "
+                "checkpoint=RUN/ltour.safetensors (--checkpoint on the command line)"
+            )
         self.checkpoint = resolve_weights(checkpoint, SHIPPED_FILTER, "ltour.safetensors", "ltour")
         self.net = load_policy_weights(self.checkpoint)
         cfg = LTOUR_TOUR if discount is None else dataclasses.replace(LTOUR_TOUR, discount=float(discount))

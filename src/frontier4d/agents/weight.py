@@ -213,6 +213,10 @@ class WeightPolicy:
         return self.net.forward_packed(self.net.pack([cloud], self.device))[0].cpu().numpy()
 
     def act(self, obs: dict) -> int:
+        if self._cost._env is None:
+            raise ConfigError(
+                "the weight policy needs reset(env) before act(): its cost method reads the belief map"
+            )
         w = float(self.config.weights[int(np.argmax(self.q_values(obs)))])
         self.last_weight = w
         return frontier_for_weight(self._cost, obs, w)

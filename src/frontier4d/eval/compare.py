@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 from frontier4d.eval.records import EPISODES_CSV, EvaluationError, markdown_table, read_episodes
 
@@ -79,21 +81,37 @@ def _by_start(rows: list[dict[str, str]], policy: str, where: str) -> dict[tuple
     return out
 
 
+def _rows_of(rows: Any, where: str | None) -> tuple[list[dict[str, str]], str | None]:
+    """(rows, where): a run folder or an ``episodes.csv`` path is read (and names the source)."""
+    if isinstance(rows, (str, os.PathLike)):
+        return read_rows(rows), str(rows)
+    if not isinstance(rows, (list, tuple)) or not all(isinstance(r, dict) for r in rows):
+        raise EvaluationError(
+            "rows must be a run folder, an episodes.csv path or a list of its rows (read_episodes), "
+            f"got {type(rows).__name__}"
+        )
+    return list(rows), where
+
+
 def paired_comparison(
-    rows: list[dict[str, str]],
+    rows: list[dict[str, str]] | str | os.PathLike,
     policy: str,
     reference: str,
-    reference_rows: list[dict[str, str]] | None = None,
+    reference_rows: list[dict[str, str]] | str | os.PathLike | None = None,
     where: str = "episodes",
     reference_where: str | None = None,
 ) -> PairedComparison:
     """Compare ``policy``'s rows with ``reference``'s, start by start.
 
-    ``rows`` / ``reference_rows`` are ``episodes.csv`` rows (:func:`~frontier4d.eval.records.read_episodes`);
-    the reference's come from ``rows`` unless ``reference_rows`` is given. ``where`` /
-    ``reference_where`` name their sources in errors. Raises :class:`EvaluationError` when a policy has
+    ``rows`` / ``reference_rows`` are ``episodes.csv`` rows (:func:`~frontier4d.eval.records.read_episodes`),
+    or a run folder or ``episodes.csv`` path to read them from; the reference's come from ``rows`` unless
+    ``reference_rows`` is given. ``where`` / ``reference_where`` name their sources in errors (a path
+    names itself). Raises :class:`EvaluationError` when a policy has
     no rows, or when the two rows of one map and trial start from different poses (different run seeds).
     """
+    rows, where = _rows_of(rows, where)
+    if reference_rows is not None:
+        reference_rows, reference_where = _rows_of(reference_rows, reference_where or where)
     ref_source = reference_where or where
     mine = _by_start(rows, policy, where)
     theirs = _by_start(rows if reference_rows is None else reference_rows, reference, ref_source)
