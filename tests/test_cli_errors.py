@@ -222,6 +222,11 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("eval-trials-0", "evaluate --maps $G $EV --trials 0 --out {d}/ev", ["trials", "0"]),
     ("eval-trials-neg", "evaluate --maps $G $EV --trials -1 --out {d}/ev", ["trials", "-1"]),
     ("eval-trials-abc", "evaluate --maps $G $EV --trials abc --out {d}/ev", ["--trials"]),
+    (
+        "eval-trials-huge",
+        "evaluate --maps $G $EV --trials 99999999999999999999 --out {d}/ev",
+        ["trials must be at most 100000"],
+    ),
     ("eval-workers-0", "evaluate --maps $G $EV --workers 0 --out {d}/ev", ["workers"]),
     ("eval-seed-abc", "evaluate --maps $G $EV --seed abc --out {d}/ev", ["--seed"]),
     ("eval-max-decisions-0", "evaluate --maps $G $EV --max-decisions 0 --out {d}/ev", ["--max-decisions"]),
@@ -402,7 +407,6 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("report-binary-csv", "evaluate-report {d}/ev_binary", ["episodes.csv", "UTF-8"]),
     ("report-csv-is-dir", "evaluate-report {d}/ev_csv_dir", ["episodes.csv", "folder"]),
     ("report-run-json-list", "evaluate-report {d}/ev_run_list", ["run.json", "unreadable"]),
-    ("report-bad-trace", "evaluate-report {d}/ev_bad_trace", ["m__greedy__0.npz", "unreadable"]),
     ("compare-bad-cells", "compare {d}/ev_bad_cells --policies greedy", ["no episode rows"]),
     ("compare-binary-csv", "compare {d}/ev_binary --policies greedy", ["episodes.csv", "UTF-8"]),
     ("ratio-binary-csv", "oracle-ratio {d}/ev_binary {d}/adir", ["episodes.csv", "UTF-8"]),
@@ -587,3 +591,68 @@ def test_damaged_lines_are_reported(tmp_path: Path, capsys) -> None:
         f"frontier4d: warning: {tmp_path / 'ev' / 'episodes.csv'}: skipped 2 damaged line(s)"
     ]
     assert "| m | greedy | 1 |" in (tmp_path / "ev" / "summary.md").read_text()
+
+
+def test_os_errors_name_the_file_and_keep_the_results(tmp_path: Path, capsys) -> None:
+    # a folder in the way of a file to write: one line naming it; what was saved stays
+    demo = tmp_path / "demo"
+    (demo / "episode.json").mkdir(parents=True)
+    rc, err = run_cli(capsys, ["demo", "--map", G, "--policy", "greedy", "--out", str(demo)])
+    assert_one_error(rc, err, str(demo / "episode.json"), "Is a directory")
+    assert (demo / "exploration.png").is_file()
+    out = tmp_path / "ev"
+    assert run_cli(capsys, ["evaluate", "--maps", G, *EV, "--trials", "2", "--out", str(out)])[0] == 0
+    (out / "summary.csv").unlink()
+    (out / "summary.csv").mkdir()
+    rc, err = run_cli(capsys, ["evaluate-report", str(out), "--no-figures"])
+    assert_one_error(rc, err, str(out / "summary.csv"), "Is a directory")
+    (out / "summary.csv").rmdir()
+    # a damaged trace costs its figures, with a warning, not the report; a damaged map copy is rewritten
+    traces = sorted((out / "traces").glob("*.npz"))
+    traces[0].write_bytes(b"")
+    grid = next((out / "maps").glob("*.npz"))
+    grid.write_bytes(b"")
+    rc, err = run_cli(capsys, ["evaluate-report", str(out)])
+    assert rc == 0 and "Traceback" not in err and "unreadable trace" in err and "unreadable map grid" in err
+    assert run_cli(capsys, ["evaluate", "--maps", G, *EV, "--trials", "2", "--out", str(out)])[0] == 0
+    from frontier4d.eval.records import load_map_grid
+
+    assert load_map_grid(out, grid.stem) is not None
+
+
+def test_junk_trace_is_a_warning_and_the_report_is_written(d: Path, capsys) -> None:
+    rc, err = run_cli(capsys, ["evaluate-report", str(d / "ev_bad_trace")])
+    assert rc == 0 and "Traceback" not in err
+    assert "frontier4d: warning:" in err and "m__greedy__0.npz: unreadable trace" in err
+    assert (d / "ev_bad_trace" / "summary.md").is_file()
+
+
+def test_every_episode_failing_is_an_error(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "ev"
+    rc, err = run_cli(capsys, ["evaluate", "--maps", G, *EV, "--max-points", "1", "--out", str(out)])
+    assert_one_error(rc, err, "1 of 1 episodes ended in an error", "max_points=1", "episodes.csv")
+    assert (out / "episodes.csv").is_file() and (out / "summary.csv").is_file()
+
+
+def test_full_stdout_is_one_line(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full")
+    with open("/dev/full", "w") as full:
+        res = subprocess.run(
+            [sys.executable, "-m", "frontier4d.cli", "maps", "info", G],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr
+    assert res.stderr.strip() == "frontier4d: error: No space left on device"
+
+
+def test_data_folder_variable_that_is_not_a_folder(tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("FRONTIER4D_DATA", str(tmp_path / "nowhere"))
+    rc, err = run_cli(capsys, ["maps", "info", "0004d52d1aeeb8ae6de39d6bd993e992"])
+    assert_one_error(rc, err, f"FRONTIER4D_DATA={tmp_path / 'nowhere'}: not a folder")

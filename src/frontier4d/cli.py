@@ -10,7 +10,9 @@ the parsed ``argparse.Namespace`` and returning an exit code. Errors derived fro
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -64,6 +66,25 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 _default_showwarning = warnings.showwarning
 
 
+def os_error_message(exc: OSError) -> str:
+    """``PATH: reason`` of an OSError (``PATH -> PATH2: reason`` for a rename), or its reason alone."""
+    reason = exc.strerror or str(exc)
+    if exc.filename is None:
+        return reason
+    where = os.fsdecode(exc.filename)
+    if exc.filename2 is not None:
+        where = f"{where} -> {os.fsdecode(exc.filename2)}"
+    return f"{where}: {reason}"
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush does not fail a second time."""
+    try:
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115  (kept open until exit)
+    except OSError:
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
@@ -85,6 +106,12 @@ def _main(argv: list[str] | None) -> int:
                 raise
     except Frontier4DError as exc:
         print(f"frontier4d: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a file the command must write or read (permissions, a folder in the way,
+        # a full disk): what was saved so far stays saved
+        print(f"frontier4d: error: {os_error_message(exc)}", file=sys.stderr)
+        if exc.errno == errno.ENOSPC and exc.filename is None:  # stdout itself is full: drop its buffer
+            _silence_stdout()
         return 1
     except KeyboardInterrupt:
         print("frontier4d: interrupted", file=sys.stderr)

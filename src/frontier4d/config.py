@@ -184,12 +184,20 @@ def is_positive_number(v: Any) -> bool:
     return is_real(v) and math.isfinite(v) and v > 0
 
 
-def check_int(name: str, value: Any, minimum: int) -> int:
-    """``value`` if it is an ``int`` (not a ``bool``) of at least ``minimum``, else a ConfigError naming
-    ``name``: the check of every integer argument of the Python API (trials, workers, seed, ...)."""
+def check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """``value`` if it is an ``int`` (not a ``bool``) of at least ``minimum`` (and at most ``maximum``),
+    else a ConfigError naming ``name``: the check of every integer argument of the Python API (trials,
+    workers, seed, ...)."""
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ConfigError(f"{name} must be at most {maximum}, got {value!r}")
     return value
+
+
+MAX_TRIALS = 100_000
+"""The most start poses per map one run takes (the paper uses 100): a typo of a few more digits must not
+leave the command building a job list for hours."""
 
 
 def check_fields(cls: type, data: dict) -> None:

@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents import make_policy
-    from frontier4d.env import ExploreEnv
+    from frontier4d.env.local import make_env_from_id
     from frontier4d.eval.records import output_folder
     from frontier4d.viz.sim import draw_belief
 
@@ -42,12 +42,13 @@ def _run(args: argparse.Namespace) -> int:
     name = args.policy if args.policy is not None else default_policy()
     policy = make_policy(name)
     config = EnvConfig()
-    env = ExploreEnv(maps=[args.map], config=config)
+    # the frontier env, or the one the policy names (cnn: the local-observation env), as in evaluate
+    env = make_env_from_id(getattr(policy, "env_id", "frontier4d/Explore-v0"), config, maps=[args.map])
     t0 = time.perf_counter()
     obs, info = env.reset(seed=args.seed)
     out = output_folder(args.out, "demo output folder")
     policy.reset(env, seed=args.seed)
-    done = info["explored_ratio"] >= config.explored_ratio_goal or info["n_frontier_points"] == 0
+    done = info["explored_ratio"] >= config.explored_ratio_goal or info.get("n_frontier_points") == 0
     while not done:
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         done = terminated or truncated

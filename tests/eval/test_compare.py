@@ -96,6 +96,9 @@ def test_rows_from_a_run_folder_or_file(tmp_path: Path) -> None:
         paired_comparison(tmp_path, "c", "b")
     with pytest.raises(EvaluationError, match="rows must be a run folder, an episodes.csv path or a list"):
         paired_comparison(42, "a", "b")
+    other = [_row("m9", "b", 0, 10.0)]
+    with pytest.raises(EvaluationError, match="share no start .* a ran on m1, m2; b on m9"):
+        paired_comparison(ROWS, "a", "b", other)
 
 
 def test_a_missing_policy_names_the_present_ones() -> None:

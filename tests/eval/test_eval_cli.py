@@ -130,9 +130,10 @@ def test_max_points_reaches_the_env(tmp_path, capsys):
             str(out),
         ]
     )
-    assert rc == 0
     (row,) = read_episodes(out / "episodes.csv")
     assert row["success"] == "0" and "max_points=10" in row["error"]
+    # every episode failed: the table is written, and the command fails naming the error
+    assert rc == 1 and "1 of 1 episodes ended in an error" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -317,6 +317,11 @@ def test_ratio_table_exact_values(tmp_path):
     _write_csv(orc / ORACLE_CSV, ORACLE_COLUMNS, orows)
     with pytest.raises(EvaluationError, match="same --seed"):
         ratio_table(ev, orc, figure=False)
+    for r in orows:  # an oracle of another map: no start in common is an error, not an empty table
+        r["map"] = "other"
+    _write_csv(orc / ORACLE_CSV, ORACLE_COLUMNS, orows)
+    with pytest.raises(EvaluationError, match="share no start .* evaluation ran on m, the oracle on other"):
+        ratio_table(ev, orc, figure=False)
 
 
 def test_cli_oracle_then_ratio(tmp_path, capsys):

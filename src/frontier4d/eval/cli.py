@@ -9,11 +9,12 @@ import inspect
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from frontier4d.cli import path_arg
 from frontier4d.config import EnvConfig
-from frontier4d.errors import ConfigError
+from frontier4d.errors import ConfigError, Frontier4DWarning
 
 
 def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help: str) -> None:
@@ -247,7 +248,10 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 
 
 def _report(out: Path, no_figures: bool) -> None:
+    """Summary table on stdout, figures; then the episodes that raised: a warning naming the first, or
+    an error (exit 1) when every episode did, since the table then only counts failures."""
     from frontier4d.eval import make_figures, summarize
+    from frontier4d.eval.records import EPISODES_CSV, EvaluationError, read_episodes
     from frontier4d.eval.summary import summary_markdown
 
     summary = summarize(out)
@@ -255,6 +259,17 @@ def _report(out: Path, no_figures: bool) -> None:
     if not no_figures:
         for f in make_figures(out):
             print(f"figure: {f}", file=sys.stderr)
+    rows = read_episodes(out / EPISODES_CSV)
+    errors = [r for r in rows if r["termination"] == "error"]
+    if errors:
+        e = errors[0]
+        what = (
+            f"{len(errors)} of {len(rows)} episodes ended in an error, e.g. {e['map']} / {e['policy']} / "
+            f"trial {e['trial']}: {e['error']} (the error column of {out / EPISODES_CSV})"
+        )
+        if len(errors) == len(rows):
+            raise EvaluationError(what)
+        warnings.warn(what, Frontier4DWarning, stacklevel=2)
 
 
 def _run_report(args: argparse.Namespace) -> int:

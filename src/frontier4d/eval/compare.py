@@ -115,8 +115,16 @@ def paired_comparison(
     ref_source = reference_where or where
     mine = _by_start(rows, policy, where)
     theirs = _by_start(rows if reference_rows is None else reference_rows, reference, ref_source)
+    common = sorted(set(mine) & set(theirs))
+    if not common:
+        mine_maps = ", ".join(sorted({m for m, _ in mine}))
+        their_maps = ", ".join(sorted({m for m, _ in theirs}))
+        raise EvaluationError(
+            f"{policy} ({where}) and {reference} ({ref_source}) share no start (map and trial): "
+            f"{policy} ran on {mine_maps}; {reference} on {their_maps}"
+        )
     per_map: dict[str, list[tuple[dict[str, str], dict[str, str]]]] = {}
-    for key in sorted(set(mine) & set(theirs)):
+    for key in common:
         a, b = mine[key], theirs[key]
         if any(a[c] != b[c] for c in START_COLUMNS):
             raise EvaluationError(

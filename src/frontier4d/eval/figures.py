@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
+from frontier4d.errors import Frontier4DWarning
 from frontier4d.eval.records import (
     EPISODES_CSV,
     FIGURES_DIR,
@@ -64,15 +66,23 @@ def make_figures(out_dir: str | Path) -> list[Path]:
     for m in maps:
         trials = sorted({int(r["trial"]) for r in rows if r["map"] == m})
         pols = [p for p in policies if p in paths[m]]
-        chosen = None
-        for t in trials:
+        chosen, traces = None, {}
+        for t in trials:  # the first trial with a readable trace of every policy
             if all(trace_path(out_dir, m, p, t).exists() for p in pols):
+                try:
+                    traces = {p: load_trace(trace_path(out_dir, m, p, t)) for p in pols}
+                except EvaluationError as exc:  # a damaged trace costs its figures, not the report
+                    warnings.warn(f"{exc}; its figures are skipped", Frontier4DWarning, stacklevel=2)
+                    continue
                 chosen = t
                 break
         if chosen is None:
             continue
-        traces = {p: load_trace(trace_path(out_dir, m, p, chosen)) for p in pols}
-        grid = load_map_grid(out_dir, m)
+        try:
+            grid = load_map_grid(out_dir, m)
+        except EvaluationError as exc:
+            warnings.warn(f"{exc}; the trajectory figure is skipped", Frontier4DWarning, stacklevel=2)
+            grid = None
         if grid is not None:
             written.append(
                 plot_trajectories(

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d import interrupt
-from frontier4d.config import EnvConfig, check_int, to_dict
+from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.eval.records import (
     EPISODES_CSV,
@@ -586,7 +586,7 @@ def evaluate(
     """
     refuse_in_worker_bootstrap("evaluate()")
     backend = backend or Backend()
-    trials = check_int("trials", trials, 1)
+    trials = check_int("trials", trials, 1, MAX_TRIALS)
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     if ray_address is not None:  # a missing extra or a bad address fails before any file is written

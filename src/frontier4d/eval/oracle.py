@@ -67,7 +67,7 @@ import numba
 import numpy as np
 
 from frontier4d import interrupt
-from frontier4d.config import EnvConfig, SimConfig, check_int, to_dict
+from frontier4d.config import MAX_TRIALS, EnvConfig, SimConfig, check_int, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.eval.records import (
     EPISODES_CSV,
@@ -790,7 +790,7 @@ def run_oracle(
     )
 
     backend = backend or Backend()
-    trials = check_int("trials", trials, 1)
+    trials = check_int("trials", trials, 1, MAX_TRIALS)
     refuse_in_worker_bootstrap("run_oracle()")
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
@@ -874,8 +874,8 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
     """``{(map, policy): [path / oracle, ...]}`` joined on (map, trial), in episode order.
 
     Raises:
-        EvaluationError: no episodes / no oracle rows, or an episode and its oracle row started from
-            different poses (the two runs used different seeds or maps).
+        EvaluationError: no episodes / no oracle rows, no start in both, or an episode and its oracle row
+            started from different poses (the two runs used different seeds or maps).
     """
     eval_dir = existing_folder(eval_dir, "an evaluation folder holding episodes.csv")
     oracle_dir = existing_folder(oracle_dir, "an oracle folder holding oracle.csv")
@@ -888,6 +888,12 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
             f"{oracle_dir / ORACLE_CSV}: no oracle tours recorded (run `frontier4d oracle` first)"
         )
     out: dict[tuple[str, str], list[float]] = {}
+    if not any((e["map"], int(e["trial"])) in oracle for e in episodes):
+        raise EvaluationError(
+            f"{eval_dir} and {oracle_dir} share no start (map and trial): the evaluation ran on "
+            f"{', '.join(sorted({e['map'] for e in episodes}))}, the oracle on "
+            f"{', '.join(sorted({m for m, _ in oracle}))}"
+        )
     for e in episodes:
         o = oracle.get((e["map"], int(e["trial"])))
         if o is None:

@@ -283,18 +283,35 @@ def save_trace(
     os.replace(tmp, path)
 
 
+TRACE_KEYS: tuple[str, ...] = ("trajectory", "decision_points", "explored_curve", "start_pose")
+"""The arrays of a trace file (:func:`save_trace`)."""
+
+
 def load_trace(path: Path) -> dict[str, np.ndarray]:
-    """The arrays written by :func:`save_trace`; EvaluationError naming the file when it is unreadable."""
+    """The arrays written by :func:`save_trace`; EvaluationError naming the file when it is unreadable or
+    lacks one of :data:`TRACE_KEYS`."""
     try:
         with np.load(path) as z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise EvaluationError(f"{path}: unreadable trace ({exc}); delete it to redraw without it") from None
+            out = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        why = str(exc) or type(exc).__name__
+        raise EvaluationError(f"{path}: unreadable trace ({why}); delete it to redraw without it") from None
+    missing = [k for k in TRACE_KEYS if k not in out]
+    if missing:
+        raise EvaluationError(
+            f"{path}: not a trace (no {', '.join(missing)}); delete it to redraw without it"
+        )
+    return out
 
 
 def save_map_grid(out_dir: Path, name: str, grid: np.ndarray, resolution_m: float) -> Path:
     """Keep the ground truth of an evaluated map next to the results (for the trajectory figures)."""
     path = Path(out_dir) / MAPS_DIR / f"{safe_name(name)}.npz"
+    if path.exists():
+        try:
+            load_map_grid(out_dir, name)
+        except EvaluationError:  # a damaged copy (a crash, a user's edit): write it again
+            path.unlink()
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp.npz")
@@ -310,5 +327,6 @@ def load_map_grid(out_dir: Path, name: str) -> tuple[np.ndarray, float] | None:
     try:
         with np.load(path) as z:
             return z["grid"], float(z["resolution_m"])
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-        raise EvaluationError(f"{path}: unreadable map grid ({exc}); delete it to redraw") from None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        why = str(exc) or type(exc).__name__
+        raise EvaluationError(f"{path}: unreadable map grid ({why}); delete it to redraw") from None

@@ -473,10 +473,13 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
 
 def data_dir() -> Path | None:
     """Where shared map data lives: ``$FRONTIER4D_DATA``, else ``../shared/data`` next to the repo or the
-    current directory, else None."""
+    current directory, else None. A ``$FRONTIER4D_DATA`` that is not a folder is a MapError (a typo must
+    not quietly fall back to other maps)."""
     env = os.environ.get("FRONTIER4D_DATA")
     if env:
-        return Path(env) if Path(env).is_dir() else None
+        if not Path(env).is_dir():
+            raise MapError(f"FRONTIER4D_DATA={env}: not a folder (set it to the map data folder or unset it)")
+        return Path(env)
     repo = Path(__file__).resolve().parents[3]
     for c in (repo.parent / "shared" / "data", Path.cwd().parent / "shared" / "data"):
         if c.is_dir():
@@ -512,7 +515,10 @@ def infer_kind(path: Path) -> str:
     if _is_kth_folder(path) or kth_file:
         return "kth"
     if path.is_dir():
-        raise MapError(f"{path}: a folder is not a map (use resolve_map_specs to expand it)")
+        raise MapError(
+            f"{path}: a folder, not a map file (name one map in it; `frontier4d evaluate --maps` and "
+            "resolve_map_specs take a folder of maps)"
+        )
     if ext == ".json":
         return "houseexpo-json"
     if ext in (".yaml", ".yml"):
