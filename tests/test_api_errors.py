@@ -175,7 +175,7 @@ def test_env_state_overflow_leaves_no_episode() -> None:
     [
         ({"max_points": 0}, "EnvConfig.max_points must be an integer >= 1, got 0"),
         ({"max_points": -5}, "EnvConfig.max_points must be an integer >= 1"),
-        ({"max_decisions": "a"}, "EnvConfig.max_decisions must be an integer >= 1, got 'a'"),
+        ({"max_decisions": "a"}, "EnvConfig.max_decisions must be an int, got 'a'"),
         ({"max_decisions": 0}, "EnvConfig.max_decisions"),
         ({"explored_ratio_goal": 2.0}, r"explored_ratio_goal must be in \(0, 1\], got 2.0"),
         ({"explored_ratio_goal": -1.0}, "explored_ratio_goal"),
@@ -209,3 +209,25 @@ def test_env_config_of_the_wrong_type() -> None:
     # the limits a user may want: no stop rule, an exact goal, the whole map
     cfg = EnvConfig(nav=NavConfig(map_change_stop_m2=math.inf, goal_tolerance_m=0.0), explored_ratio_goal=1)
     assert cfg.validate() is cfg
+
+
+@pytest.mark.parametrize(
+    ("option", "match"),
+    [
+        ({"k": True}, "TourConfig.k must be an int, got True"),
+        ({"k": 1.5}, "TourConfig.k must be an int, got 1.5"),
+        ({"discount": "x"}, "TourConfig.discount must be a float, got 'x'"),
+        ({"commit_m": None}, None),  # None leaves the default
+        ({"discount": 1}, None),  # an int is a float
+    ],
+)
+def test_policy_option_types(option, match) -> None:
+    from frontier4d.agents import make_policy
+
+    if match is None:
+        make_policy("tour", **option)
+    else:
+        with pytest.raises(ConfigError, match=match):
+            make_policy("tour", **option)
+    with pytest.raises(ConfigError, match="SimConfig.start_rotation_scan must be a bool, got 1"):
+        SimConfig(start_rotation_scan=1).validate()

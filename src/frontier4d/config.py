@@ -51,6 +51,7 @@ class SimConfig:
         return math.radians(self.angular_step_deg)
 
     def validate(self) -> SimConfig:
+        check_field_types(self)
         _positive(
             self,
             "meter2pixel",
@@ -94,6 +95,7 @@ class NavConfig:
     """Primitive-command budget of one decision."""
 
     def validate(self) -> NavConfig:
+        check_field_types(self)
         for n in ("replan_distance_m", "heading_tolerance_deg"):
             if not is_positive_number(getattr(self, n)):
                 raise ConfigError(f"NavConfig.{n} must be a number > 0, got {getattr(self, n)!r}")
@@ -140,6 +142,7 @@ class EnvConfig:
 
     def validate(self) -> EnvConfig:
         """``self``, or a ConfigError naming the first field that no environment can run with."""
+        check_field_types(self)
         for name, cls in (
             ("sim", SimConfig),
             ("state", StateConfig),
@@ -198,6 +201,34 @@ def check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -
 MAX_TRIALS = 100_000
 """The most start poses per map one run takes (the paper uses 100): a typo of a few more digits must not
 leave the command building a job list for hours."""
+
+
+_SCALAR_TYPES: dict[str, tuple[type, ...]] = {
+    "int": (int, np.integer),
+    "float": (int, float, np.integer, np.floating),
+    "bool": (bool, np.bool_),
+    "str": (str,),
+}
+
+
+def check_field_types(cfg: Any) -> None:
+    """ConfigError naming the first field of the dataclass ``cfg`` annotated ``int``, ``float``, ``bool``
+    or ``str`` (or one of them ``| None``) whose value is not of that type (``True`` is not an int,
+    ``1.5`` is not an int, ``1`` is a float); other annotations are left to ``validate``."""
+    for f in dataclasses.fields(cfg):
+        ann = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+        optional = ann.endswith(" | None")
+        base = ann.removesuffix(" | None")
+        if base not in _SCALAR_TYPES:
+            continue
+        v = getattr(cfg, f.name)
+        if v is None and optional:
+            continue
+        ok = isinstance(v, _SCALAR_TYPES[base]) and (base == "bool" or not isinstance(v, (bool, np.bool_)))
+        if not ok:
+            raise ConfigError(
+                f"{type(cfg).__name__}.{f.name} must be {'an' if base == 'int' else 'a'} {base}, got {v!r}"
+            )
 
 
 def check_fields(cls: type, data: dict) -> None:

@@ -87,10 +87,12 @@ def test_missing_map_is_one_line(tmp_path, capsys):
 
 def test_checkpoint_routing(monkeypatch):
     monkeypatch.setattr(eval_cli, "_accepts_checkpoint", lambda name: name in ("dgcnn", "weight"))
-    assert eval_cli.checkpoint_kwargs(["greedy", "dgcnn", "weight"], ["q.pt"]) == {
-        "dgcnn": {"checkpoint": "q.pt"},
-        "weight": {"checkpoint": "q.pt"},
-    }
+    assert eval_cli.checkpoint_kwargs(["greedy", "dgcnn"], ["q.pt"]) == {"dgcnn": {"checkpoint": "q.pt"}}
+    # one file cannot be the weights of two learned policies: the policy must be named
+    with pytest.raises(ConfigError, match="dgcnn, weight each take a checkpoint; .* --checkpoint dgcnn=q.pt"):
+        eval_cli.checkpoint_kwargs(["greedy", "dgcnn", "weight"], ["q.pt"])
+    with pytest.raises(ConfigError, match="--checkpoint given twice for policy 'dgcnn'"):
+        eval_cli.checkpoint_kwargs(["dgcnn", "weight"], ["dgcnn=a.pt", "dgcnn=b.pt"])
     assert eval_cli.checkpoint_kwargs(["dgcnn", "weight"], ["weight=w.pt", "dgcnn=d.pt"]) == {
         "dgcnn": {"checkpoint": "d.pt"},
         "weight": {"checkpoint": "w.pt"},
@@ -139,7 +141,7 @@ def test_max_points_reaches_the_env(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("option", "needle"),
     [
-        ("tour.discount=abc", "could not convert string to float"),
+        ("tour.discount=abc", "TourConfig.discount must be a float"),
         (
             "tour.bogus=1",
             "has no option 'bogus' (its options: commit_m, commit_radius_m, discount, hidden_min_cells, k, "

@@ -62,6 +62,7 @@ from frontier4d.agents.deadends import (
     group_component_totals,
     rules_active,
 )
+from frontier4d.config import check_field_types
 from frontier4d.errors import ConfigError
 from frontier4d.grid import UNKNOWN
 from frontier4d.mapping.dijkstra import distances_between
@@ -171,6 +172,7 @@ class TourConfig:
     nearest cell, after which the robot turns to whatever is nearest."""
 
     def validate(self) -> TourConfig:
+        check_field_types(self)
         if not 1 <= self.k <= MAX_STOPS:
             raise ConfigError(f"tour k must be in 1..{MAX_STOPS}, got {self.k}")
         if self.min_cells < 0:
@@ -519,21 +521,22 @@ class TourPolicy:
         config: TourConfig | None = None,
     ):
         given = {
-            "k": (k, int),
-            "min_cells": (min_cells, int),
-            "discount": (discount, float),
-            "hidden_min_cells": (hidden_min_cells, int),
-            "pocket_min_cells": (pocket_min_cells, int),
-            "pocket_erode_cells": (pocket_erode_cells, int),
-            "sparse_max_cells": (sparse_max_cells, int),
-            "sparse_frac": (sparse_frac, float),
-            "sparse_radius_cells": (sparse_radius_cells, int),
-            "commit_m": (commit_m, float),
-            "commit_radius_m": (commit_radius_m, float),
-            "split_m": (split_m, float),
+            "k": k,
+            "min_cells": min_cells,
+            "discount": discount,
+            "hidden_min_cells": hidden_min_cells,
+            "pocket_min_cells": pocket_min_cells,
+            "pocket_erode_cells": pocket_erode_cells,
+            "sparse_max_cells": sparse_max_cells,
+            "sparse_frac": sparse_frac,
+            "sparse_radius_cells": sparse_radius_cells,
+            "commit_m": commit_m,
+            "commit_radius_m": commit_radius_m,
+            "split_m": split_m,
         }
+        # values as given: TourConfig.validate checks their types (True or 1.5 is not a k)
         cfg = dataclasses.replace(
-            config or self.default_config, **{n: cast(v) for n, (v, cast) in given.items() if v is not None}
+            config or self.default_config, **{n: v for n, v in given.items() if v is not None}
         )
         self.config = cfg.validate()
         self._env = None

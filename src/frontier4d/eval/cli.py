@@ -55,8 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="[POLICY=]PATH",
-        help="checkpoint for the learned policies (every selected policy taking a `checkpoint` "
-        "argument), or for one policy with POLICY=PATH; repeatable",
+        help="checkpoint of the learned policy (PATH alone when one selected policy takes a "
+        "checkpoint), or of one policy with POLICY=PATH; repeatable, once per policy",
     )
     p.add_argument(
         "--option",
@@ -205,9 +205,16 @@ def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]
             targets = [p for p in policies if _accepts_checkpoint(p)]
             if not targets:
                 raise ConfigError(f"--checkpoint given but none of {','.join(policies)} takes a checkpoint")
+            if len(targets) > 1:  # their weights differ in kind: one file cannot serve them all
+                raise ConfigError(
+                    f"--checkpoint {v}: {', '.join(targets)} each take a checkpoint; name the policy, e.g. "
+                    f"--checkpoint {targets[0]}={v}"
+                )
         if not path.strip():
             raise ConfigError(f"--checkpoint {v!r}: empty path")
         for t in targets:
+            if "checkpoint" in out.get(t, {}):
+                raise ConfigError(f"--checkpoint given twice for policy {t!r}")
             out.setdefault(t, {})["checkpoint"] = path
     return out
 
