@@ -581,14 +581,20 @@ def test_failed_train_seed_writes_no_run(d: Path, capsys) -> None:
 
 def test_damaged_lines_are_reported(tmp_path: Path, capsys) -> None:
     """evaluate-report keeps the good rows and says, in one warning line, how many lines it skipped."""
-    _write_episodes(tmp_path / "ev", [_episode_row(), _episode_row(trial="1", path_length_m="xyz")])
+    bad = [
+        _episode_row(trial="1", path_length_m="xyz"),
+        _episode_row(trial="3", path_length_m="-11.7"),  # no path is negative
+        _episode_row(trial="4", path_length_m="inf"),
+        _episode_row(trial="5", start_x_m="nan"),
+    ]
+    _write_episodes(tmp_path / "ev", [_episode_row(), *bad])
     with open(tmp_path / "ev" / "episodes.csv", "a") as f:
         f.write("m,greedy,2\n")  # a line cut short
     rc, err = run_cli(capsys, ["evaluate-report", str(tmp_path / "ev"), "--no-figures"])
     assert rc == 0, err
     assert "Traceback" not in err
     assert err.strip().splitlines() == [
-        f"frontier4d: warning: {tmp_path / 'ev' / 'episodes.csv'}: skipped 2 damaged line(s)"
+        f"frontier4d: warning: {tmp_path / 'ev' / 'episodes.csv'}: skipped 5 damaged line(s)"
     ]
     assert "| m | greedy | 1 |" in (tmp_path / "ev" / "summary.md").read_text()
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import re
 import warnings
@@ -124,13 +125,15 @@ def format_row(row: dict[str, Any]) -> list[str]:
 
 
 def outcome_row_ok(row: dict[str, str], numbers: tuple[str, ...], length: str) -> bool:
-    """Whether a result row (an episode, an oracle tour) parses: an integer trial, numbers (or nothing)
-    in the ``numbers`` cells, ``success`` 1 or 0, and a ``length`` cell when it is 1."""
+    """Whether a result row (an episode, an oracle tour) parses: an integer trial, finite numbers (or
+    nothing) in the ``numbers`` cells, ``success`` 1 or 0, and a ``length`` cell >= 0 when it is 1."""
     try:
         int(row["trial"])
         for c in numbers:
-            if row[c] != "":
-                float(row[c])
+            if row[c] != "" and not math.isfinite(float(row[c])):
+                return False
+        if row[length] != "" and float(row[length]) < 0:
+            return False
     except ValueError:
         return False
     return row["success"] in ("0", "1") and (row["success"] == "0" or row[length] != "")
