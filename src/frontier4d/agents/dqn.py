@@ -70,6 +70,7 @@ import random
 import shutil
 import subprocess
 import time
+import warnings
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -83,7 +84,7 @@ from safetensors.torch import load_file, save_file
 from frontier4d import interrupt
 from frontier4d.agents.replay import ReplayBuffer, Sample, StateReplay, StateSample
 from frontier4d.config import check_fields
-from frontier4d.errors import CheckpointError, ConfigError
+from frontier4d.errors import CheckpointError, ConfigError, Frontier4DWarning
 from frontier4d.nets import (
     NET_CONFIGS,
     CompactCloud,
@@ -728,6 +729,80 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
     return final
 
 
+def _file_problem(path: Path, exc: BaseException) -> str:
+    """What is wrong with a checkpoint file ``path`` that failed to load with ``exc``, in a few words."""
+    if not path.exists():
+        return "it is missing"
+    if path.is_file() and path.stat().st_size == 0:
+        return "it is empty"
+    root = exc
+    while root.__cause__ is not None:
+        root = root.__cause__
+    # a loader's own CheckpointError already says what is wrong (and names the file)
+    text = str(exc) if isinstance(exc, CheckpointError) else f"{type(exc).__name__}: {exc}"
+    if "pickle" in text.lower() or "weights_only" in text:  # numpy's / torch's hints on loading a pickle
+        return f"it is not a file frontier4d wrote: {type(root).__name__}"  # unsafely do not apply
+    text = (text.strip().splitlines() or [type(exc).__name__])[0]
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _damaged_checkpoint(ck: Path, name: str, problem: str) -> CheckpointError:
+    """The error of a checkpoint folder ``ck`` whose file ``name`` cannot be used, with what to do."""
+    latest = ck.parent / "latest.json"
+    earlier = sorted(p.name for p in ck.parent.glob("step_*") if p.is_dir() and p.name < ck.name)
+    if earlier:
+        todo = (
+            f'delete that folder and write {{"checkpoint": "{earlier[-1]}"}} into {latest} to resume '
+            f"from the checkpoint before it, or delete {ck.parent.parent} and start the run again"
+        )
+    else:
+        todo = f"the run keeps no earlier checkpoint: delete {ck.parent.parent} and start the run again"
+    return CheckpointError(f"--resume: checkpoint {ck} is damaged: {name} cannot be used ({problem}); {todo}")
+
+
+def _checkpoint_part(ck: Path, name: str, read: Callable[[Path], Any]) -> Any:
+    """``read(ck / name)``; any failure (a missing, empty, truncated or foreign file: the file readers
+    raise many error types) is one CheckpointError naming the file and what to do."""
+    try:
+        return read(ck / name)
+    except Exception as exc:  # safetensors, torch and numpy raise their own error types
+        raise _damaged_checkpoint(ck, name, _file_problem(ck / name, exc)) from exc
+
+
+_COUNTER_TYPES = {f.name: f.type for f in dataclasses.fields(TrainState)}
+
+
+def _checkpoint_meta(path: Path) -> tuple[TrainState, int, tuple, dict]:
+    """(counters, updates, python RNG state, numpy RNG state) of a checkpoint's ``state.json``; a
+    malformed one raises ValueError / KeyError / TypeError."""
+    meta = json.loads(path.read_text())
+    if not isinstance(meta, dict):
+        raise TypeError(f"expected a JSON object, got {type(meta).__name__}")
+    counters = meta["counters"]
+    if not isinstance(counters, dict):
+        raise TypeError("'counters' is not a JSON object")
+    for k, v in counters.items():
+        want = _COUNTER_TYPES.get(k)
+        if want is None:
+            raise KeyError(f"unknown counter {k!r}")
+        ok = {
+            "int": isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+            "bool": isinstance(v, bool),
+            "dict": isinstance(v, dict),
+        }.get(str(want), True)
+        if not ok:
+            raise TypeError(f"counter {k!r} is {v!r}, expected a {want}")
+    updates = meta["updates"]
+    if not isinstance(updates, int) or isinstance(updates, bool) or updates < 0:
+        raise TypeError(f"'updates' is {updates!r}, expected a count")
+    rng = meta["rng"]
+    if not isinstance(rng, dict) or not isinstance(rng["numpy"], dict):
+        raise TypeError("'rng' holds no numpy generator state")
+    py = rng["python"]
+    py_state = (py[0], tuple(py[1]), py[2])
+    return TrainState(**counters), updates, py_state, rng["numpy"]
+
+
 def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
     latest = run / "checkpoints" / "latest.json"
     if not latest.is_file():
@@ -736,34 +811,48 @@ def load_checkpoint(run: Path, learner: DQNLearner) -> TrainState:
             "delete the folder and start it again"
         )
     try:
-        ck = run / "checkpoints" / json.loads(latest.read_text())["checkpoint"]
-        meta = json.loads((ck / "state.json").read_text())
+        name = json.loads(latest.read_text())["checkpoint"]
+        if not isinstance(name, str) or not name.strip():
+            raise TypeError(f"'checkpoint' is {name!r}, expected a step folder name")
+        ck = run / "checkpoints" / name
     except (OSError, ValueError, KeyError, TypeError) as exc:
         why = f"no key {exc} in {latest.name}" if isinstance(exc, KeyError) else exc
         raise CheckpointError(f"--resume: cannot read the latest checkpoint of {run}: {why}") from exc
-    net = learner.load_weights(ck / "model.safetensors")
+    if not ck.is_dir():
+        raise CheckpointError(
+            f"--resume: {latest} names the checkpoint {name!r}, which is not a folder in {ck.parent}: "
+            "write the name of one that is into it, or delete the run folder and start it again"
+        )
+    counters, updates, py_state, np_state = _checkpoint_part(ck, "state.json", _checkpoint_meta)
+    net = _checkpoint_part(ck, "model.safetensors", learner.load_weights)
     if net.config != learner.net_config:
         raise CheckpointError(f"checkpoint {ck} has a different net config than the run's config.json")
     learner.q.load_state_dict(net.state_dict())
-    try:
-        learner.target.load_state_dict(load_file(str(ck / "target.safetensors")))
-        learner.optimizer.load_state_dict(
-            torch.load(ck / "optimizer.pt", weights_only=True, map_location=learner.device)
-        )
-        rng_t = load_file(str(ck / "torch_rng.safetensors"))
-    except (OSError, RuntimeError, ValueError) as exc:
-        raise CheckpointError(f"checkpoint {ck} is damaged: {exc}") from exc
-    torch.set_rng_state(rng_t["torch"])
-    if "cuda" in rng_t and torch.cuda.is_available():
-        torch.cuda.set_rng_state(rng_t["cuda"])
-    learner.buffer = type(learner.buffer).load(ck / "replay.npz")
-    if (ck / "demos.npz").is_file():
-        learner.demos = StateReplay.load(ck / "demos.npz")
-    py = meta["rng"]["python"]
-    random.setstate((py[0], tuple(py[1]), py[2]))
-    learner.rng.bit_generator.state = meta["rng"]["numpy"]
-    learner.updates = int(meta["updates"])
-    return TrainState(**meta["counters"])
+    _checkpoint_part(ck, "target.safetensors", lambda p: learner.target.load_state_dict(load_file(str(p))))
+
+    def set_optimizer(path: Path) -> None:
+        learner.optimizer.load_state_dict(torch.load(path, weights_only=True, map_location=learner.device))
+
+    _checkpoint_part(ck, "optimizer.pt", set_optimizer)
+
+    def set_torch_rng(path: Path) -> None:
+        rng_t = load_file(str(path))
+        torch.set_rng_state(rng_t["torch"])
+        if "cuda" in rng_t and torch.cuda.is_available():
+            torch.cuda.set_rng_state(rng_t["cuda"])
+
+    _checkpoint_part(ck, "torch_rng.safetensors", set_torch_rng)
+    learner.buffer = _checkpoint_part(ck, "replay.npz", type(learner.buffer).load)
+    if (ck / "demos.npz").exists():
+        learner.demos = _checkpoint_part(ck, "demos.npz", StateReplay.load)
+
+    def set_rngs(_path: Path) -> None:
+        random.setstate(py_state)
+        learner.rng.bit_generator.state = np_state
+
+    _checkpoint_part(ck, "state.json", set_rngs)
+    learner.updates = updates
+    return counters
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -941,7 +1030,20 @@ def train(
     if resume:
         if not cfg_path.is_file():
             raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
-        saved = json.loads(cfg_path.read_text())
+        try:
+            saved = json.loads(cfg_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(
+                f"--resume: {cfg_path} is unreadable ({_file_problem(cfg_path, exc)})"
+            ) from exc
+        missing = (
+            [k for k in ("net_config", "dqn_config", "seed") if k not in saved]
+            if isinstance(saved, dict)
+            else []
+        )
+        if not isinstance(saved, dict) or missing:
+            what = f"no {', '.join(missing)}" if missing else "expected a JSON object"
+            raise CheckpointError(f"--resume: {cfg_path} is not a training run config ({what})")
         if saved.get("algo", "dgcnn") != learner_cls.algo:
             raise CheckpointError(
                 f"--resume: {run} was trained with --algo {saved.get('algo', 'dgcnn')}, "
@@ -963,7 +1065,9 @@ def train(
         raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
     env = env_factory()  # a bad map or env setting fails here, before a fresh run folder is written
     if not resume:
-        run.mkdir(parents=True, exist_ok=True)
+        from frontier4d.eval.records import output_folder
+
+        output_folder(run, "run folder")  # a path that cannot be a folder is one clear error
         meta = {
             "net_config": net_config.to_dict(),
             "dqn_config": dataclasses.asdict(config.validate()),
@@ -1001,6 +1105,32 @@ def train(
         torch.set_num_threads(prev[1])
 
 
+def resume_metrics(path: Path, offset: int) -> None:
+    """Make ``path`` (a run's ``metrics.jsonl``) continue where a checkpoint recorded it ``offset`` bytes
+    long: the lines written after the checkpoint are cut. It is never extended (``truncate`` past the end
+    pads with NUL bytes): a file shorter than recorded (emptied or edited by hand) is kept as it is, with a
+    Frontier4DWarning, and the resumed run appends to it from a line start."""
+    size = path.stat().st_size if path.exists() else 0
+    if size > offset:
+        with open(path, "r+b") as fh:
+            fh.truncate(offset)
+    elif size < offset:
+        what = "is missing" if not path.exists() else f"holds {size} bytes"
+        warnings.warn(
+            f"{path} {what}, less than the {offset} bytes the checkpoint recorded (lines were removed or "
+            "the file replaced): the resumed run appends its lines to what is left",
+            Frontier4DWarning,
+            stacklevel=3,
+        )
+        if size:
+            with open(path, "rb") as fh:
+                fh.seek(-1, os.SEEK_END)
+                torn = fh.read(1) != b"\n"
+            if torn:  # a torn last line: the next record starts on a line of its own
+                with open(path, "ab") as fh:
+                    fh.write(b"\n")
+
+
 def _train_loop(
     env: Any,
     run: Path,
@@ -1023,9 +1153,7 @@ def _train_loop(
     state = TrainState()
     if resume:
         state = load_checkpoint(run, learner)
-        if metrics_path.exists():  # drop lines written after the checkpoint
-            with open(metrics_path, "r+b") as fh:
-                fh.truncate(state.metrics_bytes)
+        resume_metrics(metrics_path, state.metrics_bytes)
     elif metrics_path.exists():
         metrics_path.unlink()
 
@@ -1154,6 +1282,13 @@ def _train_loop(
             plot_learning_curve(metrics_path, run / "learning_curve.png")
         except ImportError:  # matplotlib missing: the metrics file is still there
             pass
+        except (OSError, ValueError) as exc:  # the run and its weights are saved: no figure is no error
+            warnings.warn(
+                f"{run / 'learning_curve.png'} was not drawn ({exc}); the run finished and its metrics "
+                f"are in {metrics_path}",
+                Frontier4DWarning,
+                stacklevel=2,
+            )
     return {
         "env_steps": state.env_steps,
         "episodes": state.episodes,

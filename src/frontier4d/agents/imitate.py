@@ -51,7 +51,13 @@ import torch
 from frontier4d import interrupt
 from frontier4d.agents.deadends import dead_end_groups
 from frontier4d.agents.dgcnn import channel_tour_config, decision_inputs, masked_scores, state_decision_inputs
-from frontier4d.agents.dqn import _atomic_write_text, git_revision, load_policy_weights, save_policy_weights
+from frontier4d.agents.dqn import (
+    _atomic_write_text,
+    _file_problem,
+    git_revision,
+    load_policy_weights,
+    save_policy_weights,
+)
 from frontier4d.agents.tour import (
     TourConfig,
     choose_tour_row,
@@ -403,15 +409,102 @@ def _commit_iteration(
     _finish_commit(out)
 
 
+def iterations_done(out: Path) -> int:
+    """The finished iterations ``out/progress.json`` records (0 without one); CheckpointError naming the
+    file when it is damaged."""
+    progress = out / "progress.json"
+    if not progress.is_file():
+        return 0
+    try:
+        data = json.loads(progress.read_text())
+        if not isinstance(data, dict):
+            raise ValueError(f"expected a JSON object, got {type(data).__name__}")
+        done = data["iterations_done"]
+        if not isinstance(done, int) or isinstance(done, bool) or done < 0:
+            raise ValueError(f"iterations_done is {done!r}, expected a count")
+        return done
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        why = "no key 'iterations_done'" if isinstance(exc, KeyError) else _file_problem(progress, exc)
+        raise CheckpointError(
+            f'--resume: {progress} is damaged ({why}); write {{"iterations_done": N}} into it, N = the '
+            f"iterations {out / 'metrics.jsonl'} records (one line each), or start a new run in another --out"
+        ) from exc
+
+
+def _read_run_config(cfg_path: Path) -> tuple[dict, ImitateConfig]:
+    """``config.json`` of an imitation run for ``resume`` and its config; CheckpointError naming it."""
+    try:
+        meta = json.loads(cfg_path.read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"--resume: {cfg_path} is unreadable ({_file_problem(cfg_path, exc)})") from exc
+    if not isinstance(meta, dict) or meta.get("kind") != "imitate":
+        kind = meta.get("kind") if isinstance(meta, dict) else None
+        raise CheckpointError(f"--resume: {cfg_path} is not an imitation run (kind {kind!r})")
+    want = {"config": dict, "seed": int, "maps": list, "init_weights": str}
+    bad = [k for k, t in want.items() if not isinstance(meta.get(k), t) or isinstance(meta.get(k), bool)]
+    if not bad and not all(isinstance(m, str) for m in meta["maps"]):
+        bad = ["maps"]
+    if bad:
+        what = ", ".join(bad)
+        raise CheckpointError(f"--resume: {cfg_path} is not an imitation run config (bad or missing {what})")
+    try:
+        config = ImitateConfig(**meta["config"]).validate()
+    except (TypeError, ConfigError) as exc:
+        raise CheckpointError(f"--resume: {cfg_path} holds a bad imitation config ({exc})") from exc
+    return meta, config
+
+
+def _resume_part(out: Path, name: str, read: Callable[[Path], Any]) -> Any:
+    """``read(out / name)`` of a file a resumed run needs; any failure (missing, empty, torn, foreign: the
+    file readers raise many error types) is one CheckpointError naming the file and what to do."""
+    try:
+        return read(out / name)
+    except ConfigError:  # the run's config does not fit its files: that error says so
+        raise
+    except Exception as exc:  # torch, numpy and safetensors raise their own error types
+        keep = [f"--init-weights {out / 'dgcnn.safetensors'}"] if name != "dgcnn.safetensors" else []
+        if name != "dataset.npz":
+            keep.append(f"--set init_dataset={out / 'dataset.npz'}")
+        why = _file_problem(out / name, exc)
+        raise CheckpointError(
+            f"--resume: {out / name} is damaged ({why}): the run cannot be resumed; start a new run in "
+            f"another --out (with {' and '.join(keep)} to keep what it learnt)"
+        ) from exc
+
+
+def _load_run_dataset(path: Path, net: FrontierQNet) -> Dataset:
+    """A resumed run's ``dataset.npz``, checked to be consistent and of the net's input channels."""
+    ds = Dataset.load(path)
+    n = len(ds.labels)
+    if not len(ds.points) == len(ds.n_frontier) == len(ds.soft) == len(ds.allowed) == n:
+        raise ValueError("its arrays do not agree in length")
+    want = net.config.in_channels
+    for p, nf, lab, allowed in zip(ds.points, ds.n_frontier, ds.labels, ds.allowed, strict=True):
+        if p.ndim != 2 or p.shape[1] != want:
+            raise ValueError(f"it holds clouds of shape {p.shape}, the net reads {want} columns")
+        if not 0 <= lab < nf <= len(p) or len(allowed) != nf:
+            raise ValueError("its labels do not fit its clouds")
+    return ds
+
+
 def _finish_commit(out: Path) -> None:
     """Put a staged iteration in place if ``progress.json`` committed it, else drop it (idempotent)."""
     stage = out / _STAGE_DIR
     if not stage.is_dir():
         return
-    progress = out / "progress.json"
-    done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
+    done = iterations_done(out)
     record = stage / "record.json"
-    rec = json.loads(record.read_text()) if record.is_file() else None
+    rec = None
+    if record.is_file():
+        try:
+            rec = json.loads(record.read_text())
+            if not isinstance(rec, dict) or not isinstance(rec.get("iteration"), int):
+                raise ValueError("not a metrics record of an iteration")
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(
+                f"--resume: {record} (the iteration being saved when the run stopped) is damaged "
+                f"({_file_problem(record, exc)}); delete the folder {stage} and resume again"
+            ) from exc
     if rec is not None and int(rec["iteration"]) == done - 1:
         for name in _STAGED_FILES:
             if (stage / name).exists():
@@ -632,10 +725,7 @@ def _imitate(
     if resume:
         if not cfg_path.is_file():
             raise CheckpointError(f"--resume: {out} holds no config.json of an imitation run")
-        meta = json.loads(cfg_path.read_text())
-        if meta.get("kind") != "imitate":
-            raise CheckpointError(f"--resume: {cfg_path} is not an imitation run (kind {meta.get('kind')!r})")
-        config = ImitateConfig(**meta["config"]).validate()
+        meta, config = _read_run_config(cfg_path)
         seed, maps = int(meta["seed"]), list(meta["maps"])
         if iterations is not None and int(iterations) != config.iterations:
             config = replace(config, iterations=int(iterations)).validate()
@@ -650,7 +740,9 @@ def _imitate(
         net = _start_net(init_weights, config)  # a bad checkpoint fails before the folder exists
         if config.init_dataset:  # so does a bad init dataset
             init_ds = load_init_dataset(Path(config.init_dataset), net)
-        out.mkdir(parents=True, exist_ok=True)
+        from frontier4d.eval.records import output_folder
+
+        output_folder(out, "imitation run folder")  # a path that cannot be a folder is one clear error
         _atomic_write_text(
             cfg_path,
             json.dumps(
@@ -670,17 +762,19 @@ def _imitate(
     tour = TourConfig(**config.tour)
     env_config = env_config or replace(EnvConfig(), max_points=int(config.max_points))
     weights = out / "dgcnn.safetensors"
-    progress = out / "progress.json"
-    done = json.loads(progress.read_text())["iterations_done"] if progress.is_file() else 0
+    done = iterations_done(out)
     if resume:
-        net = _start_net(weights if done else meta["init_weights"], config)
+        if done:
+            net = _resume_part(out, weights.name, lambda p: _start_net(p, config))
+        else:
+            net = _start_net(meta["init_weights"], config)
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
     ds = Dataset()
     if not done and config.init_dataset:
         ds = init_ds if not resume else load_init_dataset(Path(config.init_dataset), net)
     if done:
-        ds = Dataset.load(out / "dataset.npz")
-        opt.load_state_dict(torch.load(out / "optimizer.pt", weights_only=True))
+        ds = _resume_part(out, "dataset.npz", lambda p: _load_run_dataset(p, net))
+        _resume_part(out, "optimizer.pt", lambda p: opt.load_state_dict(torch.load(p, weights_only=True)))
     else:
         save_policy_weights(net, out / "init.safetensors")
     n_workers = workers if workers is not None else config.workers
