@@ -135,11 +135,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--config",
-        default="default",
+        default=None,
         choices=["default", "group", "tour", "ctour", "stour", "paper"],
         help="training setup (group: the default net plus the group-size channel; tour: plus the tour "
         "channel, the architecture of the shipped weights; ctour: the same net reading the committed "
-        "tour's channel; stour: reading the split tour's channel)",
+        "tour's channel; stour: reading the split tour's channel; default: default)",
     )
     p.add_argument(
         "--maps",
@@ -162,7 +162,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "policy acts (NetConfig.dead_ends; a new run only)",
     )
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="run seed (default 0; a resumed run keeps its own)")
     p.add_argument(
         "--set",
         action="append",
@@ -301,13 +301,39 @@ def check_train_maps(maps: list[str]) -> None:
         Simulator(load_map(spec, meter2pixel=cfg.meter2pixel), cfg, np.random.default_rng(0))
 
 
+def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str]) -> None:
+    """A resumed run goes on under its own config.json: a --maps, --config, --seed, --set (other than
+    total_steps) or --init-weights that would change it is a ConfigError, never silently ignored."""
+    from frontier4d.maps import resolve_map_specs
+
+    clashes = []
+    if args.maps and resolve_map_specs(args.maps) != maps:
+        clashes.append(f"--maps (it trains on its {len(maps)} saved maps)")
+    setup = saved.get("setup") or "default"
+    if args.config is not None and args.config != setup:
+        clashes.append(f"--config {args.config} (it is a --config {setup} run)")
+    if args.seed is not None and args.seed != int(saved["seed"]):
+        clashes.append(f"--seed {args.seed} (its seed is {saved['seed']})")
+    fields = sorted({item.split("=", 1)[0] for item in args.set} - {"total_steps"})
+    if fields:
+        clashes.append(f"--set {', '.join(fields)} (its config.json holds them)")
+    if args.init_weights is not None:
+        clashes.append("--init-weights (its weights are in its checkpoints)")
+    if clashes:
+        raise ConfigError(
+            f"--resume: {args.out} goes on as it was started; these would change it: {'; '.join(clashes)}. "
+            "Leave them out, or start a new run in another --out"
+        )
+
+
 def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents.dqn import resolve_device, train
     from frontier4d.maps import resolve_map_specs
 
     algo = getattr(args, "algo", "dgcnn")
     out = Path(args.out)
-    check_int("--seed", args.seed, 0)  # like every argument, checked before config.json is written
+    if args.seed is not None:
+        check_int("--seed", args.seed, 0)  # like every argument, checked before config.json is written
     if args.total_steps is not None:
         check_int("--total-steps", args.total_steps, 1)
     check_run_folder(out, args.resume)
@@ -325,13 +351,15 @@ def _run(args: argparse.Namespace) -> int:
             raise ConfigError(
                 f"--resume: {out} was trained with --algo {saved.get('algo', 'dgcnn')}, not {algo}"
             )
+        check_resume_arguments(args, saved, maps)
+        args.config, args.seed = saved.get("setup") or "default", int(saved["seed"])
     else:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     check_maps_for_training(maps, bool(args.maps), "train", args.quiet)
     if algo == "dgcnn":
         from frontier4d.agents.dqn import DQNLearner
 
-        net_cfg, dqn_cfg = run_configs(args.config)
+        net_cfg, dqn_cfg = run_configs(args.config or "default")
         if args.dead_ends:
             net_cfg = dataclasses.replace(net_cfg, dead_ends=True)
         learner_cls, env_factory = DQNLearner, make_env_factory(maps)
@@ -339,7 +367,7 @@ def _run(args: argparse.Namespace) -> int:
         import importlib
 
         setup = importlib.import_module(f"frontier4d.agents.{algo}").training_setup
-        learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
+        learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config or "default", maps)
     dqn_cfg = apply_overrides(dqn_cfg, args.set)
     if args.total_steps is not None:
         dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
@@ -392,11 +420,11 @@ def _run(args: argparse.Namespace) -> int:
         out,
         net_config=net_cfg,
         config=dqn_cfg,
-        seed=args.seed,
+        seed=0 if args.seed is None else args.seed,
         device=args.device,
         resume=args.resume,
         progress=progress,
-        run_info={"maps": maps, "setup": args.config},
+        run_info={"maps": maps, "setup": args.config or "default"},
         learner_cls=learner_cls,
         init_weights=args.init_weights,
     )
