@@ -92,6 +92,15 @@ def _checkpoints(d: Path) -> None:
     save_file({"w": torch.zeros(1)}, str(d / "lonely.safetensors"))
     save_file({"w": torch.zeros(1)}, str(d / "badside.safetensors"))
     (d / "badside.json").write_text("{oops")
+    # sidecars that parse but do not describe a net
+    for name, side in {
+        "side_list": [1],
+        "side_null": {"format": WEIGHTS_FORMAT, "net_config": None},
+        "side_k_str": {"format": WEIGHTS_FORMAT, "net_config": {"k": "x"}},
+        "side_widths_str": {"format": WEIGHTS_FORMAT, "net_config": {"edge_widths": "ab"}},
+    }.items():
+        save_file({"w": torch.zeros(1)}, str(d / f"{name}.safetensors"))
+        (d / f"{name}.json").write_text(json.dumps(side))
 
 
 def _train_runs(d: Path) -> None:
@@ -270,6 +279,19 @@ CASES: list[tuple[str, str, list[str]]] = [
         "evaluate --maps $G $EV --policies dgcnn --checkpoint {d}/badside.safetensors --out {d}/ev",
         ["badside.json"],
     ),
+    *[
+        (
+            f"eval-ckpt-{name}",
+            f"evaluate --maps $G $EV --policies dgcnn --checkpoint {{d}}/{name}.safetensors --out {{d}}/ev",
+            [f"{name}.json", needle],
+        )
+        for name, needle in (
+            ("side_list", "not a sidecar"),
+            ("side_null", "NetConfig must be a JSON object"),
+            ("side_k_str", "NetConfig.k must be an int, got 'x'"),
+            ("side_widths_str", "NetConfig.edge_widths must be a list of integers, got 'ab'"),
+        )
+    ],
     (
         "eval-ckpt-wrong-algo",
         "evaluate --maps $G $EV --policies weight --checkpoint {d}/wrong.safetensors --out {d}/ev",
@@ -441,6 +463,11 @@ CASES: list[tuple[str, str, list[str]]] = [
     ("imitate-seed-neg", "imitate --out {d}/im --maps $G --seed -1", ["--seed", "-1"]),
     ("imitate-set-not-int", "imitate --out {d}/im --maps $G --set iterations=abc", ["iterations", "integer"]),
     ("imitate-set-not-dict", "imitate --out {d}/im --maps $G --set tour=5", ["tour", "JSON object"]),
+    (
+        "imitate-tour-unknown-field",
+        'imitate --out {d}/imx --maps $G --set tour={"bogus":1}',
+        ["unknown TourConfig field", "bogus"],
+    ),
     ("imitate-out-is-file", "imitate --out {d}/file.txt --maps $G", ["file.txt", "not a folder"]),
     ("imitate-out-under-file", "imitate --out {d}/file.txt/im --maps $G", ["file.txt", "not a folder"]),
 ]

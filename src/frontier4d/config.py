@@ -231,8 +231,23 @@ def check_field_types(cfg: Any) -> None:
             )
 
 
+def number_tuple(owner: str, value: Any, kind: type = int) -> tuple:
+    """``value`` (a JSON list) as a tuple of ``kind`` (int or float) for the field ``owner`` (e.g.
+    ``"NetConfig.edge_widths"``); anything else (a string, a bool, a fraction for an int) is a ConfigError."""
+    ok = isinstance(value, (list, tuple)) and all(
+        is_real(v) and (kind is float or float(v).is_integer()) for v in value
+    )
+    if not ok:
+        what = "integers" if kind is int else "numbers"
+        raise ConfigError(f"{owner} must be a list of {what}, got {value!r}")
+    return tuple(kind(v) for v in value)
+
+
 def check_fields(cls: type, data: dict) -> None:
-    """ConfigError naming every key of ``data`` that is not a field of the dataclass ``cls``."""
+    """ConfigError naming every key of ``data`` that is not a field of the dataclass ``cls`` (or saying
+    ``data`` is not a JSON object at all)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"a {cls.__name__} must be a JSON object of its fields, got {type(data).__name__}")
     unknown = set(data) - {f.name for f in dataclasses.fields(cls)}
     if unknown:
         raise ConfigError(f"unknown {cls.__name__} field(s): {', '.join(sorted(unknown))}")

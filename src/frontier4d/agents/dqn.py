@@ -607,12 +607,24 @@ def load_net_weights(
         raise CheckpointError(f"checkpoint {path} has no sidecar {side.name} naming its net config")
     try:
         meta = json.loads(side.read_text())
-        fmt_found = meta.get("format")
-        if fmt_found != fmt:
-            raise CheckpointError(f"checkpoint {path}: format {fmt_found!r}, expected {fmt!r}")
-        cfg = config_cls.from_dict(meta["net_config"])
-    except (ValueError, KeyError, TypeError, AttributeError, ConfigError) as exc:
+    except (OSError, ValueError) as exc:
         raise CheckpointError(f"checkpoint sidecar {side} is unreadable: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise CheckpointError(
+            f"checkpoint sidecar {side} is not a sidecar (a JSON object with format and net_config), "
+            f"got a {type(meta).__name__}"
+        )
+    fmt_found = meta.get("format")
+    if fmt_found != fmt:
+        raise CheckpointError(f"checkpoint {path}: format {fmt_found!r}, expected {fmt!r}")
+    try:
+        cfg = config_cls.from_dict(meta.get("net_config"))
+    except ConfigError as exc:
+        raise CheckpointError(f"checkpoint sidecar {side}: {exc}") from exc
+    except (ValueError, TypeError) as exc:  # a field value the config's own checks do not reach
+        raise CheckpointError(
+            f"checkpoint sidecar {side}: its net_config is not a valid {config_cls.__name__} ({exc})"
+        ) from exc
     net = net_cls(cfg)
     try:
         state = load_file(str(path))

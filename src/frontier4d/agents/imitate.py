@@ -65,7 +65,7 @@ from frontier4d.agents.tour import (
     tour_costs_and_choice,
     tour_first_costs,
 )
-from frontier4d.config import EnvConfig, check_int
+from frontier4d.config import EnvConfig, check_fields, check_int
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet, obs_action
 
@@ -153,6 +153,7 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig.tour_split_m must be >= 0, got {self.tour_split_m}")
         if not (np.isfinite(self.soft_tau_m) and self.soft_tau_m >= 0):
             raise ConfigError(f"ImitateConfig.soft_tau_m must be >= 0, got {self.soft_tau_m}")
+        check_fields(TourConfig, self.tour)  # an unknown key is named, not a TypeError of __init__
         TourConfig(**self.tour).validate()
         return self
 

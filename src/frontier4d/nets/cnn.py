@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from frontier4d.config import check_fields
+from frontier4d.config import check_field_types, check_fields, number_tuple
 from frontier4d.errors import ConfigError
 from frontier4d.grid import UNKNOWN
 
@@ -37,6 +37,7 @@ class CNNConfig:
     """Forward, rotate left, rotate right."""
 
     def validate(self) -> CNNConfig:
+        check_field_types(self)
         if len(self.channels) != 3 or min(self.channels) < 1:
             raise ConfigError(f"CNNConfig.channels must be three positive widths, got {self.channels}")
         if self.crop_px < 36:
@@ -58,7 +59,7 @@ class CNNConfig:
         check_fields(cls, data)
         kw = dict(data)
         if "channels" in kw:
-            kw["channels"] = tuple(int(v) for v in kw["channels"])
+            kw["channels"] = number_tuple(f"{cls.__name__}.channels", kw["channels"])
         return cls(**kw).validate()
 
 

@@ -20,7 +20,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from frontier4d.config import check_fields
+from frontier4d.config import check_field_types, check_fields, number_tuple
 from frontier4d.errors import ConfigError
 
 
@@ -87,6 +87,7 @@ class NetConfig:
         return 4 + int(self.group_feature) + int(self.tour_feature)
 
     def validate(self) -> NetConfig:
+        check_field_types(self)
         if self.k < 1:
             raise ConfigError(f"NetConfig.k must be >= 1, got {self.k}")
         if len(self.edge_widths) < 1 or min(self.edge_widths) < 1:
@@ -119,7 +120,7 @@ class NetConfig:
         kw = dict(data)
         for key in ("edge_widths", "head_widths"):
             if key in kw:
-                kw[key] = tuple(int(v) for v in kw[key])
+                kw[key] = number_tuple(f"{cls.__name__}.{key}", kw[key])
         return cls(**kw).validate()
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import torch
 
-from frontier4d.config import check_fields
+from frontier4d.config import check_field_types, check_fields, number_tuple
 from frontier4d.errors import ConfigError
 from frontier4d.nets.cloud import PackedBatch
 from frontier4d.nets.qnet import CloudEncoderNet, pack_padded
@@ -54,6 +54,7 @@ class WeightNetConfig:
     """Voxel down-sampling of the observation before the network (None = every contour cell)."""
 
     def validate(self) -> WeightNetConfig:
+        check_field_types(self)
         if len(self.weights) < 2 or any(not 0.0 <= float(w) <= 1.0 for w in self.weights):
             raise ConfigError(f"WeightNetConfig.weights must be >= 2 values in [0, 1], got {self.weights}")
         if self.k < 1 or len(self.edge_widths) < 1 or min(self.edge_widths) < 1 or self.global_width < 1:
@@ -77,10 +78,10 @@ class WeightNetConfig:
         check_fields(cls, data)
         kw = dict(data)
         if "weights" in kw:
-            kw["weights"] = tuple(float(v) for v in kw["weights"])
+            kw["weights"] = number_tuple(f"{cls.__name__}.weights", kw["weights"], float)
         for key in ("edge_widths", "head_widths"):
             if key in kw:
-                kw[key] = tuple(int(v) for v in kw[key])
+                kw[key] = number_tuple(f"{cls.__name__}.{key}", kw[key])
         return cls(**kw).validate()
 
 
