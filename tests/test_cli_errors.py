@@ -689,3 +689,18 @@ def test_data_folder_variable_that_is_not_a_folder(tmp_path: Path, capsys, monke
     monkeypatch.setenv("FRONTIER4D_DATA", str(tmp_path / "nowhere"))
     rc, err = run_cli(capsys, ["maps", "info", "0004d52d1aeeb8ae6de39d6bd993e992"])
     assert_one_error(rc, err, f"FRONTIER4D_DATA={tmp_path / 'nowhere'}: not a folder")
+
+
+def test_closed_stdout_is_quiet() -> None:
+    # `frontier4d ... | head`: the reader goes away; exit as a tool killed by SIGPIPE, no traceback
+    import subprocess
+    import sys
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "frontier4d.cli", "maps", "info", G],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141 and err == ""

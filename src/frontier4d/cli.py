@@ -100,13 +100,18 @@ def _main(argv: list[str] | None) -> int:
     try:
         with interrupt.installed():
             try:
-                return int(args.func(args) or 0)
+                rc = int(args.func(args) or 0)
+                sys.stdout.flush()  # a closed or full stdout fails here, inside the handlers below
+                return rc
             except Exception:
                 interrupt.check()  # an error raised by a Ctrl-C in disguise is an interrupt
                 raise
     except Frontier4DError as exc:
         print(f"frontier4d: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # stdout's reader went away (`frontier4d compare ... | head`): as a shell
+        _silence_stdout()  # tool killed by SIGPIPE, no message
+        return 128 + 13
     except OSError as exc:  # a file the command must write or read (permissions, a folder in the way,
         # a full disk): what was saved so far stays saved
         print(f"frontier4d: error: {os_error_message(exc)}", file=sys.stderr)
