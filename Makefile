@@ -4,7 +4,8 @@
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
-# The CPU build of PyTorch; override e.g. `make TORCH_SPEC="torch==2.13.0 --index-url ..."`.
+# PyTorch, pinned (this machine's index gives the CPU build; plain PyPI on Linux gives the CUDA one):
+# override e.g. `make TORCH_SPEC="torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu"`.
 TORCH_SPEC ?= torch==2.13.0
 # Optional extras to install with the package, e.g. `make setup EXTRAS=dev,ray` (Ray: evaluate --ray).
 EXTRAS ?= dev
