@@ -182,3 +182,68 @@ def test_policy_option_reaches_the_policy_and_is_recorded(tmp_path, capsys):
     argv = ["evaluate", "--maps", "generated:2:small", "--policies", "tour", "--trials", "1", "--no-progress"]
     rc, err = _err(capsys, [*argv, "--out", str(tmp_path / "greedyish"), "--option", "tour.k=2"])
     assert rc == 1 and "was recorded with" in err[-1]
+
+
+USER_POLICY = '''
+import numpy as np
+
+from frontier4d.agents import register_policy
+
+
+@register_policy("farthest_test")
+class FarthestPolicy:
+    """The frontier point farthest along free space."""
+
+    name = "farthest_test"
+
+    def reset(self, env=None, seed=None):
+        pass
+
+    def act(self, obs):
+        nf = int(obs["frontier_mask"].sum())
+        return int(np.argmax(obs["points"][:nf, 3]))
+'''
+
+
+def test_a_policy_of_ones_own_runs_in_every_worker(tmp_path, capsys):
+    """--policy-module: a .py file registering a policy is imported here and in the spawned workers,
+    which give the rows of an in-process run."""
+    from frontier4d.cli import main
+    from frontier4d.eval import read_episodes
+
+    module = tmp_path / "my_policies.py"
+    module.write_text(USER_POLICY)
+    rows = {}
+    for workers in (1, 2):
+        out = tmp_path / f"ev{workers}"
+        argv = [
+            "evaluate",
+            "--maps",
+            "generated:1:small",
+            "--policies",
+            "greedy,farthest_test",
+            "--trials",
+            "2",
+        ]
+        argv += ["--policy-module", str(module), "--workers", str(workers), "--out", str(out)]
+        assert main([*argv, "--no-progress", "--no-figures"]) == 0, capsys.readouterr().err
+        rows[workers] = sorted(
+            (r["policy"], r["trial"], r["path_length_m"], r["steps"])
+            for r in read_episodes(out / "episodes.csv")
+        )
+    assert rows[1] == rows[2] and {r[0] for r in rows[1]} == {"greedy", "farthest_test"}
+    capsys.readouterr()
+    (tmp_path / "broken.py").write_text("raise RuntimeError('no')\n")
+    for bad, needle in (
+        ("broken.py", "RuntimeError: no"),
+        ("absent.py", "file not found"),
+        ("no_such_mod", "No module"),
+    ):
+        spec = str(tmp_path / bad) if bad.endswith(".py") else bad
+        argv = (
+            f"evaluate --maps generated:1:small --policies greedy --policy-module {spec} --out {tmp_path}/x"
+        )
+        rc = main([*argv.split(), "--no-progress"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 1 and len(err) == 1 and "policy module" in err[0] and needle in err[0], err
+    assert not (tmp_path / "x").exists()

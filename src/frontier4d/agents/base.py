@@ -74,6 +74,45 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         raise ConfigError(f"policy {name!r} with {kwargs}: {exc}") from None
 
 
+def import_policy_module(spec: str) -> str:
+    """Import a module that registers policies (:func:`register_policy`); returns the spec in the form
+    every worker process can import again: an importable module name as given, or a ``.py`` file as
+    its absolute path (loaded as module ``frontier4d_user_<stem>``). Importing twice is a no-op. A
+    module that cannot be imported, or raises while it runs, is a ConfigError naming it."""
+    import importlib
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    if not isinstance(spec, str) or not spec.strip():
+        raise ConfigError(f"a policy module must be a module name or a .py file, got {spec!r}")
+    is_file = spec.endswith(".py") or "/" in spec or "\\" in spec
+    if is_file:
+        path = Path(spec).expanduser().resolve()
+        name = f"frontier4d_user_{path.stem}"
+        if name in sys.modules:
+            return str(path)
+        if not path.is_file():
+            raise ConfigError(f"policy module {spec}: file not found")
+    elif spec in sys.modules:
+        return spec
+    try:
+        if is_file:
+            loaded = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(loaded)
+            sys.modules[name] = module
+            try:
+                loaded.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[name]
+                raise
+        else:
+            importlib.import_module(spec)
+    except Exception as exc:  # ImportError, SyntaxError, or whatever the module itself raises
+        raise ConfigError(f"policy module {spec}: cannot import it ({type(exc).__name__}: {exc})") from None
+    return str(path) if is_file else spec
+
+
 _BUILTIN_MODULES = (
     "frontier4d.agents.classic",
     "frontier4d.agents.tour",

@@ -59,6 +59,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "checkpoint), or of one policy with POLICY=PATH; repeatable, once per policy",
     )
     p.add_argument(
+        "--policy-module",
+        action="append",
+        default=[],
+        metavar="MODULE|FILE.py",
+        help="import a module or .py file that registers more policies (frontier4d.agents."
+        "register_policy), in this process and every worker; repeatable",
+    )
+    p.add_argument(
         "--option",
         action="append",
         default=[],
@@ -224,9 +232,11 @@ def _merge_kwargs(a: dict[str, dict], b: dict[str, dict]) -> dict[str, dict]:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
+    from frontier4d.agents.base import import_policy_module
     from frontier4d.eval import evaluate
     from frontier4d.eval.harness import _policy_list
 
+    modules = [import_policy_module(m) for m in args.policy_module]  # before the names are checked
     policies = _policy_list(args.policies)
     limits = {f: getattr(args, f) for f in ("max_decisions", "max_points") if getattr(args, f) is not None}
     for field, value in limits.items():
@@ -248,6 +258,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         trace_trials=args.trace_trials,
         ray_address=args.ray,
+        policy_modules=modules,
     )
     _report(out, args.no_figures)
     print(f"evaluate: done in {time.perf_counter() - t0:.1f} s -> {out}", file=sys.stderr)

@@ -253,6 +253,9 @@ class _Worker:
     env: Any = None
     named_envs: dict[str, Any] = field(default_factory=dict)
     policies: dict[str, Any] = field(default_factory=dict)
+    policy_modules: tuple[str, ...] = ()
+    """Modules registering more policies (:func:`frontier4d.agents.base.import_policy_module`), imported
+    in the worker before its first policy is made."""
 
     def _map(self, key: str) -> Any:
         if key not in self.maps:
@@ -264,6 +267,11 @@ class _Worker:
 
     def _policy(self, name: str) -> Any:
         if name not in self.policies:
+            if self.policy_modules:
+                from frontier4d.agents.base import import_policy_module
+
+                for m in self.policy_modules:
+                    import_policy_module(m)
             self.policies[name] = self.backend.make_policy(name, self.policy_kwargs.get(name, {}))
         return self.policies[name]
 
@@ -557,6 +565,7 @@ def evaluate(
     trace_trials: int | None = None,
     backend: Backend | None = None,
     ray_address: str | None = None,
+    policy_modules: Sequence[str] = (),
 ) -> Path:
     """Run every policy ``trials`` times on every map from the same seeded starts; stream the results.
 
@@ -576,6 +585,9 @@ def evaluate(
         trace_trials: keep traces (trajectory, decision points, explored curve) for trials below this
             number only; None keeps every trial's.
         backend: where env, maps and policies come from (tests use fakes).
+        policy_modules: modules (names, or ``.py`` files) that register more policies with
+            :func:`frontier4d.agents.register_policy`; imported here and in every worker (on Ray, each
+            machine must be able to import them).
         ray_address: None runs ``workers`` local processes; otherwise the episodes run on ``workers``
             Ray actors (the optional ``ray`` extra; :mod:`frontier4d.eval.ray_pool`): ``"local"``
             starts Ray on this machine, ``"auto"`` / ``"HOST:PORT"`` / ``"ray://HOST:PORT"`` join a
@@ -598,6 +610,11 @@ def evaluate(
     if not isinstance(env_config, EnvConfig):
         raise ConfigError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
     env_config.validate()
+    from frontier4d.agents.base import import_policy_module
+
+    if isinstance(policy_modules, str):
+        policy_modules = [policy_modules]
+    modules = tuple(import_policy_module(m) for m in policy_modules)  # before the names are checked
     policy_list = _policy_list(policies)
     kwargs = _normalise_policy_kwargs(policy_list, policy_kwargs)
     for p in policy_list:  # unknown names / bad checkpoints / bad options fail here, before any episode
@@ -624,6 +641,7 @@ def evaluate(
             workers=workers,
             progress=progress,
             on_ray=ray_address is not None,
+            policy_modules=modules,
         )
 
 
@@ -641,6 +659,7 @@ def _run_evaluation(
     workers: int,
     progress: bool,
     on_ray: bool,
+    policy_modules: tuple[str, ...] = (),
 ) -> Path:
     """:func:`evaluate` once its arguments are checked and its maps loaded (inside a Ray session when
     ``on_ray``)."""
@@ -661,6 +680,7 @@ def _run_evaluation(
         policy_kwargs=kwargs,
         out_dir=out,
         map_specs={e.key: e.spec for e in entries},
+        policy_modules=policy_modules,
     )
     if not jobs:
         return out
