@@ -231,3 +231,16 @@ def test_policy_option_types(option, match) -> None:
             make_policy("tour", **option)
     with pytest.raises(ConfigError, match="SimConfig.start_rotation_scan must be a bool, got 1"):
         SimConfig(start_rotation_scan=1).validate()
+
+
+def test_numpy_counts_and_generated_maps_without_data(monkeypatch, tmp_path) -> None:
+    # numpy integers count as integers in configs, as they did before the field checks
+    cfg = EnvConfig(max_decisions=np.int64(100), nav=NavConfig(max_steps_per_decision=np.int64(400)))
+    assert cfg.validate() is cfg
+    # a stale FRONTIER4D_DATA does not matter to a run on generated maps (no test split to look up)
+    from frontier4d.agents.train_cli import check_not_test_split
+
+    monkeypatch.setenv("FRONTIER4D_DATA", str(tmp_path / "gone"))
+    check_not_test_split(["generated:1:small", "generated:2"])
+    with pytest.raises(MapError, match="FRONTIER4D_DATA"):
+        check_not_test_split(["maps/0004d52d1aeeb8ae6de39d6bd993e992.png"])

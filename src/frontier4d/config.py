@@ -105,7 +105,7 @@ class NavConfig:
         stop = self.map_change_stop_m2
         if not (is_positive_number(stop) or stop == math.inf):
             raise ConfigError(f"NavConfig.map_change_stop_m2 must be > 0 (inf: never stop), got {stop!r}")
-        check_int("NavConfig.max_steps_per_decision", self.max_steps_per_decision, 1)
+        check_count("NavConfig.max_steps_per_decision", self.max_steps_per_decision)
         return self
 
 
@@ -165,8 +165,8 @@ class EnvConfig:
         goal = self.explored_ratio_goal
         if not is_positive_number(goal) or goal > 1:
             raise ConfigError(f"EnvConfig.explored_ratio_goal must be in (0, 1], got {goal!r}")
-        check_int("EnvConfig.max_decisions", self.max_decisions, 1)
-        check_int("EnvConfig.max_points", self.max_points, 1)
+        check_count("EnvConfig.max_decisions", self.max_decisions)
+        check_count("EnvConfig.max_points", self.max_points)
         return self
 
 
@@ -196,6 +196,13 @@ def check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -
     if maximum is not None and value > maximum:
         raise ConfigError(f"{name} must be at most {maximum}, got {value!r}")
     return value
+
+
+def check_count(name: str, value: Any) -> None:
+    """ConfigError unless ``value`` is an integer >= 1 (a numpy integer too, not a bool): a config field
+    that counts something."""
+    if not (isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 1):
+        raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
 
 
 MAX_TRIALS = 100_000

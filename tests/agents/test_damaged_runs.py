@@ -318,7 +318,10 @@ def test_resume_refuses_arguments_that_would_change_the_run(killed_run, tmp_path
 
     from frontier4d.agents.train_cli import check_resume_arguments
 
-    same = argparse.Namespace(
-        out=run, maps=[MAP], config="default", seed=1, set=["total_steps=99"], init_weights=None
-    )
-    check_resume_arguments(same, json.loads((run / "config.json").read_text()), [MAP])
+    saved = json.loads((run / "config.json").read_text())
+    sets = ["total_steps=99", f"learning_starts={CFG.learning_starts}", f"batch_size={CFG.batch_size}"]
+    same = argparse.Namespace(out=run, maps=[MAP], config="default", seed=1, set=sets, init_weights=None)
+    check_resume_arguments(same, saved, [MAP])  # the command it was started with, plus --resume
+    other = argparse.Namespace(**{**vars(same), "set": [f"learning_starts={CFG.learning_starts + 1}"]})
+    with pytest.raises(Frontier4DError, match="--set learning_starts"):
+        check_resume_arguments(other, saved, [MAP])

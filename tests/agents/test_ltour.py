@@ -187,6 +187,6 @@ def test_no_shipped_filter_says_what_to_pass(tmp_path, monkeypatch) -> None:
 
     monkeypatch.setattr(module, "SHIPPED_FILTER", tmp_path / "absent.safetensors")
     with pytest.raises(
-        CheckpointError, match=r"no ltour filter weights .* pass checkpoint=RUN/ltour\.safetensors"
+        CheckpointError, match=r"no ltour filter weights .* checkpoint=RUN/ltour\.safetensors"
     ):
         make_policy("ltour")

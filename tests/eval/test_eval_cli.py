@@ -247,3 +247,15 @@ def test_a_policy_of_ones_own_runs_in_every_worker(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 1 and len(err) == 1 and "policy module" in err[0] and needle in err[0], err
     assert not (tmp_path / "x").exists()
+
+
+def test_option_values_as_a_shell_user_writes_them():
+    assert [eval_cli._option_value(v) for v in ("0.5", ".5", "+3", "05", "true", "[1, 2]", "abc")] == [
+        0.5,
+        0.5,
+        3,
+        5,
+        True,
+        [1, 2],
+        "abc",
+    ]

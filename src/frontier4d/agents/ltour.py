@@ -172,9 +172,8 @@ class LearnedTourPolicy:
         self.penalty_m = None if penalty_m is None else float(penalty_m)
         if checkpoint is None and not SHIPPED_FILTER.is_file():
             raise CheckpointError(
-                f"no ltour filter weights are shipped ({SHIPPED_FILTER} does not exist); train one with "
-                "`python -m frontier4d.agents.ltour collect` and `... train --out RUN`, and pass "
-                "checkpoint=RUN/ltour.safetensors (--checkpoint on the command line)"
+                f"no ltour filter weights are shipped ({SHIPPED_FILTER} does not exist); pass a trained "
+                "filter as checkpoint=RUN/ltour.safetensors (--checkpoint on the command line)"
             )
         self.checkpoint = resolve_weights(checkpoint, SHIPPED_FILTER, "ltour.safetensors", "ltour")
         self.net = load_policy_weights(self.checkpoint)

@@ -90,14 +90,16 @@ def test_split_ids() -> set[str]:
 
 
 def check_not_test_split(specs: list[str]) -> None:
-    """MapError naming every spec that is a HouseExpo test-split map."""
-    test = test_split_ids()
-    bad = []
+    """MapError naming every spec that is a HouseExpo test-split map (the split is only read when a spec
+    names a HouseExpo id: generated maps need no data folder)."""
+    ids = {}
     for s in specs:
         stem = Path(s).stem if not s.startswith("generated") else ""
         hexes = set(_HEX.findall(stem.lower())) | ({s.lower()} if _HEX.fullmatch(s.lower()) else set())
-        if hexes & test:
-            bad.append(s)
+        if hexes:
+            ids[s] = hexes
+    test = test_split_ids() if ids else set()
+    bad = [s for s, hexes in ids.items() if hexes & test]
     if bad:
         raise MapError(
             f"refusing to train on HouseExpo test-split map(s): {', '.join(bad[:5])}"
@@ -303,7 +305,8 @@ def check_train_maps(maps: list[str]) -> None:
 
 def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str]) -> None:
     """A resumed run goes on under its own config.json: a --maps, --config, --seed, --set (other than
-    total_steps) or --init-weights that would change it is a ConfigError, never silently ignored."""
+    total_steps) or --init-weights that would change it is a ConfigError, never silently ignored; the
+    values it was started with may be given again."""
     from frontier4d.maps import resolve_map_specs
 
     clashes = []
@@ -314,9 +317,18 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
         clashes.append(f"--config {args.config} (it is a --config {setup} run)")
     if args.seed is not None and args.seed != int(saved["seed"]):
         clashes.append(f"--seed {args.seed} (its seed is {saved['seed']})")
-    fields = sorted({item.split("=", 1)[0] for item in args.set} - {"total_steps"})
-    if fields:
-        clashes.append(f"--set {', '.join(fields)} (its config.json holds them)")
+    saved_dqn = saved.get("dqn_config") if isinstance(saved.get("dqn_config"), dict) else {}
+    changed = []
+    for item in args.set:
+        k, _, raw = item.partition("=")
+        try:
+            value = json.loads(raw)
+        except ValueError:
+            value = raw
+        if k != "total_steps" and (k not in saved_dqn or saved_dqn[k] != value):
+            changed.append(k)
+    if changed:
+        clashes.append(f"--set {', '.join(sorted(set(changed)))} (its config.json holds other values)")
     if args.init_weights is not None:
         clashes.append("--init-weights (its weights are in its checkpoints)")
     if clashes:

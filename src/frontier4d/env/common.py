@@ -49,7 +49,9 @@ class EpisodeTrace:
     (always empty in ``LocalExplore-v0``, which has none); ``explored_curve`` ``[C, 2]``: (path length m,
     explored ratio) at the start and after every primitive command.
 
-    The final ``info`` of an episode carries it as ``info["episode_trace"]``. It is one object rather than
+    The final ``info`` of an episode the env ends itself carries it as ``info["episode_trace"]`` (a
+    wrapper that cuts an episode, such as Gymnasium's ``TimeLimit``, does so outside the env: read
+    ``env.unwrapped.episode_trace()`` then). It is one object rather than
     arrays in ``info`` because the arrays grow during the episode: Gymnasium's vector environments stack
     every array of the per-step ``info`` and would fail on arrays of different lengths, while an object
     is kept as it is.

@@ -182,12 +182,23 @@ def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
         if name in _NOT_OPTIONS or not (takes_any or name in allowed):
             hint = f"its options: {', '.join(allowed)}" if allowed else "it takes no options"
             raise ConfigError(f"--option {v}: policy {policy!r} has no option {name!r} ({hint})")
-        try:
-            value = json.loads(raw)
-        except ValueError:
-            value = raw
-        out.setdefault(policy, {})[name] = value
+        out.setdefault(policy, {})[name] = _option_value(raw)
     return out
+
+
+def _option_value(raw: str):
+    """An ``--option`` value: JSON (``0.5``, ``true``, ``[1, 2]``, ``"text"``), else a number as Python
+    writes it (``.5``, ``+3``, ``05``), else the text itself."""
+    try:
+        return json.loads(raw)
+    except ValueError:
+        pass
+    for cast in (int, float):
+        try:
+            return cast(raw)
+        except ValueError:
+            pass
+    return raw
 
 
 def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
