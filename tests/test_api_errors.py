@@ -237,6 +237,11 @@ def test_numpy_counts_and_generated_maps_without_data(monkeypatch, tmp_path) -> 
     # numpy integers count as integers in configs, as they did before the field checks
     cfg = EnvConfig(max_decisions=np.int64(100), nav=NavConfig(max_steps_per_decision=np.int64(400)))
     assert cfg.validate() is cfg
+    import json
+
+    from frontier4d.config import to_dict
+
+    assert json.loads(json.dumps(to_dict(cfg)))["nav"]["max_steps_per_decision"] == 400  # run.json
     # a stale FRONTIER4D_DATA does not matter to a run on generated maps (no test split to look up)
     from frontier4d.agents.train_cli import check_not_test_split
 

@@ -261,8 +261,12 @@ def check_fields(cls: type, data: dict) -> None:
 
 
 def to_dict(cfg: Any) -> dict:
-    """A JSON-serialisable dict of a (nested) config dataclass."""
-    return dataclasses.asdict(cfg)
+    """A JSON-serialisable dict of a (nested) config dataclass (numpy scalars as Python numbers)."""
+    return dataclasses.asdict(cfg, dict_factory=lambda items: {k: _plain(v) for k, v in items})
+
+
+def _plain(v: Any) -> Any:
+    return v.item() if isinstance(v, np.generic) else v
 
 
 def from_dict(cls: type, data: dict) -> Any:
