@@ -1040,22 +1040,7 @@ def train(
     cfg_path = run / "config.json"
     restart = False
     if resume:
-        if not cfg_path.is_file():
-            raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
-        try:
-            saved = json.loads(cfg_path.read_text())
-        except (OSError, ValueError) as exc:
-            raise CheckpointError(
-                f"--resume: {cfg_path} is unreadable ({_file_problem(cfg_path, exc)})"
-            ) from exc
-        missing = (
-            [k for k in ("net_config", "dqn_config", "seed") if k not in saved]
-            if isinstance(saved, dict)
-            else []
-        )
-        if not isinstance(saved, dict) or missing:
-            what = f"no {', '.join(missing)}" if missing else "expected a JSON object"
-            raise CheckpointError(f"--resume: {cfg_path} is not a training run config ({what})")
+        saved = read_run_config(run)
         if saved.get("algo", "dgcnn") != learner_cls.algo:
             raise CheckpointError(
                 f"--resume: {run} was trained with --algo {saved.get('algo', 'dgcnn')}, "
@@ -1115,6 +1100,31 @@ def train(
     finally:
         torch.use_deterministic_algorithms(prev[0])
         torch.set_num_threads(prev[1])
+
+
+_RUN_KEYS = ("net_config", "dqn_config", "seed")
+
+
+def read_run_config(run: Path) -> dict:
+    """``run/config.json`` of a training run for ``--resume``; CheckpointError naming what is wrong."""
+    path = run / "config.json"
+    if run.exists() and not run.is_dir():
+        raise CheckpointError(f"--resume: {run} is a file, not a training run folder")
+    if not path.is_file():
+        raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"--resume: {path} is unreadable ({_file_problem(path, exc)})") from exc
+    if not isinstance(saved, dict):
+        raise CheckpointError(f"--resume: {path} is not a training run config (expected a JSON object)")
+    missing = [k for k in _RUN_KEYS if k not in saved]
+    if missing:
+        raise CheckpointError(f"--resume: {path} is not a training run config (no {', '.join(missing)})")
+    maps = saved.get("maps")
+    if maps is not None and not (isinstance(maps, list) and all(isinstance(m, str) for m in maps)):
+        raise CheckpointError(f"--resume: {path}: 'maps' must be a list of map specs")
+    return saved
 
 
 def resume_metrics(path: Path, offset: int) -> None:

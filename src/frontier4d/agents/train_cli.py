@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from frontier4d.config import check_int
-from frontier4d.errors import CheckpointError, ConfigError, MapError
+from frontier4d.errors import ConfigError, MapError
 
 _HEX = re.compile(r"[0-9a-f]{32}")
 
@@ -203,15 +203,19 @@ def apply_overrides(cfg, items: list[str]):
         if k not in fields:
             known = ", ".join(sorted(fields))
             raise ConfigError(f"--set: unknown {type(cfg).__name__} field {k!r} (fields: {known})")
-        try:
-            value = json.loads(v)
-        except ValueError:
-            value = v
-        kw[k] = _typed(item, getattr(cfg, k), value, v)
+        kw[k] = _typed(item, getattr(cfg, k), _set_value(v), v)
     try:
         return dataclasses.replace(cfg, **kw).validate()
     except (TypeError, ValueError) as exc:  # e.g. a nested dict field with a bad entry
         raise ConfigError(f"--set {' '.join(items)}: {exc}") from None
+
+
+def _set_value(raw: str):
+    """The value of ``--set FIELD=raw``: JSON, else the text as given."""
+    try:
+        return json.loads(raw)
+    except ValueError:
+        return raw
 
 
 def _typed(item: str, default, value, raw: str):
@@ -235,31 +239,6 @@ def _typed(item: str, default, value, raw: str):
         like = "" if isinstance(default, dict) else f", like the default {json.dumps(default)}"
         raise ConfigError(f"--set {item}: expected {what}{like}")
     return value
-
-
-_RUN_KEYS = ("net_config", "dqn_config", "seed")
-
-
-def read_run_config(out: Path) -> dict:
-    """``out/config.json`` of a training run for ``--resume``; CheckpointError naming what is wrong."""
-    path = out / "config.json"
-    if out.exists() and not out.is_dir():
-        raise CheckpointError(f"--resume: {out} is a file, not a training run folder")
-    if not path.is_file():
-        raise CheckpointError(f"--resume: {out} is not a training run (no config.json)")
-    try:
-        saved = json.loads(path.read_text())
-    except (ValueError, OSError) as exc:
-        raise CheckpointError(f"--resume: {path} is unreadable ({exc})") from None
-    if not isinstance(saved, dict):
-        raise CheckpointError(f"--resume: {path} is not a training run config (expected a JSON object)")
-    missing = [k for k in _RUN_KEYS if k not in saved]
-    if missing:
-        raise CheckpointError(f"--resume: {path} is not a training run config (no {', '.join(missing)})")
-    maps = saved.get("maps")
-    if maps is not None and not (isinstance(maps, list) and all(isinstance(m, str) for m in maps)):
-        raise CheckpointError(f"--resume: {path}: 'maps' must be a list of map specs")
-    return saved
 
 
 def check_run_folder(out: Path, resume: bool) -> None:
@@ -321,11 +300,7 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
     changed = []
     for item in args.set:
         k, _, raw = item.partition("=")
-        try:
-            value = json.loads(raw)
-        except ValueError:
-            value = raw
-        if k != "total_steps" and (k not in saved_dqn or saved_dqn[k] != value):
+        if k != "total_steps" and (k not in saved_dqn or saved_dqn[k] != _set_value(raw)):
             changed.append(k)
     if changed:
         clashes.append(f"--set {', '.join(sorted(set(changed)))} (its config.json holds other values)")
@@ -339,7 +314,7 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
 
 
 def _run(args: argparse.Namespace) -> int:
-    from frontier4d.agents.dqn import resolve_device, train
+    from frontier4d.agents.dqn import read_run_config, resolve_device, train
     from frontier4d.maps import resolve_map_specs
 
     algo = getattr(args, "algo", "dgcnn")
@@ -367,11 +342,13 @@ def _run(args: argparse.Namespace) -> int:
         args.config, args.seed = saved.get("setup") or "default", int(saved["seed"])
     else:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
+        args.config = args.config or "default"
+        args.seed = 0 if args.seed is None else args.seed
     check_maps_for_training(maps, bool(args.maps), "train", args.quiet)
     if algo == "dgcnn":
         from frontier4d.agents.dqn import DQNLearner
 
-        net_cfg, dqn_cfg = run_configs(args.config or "default")
+        net_cfg, dqn_cfg = run_configs(args.config)
         if args.dead_ends:
             net_cfg = dataclasses.replace(net_cfg, dead_ends=True)
         learner_cls, env_factory = DQNLearner, make_env_factory(maps)
@@ -379,7 +356,7 @@ def _run(args: argparse.Namespace) -> int:
         import importlib
 
         setup = importlib.import_module(f"frontier4d.agents.{algo}").training_setup
-        learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config or "default", maps)
+        learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
     dqn_cfg = apply_overrides(dqn_cfg, args.set)
     if args.total_steps is not None:
         dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
@@ -432,11 +409,11 @@ def _run(args: argparse.Namespace) -> int:
         out,
         net_config=net_cfg,
         config=dqn_cfg,
-        seed=0 if args.seed is None else args.seed,
+        seed=args.seed,
         device=args.device,
         resume=args.resume,
         progress=progress,
-        run_info={"maps": maps, "setup": args.config or "default"},
+        run_info={"maps": maps, "setup": args.config},
         learner_cls=learner_cls,
         init_weights=args.init_weights,
     )
