@@ -288,15 +288,14 @@ def _report(out: Path, no_figures: bool) -> None:
     if not no_figures:
         for f in make_figures(out):
             print(f"figure: {f}", file=sys.stderr)
-    rows = read_episodes(out / EPISODES_CSV)
-    errors = [r for r in rows if r["termination"] == "error"]
-    if errors:
-        e = errors[0]
+    n_error, n = sum(r.n_error for r in summary), sum(r.n for r in summary)
+    if n_error:  # the summary counts them; the rows name the first
+        e = next(r for r in read_episodes(out / EPISODES_CSV) if r["error"])
         what = (
-            f"{len(errors)} of {len(rows)} episodes ended in an error, e.g. {e['map']} / {e['policy']} / "
+            f"{n_error} of {n} episodes ended in an error, e.g. {e['map']} / {e['policy']} / "
             f"trial {e['trial']}: {e['error']} (the error column of {out / EPISODES_CSV})"
         )
-        if len(errors) == len(rows):
+        if n_error == n:
             raise EvaluationError(what)
         warnings.warn(what, Frontier4DWarning, stacklevel=2)
 
