@@ -190,3 +190,41 @@ def test_no_shipped_filter_says_what_to_pass(tmp_path, monkeypatch) -> None:
         CheckpointError, match=r"no ltour filter weights .* checkpoint=RUN/ltour\.safetensors"
     ):
         make_policy("ltour")
+
+
+def test_collect_cli_runs_with_the_shipped_tour_channel_net(tmp_path, capsys) -> None:
+    """``collect`` labels states with the shipped dgcnn net, which reads the tour channel off the env
+    (before session 17 it failed: the collector gave the net no ``tour_cost``)."""
+    from frontier4d.agents import ltour
+    from frontier4d.agents.dgcnn import SHIPPED_WEIGHTS
+    from frontier4d.agents.dqn import load_policy_weights
+
+    shipped = load_policy_weights(SHIPPED_WEIGHTS)
+    assert shipped.config.tour_feature  # what this test is about
+    maps = tmp_path / "maps.txt"
+    maps.write_text("generated:0\n")
+    out = tmp_path / "data"
+    args = ["collect", "--maps-file", str(maps), "--out", str(out), "--episodes", "1", "--workers", "1"]
+    assert ltour.main([*args, "--max-decisions", "2"]) == 0
+    assert "episode 7000000: 2 states" in capsys.readouterr().out
+    data, _ = ltour.load_episodes(out)
+    assert len(data.points) == 2
+    assert all(p.shape[1] == shipped.config.in_channels for p in data.points)
+    # the filter trained from the shipped net scores those states without a shape error
+    p, y = ltour.group_scores(shipped, data, np.arange(2))
+    assert p.shape == y.shape and len(p) >= 1
+    # and the resumed collect skips the episode already written
+    assert ltour.main([*args, "--max-decisions", "2"]) == 0
+    assert "episode" not in capsys.readouterr().out
+
+
+def test_policy_runs_a_tour_channel_filter(small_env, tmp_path) -> None:
+    torch.manual_seed(0)
+    net = FrontierQNet(NetConfig(k=4, edge_widths=(8,), global_width=8, head_widths=(8,), tour_feature=True))
+    path = tmp_path / "tour_filter.safetensors"
+    save_policy_weights(net, path)
+    pol = make_policy("ltour", checkpoint=str(path), threshold=0.0)
+    env = small_env()
+    obs, _ = env.reset(seed=0)
+    pol.reset(env)
+    assert pol.act(obs) == choose_tour_row(env.unwrapped.state, LTOUR_TOUR)

@@ -78,6 +78,14 @@ def group_probabilities(logits: np.ndarray, groups: np.ndarray, n_groups: int) -
     return np.where(c > 0, s / np.maximum(c, 1), 1.0)
 
 
+def filter_cloud(net: FrontierQNet, obs: dict, env: Any) -> Any:
+    """The compact cloud ``net`` reads at this decision, with the channels its config takes from the
+    bound environment (the tour channel of the shipped ``dgcnn`` weights, which ``train`` starts from)."""
+    from frontier4d.agents.dgcnn import cloud_and_mask
+
+    return cloud_and_mask(net, obs, env, net.config, mask=False)[0]
+
+
 @dataclass
 class FilterEpisode:
     points: list[np.ndarray]
@@ -114,7 +122,7 @@ def collect_episode(
         state = env.unwrapped.state
         if state.n_frontier == 0:
             break
-        cloud = net.cloud_from_obs(obs)
+        cloud = filter_cloud(net, obs, env)
         groups = point_groups(state, cloud)
         hidden = env_hidden_areas(env)
         sizes = group_cell_counts(state)
@@ -186,7 +194,7 @@ class LearnedTourPolicy:
 
     def open_groups(self, obs: dict, state: Any) -> np.ndarray:
         """``bool [n_frontier_groups]``: the groups the filter keeps."""
-        cloud = self.net.cloud_from_obs(obs)
+        cloud = filter_cloud(self.net, obs, self._env)
         with torch.no_grad():
             logits = self.net.forward_packed(self.net.pack([cloud])).numpy()
         n_groups = int(state.n_frontier_groups)
