@@ -19,3 +19,45 @@ def test_demo_writes_the_figure_and_the_summary(tmp_path: Path, capsys, policy: 
     assert summary["policy"] == policy and summary["explored_ratio"] >= 0.95
     assert summary["path_at_95_m"] > 0 and (out / "exploration.png").stat().st_size > 0
     assert json.loads(capsys.readouterr().out.splitlines()[0]) == summary
+
+
+def test_demo_takes_options_a_checkpoint_and_a_policy_module(tmp_path: Path, capsys) -> None:
+    from frontier4d.agents import dgcnn
+
+    module = tmp_path / "my_policies.py"
+    module.write_text(
+        "from frontier4d.agents import register_policy\n"
+        "from frontier4d.agents.classic import GreedyPolicy\n"
+        "@register_policy('mine')\n"
+        "def make_mine():\n"
+        "    return GreedyPolicy()\n"
+    )
+    out = tmp_path / "mine"
+    args = ["demo", "--map", "generated:0:small", "--out", str(out)]
+    assert cli.main([*args, "--policy", "mine", "--policy-module", str(module)]) == 0
+    assert json.loads((out / "episode.json").read_text())["policy"] == "mine"
+    capsys.readouterr()
+    args = [*args, "--policy", "tour", "--option", "tour.discount=0.5"]
+    assert cli.main(args) == 0
+    assert json.loads((out / "episode.json").read_text())["policy_kwargs"] == {"discount": 0.5}
+    capsys.readouterr()
+    ckpt = str(dgcnn.SHIPPED_WEIGHTS)
+    assert cli.main(["demo", "--map", "generated:0:small", "--out", str(out), "--checkpoint", ckpt]) == 0
+    assert json.loads((out / "episode.json").read_text())["policy_kwargs"] == {"checkpoint": ckpt}
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--policy", "nope", "--option", "nope.k=1"], "unknown policy 'nope'"),
+        (["--policy", "tour", "--option", "tour.nope=1"], "policy 'tour' has no option 'nope'"),
+        (["--policy", "greedy", "--checkpoint", "w.safetensors"], "none of greedy takes a checkpoint"),
+        (["--policy-module", "no_such_module_xyz"], "policy module no_such_module_xyz"),
+    ],
+)
+def test_demo_bad_policy_arguments_are_one_line_errors(tmp_path: Path, capsys, extra, message) -> None:
+    out = tmp_path / "o"
+    assert cli.main(["demo", "--map", "generated:0:small", "--out", str(out), *extra]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

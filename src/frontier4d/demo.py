@@ -28,19 +28,43 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--map", default="generated:0", help="map spec (default: generated:0)")
     p.add_argument("--policy", default=None, help="policy name (default: dgcnn if shipped, else greedy)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (start pose, laser noise)")
+    p.add_argument("--checkpoint", default=None, metavar="PATH", help="weights of the learned policy")
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        dest="options",
+        metavar="POLICY.NAME=VALUE",
+        help="a keyword argument for the policy, as in `frontier4d evaluate`; repeatable",
+    )
+    p.add_argument(
+        "--policy-module",
+        action="append",
+        default=[],
+        metavar="MODULE|FILE.py",
+        help="import a module or .py file that registers more policies first; repeatable",
+    )
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from frontier4d.agents import make_policy
+    from frontier4d.agents.base import import_policy_module, policy_options
     from frontier4d.env.local import make_env_from_id
+    from frontier4d.eval.cli import checkpoint_kwargs, option_kwargs
     from frontier4d.eval.records import output_folder
     from frontier4d.viz.sim import draw_belief
 
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)
+    for m in args.policy_module:  # before the name is checked
+        import_policy_module(m)
     name = args.policy if args.policy is not None else default_policy()
-    policy = make_policy(name)
+    policy_options(name)  # an unknown name is said as such before its options are read
+    kwargs = option_kwargs([name], args.options)
+    if args.checkpoint is not None:
+        kwargs.setdefault(name, {}).update(checkpoint_kwargs([name], [args.checkpoint]).get(name, {}))
+    policy = make_policy(name, **kwargs.get(name, {}))
     config = EnvConfig()
     # the frontier env, or the one the policy names (cnn: the local-observation env), as in evaluate
     env = make_env_from_id(getattr(policy, "env_id", "frontier4d/Explore-v0"), config, maps=[args.map])
@@ -63,6 +87,7 @@ def _run(args: argparse.Namespace) -> int:
     summary = {
         "map": info["map_name"],
         "policy": name,
+        "policy_kwargs": kwargs.get(name, {}),
         "seed": args.seed,
         "explored_ratio": info["explored_ratio"],
         "path_at_95_m": info["path_at_goal_m"],
