@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import time
+import warnings
+
+import numpy as np
 
 from frontier4d.cli import path_arg
 from frontier4d.config import EnvConfig, check_int
+from frontier4d.errors import ConfigError, Frontier4DWarning
 
 
 def default_policy() -> str:
@@ -44,6 +48,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="MODULE|FILE.py",
         help="import a module or .py file that registers more policies first; repeatable",
     )
+    p.add_argument("--gif", action="store_true", help="also write exploration.gif, one frame per decision")
+    p.add_argument(
+        "--cloud-at",
+        type=int,
+        action="append",
+        default=[],
+        metavar="N",
+        help="also draw the 4D point cloud at decision N (0: after the start scan) with the policy's "
+        "scores when it has them (dgcnn: Q-values) to cloud_NNNN.png; repeatable",
+    )
     p.set_defaults(func=_run)
 
 
@@ -53,10 +67,13 @@ def _run(args: argparse.Namespace) -> int:
     from frontier4d.env.local import make_env_from_id
     from frontier4d.eval.cli import checkpoint_kwargs, option_kwargs
     from frontier4d.eval.records import output_folder
+    from frontier4d.viz.cloud import EpisodeRecorder, write_gif
     from frontier4d.viz.sim import draw_belief
 
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)
+    for n in args.cloud_at:
+        check_int("--cloud-at", n, 0)
     for m in args.policy_module:  # before the name is checked
         import_policy_module(m)
     name = args.policy if args.policy is not None else default_policy()
@@ -67,16 +84,42 @@ def _run(args: argparse.Namespace) -> int:
     policy = make_policy(name, **kwargs.get(name, {}))
     config = EnvConfig()
     # the frontier env, or the one the policy names (cnn: the local-observation env), as in evaluate
-    env = make_env_from_id(getattr(policy, "env_id", "frontier4d/Explore-v0"), config, maps=[args.map])
+    env_id = getattr(policy, "env_id", "frontier4d/Explore-v0")
+    if args.cloud_at and env_id != "frontier4d/Explore-v0":
+        raise ConfigError(f"--cloud-at: policy {name!r} acts on {env_id}, which has no point cloud")
+    env = make_env_from_id(env_id, config, maps=[args.map])
     t0 = time.perf_counter()
     obs, info = env.reset(seed=args.seed)
     out = output_folder(args.out, "demo output folder")
     policy.reset(env, seed=args.seed)
+    frames = EpisodeRecorder() if args.gif else None
+    if frames is not None:
+        frames.record(env.unwrapped.sim)
+    clouds, draw_s = [], 0.0
     done = info["explored_ratio"] >= config.explored_ratio_goal or info.get("n_frontier_points") == 0
     while not done:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        action = policy.act(obs)
+        if info["decisions"] in args.cloud_at:
+            d0 = time.perf_counter()
+            clouds.append(_draw_cloud(env, policy, name, obs, action, info["decisions"], out))
+            draw_s += time.perf_counter() - d0
+        obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
-    wall = time.perf_counter() - t0
+        if frames is not None:
+            d0 = time.perf_counter()
+            frames.record(env.unwrapped.sim)
+            draw_s += time.perf_counter() - d0
+    wall = time.perf_counter() - t0 - draw_s
+    written = []
+    if frames is not None:
+        written.append(write_gif(frames.frames(), out / "exploration.gif"))
+    late = sorted(n for n in set(args.cloud_at) if n >= info["decisions"])
+    if late:
+        warnings.warn(
+            f"--cloud-at {', '.join(map(str, late))}: the episode ended after {info['decisions']} decisions",
+            Frontier4DWarning,
+            stacklevel=2,
+        )
     png = draw_belief(
         env.sim,
         out / "exploration.png",
@@ -99,5 +142,28 @@ def _run(args: argparse.Namespace) -> int:
     }
     (out / "episode.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary))
-    print(f"wrote {png} and {out / 'episode.json'}")
+    print(f"wrote {', '.join(str(f) for f in [png, *written, *clouds])} and {out / 'episode.json'}")
     return 0
+
+
+def _draw_cloud(env, policy, name: str, obs: dict, action: int, decision: int, out):
+    """``cloud_NNNN.png``: the observation's cloud, scored by the policy's ``q_values`` when it has them."""
+    from frontier4d.viz.cloud import plot_cloud
+
+    sim = env.unwrapped.sim
+    robot = sim.start_frame.world_to_start(sim.pose[:2])
+    q = getattr(policy, "q_values", None)
+    scores = q(obs) if callable(q) else None
+    return plot_cloud(
+        obs,
+        out / f"cloud_{decision:04d}.png",
+        scores=scores,
+        chosen=action,
+        robot_xy=robot,
+        title=f"{sim.map_name or 'map'} - decision {decision}: {obs_frontier_count(obs)} frontier points, "
+        f"{'Q-values of ' + name if scores is not None else 'colour: geodesic distance'}",
+    )
+
+
+def obs_frontier_count(obs: dict) -> int:
+    return int(np.asarray(obs["frontier_mask"]).sum())
