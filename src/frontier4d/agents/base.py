@@ -77,8 +77,10 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
 def import_policy_module(spec: str) -> str:
     """Import a module that registers policies (:func:`register_policy`); returns the spec in the form
     every worker process can import again: an importable module name as given, or a ``.py`` file as
-    its absolute path (loaded as module ``frontier4d_user_<stem>``). Importing twice is a no-op. A
+    its absolute path (loaded as module ``frontier4d_user_<stem>_<hash of the path>``, so two files of
+    one name in different folders are two modules). Importing twice is a no-op. A
     module that cannot be imported, or raises while it runs, is a ConfigError naming it."""
+    import hashlib
     import importlib
     import importlib.util
     import sys
@@ -89,7 +91,8 @@ def import_policy_module(spec: str) -> str:
     is_file = spec.endswith(".py") or "/" in spec or "\\" in spec
     if is_file:
         path = Path(spec).expanduser().resolve()
-        name = f"frontier4d_user_{path.stem}"
+        digest = hashlib.sha1(str(path).encode("utf-8")).hexdigest()[:10]
+        name = f"frontier4d_user_{path.stem}_{digest}"
         if name in sys.modules:
             return str(path)
         if not path.is_file():
