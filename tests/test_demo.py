@@ -61,3 +61,18 @@ def test_demo_bad_policy_arguments_are_one_line_errors(tmp_path: Path, capsys, e
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_two_policy_files_of_one_name_are_two_modules(tmp_path: Path) -> None:
+    from frontier4d.agents import available_policies
+    from frontier4d.agents.base import import_policy_module
+
+    for sub, policy in (("a", "same_stem_a"), ("b", "same_stem_b")):
+        (tmp_path / sub).mkdir()
+        (tmp_path / sub / "policies.py").write_text(
+            "from frontier4d.agents import register_policy\n"
+            "from frontier4d.agents.classic import GreedyPolicy\n"
+            f"register_policy({policy!r})(lambda: GreedyPolicy())\n"
+        )
+        import_policy_module(str(tmp_path / sub / "policies.py"))
+    assert {"same_stem_a", "same_stem_b"} <= set(available_policies())

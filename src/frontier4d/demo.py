@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 
 from frontier4d.cli import path_arg
-from frontier4d.config import EnvConfig, check_int
+from frontier4d.config import EnvConfig, check_int, override
 from frontier4d.errors import ConfigError, Frontier4DWarning
 
 
@@ -48,6 +48,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="MODULE|FILE.py",
         help="import a module or .py file that registers more policies first; repeatable",
     )
+    p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="an environment setting, as in `frontier4d evaluate` (e.g. sim.laser_range_m=4); repeatable",
+    )
     p.add_argument("--gif", action="store_true", help="also write exploration.gif, one frame per decision")
     p.add_argument(
         "--cloud-at",
@@ -82,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.checkpoint is not None:
         kwargs.setdefault(name, {}).update(checkpoint_kwargs([name], [args.checkpoint]).get(name, {}))
     policy = make_policy(name, **kwargs.get(name, {}))
-    config = EnvConfig()
+    config = override(EnvConfig(), args.env)
     # the frontier env, or the one the policy names (cnn: the local-observation env), as in evaluate
     env_id = getattr(policy, "env_id", "frontier4d/Explore-v0")
     if args.cloud_at and env_id != "frontier4d/Explore-v0":
@@ -132,6 +139,7 @@ def _run(args: argparse.Namespace) -> int:
         "policy": name,
         "policy_kwargs": kwargs.get(name, {}),
         "seed": args.seed,
+        "env": list(args.env),
         "explored_ratio": info["explored_ratio"],
         "path_at_95_m": info["path_at_goal_m"],
         "path_length_m": info["path_length_m"],

@@ -13,7 +13,7 @@ import warnings
 from pathlib import Path
 
 from frontier4d.cli import path_arg
-from frontier4d.config import EnvConfig
+from frontier4d.config import EnvConfig, override
 from frontier4d.errors import ConfigError, Frontier4DWarning
 
 
@@ -89,6 +89,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help=f"N_max, points in the padded observation (default {EnvConfig().max_points}); large "
         "buildings need more",
+    )
+    p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="an environment setting (frontier4d.config.EnvConfig, dotted into sim / state / nav / "
+        "reward), e.g. --env sim.laser_range_m=4 --env sim.laser_fov_deg=360; repeatable; recorded in "
+        "DIR/run.json, so a resumed run must give the same",
     )
     p.add_argument(
         "--trace-trials",
@@ -253,7 +262,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     for field, value in limits.items():
         if value < 1:
             raise ConfigError(f"--{field.replace('_', '-')} must be >= 1, got {value}")
-    env_config = dataclasses.replace(EnvConfig(), **limits)
+    env_config = override(dataclasses.replace(EnvConfig(), **limits), args.env)
     t0 = time.perf_counter()
     out = evaluate(
         args.maps,

@@ -67,10 +67,11 @@ import numba
 import numpy as np
 
 from frontier4d import interrupt
-from frontier4d.config import MAX_TRIALS, EnvConfig, SimConfig, check_int, to_dict
+from frontier4d.config import MAX_TRIALS, EnvConfig, SimConfig, check_int, override, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.eval.records import (
     EPISODES_CSV,
+    RUN_JSON,
     EvaluationError,
     csv_cell,
     existing_folder,
@@ -887,6 +888,7 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
         raise EvaluationError(
             f"{oracle_dir / ORACLE_CSV}: no oracle tours recorded (run `frontier4d oracle` first)"
         )
+    _check_same_sim(eval_dir, _recorded_sim(oracle_dir, ORACLE_JSON, "sim_config"), oracle_dir)
     out: dict[tuple[str, str], list[float]] = {}
     if not any((e["map"], int(e["trial"])) in oracle for e in episodes):
         raise EvaluationError(
@@ -908,6 +910,36 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
             continue
         out.setdefault((e["map"], e["policy"]), []).append(float(e["path_length_m"]) / float(o["length_m"]))
     return out
+
+
+ORACLE_IGNORES = ("laser_noise_sigma_m", "start_rotation_scan")
+"""Simulator settings the oracle sets itself (a noiseless laser, the start scan), so they may differ."""
+
+
+def _recorded_sim(folder: Path, name: str, *keys: str) -> dict | None:
+    """The simulator settings under ``keys`` of ``folder/name`` (None: no such record, or unreadable)."""
+    try:
+        rec = json.loads((folder / name).read_text(encoding="utf-8"))
+        for k in keys:
+            rec = rec[k]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return rec if isinstance(rec, dict) else None
+
+
+def _check_same_sim(eval_dir: Path, oracle_sim: dict | None, oracle_dir: Path | str) -> None:
+    """EvaluationError when the evaluation's ``run.json`` records other simulator settings (laser, robot,
+    resolution) than the oracle's ``oracle_sim``: the ratio would compare paths under two sensors.
+    Folders without those records are not checked here."""
+    ev = _recorded_sim(eval_dir, RUN_JSON, "env_config", "sim")
+    if ev is None or oracle_sim is None:
+        return
+    for key in sorted(set(ev) | set(oracle_sim)):
+        if key not in ORACLE_IGNORES and ev.get(key) != oracle_sim.get(key):
+            raise EvaluationError(
+                f"{eval_dir} ran with sim.{key}={ev.get(key)!r} but the oracle tours of {oracle_dir} with "
+                f"{oracle_sim.get(key)!r}; plan them with the evaluation's `--env sim.{key}=...`"
+            )
 
 
 def _stats(m: str, p: str, v: list[float]) -> RatioRow:
@@ -991,6 +1023,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"viewpoint lattice spacing in metres (default {DEFAULT_SPACING_M})",
     )
     p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="sim.FIELD=VALUE",
+        help="a simulator setting, as evaluate's --env sim.* (e.g. sim.laser_range_m=4): give the "
+        "evaluation's own so that the tours see with the same laser; repeatable",
+    )
+    p.add_argument(
         "--eval",
         type=path_arg,
         default=None,
@@ -1013,12 +1053,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
+    other = [e for e in args.env if not e.strip().startswith("sim.")]
+    if other:
+        raise ConfigError(
+            f"--env {other[0]}: the oracle takes only simulator settings (sim.FIELD=VALUE); --coverage sets "
+            "its goal"
+        )
+    sim_config = override(EnvConfig(), args.env).sim
     if args.eval is not None:  # a bad --eval fails now, not after the tours are planned
         eval_dir = existing_folder(args.eval, "an evaluation folder holding episodes.csv")
         if not (eval_dir / EPISODES_CSV).is_file():
             raise EvaluationError(f"--eval {eval_dir}: no {EPISODES_CSV} (run `frontier4d evaluate` first)")
         if not read_episodes(eval_dir / EPISODES_CSV):
             raise EvaluationError(f"--eval {eval_dir / EPISODES_CSV}: no episodes recorded")
+        _check_same_sim(eval_dir, json.loads(json.dumps(to_dict(sim_config))), args.out)
     out = run_oracle(
         args.maps,
         args.trials,
@@ -1027,6 +1075,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         out_dir=args.out,
         coverage=args.coverage,
         spacing_m=args.spacing,
+        sim_config=sim_config,
         progress=not args.no_progress,
     )
     rows = read_oracle(out / ORACLE_CSV)
