@@ -16,6 +16,16 @@ from frontier4d.cli import path_arg
 from frontier4d.config import EnvConfig, override
 from frontier4d.errors import ConfigError, Frontier4DWarning
 
+DEFAULT_TRIALS = 100
+"""Start poses per map when neither --trials nor --starts is given (the paper's 100)."""
+
+
+def run_trials(args: argparse.Namespace) -> int | None:
+    """--trials, or its default when no --starts are given (None with --starts: one trial per pose)."""
+    if args.starts is not None:
+        return None
+    return DEFAULT_TRIALS if args.trials is None else args.trials
+
 
 def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help: str) -> None:
     """The arguments every seeded run over maps shares (``evaluate``, ``oracle``): --maps, --trials,
@@ -27,7 +37,16 @@ def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help
         metavar="MAP",
         help="map files, folders, generated:SEED, or list files of HouseExpo ids",
     )
-    p.add_argument("--trials", type=int, default=100, help=trials_help)
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--trials", type=int, default=None, help=f"{trials_help} (default {DEFAULT_TRIALS})")
+    which.add_argument(
+        "--starts",
+        type=path_arg,
+        default=None,
+        metavar="FILE.csv",
+        help="start poses to use instead of seeded draws: a CSV map,x_m,y_m,theta_rad (or an episodes.csv); "
+        "trial t of a map starts from its t-th row",
+    )
     p.add_argument("--seed", type=int, default=0, help=seed_help)
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="result folder (resumed)")
@@ -267,7 +286,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     out = evaluate(
         args.maps,
         policies,
-        args.trials,
+        run_trials(args),
         args.seed,
         workers=args.workers,
         out_dir=args.out,
@@ -279,6 +298,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         trace_trials=args.trace_trials,
         ray_address=args.ray,
         policy_modules=modules,
+        starts=args.starts,
     )
     _report(out, args.no_figures)
     print(f"evaluate: done in {time.perf_counter() - t0:.1f} s -> {out}", file=sys.stderr)

@@ -209,16 +209,23 @@ def build_jobs(
     env_config: EnvConfig,
     backend: Backend,
     trace_trials: int | None = None,
+    given_starts: Mapping[str, Sequence[tuple[float, float, float]]] | None = None,
 ) -> list[Job]:
     """All episodes of a run, trial-major (trial 0 of every map and policy first), so a run cut short
-    still compares every policy on the same starts."""
+    still compares every policy on the same starts. ``given_starts``: the start poses per map name
+    (:mod:`frontier4d.eval.starts`) instead of the seeded draws; a map has as many trials as poses."""
     starts: dict[tuple[str, int], tuple] = {}
     jobs = []
     for t in range(trials):
         for e in entries:
+            if given_starts is not None and t >= len(given_starts[e.name]):
+                continue
             ts = trial_seeds(seed, e.name, t)
             if (e.name, t) not in starts:
-                pose = backend.sample_start(e.occ_map, env_config.sim, ts.start_rng())
+                if given_starts is not None:
+                    pose = given_starts[e.name][t]
+                else:
+                    pose = backend.sample_start(e.occ_map, env_config.sim, ts.start_rng())
                 starts[(e.name, t)] = tuple(float(v) for v in pose)
             for p in policies:
                 jobs.append(
@@ -463,14 +470,19 @@ def _check_run_json(
     policies: list[str],
     trials: int,
     policy_kwargs: dict[str, dict],
+    starts: Mapping[str, Sequence] | None = None,
 ) -> None:
-    """Create ``run.json`` or check that this run is compatible with the one recorded there."""
+    """Create ``run.json`` or check that this run is compatible with the one recorded there (a run
+    from given ``starts`` records them; a resume must give the same)."""
     from frontier4d import __version__
 
     path = out_dir / RUN_JSON
     cfg = _jsonable(to_dict(env_config))
     maps = {e.name: _map_record(e) for e in entries}
     kwargs = _jsonable(policy_kwargs)
+    given = (
+        None if starts is None else _jsonable({k: [list(v) for v in poses] for k, poses in starts.items()})
+    )
     if not path.exists() and read_episodes(out_dir / EPISODES_CSV):
         raise EvaluationError(
             f"{out_dir / EPISODES_CSV} holds episodes but there is no {RUN_JSON} saying how they were run "
@@ -489,6 +501,12 @@ def _check_run_json(
             raise EvaluationError(
                 f"{out_dir} holds results for --seed {old.get('seed')}, not {seed}; "
                 "use the same seed to resume or another --out folder"
+            )
+        if old.get("starts") != given:
+            what = "seeded starts" if old.get("starts") is None else "other --starts"
+            raise EvaluationError(
+                f"{out_dir} holds results from {what} than this run's; resume with the same starts or use "
+                "another --out folder"
             )
         if old.get("env_config") != cfg:
             diff = _first_difference(old.get("env_config"), cfg)
@@ -520,6 +538,7 @@ def _check_run_json(
         "policies": policies,
         "policy_kwargs": kwargs,
         "env_config": cfg,
+        **({} if given is None else {"starts": given}),
         "frontier4d_version": __version__,
         "git_revision": _git_revision(),
     }
@@ -554,7 +573,7 @@ def _first_difference(a: Any, b: Any, prefix: str = "") -> str:
 def evaluate(
     maps: Iterable[Any],
     policies: str | Sequence[str],
-    trials: int,
+    trials: int | None,
     seed: int,
     workers: int = 1,
     out_dir: str | Path = "eval_out",
@@ -566,6 +585,7 @@ def evaluate(
     backend: Backend | None = None,
     ray_address: str | None = None,
     policy_modules: Sequence[str] = (),
+    starts: str | Path | Mapping[str, Sequence] | None = None,
 ) -> Path:
     """Run every policy ``trials`` times on every map from the same seeded starts; stream the results.
 
@@ -574,7 +594,7 @@ def evaluate(
             :func:`frontier4d.maps.resolve_map_specs` takes) and/or ``OccupancyMap`` objects.
         policies: policy names (``["greedy", "cost"]`` or ``"greedy,cost"``), see
             :func:`frontier4d.agents.available_policies`.
-        trials: episodes per map and policy (paper: 100), >= 1.
+        trials: episodes per map and policy (paper: 100), >= 1; None with ``starts``.
         seed: run seed (>= 0); trial ``t`` on map ``m`` starts from a pose that depends only on
             ``(seed, m, t)`` (see :mod:`frontier4d.eval.seeding`).
         workers: worker processes (>= 1); 1 runs in this process.
@@ -592,12 +612,22 @@ def evaluate(
             Ray actors (the optional ``ray`` extra; :mod:`frontier4d.eval.ray_pool`): ``"local"``
             starts Ray on this machine, ``"auto"`` / ``"HOST:PORT"`` / ``"ray://HOST:PORT"`` join a
             cluster. The rows are the same either way, ``wall_s`` aside.
+        starts: start poses instead of the seeded draws: a starts CSV (:mod:`frontier4d.eval.starts`)
+            or ``{map_name: [(x_m, y_m, theta_rad), ...]}``, for every map; trial ``t`` of a map starts
+            from its ``t``-th pose (then ``trials`` must be None). Recorded in ``run.json``.
 
     Returns:
         ``out_dir`` as a Path; it holds ``episodes.csv``, ``run.json``, ``traces/`` and ``maps/``.
     """
     refuse_in_worker_bootstrap("evaluate()")
     backend = backend or Backend()
+    if starts is not None:
+        from frontier4d.eval.starts import normalise_starts
+
+        if trials is not None:
+            raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
+        starts = normalise_starts(starts)
+        trials = max(len(v) for v in starts.values())
     trials = check_int("trials", trials, 1, MAX_TRIALS)
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
@@ -623,6 +653,10 @@ def evaluate(
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"policy {p!r} with {kwargs[p]}: {exc}") from None
     entries = _load_maps(maps, env_config, backend)
+    if starts is not None:
+        from frontier4d.eval.starts import check_starts
+
+        starts = check_starts(starts, {e.name: e.occ_map for e in entries}, env_config.sim, MAX_TRIALS)
 
     from frontier4d.eval import ray_pool
 
@@ -642,6 +676,7 @@ def evaluate(
             progress=progress,
             on_ray=ray_address is not None,
             policy_modules=modules,
+            starts=starts,
         )
 
 
@@ -660,18 +695,19 @@ def _run_evaluation(
     progress: bool,
     on_ray: bool,
     policy_modules: tuple[str, ...] = (),
+    starts: Mapping[str, Sequence] | None = None,
 ) -> Path:
     """:func:`evaluate` once its arguments are checked and its maps loaded (inside a Ray session when
     ``on_ray``)."""
     out = output_folder(out_dir, "evaluation folder")
-    _check_run_json(out, seed, env_config, entries, policy_list, trials, kwargs)
+    _check_run_json(out, seed, env_config, entries, policy_list, trials, kwargs, starts)
     for e in entries:
         save_map_grid(out, e.name, e.occ_map.grid, e.occ_map.resolution_m)
 
     done = {episode_key(r) for r in read_episodes(out / EPISODES_CSV, repair=True)}
     jobs = [
         j
-        for j in build_jobs(entries, policy_list, trials, seed, env_config, backend, trace_trials)
+        for j in build_jobs(entries, policy_list, trials, seed, env_config, backend, trace_trials, starts)
         if (j.map_name, j.policy, j.trial) not in done
     ]
     worker = _Worker(

@@ -738,11 +738,13 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
             raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
         if not (isinstance(old, dict) and isinstance(old.get("maps", {}), dict)):
             raise EvaluationError(f"{path}: not the record of an oracle run; use another output folder")
-        for key in ("seed", "coverage", "spacing_m", "sim_config"):
+        for key in ("seed", "coverage", "spacing_m", "sim_config", "starts"):
             if old.get(key) != record[key]:
+                what = (
+                    "other start poses" if key == "starts" else f"{key}={old.get(key)!r}, not {record[key]!r}"
+                )
                 raise EvaluationError(
-                    f"{out} holds oracle tours for {key}={old.get(key)!r}, not "
-                    f"{record[key]!r}; use the same settings to resume or another --out"
+                    f"{out} holds oracle tours for {what}; use the same settings to resume or another --out"
                 )
         for name, fp in record["maps"].items():
             prev = old.get("maps", {}).get(name)
@@ -762,7 +764,7 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
 
 def run_oracle(
     maps: Iterable[Any],
-    trials: int,
+    trials: int | None,
     seed: int,
     workers: int = 1,
     out_dir: str | Path = "oracle_out",
@@ -772,6 +774,7 @@ def run_oracle(
     progress: bool = True,
     *,
     backend: Any = None,
+    starts: Any = None,
 ) -> Path:
     """The oracle tour of every (map, trial) start of an evaluation run; streams ``out_dir/oracle.csv``.
 
@@ -779,6 +782,8 @@ def run_oracle(
     simulator settings (the harness's own job builder and start sampler draw them). Re-running with the
     same ``out_dir`` skips the (map, trial) pairs already recorded; other seeds, coverage, spacing or
     simulator settings are refused. Tours (viewpoints in visiting order) go to ``out_dir/tours/``.
+    ``starts``: the evaluation's given start poses (as :func:`~frontier4d.eval.evaluate` takes them,
+    ``trials`` None), instead of the seeded draws.
     """
     from frontier4d.eval.harness import (
         Backend,
@@ -791,6 +796,13 @@ def run_oracle(
     )
 
     backend = backend or Backend()
+    if starts is not None:
+        from frontier4d.eval.starts import normalise_starts
+
+        if trials is not None:
+            raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
+        starts = normalise_starts(starts)
+        trials = max(len(v) for v in starts.values())
     trials = check_int("trials", trials, 1, MAX_TRIALS)
     refuse_in_worker_bootstrap("run_oracle()")
     workers = check_int("workers", workers, 1)
@@ -798,6 +810,10 @@ def run_oracle(
     _check_args(coverage, spacing_m, sim_config)
     env_config = EnvConfig(sim=sim_config)
     entries = _load_maps(maps, env_config, backend)
+    if starts is not None:
+        from frontier4d.eval.starts import check_starts
+
+        starts = check_starts(starts, {e.name: e.occ_map for e in entries}, sim_config, MAX_TRIALS)
     out = output_folder(out_dir, "oracle folder")
     _check_oracle_json(
         out,
@@ -807,6 +823,9 @@ def run_oracle(
             "coverage": float(coverage),
             "spacing_m": float(spacing_m),
             "sim_config": json.loads(json.dumps(to_dict(sim_config))),
+            "starts": None
+            if starts is None
+            else {k: [list(v) for v in poses] for k, poses in starts.items()},
             "maps": {e.name: _map_record(e)["grid_crc32"] for e in entries},
         },
     )
@@ -815,7 +834,7 @@ def run_oracle(
     occ = {e.name: e.occ_map for e in entries}
     jobs = [
         _OracleJob(j.map_name, j.trial, seed, j.start_pose)
-        for j in build_jobs(entries, ["oracle"], trials, seed, env_config, backend)
+        for j in build_jobs(entries, ["oracle"], trials, seed, env_config, backend, None, starts)
         if (j.map_name, j.trial) not in done
     ]
     if not jobs:
@@ -1053,6 +1072,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
+    from frontier4d.eval.cli import run_trials
+
     other = [e for e in args.env if not e.strip().startswith("sim.")]
     if other:
         raise ConfigError(
@@ -1069,7 +1090,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         _check_same_sim(eval_dir, json.loads(json.dumps(to_dict(sim_config))), args.out)
     out = run_oracle(
         args.maps,
-        args.trials,
+        run_trials(args),
         args.seed,
         workers=args.workers,
         out_dir=args.out,
@@ -1077,6 +1098,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         spacing_m=args.spacing,
         sim_config=sim_config,
         progress=not args.no_progress,
+        starts=args.starts,
     )
     rows = read_oracle(out / ORACLE_CSV)
     ok = [r for r in rows if r["success"] == "1"]

@@ -269,6 +269,12 @@ class Simulator:
         self.start_scan_count = n_scans
         return pose
 
+    def check_start_pose(self, start_pose) -> tuple[float, float, float]:
+        """The simulator-frame pose of ``start_pose`` (``(x_m, y_m, theta_rad)`` in the map frame), or
+        a PoseError saying why :meth:`reset` would refuse it (not numbers, outside the map, inside an
+        obstacle, the robot's disc touching one). Needs no reset."""
+        return self._check_start_pose(start_pose)
+
     def _check_start_pose(self, start_pose) -> tuple[float, float, float]:
         try:
             if isinstance(start_pose, (str, bytes)) or any(

@@ -1,0 +1,144 @@
+"""Start poses given by the user instead of drawn from the seed (``evaluate --starts``, ``oracle --starts``).
+
+A starts file is a CSV with the header ``map,x_m,y_m,theta_rad``: one row per start, in the map's own
+metric frame (the frame of ``start_x_m`` / ``start_y_m`` in ``episodes.csv``: x along the columns, y
+along the rows, from the grid's top-left corner). ``map`` is the map's name as the run reports it
+(``episodes.csv``'s ``map`` column, ``frontier4d maps info``). Trial ``t`` of a map starts from its
+``t``-th row; the laser noise and the policies' own randomness still come from ``--seed``. Blank lines
+and lines starting with ``#`` are skipped. An ``episodes.csv`` works as a starts file too: its
+``start_x_m``, ``start_y_m``, ``start_theta_rad`` columns are read, one start per (map, trial).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frontier4d.errors import ConfigError, Frontier4DError
+
+Starts = dict[str, list[tuple[float, float, float]]]
+"""Start poses per map name, trial order: ``{"map": [(x_m, y_m, theta_rad), ...]}``."""
+
+COLUMNS = ("map", "x_m", "y_m", "theta_rad")
+EPISODE_COLUMNS = ("map", "start_x_m", "start_y_m", "start_theta_rad")
+
+
+def read_starts(path: str | Path) -> Starts:
+    """The starts of a CSV file (see the module docstring); a missing file, a missing column or a bad
+    number is a ConfigError naming the file and line."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"starts file {p}: not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"starts file {p}: unreadable ({exc})") from None
+    lines = [
+        (i, ln) for i, ln in enumerate(text.splitlines(), 1) if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
+        raise ConfigError(f"starts file {p}: no starts (expected a header {','.join(COLUMNS)} and rows)")
+    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
+    for cols in (COLUMNS, EPISODE_COLUMNS):
+        if all(c in header for c in cols):
+            break
+    else:
+        raise ConfigError(
+            f"starts file {p}: line {lines[0][0]} must be a header with the columns {', '.join(COLUMNS)}, "
+            f"got {', '.join(header)}"
+        )
+    idx = [header.index(c) for c in cols]
+    trial_col = header.index("trial") if cols is EPISODE_COLUMNS and "trial" in header else None
+    out: Starts = {}
+    seen: set[tuple[str, str]] = set()
+    for line_no, raw in lines[1:]:
+        row = next(csv.reader([raw]))
+        if len(row) < len(header):
+            raise ConfigError(
+                f"starts file {p}: line {line_no} has {len(row)} fields, the header {len(header)}"
+            )
+        if trial_col is not None:  # an episodes.csv: one row per policy, one start per (map, trial)
+            key = (row[idx[0]].strip(), row[trial_col].strip())
+            if key in seen:
+                continue
+            seen.add(key)
+        name = row[idx[0]].strip()
+        if not name:
+            raise ConfigError(f"starts file {p}: line {line_no} names no map")
+        try:
+            pose = tuple(float(row[i]) for i in idx[1:])
+        except ValueError:
+            raise ConfigError(
+                f"starts file {p}: line {line_no}: {', '.join(cols[1:])} must be numbers, "
+                f"got {', '.join(row[i] for i in idx[1:])}"
+            ) from None
+        if not all(math.isfinite(v) for v in pose):
+            raise ConfigError(f"starts file {p}: line {line_no}: the pose must be finite, got {pose}")
+        out.setdefault(name, []).append(pose)  # type: ignore[arg-type]
+    if not out:
+        raise ConfigError(f"starts file {p}: a header but no start")
+    return out
+
+
+def normalise_starts(starts: Any) -> Starts:
+    """``starts`` (a starts file's path, or a mapping of map name to poses) as :data:`Starts`."""
+    if isinstance(starts, (str, Path)):
+        return read_starts(starts)
+    if not isinstance(starts, Mapping) or not starts:
+        raise ConfigError(
+            f"starts must be a starts file or a non-empty mapping of map name to poses, got {starts!r}"
+        )
+    out: Starts = {}
+    for name, poses in starts.items():
+        if (
+            not isinstance(name, str)
+            or not isinstance(poses, Sequence)
+            or isinstance(poses, str)
+            or not poses
+        ):
+            raise ConfigError(f"starts[{name!r}] must be a non-empty list of (x_m, y_m, theta_rad) poses")
+        rows = []
+        for pose in poses:
+            try:
+                x, y, th = (float(v) for v in pose)
+            except (TypeError, ValueError):
+                raise ConfigError(
+                    f"starts[{name!r}]: {pose!r} is not three numbers (x_m, y_m, theta_rad)"
+                ) from None
+            if not all(math.isfinite(v) for v in (x, y, th)):
+                raise ConfigError(f"starts[{name!r}]: the pose must be finite, got {pose!r}")
+            rows.append((x, y, th))
+        out[name] = rows
+    return out
+
+
+def check_starts(starts: Starts, maps: Mapping[str, Any], sim_config: Any, max_trials: int) -> Starts:
+    """``starts`` for exactly the maps ``maps`` (name -> OccupancyMap), every pose one the simulator
+    accepts (inside the map, the robot's disc clear of obstacles): else a ConfigError naming the map and
+    the start. Poses are checked on the real simulator, so a run fails here, not episode by episode."""
+    from frontier4d.sim import Simulator
+
+    unknown = sorted(set(starts) - set(maps))
+    if unknown:
+        raise ConfigError(
+            f"starts for {', '.join(map(repr, unknown))}, which is not among the maps of the run "
+            f"({', '.join(sorted(maps))})"
+        )
+    missing = sorted(set(maps) - set(starts))
+    if missing:
+        raise ConfigError(f"no start given for map(s) {', '.join(map(repr, missing))}")
+    for name, poses in starts.items():
+        if len(poses) > max_trials:
+            raise ConfigError(f"starts for map {name!r}: {len(poses)} poses, at most {max_trials}")
+        sim = Simulator(maps[name], sim_config, np.random.default_rng(0))
+        for t, pose in enumerate(poses):
+            try:
+                sim.check_start_pose(pose)
+            except Frontier4DError as exc:
+                raise ConfigError(f"start {t} of map {name!r}: {exc}") from None
+    return starts
