@@ -53,6 +53,8 @@ def test_demo_takes_options_a_checkpoint_and_a_policy_module(tmp_path: Path, cap
         (["--policy", "tour", "--option", "tour.nope=1"], "policy 'tour' has no option 'nope'"),
         (["--policy", "greedy", "--checkpoint", "w.safetensors"], "none of greedy takes a checkpoint"),
         (["--policy-module", "no_such_module_xyz"], "policy module no_such_module_xyz"),
+        (["--policy", "greedy", "--option", "tour.k=3"], "policy 'tour' is not --policy greedy"),
+        (["--policy", "greedy", "--checkpoint", "dgcnn=w.safetensors"], "'dgcnn' is not --policy greedy"),
     ],
 )
 def test_demo_bad_policy_arguments_are_one_line_errors(tmp_path: Path, capsys, extra, message) -> None:

@@ -85,9 +85,10 @@ def _run(args: argparse.Namespace) -> int:
         import_policy_module(m)
     name = args.policy if args.policy is not None else default_policy()
     policy_options(name)  # an unknown name is said as such before its options are read
-    kwargs = option_kwargs([name], args.options)
+    kwargs = option_kwargs([name], args.options, "--policy")
     if args.checkpoint is not None:
-        kwargs.setdefault(name, {}).update(checkpoint_kwargs([name], [args.checkpoint]).get(name, {}))
+        ckpt = checkpoint_kwargs([name], [args.checkpoint], "--policy")
+        kwargs.setdefault(name, {}).update(ckpt.get(name, {}))
     policy = make_policy(name, **kwargs.get(name, {}))
     config = override(EnvConfig(), args.env)
     # the frontier env, or the one the policy names (cnn: the local-observation env), as in evaluate

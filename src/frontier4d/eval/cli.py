@@ -189,9 +189,12 @@ _NOT_OPTIONS = ("config", "checkpoint")
 """Factory parameters that ``--option`` does not set (``checkpoint`` has its own flag)."""
 
 
-def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
+def option_kwargs(
+    policies: list[str], values: list[str], policies_flag: str = "--policies"
+) -> dict[str, dict]:
     """``--option POLICY.NAME=VALUE`` arguments as policy keyword arguments, checked against the policies'
-    signatures (``config`` objects and ``checkpoint``, which has its own flag, are not options)."""
+    signatures (``config`` objects and ``checkpoint``, which has its own flag, are not options);
+    ``policies_flag``: the flag that chose ``policies``, for the messages."""
     out: dict[str, dict] = {}
     for v in values:
         key, sep, raw = v.partition("=")
@@ -199,7 +202,7 @@ def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
         if not (sep and dot and policy and name):
             raise ConfigError(f"--option {v!r}: expected POLICY.NAME=VALUE, e.g. tour.discount=0.5")
         if policy not in policies:
-            raise ConfigError(f"--option {v}: policy {policy!r} is not among --policies {','.join(policies)}")
+            raise ConfigError(f"--option {v}: policy {policy!r} is not {_chosen(policies, policies_flag)}")
         params = (_policy_params(policy) or {}).values()
         # a ``**kwargs`` factory takes any option; ``**_`` (greedy) discards them, so takes none
         takes_any = any(
@@ -212,6 +215,11 @@ def option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
             raise ConfigError(f"--option {v}: policy {policy!r} has no option {name!r} ({hint})")
         out.setdefault(policy, {})[name] = _option_value(raw)
     return out
+
+
+def _chosen(policies: list[str], flag: str) -> str:
+    """How a message names the chosen policies: ``among --policies a,b`` or ``--policy a``."""
+    return f"among {flag} {','.join(policies)}" if flag == "--policies" else f"{flag} {','.join(policies)}"
 
 
 def _option_value(raw: str):
@@ -229,8 +237,11 @@ def _option_value(raw: str):
     return raw
 
 
-def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
-    """``--checkpoint`` values -> per-policy keyword arguments."""
+def checkpoint_kwargs(
+    policies: list[str], values: list[str], policies_flag: str = "--policies"
+) -> dict[str, dict]:
+    """``--checkpoint`` values -> per-policy keyword arguments (``policies_flag``: as for
+    :func:`option_kwargs`)."""
     from frontier4d.agents import available_policies
 
     out: dict[str, dict] = {}
@@ -244,9 +255,7 @@ def checkpoint_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]
                 raise ConfigError(f"--checkpoint {v}: policy {name!r} takes no checkpoint")
             targets = [name]
         elif sep and name and "/" not in name and not Path(v).exists():
-            raise ConfigError(
-                f"--checkpoint {v}: policy {name!r} is not among --policies {','.join(policies)}"
-            )
+            raise ConfigError(f"--checkpoint {v}: policy {name!r} is not {_chosen(policies, policies_flag)}")
         else:
             path = v
             targets = [p for p in policies if _accepts_checkpoint(p)]
