@@ -93,9 +93,15 @@ def test_given_starts_reproduce_the_seeded_run_and_are_recorded(tmp_path, capsys
     capsys.readouterr()
     # a resume must give the same starts
     assert cli.main([*base, "--trials", "2", "--out", str(given)]) == 1
-    assert "holds results from other --starts" in capsys.readouterr().err
+    assert (
+        "holds results from given --starts (run.json), but this run draws seeded starts"
+        in capsys.readouterr().err
+    )
     assert cli.main([*base, "--starts", str(seeded / "episodes.csv"), "--out", str(seeded)]) == 1
-    assert "holds results from seeded starts" in capsys.readouterr().err
+    assert (
+        "holds results from the seeded starts (run.json), but this run gives --starts"
+        in capsys.readouterr().err
+    )
     # the oracle plans from the same given starts, and oracle-ratio joins them
     orc = tmp_path / "oracle"
     oracle = ["oracle", "--maps", MAP, "--seed", "0", "--no-progress", "--out", str(orc)]
@@ -119,3 +125,72 @@ def test_bad_starts_on_the_command_line(tmp_path, capsys) -> None:
     assert info.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="give either trials or starts"):
         evaluate([MAP], "greedy", 3, 0, out_dir=out, starts=str(f))
+
+
+def test_a_trial_column_places_each_pose_at_its_trial(tmp_path) -> None:
+    f = tmp_path / "s.csv"
+    # rows in completion order (as a resumed or multi-worker episodes.csv has them), with a BOM
+    f.write_text(
+        "\ufeffmap,trial,x_m,y_m,theta_rad\na,2,3,3,0\na,0,1,1,0\nb,0,9,9,0\na,1,2,2,0\na,0,1,1,0\n",
+        encoding="utf-8",
+    )
+    assert read_starts(f) == {
+        "a": [(1.0, 1.0, 0.0), (2.0, 2.0, 0.0), (3.0, 3.0, 0.0)],
+        "b": [(9.0, 9.0, 0.0)],
+    }
+    for text, needle in (
+        ("map,trial,x_m,y_m,theta_rad\na,0,1,1,0\na,2,3,3,0\n", "map 'a' has no start for trial 1"),
+        ("map,trial,x_m,y_m,theta_rad\na,0,1,1,0\na,0,2,1,0\n", "line 3: trial 0 of map 'a' starts at"),
+        ("map,trial,x_m,y_m,theta_rad\na,-1,1,1,0\n", "trial must be an integer >= 0, got '-1'"),
+    ):
+        f.write_text(text)
+        with pytest.raises(ConfigError, match="starts file") as info:
+            read_starts(f)
+        assert needle in str(info.value)
+
+
+def test_a_shuffled_episodes_file_gives_each_trial_its_own_start(tmp_path, capsys) -> None:
+    base = ["evaluate", "--maps", MAP, "--policies", "greedy", "--seed", "0", "--no-progress", "--no-figures"]
+    seeded = tmp_path / "seeded"
+    assert cli.main([*base, "--trials", "3", "--out", str(seeded)]) == 0
+    lines = (seeded / "episodes.csv").read_text().splitlines()
+    shuffled = tmp_path / "shuffled.csv"
+    shuffled.write_text("\n".join([lines[0], *reversed(lines[1:])]) + "\n")
+    given = tmp_path / "given"
+    assert cli.main([*base, "--starts", str(shuffled), "--out", str(given)]) == 0
+    key = lambda rows: sorted((r[2], r[4:7], r[8]) for r in rows)  # noqa: E731  trial, start, path
+    assert key(_episodes(given)) == key(_episodes(seeded))
+    capsys.readouterr()
+
+
+def test_too_many_starts_say_so() -> None:
+    from frontier4d.eval.starts import starts_trials
+
+    assert starts_trials({"a": [(0, 0, 0)] * 3, "b": [(0, 0, 0)]}, 5) == 3
+    with pytest.raises(ConfigError, match="starts for map 'a': 3 poses, at most 2"):
+        starts_trials({"a": [(0, 0, 0)] * 3}, 2)
+
+
+def test_the_oracle_must_share_the_evaluations_starts_and_goal(tmp_path, capsys) -> None:
+    base = ["evaluate", "--maps", MAP, "--policies", "greedy", "--seed", "0", "--no-progress", "--no-figures"]
+    seeded = tmp_path / "seeded"
+    assert cli.main([*base, "--trials", "1", "--out", str(seeded)]) == 0
+    given = tmp_path / "given"
+    assert cli.main([*base, "--starts", str(seeded / "episodes.csv"), "--out", str(given)]) == 0
+    capsys.readouterr()
+    oracle = ["oracle", "--maps", MAP, "--seed", "0", "--no-progress"]
+    # seeded oracle against a given-starts evaluation: refused before any tour is planned
+    orc = tmp_path / "orc"
+    assert cli.main([*oracle, "--trials", "1", "--out", str(orc), "--eval", str(given)]) == 1
+    assert "ran from given --starts but the oracle tours" in capsys.readouterr().err and not orc.exists()
+    assert cli.main([*oracle, "--trials", "1", "--out", str(orc)]) == 0
+    assert cli.main(["oracle-ratio", str(given), str(orc), "--no-figures"]) == 1
+    assert "from other start poses" in capsys.readouterr().err
+    # another goal: the ratio would compare a 50% run with a 95% tour
+    half = tmp_path / "half"
+    assert cli.main([*base, "--trials", "1", "--env", "explored_ratio_goal=0.5", "--out", str(half)]) == 0
+    capsys.readouterr()
+    assert cli.main(["oracle-ratio", str(half), str(orc), "--no-figures"]) == 1
+    assert "explored_ratio_goal=0.5 but the oracle tours" in capsys.readouterr().err
+    assert cli.main([*oracle, "--trials", "1", "--out", str(tmp_path / "o2"), "--eval", str(half)]) == 1
+    assert "--coverage 0.5" in capsys.readouterr().err

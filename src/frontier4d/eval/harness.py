@@ -503,10 +503,13 @@ def _check_run_json(
                 "use the same seed to resume or another --out folder"
             )
         if old.get("starts") != given:
-            what = "seeded starts" if old.get("starts") is None else "other --starts"
+            was = "the seeded starts" if old.get("starts") is None else "given --starts"
+            now = "draws seeded starts" if given is None else "gives other --starts"
+            if old.get("starts") is None:
+                now = "gives --starts"
             raise EvaluationError(
-                f"{out_dir} holds results from {what} than this run's; resume with the same starts or use "
-                "another --out folder"
+                f"{out_dir} holds results from {was} ({RUN_JSON}), but this run {now}; resume with the "
+                "same starts or use another --out folder"
             )
         if old.get("env_config") != cfg:
             diff = _first_difference(old.get("env_config"), cfg)
@@ -622,12 +625,12 @@ def evaluate(
     refuse_in_worker_bootstrap("evaluate()")
     backend = backend or Backend()
     if starts is not None:
-        from frontier4d.eval.starts import normalise_starts
+        from frontier4d.eval.starts import normalise_starts, starts_trials
 
         if trials is not None:
             raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
         starts = normalise_starts(starts)
-        trials = max(len(v) for v in starts.values())
+        trials = starts_trials(starts, MAX_TRIALS)
     trials = check_int("trials", trials, 1, MAX_TRIALS)
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)

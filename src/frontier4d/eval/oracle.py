@@ -797,12 +797,12 @@ def run_oracle(
 
     backend = backend or Backend()
     if starts is not None:
-        from frontier4d.eval.starts import normalise_starts
+        from frontier4d.eval.starts import normalise_starts, starts_trials
 
         if trials is not None:
             raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
         starts = normalise_starts(starts)
-        trials = max(len(v) for v in starts.values())
+        trials = starts_trials(starts, MAX_TRIALS)
     trials = check_int("trials", trials, 1, MAX_TRIALS)
     refuse_in_worker_bootstrap("run_oracle()")
     workers = check_int("workers", workers, 1)
@@ -907,7 +907,7 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
         raise EvaluationError(
             f"{oracle_dir / ORACLE_CSV}: no oracle tours recorded (run `frontier4d oracle` first)"
         )
-    _check_same_sim(eval_dir, _recorded_sim(oracle_dir, ORACLE_JSON, "sim_config"), oracle_dir)
+    _check_matches_eval(eval_dir, _read_record(oracle_dir, ORACLE_JSON), oracle_dir)
     out: dict[tuple[str, str], list[float]] = {}
     if not any((e["map"], int(e["trial"])) in oracle for e in episodes):
         raise EvaluationError(
@@ -923,7 +923,7 @@ def ratio_values(eval_dir: str | Path, oracle_dir: str | Path) -> dict[tuple[str
             if "" in (e[k], o[k]) or abs(float(e[k]) - float(o[k])) > 1e-6:
                 raise EvaluationError(
                     f"map {e['map']!r} trial {e['trial']}: the evaluation started at {k}={e[k]} but the "
-                    f"oracle at {o[k]}; run both with the same --seed and maps"
+                    f"oracle at {o[k]}; run both with the same --seed, maps and --starts"
                 )
         if e["success"] != "1" or o["success"] != "1" or not float(o["length_m"]) > 0:
             continue
@@ -935,30 +935,50 @@ ORACLE_IGNORES = ("laser_noise_sigma_m", "start_rotation_scan")
 """Simulator settings the oracle sets itself (a noiseless laser, the start scan), so they may differ."""
 
 
-def _recorded_sim(folder: Path, name: str, *keys: str) -> dict | None:
-    """The simulator settings under ``keys`` of ``folder/name`` (None: no such record, or unreadable)."""
+def _read_record(folder: Path, name: str) -> dict | None:
+    """The JSON object ``folder/name`` (``run.json``, ``oracle.json``), or None: absent or unreadable."""
     try:
         rec = json.loads((folder / name).read_text(encoding="utf-8"))
-        for k in keys:
-            rec = rec[k]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError):
         return None
     return rec if isinstance(rec, dict) else None
 
 
-def _check_same_sim(eval_dir: Path, oracle_sim: dict | None, oracle_dir: Path | str) -> None:
-    """EvaluationError when the evaluation's ``run.json`` records other simulator settings (laser, robot,
-    resolution) than the oracle's ``oracle_sim``: the ratio would compare paths under two sensors.
+def _starts_record(starts: Any) -> dict | None:
+    """Given starts as ``run.json`` / ``oracle.json`` record them (None: the seeded draws)."""
+    return None if starts is None else {k: [list(v) for v in poses] for k, poses in starts.items()}
+
+
+def _check_matches_eval(eval_dir: Path, oracle: dict | None, oracle_dir: Path | str) -> None:
+    """EvaluationError when an oracle (its ``oracle.json`` record, or the settings it is about to plan
+    with: ``sim_config``, ``coverage``, ``starts``) does not fit the evaluation's ``run.json``: other
+    simulator settings (laser, robot, resolution; noise and the start scan aside), a coverage other
+    than the evaluation's 95% goal, or other given starts. The ratio would then compare unlike tours.
     Folders without those records are not checked here."""
-    ev = _recorded_sim(eval_dir, RUN_JSON, "env_config", "sim")
-    if ev is None or oracle_sim is None:
+    ev = _read_record(eval_dir, RUN_JSON)
+    if ev is None or oracle is None or not isinstance(ev.get("env_config"), dict):
         return
-    for key in sorted(set(ev) | set(oracle_sim)):
-        if key not in ORACLE_IGNORES and ev.get(key) != oracle_sim.get(key):
-            raise EvaluationError(
-                f"{eval_dir} ran with sim.{key}={ev.get(key)!r} but the oracle tours of {oracle_dir} with "
-                f"{oracle_sim.get(key)!r}; plan them with the evaluation's `--env sim.{key}=...`"
-            )
+    env, sim = ev["env_config"], oracle.get("sim_config")
+    ev_sim = env.get("sim")
+    if isinstance(ev_sim, dict) and isinstance(sim, dict):
+        for key in sorted(set(ev_sim) | set(sim)):
+            if key not in ORACLE_IGNORES and ev_sim.get(key) != sim.get(key):
+                raise EvaluationError(
+                    f"{eval_dir} ran with sim.{key}={ev_sim.get(key)!r} but the oracle tours of {oracle_dir} "
+                    f"with {sim.get(key)!r}; plan them with the evaluation's `--env sim.{key}=...`"
+                )
+    goal, coverage = env.get("explored_ratio_goal"), oracle.get("coverage")
+    if goal is not None and coverage is not None and goal != coverage:
+        raise EvaluationError(
+            f"{eval_dir} ran to explored_ratio_goal={goal} but the oracle tours of {oracle_dir} cover "
+            f"{coverage}; plan them with `--coverage {goal}`"
+        )
+    if ev.get("starts") != oracle.get("starts"):
+        what = "given --starts" if ev.get("starts") is not None else "the seeded starts"
+        raise EvaluationError(
+            f"{eval_dir} ran from {what} but the oracle tours of {oracle_dir} from other start poses; plan "
+            "them with the evaluation's --starts (or none) and --seed"
+        )
 
 
 def _stats(m: str, p: str, v: list[float]) -> RatioRow:
@@ -1087,7 +1107,14 @@ def _run_cli(args: argparse.Namespace) -> int:
             raise EvaluationError(f"--eval {eval_dir}: no {EPISODES_CSV} (run `frontier4d evaluate` first)")
         if not read_episodes(eval_dir / EPISODES_CSV):
             raise EvaluationError(f"--eval {eval_dir / EPISODES_CSV}: no episodes recorded")
-        _check_same_sim(eval_dir, json.loads(json.dumps(to_dict(sim_config))), args.out)
+        from frontier4d.eval.starts import normalise_starts
+
+        planned = {
+            "sim_config": json.loads(json.dumps(to_dict(sim_config))),
+            "coverage": float(args.coverage),
+            "starts": _starts_record(None if args.starts is None else normalise_starts(args.starts)),
+        }
+        _check_matches_eval(eval_dir, planned, args.out)
     out = run_oracle(
         args.maps,
         run_trials(args),

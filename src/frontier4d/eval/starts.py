@@ -4,9 +4,10 @@ A starts file is a CSV with the header ``map,x_m,y_m,theta_rad``: one row per st
 metric frame (the frame of ``start_x_m`` / ``start_y_m`` in ``episodes.csv``: x along the columns, y
 along the rows, from the grid's top-left corner). ``map`` is the map's name as the run reports it
 (``episodes.csv``'s ``map`` column, ``frontier4d maps info``). Trial ``t`` of a map starts from its
-``t``-th row; the laser noise and the policies' own randomness still come from ``--seed``. Blank lines
-and lines starting with ``#`` are skipped. An ``episodes.csv`` works as a starts file too: its
-``start_x_m``, ``start_y_m``, ``start_theta_rad`` columns are read, one start per (map, trial).
+``t``-th row, or, when the file has a ``trial`` column, from the row of trial ``t`` (every trial from
+0 up, one pose each; rows in any order); the laser noise and the policies' own randomness still come
+from ``--seed``. Blank lines and lines starting with ``#`` are skipped. An ``episodes.csv`` works as a
+starts file too: its ``start_x_m``, ``start_y_m``, ``start_theta_rad`` and ``trial`` columns are read.
 """
 
 from __future__ import annotations
@@ -29,11 +30,11 @@ EPISODE_COLUMNS = ("map", "start_x_m", "start_y_m", "start_theta_rad")
 
 
 def read_starts(path: str | Path) -> Starts:
-    """The starts of a CSV file (see the module docstring); a missing file, a missing column or a bad
-    number is a ConfigError naming the file and line."""
+    """The starts of a CSV file (see the module docstring); a missing file, a missing column, a bad
+    number, or trial numbers with a gap or two poses is a ConfigError naming the file and line."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark is not a column name
     except FileNotFoundError:
         raise ConfigError(f"starts file {p}: not found") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -53,20 +54,15 @@ def read_starts(path: str | Path) -> Starts:
             f"got {', '.join(header)}"
         )
     idx = [header.index(c) for c in cols]
-    trial_col = header.index("trial") if cols is EPISODE_COLUMNS and "trial" in header else None
-    out: Starts = {}
-    seen: set[tuple[str, str]] = set()
+    trial_col = header.index("trial") if "trial" in header else None
+    by_trial: dict[str, dict[int, tuple[tuple[float, float, float], int]]] = {}
+    in_order: Starts = {}
     for line_no, raw in lines[1:]:
         row = next(csv.reader([raw]))
         if len(row) < len(header):
             raise ConfigError(
                 f"starts file {p}: line {line_no} has {len(row)} fields, the header {len(header)}"
             )
-        if trial_col is not None:  # an episodes.csv: one row per policy, one start per (map, trial)
-            key = (row[idx[0]].strip(), row[trial_col].strip())
-            if key in seen:
-                continue
-            seen.add(key)
         name = row[idx[0]].strip()
         if not name:
             raise ConfigError(f"starts file {p}: line {line_no} names no map")
@@ -79,10 +75,42 @@ def read_starts(path: str | Path) -> Starts:
             ) from None
         if not all(math.isfinite(v) for v in pose):
             raise ConfigError(f"starts file {p}: line {line_no}: the pose must be finite, got {pose}")
-        out.setdefault(name, []).append(pose)  # type: ignore[arg-type]
-    if not out:
+        if trial_col is None:
+            in_order.setdefault(name, []).append(pose)  # type: ignore[arg-type]
+            continue
+        # a trial column (an episodes.csv: one row per policy) puts the pose at its trial, in any order
+        t_raw = row[trial_col].strip()
+        if not t_raw.isdigit():
+            raise ConfigError(
+                f"starts file {p}: line {line_no}: trial must be an integer >= 0, got {t_raw!r}"
+            )
+        t = int(t_raw)
+        prev = by_trial.setdefault(name, {}).get(t)
+        if prev is not None and prev[0] != pose:
+            raise ConfigError(
+                f"starts file {p}: line {line_no}: trial {t} of map {name!r} starts at {pose}, but line "
+                f"{prev[1]} gives it {prev[0]}"
+            )
+        by_trial[name].setdefault(t, (pose, line_no))  # type: ignore[arg-type]
+    for name, trials in by_trial.items():
+        gaps = sorted(set(range(max(trials) + 1)) - set(trials))
+        if gaps:
+            raise ConfigError(
+                f"starts file {p}: map {name!r} has no start for trial {gaps[0]} (its trials must be "
+                f"0..{max(trials)}, one start each)"
+            )
+        in_order[name] = [trials[t][0] for t in range(len(trials))]
+    if not in_order:
         raise ConfigError(f"starts file {p}: a header but no start")
-    return out
+    return in_order
+
+
+def starts_trials(starts: Starts, max_trials: int) -> int:
+    """The number of trials a run from ``starts`` has (its longest map), at most ``max_trials``."""
+    for name, poses in starts.items():
+        if len(poses) > max_trials:
+            raise ConfigError(f"starts for map {name!r}: {len(poses)} poses, at most {max_trials}")
+    return max(len(v) for v in starts.values())
 
 
 def normalise_starts(starts: Any) -> Starts:
@@ -132,9 +160,8 @@ def check_starts(starts: Starts, maps: Mapping[str, Any], sim_config: Any, max_t
     missing = sorted(set(maps) - set(starts))
     if missing:
         raise ConfigError(f"no start given for map(s) {', '.join(map(repr, missing))}")
+    starts_trials(starts, max_trials)
     for name, poses in starts.items():
-        if len(poses) > max_trials:
-            raise ConfigError(f"starts for map {name!r}: {len(poses)} poses, at most {max_trials}")
         sim = Simulator(maps[name], sim_config, np.random.default_rng(0))
         for t, pose in enumerate(poses):
             try:
