@@ -181,7 +181,7 @@ def test_env_state_overflow_leaves_no_episode() -> None:
         ({"explored_ratio_goal": -1.0}, "explored_ratio_goal"),
         ({"explored_ratio_goal": math.nan}, "explored_ratio_goal"),
         ({"sim": {"meter2pixel": 16}}, "EnvConfig.sim must be a SimConfig, got dict"),
-        ({"sim": SimConfig(laser_range_m=0)}, "laser_range_m must be > 0"),
+        ({"sim": SimConfig(laser_range_m=0)}, "laser_range_m must be finite and > 0"),
         ({"state": StateConfig(voxel_size_m=0.0)}, "StateConfig.voxel_size_m must be > 0 or None"),
         ({"nav": NavConfig(goal_tolerance_m=-1)}, "NavConfig.goal_tolerance_m must be a number >= 0"),
         ({"nav": NavConfig(replan_distance_m=math.inf)}, "NavConfig.replan_distance_m must be a number > 0"),

@@ -33,7 +33,11 @@ def test_override_sets_nested_fields_and_validates() -> None:
         ("nope=1", "EnvConfig has no field 'nope'"),
         ("max_decisions.x=1", "EnvConfig.max_decisions is not a config with fields"),
         ("sim.laser_range_m=abc", "SimConfig.laser_range_m must be a float, got 'abc'"),
-        ("sim.laser_range_m=-1", "SimConfig.laser_range_m must be > 0"),
+        ("sim.laser_range_m=-1", "SimConfig.laser_range_m must be finite and > 0"),
+        ("sim.laser_range_m=Infinity", "SimConfig.laser_range_m must be a float, got 'Infinity'"),
+        ("sim.laser_noise_sigma_m=NaN", "laser_noise_sigma_m must be a float"),
+        ("sim.linear_step_m=1e999", "SimConfig.linear_step_m must be finite and > 0, got inf"),
+        ("sim.outer_pad_cells=-1", "SimConfig.outer_pad_cells must be >= 0"),
         ("sim.meter2pixel=1.5", "SimConfig.meter2pixel must be an int"),
         ("explored_ratio_goal=2", "explored_ratio_goal must be in (0, 1]"),
     ],
@@ -90,3 +94,11 @@ def test_evaluate_and_demo_bad_env_are_one_line(tmp_path, capsys) -> None:
     assert "laser_fov_deg" in capsys.readouterr().err and not (tmp_path / "d").exists()
     assert cli.main([*demo, "--env", "sim.laser_fov_deg=360"]) == 0
     assert json.loads((tmp_path / "d" / "episode.json").read_text())["env"] == ["sim.laser_fov_deg=360"]
+
+
+def test_an_error_names_the_item_at_fault() -> None:
+    with pytest.raises(ConfigError) as info:
+        override(EnvConfig(), ["sim.laser_range_m=4", "sim.laser_fov_deg=400", "explored_ratio_goal=0.9"])
+    assert str(info.value).startswith("--env sim.laser_fov_deg=400: ") and "laser_range_m=4" not in str(
+        info.value
+    )

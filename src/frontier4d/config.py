@@ -63,8 +63,12 @@ class SimConfig:
             "laser_fov_deg",
             "laser_resolution_deg",
         )
-        if self.laser_noise_sigma_m < 0:
-            raise ConfigError(f"laser_noise_sigma_m must be >= 0, got {self.laser_noise_sigma_m}")
+        if not (self.laser_noise_sigma_m >= 0 and math.isfinite(self.laser_noise_sigma_m)):
+            raise ConfigError(
+                f"SimConfig.laser_noise_sigma_m must be finite and >= 0, got {self.laser_noise_sigma_m}"
+            )
+        if self.outer_pad_cells < 0:
+            raise ConfigError(f"SimConfig.outer_pad_cells must be >= 0, got {self.outer_pad_cells}")
         if self.laser_fov_deg > 360:
             raise ConfigError(f"laser_fov_deg must be <= 360, got {self.laser_fov_deg}")
         return self
@@ -174,8 +178,8 @@ class EnvConfig:
 def _positive(cfg: Any, *names: str) -> None:
     for n in names:
         v = getattr(cfg, n)
-        if not v > 0:
-            raise ConfigError(f"{type(cfg).__name__}.{n} must be > 0, got {v!r}")
+        if not (v > 0 and math.isfinite(v)):
+            raise ConfigError(f"{type(cfg).__name__}.{n} must be finite and > 0, got {v!r}")
 
 
 def is_real(v: Any) -> bool:
@@ -269,22 +273,28 @@ def to_dict(cfg: Any) -> dict:
 def override(cfg: Any, items: list[str], flag: str = "--env") -> Any:
     """``cfg`` (a frozen config dataclass) with ``FIELD=VALUE`` items applied, then validated: ``FIELD``
     is a dotted path into nested configs (``sim.laser_range_m=4``, ``explored_ratio_goal=0.9``); a value
-    is JSON (``4``, ``true``, ``null``), else the text as given. A malformed item, an unknown field, a
-    nested config given a value, or a value its config rejects is a ConfigError naming ``flag``."""
+    is JSON (``4``, ``true``, ``null``; not ``NaN`` or ``Infinity``), else the text as given. A malformed
+    item, an unknown field, a nested config given a value, or a value its config rejects is a
+    ConfigError naming ``flag`` and the item."""
     for item in items:
         path, sep, raw = item.partition("=")
         names = path.strip().split(".")
         if not sep or not all(names):
             raise ConfigError(f"{flag} {item!r}: expected FIELD=VALUE, e.g. sim.laser_range_m=4")
         try:
-            value = json.loads(raw)
+            value = json.loads(raw, parse_constant=_no_constant)
         except ValueError:
             value = raw
         cfg = _replace_path(cfg, names, value, f"{flag} {item}")
-    try:
-        return cfg.validate()
-    except (ConfigError, TypeError, ValueError) as exc:
-        raise ConfigError(f"{flag} {' '.join(items)}: {exc}") from None
+        try:
+            cfg.validate()
+        except (ConfigError, TypeError, ValueError) as exc:
+            raise ConfigError(f"{flag} {item}: {exc}") from None
+    return cfg.validate()
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a setting")  # NaN / Infinity: kept as text, refused by the type check
 
 
 def _replace_path(cfg: Any, names: list[str], value: Any, where: str) -> Any:
