@@ -78,3 +78,22 @@ def test_two_policy_files_of_one_name_are_two_modules(tmp_path: Path) -> None:
         )
         import_policy_module(str(tmp_path / sub / "policies.py"))
     assert {"same_stem_a", "same_stem_b"} <= set(available_policies())
+
+
+def test_a_policy_name_taken_by_another_module_warns() -> None:
+    from frontier4d.agents import register_policy
+    from frontier4d.agents.classic import GreedyPolicy
+    from frontier4d.errors import Frontier4DWarning
+
+    def first():
+        return GreedyPolicy()
+
+    def second():
+        return GreedyPolicy()
+
+    register_policy("taken_twice_test")(first)
+    register_policy("taken_twice_test")(first)  # the same factory again (a re-import): silent
+    with pytest.warns(
+        Frontier4DWarning, match="policy 'taken_twice_test' of .*first is replaced by .*second"
+    ):
+        register_policy("taken_twice_test")(second)

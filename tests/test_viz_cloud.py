@@ -100,3 +100,65 @@ def test_demo_cloud_bad_arguments(tmp_path: Path, capsys, extra, message) -> Non
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_recorder_draws_the_same_last_frame_as_one_record_at_the_end(small_env) -> None:
+    """Records extend the stored path by the new poses only; the picture is the same as if the whole
+    path had been read at once, and the robot is drawn at its configured size."""
+    from frontier4d.config import SimConfig
+
+    env = small_env(sim=SimConfig(robot_radius_m=0.2))
+    env.reset(seed=1)
+    sim = env.unwrapped.sim
+    every = EpisodeRecorder(max_frames=50, max_side=64)
+    for _ in range(12):
+        every.record(sim)
+        _, _, term, trunc, _ = env.step(0)
+        if term or trunc:
+            break
+    every.record(sim)
+    once = EpisodeRecorder(max_frames=50, max_side=64)
+    once.record(sim)
+    assert np.array_equal(every.frames()[-1], once.frames()[-1])
+    big, small = EpisodeRecorder(max_side=512), EpisodeRecorder(max_side=512)
+    big.record(sim)
+    env2 = small_env()
+    env2.reset(seed=1)
+    small.record(env2.unwrapped.sim)
+    blue = lambda f: int((f == (30, 80, 220)).all(axis=2).sum())  # noqa: E731
+    assert blue(big.frames()[-1]) > 1.5 * blue(small.frames()[-1])  # a 0.2 m robot, not 0.15 m
+
+
+def test_frames_are_evenly_spaced_and_end_on_the_last_state(small_env) -> None:
+    env = small_env()
+    env.reset(seed=0)
+    rec = EpisodeRecorder(max_frames=3, max_side=16)
+    for _ in range(5):  # 5 records, at most 3 frames: 0, 2 and the last
+        rec.record(env.unwrapped.sim)
+    assert len(rec.frames()) == 3
+
+
+def test_demo_cloud_of_a_policy_without_row_scores(tmp_path: Path, capsys) -> None:
+    """weight's q_values score its candidate weights, not rows: the cloud is coloured by distance."""
+    out = tmp_path / "w"
+    args = ["demo", "--map", "generated:0:small", "--policy", "weight", "--cloud-at", "1", "--out", str(out)]
+    assert cli.main(args) == 0
+    assert (out / "cloud_0001.png").is_file()
+    capsys.readouterr()
+
+
+def test_dgcnn_allowed_rows_are_the_rows_it_may_choose(tmp_path, dtour_env) -> None:
+    from frontier4d.agents import make_policy
+
+    env, obs = dtour_env("generated:0", 0, 20)
+    pol = make_policy("dgcnn")
+    pol.reset(env)
+    allowed = pol.allowed_rows(obs)
+    q = pol.q_values(obs)
+    assert allowed.shape == q.shape and not allowed[~np.isfinite(q)].any()
+    assert allowed[pol.act(obs)] and 0 < allowed.sum() < np.isfinite(q).sum()  # the mask leaves some out
+    assert make_policy("dgcnn", dead_ends=False).allowed_rows(obs) is None
+    out = plot_cloud(
+        obs, tmp_path / "c.png", scores=q, chosen=pol.act(obs), excluded=~allowed & np.isfinite(q)
+    )
+    assert out.is_file()

@@ -55,7 +55,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FIELD=VALUE",
         help="an environment setting, as in `frontier4d evaluate` (e.g. sim.laser_range_m=4); repeatable",
     )
-    p.add_argument("--gif", action="store_true", help="also write exploration.gif, one frame per decision")
+    p.add_argument(
+        "--gif",
+        action="store_true",
+        help="also write exploration.gif: the belief and path after each decision (at most 200 "
+        "frames, evenly spaced)",
+    )
     p.add_argument(
         "--cloud-at",
         type=int,
@@ -156,19 +161,29 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _draw_cloud(env, policy, name: str, obs: dict, action: int, decision: int, out):
-    """``cloud_NNNN.png``: the observation's cloud, scored by the policy's ``q_values`` when it has them."""
+    """``cloud_NNNN.png``: the observation's cloud, scored by the policy's ``q_values`` when it gives one
+    per row, with the rows its ``allowed_rows`` mask leaves out crossed."""
     from frontier4d.viz.cloud import plot_cloud
 
     sim = env.unwrapped.sim
     robot = sim.start_frame.world_to_start(sim.pose[:2])
+    n_rows = len(np.asarray(obs["points"]))
     q = getattr(policy, "q_values", None)
-    scores = q(obs) if callable(q) else None
+    scores = np.asarray(q(obs)) if callable(q) else None
+    if scores is not None and scores.shape != (n_rows,):  # not one score per row (weight: per weight)
+        scores = None
+    mask = getattr(policy, "allowed_rows", None)
+    allowed = mask(obs) if callable(mask) else None
     return plot_cloud(
         obs,
         out / f"cloud_{decision:04d}.png",
         scores=scores,
         chosen=action,
         robot_xy=robot,
+        # the rows the mask leaves out, among those scored (the voxel representatives)
+        excluded=None
+        if allowed is None or scores is None
+        else ~np.asarray(allowed, bool) & np.isfinite(scores),
         title=f"{sim.map_name or 'map'} - decision {decision}: {obs_frontier_count(obs)} frontier points, "
         f"{'Q-values of ' + name if scores is not None else 'colour: geodesic distance'}",
     )

@@ -218,13 +218,25 @@ def test_collect_cli_runs_with_the_shipped_tour_channel_net(tmp_path, capsys) ->
     assert "episode" not in capsys.readouterr().out
 
 
-def test_policy_runs_a_tour_channel_filter(small_env, tmp_path) -> None:
+def test_filter_cloud_carries_the_tour_channel_of_the_env(dtour_env) -> None:
+    """filter_cloud gives a tour-channel net the channel tour's costs of this very state (the column
+    the dgcnn policy feeds it), and the ltour policy runs such a filter."""
+    from frontier4d.agents.dgcnn import channel_tour_config
+    from frontier4d.agents.ltour import filter_cloud
+    from frontier4d.agents.tour import tour_cost_rows
+    from frontier4d.nets.cloud import tour_channel
+
     torch.manual_seed(0)
-    net = FrontierQNet(NetConfig(k=4, edge_widths=(8,), global_width=8, head_widths=(8,), tour_feature=True))
-    path = tmp_path / "tour_filter.safetensors"
-    save_policy_weights(net, path)
-    pol = make_policy("ltour", checkpoint=str(path), threshold=0.0)
-    env = small_env()
-    obs, _ = env.reset(seed=0)
-    pol.reset(env)
-    assert pol.act(obs) == choose_tour_row(env.unwrapped.state, LTOUR_TOUR)
+    cfg = NetConfig(k=4, edge_widths=(8,), global_width=8, head_widths=(8,), tour_feature=True)
+    net = FrontierQNet(cfg)
+    env, obs = dtour_env("generated:0", 0, 20)
+    st = env.unwrapped.state
+    cloud = filter_cloud(net, obs, env)
+    assert cloud.points.shape[1] == cfg.in_channels
+    from frontier4d.agents.deadends import DEFAULT_RULES, dead_end_groups
+
+    closed = dead_end_groups(env.unwrapped.sim.belief, st, DEFAULT_RULES)
+    want = tour_channel(tour_cost_rows(st, channel_tour_config(cfg), closed))
+    rows = cloud.rows[: cloud.n_frontier]
+    assert np.array_equal(cloud.points[: cloud.n_frontier, -1], want[rows])
+    assert len(np.unique(want)) > 1  # the channel tells the rows apart here

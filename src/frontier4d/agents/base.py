@@ -9,10 +9,11 @@ read it from ``env.unwrapped`` after ``reset``; the evaluation harness treats ev
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
-from frontier4d.errors import ConfigError
+from frontier4d.errors import ConfigError, Frontier4DWarning
 
 
 @runtime_checkable
@@ -30,13 +31,26 @@ _REGISTRY: dict[str, Callable[..., Policy]] = {}
 
 
 def register_policy(name: str) -> Callable[[Callable[..., Policy]], Callable[..., Policy]]:
-    """Decorator: make a policy factory available to :func:`make_policy` under ``name``."""
+    """Decorator: make a policy factory available to :func:`make_policy` under ``name``. A name taken by
+    a factory of another module or name is replaced, with a :class:`~frontier4d.errors.Frontier4DWarning`
+    (importing the same module again is silent)."""
 
     def deco(factory: Callable[..., Policy]) -> Callable[..., Policy]:
+        old = _REGISTRY.get(name)
+        if old is not None and _origin(old) != _origin(factory):
+            warnings.warn(
+                f"policy {name!r} of {'.'.join(_origin(old))} is replaced by {'.'.join(_origin(factory))}",
+                Frontier4DWarning,
+                stacklevel=2,
+            )
         _REGISTRY[name] = factory
         return factory
 
     return deco
+
+
+def _origin(factory: Any) -> tuple[str, str]:
+    return (str(getattr(factory, "__module__", "?")), str(getattr(factory, "__qualname__", repr(factory))))
 
 
 def available_policies() -> list[str]:

@@ -91,6 +91,18 @@ class DGCNNPolicy:
     def _q(self, cloud) -> np.ndarray:
         return self.net.forward_packed(self.net.pack([cloud], self.device)).cpu().numpy()
 
+    def allowed_rows(self, obs: dict) -> np.ndarray | None:
+        """``bool`` per observation row: the rows :meth:`act` may choose, the frontier rows of the compact
+        cloud (voxel representatives, the rows :meth:`q_values` scores) that the dead-end mask keeps;
+        None without the mask."""
+        if not self.dead_ends:
+            return None
+        cloud, allowed = self._encode(obs)
+        out = np.zeros(len(np.asarray(obs["valid_mask"])), dtype=bool)
+        rows = cloud.rows[: cloud.n_frontier]
+        out[rows] = allowed if allowed is not None and allowed.any() else True  # none kept: no mask
+        return out
+
     def q_values(self, obs: dict) -> np.ndarray:
         """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows; not
         masked by the dead-end rules)."""

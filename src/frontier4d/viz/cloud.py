@@ -29,6 +29,7 @@ def plot_cloud(
     robot_xy: Sequence[float] | None = None,
     title: str | None = None,
     score_label: str = "Q-value",
+    excluded: np.ndarray | None = None,
 ) -> Path:
     """Draw the cloud of a frontier observation (``points`` x, y, b, d; ``valid_mask``) to a PNG.
 
@@ -42,6 +43,8 @@ def plot_cloud(
         robot_xy: the robot's position in the start frame, marked with a black triangle.
         title: the figure title.
         score_label: the colour bar's label when ``scores`` are given.
+        excluded: ``bool`` per row: frontier rows the policy may not choose (e.g. ``dgcnn``'s dead-end
+            mask), crossed out in red.
 
     Returns:
         The path written.
@@ -76,6 +79,15 @@ def plot_cloud(
     if len(shown):
         sc = ax.scatter(pts[shown, 0], pts[shown, 1], s=9, c=values, cmap="viridis", linewidths=0)
         fig.colorbar(sc, ax=ax, label=label, shrink=0.85)
+    if excluded is not None:
+        excluded = np.asarray(excluded, dtype=bool)
+        if excluded.shape != (n,):
+            raise ConfigError(f"plot_cloud: excluded must have one flag per row ({n}), got {excluded.shape}")
+        x = excluded & front
+        if x.any():
+            ax.scatter(
+                pts[x, 0], pts[x, 1], s=10, marker="x", c="tab:red", linewidths=0.6, label="masked out"
+            )
     if chosen is not None:
         if not (0 <= int(chosen) < n and front[int(chosen)]):
             raise ConfigError(f"plot_cloud: chosen row {chosen} is not a frontier point of the observation")
@@ -110,14 +122,18 @@ class EpisodeRecorder:
         self._every, self._calls = 1, 0
         self._last = None
         self._trajectory: list[tuple[float, float]] = []
-        self._cells_per_px, self._resolution = 1, 1.0
+        self._cells_per_px, self._resolution, self._radius_m = 1, 1.0, 0.15
 
     def record(self, sim) -> None:
         """Store the current belief and pose of ``sim`` (a :class:`~frontier4d.sim.Simulator`)."""
         h, w = sim.belief.shape
         self._cells_per_px = max(1, -(-max(h, w) // self.max_side))
         self._resolution = float(sim.resolution_m)
-        self._trajectory = [(float(t[0]), float(t[1])) for t in sim.trajectory]
+        self._radius_m = float(sim.config.robot_radius_m)
+        if len(sim.trajectory) < len(self._trajectory):  # a new episode of the same simulator
+            self._trajectory = []
+        # only the poses added since the last call: a record costs the same late in a long episode
+        self._trajectory.extend((float(t[0]), float(t[1])) for t in sim.trajectory[len(self._trajectory) :])
         entry = (
             sim.belief[:: self._cells_per_px, :: self._cells_per_px].copy(),
             len(self._trajectory),
@@ -143,15 +159,21 @@ class EpisodeRecorder:
             recs.append(self._last)
         if not recs:
             raise ConfigError("EpisodeRecorder: nothing recorded")
-        keep = np.unique(np.linspace(0, len(recs) - 1, min(len(recs), self.max_frames)).round().astype(int))
+        stride = -(-len(recs) // self.max_frames)  # evenly spaced in time, the last state always shown
+        keep = list(range(0, len(recs) - 1, stride)) + [len(recs) - 1]
+        if len(keep) > self.max_frames:
+            del keep[-2]
         h, w = recs[0][0].shape
         scale = int(scale) if scale is not None else max(1, round(self.max_side / max(h, w)))
         px = scale / (self._resolution * self._cells_per_px)  # pixels per metre
         traj = [(x * px, y * px) for x, y in self._trajectory]
-        return [_frame(recs[i][0], traj[: recs[i][1]], recs[i][2], px, scale) for i in keep]
+        r = max(2.0, self._radius_m * px)  # the robot's disc, at least 2 pixels
+        return [_frame(recs[i][0], traj[: recs[i][1]], recs[i][2], px, scale, r) for i in keep]
 
 
-def _frame(belief: np.ndarray, traj: list, pose: tuple[float, float], px: float, scale: int) -> np.ndarray:
+def _frame(
+    belief: np.ndarray, traj: list, pose: tuple[float, float], px: float, scale: int, r: float
+) -> np.ndarray:
     from PIL import Image, ImageDraw
 
     img = Image.fromarray(belief_image(belief)).resize(
@@ -164,7 +186,6 @@ def _frame(belief: np.ndarray, traj: list, pose: tuple[float, float], px: float,
         sx, sy = traj[0]
         draw.ellipse([sx - 3, sy - 3, sx + 3, sy + 3], fill=(30, 160, 30))
     x, y = pose[0] * px, pose[1] * px
-    r = max(2.0, 0.15 * px)  # the robot's radius, at least 2 pixels
     draw.ellipse([x - r, y - r, x + r, y + r], fill=(30, 80, 220))
     return np.asarray(img)
 
