@@ -20,10 +20,11 @@ def test_rgb_array_render(env_id) -> None:
     sim = env.unwrapped.sim
     assert first.dtype == np.uint8 and first.shape == (*sim.belief.shape, 3)
     for _ in range(3):
-        env.step(0 if "Local" not in env_id else 1)
+        env.step(0)  # a frontier choice, or a forward command
     img = env.render()
     r, c = sim.robot_cell
-    assert tuple(img[r, c]) not in BELIEF_COLOURS.values()  # the robot is drawn on the belief
+    assert tuple(img[r, c]) == (30, 80, 220)  # the robot's disc, drawn on the belief
+    assert (img == (220, 30, 30)).all(axis=2).any()  # and the path it drove
     known = np.isin(sim.belief, list(BELIEF_COLOURS))
     assert known.all()
     # away from the robot and its path, the picture is the belief's colours

@@ -196,9 +196,6 @@ class SimEnvBase(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
-        from frontier4d.viz.sim import belief_image
+        from frontier4d.viz.cloud import sim_frame
 
-        img = belief_image(self.sim.belief)
-        r, c = self.sim.robot_cell
-        img[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = (220, 30, 30)
-        return img
+        return sim_frame(self.sim)  # the belief, the path so far, the start and the robot

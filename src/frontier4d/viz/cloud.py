@@ -171,6 +171,15 @@ class EpisodeRecorder:
         return [_frame(recs[i][0], traj[: recs[i][1]], recs[i][2], px, scale, r) for i in keep]
 
 
+def sim_frame(sim, scale: int = 1) -> np.ndarray:
+    """``uint8 [H*scale, W*scale, 3]``: ``sim``'s belief map with its path so far (red), the start
+    (green) and the robot's disc (blue); what the environments' ``rgb_array`` render returns."""
+    px = scale / float(sim.resolution_m)
+    traj = [(float(t[0]) * px, float(t[1]) * px) for t in sim.trajectory]
+    r = max(1.0, float(sim.config.robot_radius_m) * px)
+    return _frame(sim.belief, traj, (float(sim.pose[0]), float(sim.pose[1])), px, int(scale), r)
+
+
 def _frame(
     belief: np.ndarray, traj: list, pose: tuple[float, float], px: float, scale: int, r: float
 ) -> np.ndarray:
