@@ -34,9 +34,24 @@ _COMMAND_MODULES: tuple[str, ...] = (
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one clear line, exit code 2
+    """One clear error line (exit code 2) with the usage of the command at fault; no abbreviated
+    options (``--jso`` is not ``--json``: a later option could make it ambiguous)."""
+
+    _leaf = False  # a subcommand without subcommands of its own: it reports unknown arguments itself
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> None:
         self.print_usage(sys.stderr)
         self.exit(2, f"frontier4d: error: {message}\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, extra = super().parse_known_args(args, namespace)
+        if extra and self._leaf:  # with this subcommand's usage, not the top-level one
+            self.error(f"unrecognized arguments: {' '.join(extra)}")
+        return ns, extra
 
 
 def path_arg(text: str) -> Path:
@@ -53,7 +68,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in _COMMAND_MODULES:
         importlib.import_module(name).register(sub)
+    _mark_leaves(parser)
     return parser
+
+
+def _mark_leaves(parser: argparse.ArgumentParser) -> None:
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for action in subs:
+        for child in action.choices.values():
+            child._leaf = not any(isinstance(a, argparse._SubParsersAction) for a in child._actions)
+            _mark_leaves(child)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -137,7 +137,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run_evaluate)
 
     r = sub.add_parser("evaluate-report", help="rewrite summary.csv/.md and figures of an evaluation folder")
-    r.add_argument("out", type=path_arg, metavar="DIR")
+    r.add_argument("out", type=path_arg, metavar="DIR", help="an evaluation folder (holding episodes.csv)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
     r.set_defaults(func=_run_report)
 
@@ -318,9 +318,12 @@ def _report(out: Path, no_figures: bool) -> None:
     """Summary table on stdout, figures; then the episodes that raised: a warning naming the first, or
     an error (exit 1) when every episode did, since the table then only counts failures."""
     from frontier4d.eval import make_figures, summarize
+    from frontier4d.eval.figures import recorded_goal
     from frontier4d.eval.records import EPISODES_CSV, EvaluationError, read_episodes
     from frontier4d.eval.summary import summary_markdown
 
+    if not no_figures:
+        recorded_goal(out)  # an unreadable run.json fails before summary.csv is rewritten
     summary = summarize(out)
     print(summary_markdown(summary), end="")
     if not no_figures:

@@ -21,6 +21,20 @@ from frontier4d.eval.records import (
 )
 
 
+def recorded_goal(out_dir: str | Path) -> float:
+    """The explored-ratio goal ``out_dir/run.json`` records (0.95 without one); an unreadable record
+    is an EvaluationError."""
+    run_json = Path(out_dir) / RUN_JSON
+    if not run_json.exists():
+        return 0.95
+    try:
+        run = json.loads(run_json.read_text(encoding="utf-8"))
+        return float(run["env_config"]["explored_ratio_goal"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        why = f"{type(exc).__name__}: {exc}"
+        raise EvaluationError(f"{run_json}: unreadable run record ({why})") from None
+
+
 def make_figures(out_dir: str | Path) -> list[Path]:
     """Write ``out_dir/figures/``: ``path_length_boxplot.png`` (every map), and per map
     ``trajectories_<map>.png`` and ``explored_ratio_<map>.png`` for the lowest trial that has a trace
@@ -33,15 +47,7 @@ def make_figures(out_dir: str | Path) -> list[Path]:
         )
     from frontier4d.viz.eval import plot_explored_curves, plot_path_boxplot, plot_trajectories
 
-    goal = 0.95
-    run_json = out_dir / RUN_JSON
-    if run_json.exists():
-        try:
-            run = json.loads(run_json.read_text(encoding="utf-8"))
-            goal = float(run["env_config"]["explored_ratio_goal"])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            why = f"{type(exc).__name__}: {exc}"
-            raise EvaluationError(f"{run_json}: unreadable run record ({why})") from None
+    goal = recorded_goal(out_dir)
     maps: list[str] = []
     policies: list[str] = []
     for r in rows:

@@ -180,19 +180,19 @@ def read_stream_csv(
     if not data:
         return []
     cut = len(data) if data.endswith(b"\n") else data.rfind(b"\n") + 1
+    advice = "; use another output folder" if repair else ""  # only a run that would append needs one
     try:
         text = data[:cut].decode("utf-8")
     except UnicodeDecodeError:
-        raise EvaluationError(f"{path}: not {kind} (not UTF-8 text); use another output folder") from None
+        raise EvaluationError(f"{path}: not {kind} (not UTF-8 text){advice}") from None
     reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, None)
     if header is None:  # a header cut off mid-write: repairable only if it is the start of ours
         if not ",".join(columns).encode().startswith(data.rstrip(b"\r")):
-            raise EvaluationError(f"{path}: not {kind} of this frontier4d version; use another output folder")
+            raise EvaluationError(f"{path}: not {kind} of this frontier4d version{advice}")
     elif tuple(header) != columns:
         raise EvaluationError(
-            f"{path}: not {kind} of this frontier4d version (columns {header[:4]}...); "
-            "use another output folder"
+            f"{path}: not {kind} of this frontier4d version (columns {header[:4]}...){advice}"
         )
     if repair and cut < len(data):
         with open(path, "r+b") as f:
@@ -214,8 +214,21 @@ def read_stream_csv(
 
 def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
     """Rows of an ``episodes.csv`` (:func:`read_stream_csv` with this harness's :data:`COLUMNS`; a row
-    whose numbers do not parse is a damaged line)."""
-    return read_stream_csv(path, COLUMNS, repair=repair, row_ok=_episode_ok)
+    whose numbers do not parse is a damaged line). An episode recorded twice (the same map, policy and
+    trial: files joined by hand; the harness never writes one twice) counts once, as its last row,
+    with a warning, so every reader (summary, figures, compare) sees the same episodes."""
+    rows = read_stream_csv(path, COLUMNS, repair=repair, row_ok=_episode_ok)
+    last = {episode_key(r): i for i, r in enumerate(rows)}
+    if len(last) == len(rows):
+        return rows
+    warnings.warn(
+        f"{path}: {len(rows) - len(last)} episode(s) recorded twice (same map, policy and trial); "
+        "the last row of each is used",
+        Frontier4DWarning,
+        stacklevel=2,
+    )
+    keep = set(last.values())
+    return [r for i, r in enumerate(rows) if i in keep]
 
 
 class EpisodeWriter:
