@@ -74,3 +74,17 @@ def test_evaluate_report_checks_the_run_record_before_writing(run_dir, tmp_path,
     assert not (bad / "summary.csv").exists() and not (bad / "summary.md").exists()
     assert cli.main(["evaluate-report", str(bad), "--no-figures"]) == 0  # no figures: no goal needed
     assert (bad / "summary.csv").is_file()
+
+
+def test_every_benchmark_says_quick_and_machine(capsys, monkeypatch) -> None:
+    """bench's JSON carries ``quick`` and ``machine`` whatever the benchmark returns (a stand-in here:
+    the timed benchmarks themselves are not tests)."""
+    import json
+    import sys
+    import types
+
+    fake = types.SimpleNamespace(run=lambda quick=False: {"benchmark": "sim", "cases": []})
+    monkeypatch.setitem(sys.modules, "frontier4d.bench.sim", fake)
+    assert cli.main(["bench", "sim", "--quick", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["quick"] is True and set(out["machine"]) == {"python", "cpu_count", "processor"}

@@ -1,6 +1,7 @@
 """``frontier4d bench NAME --json``: run one benchmark and print its figures as one JSON object.
 
-Each benchmark is a module ``frontier4d.bench.<name>`` with ``run(quick: bool = False) -> dict``.
+Each benchmark is a module ``frontier4d.bench.<name>`` with ``run(quick: bool = False) -> dict``; every
+object printed also says whether it was ``quick`` and on which ``machine`` it ran.
 """
 
 from __future__ import annotations
@@ -8,6 +9,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
+import platform
 
 BENCHMARKS = {
     "sim": "primitive simulator steps per second vs. the vectorised-numpy reference",
@@ -26,5 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     result = importlib.import_module(f"frontier4d.bench.{args.name}").run(quick=args.quick)
+    result.setdefault("quick", bool(args.quick))
+    result.setdefault("machine", machine_info())
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
+
+
+def machine_info() -> dict:
+    """Python version, CPU count and processor of this machine (every benchmark's ``machine``)."""
+    return {
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+    }

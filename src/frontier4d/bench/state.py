@@ -13,12 +13,11 @@ time (the fair figure on a shared machine).
 
 from __future__ import annotations
 
-import os
-import platform
 import time
 
 import numpy as np
 
+from frontier4d.bench.cli import machine_info
 from frontier4d.config import StateConfig
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 
@@ -106,10 +105,6 @@ def run(quick: bool = False) -> dict:
         "quick": bool(quick),
         "target_ms_256x256": 5.0,
         "threads": 1,
-        "machine": {
-            "python": platform.python_version(),
-            "cpu_count": os.cpu_count(),
-            "processor": platform.processor() or platform.machine(),
-        },
+        "machine": machine_info(),
         "cases": cases,
     }
