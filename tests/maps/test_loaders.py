@@ -135,7 +135,7 @@ def test_plain_image_needs_kind(tmp_path):
     np.testing.assert_array_equal(
         load_map(f"image:{tmp_path / 'plain.png'}", resolution_m=1 / 16).grid, m.grid
     )
-    with pytest.raises(MapError, match="names kind 'image' but kind='npy'"):
+    with pytest.raises(MapError, match="names kind 'image' but --kind / kind= gives 'npy'"):
         load_map(f"image:{tmp_path / 'plain.png'}", kind="npy")
     with pytest.raises(MapError, match="file not found"):
         load_map(f"image:{tmp_path / 'absent.png'}")

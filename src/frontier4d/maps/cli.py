@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from frontier4d.errors import MapError
-from frontier4d.maps.loaders import KINDS, load_map
+from frontier4d.errors import Frontier4DWarning, MapError
+from frontier4d.maps.loaders import DEFAULT_RESOLUTION_M, KINDS, load_map
 
 
 def _add_map_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", help="map file or folder, HouseExpo id, or generated:SEED[:SIZE]")
+    p.add_argument(
+        "input", help="map file (or KTH map folder), HouseExpo id, or generated:SEED[:SIZE] (one map)"
+    )
     p.add_argument(
         "--kind",
         choices=[*KINDS, "generated"],
@@ -72,6 +76,14 @@ def _export(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise _write_error(out, exc) from None
     print(f"{m.name}: {m.shape[0]}x{m.shape[1]} cells at {m.resolution_m:.4g} m/cell -> {out}")
+    default = DEFAULT_RESOLUTION_M["npy"]
+    if not math.isclose(m.resolution_m, default, rel_tol=1e-9):
+        warnings.warn(
+            f"{out}: a .npy file stores no resolution and loads as {default:g} m/cell; this one is "
+            f"{m.resolution_m!r} m/cell, so load it with --resolution-m {m.resolution_m!r}",
+            Frontier4DWarning,
+            stacklevel=2,
+        )
     return 0
 
 

@@ -17,13 +17,12 @@ import numpy as np
 from scipy import ndimage
 
 from frontier4d.errors import MapError
-from frontier4d.maps.occupancy import OccupancyMap, check_map_size
+from frontier4d.maps.occupancy import ROBOT_RADIUS_M, OccupancyMap, check_map_size, check_meter2pixel
 
 SIZES_M: dict[str, float] = {"small": 6.25, "medium": 16.0, "large": 32.0, "huge": 128.0}
 """Square building sizes in metres; at 16 px/m: small 100x100, medium 256x256, large 512x512,
 huge 2048x2048 cells."""
 
-ROBOT_RADIUS_M = 0.15
 WALL_M = 0.125
 MIN_ROOM_M = 2.5
 MAX_ROOM_M = 6.0
@@ -206,26 +205,27 @@ def generate_floorplan(
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise MapError(f"generated:{seed}: the seed must be a non-negative integer, got {seed!r}")
     size = parse_size(size)
-    if not (
-        isinstance(meter2pixel, (int, float))
-        and not isinstance(meter2pixel, bool)
-        and math.isfinite(meter2pixel)
-        and meter2pixel > 0
-    ):
+    if not isinstance(meter2pixel, (int, float)):
         raise MapError(f"generated:{seed}: meter2pixel must be a positive number, got {meter2pixel!r}")
+    check_meter2pixel(meter2pixel, f"generated:{seed}")
     if isinstance(size, str):
-        h = w = int(round(SIZES_M[size] * meter2pixel))
+        side = SIZES_M[size] * float(meter2pixel)
         label = size
+        check_map_size(side, side, f"generated:{seed}:{label}", f"{1 / meter2pixel:g} m/cell")
+        h = w = int(round(side))
     else:
         h, w = size
         label = f"{h}x{w}"
-    check_map_size(h, w, f"generated:{seed}:{label}")
-    rng = np.random.default_rng(seed)
-    plan = _Plan(h, w, meter2pixel, rng)
-    t = plan.t
+        check_map_size(h, w, f"generated:{seed}:{label}")
+    t = max(1, int(round(WALL_M * meter2pixel)))  # = _Plan.t
     rc = int(math.ceil(ROBOT_RADIUS_M * meter2pixel))
     if min(h, w) < 2 * t + 2 * rc + 3:
-        raise MapError(f"generated:{seed}: size {h}x{w} is too small for a {ROBOT_RADIUS_M} m robot")
+        raise MapError(
+            f"generated:{seed}: size {h}x{w} cells at {1 / meter2pixel:g} m/cell is too small for a "
+            f"{ROBOT_RADIUS_M} m robot"
+        )
+    rng = np.random.default_rng(seed)
+    plan = _Plan(h, w, meter2pixel, rng)
     plan.split(t, h - t, t, w - t)
     plan.doors()
     if clutter:

@@ -34,7 +34,7 @@ from frontier4d.config import is_positive_number
 from frontier4d.errors import MapError
 from frontier4d.grid import mask_bbox
 from frontier4d.maps.contour import drop_collinear, simplify_closed, trace_outer_boundary
-from frontier4d.maps.occupancy import OccupancyMap, check_map_size
+from frontier4d.maps.occupancy import OccupancyMap, check_map_size, check_meter2pixel
 from frontier4d.maps.raster import rasterize_houseexpo
 
 KINDS: tuple[str, ...] = ("houseexpo-json", "houseexpo-png", "dungeon", "image", "ros", "kth", "npy")
@@ -64,8 +64,15 @@ _HEX_ID = re.compile(r"^[0-9a-f]{32}$")
 
 
 def _check_resolution(res: float | None, where: str) -> None:
-    if res is not None and not is_positive_number(res):
-        raise MapError(f"{where}: resolution must be a positive number of metres per pixel, got {res!r}")
+    if res is None:
+        return
+    try:
+        ok = is_positive_number(res)
+    except OverflowError:  # an int too large for a float
+        ok = False
+    if not ok:
+        shown = f"a {len(str(res))}-digit integer" if type(res) is int else repr(res)
+        raise MapError(f"{where}: resolution must be a positive number of metres per pixel, got {shown}")
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -157,8 +164,19 @@ def _finish(
     meta = {"kind": kind, "source_shape": tuple(int(s) for s in obstacle.shape)}
     if src_res_m is not None:
         meta["source_resolution_m"] = float(src_res_m)
-        scale = src_res_m / res_m
-        check_map_size(round(obstacle.shape[0] * scale), round(obstacle.shape[1] * scale), str(path))
+        scale = float(src_res_m) / res_m
+        h, w = obstacle.shape[0] * scale, obstacle.shape[1] * scale
+        at = f"{float(src_res_m):g} m/pixel resampled to {res_m:g} m/cell"
+        if math.isfinite(h) and math.isfinite(w):
+            h, w = round(h), round(w)
+        check_map_size(h, w, str(path), at)
+        if h < 1 or w < 1:
+            ph, pw = obstacle.shape
+            raise MapError(
+                f"{path}: at {float(src_res_m):g} m/pixel the {ph}x{pw}-pixel map is "
+                f"{ph * src_res_m:g} x {pw * src_res_m:g} m, less than one {res_m:g} m cell across "
+                "(check its resolution, --resolution-m / resolution_m)"
+            )
         obstacle = resample_obstacles(obstacle, src_res_m, res_m)
         if obstacle.all():
             raise MapError(f"{path}: the map has no free space after resampling to {res_m:g} m/cell")
@@ -169,9 +187,7 @@ def _finish(
 
 
 def _target_res(meter2pixel: float, where: str) -> float:
-    if not is_positive_number(meter2pixel):
-        raise MapError(f"{where}: meter2pixel must be a positive number, got {meter2pixel!r}")
-    return 1.0 / float(meter2pixel)
+    return 1.0 / check_meter2pixel(meter2pixel, where)
 
 
 # ------------------------------------------------------------------------------------------- HouseExpo
@@ -212,8 +228,8 @@ def load_houseexpo_json(path: Path | str, *, meter2pixel: float = 16) -> Occupan
     path = Path(path)
     res = _target_res(meter2pixel, str(path))
     verts = read_houseexpo_verts(path)
-    w_m, h_m = np.ptp(verts, axis=0)
-    check_map_size(h_m * meter2pixel + 3, w_m * meter2pixel + 3, str(path))
+    w_m, h_m = (float(v) for v in np.ptp(verts, axis=0))
+    check_map_size(h_m * meter2pixel + 3, w_m * meter2pixel + 3, str(path), f"{res:g} m/cell")
     free = rasterize_houseexpo(verts, meter2pixel, border_pad=1)
     return _finish(~free, res, path, path.stem, "houseexpo-json", metadata={"n_vertices": int(len(verts))})
 
@@ -350,7 +366,9 @@ def load_npy(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         a = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as exc:
         raise MapError(f"{path}: unreadable .npy file ({exc})") from None
-    if a.ndim != 2 or a.size == 0:
+    if a.size == 0:
+        raise MapError(f"{path}: the map is empty (array shape {a.shape})")
+    if a.ndim != 2:
         raise MapError(f"{path}: expected a 2-D array, got shape {a.shape}")
     if a.dtype.kind not in "biu" or not np.isin(np.unique(a), (0, 1)).all():
         raise MapError(
@@ -385,7 +403,9 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     """ROS ``map_server`` YAML + image, resampled to ``1 / meter2pixel`` m per cell.
 
     Occupancy ``p = (255 - v) / 255`` (``v / 255`` when ``negate: 1``; channels averaged). Mode
-    ``trinary`` (default) and ``scale``: free iff ``p < free_thresh``; ``raw``: free iff ``v == 0``.
+    ``trinary`` (default) and ``scale``: free iff ``p < free_thresh``; ``raw``: ``v`` is the occupancy
+    0..100 (255 unknown), free iff ``v == 0``; greys 101..254 (a trinary image) are a MapError.
+    ``negate`` must be 0 or 1 and ``occupied_thresh`` at least ``free_thresh``.
     Occupied and unknown cells are both obstacle in the ground truth (the simulator must never drive into
     space nobody mapped). The image is flipped vertically so that grid row 0 is the ROS map's bottom row:
     then cell ``(r, c)`` covers world ``origin + (c * res, r * res)`` and ``origin_m`` is the YAML origin
@@ -432,9 +452,17 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         raise MapError(f"{path}: origin must be [x, y, yaw]")
     if not all(math.isfinite(v) for v in origin):
         raise MapError(f"{path}: origin must be finite, got {origin}")
+    neg_v = doc.get("negate", 0)
+    if not (neg_v in (0, 1) or (isinstance(neg_v, str) and neg_v.strip() in ("0", "1"))):
+        raise MapError(f"{path}: negate must be 0 or 1, got {neg_v!r}")
     for key, t in (("occupied_thresh", occ_t), ("free_thresh", free_t)):
         if not 0.0 <= t <= 1.0:
             raise MapError(f"{path}: {key} must be a number in [0, 1], got {t!r}")
+    if occ_t < free_t:
+        raise MapError(
+            f"{path}: occupied_thresh ({occ_t:g}) must not be below free_thresh ({free_t:g}): a pixel "
+            "would be both occupied and free"
+        )
     mode = str(doc.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
         raise MapError(f"{path}: unknown mode {mode!r} (trinary, scale or raw)")
@@ -443,6 +471,17 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     if v.ndim == 3:
         v = v[..., : 3 if v.shape[2] >= 3 else 1].mean(axis=2)
     if mode == "raw":
+        # map_server raw mode: the pixel value is the occupancy, 0 (free) .. 100 (occupied), 255 unknown;
+        # map_saver never writes 101..254, which are the free / unknown greys of a trinary or scale image
+        stray = v[(v > 100) & (v < 255)]
+        if stray.size:
+            lo, hi = float(stray.min()), float(stray.max())
+            values = f"value {lo:g}" if lo == hi else f"values {lo:g}-{hi:g}"
+            raise MapError(
+                f"{path}: mode 'raw' reads each pixel as an occupancy 0-100 (0 = free, 255 = unknown), but "
+                f"{img_path.name} has {stray.size} pixels of {values} (greys of a trinary/scale image: use "
+                "mode: trinary)"
+            )
         free = v == 0
     else:
         p = v / 255.0 if negate else (255.0 - v) / 255.0
@@ -502,10 +541,28 @@ def _is_kth_folder(p: Path) -> bool:
 
 
 def _name_the_kind(path: Path) -> str:
-    return (
-        f"name its kind in the spec, e.g. image:{path} (kinds: {', '.join(KINDS)}), or pass kind= "
-        "(--kind for `frontier4d maps`)"
+    return f"name its kind in the spec, e.g. image:{path} (kinds: {', '.join(KINDS)}), or pass --kind / kind="
+
+
+def _map_list_hint(path: Path) -> str:
+    """For a ``.txt`` given as one map: what a map list is, where it is taken, and its first entry."""
+    first = None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for line in fh:
+                line = line.split("#", 1)[0].strip()
+                if line:
+                    first = line
+                    break
+    except (OSError, UnicodeDecodeError):
+        pass
+    hint = (
+        "a .txt file is read as a map list (one HouseExpo id, map path or generated:SEED per line) only "
+        "where several maps are taken, e.g. `frontier4d evaluate --maps`; here give one map"
     )
+    if first is not None and (_HEX_ID.match(first) or _GEN.match(first)):
+        hint += f", e.g. its first entry {first}"
+    return hint
 
 
 def infer_kind(path: Path) -> str:
@@ -535,6 +592,8 @@ def infer_kind(path: Path) -> str:
         if {127} <= vals and vals & {194, 195} and vals <= {127, 194, 195, DUNGEON_START_GREY}:
             return "dungeon"
         raise MapError(f"{path}: cannot tell what kind of map this image is; {_name_the_kind(path)}")
+    if ext == ".txt":
+        raise MapError(f"{path}: unknown map file type '.txt'; {_map_list_hint(path)}")
     raise MapError(f"{path}: unknown map file type {ext or '(no extension)'!r}; {_name_the_kind(path)}")
 
 
@@ -585,9 +644,11 @@ def load_map(
             small | medium | large | huge | HxW), ``generated`` (uses ``seed``), or a bare 32-hex-digit
             HouseExpo id looked up in ``data_dir()/houseexpo/{json,png_100ppm}``; ``KIND:PATH`` (e.g.
             ``image:plan.png``) names the kind of the file.
-        kind: one of :data:`KINDS` (or ``generated``); inferred when None.
-        meter2pixel: simulator resolution, cells per metre (Table 1: 16).
-        seed: seed for ``generated`` specs without one.
+        kind: one of :data:`KINDS` (or ``generated``); inferred when None. A ``generated`` spec takes
+            no other kind.
+        meter2pixel: simulator resolution, cells per metre (Table 1: 16; at least
+            :data:`~frontier4d.maps.occupancy.MIN_METER2PIXEL`, a cell no wider than the robot).
+        seed: seed for ``generated`` specs without one (a different seed than the spec's is a MapError).
         resolution_m: source metres per pixel for image / array kinds (overrides the family default or the
             ROS YAML); ignored by HouseExpo and generated maps (they carry metric geometry).
     """
@@ -600,15 +661,31 @@ def load_map(
     prefixed, s = split_kind(s)
     if prefixed is not None:
         if kind is not None and kind != prefixed:
-            raise MapError(f"{prefixed}:{s}: the spec names kind {prefixed!r} but kind={kind!r} was given")
+            raise MapError(
+                f"{prefixed}:{s}: the spec names kind {prefixed!r} but --kind / kind= gives {kind!r}"
+            )
         kind = prefixed
     m = _GEN.match(s)
-    if m or s == "generated" or kind == "generated":
+    is_gen = bool(m) or s == "generated"
+    if is_gen and kind not in (None, "generated"):
+        given = f"{prefixed}:{s}: the spec names" if prefixed else f"{s}: --kind / kind= gives"
+        raise MapError(f"{given} kind {kind!r}, but a generated: map takes no kind (drop it)")
+    if kind == "generated" and not is_gen:
+        raise MapError(
+            f"{s}: --kind / kind= 'generated' needs a generated map spec (generated:SEED[:SIZE], or "
+            "generated with --seed / seed=)"
+        )
+    if is_gen:
         if m:
             gseed, size = int(m.group(1)), m.group(2) or "medium"
+            if seed is not None and seed != gseed:
+                raise MapError(
+                    f"{s}: the spec names seed {gseed} but --seed / seed= gives {seed} (give the seed once: "
+                    f"generated:{seed}{':' + m.group(2) if m.group(2) else ''}, or generated with --seed)"
+                )
         else:
             if seed is None:
-                raise MapError(f"{s}: a generated map needs a seed (generated:SEED or --seed)")
+                raise MapError(f"{s}: a generated map needs a seed (generated:SEED, or --seed / seed=)")
             gseed, size = seed, "medium"
         return generate_floorplan(gseed, size=parse_size(size, s), meter2pixel=meter2pixel)
     if s.startswith("generated:") and not Path(s).exists():

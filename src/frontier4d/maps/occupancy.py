@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,13 +16,62 @@ in use is under a million cells). The loaders and the generator check a grid's s
 it, so an absurd size is a MapError rather than a MemoryError."""
 
 
-def check_map_size(h: float, w: float, where: str) -> None:
-    """MapError naming ``where`` when an ``h x w`` grid would exceed :data:`MAX_MAP_CELLS`."""
-    if not (float(h) * float(w) <= MAX_MAP_CELLS):
+ROBOT_RADIUS_M = 0.15
+"""Radius of the robot disc the maps are made for (``SimConfig.robot_radius_m``, paper Table 1)."""
+
+MIN_METER2PIXEL = 1.0 / (2 * ROBOT_RADIUS_M)
+"""The coarsest simulator resolution a map may be loaded or generated at: one cell no wider than the
+robot's 0.3 m disc (10/3 cells per metre). Coarser, the robot and its moves are smaller than a cell and
+walls are metres thick; real data is used at 16 cells per metre (paper Table 1)."""
+
+
+def format_count(v: float) -> str:
+    """A cell count for a message: digits up to a billion, ``1.25e+300`` beyond (never 300 digits)."""
+    v = float(v)
+    return f"{v:.0f}" if abs(v) < 1e9 else f"{v:.3g}"
+
+
+def check_map_size(h: float, w: float, where: str, at: str = "") -> None:
+    """MapError naming ``where`` when an ``h x w`` grid would exceed :data:`MAX_MAP_CELLS`.
+
+    ``at`` (e.g. ``"1e-08 m/cell"``) names the resolution that gives that size; an infinite size (the
+    resolution overflows the arithmetic) is reported as such, never as ``inf x inf``.
+    """
+    h, w = float(h), float(w)
+    if h * w <= MAX_MAP_CELLS:
+        return
+    check = f"at {at}; check its size and resolution" if at else "check its size and resolution"
+    if not (math.isfinite(h) and math.isfinite(w)):
         raise MapError(
-            f"{where}: the map would be {h:.0f} x {w:.0f} cells, more than the limit of {MAX_MAP_CELLS:,} "
-            "cells (check its size and resolution)"
+            f"{where}: the map's size in cells overflows, far more than the limit of {MAX_MAP_CELLS:,} cells "
+            f"({check})"
         )
+    raise MapError(
+        f"{where}: the map would be {format_count(h)} x {format_count(w)} cells, more than the limit of "
+        f"{MAX_MAP_CELLS:,} cells ({check})"
+    )
+
+
+def check_meter2pixel(meter2pixel: float, where: str) -> float:
+    """``meter2pixel`` as a float if it is a finite number of at least :data:`MIN_METER2PIXEL`, else a
+    MapError naming ``where`` and the flag (``--meter2pixel`` on the command line)."""
+    try:
+        ok = is_positive_number(meter2pixel)
+    except OverflowError:  # an int too large for a float
+        ok = False
+    if not ok:
+        big_int = isinstance(meter2pixel, int) and not isinstance(meter2pixel, bool) and meter2pixel > 10**15
+        shown = f"a {len(str(meter2pixel))}-digit integer" if big_int else repr(meter2pixel)
+        raise MapError(f"{where}: --meter2pixel / meter2pixel must be a positive number, got {shown}")
+    m2p = float(meter2pixel)
+    if m2p * 2 * ROBOT_RADIUS_M < 1 - 1e-9:
+        cell = f"{1 / m2p:g} m" if 1 / m2p < math.inf else "over 1e308 m"
+        raise MapError(
+            f"{where}: --meter2pixel / meter2pixel {m2p:g} is too coarse for a {ROBOT_RADIUS_M} m-radius "
+            f"robot: a cell would be {cell}, wider than the robot; use at least "
+            f"{math.ceil(MIN_METER2PIXEL * 100) / 100:g} cells per metre (default 16)"
+        )
+    return m2p
 
 
 @dataclass
@@ -70,7 +120,10 @@ class OccupancyMap:
 
     @property
     def free_area_m2(self) -> float:
-        return float((self.grid == 0).sum()) * self.resolution_m**2
+        try:
+            return float((self.grid == 0).sum()) * self.resolution_m**2
+        except OverflowError:  # cells of more than 1e154 m
+            return math.inf
 
     def __repr__(self) -> str:
         h, w = self.shape
