@@ -246,22 +246,33 @@ def reproduce(
     """
     from frontier4d.eval import evaluate, make_figures, summarize
     from frontier4d.eval.oracle import ratio_table, run_oracle
-    from frontier4d.eval.scalability import scalability_study
+    from frontier4d.eval.scalability import check_resume, scalability_study
 
+    # every argument is checked before the output folder is made or any progress is printed
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    if policies is None:
+        pols, skipped = available_policies_for_results()
+    else:
+        pols, skipped = _checked_policies(policies), {}
     if ray_address is not None:  # a missing extra or a bad address fails before any step runs
         from frontier4d.eval.ray_pool import checked_address
 
         ray_address = checked_address(ray_address)
+    if map_sets is not None:
+        _check_map_sets(map_sets)
     sets = map_sets if map_sets is not None else default_map_sets()
     plan = plan or (quick_plan() if quick else full_plan())
-    if policies is None:
-        pols, skipped = available_policies_for_results()
-    else:
-        pols, skipped = list(policies), {}
-    if not pols:
-        raise ConfigError("no policy to evaluate")
+    cloud_pols = ("greedy", "dgcnn", "tour", "dtour", "ctour", "stour")  # the frontier-cloud policies
+    timing_pols = [p for p in pols if p in cloud_pols] or pols[:1]
+    for p in timing_pols:  # a timing folder of other settings is refused now, not after the evaluations
+        check_resume(
+            Path(out_dir) / "scalability_timing",
+            p,
+            episodes=plan.timing_episodes,
+            decisions=plan.timing_decisions,
+            seed=plan.seed,
+        )
     for name, why in skipped.items():
         log(f"skipping policy {name}: {why}", progress)
     out = output_folder(out_dir, "results folder")
@@ -324,8 +335,6 @@ def reproduce(
             ratio_table(out / name, d)
 
         step(f"oracle_{name}", run_orc, maps=len(maps), trials=trials)
-    cloud_pols = ("greedy", "dgcnn", "tour", "dtour", "ctour", "stour")  # the frontier-cloud policies
-    timing_pols = [p for p in pols if p in cloud_pols] or pols[:1]
     for p in timing_pols:
         step(
             "scalability_timing",
@@ -342,6 +351,37 @@ def reproduce(
             sizes=list(plan.timing_sizes),
         )
     return report
+
+
+def _checked_policies(policies: Sequence[str]) -> list[str]:
+    """The given policy names, stripped, empty ones dropped, duplicates once; ConfigError when none is left
+    or one cannot be built (unknown name, learned policy without weights)."""
+    from frontier4d.agents import make_policy
+
+    if isinstance(policies, str):
+        policies = policies.split(",")
+    pols: list[str] = []
+    for p in policies:
+        p = str(p).strip()
+        if p and p not in pols:
+            pols.append(p)
+    if not pols:
+        raise ConfigError("no policy to evaluate")
+    for p in pols:
+        make_policy(p)
+    return pols
+
+
+def _check_map_sets(sets: MapSets) -> None:
+    """Load every map of ``sets`` once, as the evaluation steps will: a missing or malformed map (or two
+    of one name in a step) is one MapError before anything is written."""
+    from frontier4d.eval.harness import Backend, _load_maps
+
+    backend = Backend()
+    for f in dataclasses.fields(sets):
+        maps = getattr(sets, f.name)
+        if maps:
+            _load_maps(list(maps), EnvConfig(), backend)
 
 
 def _write_report(out: Path, report: Report) -> None:
@@ -388,7 +428,8 @@ def _run_cli(args: argparse.Namespace) -> int:
     if args.maps_override:
         m = tuple(args.maps_override)
         sets = MapSets(houseexpo4=m, test37=m, scalability=m, kth=m, dungeon=m)
-    pols = [p.strip() for p in args.policies.split(",") if p.strip()] if args.policies else None
+    # "" or "," is no policy (an error), not "every available one" (the default when --policies is absent)
+    pols = [p.strip() for p in args.policies.split(",")] if args.policies is not None else None
     rep = reproduce(
         args.out,
         quick=args.quick,

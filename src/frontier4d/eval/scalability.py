@@ -21,6 +21,20 @@ episodes of one policy and, for each of their first ``decisions`` decisions, mea
 Times are medians over all measured decisions of a size (``*_p90`` the 90th percentile). One CSV row per
 (policy, size) goes to ``out_dir/scalability.csv``; existing rows are kept and (policy, size) pairs already
 there are skipped (resumable); ``out_dir/scalability.png`` plots every row.
+
+**Resuming.** ``out_dir/scalability.json`` records the settings the rows were measured with (seed,
+episodes, decisions, max points, the environment configuration, and each policy's keyword arguments such
+as its checkpoint); a rerun into the same folder with other settings is refused with a message naming
+the first differing one, so rows measured differently never mix. A folder written before the record
+existed (a ``scalability.csv`` and no ``scalability.json``) resumes as before when its rows' own ``seed``
+and ``episodes`` columns agree with this run, and is refused when they do not; its decisions, max points
+and checkpoints cannot be known from the rows, so they are not checked. The record is written with the
+first new row. The folder is created before any work (a bad ``--out`` fails at once) but removed again
+when the run fails before writing anything into it.
+
+**Smallest size.** Below :data:`MIN_SIZE` (54) cells per side a generated plan is one room (whatever the
+seed) that the start scan, from some start poses, explores completely, leaving no decision to measure;
+54 is the smallest size where no start pose of that room does (checked over every start cell).
 """
 
 from __future__ import annotations
@@ -28,6 +42,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import json
 import os
 import resource
 import sys
@@ -39,12 +54,17 @@ from typing import Any
 
 import numpy as np
 
-from frontier4d.config import EnvConfig
+from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.eval.records import EvaluationError, output_folder, read_stream_csv
 
 SCALABILITY_CSV = "scalability.csv"
 SCALABILITY_PNG = "scalability.png"
+SCALABILITY_JSON = "scalability.json"
+DEFAULT_SIZES = "256,512,1024,2048"
+DEFAULT_MAX_POINTS = 1 << 15
+MIN_SIZE = 54
+"""Smallest map size (cells per side) that always gives a decision to measure (module docstring)."""
 COLUMNS: tuple[str, ...] = (
     "policy",
     "size",
@@ -71,7 +91,10 @@ COLUMNS: tuple[str, ...] = (
 
 
 def parse_sizes(text: str | Iterable[int]) -> list[int]:
-    """``"256,512"`` or ``[256, 512]`` -> ascending distinct sizes (cells per side, each >= 32)."""
+    """``"256,512"`` or ``[256, 512]`` -> ascending distinct sizes (cells per side, each >= :data:`MIN_SIZE`
+    and within the map size limit)."""
+    from frontier4d.maps.occupancy import MAX_MAP_CELLS
+
     items = text.split(",") if isinstance(text, str) else list(text)
     out = []
     for s in items:
@@ -79,8 +102,15 @@ def parse_sizes(text: str | Iterable[int]) -> list[int]:
             v = int(str(s).strip())
         except ValueError:
             raise ConfigError(f"map size {s!r} is not an integer number of cells") from None
-        if v < 32:
-            raise ConfigError(f"map size {v} is too small (at least 32 cells per side)")
+        if v < MIN_SIZE:
+            raise ConfigError(
+                f"map size {v} is too small (at least {MIN_SIZE} cells per side: a smaller plan is one room "
+                "the start scan can explore completely, leaving no decision to measure)"
+            )
+        if v * v > MAX_MAP_CELLS:
+            raise ConfigError(
+                f"map size {v} is too large ({v}x{v} cells exceeds the limit of {MAX_MAP_CELLS:,})"
+            )
         out.append(v)
     if not out:
         raise ConfigError("no map size given (e.g. --sizes 256,512,1024,2048)")
@@ -90,6 +120,10 @@ def parse_sizes(text: str | Iterable[int]) -> list[int]:
 def _maxrss_mib() -> float:
     kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return kib / 1024.0
+
+
+def _env_config(max_points: int) -> EnvConfig:
+    return dataclasses.replace(EnvConfig(), max_points=max_points)
 
 
 def _build(env: Any) -> Any:
@@ -113,7 +147,7 @@ def measure_size(
     decisions: int,
     seed: int,
     policy_kwargs: dict | None = None,
-    max_points: int = 1 << 15,
+    max_points: int = DEFAULT_MAX_POINTS,
 ) -> dict[str, Any]:
     """One row of the study: ``episodes`` seeded episodes of ``policy_name`` on ``generated:seed`` at
     ``size x size`` cells, their first ``decisions`` decisions measured (module docstring)."""
@@ -124,7 +158,7 @@ def measure_size(
     t_all = time.perf_counter()
     rss0 = _maxrss_mib()
     occ = generate_floorplan(seed, (size, size))
-    config = dataclasses.replace(EnvConfig(), max_points=max_points)
+    config = _env_config(max_points)
     env = ExploreEnv(maps=[occ], config=config)
     policy = make_policy(policy_name, **(policy_kwargs or {}))
     state_ms: list[float] = []
@@ -193,6 +227,129 @@ def read_scalability(path: str | Path, *, repair: bool = False) -> list[dict[str
     )
 
 
+def _settings(
+    episodes: int, decisions: int, seed: int, max_points: int, policy: str, policy_kwargs: dict | None
+) -> dict[str, Any]:
+    return json.loads(
+        json.dumps(
+            {
+                "seed": seed,
+                "episodes": episodes,
+                "decisions": decisions,
+                "max_points": max_points,
+                "env_config": to_dict(_env_config(max_points)),
+                "policy_kwargs": {policy: dict(policy_kwargs or {})},
+            },
+            default=str,
+        )
+    )
+
+
+def _read_record(out: Path) -> dict[str, Any] | None:
+    path = out / SCALABILITY_JSON
+    if not path.exists():
+        return None
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+    if not (isinstance(old, dict) and isinstance(old.get("policy_kwargs", {}), dict)):
+        raise EvaluationError(f"{path}: not the record of a scalability run; use another output folder")
+    return old
+
+
+def _refuse(out: Path, what: str) -> EvaluationError:
+    return EvaluationError(
+        f"{out} holds scalability rows measured with {what}; use the same settings to resume or another --out"
+    )
+
+
+def _check_settings(out: Path, settings: dict[str, Any], policy: str) -> dict[str, Any] | None:
+    """EvaluationError naming the first setting in which ``settings`` differ from those recorded in
+    ``out`` (``scalability.json``, or for an older folder without it, its rows' seed and episodes);
+    returns the record (None when there is none). Writes nothing."""
+    from frontier4d.eval.harness import _first_difference
+
+    if not out.is_dir():
+        return None
+    old = _read_record(out)
+    if old is None:
+        for r in read_scalability(out / SCALABILITY_CSV):
+            for key in ("seed", "episodes"):
+                if r[key] != str(settings[key]):
+                    raise _refuse(out, f"{key}={r[key]} (its {SCALABILITY_CSV} rows), not {settings[key]}")
+        return None
+    for key in ("seed", "episodes", "decisions", "max_points"):
+        if old.get(key) != settings[key]:
+            raise _refuse(out, f"{key}={old.get(key)!r}, not {settings[key]!r} ({SCALABILITY_JSON})")
+    if old.get("env_config") != settings["env_config"]:
+        diff = _first_difference(old.get("env_config"), settings["env_config"])
+        raise _refuse(out, f"another environment configuration ({diff}; {SCALABILITY_JSON})")
+    prev = old.get("policy_kwargs", {}).get(policy)
+    now = settings["policy_kwargs"][policy]
+    if prev is not None and prev != now:
+        raise _refuse(out, f"policy {policy!r} options {prev}, not {now} ({SCALABILITY_JSON})")
+    return old
+
+
+def _write_record(out: Path, settings: dict[str, Any], old: dict[str, Any] | None) -> None:
+    from frontier4d import __version__
+
+    kwargs = {**(old or {}).get("policy_kwargs", {}), **settings["policy_kwargs"]}
+    record = {**settings, "policy_kwargs": kwargs, "frontier4d_version": __version__}
+    if old is not None and {k: old.get(k) for k in record} == record:
+        return
+    path = out / SCALABILITY_JSON
+    tmp = path.with_name(SCALABILITY_JSON + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def check_resume(
+    out_dir: str | Path,
+    policy: str = "greedy",
+    episodes: int = 2,
+    decisions: int = 5,
+    seed: int = 0,
+    policy_kwargs: dict | None = None,
+    max_points: int = DEFAULT_MAX_POINTS,
+) -> None:
+    """The checks of :func:`scalability_study` on its arguments and on what ``out_dir`` already holds,
+    without measuring or writing anything (ConfigError / EvaluationError with one clear message)."""
+    _checked_settings(out_dir, policy, episodes, decisions, seed, policy_kwargs, max_points)
+
+
+def _checked_settings(
+    out_dir: str | Path,
+    policy: str,
+    episodes: int,
+    decisions: int,
+    seed: int,
+    policy_kwargs: dict | None,
+    max_points: int,
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    episodes = check_int("episodes", episodes, 1, MAX_TRIALS)
+    decisions = check_int("decisions", decisions, 1)
+    seed = check_int("seed", seed, 0)
+    max_points = check_int("max_points", max_points, 1)
+    _env_config(max_points).validate()
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"{out} exists and is not a folder (--out needs a folder)")
+    settings = _settings(episodes, decisions, seed, max_points, policy, policy_kwargs)
+    return settings, _check_settings(out, settings, policy)
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first."""
+    out = []
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
 def scalability_study(
     sizes: str | Iterable[int],
     policy: str = "greedy",
@@ -203,27 +360,74 @@ def scalability_study(
     policy_kwargs: dict | None = None,
     figure: bool = True,
     progress: bool = False,
+    max_points: int = DEFAULT_MAX_POINTS,
 ) -> Path:
     """Measure every size for ``policy`` and append the rows to ``out_dir/scalability.csv`` (skipping
-    (policy, size) pairs already there); redraw ``out_dir/scalability.png``. Returns ``out_dir``."""
+    (policy, size) pairs already there); redraw ``out_dir/scalability.png``. Returns ``out_dir``.
+
+    A rerun into a folder whose rows were measured with other settings (``seed``, ``episodes``,
+    ``decisions``, ``max_points``, this policy's ``policy_kwargs``) is refused (module docstring)."""
     size_list = parse_sizes(sizes)
-    for name, v, lo in (("episodes", episodes, 1), ("decisions", decisions, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}")
+    settings, old = _checked_settings(out_dir, policy, episodes, decisions, seed, policy_kwargs, max_points)
     from frontier4d.agents import make_policy
 
     make_policy(policy, **(policy_kwargs or {}))  # unknown names / missing weights fail here, once
+    made = _missing_folders(Path(out_dir))
     out = output_folder(out_dir, "scalability folder")
+    try:
+        _measure_into(
+            out,
+            size_list,
+            policy,
+            episodes,
+            decisions,
+            seed,
+            policy_kwargs,
+            max_points,
+            progress,
+            settings,
+            old,
+        )
+    except BaseException:
+        for d in made:  # what this run created and left empty (e.g. the first size failed)
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        raise
+    if figure:
+        from frontier4d.viz.scalability import plot_scalability
+
+        plot_scalability(read_scalability(out / SCALABILITY_CSV), out / SCALABILITY_PNG)
+    return out
+
+
+def _measure_into(
+    out: Path,
+    size_list: list[int],
+    policy: str,
+    episodes: int,
+    decisions: int,
+    seed: int,
+    policy_kwargs: dict | None,
+    max_points: int,
+    progress: bool,
+    settings: dict[str, Any],
+    old: dict[str, Any] | None,
+) -> None:
     path = out / SCALABILITY_CSV
     done = {(r["policy"], int(r["size"])) for r in read_scalability(path, repair=True)}
-    warm = False
+    warm = recorded = False
     for size in size_list:
         if (policy, size) in done:
             continue
         if not warm:  # imports and numba compilation out of the first size's time and RSS growth
-            measure_size(64, policy, 1, 1, seed, policy_kwargs)
+            measure_size(64, policy, 1, 1, seed, policy_kwargs, max_points)
             warm = True
-        row = measure_size(size, policy, episodes, decisions, seed, policy_kwargs)
+        row = measure_size(size, policy, episodes, decisions, seed, policy_kwargs, max_points)
+        if not recorded:  # with the first new row: a run that measured nothing leaves no record
+            _write_record(out, settings, old)
+            recorded = True
         new = not path.exists() or path.stat().st_size == 0
         with open(path, "a", newline="", encoding="utf-8") as f:
             w = csv.writer(f, lineterminator="\n")
@@ -239,11 +443,6 @@ def scalability_study(
                 f"{row['n_points_median']:.0f} points",
                 file=sys.stderr,
             )
-    if figure:
-        from frontier4d.viz.scalability import plot_scalability
-
-        plot_scalability(read_scalability(path), out / SCALABILITY_PNG)
-    return out
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -254,14 +453,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="decision time and memory against map size on generated floor plans",
         description="Run a few seeded episodes of one policy on generated S x S floor plans and measure, for "
         "their first decisions, the state build + policy act time (ms, median) and peak memory "
-        "(tracemalloc for numpy, peak-RSS growth). Writes DIR/scalability.csv and DIR/scalability.png.",
+        "(tracemalloc for numpy, peak-RSS growth). Writes DIR/scalability.csv and DIR/scalability.png; a "
+        "rerun into DIR skips the sizes already measured and refuses other settings (DIR/scalability.json).",
     )
-    p.add_argument("--sizes", default="256,512,1024,2048", help="comma-separated map sizes in cells per side")
+    p.add_argument(
+        "--sizes",
+        default=DEFAULT_SIZES,
+        help=f"comma-separated map sizes in cells per side, each >= {MIN_SIZE} (default {DEFAULT_SIZES})",
+    )
     p.add_argument("--policy", default="greedy", help="policy name (greedy, dgcnn, ...)")
     p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="result folder (appended)")
-    p.add_argument("--episodes", type=int, default=2, help="episodes per size (default 2)")
+    p.add_argument(
+        "--episodes", type=int, default=2, help=f"episodes per size, at most {MAX_TRIALS:,} (default 2)"
+    )
     p.add_argument("--decisions", type=int, default=5, help="decisions measured per episode (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="map and episode seed")
+    p.add_argument("--seed", type=int, default=0, help="map and episode seed (default 0)")
     p.add_argument("--checkpoint", default=None, metavar="PATH", help="checkpoint of a learned policy")
     p.set_defaults(func=_run_cli)
 
