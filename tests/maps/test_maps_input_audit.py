@@ -99,13 +99,14 @@ def test_ros_yaml_huge_resolution(d, capsys):
 
 def test_too_coarse_meter2pixel_is_refused(d, capsys):
     line = one_error(capsys, ["maps", "info", f"{d}/house.json", "--meter2pixel", "0.01"], "--meter2pixel")
-    assert "too coarse" in line and "0.15 m" in line
+    assert "too coarse" in line and "a cell would be 100 m wide" in line
     with pytest.raises(MapError, match="too coarse"):
-        load_map(str(d / "ok.npy"), meter2pixel=1)
+        load_map(str(d / "ok.npy"), meter2pixel=0.5)
     with pytest.raises(MapError, match="too coarse"):
-        load_map("generated:0", meter2pixel=2)
-    # fine enough: 3.4 (a cell just under the robot's 0.3 m), 8, the default 16, 100 px/m
-    for m2p in (3.4, 8, 16, 100):
+        load_map("generated:0", meter2pixel=0.9)
+    # fine enough: 3 (with a larger robot, --env sim.robot_radius_m=0.4, a run at 3 cells/m works), 8,
+    # the default 16, 100 px/m
+    for m2p in (3, 8, 16, 100):
         assert load_map(str(d / "house.json"), meter2pixel=m2p).resolution_m == pytest.approx(1 / m2p)
 
 
@@ -125,11 +126,9 @@ def test_real_data_resolutions_still_load(data_dir):
 
 
 def test_ros_thresholds_negate_and_raw_mode(d, capsys):
-    line = one_error(
-        capsys,
-        ["maps", "info", _yaml(d, "t.yaml", "resolution: 0.05\noccupied_thresh: 0.1\nfree_thresh: 0.5\n")],
-    )
-    assert "occupied_thresh" in line and "free_thresh" in line
+    # occupied_thresh below free_thresh: the ground truth reads free_thresh only, so it loads (as map_server)
+    t = load_map(_yaml(d, "t.yaml", "resolution: 0.05\noccupied_thresh: 0.1\nfree_thresh: 0.5\n"))
+    assert t.grid.size > 0
     for bad in ("2", "-1", "0.5", "'2'"):
         one_error(
             capsys, ["maps", "info", _yaml(d, "n.yaml", f"resolution: 0.05\nnegate: {bad}\n")], "negate"
@@ -139,9 +138,10 @@ def test_ros_thresholds_negate_and_raw_mode(d, capsys):
         np.testing.assert_array_equal(
             load_map(_yaml(d, "n.yaml", f"resolution: 0.05\nnegate: {ok}\n")).grid, want
         )
-    # a trinary image read in raw mode: said so, not "no free space"
-    line = one_error(capsys, ["maps", "info", _yaml(d, "raw.yaml", "resolution: 0.0625\nmode: raw\n")], "raw")
-    assert "trinary" in line and "no free space" not in line
+    # a trinary image read in raw mode: its greys are unknown (as map_server reads them), with a warning
+    cli.main(["maps", "info", _yaml(d, "raw.yaml", "resolution: 0.0625\nmode: raw\n")])
+    err = capsys.readouterr().err
+    assert "frontier4d: warning:" in err and "read as unknown" in err and "mode: trinary" in err
     # a real raw image (occupancy 0..100, 255 unknown): free iff 0
     raw = np.full((16, 16), 100, np.uint8)
     raw[2:14, 2:12] = 0

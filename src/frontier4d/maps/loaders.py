@@ -26,15 +26,16 @@ import json
 import math
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from frontier4d.config import is_positive_number
-from frontier4d.errors import MapError
+from frontier4d.errors import Frontier4DWarning, MapError
 from frontier4d.grid import mask_bbox
 from frontier4d.maps.contour import drop_collinear, simplify_closed, trace_outer_boundary
-from frontier4d.maps.occupancy import OccupancyMap, check_map_size, check_meter2pixel
+from frontier4d.maps.occupancy import OccupancyMap, check_map_size, check_meter2pixel, shown_number
 from frontier4d.maps.raster import rasterize_houseexpo
 
 KINDS: tuple[str, ...] = ("houseexpo-json", "houseexpo-png", "dungeon", "image", "ros", "kth", "npy")
@@ -71,8 +72,9 @@ def _check_resolution(res: float | None, where: str) -> None:
     except OverflowError:  # an int too large for a float
         ok = False
     if not ok:
-        shown = f"a {len(str(res))}-digit integer" if type(res) is int else repr(res)
-        raise MapError(f"{where}: resolution must be a positive number of metres per pixel, got {shown}")
+        raise MapError(
+            f"{where}: resolution must be a positive number of metres per pixel, got {shown_number(res)}"
+        )
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -404,8 +406,9 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
 
     Occupancy ``p = (255 - v) / 255`` (``v / 255`` when ``negate: 1``; channels averaged). Mode
     ``trinary`` (default) and ``scale``: free iff ``p < free_thresh``; ``raw``: ``v`` is the occupancy
-    0..100 (255 unknown), free iff ``v == 0``; greys 101..254 (a trinary image) are a MapError.
-    ``negate`` must be 0 or 1 and ``occupied_thresh`` at least ``free_thresh``.
+    0..100 (255 unknown), free iff ``v == 0``; greys 101..254 are unknown, as map_server reads them
+    (with a warning: they suggest a trinary image). ``negate`` must be 0 or 1. The ground truth only
+    needs ``free_thresh`` (every cell not free is an obstacle); ``occupied_thresh`` is range-checked.
     Occupied and unknown cells are both obstacle in the ground truth (the simulator must never drive into
     space nobody mapped). The image is flipped vertically so that grid row 0 is the ROS map's bottom row:
     then cell ``(r, c)`` covers world ``origin + (c * res, r * res)`` and ``origin_m`` is the YAML origin
@@ -458,11 +461,6 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     for key, t in (("occupied_thresh", occ_t), ("free_thresh", free_t)):
         if not 0.0 <= t <= 1.0:
             raise MapError(f"{path}: {key} must be a number in [0, 1], got {t!r}")
-    if occ_t < free_t:
-        raise MapError(
-            f"{path}: occupied_thresh ({occ_t:g}) must not be below free_thresh ({free_t:g}): a pixel "
-            "would be both occupied and free"
-        )
     mode = str(doc.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
         raise MapError(f"{path}: unknown mode {mode!r} (trinary, scale or raw)")
@@ -477,10 +475,12 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         if stray.size:
             lo, hi = float(stray.min()), float(stray.max())
             values = f"value {lo:g}" if lo == hi else f"values {lo:g}-{hi:g}"
-            raise MapError(
+            warnings.warn(  # map_server reads them as unknown, and so does this loader (not free)
                 f"{path}: mode 'raw' reads each pixel as an occupancy 0-100 (0 = free, 255 = unknown), but "
-                f"{img_path.name} has {stray.size} pixels of {values} (greys of a trinary/scale image: use "
-                "mode: trinary)"
+                f"{img_path.name} has {stray.size} pixels of {values}, read as unknown (greys of a "
+                "trinary/scale image? then use mode: trinary)",
+                Frontier4DWarning,
+                stacklevel=2,
             )
         free = v == 0
     else:

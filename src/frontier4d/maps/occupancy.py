@@ -19,10 +19,11 @@ it, so an absurd size is a MapError rather than a MemoryError."""
 ROBOT_RADIUS_M = 0.15
 """Radius of the robot disc the maps are made for (``SimConfig.robot_radius_m``, paper Table 1)."""
 
-MIN_METER2PIXEL = 1.0 / (2 * ROBOT_RADIUS_M)
-"""The coarsest simulator resolution a map may be loaded or generated at: one cell no wider than the
-robot's 0.3 m disc (10/3 cells per metre). Coarser, the robot and its moves are smaller than a cell and
-walls are metres thick; real data is used at 16 cells per metre (paper Table 1)."""
+MIN_METER2PIXEL = 1.0
+"""The coarsest resolution a map may be loaded or generated at: one cell per metre. It does not depend
+on the robot (``--env sim.robot_radius_m`` may be larger than the default 0.15 m); it only refuses
+resolutions no simulation can use (a house in 2 x 2 cells). Real data is used at 16 cells per metre
+(paper Table 1)."""
 
 
 def format_count(v: float) -> str:
@@ -52,6 +53,13 @@ def check_map_size(h: float, w: float, where: str, at: str = "") -> None:
     )
 
 
+def shown_number(v: object) -> str:
+    """``v`` for a message: ``repr``, except an integer of more than 15 digits (``a 400-digit integer``)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**15:
+        return f"a {len(str(abs(v)))}-digit integer"
+    return repr(v)
+
+
 def check_meter2pixel(meter2pixel: float, where: str) -> float:
     """``meter2pixel`` as a float if it is a finite number of at least :data:`MIN_METER2PIXEL`, else a
     MapError naming ``where`` and the flag (``--meter2pixel`` on the command line)."""
@@ -60,16 +68,15 @@ def check_meter2pixel(meter2pixel: float, where: str) -> float:
     except OverflowError:  # an int too large for a float
         ok = False
     if not ok:
-        big_int = isinstance(meter2pixel, int) and not isinstance(meter2pixel, bool) and meter2pixel > 10**15
-        shown = f"a {len(str(meter2pixel))}-digit integer" if big_int else repr(meter2pixel)
-        raise MapError(f"{where}: --meter2pixel / meter2pixel must be a positive number, got {shown}")
+        raise MapError(
+            f"{where}: --meter2pixel / meter2pixel must be a positive number, got {shown_number(meter2pixel)}"
+        )
     m2p = float(meter2pixel)
-    if m2p * 2 * ROBOT_RADIUS_M < 1 - 1e-9:
+    if m2p < MIN_METER2PIXEL:
         cell = f"{1 / m2p:g} m" if 1 / m2p < math.inf else "over 1e308 m"
         raise MapError(
-            f"{where}: --meter2pixel / meter2pixel {m2p:g} is too coarse for a {ROBOT_RADIUS_M} m-radius "
-            f"robot: a cell would be {cell}, wider than the robot; use at least "
-            f"{math.ceil(MIN_METER2PIXEL * 100) / 100:g} cells per metre (default 16)"
+            f"{where}: meter2pixel {m2p:g} (--meter2pixel, --env sim.meter2pixel) is too coarse: a cell "
+            f"would be {cell} wide; use at least {MIN_METER2PIXEL:g} cell per metre (default 16)"
         )
     return m2p
 
