@@ -29,6 +29,7 @@ def test_abbreviated_options_are_refused(capsys) -> None:
         (["maps", "info", "a", "b"], "usage: frontier4d maps info"),
         (["evaluate", "--maps", "x", "--out", "d", "--bogus"], "usage: frontier4d evaluate"),
         (["compare", "d", "--policies", "x", "--bogus"], "usage: frontier4d compare"),
+        (["maps", "--bogus", "info", "x"], "usage: frontier4d maps [-h]"),
         (["--bogus"], "usage: frontier4d [-h]"),
     ],
 )
@@ -49,9 +50,13 @@ def test_an_episode_recorded_twice_counts_once_with_a_warning(run_dir, tmp_path,
     from frontier4d.eval import read_episodes
 
     rows = list(csv.reader((run_dir / "episodes.csv").open()))
+    i = rows[0].index("path_length_m")
+    first = [list(r) for r in rows[1:]]
+    for r in first:  # the earlier copies differ: the last copy must win
+        r[i] = "999.0"
     doubled = tmp_path / "episodes.csv"
     with doubled.open("w", newline="") as f:
-        csv.writer(f).writerows(rows + rows[1:])
+        csv.writer(f).writerows([rows[0], *first, *rows[1:]])
     with pytest.warns(UserWarning, match="4 episode\\(s\\) recorded twice"):
         again = read_episodes(doubled)
     assert len(again) == 4 and again == read_episodes(run_dir / "episodes.csv")

@@ -37,7 +37,7 @@ class _Parser(argparse.ArgumentParser):
     """One clear error line (exit code 2) with the usage of the command at fault; no abbreviated
     options (``--jso`` is not ``--json``: a later option could make it ambiguous)."""
 
-    _leaf = False  # a subcommand without subcommands of its own: it reports unknown arguments itself
+    _sub = False  # a subcommand: it reports its own unknown arguments (its subcommands report theirs first)
 
     def __init__(self, *args, **kwargs) -> None:
         kwargs.setdefault("allow_abbrev", False)
@@ -49,7 +49,7 @@ class _Parser(argparse.ArgumentParser):
 
     def parse_known_args(self, args=None, namespace=None):
         ns, extra = super().parse_known_args(args, namespace)
-        if extra and self._leaf:  # with this subcommand's usage, not the top-level one
+        if extra and self._sub:  # with this subcommand's usage, not the top-level one
             self.error(f"unrecognized arguments: {' '.join(extra)}")
         return ns, extra
 
@@ -68,16 +68,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in _COMMAND_MODULES:
         importlib.import_module(name).register(sub)
-    _mark_leaves(parser)
+    _mark_subcommands(parser)
     return parser
 
 
-def _mark_leaves(parser: argparse.ArgumentParser) -> None:
-    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    for action in subs:
-        for child in action.choices.values():
-            child._leaf = not any(isinstance(a, argparse._SubParsersAction) for a in child._actions)
-            _mark_leaves(child)
+def _mark_subcommands(parser: argparse.ArgumentParser) -> None:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                child._sub = True
+                _mark_subcommands(child)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -67,6 +67,26 @@ def test_resume_with_other_settings_is_refused_naming_the_setting(tmp_path, caps
         scalability_study("64", "greedy", out, **{**SMALL, "episodes": 3})
     scalability_study("64", "greedy", out, **SMALL)
     assert (out / SCALABILITY_CSV).read_text() == before
+    # a new size measured into it writes no record: one would claim this run's decisions for old rows
+    scalability_study("64,72", "greedy", out, **SMALL)
+    assert not (out / SCALABILITY_JSON).exists()
+    assert {r["size"] for r in read_scalability(out / SCALABILITY_CSV)} == {"64", "72"}
+
+
+def test_a_record_without_rows_binds_nothing(tmp_path):
+    out = tmp_path / "sc"
+    scalability_study("64", "greedy", out, **SMALL)
+    (out / SCALABILITY_CSV).unlink()  # the rows gone, the record left
+    scalability_study("64", "greedy", out, **{**SMALL, "decisions": 3})
+    assert json.loads((out / SCALABILITY_JSON).read_text())["decisions"] == 3
+
+
+def test_a_foreign_csv_says_to_use_another_folder(tmp_path):
+    out = tmp_path / "sc"
+    out.mkdir()
+    (out / SCALABILITY_CSV).write_text("a,b\n1,2\n")
+    with pytest.raises(EvaluationError, match="not a scalability file .*use another output folder"):
+        scalability_study("64", "greedy", out, **SMALL)
 
 
 def test_smallest_size_works_and_smaller_is_refused_without_a_folder(tmp_path, capsys):
@@ -128,8 +148,8 @@ def test_episodes_are_capped_and_help_shows_the_defaults(tmp_path, monkeypatch, 
 @pytest.mark.parametrize(
     "args, says",
     [
-        (["--policies", ""], "no policy to evaluate"),
-        (["--policies", ","], "no policy to evaluate"),
+        (["--policies", ""], "no policy given"),
+        (["--policies", ","], "no policy given"),
         (["--policies", "nosuch", "--maps-override", "generated:0:small"], "unknown policy 'nosuch'"),
         (["--policies", "greedy", "--maps-override", "/nonexist.json"], "/nonexist.json"),
         (["--policies", "greedy", "--maps-override", "BAD"], "invalid JSON"),
@@ -154,11 +174,11 @@ def test_reproduce_refuses_a_timing_folder_of_other_settings_before_any_step(tmp
 
     monkeypatch.setattr("frontier4d.eval.evaluate", evaluated)  # the first step would run this
     timing = tmp_path / "scalability_timing"
-    timing.mkdir()
-    (timing / SCALABILITY_JSON).write_text(json.dumps({"seed": 0, "episodes": 1, "decisions": 1}))
+    scalability_study("64", "greedy", timing, **SMALL)  # rows and a record of 1 episode per size
+    before = (timing / SCALABILITY_CSV).read_text()
     sets = MapSets(houseexpo4=("generated:1:small",), test37=(), scalability=())
     plan = Plan(1, 1, 1, 1, (64,), 2, 1)
     with pytest.raises(Frontier4DError, match="episodes=1, not 2"):
         reproduce(tmp_path, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scalability_timing"]
-    assert not read_scalability(timing / SCALABILITY_CSV)
+    assert (timing / SCALABILITY_CSV).read_text() == before

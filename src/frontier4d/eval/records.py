@@ -155,6 +155,7 @@ def read_stream_csv(
     repair: bool = False,
     kind: str = "an episodes file",
     row_ok: Callable[[dict[str, str]], bool] | None = None,
+    advise: bool | None = None,
 ) -> list[dict[str, str]]:
     """Rows of a CSV streamed one flushed line at a time (``episodes.csv``, ``oracle.csv``), as string
     dicts; a cut-off last line is dropped, and so is any damaged line.
@@ -166,6 +167,8 @@ def read_stream_csv(
             once its header is known to be ``columns``: a foreign file is never cut).
         kind: what the file is, for the error message.
         row_ok: rows it rejects (cells that do not parse) count as damaged lines too.
+        advise: end a "not this kind of file" error with "use another output folder" (default: when
+            ``repair``, i.e. for a run that would append to the file).
 
     Raises:
         EvaluationError: the path is a folder, the file is not UTF-8 text, or its header is not
@@ -180,7 +183,7 @@ def read_stream_csv(
     if not data:
         return []
     cut = len(data) if data.endswith(b"\n") else data.rfind(b"\n") + 1
-    advice = "; use another output folder" if repair else ""  # only a run that would append needs one
+    advice = "; use another output folder" if (repair if advise is None else advise) else ""
     try:
         text = data[:cut].decode("utf-8")
     except UnicodeDecodeError:
@@ -225,7 +228,7 @@ def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
         f"{path}: {len(rows) - len(last)} episode(s) recorded twice (same map, policy and trial); "
         "the last row of each is used",
         Frontier4DWarning,
-        stacklevel=2,
+        stacklevel=1,  # one place: said once per file, however many readers (summary, figures) ask
     )
     keep = set(last.values())
     return [r for i, r in enumerate(rows) if i in keep]

@@ -354,19 +354,13 @@ def reproduce(
 
 
 def _checked_policies(policies: Sequence[str]) -> list[str]:
-    """The given policy names, stripped, empty ones dropped, duplicates once; ConfigError when none is left
-    or one cannot be built (unknown name, learned policy without weights)."""
+    """The given policy names (:func:`~frontier4d.eval.harness._policy_list`: stripped, empty ones dropped,
+    duplicates once); ConfigError when none is left or one cannot be built (unknown name, learned policy
+    without weights)."""
     from frontier4d.agents import make_policy
+    from frontier4d.eval.harness import _policy_list
 
-    if isinstance(policies, str):
-        policies = policies.split(",")
-    pols: list[str] = []
-    for p in policies:
-        p = str(p).strip()
-        if p and p not in pols:
-            pols.append(p)
-    if not pols:
-        raise ConfigError("no policy to evaluate")
+    pols = _policy_list(policies)
     for p in pols:
         make_policy(p)
     return pols

@@ -219,11 +219,19 @@ def measure_size(
     }
 
 
-def read_scalability(path: str | Path, *, repair: bool = False) -> list[dict[str, str]]:
+def read_scalability(
+    path: str | Path, *, repair: bool = False, advise: bool | None = None
+) -> list[dict[str, str]]:
     """Rows of a ``scalability.csv`` (string dicts; a torn last line is dropped, and with ``repair`` cut
-    off, so appending continues cleanly)."""
+    off, so appending continues cleanly; ``advise``: as for
+    :func:`~frontier4d.eval.records.read_stream_csv`)."""
     return read_stream_csv(
-        Path(path), COLUMNS, repair=repair, kind="a scalability file", row_ok=lambda r: r["size"].isdigit()
+        Path(path),
+        COLUMNS,
+        repair=repair,
+        kind="a scalability file",
+        row_ok=lambda r: r["size"].isdigit(),
+        advise=advise,
     )
 
 
@@ -267,18 +275,22 @@ def _refuse(out: Path, what: str) -> EvaluationError:
 def _check_settings(out: Path, settings: dict[str, Any], policy: str) -> dict[str, Any] | None:
     """EvaluationError naming the first setting in which ``settings`` differ from those recorded in
     ``out`` (``scalability.json``, or for an older folder without it, its rows' seed and episodes);
-    returns the record (None when there is none). Writes nothing."""
+    returns the record, None when there is none (or no row it speaks for), or :data:`LEGACY` for an
+    older folder with rows but no record. Writes nothing."""
     from frontier4d.eval.harness import _first_difference
 
     if not out.is_dir():
         return None
+    rows = read_scalability(out / SCALABILITY_CSV, advise=True)
+    if not rows:  # a record without rows (the csv deleted) binds nothing
+        return None
     old = _read_record(out)
     if old is None:
-        for r in read_scalability(out / SCALABILITY_CSV):
+        for r in rows:
             for key in ("seed", "episodes"):
                 if r[key] != str(settings[key]):
                     raise _refuse(out, f"{key}={r[key]} (its {SCALABILITY_CSV} rows), not {settings[key]}")
-        return None
+        return LEGACY
     for key in ("seed", "episodes", "decisions", "max_points"):
         if old.get(key) != settings[key]:
             raise _refuse(out, f"{key}={old.get(key)!r}, not {settings[key]!r} ({SCALABILITY_JSON})")
@@ -292,9 +304,17 @@ def _check_settings(out: Path, settings: dict[str, Any], policy: str) -> dict[st
     return old
 
 
+LEGACY: dict[str, Any] = {"legacy": True}
+"""What :func:`_check_settings` returns for an older folder, with rows but no ``scalability.json``: its
+decisions, max points and options cannot be known, so no record is written for it (one would claim
+this run's settings for rows measured with others) and later runs are checked as this one was."""
+
+
 def _write_record(out: Path, settings: dict[str, Any], old: dict[str, Any] | None) -> None:
     from frontier4d import __version__
 
+    if old is LEGACY:
+        return
     kwargs = {**(old or {}).get("policy_kwargs", {}), **settings["policy_kwargs"]}
     record = {**settings, "policy_kwargs": kwargs, "frontier4d_version": __version__}
     if old is not None and {k: old.get(k) for k in record} == record:
