@@ -647,7 +647,7 @@ def load_map(
         kind: one of :data:`KINDS` (or ``generated``); inferred when None. A ``generated`` spec takes
             no other kind.
         meter2pixel: simulator resolution, cells per metre (Table 1: 16; at least
-            :data:`~frontier4d.maps.occupancy.MIN_METER2PIXEL`, a cell no wider than the robot).
+            :data:`~frontier4d.maps.occupancy.MIN_METER2PIXEL`, one cell per metre).
         seed: seed for ``generated`` specs without one (a different seed than the spec's is a MapError).
         resolution_m: source metres per pixel for image / array kinds (overrides the family default or the
             ROS YAML); ignored by HouseExpo and generated maps (they carry metric geometry).
