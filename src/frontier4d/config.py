@@ -188,8 +188,12 @@ def is_real(v: Any) -> bool:
 
 
 def is_positive_number(v: Any) -> bool:
-    """A finite real number > 0 (int or float, numpy ones included), not a bool."""
-    return is_real(v) and math.isfinite(v) and v > 0
+    """A finite real number > 0 (int or float, numpy ones included), not a bool; an int too large for a
+    float (``math.isfinite`` cannot take it) is not one."""
+    try:
+        return is_real(v) and math.isfinite(v) and v > 0
+    except OverflowError:
+        return False
 
 
 def check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:

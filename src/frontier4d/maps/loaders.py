@@ -67,11 +67,7 @@ _HEX_ID = re.compile(r"^[0-9a-f]{32}$")
 def _check_resolution(res: float | None, where: str) -> None:
     if res is None:
         return
-    try:
-        ok = is_positive_number(res)
-    except OverflowError:  # an int too large for a float
-        ok = False
-    if not ok:
+    if not is_positive_number(res):
         raise MapError(
             f"{where}: resolution must be a positive number of metres per pixel, got {shown_number(res)}"
         )

@@ -63,11 +63,7 @@ def shown_number(v: object) -> str:
 def check_meter2pixel(meter2pixel: float, where: str) -> float:
     """``meter2pixel`` as a float if it is a finite number of at least :data:`MIN_METER2PIXEL`, else a
     MapError naming ``where`` and the flag (``--meter2pixel`` on the command line)."""
-    try:
-        ok = is_positive_number(meter2pixel)
-    except OverflowError:  # an int too large for a float
-        ok = False
-    if not ok:
+    if not is_positive_number(meter2pixel):
         raise MapError(
             f"{where}: --meter2pixel / meter2pixel must be a positive number, got {shown_number(meter2pixel)}"
         )
