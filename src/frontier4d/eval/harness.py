@@ -54,11 +54,13 @@ from frontier4d.eval.records import (
     episode_key,
     output_folder,
     read_episodes,
+    read_run_record,
     save_map_grid,
     save_trace,
     trace_path,
 )
 from frontier4d.eval.seeding import trial_seeds
+from frontier4d.eval.starts import check_starts, starts_record, trials_and_starts
 
 # --------------------------------------------------------------------------------------------- backend
 
@@ -480,23 +482,14 @@ def _check_run_json(
     cfg = _jsonable(to_dict(env_config))
     maps = {e.name: _map_record(e) for e in entries}
     kwargs = _jsonable(policy_kwargs)
-    given = (
-        None if starts is None else _jsonable({k: [list(v) for v in poses] for k, poses in starts.items()})
-    )
+    given = _jsonable(starts_record(starts))
     if not path.exists() and read_episodes(out_dir / EPISODES_CSV):
         raise EvaluationError(
             f"{out_dir / EPISODES_CSV} holds episodes but there is no {RUN_JSON} saying how they were run "
             "(seed, maps, configuration); restore it or use another --out folder"
         )
-    if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
-        if not isinstance(old, dict) or not all(
-            isinstance(old.get(k, {}), dict) for k in ("maps", "policy_kwargs")
-        ):
-            raise EvaluationError(f"{path}: not the run record of an evaluation; use another output folder")
+    old = read_run_record(path, "the run record of an evaluation", ("maps", "policy_kwargs"))
+    if old is not None:
         if old.get("seed") != seed:
             raise EvaluationError(
                 f"{out_dir} holds results for --seed {old.get('seed')}, not {seed}; "
@@ -624,14 +617,7 @@ def evaluate(
     """
     refuse_in_worker_bootstrap("evaluate()")
     backend = backend or Backend()
-    if starts is not None:
-        from frontier4d.eval.starts import normalise_starts, starts_trials
-
-        if trials is not None:
-            raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
-        starts = normalise_starts(starts)
-        trials = starts_trials(starts, MAX_TRIALS)
-    trials = check_int("trials", trials, 1, MAX_TRIALS)
+    trials, starts = trials_and_starts(trials, starts, MAX_TRIALS)
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     if ray_address is not None:  # a missing extra or a bad address fails before any file is written
@@ -657,8 +643,6 @@ def evaluate(
             raise ConfigError(f"policy {p!r} with {kwargs[p]}: {exc}") from None
     entries = _load_maps(maps, env_config, backend)
     if starts is not None:
-        from frontier4d.eval.starts import check_starts
-
         starts = check_starts(starts, {e.name: e.occ_map for e in entries}, env_config.sim, MAX_TRIALS)
 
     from frontier4d.eval import ray_pool

@@ -79,8 +79,10 @@ from frontier4d.eval.records import (
     outcome_row_ok,
     output_folder,
     read_episodes,
+    read_run_record,
     read_stream_csv,
 )
+from frontier4d.eval.starts import check_starts, normalise_starts, starts_record, trials_and_starts
 from frontier4d.grid import FREE
 from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
 
@@ -731,13 +733,8 @@ def _oracle_worker(args: tuple) -> dict[str, Any]:
 
 def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
     path = out / ORACLE_JSON
-    if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
-        if not (isinstance(old, dict) and isinstance(old.get("maps", {}), dict)):
-            raise EvaluationError(f"{path}: not the record of an oracle run; use another output folder")
+    old = read_run_record(path, "the record of an oracle run", ("maps",))
+    if old is not None:
         for key in ("seed", "coverage", "spacing_m", "sim_config", "starts"):
             if old.get(key) != record[key]:
                 what = (
@@ -796,14 +793,7 @@ def run_oracle(
     )
 
     backend = backend or Backend()
-    if starts is not None:
-        from frontier4d.eval.starts import normalise_starts, starts_trials
-
-        if trials is not None:
-            raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
-        starts = normalise_starts(starts)
-        trials = starts_trials(starts, MAX_TRIALS)
-    trials = check_int("trials", trials, 1, MAX_TRIALS)
+    trials, starts = trials_and_starts(trials, starts, MAX_TRIALS)
     refuse_in_worker_bootstrap("run_oracle()")
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
@@ -811,8 +801,6 @@ def run_oracle(
     env_config = EnvConfig(sim=sim_config)
     entries = _load_maps(maps, env_config, backend)
     if starts is not None:
-        from frontier4d.eval.starts import check_starts
-
         starts = check_starts(starts, {e.name: e.occ_map for e in entries}, sim_config, MAX_TRIALS)
     out = output_folder(out_dir, "oracle folder")
     _check_oracle_json(
@@ -823,9 +811,7 @@ def run_oracle(
             "coverage": float(coverage),
             "spacing_m": float(spacing_m),
             "sim_config": json.loads(json.dumps(to_dict(sim_config))),
-            "starts": None
-            if starts is None
-            else {k: [list(v) for v in poses] for k, poses in starts.items()},
+            "starts": starts_record(starts),
             "maps": {e.name: _map_record(e)["grid_crc32"] for e in entries},
         },
     )
@@ -942,11 +928,6 @@ def _read_record(folder: Path, name: str) -> dict | None:
     except (OSError, ValueError):
         return None
     return rec if isinstance(rec, dict) else None
-
-
-def _starts_record(starts: Any) -> dict | None:
-    """Given starts as ``run.json`` / ``oracle.json`` record them (None: the seeded draws)."""
-    return None if starts is None else {k: [list(v) for v in poses] for k, poses in starts.items()}
 
 
 def _check_matches_eval(eval_dir: Path, oracle: dict | None, oracle_dir: Path | str) -> None:
@@ -1107,12 +1088,10 @@ def _run_cli(args: argparse.Namespace) -> int:
             raise EvaluationError(f"--eval {eval_dir}: no {EPISODES_CSV} (run `frontier4d evaluate` first)")
         if not read_episodes(eval_dir / EPISODES_CSV):
             raise EvaluationError(f"--eval {eval_dir / EPISODES_CSV}: no episodes recorded")
-        from frontier4d.eval.starts import normalise_starts
-
         planned = {
             "sim_config": json.loads(json.dumps(to_dict(sim_config))),
             "coverage": float(args.coverage),
-            "starts": _starts_record(None if args.starts is None else normalise_starts(args.starts)),
+            "starts": starts_record(None if args.starts is None else normalise_starts(args.starts)),
         }
         _check_matches_eval(eval_dir, planned, args.out)
     out = run_oracle(

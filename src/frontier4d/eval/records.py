@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 import re
@@ -213,6 +214,23 @@ def read_stream_csv(
     if damaged:
         warnings.warn(f"{path}: skipped {damaged} damaged line(s)", Frontier4DWarning, stacklevel=2)
     return rows
+
+
+def read_run_record(path: Path, what: str, dict_keys: tuple[str, ...] = ()) -> dict[str, Any] | None:
+    """The JSON object a run keeps beside its results (``run.json``, ``oracle.json``,
+    ``scalability.json``), None when there is none. An unreadable file, or one that is not an object
+    whose ``dict_keys`` (when present) are objects, is an EvaluationError saying it is not ``what``
+    (e.g. ``"the record of an oracle run"``) and to use another output folder."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+    if not isinstance(rec, dict) or not all(isinstance(rec.get(k, {}), dict) for k in dict_keys):
+        raise EvaluationError(f"{path}: not {what}; use another output folder")
+    return rec
 
 
 def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:

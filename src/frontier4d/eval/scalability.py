@@ -56,7 +56,7 @@ import numpy as np
 
 from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
 from frontier4d.errors import ConfigError
-from frontier4d.eval.records import EvaluationError, output_folder, read_stream_csv
+from frontier4d.eval.records import EvaluationError, output_folder, read_run_record, read_stream_csv
 
 SCALABILITY_CSV = "scalability.csv"
 SCALABILITY_PNG = "scalability.png"
@@ -253,19 +253,6 @@ def _settings(
     )
 
 
-def _read_record(out: Path) -> dict[str, Any] | None:
-    path = out / SCALABILITY_JSON
-    if not path.exists():
-        return None
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
-    if not (isinstance(old, dict) and isinstance(old.get("policy_kwargs", {}), dict)):
-        raise EvaluationError(f"{path}: not the record of a scalability run; use another output folder")
-    return old
-
-
 def _refuse(out: Path, what: str) -> EvaluationError:
     return EvaluationError(
         f"{out} holds scalability rows measured with {what}; use the same settings to resume or another --out"
@@ -284,7 +271,7 @@ def _check_settings(out: Path, settings: dict[str, Any], policy: str) -> dict[st
     rows = read_scalability(out / SCALABILITY_CSV, advise=True)
     if not rows:  # a record without rows (the csv deleted) binds nothing
         return None
-    old = _read_record(out)
+    old = read_run_record(out / SCALABILITY_JSON, "the record of a scalability run", ("policy_kwargs",))
     if old is None:
         for r in rows:
             for key in ("seed", "episodes"):
@@ -395,19 +382,7 @@ def scalability_study(
     made = _missing_folders(Path(out_dir))
     out = output_folder(out_dir, "scalability folder")
     try:
-        _measure_into(
-            out,
-            size_list,
-            policy,
-            episodes,
-            decisions,
-            seed,
-            policy_kwargs,
-            max_points,
-            progress,
-            settings,
-            old,
-        )
+        _measure_into(out, size_list, policy, policy_kwargs, progress, settings, old)
     except BaseException:
         for d in made:  # what this run created and left empty (e.g. the first size failed)
             try:
@@ -426,15 +401,15 @@ def _measure_into(
     out: Path,
     size_list: list[int],
     policy: str,
-    episodes: int,
-    decisions: int,
-    seed: int,
     policy_kwargs: dict | None,
-    max_points: int,
     progress: bool,
     settings: dict[str, Any],
     old: dict[str, Any] | None,
 ) -> None:
+    """Measure the sizes not in ``out`` yet with the checked ``settings`` (:func:`_checked_settings`:
+    seed, episodes, decisions, max points), appending one row each."""
+    episodes, decisions = settings["episodes"], settings["decisions"]
+    seed, max_points = settings["seed"], settings["max_points"]
     path = out / SCALABILITY_CSV
     done = {(r["policy"], int(r["size"])) for r in read_scalability(path, repair=True)}
     warm = recorded = False

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from frontier4d.config import check_int
 from frontier4d.errors import ConfigError, Frontier4DError
 
 Starts = dict[str, list[tuple[float, float, float]]]
@@ -103,6 +104,23 @@ def read_starts(path: str | Path) -> Starts:
     if not in_order:
         raise ConfigError(f"starts file {p}: a header but no start")
     return in_order
+
+
+def trials_and_starts(trials: Any, starts: Any, max_trials: int) -> tuple[int, Starts | None]:
+    """(trials, starts) of a run that takes either a trial count or given starts
+    (:func:`normalise_starts`; then the trials are its longest map's): both given, or a bad count, is a
+    ConfigError."""
+    if starts is not None:
+        if trials is not None:
+            raise ConfigError("give either trials or starts: with starts, a map has one trial per pose")
+        starts = normalise_starts(starts)
+        trials = starts_trials(starts, max_trials)
+    return check_int("trials", trials, 1, max_trials), starts
+
+
+def starts_record(starts: Starts | None) -> dict[str, list[list[float]]] | None:
+    """Given starts as ``run.json`` / ``oracle.json`` record them (None: the seeded draws)."""
+    return None if starts is None else {k: [list(v) for v in poses] for k, poses in starts.items()}
 
 
 def starts_trials(starts: Starts, max_trials: int) -> int:
