@@ -7,9 +7,9 @@ and for every frontier group of at least 8 cells at every decision records the p
 (``group_hidden_areas < 256``) beside belief-only features:
 
 * ``size``: the group's cell count;
-* ``pocket``: :func:`~frontier4d.agents.deadends.group_pocket_bounds` with erosion 2 below 256 (a closed
+* ``pocket``: :func:`~frontier4d.planning.deadends.group_pocket_bounds` with erosion 2 below 256 (a closed
   unknown pocket);
-* ``unknown_frac``: :func:`~frontier4d.agents.deadends.group_unknown_fractions` (1 m windows).
+* ``unknown_frac``: :func:`~frontier4d.planning.deadends.group_unknown_fractions` (1 m windows).
 
 It prints how large the closed groups are and the precision / recall of rules built on these features.
 
@@ -32,10 +32,11 @@ import sys
 
 import numpy as np
 
-from frontier4d.agents.deadends import group_cell_counts, group_pocket_bounds, group_unknown_fractions
-from frontier4d.agents.tour import TourPolicy, env_hidden_areas
-from frontier4d.agents.train_cli import default_train_maps
+from frontier4d.cli.train import default_train_maps
 from frontier4d.env import ExploreEnv
+from frontier4d.planning.deadends import group_cell_counts, group_pocket_bounds, group_unknown_fractions
+from frontier4d.planning.tours import env_hidden_areas
+from frontier4d.policies.tour import TourPolicy
 
 
 def collect(maps: list[str], max_decisions: int) -> np.ndarray:

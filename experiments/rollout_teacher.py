@@ -27,9 +27,9 @@ import time
 
 import numpy as np
 
-from frontier4d.agents.classic import GreedyPolicy
 from frontier4d.config import EnvConfig
 from frontier4d.env import ExploreEnv
+from frontier4d.policies.classic import GreedyPolicy
 
 GREEDY = GreedyPolicy()
 

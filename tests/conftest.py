@@ -80,8 +80,8 @@ def dtour_env() -> Callable[[str, int, int], tuple[ExploreEnv, dict]]:
     """``dtour_env(spec, seed, decisions)``: (env, obs) after that many dtour decisions on ``spec`` from
     ``reset(seed=seed)``; a state deep in an episode, for the tests of what the policies and learners
     read off the environment."""
-    from frontier4d.agents import make_policy
     from frontier4d.env import ExploreEnv
+    from frontier4d.policies import make_policy
 
     def make(spec: str, seed: int, decisions: int) -> tuple[ExploreEnv, dict]:
         env = ExploreEnv(maps=[spec])

@@ -222,7 +222,7 @@ def test_env_config_of_the_wrong_type() -> None:
     ],
 )
 def test_policy_option_types(option, match) -> None:
-    from frontier4d.agents import make_policy
+    from frontier4d.policies import make_policy
 
     if match is None:
         make_policy("tour", **option)
@@ -243,7 +243,7 @@ def test_numpy_counts_and_generated_maps_without_data(monkeypatch, tmp_path) -> 
 
     assert json.loads(json.dumps(to_dict(cfg)))["nav"]["max_steps_per_decision"] == 400  # run.json
     # a stale FRONTIER4D_DATA does not matter to a run on generated maps (no test split to look up)
-    from frontier4d.agents.train_cli import check_not_test_split
+    from frontier4d.cli.train import check_not_test_split
 
     monkeypatch.setenv("FRONTIER4D_DATA", str(tmp_path / "gone"))
     check_not_test_split(["generated:1:small", "generated:2"])

@@ -55,9 +55,9 @@ def _disguised_interrupt(*args, **kwargs):
 def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkeypatch) -> None:
     """Seen in CI: a SIGINT during a numba call turned into a SystemError, recorded as the episode's
     error row; the resumed run kept that row instead of running the episode again."""
-    from frontier4d.eval import harness, read_episodes
+    from frontier4d.evaluation import harness, read_episodes, workers
 
-    real = harness.run_episode
+    real = workers.run_episode
     calls = []
 
     def second_call_interrupted(*args, **kwargs):
@@ -82,7 +82,7 @@ def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, mo
 
 
 def test_a_tour_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkeypatch) -> None:
-    from frontier4d.eval import oracle
+    from frontier4d.evaluation import oracle
 
     monkeypatch.setattr(oracle, "oracle_tour", _disguised_interrupt)
     out = tmp_path / "or"
@@ -92,10 +92,10 @@ def test_a_tour_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkey
 
 
 def test_the_cli_reports_an_interrupt_in_disguise_as_an_interrupt(tmp_path, monkeypatch, capsys) -> None:
-    import frontier4d.eval
+    import frontier4d.evaluation
     from frontier4d import cli
 
-    monkeypatch.setattr(frontier4d.eval, "evaluate", _disguised_interrupt)
+    monkeypatch.setattr(frontier4d.evaluation, "evaluate", _disguised_interrupt)
     args = ["evaluate", "--maps", "generated:0:small", "--policies", "greedy", "--trials", "1"]
     assert cli.main([*args, "--no-progress", "--out", str(tmp_path / "ev")]) == 130
     assert capsys.readouterr().err.strip().splitlines()[-1] == "frontier4d: interrupted"

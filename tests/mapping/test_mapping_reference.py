@@ -13,7 +13,7 @@ from hypothesis.extra.numpy import arrays
 from frontier4d.errors import PoseError
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 from frontier4d.mapping import build_state, modified_dijkstra, walkable_map
-from frontier4d.mapping.reference import reference_dijkstra, reference_state, reference_walkable
+from frontier4d.mapping.state_reference import reference_dijkstra, reference_state, reference_walkable
 
 RES = 1.0 / 16.0
 # mostly free maps, so that most draws have a reachable region worth comparing

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from frontier4d.maps import load_map
-from frontier4d.maps.loaders import recover_houseexpo_polygon
+from frontier4d.maps.houseexpo import recover_houseexpo_polygon
 from frontier4d.maps.raster import rasterize_houseexpo
 
 JSON_SIZES = {  # (H, W) at 16 px/m, from houseexpo/index.csv (pseudoslam16_height_px, _width_px)

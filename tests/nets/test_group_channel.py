@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from frontier4d.agents.dqn import load_policy_weights, save_policy_weights
-from frontier4d.agents.imitate import with_group_channel
 from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError
+from frontier4d.learning.imitate import with_group_channel
 from frontier4d.nets import FrontierQNet, NetConfig, collate, compact_from_obs
 from frontier4d.nets.cloud import group_channel
+from frontier4d.nets.weights import load_policy_weights, save_policy_weights
 
 SMALL = NetConfig(k=8, edge_widths=(8, 8), global_width=16, head_widths=(8,), voxel_size_m=0.25)
 

@@ -7,15 +7,17 @@ import numpy as np
 import pytest
 import torch
 
-from frontier4d.agents import make_policy
-from frontier4d.agents.dgcnn import decision_inputs
-from frontier4d.agents.dqn import save_policy_weights
-from frontier4d.agents.imitate import Dataset, ImitateConfig, imitate, with_input_channels
-from frontier4d.agents.tour import DTOUR_CONFIG, choose_tour_row, tour_cost_rows
 from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError
+from frontier4d.learning.dagger import Dataset, ImitateConfig
+from frontier4d.learning.imitate import imitate, with_input_channels
 from frontier4d.nets import FrontierQNet, NetConfig, compact_from_obs
 from frontier4d.nets.cloud import TOUR_CHANNEL_CAP_M, group_channel, tour_channel
+from frontier4d.nets.weights import save_policy_weights
+from frontier4d.planning.tours import choose_tour_row, tour_cost_rows
+from frontier4d.policies import make_policy
+from frontier4d.policies.dgcnn import decision_inputs
+from frontier4d.policies.tour import DTOUR_CONFIG
 
 SMALL = NetConfig(k=8, edge_widths=(8, 8), global_width=16, head_widths=(8,), voxel_size_m=0.25)
 
@@ -37,7 +39,7 @@ def test_tour_costs_are_zero_on_the_dtour_choice_and_inf_off_its_stops(env_obs) 
     st = u.state
     allowed, cost = decision_inputs(env, NetConfig(tour_feature=True, dead_ends=True))
     assert cost.shape == allowed.shape == (st.n_frontier,) and cost.dtype == np.float32
-    from frontier4d.agents.deadends import dead_end_groups
+    from frontier4d.planning.deadends import dead_end_groups
 
     closed = dead_end_groups(u.sim.belief, st, DTOUR_CONFIG)
     choice = choose_tour_row(st, DTOUR_CONFIG, None, closed)
@@ -181,7 +183,7 @@ def test_tour_prior_is_a_learned_skip_weight_saved_with_the_weights(env_obs, tmp
     assert learned != 3.0
     path = tmp_path / "prior.safetensors"
     save_policy_weights(prior, path)
-    from frontier4d.agents.dqn import load_policy_weights
+    from frontier4d.nets.weights import load_policy_weights
 
     back = load_policy_weights(path)
     assert back.tour_weight.item() == pytest.approx(learned) and back.config.tour_prior == 3.0
@@ -192,9 +194,10 @@ def test_tour_prior_is_a_learned_skip_weight_saved_with_the_weights(env_obs, tmp
 
 
 def test_dqn_training_reads_the_tour_channel_off_its_env(tmp_path) -> None:
-    from frontier4d.agents.dqn import DQNConfig, DQNLearner, load_policy_weights
     from frontier4d.cli import main
+    from frontier4d.learning.dqn import DQNConfig, DQNLearner
     from frontier4d.nets import get_net_config
+    from frontier4d.nets.weights import load_policy_weights
 
     cfg = get_net_config("tour")
     assert cfg.tour_feature and cfg.tour_prior == 8.0
@@ -212,21 +215,21 @@ def test_dqn_training_reads_the_tour_channel_off_its_env(tmp_path) -> None:
 
 
 def test_no_finite_tour_reads_as_the_cap_never_nan(env_obs, monkeypatch) -> None:
-    from frontier4d.agents import tour
+    from frontier4d.planning import tours
 
     env, _ = env_obs
     st = env.unwrapped.state
     closed = np.zeros(st.n_frontier_groups, dtype=bool)
-    monkeypatch.setattr(tour, "_first_costs", lambda d0, dd, discount: np.full(len(d0), np.inf))
-    out = tour.tour_cost_rows(st, DTOUR_CONFIG, closed)
+    monkeypatch.setattr(tours, "_first_costs", lambda d0, dd, discount: np.full(len(d0), np.inf))
+    out = tours.tour_cost_rows(st, DTOUR_CONFIG, closed)
     assert np.all(np.isinf(out)) and np.all(tour_channel(out) == 2.0)
 
 
 def test_one_tour_pass_gives_the_channel_and_the_choice(env_obs) -> None:
     import dataclasses
 
-    from frontier4d.agents.deadends import dead_end_groups
-    from frontier4d.agents.tour import TourConfig, tour_costs_and_choice
+    from frontier4d.planning.deadends import dead_end_groups
+    from frontier4d.planning.tours import TourConfig, tour_costs_and_choice
 
     env, _ = env_obs
     u = env.unwrapped
@@ -246,9 +249,9 @@ def test_dagger_episode_with_one_shared_tour_pass_is_unchanged(monkeypatch, comm
     # the dtour (or ctour) teacher and its tour-channel student share one pass of the rules and the
     # tour; with the sharing switched off (the teacher no longer reads as the student's channel tour)
     # the episode is the same
-    import frontier4d.agents.imitate as imitate_mod
-    from frontier4d.agents.tour import CTOUR_CONFIG
+    import frontier4d.learning.dagger as imitate_mod
     from frontier4d.config import EnvConfig
+    from frontier4d.policies.tour import CTOUR_CONFIG
 
     torch.manual_seed(0)
     fields = {"group_feature": True, "tour_feature": True, "dead_ends": True, "tour_commit_m": commit}

@@ -24,7 +24,7 @@ from frontier4d.sim.raycast import (
     segment_blocked_numba,
     trace_ray,
 )
-from frontier4d.sim.reference import scan_numpy, segment_blocked_numpy, trace_rays_numpy
+from frontier4d.sim.sim_reference import scan_numpy, segment_blocked_numpy, trace_rays_numpy
 
 
 def _trace(grid, u0, v0, dx, dy, max_t):

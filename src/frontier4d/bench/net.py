@@ -12,7 +12,7 @@ and ``state_source`` says so. Everything runs on one CPU thread.
 ``group-tour-dead-ends``, ``group-ctour-dead-ends`` and ``group-stour-dead-ends``, the channel of the
 committed tour over 2 m pieces of the frontier groups) it includes what the policy
 reads from the environment (``env_inputs_ms``: the dead-end mask and the tour channel,
-:func:`frontier4d.agents.dgcnn.state_decision_inputs` on the same belief). Training: the same
+:func:`frontier4d.policies.dgcnn.state_decision_inputs` on the same belief). Training: the same
 default net and the same replayed clouds (stored graphs, packed batches), ``transitions per second`` of
 the default batched update (one batch of 32) vs the paper's batch-1 updates; both run the same kernels.
 """
@@ -109,7 +109,7 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
     Both go through the same code (packed clouds with stored graphs, numba max kernels): what differs is
     only the number of transitions per optimizer step.
     """
-    from frontier4d.agents.dqn import DQNConfig, DQNLearner
+    from frontier4d.learning.dqn import DQNConfig, DQNLearner
     from frontier4d.nets import CompactCloud, get_net_config, spatial_knn
 
     cfg = get_net_config("default")
@@ -169,7 +169,7 @@ def run(quick: bool = False) -> dict:
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
         state_ms = _median_ms(build, 3 if quick else 10)
-        from frontier4d.agents.dgcnn import state_decision_inputs
+        from frontier4d.policies.dgcnn import state_decision_inputs
 
         def inputs_ms(cfg) -> float:
             """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs);

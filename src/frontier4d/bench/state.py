@@ -1,6 +1,6 @@
 """``frontier4d bench state``: time to build the state X_t (C-space map + Algorithm 1 + contour split +
 frontier groups + point cloud, :func:`frontier4d.mapping.build_state`) on one core, against the scipy
-reference (:mod:`frontier4d.mapping.reference`) in the same run.
+reference (:mod:`frontier4d.mapping.state_reference`) in the same run.
 
 Belief maps: seeded generated floor plans (:func:`frontier4d.maps.generate_floorplan`, rooms and
 corridors) padded with the simulator's one-cell obstacle ring; the ground truth is copied into the belief
@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from frontier4d.bench.cli import machine_info
+from frontier4d.cli.bench import machine_info
 from frontier4d.config import StateConfig
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 
@@ -59,7 +59,7 @@ def _median_ms(fn, repeats: int) -> tuple[float, float]:
 def run(quick: bool = False) -> dict:
     """Benchmark figures as one JSON-serialisable dict (``{"cases": [...], ...}``)."""
     from frontier4d.mapping import build_state
-    from frontier4d.mapping.reference import reference_state
+    from frontier4d.mapping.state_reference import reference_state
 
     cfg = StateConfig()
     cases = []

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from frontier4d.env.common import EpisodeTrace
 from frontier4d.env.explore import DEFAULT_MAPS, ExploreEnv, FrontierActionSpace
-from frontier4d.env.starts import sample_start_pose
+from frontier4d.env.start_sampling import sample_start_pose
 from frontier4d.registration import ENV_IDS, register_envs
 
 __all__ = [

@@ -30,8 +30,8 @@ from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_walkab
 
 SQRT2 = float(np.sqrt(2.0))
 # 8-neighbourhood: four orthogonal steps first, then the four diagonals.
-_DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
-_DC = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
+NEIGHBOUR_DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
+NEIGHBOUR_DC = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
 
 
 @dataclass
@@ -268,7 +268,7 @@ def geodesic_distances(
     w = _checked_grid(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
-    return _bucket_kernel(w, src[0] * wd + src[1], _DR, _DC, _NO_TARGETS).reshape(h, wd)
+    return _bucket_kernel(w, src[0] * wd + src[1], NEIGHBOUR_DR, NEIGHBOUR_DC, _NO_TARGETS).reshape(h, wd)
 
 
 def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -293,7 +293,7 @@ def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
     flat = (cells @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
     out = np.empty((len(flat), len(flat)))
     for i in range(len(flat)):
-        out[i] = _bucket_kernel(w, int(flat[i]), _DR, _DC, flat)[flat]
+        out[i] = _bucket_kernel(w, int(flat[i]), NEIGHBOUR_DR, NEIGHBOUR_DC, flat)[flat]
     return out
 
 
@@ -328,7 +328,7 @@ def modified_dijkstra(
     w = _checked_grid(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
-    dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], _DR, _DC, _NO_TARGETS)
+    dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], NEIGHBOUR_DR, NEIGHBOUR_DC, _NO_TARGETS)
     return DijkstraResult(
         dist=dist.reshape(h, wd),
         parent=parent,
@@ -358,7 +358,9 @@ def _frontier_flags(belief, contour, dr8, dc8, unknown):  # pragma: no cover - n
 def frontier_flags(belief: np.ndarray, contour: np.ndarray) -> np.ndarray:
     """``bool [K]``: which contour cells (flat indices) have an ``UNKNOWN`` 8-neighbour (frontier set)."""
     b = np.ascontiguousarray(belief)
-    return _frontier_flags(b, np.ascontiguousarray(contour, dtype=np.int64), _DR, _DC, UNKNOWN)
+    return _frontier_flags(
+        b, np.ascontiguousarray(contour, dtype=np.int64), NEIGHBOUR_DR, NEIGHBOUR_DC, UNKNOWN
+    )
 
 
 @numba.njit(cache=True)
@@ -411,7 +413,7 @@ def label_cells(flat_cells: np.ndarray, width: int) -> tuple[np.ndarray, int]:
     sorted_cells = np.ascontiguousarray(flat[order])
     if np.any(sorted_cells[1:] == sorted_cells[:-1]):
         raise MapError("label_cells: the cell list has duplicates")
-    lab_sorted, n = _label_sorted_cells(sorted_cells, int(width), _DR, _DC)
+    lab_sorted, n = _label_sorted_cells(sorted_cells, int(width), NEIGHBOUR_DR, NEIGHBOUR_DC)
     labels = np.empty_like(lab_sorted)
     labels[order] = lab_sorted
     return labels, int(n)

@@ -10,8 +10,8 @@ from frontier4d.nets.cloud import (
     segment_argmax,
     voxel_keep,
 )
-from frontier4d.nets.config import NET_CONFIGS, NetConfig, get_net_config
 from frontier4d.nets.knn import gather_neighbours, knn, spatial_knn
+from frontier4d.nets.netconfig import NET_CONFIGS, NetConfig, get_net_config
 from frontier4d.nets.qnet import EdgeConv, FrontierQNet, greedy_actions, masked_max, normalise_points
 
 __all__ = [

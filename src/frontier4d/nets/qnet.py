@@ -44,9 +44,9 @@ from torch import nn
 
 from frontier4d.errors import ConfigError
 from frontier4d.nets.cloud import CompactCloud, PackedBatch, compact_from_obs, pack
-from frontier4d.nets.config import NetConfig
 from frontier4d.nets.kernels import gather_max, segment_max
 from frontier4d.nets.knn import gather_neighbours, knn
+from frontier4d.nets.netconfig import NetConfig
 
 _NEG = float("-inf")
 

@@ -14,7 +14,7 @@ continuous scalar output would need an actor-critic learner (Niroui et al. used 
 discretisation loses little, and ``w = 0.5`` (the cost method) is one of the actions.
 
 The forward signature is the frontier net's (``points, valid, frontier``), so the double-DQN TD loss of
-:mod:`frontier4d.agents.dqn` applies unchanged: the output is ``[B, K]`` and every action is valid.
+:mod:`frontier4d.learning.dqn` applies unchanged: the output is ``[B, K]`` and every action is valid.
 """
 
 from __future__ import annotations

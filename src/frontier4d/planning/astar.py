@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from frontier4d.errors import ActionError
-from frontier4d.mapping.dijkstra import _DC, _DR, walk_parents
+from frontier4d.mapping.dijkstra import NEIGHBOUR_DC, NEIGHBOUR_DR, walk_parents
 from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_walkable, nearest_walkable
 
 
@@ -134,7 +134,7 @@ def astar(
     sr, sc = nearest_walkable(w, start_rc, max_start_offset_cells)
     if not w[gr, gc]:
         return None, float("inf")
-    length, parent = _astar_kernel(w, sr * wd + sc, gr * wd + gc, _DR, _DC)
+    length, parent = _astar_kernel(w, sr * wd + sc, gr * wd + gc, NEIGHBOUR_DR, NEIGHBOUR_DC)
     if not np.isfinite(length):
         return None, float("inf")
     return walk_parents(parent, gr * wd + gc, wd), float(length)

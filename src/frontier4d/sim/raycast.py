@@ -17,7 +17,7 @@ Traversal outcome codes (``kind``):
 * ``RAY_OUT`` (3): left the grid (never happens on the simulator's padded grid).
 
 Laser semantics (paper Sec. V-A, PseudoSLAM-like; :func:`scan_numba`, identical to
-:func:`frontier4d.sim.reference.scan_numpy`):
+:func:`frontier4d.sim.sim_reference.scan_numpy`):
 
 * true range = ``t_hit`` when an obstacle is met within ``max_t`` (the laser range), else ``max_t``;
 * measured range = true range + noise (the noise vector, in cells, is drawn by the caller);

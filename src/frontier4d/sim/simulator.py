@@ -47,7 +47,7 @@ from frontier4d.grid import UNKNOWN, world_to_grid
 from frontier4d.maps.occupancy import OccupancyMap
 from frontier4d.sim.frames import Frame2D
 from frontier4d.sim.raycast import dilate_disc, label_components, scan_numba, segment_blocked_numba
-from frontier4d.sim.reference import scan_numpy, segment_blocked_numpy
+from frontier4d.sim.sim_reference import scan_numpy, segment_blocked_numpy
 
 _BACKENDS = {
     "numba": (scan_numba, segment_blocked_numba),

@@ -1,6 +1,6 @@
 """Figures of the study tooling: the path / oracle ratio distribution per policy
-(:func:`frontier4d.eval.oracle.ratio_table`) and decision time / memory against map size
-(:mod:`frontier4d.eval.scalability`).
+(:func:`frontier4d.evaluation.oracle.ratio_table`) and decision time / memory against map size
+(:mod:`frontier4d.evaluation.scalability`).
 
 Drawn with matplotlib's object API on the Agg canvas (no pyplot state); each function writes one PNG and
 returns its path.

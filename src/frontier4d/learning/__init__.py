@@ -1,0 +1,3 @@
+"""Learning the frontier policies: double DQN (learner :mod:`frontier4d.learning.dqn`, loop :mod:`frontier4d.learning.training`,
+checkpoints :mod:`frontier4d.learning.checkpoints`), DAgger imitation of the tour teacher (:mod:`frontier4d.learning.imitate`),
+replay buffers and the learners of the ``weight`` and ``cnn`` baselines."""

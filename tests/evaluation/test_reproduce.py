@@ -1,0 +1,108 @@
+"""``frontier4d reproduce``: the quick run on generated maps (every step, resumable), policy discovery,
+the map sets of the data folder, one clear error without it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from frontier4d.errors import MapError
+from frontier4d.evaluation.oracle import ORACLE_CSV, read_oracle
+from frontier4d.evaluation.records import read_episodes
+from frontier4d.evaluation.reproduce import (
+    HOUSEEXPO4,
+    KTH_ENV_LIMITS,
+    MapSets,
+    Plan,
+    available_policies_for_results,
+    default_map_sets,
+    reproduce,
+)
+
+SUBFOLDERS = (
+    "houseexpo4",
+    "houseexpo_test37",
+    "scalability_maps",
+    "scalability_kth",
+    "dungeon_test",
+    "oracle_houseexpo4",
+    "oracle_houseexpo_test37",
+    "oracle_scalability_maps",
+    "oracle_scalability_kth",
+    "oracle_dungeon_test",
+    "scalability_timing",
+)
+
+
+def test_quick_reproduce_on_generated_maps_and_resume(tmp_path):
+    sets = MapSets(
+        houseexpo4=("generated:1:small",),
+        test37=("generated:2:small",),
+        scalability=("generated:3:small",),
+        kth=("generated:4:small",),
+        dungeon=("generated:5:small",),
+    )
+    plan = Plan(1, 1, 1, 1, (64,), 1, 1, trials_dungeon=1)
+    rep = reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
+    assert [s["step"] for s in rep.steps] == list(SUBFOLDERS)
+    for name in SUBFOLDERS:
+        assert (tmp_path / name).is_dir()
+    eps = read_episodes(tmp_path / "houseexpo4" / "episodes.csv")
+    orc = read_oracle(tmp_path / "oracle_houseexpo4" / ORACLE_CSV)
+    assert [(e["map"], e["trial"], e["start_x_m"]) for e in eps] == [
+        (o["map"], o["trial"], o["start_x_m"]) for o in orc
+    ]
+    assert (tmp_path / "oracle_houseexpo4" / "oracle_ratio.md").exists()
+    assert (tmp_path / "houseexpo4" / "summary.md").exists()
+    assert (tmp_path / "houseexpo4" / "figures" / "path_length_boxplot.png").exists()
+    assert json.loads((tmp_path / "reproduce.json").read_text())["quick"] is True
+    kth_run = json.loads((tmp_path / "scalability_kth" / "run.json").read_text())
+    assert kth_run["env_config"]["max_decisions"] == KTH_ENV_LIMITS["max_decisions"]
+    assert kth_run["env_config"]["max_points"] == KTH_ENV_LIMITS["max_points"]
+    snapshot = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
+    reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
+    changed = [
+        p
+        for p, b in snapshot.items()
+        if p.read_bytes() != b and p.name not in ("summary.csv", "oracle_ratio.csv")
+    ]
+    assert changed == []  # nothing re-run: every step resumed from its files
+
+
+def test_learned_policies_without_weights_are_skipped_with_a_reason():
+    from frontier4d.policies import dgcnn
+
+    run, skipped = available_policies_for_results()
+    assert run[-7:] == ["greedy", "tour", "dtour", "ctour", "stour", "cost", "random"]
+    assert not set(run) & set(skipped)
+    assert "ptour" not in run and "true map" in skipped["ptour"]  # privileged: never in the comparison
+    if dgcnn.SHIPPED_WEIGHTS.is_file():
+        assert run[0] == "dgcnn" or "dgcnn" in run
+    else:
+        assert "dgcnn" not in run and "shipped" in skipped["dgcnn"]
+
+
+def test_missing_data_folder_is_one_clear_error(tmp_path):
+    with pytest.raises(MapError, match="FRONTIER4D_DATA"):
+        default_map_sets(tmp_path / "nowhere")
+    with pytest.raises(MapError, match="lacks"):
+        default_map_sets(tmp_path)
+
+
+def test_default_map_sets_from_the_data_folder(data_dir: Path):
+    sets = default_map_sets(data_dir)
+    assert [Path(s).stem for s in sets.houseexpo4] == list(HOUSEEXPO4)
+    assert len(sets.test37) == 37 and all(Path(s).exists() for s in sets.test37)
+    assert set(sets.houseexpo4) <= set(sets.test37)
+    assert len(sets.scalability) == 2 and len(sets.kth) == 3 and len(sets.dungeon) == 20
+
+
+def test_cli_without_data_fails_in_one_line(tmp_path, monkeypatch, capsys):
+    from frontier4d.cli import main
+
+    monkeypatch.setattr("frontier4d.maps.data_dir", lambda: None)
+    assert main(["reproduce", "--out", str(tmp_path), "--quick", "--no-progress"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "map data folder" in err[0]
