@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from frontier4d.cli import evaluate as eval_cli
-from frontier4d.cli import main
+from frontier4d.cli import main, run_args
 from frontier4d.errors import ConfigError
 
 
@@ -86,27 +85,27 @@ def test_missing_map_is_one_line(tmp_path, capsys):
 
 
 def test_checkpoint_routing(monkeypatch):
-    monkeypatch.setattr(eval_cli, "_accepts_checkpoint", lambda name: name in ("dgcnn", "weight"))
-    assert eval_cli.checkpoint_kwargs(["greedy", "dgcnn"], ["q.pt"]) == {"dgcnn": {"checkpoint": "q.pt"}}
+    monkeypatch.setattr(run_args, "_accepts_checkpoint", lambda name: name in ("dgcnn", "weight"))
+    assert run_args.checkpoint_kwargs(["greedy", "dgcnn"], ["q.pt"]) == {"dgcnn": {"checkpoint": "q.pt"}}
     # one file cannot be the weights of two learned policies: the policy must be named
     with pytest.raises(ConfigError, match="dgcnn, weight each take a checkpoint; .* --checkpoint dgcnn=q.pt"):
-        eval_cli.checkpoint_kwargs(["greedy", "dgcnn", "weight"], ["q.pt"])
+        run_args.checkpoint_kwargs(["greedy", "dgcnn", "weight"], ["q.pt"])
     with pytest.raises(ConfigError, match="--checkpoint given twice for policy 'dgcnn'"):
-        eval_cli.checkpoint_kwargs(["dgcnn", "weight"], ["dgcnn=a.pt", "dgcnn=b.pt"])
-    assert eval_cli.checkpoint_kwargs(["dgcnn", "weight"], ["weight=w.pt", "dgcnn=d.pt"]) == {
+        run_args.checkpoint_kwargs(["dgcnn", "weight"], ["dgcnn=a.pt", "dgcnn=b.pt"])
+    assert run_args.checkpoint_kwargs(["dgcnn", "weight"], ["weight=w.pt", "dgcnn=d.pt"]) == {
         "dgcnn": {"checkpoint": "d.pt"},
         "weight": {"checkpoint": "w.pt"},
     }
     with pytest.raises(ConfigError, match="none of greedy"):
-        eval_cli.checkpoint_kwargs(["greedy"], ["q.pt"])
+        run_args.checkpoint_kwargs(["greedy"], ["q.pt"])
     with pytest.raises(ConfigError, match="'cnn' is not among"):
-        eval_cli.checkpoint_kwargs(["dgcnn"], ["cnn=c.pt"])
-    assert eval_cli.checkpoint_kwargs(["greedy"], []) == {}
+        run_args.checkpoint_kwargs(["dgcnn"], ["cnn=c.pt"])
+    assert run_args.checkpoint_kwargs(["greedy"], []) == {}
 
 
 def test_real_greedy_does_not_claim_a_checkpoint():
-    assert not eval_cli._accepts_checkpoint("greedy")
-    assert not eval_cli._accepts_checkpoint("no-such-policy")
+    assert not run_args._accepts_checkpoint("greedy")
+    assert not run_args._accepts_checkpoint("no-such-policy")
 
 
 def test_max_points_reaches_the_env(tmp_path, capsys):
@@ -250,7 +249,7 @@ def test_a_policy_of_ones_own_runs_in_every_worker(tmp_path, capsys):
 
 
 def test_option_values_as_a_shell_user_writes_them():
-    assert [eval_cli._option_value(v) for v in ("0.5", ".5", "+3", "05", "true", "[1, 2]", "abc")] == [
+    assert [run_args._option_value(v) for v in ("0.5", ".5", "+3", "05", "true", "[1, 2]", "abc")] == [
         0.5,
         0.5,
         3,

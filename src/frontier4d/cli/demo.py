@@ -74,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from frontier4d.cli.evaluate import checkpoint_kwargs, option_kwargs
+    from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
     from frontier4d.env.local import make_env_from_id
     from frontier4d.evaluation.records import output_folder
     from frontier4d.policies import make_policy

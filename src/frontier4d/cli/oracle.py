@@ -1,5 +1,4 @@
-"""``frontier4d oracle`` (the oracle tour for every evaluation start) and ``frontier4d oracle-ratio``
-(path length / oracle length per map and policy)."""
+"""``frontier4d oracle``: the full-knowledge oracle tour for every evaluation start."""
 
 from __future__ import annotations
 
@@ -38,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(greedy / cost-aware set cover + 2-opt). Writes DIR/oracle.csv (streamed, resumable).",
     )
     from frontier4d.cli import path_arg
-    from frontier4d.cli.evaluate import add_run_arguments
+    from frontier4d.cli.run_args import add_run_arguments
 
     add_run_arguments(
         p,
@@ -71,20 +70,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run_cli)
 
-    r = sub.add_parser(
-        "oracle-ratio",
-        help="path length / oracle tour length per map and policy",
-        description="Join EVAL_DIR/episodes.csv with ORACLE_DIR/oracle.csv by (map, trial) "
-        "and write ORACLE_DIR/oracle_ratio.csv, .md and figures/oracle_ratio.png.",
-    )
-    r.add_argument("eval_dir", type=path_arg, metavar="EVAL_DIR")
-    r.add_argument("oracle_dir", type=path_arg, metavar="ORACLE_DIR")
-    r.add_argument("--no-figures", action="store_true", help="skip the figure")
-    r.set_defaults(func=_run_ratio_cli)
-
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from frontier4d.cli.evaluate import run_trials
+    from frontier4d.cli.run_args import run_trials
 
     other = [e for e in args.env if not e.strip().startswith("sim.")]
     if other:
@@ -122,9 +110,4 @@ def _run_cli(args: argparse.Namespace) -> int:
     print(f"oracle: {len(ok)}/{len(rows)} tours reached the target -> {out / ORACLE_CSV}", file=sys.stderr)
     if args.eval is not None:
         print(ratio_markdown(ratio_table(args.eval, out)), end="")
-    return 0
-
-
-def _run_ratio_cli(args: argparse.Namespace) -> int:
-    print(ratio_markdown(ratio_table(args.eval_dir, args.oracle_dir, figure=not args.no_figures)), end="")
     return 0

@@ -43,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from frontier4d.cli.evaluate import checkpoint_kwargs
+    from frontier4d.cli.run_args import checkpoint_kwargs
 
     kwargs = None
     if args.checkpoint is not None:  # a policy that takes none, or an empty path, is refused
