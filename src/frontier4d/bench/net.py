@@ -26,11 +26,16 @@ from collections import deque
 import numpy as np
 import torch
 
+from frontier4d.env.explore import frontier_group_sizes
+from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.learning.dqn import DQNConfig, DQNLearner
+from frontier4d.mapping import build_state
+from frontier4d.maps import generate_floorplan
+from frontier4d.nets import CompactCloud, FrontierQNet, compact_from_obs, get_net_config, spatial_knn
+from frontier4d.policies.dgcnn import state_decision_inputs
+
 
 def _belief_state(seed: int = 3):
-    from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
-    from frontier4d.mapping import build_state
-    from frontier4d.maps import generate_floorplan
 
     occ = generate_floorplan(seed, size=(256, 256))
     gt = occ.grid
@@ -109,8 +114,6 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
     Both go through the same code (packed clouds with stored graphs, numba max kernels): what differs is
     only the number of transitions per optimizer step.
     """
-    from frontier4d.learning.dqn import DQNConfig, DQNLearner
-    from frontier4d.nets import CompactCloud, get_net_config, spatial_knn
 
     cfg = get_net_config("default")
     lr = DQNLearner(cfg, DQNConfig(buffer_size=256, batch_size=32), seed=0, device=device)
@@ -154,8 +157,6 @@ def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict
 
 
 def run(quick: bool = False) -> dict:
-    from frontier4d.nets import FrontierQNet, compact_from_obs, get_net_config
-
     groups = None
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -164,12 +165,10 @@ def run(quick: bool = False) -> dict:
         build, explored, belief = _belief_state()
         st = build()
         points, nf = np.asarray(st.points, np.float32), int(st.n_frontier)
-        from frontier4d.env.explore import frontier_group_sizes
 
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
         state_ms = _median_ms(build, 3 if quick else 10)
-        from frontier4d.policies.dgcnn import state_decision_inputs
 
         def inputs_ms(cfg) -> float:
             """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs);

@@ -20,6 +20,9 @@ import numpy as np
 from frontier4d.cli.bench import machine_info
 from frontier4d.config import StateConfig
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.mapping import build_state
+from frontier4d.mapping.state_reference import reference_state
+from frontier4d.maps import generator
 
 SIZES: tuple[tuple[int, int], ...] = ((256, 256), (531, 201), (1024, 1024), (2048, 2048))
 RESOLUTION_M = 1.0 / 16.0
@@ -28,7 +31,6 @@ ROBOT_RADIUS_M = 0.15
 
 def make_belief(shape: tuple[int, int], seed: int = 0) -> tuple[np.ndarray, tuple[int, int]]:
     """A part-known belief map of a generated floor plan and a start cell in its free space."""
-    from frontier4d.maps import generator
 
     occ = generator.generate_floorplan(seed, size=shape)
     gt = np.pad(occ.grid, 1, constant_values=1)
@@ -58,8 +60,6 @@ def _median_ms(fn, repeats: int) -> tuple[float, float]:
 
 def run(quick: bool = False) -> dict:
     """Benchmark figures as one JSON-serialisable dict (``{"cases": [...], ...}``)."""
-    from frontier4d.mapping import build_state
-    from frontier4d.mapping.state_reference import reference_state
 
     cfg = StateConfig()
     cases = []

@@ -6,16 +6,16 @@ import argparse
 
 from frontier4d.cli import path_arg
 from frontier4d.errors import ConfigError
+from frontier4d.evaluation.compare import (
+    comparison_json,
+    comparison_markdown,
+    paired_comparison,
+    per_map_markdown,
+    read_rows,
+)
 
 
 def _run_compare(args: argparse.Namespace) -> int:
-    from frontier4d.evaluation.compare import (
-        comparison_json,
-        comparison_markdown,
-        paired_comparison,
-        per_map_markdown,
-        read_rows,
-    )
 
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     if not policies:

@@ -10,15 +10,22 @@ import warnings
 import numpy as np
 
 from frontier4d.cli import path_arg
+from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
 from frontier4d.config import EnvConfig, check_int, override
+from frontier4d.env.local import make_env_from_id
 from frontier4d.errors import ConfigError, Frontier4DWarning
+from frontier4d.evaluation.records import output_folder
+from frontier4d.policies import make_policy
+from frontier4d.policies.registry import available_policies, import_policy_module, policy_options
+from frontier4d.viz.cloud import EpisodeRecorder, plot_cloud, write_gif
+from frontier4d.viz.sim import draw_belief
 
 
 def default_policy() -> str:
     """The shipped learned policy when its weights are present, else the greedy baseline."""
-    from frontier4d.policies.registry import available_policies
 
     if "dgcnn" in available_policies():
+        # lazy: torch loads only when this command runs, not for every `frontier4d` call
         from frontier4d.policies import dgcnn
 
         if dgcnn.SHIPPED_WEIGHTS.is_file():
@@ -74,13 +81,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
-    from frontier4d.env.local import make_env_from_id
-    from frontier4d.evaluation.records import output_folder
-    from frontier4d.policies import make_policy
-    from frontier4d.policies.registry import import_policy_module, policy_options
-    from frontier4d.viz.cloud import EpisodeRecorder, write_gif
-    from frontier4d.viz.sim import draw_belief
 
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)
@@ -163,7 +163,6 @@ def _run(args: argparse.Namespace) -> int:
 def _draw_cloud(env, policy, name: str, obs: dict, action: int, decision: int, out):
     """``cloud_NNNN.png``: the observation's cloud, scored by the policy's ``q_values`` when it gives one
     per row, with the rows its ``allowed_rows`` mask leaves out crossed."""
-    from frontier4d.viz.cloud import plot_cloud
 
     sim = env.unwrapped.sim
     robot = sim.start_frame.world_to_start(sim.pose[:2])

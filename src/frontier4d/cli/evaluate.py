@@ -17,6 +17,9 @@ from frontier4d.cli.run_args import (
 )
 from frontier4d.config import EnvConfig, override
 from frontier4d.errors import ConfigError
+from frontier4d.evaluation import evaluate
+from frontier4d.evaluation.jobs import policy_names
+from frontier4d.policies.registry import import_policy_module
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -105,9 +108,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from frontier4d.evaluation import evaluate
-    from frontier4d.evaluation.jobs import policy_names
-    from frontier4d.policies.registry import import_policy_module
 
     modules = [import_policy_module(m) for m in args.policy_module]  # before the names are checked
     policies = policy_names(args.policies)

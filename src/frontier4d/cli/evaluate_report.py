@@ -10,15 +10,15 @@ from pathlib import Path
 
 from frontier4d.cli import path_arg
 from frontier4d.errors import Frontier4DWarning
+from frontier4d.evaluation import make_figures, summarize
+from frontier4d.evaluation.figures import recorded_goal
+from frontier4d.evaluation.records import EPISODES_CSV, EvaluationError, read_episodes
+from frontier4d.evaluation.summary import summary_markdown
 
 
 def report(out: Path, no_figures: bool) -> None:
     """Summary table on stdout, figures; then the episodes that raised: a warning naming the first, or
     an error (exit 1) when every episode did, since the table then only counts failures."""
-    from frontier4d.evaluation import make_figures, summarize
-    from frontier4d.evaluation.figures import recorded_goal
-    from frontier4d.evaluation.records import EPISODES_CSV, EvaluationError, read_episodes
-    from frontier4d.evaluation.summary import summary_markdown
 
     if not no_figures:
         recorded_goal(out)  # an unreadable run.json fails before summary.csv is rewritten

@@ -10,12 +10,19 @@ import argparse
 import sys
 from pathlib import Path
 
+from frontier4d.cli import path_arg
+from frontier4d.cli.train import (
+    apply_overrides,
+    check_maps_for_training,
+    check_run_folder,
+    default_train_maps,
+)
 from frontier4d.config import check_int
 from frontier4d.errors import ConfigError
+from frontier4d.maps import resolve_map_specs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from frontier4d.cli import path_arg
 
     p = sub.add_parser(
         "imitate", help="teach the dgcnn network the tour teacher's frontier choices (DAgger, resumable)"
@@ -67,15 +74,13 @@ def _log(msg: str) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from frontier4d.cli.train import (
-        apply_overrides,
-        check_maps_for_training,
-        check_run_folder,
-        default_train_maps,
-    )
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.dagger import ImitateConfig
+
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.imitate import imitate
-    from frontier4d.maps import resolve_map_specs
+
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.policies.dgcnn import SHIPPED_WEIGHTS
 
     out = Path(args.out)

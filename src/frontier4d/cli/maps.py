@@ -12,6 +12,7 @@ import numpy as np
 from frontier4d.errors import Frontier4DWarning, MapError
 from frontier4d.maps.images import DEFAULT_RESOLUTION_M
 from frontier4d.maps.specs import KINDS, load_map
+from frontier4d.viz.maps import plot_map
 
 
 def _add_map_args(p: argparse.ArgumentParser) -> None:
@@ -89,7 +90,6 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from frontier4d.viz.maps import plot_map
 
     out = Path(args.out)
     if out.is_dir():

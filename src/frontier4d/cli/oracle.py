@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from frontier4d.cli import path_arg
+from frontier4d.cli.run_args import add_run_arguments, run_trials
 from frontier4d.config import EnvConfig, override, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.oracle import (
@@ -36,8 +38,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "tour from which the laser sees the target coverage of the free space, knowing the map in advance "
         "(greedy / cost-aware set cover + 2-opt). Writes DIR/oracle.csv (streamed, resumable).",
     )
-    from frontier4d.cli import path_arg
-    from frontier4d.cli.run_args import add_run_arguments
 
     add_run_arguments(
         p,
@@ -72,7 +72,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from frontier4d.cli.run_args import run_trials
 
     other = [e for e in args.env if not e.strip().startswith("sim.")]
     if other:

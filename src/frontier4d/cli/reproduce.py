@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from frontier4d.cli import path_arg
 from frontier4d.evaluation.reproduce import MapSets, reproduce
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from frontier4d.cli import path_arg
 
     p = sub.add_parser(
         "reproduce",

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from frontier4d.cli import path_arg
 from frontier4d.errors import ConfigError
+from frontier4d.policies import available_policies
+from frontier4d.policies import registry as base
 
 DEFAULT_TRIALS = 100
 """Start poses per map when neither --trials nor --starts is given (the paper's 100)."""
@@ -49,7 +51,6 @@ def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help
 
 def _policy_params(name: str) -> dict[str, inspect.Parameter] | None:
     """Keyword parameters of the registered factory of policy ``name`` (None: unknown or unreadable)."""
-    from frontier4d.policies import registry as base
 
     base._load_builtin()
     factory = base._REGISTRY.get(name)
@@ -124,7 +125,6 @@ def checkpoint_kwargs(
 ) -> dict[str, dict]:
     """``--checkpoint`` values -> per-policy keyword arguments (``policies_flag``: as for
     :func:`option_kwargs`)."""
-    from frontier4d.policies import available_policies
 
     out: dict[str, dict] = {}
     unknown = [p for p in policies if p not in available_policies()] if values else []

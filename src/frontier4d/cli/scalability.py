@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from frontier4d.cli import path_arg
+from frontier4d.cli.run_args import checkpoint_kwargs
 from frontier4d.config import MAX_TRIALS
 from frontier4d.evaluation.scalability import (
     DEFAULT_SIZES,
@@ -16,7 +18,6 @@ from frontier4d.evaluation.scalability import (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from frontier4d.cli import path_arg
 
     p = sub.add_parser(
         "scalability",
@@ -43,7 +44,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_cli(args: argparse.Namespace) -> int:
-    from frontier4d.cli.run_args import checkpoint_kwargs
 
     kwargs = None
     if args.checkpoint is not None:  # a policy that takes none, or an empty path, is refused

@@ -1,8 +1,8 @@
 """``frontier4d train``: double-DQN training of the DGCNN frontier policy on HouseExpo train maps.
 
 ``--algo`` picks the learner: ``dgcnn`` (default, this module), ``weight`` (the weight method,
-:mod:`frontier4d.policies.weight`) or ``cnn`` (the HouseExpo local-observation baseline,
-:mod:`frontier4d.policies.cnn`); each of those modules provides ``training_setup(setup, maps)``.
+:mod:`frontier4d.learning.weight_learner`) or ``cnn`` (the HouseExpo local-observation baseline,
+:mod:`frontier4d.learning.cnn_learner`); each of those modules provides ``training_setup(setup, maps)``.
 
 Default maps: the HouseExpo *train-split* maps in ``data_dir()/houseexpo`` (the 63 train PNGs and 3 train
 JSONs of ``index.csv``), else the generated floor plans ``generated:0`` .. ``generated:15``. Maps of the
@@ -23,14 +23,20 @@ import re
 import sys
 from pathlib import Path
 
-from frontier4d.config import check_int
+import numpy as np
+
+from frontier4d.cli import path_arg
+from frontier4d.config import EnvConfig, SimConfig, check_int
 from frontier4d.errors import ConfigError, MapError
+from frontier4d.maps import data_dir, load_map, resolve_map_specs
+from frontier4d.sim import Simulator
 
 _HEX = re.compile(r"[0-9a-f]{32}")
 
 
 def run_configs(name: str):
     """(NetConfig, DQNConfig) of a named training setup (a key of ``frontier4d.nets.NET_CONFIGS``)."""
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.dqn import DQNConfig
     from frontier4d.nets import get_net_config
 
@@ -50,7 +56,6 @@ def _houseexpo_index(data: Path) -> list[dict]:
 
 def default_train_maps() -> list[str]:
     """HouseExpo train-split PNG + JSON maps when the data folder exists, else 16 generated maps."""
-    from frontier4d.maps import data_dir
 
     d = data_dir()
     rows = _houseexpo_index(d) if d is not None else []
@@ -77,7 +82,6 @@ def describe_train_maps(maps: list[str], explicit: bool) -> str:
 
 def test_split_ids() -> set[str]:
     """HouseExpo ids of the official test split (``splits/map_id_test.txt`` and ``index.csv``)."""
-    from frontier4d.maps import data_dir
 
     d = data_dir()
     if d is None:
@@ -109,9 +113,8 @@ def check_not_test_split(specs: list[str]) -> None:
 
 def make_env_factory(maps: list[str]):
     """A factory for :class:`frontier4d.env.ExploreEnv` on ``maps`` (paper Table 1 environment)."""
-    from frontier4d.config import EnvConfig
 
-    try:
+    try:  # lazy: a broken environment install is one ConfigError of this command, not of every command
         from frontier4d.env import ExploreEnv
     except ImportError as exc:
         raise ConfigError(f"the exploration environment cannot be imported ({exc})") from exc
@@ -123,8 +126,6 @@ def make_env_factory(maps: list[str]):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from frontier4d.cli import path_arg
-
     p = sub.add_parser("train", help="train the DGCNN frontier policy (or --algo weight|cnn) with double DQN")
     p.add_argument(
         "--out", required=True, type=path_arg, help="run folder (config, metrics, checkpoints, weights)"
@@ -271,11 +272,6 @@ def check_maps_for_training(maps: list[str], explicit: bool, tag: str, quiet: bo
 def check_train_maps(maps: list[str]) -> None:
     """Load every training map once and check the robot fits somewhere, so a bad map fails before the
     run folder is written (the env loads maps lazily, deep inside the first episode)."""
-    import numpy as np
-
-    from frontier4d.config import SimConfig
-    from frontier4d.maps import load_map
-    from frontier4d.sim import Simulator
 
     cfg = SimConfig()
     for spec in maps:
@@ -286,8 +282,6 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
     """A resumed run goes on under its own config.json: a --maps, --config, --seed, --set (other than
     total_steps) or --init-weights that would change it is a ConfigError, never silently ignored; the
     values it was started with may be given again."""
-    from frontier4d.maps import resolve_map_specs
-
     clashes = []
     if args.maps and resolve_map_specs(args.maps) != maps:
         clashes.append(f"--maps (it trains on its {len(maps)} saved maps)")
@@ -314,8 +308,8 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
 
 
 def _run(args: argparse.Namespace) -> int:
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.training import read_run_config, train
-    from frontier4d.maps import resolve_map_specs
     from frontier4d.nets.weights import resolve_device
 
     algo = getattr(args, "algo", "dgcnn")
@@ -347,6 +341,7 @@ def _run(args: argparse.Namespace) -> int:
         args.seed = 0 if args.seed is None else args.seed
     check_maps_for_training(maps, bool(args.maps), "train", args.quiet)
     if algo == "dgcnn":
+        # lazy: torch loads only when this command runs
         from frontier4d.learning.dqn import DQNLearner
 
         net_cfg, dqn_cfg = run_configs(args.config)
@@ -354,9 +349,10 @@ def _run(args: argparse.Namespace) -> int:
             net_cfg = dataclasses.replace(net_cfg, dead_ends=True)
         learner_cls, env_factory = DQNLearner, make_env_factory(maps)
     else:
-        import importlib
+        # lazy: torch loads only when this command runs
+        from frontier4d.learning import cnn_learner, weight_learner
 
-        setup = importlib.import_module(f"frontier4d.policies.{algo}").training_setup
+        setup = {"weight": weight_learner.training_setup, "cnn": cnn_learner.training_setup}[algo]
         learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
     dqn_cfg = apply_overrides(dqn_cfg, args.set)
     if args.total_steps is not None:

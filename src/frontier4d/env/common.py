@@ -21,6 +21,7 @@ import numpy as np
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.sim import Simulator
+from frontier4d.viz.cloud import sim_frame
 
 DEFAULT_MAPS: tuple[str, ...] = tuple(f"generated:{i}" for i in range(16))
 """Built-in training/demo maps when none are given: procedurally generated floor plans."""
@@ -196,6 +197,5 @@ class SimEnvBase(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
-        from frontier4d.viz.cloud import sim_frame
 
         return sim_frame(self.sim)  # the belief, the path so far, the start and the robot

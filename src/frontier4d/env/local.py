@@ -39,6 +39,7 @@ from gymnasium import spaces
 
 from frontier4d.config import EnvConfig, SimConfig
 from frontier4d.env.common import SimEnvBase, as_int_action
+from frontier4d.env.explore import ExploreEnv
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.grid import OCCUPIED, UNKNOWN
 from frontier4d.maps import OccupancyMap
@@ -221,7 +222,6 @@ def make_env_from_id(env_id: str, env_config: EnvConfig, **kwargs: Any) -> gym.E
     ``LocalExploreEnv`` with the same simulator and explored-ratio goal (other settings: the
     :class:`LocalEnvConfig` defaults, or ``local_config=`` overrides as a dict).
     """
-    from frontier4d.env.explore import ExploreEnv
 
     if env_id == "frontier4d/Explore-v0":
         return ExploreEnv(config=env_config, **kwargs)

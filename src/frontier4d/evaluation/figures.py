@@ -19,6 +19,7 @@ from frontier4d.evaluation.records import (
     safe_name,
     trace_path,
 )
+from frontier4d.viz.eval import plot_explored_curves, plot_path_boxplot, plot_trajectories
 
 
 def recorded_goal(out_dir: str | Path) -> float:
@@ -45,7 +46,6 @@ def make_figures(out_dir: str | Path) -> list[Path]:
         raise EvaluationError(
             f"{out_dir / EPISODES_CSV}: no episodes recorded (run `frontier4d evaluate` first)"
         )
-    from frontier4d.viz.eval import plot_explored_curves, plot_path_boxplot, plot_trajectories
 
     goal = recorded_goal(out_dir)
     maps: list[str] = []

@@ -33,6 +33,7 @@ from typing import Any
 from frontier4d import interrupt
 from frontier4d.config import MAX_TRIALS, EnvConfig, check_int
 from frontier4d.errors import ConfigError
+from frontier4d.evaluation import ray_pool
 from frontier4d.evaluation.jobs import (
     Backend,
     MapEntry,
@@ -41,6 +42,7 @@ from frontier4d.evaluation.jobs import (
     normalise_policy_kwargs,
     policy_names,
 )
+from frontier4d.evaluation.ray_pool import checked_address, run_on_ray
 from frontier4d.evaluation.records import (
     EPISODES_CSV,
     EpisodeWriter,
@@ -61,6 +63,7 @@ from frontier4d.evaluation.workers import (
     run_job,
     run_pool,
 )
+from frontier4d.policies.registry import import_policy_module
 
 # -------------------------------------------------------------------------------------------- evaluate
 
@@ -120,15 +123,12 @@ def evaluate(
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     if ray_address is not None:  # a missing extra or a bad address fails before any file is written
-        from frontier4d.evaluation.ray_pool import checked_address
-
         ray_address = checked_address(ray_address)
     if trace_trials is not None:
         trace_trials = check_int("trace_trials", trace_trials, 0)
     if not isinstance(env_config, EnvConfig):
         raise ConfigError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
     env_config.validate()
-    from frontier4d.policies.registry import import_policy_module
 
     if isinstance(policy_modules, str):
         policy_modules = [policy_modules]
@@ -143,8 +143,6 @@ def evaluate(
     entries = load_maps(maps, env_config, backend)
     if starts is not None:
         starts = check_starts(starts, {e.name: e.occ_map for e in entries}, env_config.sim, MAX_TRIALS)
-
-    from frontier4d.evaluation import ray_pool
 
     # on Ray, connect before the output folder is made: an unreachable cluster leaves no files
     with ray_pool.session(ray_address, workers):
@@ -234,7 +232,6 @@ def _run_evaluation(
             worker.maps.update({e.key: e.occ_map for e in entries})
             n_proc = min(workers, len(jobs))
             if on_ray:
-                from frontier4d.evaluation.ray_pool import run_on_ray
 
                 def record_with_trace(row: dict[str, Any], trace: dict[str, Any] | None) -> None:
                     if trace is not None:  # before its row: a recorded episode always has its trace

@@ -9,44 +9,42 @@ from pathlib import Path
 from typing import Any
 
 from frontier4d.config import EnvConfig
+from frontier4d.env import ExploreEnv, sample_start_pose
+from frontier4d.env.local import make_env_from_id
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.evaluation.seeding import trial_seeds
+from frontier4d.maps import load_map, resolve_map_specs
+from frontier4d.policies import make_policy
 
 # --------------------------------------------------------------------------------------------- backend
 
 
 def _real_make_env(env_config: EnvConfig) -> Any:
-    from frontier4d.env import ExploreEnv
 
     return ExploreEnv(config=env_config)
 
 
 def _real_make_named_env(env_id: str, env_config: EnvConfig) -> Any:
-    from frontier4d.env.local import make_env_from_id
 
     return make_env_from_id(env_id, env_config)
 
 
 def _real_load_map(spec: str, meter2pixel: int) -> Any:
-    from frontier4d.maps import load_map
 
     return load_map(spec, meter2pixel=meter2pixel)
 
 
 def _real_resolve_specs(specs: list[str]) -> list[str]:
-    from frontier4d.maps import resolve_map_specs
 
     return resolve_map_specs(specs)
 
 
 def _real_sample_start(occ_map: Any, sim_config: Any, rng: Any) -> tuple[float, float, float]:
-    from frontier4d.env import sample_start_pose
 
     return sample_start_pose(occ_map, sim_config, rng)
 
 
 def _real_make_policy(name: str, kwargs: dict) -> Any:
-    from frontier4d.policies import make_policy
 
     return make_policy(name, **kwargs)
 

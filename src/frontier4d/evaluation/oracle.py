@@ -19,6 +19,7 @@ import numpy as np
 
 from frontier4d import interrupt
 from frontier4d.config import MAX_TRIALS, EnvConfig, SimConfig, check_int, to_dict
+from frontier4d.evaluation.jobs import Backend, build_jobs, load_maps
 from frontier4d.evaluation.records import (
     EPISODES_CSV,
     RUN_JSON,
@@ -31,9 +32,13 @@ from frontier4d.evaluation.records import (
     read_episodes,
     read_run_record,
     read_stream_csv,
+    safe_name,
 )
+from frontier4d.evaluation.run_record import map_record
 from frontier4d.evaluation.starts import check_starts, starts_record, trials_and_starts
+from frontier4d.evaluation.workers import init_pool_worker, refuse_in_worker_bootstrap, run_pool
 from frontier4d.planning.coverage import DEFAULT_SPACING_M, check_oracle_args, oracle_tour
+from frontier4d.viz.scalability import plot_ratio_distribution
 
 ORACLE_CSV = "oracle.csv"
 ORACLE_JSON = "oracle.json"
@@ -129,8 +134,6 @@ def _oracle_row(
             costaware_m=tour.lengths_m.get("costaware"),
         )
         if tours_dir is not None:
-            from frontier4d.evaluation.records import safe_name
-
             path = Path(tours_dir) / f"{safe_name(job.map_name)}__{job.trial}.npz"
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_name(path.name + ".tmp.npz")
@@ -202,9 +205,6 @@ def run_oracle(
     ``starts``: the evaluation's given start poses (as :func:`~frontier4d.evaluation.evaluate` takes them,
     ``trials`` None), instead of the seeded draws.
     """
-    from frontier4d.evaluation.jobs import Backend, build_jobs, load_maps
-    from frontier4d.evaluation.run_record import map_record
-    from frontier4d.evaluation.workers import init_pool_worker, refuse_in_worker_bootstrap, run_pool
 
     backend = backend or Backend()
     trials, starts = trials_and_starts(trials, starts, MAX_TRIALS)
@@ -415,8 +415,6 @@ def ratio_table(
             w.writerow([csv_cell(getattr(r, c)) for c in RATIO_COLUMNS])
     (out / RATIO_MD).write_text(ratio_markdown(rows), encoding="utf-8")
     if figure and rows:
-        from frontier4d.viz.scalability import plot_ratio_distribution
-
         plot_ratio_distribution(pooled, out / "figures" / "oracle_ratio.png")
     return rows
 

@@ -45,8 +45,16 @@ from pathlib import Path
 from typing import Any
 
 from frontier4d.config import EnvConfig
-from frontier4d.errors import ConfigError, MapError
+from frontier4d.errors import CheckpointError, ConfigError, MapError
+from frontier4d.evaluation import evaluate, make_figures, summarize
+from frontier4d.evaluation.jobs import Backend, load_maps, policy_names
+from frontier4d.evaluation.oracle import ratio_table, run_oracle
+from frontier4d.evaluation.ray_pool import checked_address
 from frontier4d.evaluation.records import output_folder
+from frontier4d.evaluation.scalability import check_resume, scalability_study
+from frontier4d.maps import data_dir
+from frontier4d.policies import available_policies, make_policy
+from frontier4d.runs import git_commit
 
 HOUSEEXPO4: tuple[str, ...] = (
     "98740d07ac93abcc3f7db3390f68b18d",
@@ -140,8 +148,6 @@ def default_map_sets(data: Path | None = None) -> MapSets:
         MapError: one message naming what is missing when the data folder or one of its maps is absent.
     """
     if data is None:
-        from frontier4d.maps import data_dir
-
         data = data_dir()
     if data is None or not Path(data).is_dir():
         raise MapError(
@@ -183,8 +189,6 @@ def available_policies_for_results() -> tuple[list[str], dict[str, str]]:
     arguments; a learned one whose weights are not shipped raises CheckpointError and is skipped with
     that message. Learned policies come first, then greedy, tour, dtour, ctour, stour, cost, random.
     Privileged policies (:data:`PRIVILEGED_POLICIES`) are skipped: they are not fair competitors."""
-    from frontier4d.errors import CheckpointError
-    from frontier4d.policies import available_policies, make_policy
 
     learned: list[str] = []
     skipped: dict[str, str] = {}
@@ -243,9 +247,6 @@ def reproduce(
         ray_address: run the evaluation steps' episodes on ``workers`` Ray actors (see
             :func:`frontier4d.evaluation.evaluate`); the oracle and the timing steps stay on this machine.
     """
-    from frontier4d.evaluation import evaluate, make_figures, summarize
-    from frontier4d.evaluation.oracle import ratio_table, run_oracle
-    from frontier4d.evaluation.scalability import check_resume, scalability_study
 
     # every argument is checked before the output folder is made or any progress is printed
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -255,8 +256,6 @@ def reproduce(
     else:
         pols, skipped = _checked_policies(policies), {}
     if ray_address is not None:  # a missing extra or a bad address fails before any step runs
-        from frontier4d.evaluation.ray_pool import checked_address
-
         ray_address = checked_address(ray_address)
     if map_sets is not None:
         _check_map_sets(map_sets)
@@ -356,9 +355,6 @@ def _checked_policies(policies: Sequence[str]) -> list[str]:
     """The given policy names (:func:`~frontier4d.evaluation.jobs.policy_names`: stripped, empty ones dropped,
     duplicates once); ConfigError when none is left or one cannot be built (unknown name, learned policy
     without weights)."""
-    from frontier4d.evaluation.jobs import policy_names
-    from frontier4d.policies import make_policy
-
     pols = policy_names(policies)
     for p in pols:
         make_policy(p)
@@ -368,7 +364,6 @@ def _checked_policies(policies: Sequence[str]) -> list[str]:
 def _check_map_sets(sets: MapSets) -> None:
     """Load every map of ``sets`` once, as the evaluation steps will: a missing or malformed map (or two
     of one name in a step) is one MapError before anything is written."""
-    from frontier4d.evaluation.jobs import Backend, load_maps
 
     backend = Backend()
     for f in dataclasses.fields(sets):
@@ -378,7 +373,6 @@ def _check_map_sets(sets: MapSets) -> None:
 
 
 def _write_report(out: Path, report: Report) -> None:
-    from frontier4d.runs import git_commit
 
     data = {**asdict(report), "git_revision": git_commit()}
     (out / "reproduce.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")

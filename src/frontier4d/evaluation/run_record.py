@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from frontier4d import __version__
 from frontier4d.config import EnvConfig, to_dict
 from frontier4d.evaluation.jobs import MapEntry
 from frontier4d.evaluation.records import (
@@ -43,7 +44,6 @@ def check_run_json(
 ) -> None:
     """Create ``run.json`` or check that this run is compatible with the one recorded there (a run
     from given ``starts`` records them; a resume must give the same)."""
-    from frontier4d import __version__
 
     path = out_dir / RUN_JSON
     cfg = _jsonable(to_dict(env_config))

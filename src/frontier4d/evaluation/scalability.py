@@ -53,9 +53,17 @@ from typing import Any
 
 import numpy as np
 
+from frontier4d import __version__
 from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
+from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.records import EvaluationError, output_folder, read_run_record, read_stream_csv
+from frontier4d.evaluation.run_record import first_difference
+from frontier4d.mapping import build_state
+from frontier4d.maps import generate_floorplan
+from frontier4d.maps.occupancy import MAX_MAP_CELLS
+from frontier4d.policies import make_policy
+from frontier4d.viz.scalability import plot_scalability
 
 SCALABILITY_CSV = "scalability.csv"
 SCALABILITY_PNG = "scalability.png"
@@ -92,7 +100,6 @@ COLUMNS: tuple[str, ...] = (
 def parse_sizes(text: str | Iterable[int]) -> list[int]:
     """``"256,512"`` or ``[256, 512]`` -> ascending distinct sizes (cells per side, each >= :data:`MIN_SIZE`
     and within the map size limit)."""
-    from frontier4d.maps.occupancy import MAX_MAP_CELLS
 
     items = text.split(",") if isinstance(text, str) else list(text)
     out = []
@@ -126,7 +133,6 @@ def _env_config(max_points: int) -> EnvConfig:
 
 
 def _build(env: Any) -> Any:
-    from frontier4d.mapping import build_state
 
     sim = env.sim
     return build_state(
@@ -150,9 +156,6 @@ def measure_size(
 ) -> dict[str, Any]:
     """One row of the study: ``episodes`` seeded episodes of ``policy_name`` on ``generated:seed`` at
     ``size x size`` cells, their first ``decisions`` decisions measured (module docstring)."""
-    from frontier4d.env import ExploreEnv
-    from frontier4d.maps import generate_floorplan
-    from frontier4d.policies import make_policy
 
     t_all = time.perf_counter()
     rss0 = _maxrss_mib()
@@ -263,7 +266,6 @@ def _check_settings(out: Path, settings: dict[str, Any], policy: str) -> dict[st
     ``out`` (``scalability.json``, or for an older folder without it, its rows' seed and episodes);
     returns the record, None when there is none (or no row it speaks for), or :data:`LEGACY` for an
     older folder with rows but no record. Writes nothing."""
-    from frontier4d.evaluation.run_record import first_difference
 
     if not out.is_dir():
         return None
@@ -297,7 +299,6 @@ this run's settings for rows measured with others) and later runs are checked as
 
 
 def _write_record(out: Path, settings: dict[str, Any], old: dict[str, Any] | None) -> None:
-    from frontier4d import __version__
 
     if old is LEGACY:
         return
@@ -375,7 +376,6 @@ def scalability_study(
     ``decisions``, ``max_points``, this policy's ``policy_kwargs``) is refused (module docstring)."""
     size_list = parse_sizes(sizes)
     settings, old = _checked_settings(out_dir, policy, episodes, decisions, seed, policy_kwargs, max_points)
-    from frontier4d.policies import make_policy
 
     make_policy(policy, **(policy_kwargs or {}))  # unknown names / missing weights fail here, once
     made = _missing_folders(Path(out_dir))
@@ -390,8 +390,6 @@ def scalability_study(
                 break
         raise
     if figure:
-        from frontier4d.viz.scalability import plot_scalability
-
         plot_scalability(read_scalability(out / SCALABILITY_CSV), out / SCALABILITY_PNG)
     return out
 

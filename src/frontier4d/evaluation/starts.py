@@ -22,6 +22,7 @@ import numpy as np
 
 from frontier4d.config import check_int
 from frontier4d.errors import ConfigError, Frontier4DError
+from frontier4d.sim import Simulator
 
 Starts = dict[str, list[tuple[float, float, float]]]
 """Start poses per map name, trial order: ``{"map": [(x_m, y_m, theta_rad), ...]}``."""
@@ -167,7 +168,6 @@ def check_starts(starts: Starts, maps: Mapping[str, Any], sim_config: Any, max_t
     """``starts`` for exactly the maps ``maps`` (name -> OccupancyMap), every pose one the simulator
     accepts (inside the map, the robot's disc clear of obstacles): else a ConfigError naming the map and
     the start. Poses are checked on the real simulator, so a run fails here, not episode by episode."""
-    from frontier4d.sim import Simulator
 
     unknown = sorted(set(starts) - set(maps))
     if unknown:

@@ -27,6 +27,7 @@ from frontier4d.evaluation.records import (
     save_trace,
     trace_path,
 )
+from frontier4d.policies.registry import import_policy_module
 
 # ---------------------------------------------------------------------------------------------- worker
 
@@ -59,8 +60,6 @@ class Worker:
     def _policy(self, name: str) -> Any:
         if name not in self.policies:
             if self.policy_modules:
-                from frontier4d.policies.registry import import_policy_module
-
                 for m in self.policy_modules:
                     import_policy_module(m)
             self.policies[name] = self.backend.make_policy(name, self.policy_kwargs.get(name, {}))

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from frontier4d.env.local import LocalEnvConfig, LocalExploreEnv
 from frontier4d.errors import ConfigError
 from frontier4d.grid import FREE
 from frontier4d.learning.dqn import DQNConfig, DQNLearner
@@ -194,7 +195,6 @@ def cnn_dqn_config() -> DQNConfig:
 def training_setup(setup: str, maps: list) -> tuple[type[DQNLearner], CNNConfig, DQNConfig, Any]:
     """(learner class, net config, DQN config, env factory) of ``frontier4d train --algo cnn``
     (``setup`` ``default`` or ``paper``: the same network and schedule; the paper gives no settings)."""
-    from frontier4d.env.local import LocalEnvConfig, LocalExploreEnv
 
     if setup not in ("default", "paper"):
         raise ConfigError(f"unknown training setup {setup!r}; available: default, paper")

@@ -15,7 +15,10 @@ import torch
 
 from frontier4d import interrupt
 from frontier4d.config import EnvConfig, check_fields
+from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError
+from frontier4d.evaluation.ray_pool import ActorPool
+from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.nets import FrontierQNet, obs_action
 from frontier4d.nets.weights import load_policy_weights
 from frontier4d.planning.deadends import dead_end_groups
@@ -165,7 +168,6 @@ def roll_episode(
     soft_tau_m: float = 0.0,
 ) -> Episode:
     """One DAgger episode: teacher with probability ``beta`` per decision, else the net's argmax."""
-    from frontier4d.env import ExploreEnv
 
     env = ExploreEnv(maps=maps, config=env_config)
     obs, info = env.reset(seed=seed)
@@ -246,8 +248,6 @@ def soft_teacher(
 def ray_rollout_pool(maps: list, env_config: EnvConfig, n_actors: int) -> Any:
     """Ray actors that roll DAgger episodes, each holding the training maps, loaded here once (the env
     would load the same specs the same way, so the episodes are those of a local run)."""
-    from frontier4d.evaluation.ray_pool import ActorPool
-    from frontier4d.maps import OccupancyMap, load_map
 
     m2p = env_config.sim.meter2pixel
     loaded = tuple(m if isinstance(m, OccupancyMap) else load_map(m, meter2pixel=m2p) for m in maps)

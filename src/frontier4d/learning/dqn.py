@@ -85,6 +85,7 @@ from frontier4d.nets import (
 )
 from frontier4d.nets.kernels import segment_max
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
+from frontier4d.policies.dgcnn import cloud_and_mask, masked_scores
 
 
 @dataclass(frozen=True)
@@ -283,7 +284,6 @@ class DQNLearner:
                 "a net with the tour channel (NetConfig.tour_feature) or the dead-end mask "
                 "(NetConfig.dead_ends) needs encode(obs, env)"
             )
-        from frontier4d.policies.dgcnn import cloud_and_mask
 
         cloud, keep = cloud_and_mask(self.q, obs, env, cfg)
         if keep is not None and keep.any() and not keep.all():
@@ -353,8 +353,6 @@ class DQNLearner:
             return int(self.rng.integers(self.n_actions(cloud)))
         q = self.q_values(cloud)
         if allowed is not None:
-            from frontier4d.policies.dgcnn import masked_scores
-
             q = masked_scores(q, allowed)
         return int(np.argmax(q))
 

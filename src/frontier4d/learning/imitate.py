@@ -49,6 +49,8 @@ import torch
 
 from frontier4d.config import EnvConfig, check_int
 from frontier4d.errors import CheckpointError, ConfigError
+from frontier4d.evaluation import ray_pool
+from frontier4d.evaluation.records import output_folder
 from frontier4d.learning.checkpoints import file_problem
 from frontier4d.learning.dagger import (
     Dataset,
@@ -67,6 +69,7 @@ from frontier4d.planning.tours import (
     TourConfig,
 )
 from frontier4d.runs import atomic_write_text, git_revision
+from frontier4d.viz.training import plot_imitation_curve
 
 
 def with_input_channels(
@@ -307,7 +310,6 @@ def imitate(
     frontier4d, not the map data. Training stays in this process."""
     if workers is not None:
         check_int("workers", workers, 1)
-    from frontier4d.evaluation import ray_pool
 
     # on Ray, connected before anything is written (an unreachable cluster leaves no files); the CPUs
     # are those of a "local" instance
@@ -364,7 +366,6 @@ def _imitate(
         net = _start_net(init_weights, config)  # a bad checkpoint fails before the folder exists
         if config.init_dataset:  # so does a bad init dataset
             init_ds = load_init_dataset(Path(config.init_dataset), net)
-        from frontier4d.evaluation.records import output_folder
 
         output_folder(out, "imitation run folder")  # a path that cannot be a folder is one clear error
         atomic_write_text(
@@ -451,7 +452,6 @@ def _imitate(
                 "total_s": time.perf_counter() - t0,
             }
             _commit_iteration(out, net, opt, ds, rec)
-            from frontier4d.viz.training import plot_imitation_curve
 
             plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
             goal = [e.path_at_goal_m for e in eps if e.path_at_goal_m is not None]

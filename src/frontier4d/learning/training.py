@@ -22,6 +22,7 @@ import torch
 
 from frontier4d import interrupt
 from frontier4d.errors import CheckpointError, ConfigError, Frontier4DWarning
+from frontier4d.evaluation.records import output_folder
 from frontier4d.learning.checkpoints import TrainState, file_problem, load_checkpoint, save_checkpoint
 from frontier4d.learning.dqn import DQNConfig, DQNLearner, NStepAccumulator, linear_epsilon
 from frontier4d.nets import (
@@ -30,6 +31,7 @@ from frontier4d.nets import (
 )
 from frontier4d.nets.weights import resolve_device
 from frontier4d.runs import atomic_write_text, git_revision
+from frontier4d.viz.training import plot_learning_curve
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -227,8 +229,6 @@ def train(
         raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
     env = env_factory()  # a bad map or env setting fails here, before a fresh run folder is written
     if not resume:
-        from frontier4d.evaluation.records import output_folder
-
         output_folder(run, "run folder")  # a path that cannot be a folder is one clear error
         meta = {
             "net_config": net_config.to_dict(),
@@ -464,8 +464,6 @@ def _train_loop(
     if not killed:
         learner.save_weights(run / learner.weights_file)
         try:
-            from frontier4d.viz.training import plot_learning_curve
-
             plot_learning_curve(metrics_path, run / "learning_curve.png")
         except ImportError:  # matplotlib missing: the metrics file is still there
             pass

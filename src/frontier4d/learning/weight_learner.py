@@ -12,6 +12,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from frontier4d.config import EnvConfig
+from frontier4d.env import ExploreEnv
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.learning.dqn import DQNConfig, DQNLearner
 from frontier4d.learning.replay import StateReplay, StateSample
@@ -130,8 +132,6 @@ def training_setup(setup: str, maps: list) -> tuple[type[DQNLearner], WeightNetC
     ``setup``: ``default`` (narrow net on 0.25 m voxels, batched updates, half-teacher warm-up) or
     ``paper`` (paper-width net, 32 batch-1 updates per step, random warm-up); both Table 1 otherwise.
     """
-    from frontier4d.config import EnvConfig
-    from frontier4d.env import ExploreEnv
 
     if setup not in WEIGHT_NET_CONFIGS:
         raise ConfigError(f"unknown training setup {setup!r}; available: {', '.join(WEIGHT_NET_CONFIGS)}")

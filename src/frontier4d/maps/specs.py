@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from frontier4d.errors import MapError
+from frontier4d.maps.generator import generate_floorplan, parse_size
 from frontier4d.maps.houseexpo import load_houseexpo_json, load_houseexpo_png, looks_like_houseexpo_png
 from frontier4d.maps.images import (
     DUNGEON_START_GREY,
@@ -184,7 +185,6 @@ def load_map(
         resolution_m: source metres per pixel for image / array kinds (overrides the family default or the
             ROS YAML); ignored by HouseExpo and generated maps (they carry metric geometry).
     """
-    from frontier4d.maps.generator import generate_floorplan, parse_size
 
     s = _spec_str(spec)
     check_resolution(resolution_m, s)

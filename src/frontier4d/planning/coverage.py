@@ -63,6 +63,8 @@ import numpy as np
 from frontier4d.config import SimConfig
 from frontier4d.errors import ConfigError
 from frontier4d.grid import FREE
+from frontier4d.mapping import geodesic_distances
+from frontier4d.sim import Simulator
 from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
 
 METHODS: tuple[str, ...] = ("setcover", "costaware")
@@ -387,8 +389,6 @@ class _Problem:
     def row(self, j: int) -> np.ndarray:
         """Geodesic distances (m) from candidate ``j`` to every candidate (cached Dijkstra)."""
         if j not in self.rows:
-            from frontier4d.mapping import geodesic_distances
-
             r, c = (int(v) for v in self.cand_cells[j])
             dist = geodesic_distances(self.sim.cspace_free, (r, c))
             self.rows[j] = dist[self.cand_cells[:, 0], self.cand_cells[:, 1]] * self.res
@@ -438,8 +438,6 @@ def check_oracle_args(coverage: float, spacing_m: float, sim_config: SimConfig) 
 def _build_problem(
     occ_map: Any, start_pose: Any, sim_config: SimConfig, coverage: float, spacing_m: float
 ) -> _Problem:
-    from frontier4d.mapping import geodesic_distances
-    from frontier4d.sim import Simulator
 
     cfg = dataclasses.replace(sim_config, laser_noise_sigma_m=0.0, start_rotation_scan=True)
     sim = Simulator(occ_map, cfg, np.random.default_rng(0))

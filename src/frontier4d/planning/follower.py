@@ -50,6 +50,7 @@ from frontier4d.errors import ActionError, ConfigError, PoseError
 from frontier4d.grid import UNKNOWN, mask_bbox
 from frontier4d.mapping.walkable import walkable_map
 from frontier4d.planning.astar import astar
+from frontier4d.sim.raycast import segment_blocked_numba
 
 #: Refused forward moves in a row after which a decision gives up (``reason == "stuck"``).
 MAX_CONSECUTIVE_COLLISIONS: int = 4
@@ -219,7 +220,6 @@ class _Tracker:
         return bool((b[max(0, r - 1) : r + 2, max(0, c - 1) : c + 2] == UNKNOWN).any())
 
     def clear(self, x: float, y: float, heading: float) -> bool:
-        from frontier4d.sim.raycast import segment_blocked_numba
 
         if self.refused_at == (x, y) and any(abs(_wrap(heading - r)) < 1e-6 for r in self.refused):
             return False

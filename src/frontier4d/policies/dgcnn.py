@@ -27,7 +27,15 @@ import torch
 from frontier4d.errors import ActionError, CheckpointError, ConfigError
 from frontier4d.nets import obs_action
 from frontier4d.nets.weights import WEIGHTS_DIR, load_policy_weights, resolve_device, resolve_weights
+from frontier4d.planning.deadends import (
+    DEFAULT_RULES,
+    MASK_MIN_CELLS,
+    allowed_frontier_rows,
+    dead_end_groups,
+)
+from frontier4d.planning.tours import tour_cost_rows
 from frontier4d.policies.registry import register_policy
+from frontier4d.policies.tour import DTOUR_CONFIG
 
 SHIPPED_WEIGHTS = WEIGHTS_DIR / "dgcnn.safetensors"
 
@@ -169,13 +177,6 @@ def state_decision_inputs(
     ``tour_cost`` (the channel tour's :func:`~frontier4d.planning.tours.tour_cost_rows`), when a caller
     has them already for this state (a teacher running that tour), are used instead of being computed
     again. ``prev_goal``: the previous decision's goal cell, read when ``config.tour_commit_m > 0``."""
-    from frontier4d.planning.deadends import (
-        DEFAULT_RULES,
-        MASK_MIN_CELLS,
-        allowed_frontier_rows,
-        dead_end_groups,
-    )
-    from frontier4d.planning.tours import tour_cost_rows
 
     mask = config.dead_ends if mask is None else mask
     if not (mask or config.tour_feature):
@@ -194,7 +195,6 @@ def channel_tour_config(config: Any) -> Any:
     """The :class:`~frontier4d.planning.tours.TourConfig` whose :func:`~frontier4d.planning.tours.tour_cost_rows`
     a net of ``config`` reads as its tour channel: ``dtour``'s, committed by ``config.tour_commit_m``
     and cut into pieces by ``config.tour_split_m``."""
-    from frontier4d.policies.tour import DTOUR_CONFIG
 
     commit = float(getattr(config, "tour_commit_m", 0.0))
     split = float(getattr(config, "tour_split_m", 0.0))
