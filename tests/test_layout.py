@@ -100,12 +100,36 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
     assert _find_cycle({"a": {"b"}, "b": set()}) is None
 
 
-def test_no_private_name_is_imported_from_another_module() -> None:
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_module_attributes(module: str, path: Path) -> list[tuple[str, str, int]]:
+    """(module, name, line) of every ``alias._name`` where ``alias`` is an imported frontier4d module."""
+    tree = ast.parse(path.read_text(), str(path))
+    aliases = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "frontier4d":
+            for a in node.names:
+                if f"{node.module}.{a.name}" in MODULES:
+                    aliases[a.asname or a.name] = f"{node.module}.{a.name}"
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name in MODULES and a.asname:
+                    aliases[a.asname] = a.name
+    return [
+        (aliases[n.value.id], n.attr, n.lineno)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id in aliases
+    ]
+
+
+def test_no_private_name_is_used_from_another_module() -> None:
     bad = [
-        f"{path.relative_to(SRC)}:{line}: {name} from {target}"
+        f"{path.relative_to(SRC)}:{line}: {name} of {target}"
         for module, path in MODULES.items()
-        for target, name, line in _imports(module, path)
-        if name.startswith("_") and not name.startswith("__") and target != module
+        for target, name, line in _imports(module, path) + _private_module_attributes(module, path)
+        if _private(name) and target != module
     ]
     assert not bad, "private names used across modules:\n" + "\n".join(bad)
 

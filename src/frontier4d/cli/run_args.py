@@ -11,7 +11,7 @@ from pathlib import Path
 from frontier4d.cli import path_arg
 from frontier4d.errors import ConfigError
 from frontier4d.policies import available_policies
-from frontier4d.policies import registry as base
+from frontier4d.policies.registry import policy_factory
 
 DEFAULT_TRIALS = 100
 """Start poses per map when neither --trials nor --starts is given (the paper's 100)."""
@@ -51,9 +51,7 @@ def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help
 
 def _policy_params(name: str) -> dict[str, inspect.Parameter] | None:
     """Keyword parameters of the registered factory of policy ``name`` (None: unknown or unreadable)."""
-
-    base._load_builtin()
-    factory = base._REGISTRY.get(name)
+    factory = policy_factory(name)
     if factory is None:
         return None
     try:

@@ -58,6 +58,12 @@ def available_policies() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def policy_factory(name: str) -> Callable[..., Policy] | None:
+    """The factory registered as ``name`` (the built-in policies loaded first); None when there is none."""
+    _load_builtin()
+    return _REGISTRY.get(name)
+
+
 def policy_options(name: str) -> list[str] | None:
     """The keyword options the factory of policy ``name`` takes (None: it takes any ``**kwargs``)."""
     _load_builtin()

@@ -1,0 +1,8 @@
+"""The experiments (outside the package) import as ``experiments.<name>`` from the repository root."""
+
+import sys
+from pathlib import Path
+
+ROOT = str(Path(__file__).resolve().parents[2])
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
