@@ -64,7 +64,7 @@ def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, mo
         calls.append(1)
         return real(*args, **kwargs) if len(calls) == 1 else _disguised_interrupt()
 
-    monkeypatch.setattr(harness, "run_episode", second_call_interrupted)
+    monkeypatch.setattr(workers, "run_episode", second_call_interrupted)
     out = tmp_path / "ev"
     with pytest.raises(KeyboardInterrupt):  # the library call alone, no CLI around it
         harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
@@ -75,7 +75,7 @@ def test_an_episode_failing_because_of_an_interrupt_is_not_recorded(tmp_path, mo
     def plain_failure(*args, **kwargs):
         raise SystemError("x")
 
-    monkeypatch.setattr(harness, "run_episode", plain_failure)
+    monkeypatch.setattr(workers, "run_episode", plain_failure)
     harness.evaluate(["generated:0:small"], "greedy", 3, 0, out_dir=out, progress=False)
     rows = read_episodes(out / "episodes.csv")
     assert [r["termination"] for r in rows] == ["goal", "error", "error"]
@@ -92,10 +92,9 @@ def test_a_tour_failing_because_of_an_interrupt_is_not_recorded(tmp_path, monkey
 
 
 def test_the_cli_reports_an_interrupt_in_disguise_as_an_interrupt(tmp_path, monkeypatch, capsys) -> None:
-    import frontier4d.evaluation
     from frontier4d import cli
 
-    monkeypatch.setattr(frontier4d.evaluation, "evaluate", _disguised_interrupt)
+    monkeypatch.setattr("frontier4d.cli.evaluate.evaluate", _disguised_interrupt)
     args = ["evaluate", "--maps", "generated:0:small", "--policies", "greedy", "--trials", "1"]
     assert cli.main([*args, "--no-progress", "--out", str(tmp_path / "ev")]) == 130
     assert capsys.readouterr().err.strip().splitlines()[-1] == "frontier4d: interrupted"

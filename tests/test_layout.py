@@ -50,16 +50,20 @@ def _imports(module: str, path: Path) -> list[tuple[str, str, int]]:
 
 
 def _graph() -> dict[str, set[str]]:
-    """module -> the modules importing it runs: the imported module and every package above it that
-    is not a package of the importer itself (importing ``a.b.c`` runs ``a/__init__`` and ``a/b/__init__``)."""
+    """module -> the modules importing it runs: the imported module (a package of the importer's own too:
+    ``from frontier4d.evaluation import x`` inside it runs that ``__init__``) and every package above it that
+    is not one of the importer's own (importing ``a.b.c`` runs ``a/__init__`` and ``a/b/__init__``; the
+    importer's own packages have run before it)."""
     graph: dict[str, set[str]] = {m: set() for m in MODULES}
     for module, path in MODULES.items():
         own = {".".join(module.split(".")[:k]) for k in range(1, module.count(".") + 2)}
         for target, _, _ in _imports(module, path):
+            if target in MODULES and target != module:  # named: an edge even to its own package
+                graph[module].add(target)
             parts = target.split(".")
-            for k in range(1, len(parts) + 1):
+            for k in range(1, len(parts)):  # run on the way: packages above, not its own
                 dep = ".".join(parts[:k])
-                if dep in MODULES and dep not in own and dep != module:
+                if dep in MODULES and dep not in own:
                     graph[module].add(dep)
     return graph
 

@@ -172,7 +172,7 @@ def test_reproduce_refuses_a_timing_folder_of_other_settings_before_any_step(tmp
     def evaluated(*args, **kwargs):
         raise _Measured
 
-    monkeypatch.setattr("frontier4d.evaluation.evaluate", evaluated)  # the first step would run this
+    monkeypatch.setattr("frontier4d.evaluation.reproduce.evaluate", evaluated)  # the first step runs this
     timing = tmp_path / "scalability_timing"
     scalability_study("64", "greedy", timing, **SMALL)  # rows and a record of 1 episode per size
     before = (timing / SCALABILITY_CSV).read_text()

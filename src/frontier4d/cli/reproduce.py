@@ -1,4 +1,5 @@
-"""``frontier4d reproduce``: regenerate every results table and figure (resumable; ``--quick`` for a check)."""
+"""``frontier4d reproduce``: regenerate every results table and figure (resumable; ``--quick`` for a
+check)."""
 
 from __future__ import annotations
 

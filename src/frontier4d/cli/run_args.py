@@ -1,5 +1,6 @@
 """Arguments the run commands share (``evaluate``, ``oracle``, ``demo``, ``scalability``): maps, trials or
-starts, seed, workers and output folder; ``--checkpoint`` and ``--option`` into per-policy keyword arguments."""
+starts, seed, workers and output folder; ``--checkpoint`` and ``--option`` into per-policy keyword
+arguments."""
 
 from __future__ import annotations
 

@@ -103,7 +103,8 @@ def paired_comparison(
 ) -> PairedComparison:
     """Compare ``policy``'s rows with ``reference``'s, start by start.
 
-    ``rows`` / ``reference_rows`` are ``episodes.csv`` rows (:func:`~frontier4d.evaluation.records.read_episodes`),
+    ``rows`` / ``reference_rows`` are ``episodes.csv`` rows
+    (:func:`~frontier4d.evaluation.records.read_episodes`),
     or a run folder or ``episodes.csv`` path to read them from; the reference's come from ``rows`` unless
     ``reference_rows`` is given. ``where`` / ``reference_where`` name their sources in errors (a path
     names itself). Raises :class:`EvaluationError` when a policy has

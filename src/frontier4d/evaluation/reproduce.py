@@ -46,12 +46,14 @@ from typing import Any
 
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError, MapError
-from frontier4d.evaluation import evaluate, make_figures, summarize
+from frontier4d.evaluation.figures import make_figures
+from frontier4d.evaluation.harness import evaluate
 from frontier4d.evaluation.jobs import Backend, load_maps, policy_names
 from frontier4d.evaluation.oracle import ratio_table, run_oracle
 from frontier4d.evaluation.ray_pool import checked_address
 from frontier4d.evaluation.records import output_folder
 from frontier4d.evaluation.scalability import check_resume, scalability_study
+from frontier4d.evaluation.summary import summarize
 from frontier4d.maps import data_dir
 from frontier4d.policies import available_policies, make_policy
 from frontier4d.runs import git_commit

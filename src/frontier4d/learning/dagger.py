@@ -1,5 +1,6 @@
-"""DAgger's configuration (:class:`ImitateConfig`) and data: episodes rolled with the teacher / student mixture (in this process, worker
-processes or on Ray actors), the labelled dataset and the behaviour-cloning loss and epochs
+"""DAgger's configuration (:class:`ImitateConfig`) and data: episodes rolled with the teacher / student
+mixture (in this process, worker processes or on Ray actors), the labelled dataset and the
+behaviour-cloning loss and epochs
 (the loop is :func:`frontier4d.learning.imitate.imitate`)."""
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
-"""Weight files of the frontier networks: safetensors + a ``.json`` sidecar naming the format and the net
-config (:func:`save_net_weights` / :func:`load_net_weights`), the shipped weights' folder (:data:`WEIGHTS_DIR`),
-what a ``checkpoint=`` argument names (:func:`resolve_weights`) and the torch device (:func:`resolve_device`)."""
+"""Weight files of the frontier networks: safetensors + a ``.json`` sidecar naming the format and the
+net config (:func:`save_net_weights` / :func:`load_net_weights`), the shipped weights' folder
+(:data:`WEIGHTS_DIR`), what a ``checkpoint=`` argument names (:func:`resolve_weights`) and the torch
+device (:func:`resolve_device`)."""
 
 from __future__ import annotations
 

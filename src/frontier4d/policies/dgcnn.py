@@ -192,10 +192,9 @@ def state_decision_inputs(
 
 
 def channel_tour_config(config: Any) -> Any:
-    """The :class:`~frontier4d.planning.tours.TourConfig` whose :func:`~frontier4d.planning.tours.tour_cost_rows`
-    a net of ``config`` reads as its tour channel: ``dtour``'s, committed by ``config.tour_commit_m``
-    and cut into pieces by ``config.tour_split_m``."""
-
+    """The :class:`~frontier4d.planning.tours.TourConfig` whose
+    :func:`~frontier4d.planning.tours.tour_cost_rows` a net of ``config`` reads as its tour channel:
+    ``dtour``'s, committed by ``config.tour_commit_m`` and cut into pieces by ``config.tour_split_m``."""
     commit = float(getattr(config, "tour_commit_m", 0.0))
     split = float(getattr(config, "tour_split_m", 0.0))
     if commit == 0.0 and split == 0.0:
