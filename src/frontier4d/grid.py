@@ -14,7 +14,12 @@ Conventions (used everywhere in frontier4d):
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
+
+from frontier4d.errors import ConfigError
 
 FREE: int = 0
 OCCUPIED: int = 1
@@ -47,3 +52,24 @@ def mask_bbox(mask: np.ndarray) -> tuple[int, int, int, int] | None:
         return None
     cols = np.flatnonzero(mask.any(axis=0))
     return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+@functools.lru_cache(maxsize=64)
+def disc_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    """The robot's disc in cells (the structuring element of the inflation and of the simulator's collision
+    dilation): every ``(dr, dc)`` with ``dr^2 + dc^2 <= r^2``, as two int64 arrays in row-major order.
+
+    Cached per radius (the arrays are read-only). ``radius_cells = 0`` gives the single offset (0, 0).
+    """
+    r = float(radius_cells)
+    if not (r >= 0.0 and math.isfinite(r)):
+        raise ConfigError(f"robot radius must be a finite number of cells >= 0, got {radius_cells!r}")
+    k = int(math.floor(r))
+    d = np.arange(-k, k + 1, dtype=np.int64)
+    dr, dc = np.meshgrid(d, d, indexing="ij")
+    keep = dr * dr + dc * dc <= r * r + 1e-9
+    out_r = np.ascontiguousarray(dr[keep])
+    out_c = np.ascontiguousarray(dc[keep])
+    out_r.setflags(write=False)
+    out_c.setflags(write=False)
+    return out_r, out_c

@@ -212,14 +212,14 @@ def test_noise_shortens_and_never_passes_the_wall():
 def test_dilate_disc_equals_scipy(n, seed, radius):
     mask = np.random.default_rng(seed).random((n, n + 3)) < 0.1
     structure = np.zeros((9, 9), bool)
-    for dr, dc in disc_offsets(radius):
+    for dr, dc in zip(*disc_offsets(radius), strict=True):
         structure[4 + dr, 4 + dc] = True
     expected = ndimage.binary_dilation(mask, structure=structure)
     assert np.array_equal(dilate_disc(mask, radius), expected)
 
 
 def test_disc_offsets_robot_radius():
-    off = disc_offsets(2.4)  # 0.15 m at 16 cells / m
+    off = list(zip(*disc_offsets(2.4), strict=True))  # 0.15 m at 16 cells / m
     assert (
         len(off) == 21
         and {tuple(o) for o in off} >= {(2, 1), (1, 2), (0, 2)}

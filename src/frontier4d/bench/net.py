@@ -26,6 +26,7 @@ from collections import deque
 import numpy as np
 import torch
 
+from frontier4d.bench.timing import median_ms
 from frontier4d.env.explore import frontier_group_sizes
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 from frontier4d.learning.dqn import DQNConfig, DQNLearner
@@ -98,16 +99,6 @@ def _obs(points: np.ndarray, nf: int, group_size: np.ndarray | None = None) -> d
     }
 
 
-def _median_ms(fn, reps: int) -> float:
-    fn()
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e3)
-
-
 def _training(cloud, device: str, quick: bool, rng: np.random.Generator) -> dict:
     """Transitions per second of batch-32 updates vs batch-1 updates (default net, replayed clouds).
 
@@ -168,14 +159,16 @@ def run(quick: bool = False) -> dict:
 
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
-        state_ms = _median_ms(build, 3 if quick else 10)
+        state_ms = median_ms(build, 3 if quick else 10, warm_up=True)[0]
 
         def inputs_ms(cfg) -> float:
             """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs);
             a committed channel (``tour_commit_m``) as if the last goal were the nearest frontier cell."""
             goal = tuple(int(v) for v in st.cells[0]) if cfg.tour_commit_m > 0 and nf else None
             reps = 3 if quick else 10
-            return _median_ms(lambda: state_decision_inputs(belief, st, cfg, prev_goal=goal), reps)
+            return median_ms(
+                lambda: state_decision_inputs(belief, st, cfg, prev_goal=goal), reps, warm_up=True
+            )[0]
 
         tour_cost = state_decision_inputs(belief, st, get_net_config("tour"))[1]
     except ImportError as exc:
@@ -215,8 +208,8 @@ def run(quick: bool = False) -> dict:
         def prep(net=net):
             net.cloud_from_obs(obs)
 
-        fwd_ms = _median_ms(fwd, reps)
-        prep_ms = _median_ms(prep, reps)
+        fwd_ms = median_ms(fwd, reps, warm_up=True)[0]
+        prep_ms = median_ms(prep, reps, warm_up=True)[0]
         reads_env = cfg.dead_ends or cfg.tour_feature
         extra_ms = inputs_ms(cfg) if reads_env and inputs_ms is not None else (None if reads_env else 0.0)
         cases.append(

@@ -13,11 +13,9 @@ time (the fair figure on a shared machine).
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from frontier4d.cli.bench import machine_info
+from frontier4d.bench.timing import machine_info, median_ms
 from frontier4d.config import StateConfig
 from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 from frontier4d.mapping import build_state
@@ -46,18 +44,6 @@ def make_belief(shape: tuple[int, int], seed: int = 0) -> tuple[np.ndarray, tupl
     return belief, (int(start[0]), int(start[1]))
 
 
-def _median_ms(fn, repeats: int) -> tuple[float, float]:
-    """Median wall-clock and process-CPU milliseconds of ``fn()`` (CPU time is robust to a shared,
-    loaded machine; every kernel here is single-threaded)."""
-    wall, cpu = [], []
-    for _ in range(repeats):
-        c0, t0 = time.process_time(), time.perf_counter()
-        fn()
-        wall.append((time.perf_counter() - t0) * 1e3)
-        cpu.append((time.process_time() - c0) * 1e3)
-    return float(np.median(wall)), float(np.median(cpu))
-
-
 def run(quick: bool = False) -> dict:
     """Benchmark figures as one JSON-serialisable dict (``{"cases": [...], ...}``)."""
 
@@ -77,9 +63,9 @@ def run(quick: bool = False) -> dict:
         def ref(b=belief, s=start):
             return reference_state(b, s, RESOLUTION_M, ROBOT_RADIUS_M)
 
-        ms, cpu_ms = _median_ms(ours, repeats)
+        ms, cpu_ms = median_ms(ours, repeats)
         ref_repeats = 1 if (quick or cells > 300_000) else 3
-        ref_ms, ref_cpu_ms = _median_ms(ref, ref_repeats)
+        ref_ms, ref_cpu_ms = median_ms(ref, ref_repeats)
         reach = state.reachable_cells
         cases.append(
             {

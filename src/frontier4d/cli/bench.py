@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import os
-import platform
+
+from frontier4d.bench.timing import machine_info
 
 BENCHMARKS = {
     "sim": "primitive simulator steps per second vs. the vectorised-numpy reference",
@@ -33,12 +33,3 @@ def _run(args: argparse.Namespace) -> int:
     result.setdefault("machine", machine_info())
     print(json.dumps(result, indent=None if args.json else 2))
     return 0
-
-
-def machine_info() -> dict:
-    """Python version, CPU count and processor of this machine (every benchmark's ``machine``)."""
-    return {
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
-        "processor": platform.processor() or platform.machine(),
-    }

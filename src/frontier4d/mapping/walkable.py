@@ -14,39 +14,16 @@ with an obstacle ring, so in practice the border is always belief-OCCUPIED once 
 
 from __future__ import annotations
 
-import functools
-import math
-
 import numba
 import numpy as np
 
-from frontier4d.errors import ConfigError, MapError, PoseError
-from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.errors import MapError, PoseError
+from frontier4d.grid import FREE, OCCUPIED, UNKNOWN, disc_offsets
 
 #: How far (in cells, Chebyshev) :func:`nearest_walkable` looks for a walkable start cell when the
 #: robot's own cell is not walkable (laser noise or the inflation can put the robot "inside" C-space
 #: obstacles by a cell or two).
 DEFAULT_START_SEARCH_CELLS: int = 4
-
-
-@functools.lru_cache(maxsize=64)
-def disc_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
-    """The structuring element of the inflation: every ``(dr, dc)`` with ``dr^2 + dc^2 <= r^2``.
-
-    Cached per radius (the arrays are read-only). ``radius_cells = 0`` gives the single offset (0, 0).
-    """
-    r = float(radius_cells)
-    if not (r >= 0.0 and math.isfinite(r)):
-        raise ConfigError(f"robot radius must be a finite number of cells >= 0, got {radius_cells!r}")
-    k = int(math.floor(r))
-    d = np.arange(-k, k + 1, dtype=np.int64)
-    dr, dc = np.meshgrid(d, d, indexing="ij")
-    keep = dr * dr + dc * dc <= r * r + 1e-9
-    out_r = np.ascontiguousarray(dr[keep])
-    out_c = np.ascontiguousarray(dc[keep])
-    out_r.setflags(write=False)
-    out_c.setflags(write=False)
-    return out_r, out_c
 
 
 def check_belief(belief: np.ndarray, what: str = "belief map") -> np.ndarray:

@@ -35,7 +35,7 @@ import math
 import numba
 import numpy as np
 
-from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.grid import FREE, OCCUPIED, UNKNOWN, disc_offsets
 
 CORNER_EPS: float = 1e-9
 """Two crossing distances closer than this (cells) count as passing exactly through a corner."""
@@ -240,14 +240,6 @@ def label_components(free):
     return labels, sizes_buf[:n_lab].copy()
 
 
-def disc_offsets(radius_cells: float) -> np.ndarray:
-    """Integer offsets ``(dr, dc)`` with ``dr^2 + dc^2 <= radius_cells^2`` (the robot's disc in cells)."""
-    k = int(math.floor(radius_cells))
-    dr, dc = np.mgrid[-k : k + 1, -k : k + 1]
-    keep = dr**2 + dc**2 <= radius_cells**2 + 1e-9
-    return np.stack([dr[keep], dc[keep]], axis=1)
-
-
 def dilate_disc(mask: np.ndarray, radius_cells: float) -> np.ndarray:
     """Binary dilation of ``mask`` by the disc of :func:`disc_offsets` (cells outside count as clear).
 
@@ -260,6 +252,6 @@ def dilate_disc(mask: np.ndarray, radius_cells: float) -> np.ndarray:
     padded = np.zeros((h + 2 * k, w + 2 * k), dtype=bool)
     padded[k : k + h, k : k + w] = mask
     out = np.zeros_like(mask)
-    for dr, dc in disc_offsets(radius_cells):
+    for dr, dc in zip(*disc_offsets(radius_cells), strict=True):
         out |= padded[k + dr : k + dr + h, k + dc : k + dc + w]
     return out
