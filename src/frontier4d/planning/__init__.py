@@ -2,6 +2,6 @@
 (paper Sec. V-A)."""
 
 from frontier4d.planning.astar import astar, path_length_cells
-from frontier4d.planning.follower import REASONS, DecisionResult, execute_decision
+from frontier4d.planning.follower import REASONS, DecisionResult, decision_commands, execute_decision
 
-__all__ = ["REASONS", "DecisionResult", "astar", "execute_decision", "path_length_cells"]
+__all__ = ["REASONS", "DecisionResult", "astar", "decision_commands", "execute_decision", "path_length_cells"]

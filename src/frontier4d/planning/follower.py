@@ -39,7 +39,7 @@ ends as ``"reached"`` (possibly after 0 commands).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -298,6 +298,46 @@ def execute_decision(
         robot_radius_m: defaults to ``sim.config.robot_radius_m``.
         max_start_offset_cells: how far A* may move a non-walkable start cell.
     """
+    steps = decision_commands(
+        sim,
+        goal_rc,
+        path,
+        nav_cfg,
+        state_cfg,
+        explored_goal,
+        robot_radius_m=robot_radius_m,
+        max_start_offset_cells=max_start_offset_cells,
+    )
+    try:
+        cmd = next(steps)
+        while True:
+            out = sim.forward() if cmd == "F" else sim.rotate(1 if cmd == "+" else -1)
+            if on_step is not None:
+                on_step(sim)
+            cmd = steps.send(out)
+    except StopIteration as stop:
+        return stop.value
+
+
+def decision_commands(
+    sim: Any,
+    goal_rc: tuple[int, int],
+    path: np.ndarray | None = None,
+    nav_cfg: NavConfig | None = None,
+    state_cfg: StateConfig | None = None,
+    explored_goal: float = 0.95,
+    *,
+    robot_radius_m: float | None = None,
+    max_start_offset_cells: int = 4,
+) -> Generator[str, Any, DecisionResult]:
+    """:func:`execute_decision` one command at a time: a generator that yields each primitive command
+    (``"F"`` = forward, ``"+"`` / ``"-"`` = rotate(+1 / -1)) and expects the caller to carry it out on
+    ``sim`` and ``send`` back its :class:`~frontier4d.sim.StepResult`; it returns (``StopIteration.value``)
+    the :class:`DecisionResult`. Driving it with ``sim.forward()`` / ``sim.rotate()`` is
+    :func:`execute_decision`, bit for bit; a team of robots (:mod:`frontier4d.team`) interleaves several
+    decisions, one command per robot and tick. ``sim`` needs ``pose``, ``robot_cell``, ``belief``,
+    ``resolution_m``, ``config``, ``explored_ratio()``, ``path_length_m`` and ``collisions`` only.
+    Arguments as :func:`execute_decision`; a bad goal or path is an ActionError at the first ``next``."""
     nav = nav_cfg if nav_cfg is not None else NavConfig()
     scfg = state_cfg if state_cfg is not None else StateConfig()
     if not isinstance(nav, NavConfig):
@@ -335,14 +375,12 @@ def execute_decision(
             final_rc=tuple(int(v) for v in sim.robot_cell),
         )
 
-    def issue(cmd: str) -> Any:
+    def issue(cmd: str) -> Generator[str, Any, Any]:
         nonlocal new_known
-        out = sim.forward() if cmd == "F" else sim.rotate(1 if cmd == "+" else -1)
+        out = yield cmd  # the caller carries the command out on the simulator
         tr.note_scan()
         commands.append(cmd)
         new_known += int(out.new_known_cells)
-        if on_step is not None:
-            on_step(sim)
         return out
 
     def ended() -> str | None:
@@ -368,7 +406,7 @@ def execute_decision(
             _, first = _predict_heading(theta, bearing, tr.tol, tr.ang)
             if first == 0 or tr.goal_distance() < 1e-9:
                 break
-            issue("+" if first > 0 else "-")
+            yield from issue("+" if first > 0 else "-")
             if not tr.goal_is_frontier() or sim.explored_ratio() >= explored_goal:
                 break
         return result("reached")
@@ -393,11 +431,11 @@ def execute_decision(
         err = _wrap(bearing - theta)
         replan_now = False
         if abs(err) > tr.tol:
-            out = issue("+" if err > 0 else "-")
+            out = yield from issue("+" if err > 0 else "-")
             turning += 1
         else:
             turning = 0
-            out = issue("F")
+            out = yield from issue("F")
             if out.collided:
                 px, py, pth = sim.pose
                 if tr.refused_at != (px, py):
@@ -427,4 +465,11 @@ def execute_decision(
             return result("unreachable")
 
 
-__all__ = ["DecisionResult", "MAX_CONSECUTIVE_COLLISIONS", "MAX_POSE_REVISITS", "REASONS", "execute_decision"]
+__all__ = [
+    "DecisionResult",
+    "MAX_CONSECUTIVE_COLLISIONS",
+    "MAX_POSE_REVISITS",
+    "REASONS",
+    "decision_commands",
+    "execute_decision",
+]
