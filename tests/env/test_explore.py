@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import pickle
 import subprocess
 import sys
@@ -87,7 +88,8 @@ def test_invalid_actions_are_clear_errors(small_env):
 def test_pinned_start_pose_and_pickle(small_env):
     env = small_env()
     obs, info = env.reset(seed=0, options={"start_pose": (1.5, 1.5, 0.0)})
-    assert info["start_pose"] == pytest.approx((1.5, 1.5, 0.0), abs=1e-9)
+    assert info["start_pose"].dtype == np.float64
+    np.testing.assert_allclose(info["start_pose"], (1.5, 1.5, 0.0), atol=1e-9)
     env2 = pickle.loads(pickle.dumps(env))
     a = int(np.argmin(obs["points"][: info["n_frontier_points"], 3]))
     o1, r1, *_ = env.step(a)
@@ -107,7 +109,7 @@ def test_greedy_episode_terminates_at_goal(small_env):
         total += r
     assert term and not trunc
     assert info["explored_ratio"] >= 0.95
-    assert info["path_at_goal_m"] is not None and info["path_at_goal_m"] > 0
+    assert 0 < info["path_at_goal_m"] < math.inf
     assert info["collisions"] == 0
     assert total > 0
     trace = info["episode_trace"]

@@ -109,7 +109,7 @@ def test_goal_and_step_limit(two_rooms: OccupancyMap, closet: OccupancyMap) -> N
         env.step(ROTATE_LEFT)  # after the goal: no further step is counted
     env = LocalExploreEnv(maps=[two_rooms], config=LocalEnvConfig(sim=NOISELESS, max_steps=3))
     _, info = env.reset(seed=0, options={"start_pose": (1.0, 1.5, 0.0)})
-    assert info["path_at_goal_m"] is None
+    assert info["path_at_goal_m"] == math.inf  # not reached (path_at_goal_or_none: None)
     ends = [env.step(ROTATE_LEFT)[2:4] for _ in range(3)]
     assert ends == [(False, False), (False, False), (False, True)]
     assert env.max_steps == 3

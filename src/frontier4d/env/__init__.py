@@ -3,8 +3,14 @@
 
 from __future__ import annotations
 
-from frontier4d.env.common import EpisodeTrace
-from frontier4d.env.explore import DEFAULT_MAPS, ExploreEnv, FrontierActionSpace
+from frontier4d.env.common import EpisodeTrace, path_at_goal_or_none
+from frontier4d.env.explore import (
+    DEFAULT_MAPS,
+    INVALID_ACTION_MODES,
+    ExploreEnv,
+    FrontierActionSpace,
+    small_observation_config,
+)
 from frontier4d.env.starts import sample_start_pose
 from frontier4d.registration import ENV_IDS, register_envs
 
@@ -14,6 +20,9 @@ __all__ = [
     "EpisodeTrace",
     "ExploreEnv",
     "FrontierActionSpace",
+    "INVALID_ACTION_MODES",
+    "path_at_goal_or_none",
     "register_envs",
     "sample_start_pose",
+    "small_observation_config",
 ]

@@ -6,10 +6,25 @@ noise), keeps the episode's explored curve (path length vs explored ratio after 
 and the path length at which the goal ratio was first reached, builds the ``info`` keys both
 environments report and the :class:`EpisodeTrace` of the episode, and refuses a ``step`` after the episode
 has ended. The environments differ in their observation, action and reward.
+
+The ``info`` keys both environments report at every ``reset`` and ``step`` are numbers or fixed-shape
+float arrays, so Gymnasium's vector environments stack them into numeric arrays, except the one string:
+
+* ``map_name`` (``str``): the episode's map (a vector env stacks it as an object array of strings);
+* ``start_pose`` (``float64 [3]``): the episode's start ``(x_m, y_m, theta_rad)`` in the map's metric
+  frame;
+* ``explored_ratio`` (``float``): the known fraction of the reachable free space;
+* ``path_length_m`` (``float``): the robot's path so far, metres;
+* ``path_at_goal_m`` (``float``): the path length at which ``explored_ratio`` first reached the goal,
+  ``inf`` until it has (:func:`path_at_goal_or_none` turns it into ``float | None``). Not NaN: NaN is
+  unequal to itself, and Gymnasium's ``check_env`` compares the ``info`` of two same-seed steps.
+
+The final ``info`` of an episode adds ``episode_trace`` (an :class:`EpisodeTrace` object).
 """
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -27,6 +42,16 @@ DEFAULT_MAPS: tuple[str, ...] = tuple(f"generated:{i}" for i in range(16))
 
 RESET_OPTIONS: tuple[str, ...] = ("map", "start_pose")
 """The keys ``reset(options=...)`` takes (both environments)."""
+
+
+def path_at_goal_or_none(info: Mapping[str, Any]) -> float | None:
+    """``info["path_at_goal_m"]`` as a float, or None when the goal has not been reached (the env reports
+    ``inf``; None or NaN from a foreign env count alike) or the key is missing."""
+    value = info.get("path_at_goal_m")
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 def as_int_action(action) -> int:
@@ -149,14 +174,14 @@ class SimEnvBase(gym.Env):
         return done
 
     def _base_info(self) -> dict[str, Any]:
-        """The ``info`` keys every environment reports first."""
+        """The ``info`` keys every environment reports first (module docstring)."""
         sim = self.sim
         return {
             "map_name": self.occ_map.name,
-            "start_pose": tuple(float(v) for v in self._start_pose_map),
+            "start_pose": np.asarray(self._start_pose_map, dtype=np.float64).reshape(3),
             "explored_ratio": float(sim.explored_ratio()),
             "path_length_m": float(sim.path_length_m),
-            "path_at_goal_m": self._path_at_goal,
+            "path_at_goal_m": math.inf if self._path_at_goal is None else float(self._path_at_goal),
         }
 
     def _map_trajectory(self) -> np.ndarray:

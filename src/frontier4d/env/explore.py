@@ -15,33 +15,58 @@ fixed-shape dict: the padded float32 ``points`` (x, y, b, d), the ``frontier_mas
 counted on the full frontier set before any down-sampling; 0 for obstacle and padding rows). Exceeding
 ``EnvConfig.max_points`` is an error, never a silent crop.
 
-``info`` holds numbers of fixed shape (``explored_ratio``, ``path_length_m``, ``path_at_goal_m``,
-``decisions``, ...), so Gymnasium's vector environments can stack it; the final step's ``info`` adds
-the episode's trajectory, decision points and explored curve as one
+``info`` holds numbers and fixed-shape float arrays (the shared keys of :mod:`frontier4d.env.common`:
+``explored_ratio``, ``path_length_m``, ``path_at_goal_m`` (``inf`` until the goal is reached),
+``start_pose``; and ``n_frontier_points``, ``n_frontier_groups``, ``n_points``, ``n_blacklisted_cells``,
+``steps``, ``collisions``, ``decisions``; after a step ``invalid_action`` (bool)), so Gymnasium's vector
+environments stack it into numeric arrays; the strings are ``map_name`` and, after a step,
+``decision_end`` (why the decision ended: one of :data:`frontier4d.planning.follower.REASONS`, or
+``"invalid_action"``). The final
+step's ``info`` adds the episode's trajectory, decision points and explored curve as one
 :class:`~frontier4d.env.common.EpisodeTrace` (``info["episode_trace"]``, or ``env.episode_trace()`` at
 any time). A ``step`` after the episode has ended is an ``ActionError``.
+
+Action masking: :meth:`ExploreEnv.action_masks` is the validity mask of the current observation (``bool
+[max_points]``, True at the frontier rows), the method sb3-contrib's ``MaskablePPO`` looks for (it finds it
+through wrappers and vector envs). An action that is not a frontier row is an ``ActionError`` by default;
+for learners that cannot mask, ``invalid_action="nearest"`` or ``"penalty"`` makes it a legal move (see
+:class:`ExploreEnv`). :func:`small_observation_config` is a configuration whose observation suits generic
+learners (1,024 points, voxel down-sampled).
 
 Every random choice (map, start pose, laser noise) comes from ``self.np_random``.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
-from frontier4d.config import EnvConfig
+from frontier4d.config import EnvConfig, StateConfig, is_real
 from frontier4d.env.common import DEFAULT_MAPS, SimEnvBase, as_int_action
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.mapping import FrontierState, build_state
+from frontier4d.mapping.blacklist import FrontierBlacklist
 from frontier4d.maps import OccupancyMap
 from frontier4d.planning.follower import execute_decision
 
 OBS_BOUND = 1.0e5
 """Bound of the point coordinates in the observation space (metres; far beyond any real building)."""
 
-__all__ = ["DEFAULT_MAPS", "OBS_BOUND", "ExploreEnv", "FrontierActionSpace"]
+__all__ = [
+    "DEFAULT_MAPS",
+    "INVALID_ACTION_MODES",
+    "OBS_BOUND",
+    "ExploreEnv",
+    "FrontierActionSpace",
+    "small_observation_config",
+]
+
+INVALID_ACTION_MODES: tuple[str, ...] = ("error", "nearest", "penalty")
+"""What :class:`ExploreEnv` does with an action that is not a frontier row (its ``invalid_action``)."""
 
 
 GROUP_SIZE_BOUND = 1e9
@@ -59,9 +84,26 @@ def frontier_group_sizes(state: FrontierState, n_max: int | None = None) -> np.n
     return out
 
 
+def small_observation_config(max_points: int = 1024, voxel_size_m: float = 0.5, **fields: Any) -> EnvConfig:
+    """An :class:`EnvConfig` with a small observation for generic RL learners (MLP policies of
+    Stable-Baselines3, torchrl): ``max_points`` rows (1,024: a flat observation of 7,168 numbers instead of
+    57,344) and the cloud voxel down-sampled to one frontier and one obstacle point per ``voxel_size_m``
+    square, so an episode on the default generated maps never exceeds the cap (at most 500 points on
+    ``generated:0`` .. ``generated:15`` at 0.5 m; docs/rl.md has the command). Every other field is the
+    paper's default unless given in ``fields`` (``EnvConfig`` field names).
+    """
+    state = fields.pop("state", None) or StateConfig()
+    state = dataclasses.replace(state, voxel_size_m=voxel_size_m)
+    return EnvConfig(max_points=max_points, state=state, **fields).validate()
+
+
 class FrontierActionSpace(spaces.Discrete):
     """``Discrete(N_max)`` whose :meth:`sample` draws only valid actions (frontier rows) of the current
-    observation; :meth:`contains` is the plain range check, validity is checked by the env."""
+    observation; :meth:`contains` is the plain range check, validity is checked by the env.
+
+    ``current_mask`` (``int8 [N_max]``, 1 at the frontier rows, set at every observation) is what
+    :meth:`sample` masks with; :meth:`ExploreEnv.action_masks` returns the same mask as ``bool``.
+    """
 
     def __init__(self, n: int, seed: int | None = None):
         super().__init__(n, seed=seed)
@@ -82,6 +124,17 @@ class ExploreEnv(SimEnvBase):
             list of one.
         config: the environment configuration (simulator, state, navigation, reward).
         render_mode: ``"rgb_array"`` or ``None``.
+        invalid_action: what an action inside the action space (``0 <= a < max_points``) that is not a
+            frontier row does. ``"error"`` (default, the paper's protocol): an ``ActionError``.
+            ``"nearest"``: an obstacle row stands for the frontier point nearest to it (Euclidean in
+            ``(x, y)``, ties to the lower row), a padding row for frontier row 0 (the frontier nearest to
+            the robot by path distance); the decision then runs as usual. ``"penalty"``: the robot does
+            not move, the reward is ``invalid_action_penalty``, and the step counts as a decision
+            (towards ``max_decisions``, with ``decision_end == "invalid_action"``). In every mode
+            ``info["invalid_action"]`` says whether the step's action was not a frontier row; an action
+            outside the action space (negative, ``>= max_points``, not an integer) is always an
+            ``ActionError``.
+        invalid_action_penalty: the reward of an invalid action under ``invalid_action="penalty"``.
 
     Reset options:
         ``map``: a spec or :class:`OccupancyMap` to use for this episode (pins the map).
@@ -96,9 +149,20 @@ class ExploreEnv(SimEnvBase):
         maps: list[str | OccupancyMap] | tuple | None = None,
         config: EnvConfig | None = None,
         render_mode: str | None = None,
+        invalid_action: str = "error",
+        invalid_action_penalty: float = -1.0,
     ):
         if config is not None and not isinstance(config, EnvConfig):
             raise ConfigError(f"config must be an EnvConfig, got {type(config).__name__}")
+        if invalid_action not in INVALID_ACTION_MODES:
+            raise ConfigError(
+                f"invalid_action must be one of {', '.join(INVALID_ACTION_MODES)}, got {invalid_action!r}"
+            )
+        penalty = invalid_action_penalty
+        if not (is_real(penalty) and math.isfinite(penalty)):
+            raise ConfigError(f"invalid_action_penalty must be a finite number, got {penalty!r}")
+        self.invalid_action = invalid_action
+        self.invalid_action_penalty = float(invalid_action_penalty)
         self.config = (config if config is not None else EnvConfig()).validate()
         self._init_maps(maps, render_mode, "ExploreEnv")
         n = self.config.max_points
@@ -120,8 +184,15 @@ class ExploreEnv(SimEnvBase):
         self._start_episode(options)
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
-        self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
-        self._n_blacklisted = 0  # cells marked in _blacklist (counted when it changes, not per step)
+        cfg = self.config
+        self._blacklist = FrontierBlacklist(
+            self.sim.belief.shape,
+            self.sim.resolution_m,
+            cfg.blacklist_radius_m,
+            cfg.blacklist_watch_m,
+            cfg.blacklist_retry,
+        )
+        self._n_blacklisted = 0  # cells the blacklist covers (counted when it changes, not per step)
         self._last_goal: tuple[int, int] | None = None
         self._update_state()
         self._check_goal()
@@ -132,6 +203,11 @@ class ExploreEnv(SimEnvBase):
         if self.state is None:
             raise ActionError("call reset() before step()")
         a = self._validate_action(action)
+        invalid = a >= self.state.n_frontier
+        if invalid and self.invalid_action == "penalty":
+            return self._penalty_step()
+        if invalid:  # "nearest"
+            a = self._nearest_frontier_row(a)
         state = self.state
         goal_rc = tuple(int(v) for v in state.cells[a])
         groups_before = state.n_frontier_groups
@@ -152,9 +228,7 @@ class ExploreEnv(SimEnvBase):
         if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
             group = state.frontier_group_of_point[a]
             cells = state.frontier_cells[state.frontier_groups == group]
-            self._blacklist[cells[:, 0], cells[:, 1]] = True
-            self._blacklist[goal_rc] = True
-            self._n_blacklisted = int(self._blacklist.sum())
+            self._blacklist.add(goal_rc, self.sim.belief, cells)
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
         rc = self.config.reward
@@ -168,8 +242,19 @@ class ExploreEnv(SimEnvBase):
         truncated = (not terminated) and self._decisions >= self.config.max_decisions
         info = self._info()
         info["decision_end"] = result.reason
+        info["invalid_action"] = bool(invalid)
         info = self._end_of_step(info, terminated, truncated)
         return self._obs(), float(reward), bool(terminated), bool(truncated), info
+
+    def action_masks(self) -> np.ndarray:
+        """``bool [max_points]``: True at the frontier rows of the current observation, the actions
+        ``step`` takes (the interface of sb3-contrib's ``MaskablePPO``; all False once no frontier is
+        left)."""
+        if self.state is None:
+            raise ActionError("call reset() before action_masks()")
+        mask = np.zeros(self.config.max_points, dtype=bool)
+        mask[: self.state.n_frontier] = True
+        return mask
 
     @property
     def last_goal_rc(self) -> tuple[int, int] | None:
@@ -184,6 +269,8 @@ class ExploreEnv(SimEnvBase):
     def _update_state(self) -> None:
         sim = self.sim
         self.state = None  # until the new state fits: an env whose state overflowed needs a reset
+        self._blacklist.refresh(sim.belief)
+        self._n_blacklisted = self._blacklist.n_cells
         state = build_state(
             sim.belief,
             sim.robot_cell,
@@ -191,7 +278,7 @@ class ExploreEnv(SimEnvBase):
             sim.resolution_m,
             self.config.state,
             self.config.sim.robot_radius_m,
-            excluded_frontier=self._blacklist if self._n_blacklisted else None,
+            excluded_frontier=self._blacklist.mask,
         )
         n = len(state.points)
         if n > self.config.max_points:
@@ -211,9 +298,34 @@ class ExploreEnv(SimEnvBase):
         nf = self.state.n_frontier
         if nf == 0:
             raise ActionError("no frontier left to choose: the episode has ended; call reset()")
-        if not 0 <= a < nf:
+        if self.invalid_action == "error" and not 0 <= a < nf:
             raise ActionError(f"action {a} is not a frontier index: valid actions are 0..{nf - 1}")
+        if not 0 <= a < self.config.max_points:
+            raise ActionError(
+                f"action {a} is outside the action space 0..{self.config.max_points - 1} "
+                f"(frontier rows: 0..{nf - 1})"
+            )
         return a
+
+    def _nearest_frontier_row(self, a: int) -> int:
+        """``invalid_action="nearest"``: the frontier row an obstacle or padding row ``a`` stands for."""
+        state = self.state
+        if a >= len(state.points):
+            return 0
+        xy = state.points[: state.n_frontier, :2]
+        return int(np.argmin(np.sum((xy - state.points[a, :2]) ** 2, axis=1)))
+
+    def _penalty_step(self):
+        """``invalid_action="penalty"``: no movement, the penalty as reward, one more decision."""
+        x, y, _ = self.sim.pose
+        self._decision_points.append(self.sim.sim_to_map(x, y))
+        self._decisions += 1
+        truncated = self._decisions >= self.config.max_decisions
+        info = self._info()
+        info["decision_end"] = "invalid_action"
+        info["invalid_action"] = True
+        info = self._end_of_step(info, False, truncated)
+        return self._obs(), self.invalid_action_penalty, False, bool(truncated), info
 
     def _obs(self) -> dict[str, np.ndarray]:
         n_max = self.config.max_points

@@ -11,16 +11,22 @@ movement command; there is no frontier, planner or path follower in the loop.
   (with the y-down image convention of :mod:`frontier4d.grid` that is the robot's right hand). Pixel
   ``(i, j)`` shows the belief cell containing the world point at ``forward = (S/2 - i - 0.5) / px_per_m``,
   ``right = (j + 0.5 - S/2) / px_per_m`` metres from the robot (nearest-neighbour sampling); points
-  outside the simulator grid read as ``OCCUPIED``.
+  outside the simulator grid read as ``OCCUPIED``. With ``LocalEnvConfig(observation="image")`` the
+  same crop is a grey-level image ``uint8 [S, S, 1]`` (channel-last, 0..255: free 255, unknown 128,
+  occupied 0, :data:`IMAGE_LEVELS`), the layout Stable-Baselines3's ``CnnPolicy`` takes.
 * **Actions.** ``Discrete(3)``: :data:`FORWARD` (0, move ``linear_step_m``), :data:`ROTATE_LEFT` (1,
   ``sim.rotate(-1)``), :data:`ROTATE_RIGHT` (2, ``sim.rotate(+1)``), each followed by a laser scan.
+  None is ever forbidden (a forward move into a wall is refused by the simulator and penalised), so
+  :meth:`LocalExploreEnv.action_masks` is all True; it is there so that one masked learner (sb3-contrib's
+  ``MaskablePPO``) runs on both environments.
 * **Reward.** ``area_reward_per_m2 * (newly known free area, m^2) - collision_penalty * [the forward move
   was refused]``.
 * **Episode end.** ``terminated`` once the explored ratio reaches ``explored_ratio_goal`` (0.95);
   ``truncated`` after ``max_steps`` commands.
 
-``info`` has the keys of :class:`frontier4d.env.ExploreEnv` (``explored_ratio``, ``path_length_m``,
-``path_at_goal_m``, ``steps``, ``collisions``, ``decisions`` = commands issued, ...); the final step's
+``info`` has the shared keys of :mod:`frontier4d.env.common` (``map_name``, ``start_pose``,
+``explored_ratio``, ``path_length_m``, ``path_at_goal_m``: ``inf`` until the goal is reached) and ``steps``,
+``collisions``, ``decisions`` (= commands issued), after a step ``collided``; the final step's
 ``info`` carries the episode's :class:`~frontier4d.env.common.EpisodeTrace` (``episode_trace``; its
 ``decision_points`` are empty: there are no frontier decisions).
 
@@ -48,6 +54,13 @@ ACTION_NAMES: tuple[str, ...] = ("forward", "rotate_left", "rotate_right")
 
 LOCAL_ENV_ID = "frontier4d/LocalExplore-v0"
 
+OBSERVATIONS: tuple[str, ...] = ("codes", "image")
+"""The observation layouts of :class:`LocalExploreEnv` (``LocalEnvConfig.observation``)."""
+
+IMAGE_LEVELS: np.ndarray = np.array([255, 0, 128], dtype=np.uint8)
+"""Grey level of each belief code in the ``"image"`` observation: ``IMAGE_LEVELS[code]`` (``FREE`` = 0 ->
+255, ``OCCUPIED`` = 1 -> 0, ``UNKNOWN`` = 2 -> 128)."""
+
 
 @dataclass(frozen=True)
 class LocalEnvConfig:
@@ -67,6 +80,9 @@ class LocalEnvConfig:
     max_steps: int = 4000
     """Truncate after this many primitive commands (greedy frontier exploration of a HouseExpo test map
     needs ~550-1,250 commands to reach 95%, the random frontier method 2,000-6,000)."""
+    observation: str = "codes"
+    """``"codes"``: ``uint8 [S, S]`` belief codes 0..2 (the HouseExpo layout); ``"image"``: ``uint8 [S, S,
+    1]`` grey levels 0..255 (:data:`IMAGE_LEVELS`), for image learners such as SB3's ``CnnPolicy``."""
 
     @property
     def crop_px(self) -> int:
@@ -87,6 +103,11 @@ class LocalEnvConfig:
             raise ConfigError(f"LocalEnvConfig.max_steps must be >= 1, got {self.max_steps}")
         if self.collision_penalty < 0:
             raise ConfigError(f"LocalEnvConfig.collision_penalty must be >= 0, got {self.collision_penalty}")
+        if self.observation not in OBSERVATIONS:
+            raise ConfigError(
+                f"LocalEnvConfig.observation must be one of {', '.join(OBSERVATIONS)}, "
+                f"got {self.observation!r}"
+            )
         return self
 
     @classmethod
@@ -156,7 +177,10 @@ class LocalExploreEnv(SimEnvBase):
         self.config = (config if config is not None else LocalEnvConfig()).validate()
         self._init_maps(maps, render_mode, "LocalExploreEnv")
         s = self.config.crop_px
-        self.observation_space = spaces.Box(0, UNKNOWN, shape=(s, s), dtype=np.uint8)
+        if self.config.observation == "image":
+            self.observation_space = spaces.Box(0, 255, shape=(s, s, 1), dtype=np.uint8)
+        else:
+            self.observation_space = spaces.Box(0, UNKNOWN, shape=(s, s), dtype=np.uint8)
         self.action_space = spaces.Discrete(3)
         self._offsets = crop_offsets(s, float(self.config.crop_px_per_m))
 
@@ -201,8 +225,18 @@ class LocalExploreEnv(SimEnvBase):
         return self.observation(), float(reward), bool(terminated), bool(truncated), info
 
     def observation(self) -> np.ndarray:
-        """The current local crop (see the module docstring)."""
-        return local_crop(self.sim.belief, self.sim.pose, self.sim.resolution_m, self._offsets)
+        """The current local crop (see the module docstring): belief codes, or grey levels ``[S, S, 1]``
+        with ``observation="image"``."""
+        crop = local_crop(self.sim.belief, self.sim.pose, self.sim.resolution_m, self._offsets)
+        if self.config.observation == "image":
+            return IMAGE_LEVELS[crop][:, :, None]
+        return crop
+
+    def action_masks(self) -> np.ndarray:
+        """``bool [3]``: which movement commands are allowed, always all True (none is forbidden; a
+        refused forward move is a legal, penalised action). The interface of sb3-contrib's
+        ``MaskablePPO``."""
+        return np.ones(3, dtype=bool)
 
     def _info(self) -> dict[str, Any]:
         sim = self.sim
