@@ -11,6 +11,7 @@ import numpy as np
 
 from frontier4d.cli import path_arg
 from frontier4d.config import EnvConfig, check_int, override
+from frontier4d.env import path_at_goal_or_none
 from frontier4d.errors import ConfigError, Frontier4DWarning
 
 
@@ -147,7 +148,7 @@ def _run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "env": list(args.env),
         "explored_ratio": info["explored_ratio"],
-        "path_at_95_m": info["path_at_goal_m"],
+        "path_at_95_m": path_at_goal_or_none(info),
         "path_length_m": info["path_length_m"],
         "decisions": info["decisions"],
         "steps": info["steps"],

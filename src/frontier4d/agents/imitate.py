@@ -66,6 +66,7 @@ from frontier4d.agents.tour import (
     tour_first_costs,
 )
 from frontier4d.config import EnvConfig, check_fields, check_int
+from frontier4d.env import path_at_goal_or_none
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.nets import FrontierQNet, obs_action
 
@@ -323,7 +324,7 @@ def roll_episode(
         ep.decisions += 1
         if term or trunc:
             break
-    ep.path_at_goal_m = info.get("path_at_goal_m")
+    ep.path_at_goal_m = path_at_goal_or_none(info)
     ep.path_m = float(info["path_length_m"])
     ep.explored = float(info["explored_ratio"])
     return ep

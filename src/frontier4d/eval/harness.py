@@ -45,6 +45,7 @@ import numpy as np
 
 from frontier4d import interrupt
 from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
+from frontier4d.env import path_at_goal_or_none
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.eval.records import (
     EPISODES_CSV,
@@ -359,7 +360,7 @@ def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvCo
     decisions (the harness's own guard; an env with a ``max_steps`` attribute, such as LocalExplore-v0
     whose steps are movement commands, sets that guard instead). ``path_length_m`` is
     ``info["path_at_goal_m"]``, the path length when the explored-ratio goal was first reached (None when
-    it never was).
+    it never was: ``inf`` in the info of a frontier4d env).
     """
     obs, info = env.reset(seed=job.env_seed, options={"map": occ_map, "start_pose": job.start_pose})
     policy.reset(env, seed=job.policy_seed)
@@ -376,8 +377,8 @@ def run_episode(env: Any, policy: Any, occ_map: Any, job: Job, env_config: EnvCo
         n += 1
     explored = float(info.get("explored_ratio", 0.0))
     total_path = float(info.get("path_length_m", 0.0))
-    if "path_at_goal_m" in info:
-        at_goal = info["path_at_goal_m"]
+    if "path_at_goal_m" in info:  # inf (a frontier4d env) or None: not reached
+        at_goal = path_at_goal_or_none(info)
     else:  # an env without the key: the goal counts when the final ratio reaches it
         at_goal = total_path if explored >= goal else None
     success = at_goal is not None
