@@ -1,0 +1,180 @@
+"""A robot's occupancy grid (``nav_msgs/OccupancyGrid`` semantics) -> the belief grid a policy reads.
+
+An OccupancyGrid is ``int8 [H, W]``, row-major from its origin, row 0 at the lowest y (y up, REP 103):
+``-1`` unknown, ``0..100`` occupancy. Cell ``(r, c)`` covers the grid-frame square
+``[c * res, (c + 1) * res) x [r * res, (r + 1) * res)`` and the grid frame is the map frame moved to the
+``origin`` pose ``(x, y, yaw)`` (the corner of cell (0, 0)). That is the library's own grid convention
+(:mod:`frontier4d.grid`: x along columns, y along rows), so no row is flipped anywhere.
+
+:func:`classify` reads the occupancy with the thresholds (``<= free_thresh`` free, ``>= occupied_thresh``
+occupied, the rest and ``-1`` unknown); :func:`resample_belief` brings the three classes to the policy's
+resolution (the simulator's 1/16 m) conservatively: a policy cell is ``OCCUPIED`` when any source cell it
+overlaps is occupied, ``FREE`` when none is and more of them are free than unknown, else ``UNKNOWN``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from frontier4d.errors import ConfigError, MapError, PoseError
+from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+
+
+def check_grid(grid: object, where: str = "grid") -> np.ndarray:
+    """``grid`` as a 2-D integer array of OccupancyGrid values (-1, 0..100); MapError otherwise."""
+    if not isinstance(grid, np.ndarray):
+        raise MapError(
+            f"{where} must be a numpy array (int8, OccupancyGrid values), got {type(grid).__name__}"
+        )
+    if grid.ndim != 2 or grid.shape[0] < 1 or grid.shape[1] < 1:
+        raise MapError(f"{where} must be a non-empty 2-D array (H, W), got shape {grid.shape}")
+    if grid.dtype.kind not in "iu":
+        raise MapError(
+            f"{where} must hold integers (int8: -1 unknown, 0..100 occupancy), got dtype {grid.dtype}"
+        )
+    lo, hi = int(grid.min()), int(grid.max())
+    if lo < -1 or hi > 100:
+        raise MapError(f"{where} holds values outside -1..100 (OccupancyGrid): min {lo}, max {hi}")
+    return grid
+
+
+def check_thresholds(free_thresh: int, occupied_thresh: int) -> None:
+    """ConfigError unless ``0 <= free_thresh < occupied_thresh <= 100`` (integers)."""
+    for name, v in (("free_thresh", free_thresh), ("occupied_thresh", occupied_thresh)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v <= 100:
+            raise ConfigError(f"{name} must be an integer occupancy in 0..100, got {v!r}")
+    if not free_thresh < occupied_thresh:
+        raise ConfigError(f"free_thresh ({free_thresh}) must be below occupied_thresh ({occupied_thresh})")
+
+
+def classify(grid: np.ndarray, free_thresh: int, occupied_thresh: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(occupied, free)``: two ``bool [H, W]`` masks of an OccupancyGrid array (-1 is neither)."""
+    occupied = grid >= occupied_thresh
+    free = (grid >= 0) & (grid <= free_thresh)
+    return occupied, free
+
+
+def check_finite(name: str, values: object, n: int) -> tuple[float, ...]:
+    """``values`` as ``n`` finite floats; ``ConfigError`` naming ``name`` otherwise."""
+    try:
+        out = tuple(float(v) for v in values)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be {n} numbers, got {values!r}") from None
+    if len(out) != n or not all(math.isfinite(v) for v in out):
+        raise ConfigError(f"{name} must be {n} finite numbers, got {values!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class GridGeometry:
+    """Where a grid lies in the map frame: ``resolution_m`` metres per cell, ``origin`` the map-frame pose
+    ``(x, y, yaw)`` of cell (0, 0)'s outer corner, ``shape`` ``(H, W)``."""
+
+    resolution_m: float
+    origin: tuple[float, float, float]
+    shape: tuple[int, int]
+
+    def map_to_grid(self, xy: np.ndarray) -> np.ndarray:
+        """Map-frame points ``(N, 2)`` -> grid-frame metres ``(N, 2)`` (x along columns, y along rows)."""
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        d = np.asarray(xy, dtype=np.float64).reshape(-1, 2) - (ox, oy)
+        return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+
+    def grid_to_map(self, xy: np.ndarray) -> np.ndarray:
+        """Grid-frame metres ``(N, 2)`` -> map-frame points ``(N, 2)``."""
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        return np.stack([ox + c * p[:, 0] - s * p[:, 1], oy + s * p[:, 0] + c * p[:, 1]], axis=1)
+
+    def yaw_to_grid(self, yaw: float) -> float:
+        return _wrap(yaw - self.origin[2])
+
+    def yaw_to_map(self, yaw: float) -> float:
+        return _wrap(yaw + self.origin[2])
+
+    def extent_m(self) -> tuple[float, float]:
+        """Width and height of the grid in metres."""
+        return self.shape[1] * self.resolution_m, self.shape[0] * self.resolution_m
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """The ``(row, col)`` of the map-frame point (may lie outside the grid)."""
+        gx, gy = self.map_to_grid(np.array([[x, y]]))[0]
+        return int(math.floor(gy / self.resolution_m)), int(math.floor(gx / self.resolution_m))
+
+    def check_pose(self, pose: tuple[float, float, float], occupied: np.ndarray) -> tuple[int, int]:
+        """The robot's cell; PoseError when the pose lies outside the grid or on an occupied cell."""
+        x, y, _ = pose
+        r, c = self.cell_of(x, y)
+        h, w = self.shape
+        if not (0 <= r < h and 0 <= c < w):
+            corners = self.grid_to_map(np.array([[0.0, 0.0], [w * self.resolution_m, h * self.resolution_m]]))
+            raise PoseError(
+                f"robot pose ({x:g}, {y:g}) is outside the map (cells {w} x {h} of {self.resolution_m:g} m "
+                f"from ({corners[0, 0]:g}, {corners[0, 1]:g}) to ({corners[1, 0]:g}, {corners[1, 1]:g}))"
+            )
+        if occupied[r, c]:
+            raise PoseError(
+                f"robot pose ({x:g}, {y:g}) is inside an obstacle (cell row {r}, col {c} is occupied)"
+            )
+        return r, c
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _spans(n_out: int, n_in: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``n_out`` target cells along an axis, the half-open range ``[lo, hi)`` of the ``n_in``
+    source cells it overlaps (``scale`` = target size / source size)."""
+    eps = 1e-9
+    i = np.arange(n_out, dtype=np.float64)
+    lo = np.clip(np.floor(i * scale + eps).astype(np.int64), 0, n_in - 1)
+    hi = np.clip(np.ceil((i + 1) * scale - eps).astype(np.int64), 1, n_in)
+    return lo, np.maximum(hi, lo + 1)
+
+
+def _window_sums(mask: np.ndarray, rows: tuple[np.ndarray, np.ndarray], cols: tuple[np.ndarray, np.ndarray]):
+    """Sum of ``mask`` over every (row span x column span) box, by prefix sums along each axis."""
+    s = np.zeros((mask.shape[0] + 1, mask.shape[1]), dtype=np.int32)
+    np.cumsum(mask, axis=0, dtype=np.int32, out=s[1:])
+    by_rows = s[rows[1]] - s[rows[0]]
+    t = np.zeros((by_rows.shape[0], by_rows.shape[1] + 1), dtype=np.int32)
+    np.cumsum(by_rows, axis=1, out=t[:, 1:])
+    return t[:, cols[1]] - t[:, cols[0]]
+
+
+def resample_belief(
+    occupied: np.ndarray, free: np.ndarray, src_res_m: float, dst_res_m: float, pad_cells: int = 0
+) -> np.ndarray:
+    """Belief codes ``uint8 [H', W']`` at ``dst_res_m`` of a grid given by its ``occupied`` / ``free`` masks
+    at ``src_res_m``; ``H' = ceil(H * src / dst)`` (the last row / column may reach past the grid), plus a
+    ring of ``pad_cells`` ``UNKNOWN`` cells on every side (so a free cell on the grid's edge is a frontier:
+    the world goes on beyond it). Target cell ``(i, j)`` (before the padding) covers grid-frame metres
+    ``[j * dst, (j + 1) * dst) x [i * dst, (i + 1) * dst)``; it is ``OCCUPIED`` when any source cell it
+    overlaps is occupied, ``FREE`` when none is and more are free than unknown, else ``UNKNOWN``."""
+    h, w = occupied.shape
+    if math.isclose(src_res_m, dst_res_m, rel_tol=1e-9):
+        core = np.full((h, w), UNKNOWN, dtype=np.uint8)
+        core[free] = FREE
+        core[occupied] = OCCUPIED
+    else:
+        scale = dst_res_m / src_res_m
+        oh = max(1, math.ceil(h / scale - 1e-9))
+        ow = max(1, math.ceil(w / scale - 1e-9))
+        rows, cols = _spans(oh, h, scale), _spans(ow, w, scale)
+        n_occ = _window_sums(occupied, rows, cols)
+        n_free = _window_sums(free, rows, cols)
+        total = np.multiply.outer(rows[1] - rows[0], cols[1] - cols[0]).astype(np.int32)
+        core = np.full((oh, ow), UNKNOWN, dtype=np.uint8)
+        core[2 * n_free > total] = FREE  # more free than unknown (no occupied cell: set below)
+        core[n_occ > 0] = OCCUPIED
+    if pad_cells <= 0:
+        return core
+    out = np.full((core.shape[0] + 2 * pad_cells, core.shape[1] + 2 * pad_cells), UNKNOWN, dtype=np.uint8)
+    out[pad_cells:-pad_cells, pad_cells:-pad_cells] = core
+    return out

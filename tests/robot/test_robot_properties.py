@@ -1,0 +1,75 @@
+"""Property tests of the explorer on random partial maps: never a goal in an obstacle or in unknown
+space, and "done" only when no frontier is reachable."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from robot_helpers import check_goal
+
+from frontier4d.errors import PoseError
+from frontier4d.mapping import build_state
+from frontier4d.robot import Explorer, ExplorerConfig
+from frontier4d.robot.explorer import PAD_CELLS
+from frontier4d.robot.grid import classify, resample_belief
+
+
+def _random_map(seed: int, res: float) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """A random partial map: walls and boxes in a 4-6 m square, known within a random radius of the
+    robot (values as SLAM writes them: 0 free, 100 occupied, -1 unknown, a few greys), and a free pose."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(4, 7) / res)
+    g = np.zeros((n, n), dtype=np.int8)
+    g[[0, -1], :] = 100
+    g[:, [0, -1]] = 100
+    for _ in range(int(rng.integers(2, 9))):
+        r, c = rng.integers(0, n, 2)
+        h, w = rng.integers(1, max(2, n // 4), 2)
+        g[r : r + h, c : c + w] = 100
+    grey = rng.random(g.shape) < 0.01
+    g[grey] = rng.integers(26, 65, int(grey.sum()))
+    free = np.argwhere(g == 0)
+    rr, cc = free[rng.integers(len(free))]
+    yy, xx = np.mgrid[0:n, 0:n]
+    known = (yy - rr) ** 2 + (xx - cc) ** 2 <= (rng.uniform(0.8, 3.0) / res) ** 2
+    known &= rng.random(g.shape) > 0.02  # speckle of unknown cells inside the known part
+    g[~known] = -1
+    g[rr, cc] = 0
+    return g, ((cc + 0.5) * res, (rr + 0.5) * res, float(rng.uniform(-3, 3)))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    res=st.sampled_from([0.05, 0.0625, 0.1]),
+    policy=st.sampled_from(["greedy", "stour"]),
+)
+def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy):
+    grid, pose = _random_map(seed, res)
+    origin = (-3.0, 1.5, 0.0)
+    pose = (pose[0] + origin[0], pose[1] + origin[1], pose[2])
+    ex = Explorer(ExplorerConfig(policy=policy))
+    try:
+        r = ex.update(grid, res, origin, pose)
+    except PoseError as exc:  # the robot's disc fits nowhere near the drawn pose
+        assert "fits on no known free cell" in str(exc)
+        return
+    if r.done:
+        # done: no reachable frontier cell in the policy's C-space
+        occ, free = classify(grid, 25, 65)
+        belief = resample_belief(occ, free, res, 0.0625, PAD_CELLS)
+        rc = (
+            int((pose[1] - origin[1]) / 0.0625) + PAD_CELLS,
+            int((pose[0] - origin[0]) / 0.0625) + PAD_CELLS,
+        )
+        assert build_state(belief, rc, None, 0.0625).n_frontier == 0
+        assert r.goal is None and r.reason in ("explored", "no_reachable_frontier")
+        return
+    check_goal(r, grid, res, origin)
+    # next to the frontier: an unknown cell of the robot's grid lies within goal_search_m + 2 policy cells
+    occ, free = classify(grid, 25, 65)
+    unknown = np.argwhere(~occ & ~free)
+    gx, gy = r.goal[0] - origin[0], r.goal[1] - origin[1]
+    d = np.hypot((unknown[:, 1] + 0.5) * res - gx, (unknown[:, 0] + 0.5) * res - gy).min()
+    assert d <= 0.5 + 2 * 0.0625 + res
