@@ -1,0 +1,539 @@
+"""The team exploration environment: one policy drives K robots (``frontier4d/TeamExplore-v0``).
+
+A robot picks its next frontier when its own decision ends (asynchronous decisions): every
+``step(action)`` gives the robot whose decision has ended (``info["robot"]``, :attr:`current_robot`)
+a frontier row of its own 4D cloud, then the team moves, one primitive command per robot and tick
+(:class:`~frontier4d.team.sim.TeamSimulator`), until the next robot's decision ends; that robot's cloud is
+the next observation. At the start every robot decides in turn (robot 0 first) before the first tick.
+
+* **A decision** is the single robot's (:func:`~frontier4d.planning.decision_commands`: A* / Dijkstra
+  path, path tracking, the paper's 1 m^2 stop rule) run one command per tick. A forward step a teammate
+  blocks waits; after ``TeamConfig.block_wait_ticks`` waits in a row the decision ends as ``"blocked"``
+  and the robot decides again. A goal whose decision ends ``"stuck"`` or ``"unreachable"`` has its
+  frontier group blacklisted for that robot (``EnvConfig.blacklist_failed_goals``, as on one robot).
+* **The cloud** of the deciding robot is the single robot's state X_t
+  (:func:`~frontier4d.mapping.build_state`) of its belief map, in the team's frame (robot 0's start
+  frame), with the other robots' discs marked occupied, so paths and distances go around teammates. A
+  robot with no frontier row waits ``TeamConfig.idle_recheck_ticks`` ticks and looks again.
+* **Observation**: the keys of ``frontier4d/Explore-v0`` (``points``, ``frontier_mask``, ``valid_mask``,
+  ``group_size``), plus ``team_points`` ``float32 [2 * (MAX_ROBOTS - 1), 4]``: two rows per teammate, in
+  robot order without the deciding robot: its position ``(x, y, 2, d)`` and its current goal
+  ``(x, y, 3, d)`` (start-frame metres; the third channel is the point type: 1 frontier, 0 obstacle,
+  2 teammate, 3 teammate goal; ``d`` the straight-line distance in metres from the deciding robot), and
+  ``team_mask`` (1 on the rows in use). The shape does not depend on the team size.
+* **Reward**: ``w_area`` x the team's newly known free area (m^2) + ``r_action`` x the commands all robots
+  issued, since the previous step.
+* ``terminated`` when the team's map reaches ``EnvConfig.explored_ratio_goal`` or no robot has a
+  reachable frontier; ``truncated`` after ``EnvConfig.max_decisions`` x K decisions. ``info`` has
+  ``robot``, ``robots``, ``explored_ratio``, ``makespan_m`` (the longest robot path when the team first
+  knew the goal ratio, None before), ``team_path_m`` (the sum of the robots' paths then, None before),
+  ``path_length_m`` (the longest robot path now), ``decisions``, ``ticks``, ``steps``, ``collisions``
+  (wall-refused moves), ``contacts`` (robot pairs closer than two radii after a tick: always 0),
+  ``blocked_ticks``, ``decision_end`` (after a step: why the last decision of the robot that acted ended,
+  or ``"running"``).
+
+Every random choice comes from ``self.np_random``: the map, robot 0's simulator seed (drawn first, as
+``frontier4d/Explore-v0`` draws it: from the same start pose, a team of one is that environment bit for
+bit), then the team's seed (teammate placement and the teammates' laser noise, one stream per robot
+slot, so robot ``i``'s noise does not depend on the team size).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from frontier4d.config import EnvConfig, check_field_types
+from frontier4d.env.common import SimEnvBase, as_int_action
+from frontier4d.env.explore import GROUP_SIZE_BOUND, OBS_BOUND, FrontierActionSpace, frontier_group_sizes
+from frontier4d.env.starts import sample_start_pose
+from frontier4d.errors import ActionError, ConfigError
+from frontier4d.grid import OCCUPIED, world_to_grid
+from frontier4d.mapping import FrontierState, build_state, disc_offsets
+from frontier4d.planning import DecisionResult, decision_commands
+from frontier4d.team.sim import MAX_ROBOTS, RobotView, TeamSimulator
+from frontier4d.team.starts import team_start_poses
+
+TEAM_ROWS = 2 * (MAX_ROBOTS - 1)
+"""Rows of ``team_points``: a position and a goal per teammate."""
+
+TEAMMATE, TEAMMATE_GOAL = 2.0, 3.0
+"""Point types (the third channel) of the ``team_points`` rows."""
+
+RESET_OPTIONS = ("map", "start_pose", "start_poses")
+
+
+@dataclass(frozen=True)
+class TeamConfig:
+    """The team: how many robots, how they share maps, how they start and wait for each other."""
+
+    robots: int = 2
+    """Team size K, 1 to ``MAX_ROBOTS`` (8)."""
+    comm_range_m: float | None = None
+    """None: one shared belief map (perfect merging); else each robot keeps its own map and maps merge
+    between robots closer than this many metres."""
+    start_radius_m: float = 1.5
+    """Every robot starts within this distance of the base pose (robot 0's start)."""
+    start_gap_m: float = 0.1
+    """Clearance between the discs of robots at the start."""
+    block_wait_ticks: int = 5
+    """Ticks a robot waits behind a teammate before its decision ends as ``"blocked"``."""
+    idle_recheck_ticks: int = 10
+    """Ticks a robot without a reachable frontier waits before it looks again."""
+
+    def validate(self) -> TeamConfig:
+        check_field_types(self)
+        if not 1 <= self.robots <= MAX_ROBOTS:
+            raise ConfigError(f"TeamConfig.robots must be 1 to {MAX_ROBOTS}, got {self.robots}")
+        c = self.comm_range_m
+        if c is not None and not (
+            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) and c > 0
+        ):
+            raise ConfigError(f"TeamConfig.comm_range_m must be a number > 0 or None, got {c!r}")
+        if not (math.isfinite(self.start_radius_m) and self.start_radius_m > 0):
+            raise ConfigError(f"TeamConfig.start_radius_m must be > 0, got {self.start_radius_m}")
+        if not (math.isfinite(self.start_gap_m) and self.start_gap_m >= 0):
+            raise ConfigError(f"TeamConfig.start_gap_m must be >= 0, got {self.start_gap_m}")
+        for name in ("block_wait_ticks", "idle_recheck_ticks"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"TeamConfig.{name} must be >= 1, got {getattr(self, name)}")
+        return self
+
+
+@dataclass
+class _Decision:
+    """One robot's running decision."""
+
+    commands: Any  # the decision_commands generator
+    pending: str
+    goal_rc: tuple[int, int]
+    group_cells: np.ndarray
+    path_at_start_m: float
+    waits: int = 0
+
+
+class TeamExploreEnv(SimEnvBase):
+    """K robots exploring one map, one frontier decision per step (module docstring).
+
+    Args:
+        maps: map specs or :class:`~frontier4d.maps.OccupancyMap` s (one drawn per reset; None: the
+            generated default maps).
+        config: the single robot's settings (simulator, state, navigation, reward, goal ratio), for
+            every robot.
+        team: the team (:class:`TeamConfig`); ``robots`` overrides ``team.robots``.
+        render_mode: ``"rgb_array"`` or None.
+
+    Reset options: ``map``; ``start_pose`` (robot 0's, the base: teammates are placed around it,
+    :func:`~frontier4d.team.starts.team_start_poses`); ``start_poses`` (one pose per robot, map frame).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
+
+    def __init__(
+        self,
+        maps: Any = None,
+        config: EnvConfig | None = None,
+        team: TeamConfig | None = None,
+        robots: int | None = None,
+        render_mode: str | None = None,
+    ):
+        if config is not None and not isinstance(config, EnvConfig):
+            raise ConfigError(f"config must be an EnvConfig, got {type(config).__name__}")
+        if team is not None and not isinstance(team, TeamConfig):
+            raise ConfigError(f"team must be a TeamConfig, got {type(team).__name__}")
+        team = team if team is not None else TeamConfig()
+        if robots is not None:
+            team = dataclasses.replace(team, robots=robots)
+        self.team_config = team.validate()
+        self.config = (config if config is not None else EnvConfig()).validate()
+        self._init_maps(maps, render_mode, "TeamExploreEnv")
+        n = self.config.max_points
+        self.observation_space = spaces.Dict(
+            {
+                "points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n, 4), dtype=np.float32),
+                "frontier_mask": spaces.MultiBinary(n),
+                "valid_mask": spaces.MultiBinary(n),
+                "group_size": spaces.Box(0.0, GROUP_SIZE_BOUND, shape=(n,), dtype=np.float32),
+                "team_points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(TEAM_ROWS, 4), dtype=np.float32),
+                "team_mask": spaces.MultiBinary(TEAM_ROWS),
+            }
+        )
+        self.action_space = FrontierActionSpace(n)
+        self.team: TeamSimulator | None = None
+        self.state: FrontierState | None = None
+        self.current_robot = 0
+
+    @property
+    def n_robots(self) -> int:
+        return self.team_config.robots
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.team = None
+        self.sim = None
+        self.state = None
+        self._ended = False
+        options = self._check_options(options)
+        if options.get("map") is not None:
+            self.occ_map = self._get_map(options["map"])
+        else:
+            self.occ_map = self._get_map(self._map_specs[int(self.np_random.integers(len(self._map_specs)))])
+        k = self.n_robots
+        sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
+        slots = np.random.SeedSequence(int(self.np_random.integers(0, 2**63 - 1))).spawn(MAX_ROBOTS)
+        poses = options.get("start_poses")
+        if poses is not None:
+            poses = [tuple(p) for p in poses]
+        else:
+            base = options.get("start_pose")
+            if base is None:  # drawn from robot 0's stream, as Simulator.reset draws it
+                base = sample_start_pose(self.occ_map, self.config.sim, sim_rng)
+            tc = self.team_config
+            poses = team_start_poses(
+                self.occ_map,
+                self.config.sim,
+                base,
+                k,
+                np.random.default_rng(slots[0]),
+                tc.start_radius_m,
+                tc.start_gap_m,
+            )
+        rngs = [sim_rng] + [np.random.default_rng(slots[i]) for i in range(1, k)]
+        team = TeamSimulator(self.occ_map, self.config.sim, rngs, self.team_config.comm_range_m)
+        team.reset(poses)
+        self.team = team
+        self._views = [team.robot(i) for i in range(k)]
+        self._start_poses_map = [tuple(float(v) for v in p) for p in poses]
+        self._decisions: list[_Decision | None] = [None] * k
+        self._idle_until = [0] * k
+        self._blacklists = [np.zeros(team.gt.shape, dtype=bool) for _ in range(k)]
+        self._last_goal: list[tuple[int, int] | None] = [None] * k
+        self._n_decisions = 0
+        self._commands = 0
+        self._reasons: dict[str, int] = {}
+        self._decision_points: list[list[tuple[float, float]]] = [[] for _ in range(k)]
+        self._curve: list[tuple[float, float, float]] = [(0.0, 0.0, team.explored_ratio())]
+        self._makespan: float | None = None
+        self._team_path: float | None = None
+        self._last_end = "running"
+        self._check_goal()
+        outcome = self._advance()
+        if outcome is not None:
+            self._ended = True
+        return self._obs(), self._info()
+
+    def step(self, action):
+        self._check_can_step()
+        if self.state is None:
+            raise ActionError("call reset() before step()")
+        a = self._validate_action(action)
+        r = self.current_robot
+        state = self.state
+        goal = tuple(int(v) for v in state.cells[a])
+        view = self._views[r]
+        self._decision_points[r].append(self.team.sim_to_map(*view.pose[:2]))
+        known = self.team.known_free_cells()
+        commands = self._commands
+        group = state.frontier_group_of_point[a]
+        cells = state.frontier_cells[state.frontier_groups == group]
+        gen = decision_commands(
+            view,
+            goal,
+            state.path_to(*goal),
+            self.config.nav,
+            self.config.state,
+            explored_goal=self.config.explored_ratio_goal,
+        )
+        self._n_decisions += 1
+        self._last_goal[r] = goal
+        self._last_end = "running"
+        try:
+            first = next(gen)
+        except StopIteration as stop:
+            self._finish(r, stop.value, goal, cells)
+        else:
+            self._decisions[r] = _Decision(gen, first, goal, cells, float(view.path_length_m))
+        outcome = self._advance()
+        new_m2 = (self.team.known_free_cells() - known) * self.team.resolution_m**2
+        rc = self.config.reward
+        reward = rc.area_weight_per_m2 * new_m2 + rc.action_penalty * (self._commands - commands)
+        terminated = outcome is not None
+        truncated = (not terminated) and self._n_decisions >= self.config.max_decisions * self.n_robots
+        info = self._info()
+        info["decision_end"] = self._last_end
+        if terminated or truncated:
+            self._ended = True
+            self._close_decisions()
+            info["episode_trace"] = self.episode_trace()
+        return self._obs(), float(reward), bool(terminated), bool(truncated), info
+
+    def action_masks(self) -> np.ndarray:
+        """``bool [max_points]``: True at the deciding robot's frontier rows (sb3-contrib's masking hook)."""
+        mask = np.zeros(self.config.max_points, dtype=bool)
+        if self.state is not None:
+            mask[: self.state.n_frontier] = True
+        return mask
+
+    @property
+    def last_goal_rc(self) -> tuple[int, int] | None:
+        """The deciding robot's previous goal cell (its own memory; read by ``TourConfig.commit_m``)."""
+        if self.team is None:
+            raise ActionError("call reset() before reading last_goal_rc")
+        return self._last_goal[self.current_robot]
+
+    def team_goals(self) -> list[tuple[int, int] | None]:
+        """Every robot's current goal cell (padded grid), None for a robot without a running decision."""
+        return [None if d is None else d.goal_rc for d in self._decisions]
+
+    def robot_cells(self) -> list[tuple[int, int]]:
+        return self.team.robot_cells()
+
+    # ------------------------------------------------------------------ the team's clock
+    def _advance(self) -> str | None:
+        """Move the team until a robot must decide (None; :attr:`state` is its cloud) or the episode ends
+        (``"explored"`` or ``"no_frontier"``)."""
+        k = self.n_robots
+        while True:
+            if self._check_goal():
+                return "explored"
+            for r in range(k):
+                if self._decisions[r] is None and self._idle_until[r] <= self.team.ticks:
+                    state = self._build_state(r)
+                    if state.n_frontier:
+                        self.current_robot = r
+                        self.sim = self._views[r]
+                        self.state = state
+                        return None
+                    self._idle_until[r] = self.team.ticks + self.team_config.idle_recheck_ticks
+            if all(d is None for d in self._decisions):
+                return "no_frontier"  # nobody moves, so nothing can change
+            self._tick()
+
+    def _tick(self) -> None:
+        commands = [None if d is None else d.pending for d in self._decisions]
+        out = self.team.step(commands)
+        for r, d in enumerate(self._decisions):
+            if d is None:
+                continue
+            if out.blocked[r]:
+                d.waits += 1
+                if d.waits >= self.team_config.block_wait_ticks:
+                    d.commands.close()
+                    view = self._views[r]
+                    result = DecisionResult(
+                        "blocked", 0, 0, view.path_length_m - d.path_at_start_m, 0, goal_rc=d.goal_rc
+                    )
+                    self._finish(r, result, d.goal_rc, d.group_cells)
+                continue
+            self._commands += 1
+            d.waits = 0
+            try:
+                d.pending = d.commands.send(out.results[r])
+            except StopIteration as stop:
+                self._finish(r, stop.value, d.goal_rc, d.group_cells)
+        paths = self.team.path_lengths_m()
+        ratio = self.team.explored_ratio()
+        self._curve.append((float(paths.max()), float(paths.sum()), float(ratio)))
+
+    def _finish(self, r: int, result: DecisionResult, goal: tuple[int, int], cells: np.ndarray) -> None:
+        self._decisions[r] = None
+        self._reasons[result.reason] = self._reasons.get(result.reason, 0) + 1
+        if r == self.current_robot:
+            self._last_end = result.reason
+        if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
+            bl = self._blacklists[r]
+            bl[cells[:, 0], cells[:, 1]] = True
+            bl[goal] = True
+
+    def _close_decisions(self) -> None:
+        for d in self._decisions:
+            if d is not None:
+                d.commands.close()
+        self._decisions = [None] * self.n_robots
+
+    def _check_goal(self) -> bool:
+        done = self.team.explored_ratio() >= self.config.explored_ratio_goal
+        if done and self._makespan is None:
+            paths = self.team.path_lengths_m()
+            self._makespan = float(paths.max())
+            self._team_path = float(paths.sum())
+        return done
+
+    def _build_state(self, r: int) -> FrontierState:
+        view = self._views[r]
+        belief = view.belief
+        if self.n_robots > 1:
+            belief = belief.copy()
+            res = self.team.resolution_m
+            offs = np.stack(disc_offsets(self.config.sim.robot_radius_m / res), axis=1)
+            h, w = belief.shape
+            for j, (x, y) in enumerate(self.team.positions()):
+                if j == r:
+                    continue
+                rr, cc = world_to_grid(x, y, res)
+                cells = offs + np.array([rr, cc])
+                ok = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
+                belief[cells[ok, 0], cells[ok, 1]] = OCCUPIED
+        bl = self._blacklists[r]
+        state = build_state(
+            belief,
+            view.robot_cell,
+            self.team.frame,
+            self.team.resolution_m,
+            self.config.state,
+            self.config.sim.robot_radius_m,
+            excluded_frontier=bl if bl.any() else None,
+        )
+        if len(state.points) > self.config.max_points:
+            raise ConfigError(
+                f"the state has {len(state.points)} points, more than EnvConfig.max_points="
+                f"{self.config.max_points}; raise max_points or enable StateConfig.voxel_size_m"
+            )
+        return state
+
+    # ------------------------------------------------------------------ observation and info
+    def _check_options(self, options: Any) -> dict:
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise ConfigError(f"reset options must be a dict, got {type(options).__name__} {options!r}")
+        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
+        if unknown:
+            names = ", ".join(map(repr, unknown))
+            raise ConfigError(f"unknown reset option(s) {names}; available: {', '.join(RESET_OPTIONS)}")
+        if options.get("start_poses") is not None and options.get("start_pose") is not None:
+            raise ConfigError(
+                "give the reset option start_pose (the base) or start_poses (every robot), not both"
+            )
+        return dict(options)
+
+    def _validate_action(self, action) -> int:
+        try:
+            a = as_int_action(action)
+        except (TypeError, ValueError):
+            raise ActionError(f"action must be an integer frontier index, got {action!r}") from None
+        nf = self.state.n_frontier
+        if not 0 <= a < nf:
+            raise ActionError(
+                f"action {a} is not a frontier index of robot {self.current_robot}: "
+                f"valid actions are 0..{nf - 1}"
+            )
+        return a
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        n_max = self.config.max_points
+        state = self.state
+        points = np.zeros((n_max, 4), dtype=np.float32)
+        frontier = np.zeros(n_max, dtype=np.int8)
+        valid = np.zeros(n_max, dtype=np.int8)
+        sizes = np.zeros(n_max, dtype=np.float32)
+        if state is not None:
+            n = len(state.points)
+            points[:n] = state.points
+            frontier[: state.n_frontier] = 1
+            valid[:n] = 1
+            sizes = frontier_group_sizes(state, n_max)
+        self.action_space.current_mask = frontier.copy()
+        team_points, team_mask = self._team_rows()
+        return {
+            "points": points,
+            "frontier_mask": frontier,
+            "valid_mask": valid,
+            "group_size": sizes,
+            "team_points": team_points,
+            "team_mask": team_mask,
+        }
+
+    def _team_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        rows = np.zeros((TEAM_ROWS, 4), dtype=np.float32)
+        mask = np.zeros(TEAM_ROWS, dtype=np.int8)
+        if self.team is None:
+            return rows, mask
+        res = self.team.resolution_m
+        xy = self.team.positions()
+        me = xy[self.current_robot]
+        goals = self.team_goals()
+        slot = 0
+        for j in range(self.n_robots):
+            if j == self.current_robot:
+                continue
+            points = [(xy[j], TEAMMATE)]
+            if goals[j] is not None:
+                points.append(
+                    (np.array([(goals[j][1] + 0.5) * res, (goals[j][0] + 0.5) * res]), TEAMMATE_GOAL)
+                )
+            for k, (p, kind) in enumerate(points):
+                sx, sy = self.team.frame.world_to_start(p[None, :])[0]
+                rows[2 * slot + k] = (sx, sy, kind, float(np.hypot(*(p - me))))
+                mask[2 * slot + k] = 1
+            slot += 1
+        return rows, mask
+
+    def _info(self) -> dict[str, Any]:
+        team = self.team
+        paths = team.path_lengths_m()
+        return {
+            "map_name": self.occ_map.name,
+            "robot": int(self.current_robot),
+            "robots": int(self.n_robots),
+            "start_pose": tuple(float(v) for v in self._start_poses_map[0]),
+            "explored_ratio": float(team.explored_ratio()),
+            "makespan_m": self._makespan,
+            "team_path_m": self._team_path,
+            "path_length_m": float(paths.max()),
+            "n_frontier_points": int(0 if self.state is None else self.state.n_frontier),
+            "decisions": int(self._n_decisions),
+            "ticks": int(team.ticks),
+            "steps": int(sum(s.steps for s in team.sims)),
+            "collisions": int(sum(s.collisions for s in team.sims)),
+            "contacts": int(team.contacts),
+            "blocked_ticks": int(sum(team.blocked_ticks)),
+        }
+
+    # ------------------------------------------------------------------ traces and render
+    def episode_trace(self) -> TeamTrace:
+        """The episode so far (:class:`TeamTrace`)."""
+        if self.team is None:
+            raise ActionError("call reset() before episode_trace()")
+        team = self.team
+        xy = np.stack(team.positions_per_tick)  # [T, K, 2], padded frame
+        mx, my = team.sim_to_map(xy[..., 0], xy[..., 1])
+        return TeamTrace(
+            positions=np.stack([mx, my], axis=-1),
+            start_poses=np.asarray(self._start_poses_map, dtype=np.float64),
+            decision_points=[np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in self._decision_points],
+            curve=np.asarray(self._curve, dtype=np.float64).reshape(-1, 3),
+            decision_ends=dict(self._reasons),
+        )
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.team is None:
+            return None
+        from frontier4d.viz.team import team_frame
+
+        return team_frame(self.team)
+
+
+@dataclass(frozen=True, eq=False)
+class TeamTrace:
+    """What a team episode has left behind, in the unpadded map's metric frame: ``positions``
+    ``float64 [T + 1, K, 2]`` (every robot's position at the start and after every tick),
+    ``start_poses`` ``[K, 3]``, ``decision_points`` (per robot ``[D_i, 2]``), ``curve`` ``[T + 1, 3]``
+    (longest robot path m, summed path m, team explored ratio, after every tick) and ``decision_ends``
+    (how many decisions ended for each reason)."""
+
+    positions: np.ndarray
+    start_poses: np.ndarray
+    decision_points: list[np.ndarray]
+    curve: np.ndarray
+    decision_ends: dict[str, int]
+
+
+__all__ = ["RESET_OPTIONS", "TEAM_ROWS", "TeamConfig", "TeamExploreEnv", "TeamTrace", "RobotView"]
