@@ -72,7 +72,7 @@ MAX_STOPS = 14
 
 
 @numba.njit(cache=True)
-def _held_karp(start: np.ndarray, dd: np.ndarray):  # pragma: no cover - numba
+def held_karp_tables(start: np.ndarray, dd: np.ndarray):  # pragma: no cover - numba
     """Held-Karp tables over open paths through stop subsets: ``cost[set, end]`` (the shortest path that
     begins at some stop ``i`` with cost ``start[i]``, covers ``set`` and ends at ``end``) and
     ``first[set, end]``, that path's first stop."""
@@ -106,7 +106,7 @@ def open_tour_first(d0: np.ndarray, dd: np.ndarray) -> tuple[int, float]:  # pra
     ``d0[i]`` is the distance robot -> stop i, ``dd[i, j]`` stop i -> stop j. Returns (the first stop of
     an optimal path, its length); ties go to the lower index.
     """
-    cost, first = _held_karp(d0, dd)
+    cost, first = held_karp_tables(d0, dd)
     full = cost.shape[0]
     best = np.inf
     bi = 0
@@ -125,7 +125,7 @@ def open_tour_costs(d0: np.ndarray, dd: np.ndarray) -> np.ndarray:  # pragma: no
     that ends at ``i``, so one Held-Karp table over paths with a free start (start cost 0) gives all of
     them: ``cost_i = d0[i] + h[all, i]``. Its minimum is :func:`open_tour_first`'s length.
     """
-    h, _ = _held_karp(np.zeros(d0.shape[0]), dd)
+    h, _ = held_karp_tables(np.zeros(d0.shape[0]), dd)
     return d0 + h[h.shape[0] - 1]
 
 

@@ -1,0 +1,218 @@
+"""Print the tables of ``docs/results.md`` from the committed result folders.
+
+Usage (from the repository root, with the venv's Python): ``python docs/results/tables.py SECTION``, SECTION
+one of ``houseexpo4``, ``houseexpo_test37``, ``scalability_maps``, ``scalability_kth``, ``dungeon_test``
+(an evaluation: one row per policy), ``permap:FOLDER`` (mean path per map and policy), ``readme`` (the
+README's table: ``houseexpo4``'s mean path per map, successes and paired ratio to greedy), ``timing``
+(``scalability_timing/scalability.csv``), ``bench`` (``bench_net.json``) or ``training`` (the shipped
+weights' run folders). ``--root DIR`` reads another results folder (default: this file's folder).
+
+An evaluation's row holds: successes over all starts (``summary.csv``), the mean over the maps of the
+per-map mean path, the path relative to greedy's paired by start (``frontier4d compare FOLDER --policies
+... --reference greedy --json``: the mean over the maps of each map's ratio of summed paths over the
+starts both finished, +- its standard error), on how many maps that ratio is below 1, and the mean path /
+oracle tour over the policy's finished starts (``oracle_FOLDER/oracle_ratio.csv``, row ``ALL``).
+Standard library only; it runs ``frontier4d`` (next to this Python, or on PATH) for the paired ratios.
+"""
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ORDER = ("dgcnn", "stour", "ctour", "dtour", "tour", "greedy", "weight", "cost", "cnn", "random")
+EVALUATIONS = ("houseexpo4", "houseexpo_test37", "scalability_maps", "scalability_kth", "dungeon_test")
+TRAINING = (
+    "training_dgcnn",
+    "training_imitate3",
+    "training_imitate7",
+    "training_imitate8",
+    "training_imitate11",
+    "training_imitate12",
+    "training_imitate13",
+    "training_weight",
+    "training_cnn",
+)
+"""The run folders that produced the shipped weights: the dgcnn chain in order, then weight and cnn."""
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def _frontier4d() -> str:
+    here = Path(sys.executable).with_name("frontier4d")
+    found = str(here) if here.exists() else shutil.which("frontier4d")
+    if found is None:
+        sys.exit("tables.py: the frontier4d command was not found (activate the venv)")
+    return found
+
+
+def _paired(folder: Path, policies: list[str]) -> dict[str, dict]:
+    cmd = [_frontier4d(), "compare", str(folder), "--policies", ",".join(policies), "--reference", "greedy"]
+    out = subprocess.run([*cmd, "--json"], check=True, capture_output=True, text=True).stdout
+    return {c["policy"]: c for c in json.loads(out)}
+
+
+def _policies(rows: list[dict[str, str]]) -> list[str]:
+    present = {r["policy"] for r in rows}
+    return [p for p in ORDER if p in present] + sorted(present - set(ORDER))
+
+
+def _print(header: list[str], rows: list[list[str]]) -> None:
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+
+
+def evaluation(root: Path, name: str) -> None:
+    rows = _csv(root / name / "summary.csv")
+    pols = _policies(rows)
+    paired = _paired(root / name, [p for p in pols if p != "greedy"])
+    oracle_csv = root / f"oracle_{name}" / "oracle_ratio.csv"
+    oracle = {r["policy"]: r for r in _csv(oracle_csv) if r["map"] == "ALL"} if oracle_csv.exists() else {}
+    greedy_maps = sum(1 for r in rows if r["policy"] == "greedy" and r["mean_path_m"])
+    out = []
+    for p in pols:
+        mine = [r for r in rows if r["policy"] == p]
+        ok = sum(int(r["n_success"]) for r in mine)
+        n = sum(int(r["n"]) for r in mine)
+        means = [float(r["mean_path_m"]) for r in mine if r["mean_path_m"]]
+        mean = f"{sum(means) / len(means):.1f}" if means else "—"
+        if len(means) < greedy_maps:
+            mean += f" ({len(means)} maps)"
+        if p == "greedy":
+            ratio, shorter = "1", ""
+        else:
+            c = paired[p]
+            ratio = f"{c['mean_ratio']:.3f} (± {c['se_ratio']:.3f})" if c["se_ratio"] is not None else "—"
+            if c["n_maps"] < greedy_maps:
+                ratio += f", {c['n_maps']} maps"
+            shorter = f"{c['maps_shorter']} of {c['n_maps']}"
+        orc = f"{float(oracle[p]['mean']):.2f}" if p in oracle else "—"
+        out.append([f"`{p}`", f"{ok}/{n}", mean, ratio, shorter, orc])
+    header = ["policy", "reached 95%", "mean path (m)", "path / greedy's, paired", "shorter than greedy on"]
+    _print([*header, "path / oracle"], out)
+
+
+def permap(root: Path, name: str) -> None:
+    rows = _csv(root / name / "summary.csv")
+    maps = list(dict.fromkeys(r["map"] for r in rows))
+    by = {(r["map"], r["policy"]): r for r in rows}
+    out = []
+    for p in _policies(rows):
+        cells = []
+        for m in maps:
+            r = by.get((m, p))
+            if r is None or not r["mean_path_m"]:
+                cells.append("—" if r is None else f"— (0/{r['n']})")
+                continue
+            cell = f"{float(r['mean_path_m']):.1f}"
+            if r["std_path_m"]:
+                cell += f" (± {float(r['std_path_m']):.1f})"
+            if r["n_success"] != r["n"]:
+                cell += f", {r['n_success']}/{r['n']}"
+            cells.append(cell)
+        out.append([f"`{p}`", *cells])
+    _print(["policy", *(f"`{m[:8]}`" for m in maps)], out)
+
+
+README_ORDER = ("stour", "dgcnn", "ctour", "dtour", "tour", "greedy", "weight", "cost", "cnn", "random")
+
+
+def readme(root: Path, name: str = "houseexpo4") -> None:
+    rows = _csv(root / name / "summary.csv")
+    maps = list(dict.fromkeys(r["map"] for r in rows))
+    by = {(r["map"], r["policy"]): r for r in rows}
+    pols = [p for p in README_ORDER if any(r["policy"] == p for r in rows)]
+    paired = _paired(root / name, [p for p in pols if p != "greedy"])
+    out = []
+    for p in pols:
+        cells, ok, n = [], 0, 0
+        for m in maps:
+            r = by[(m, p)]
+            ok, n = ok + int(r["n_success"]), n + int(r["n"])
+            cells.append(f"{float(r['mean_path_m']):.1f}" if r["mean_path_m"] else "—")
+        ratio = "1"
+        if p != "greedy":
+            c = paired[p]
+            ratio = f"{c['mean_ratio']:.3f} (± {c['se_ratio']:.3f})"
+            if c["n_maps"] < len(maps):
+                ratio += f", {c['n_maps']} maps"
+        out.append([f"`{p}`", *cells, f"{ok}/{n}", ratio])
+    _print(["method", *(f"`{m[:8]}`" for m in maps), "reached 95%", "path / greedy's"], out)
+
+
+def timing(root: Path) -> None:
+    rows = _csv(root / "scalability_timing" / "scalability.csv")
+    sizes = sorted({int(r["size"]) for r in rows})
+    by = {(r["policy"], int(r["size"])): r for r in rows}
+    out = []
+    for p in _policies(rows):
+        cells = []
+        for s in sizes:
+            r = by.get((p, s))
+            ms = (float(r["decision_ms_median"]), float(r["act_ms_median"])) if r else None
+            cells.append(f"{ms[0]:.1f} ({ms[1]:.1f})" if ms else "—")
+        n = {int(by[(p, s)]["decisions"]) // int(by[(p, s)]["episodes"]) for s in sizes if (p, s) in by}
+        out.append([f"`{p}`", *cells, "/".join(str(d) for d in sorted(n))])
+    _print(["policy", *(f"{s}x{s}" for s in sizes), "decisions per episode"], out)
+
+
+def bench(root: Path) -> None:
+    data = json.loads((root / "bench_net.json").read_text(encoding="utf-8"))
+    out = []
+    for c in data["cases"]:
+        keys = ("decision_ms", "state_ms", "env_inputs_ms", "prepare_ms", "forward_ms")
+        out.append([f"`{c['config']}`", str(c["n_points"]), *(f"{c[k]:.2f}" for k in keys)])
+    _print(["case", "points", "decision (ms)", "state", "env inputs", "prepare", "forward"], out)
+    t = data.get("training")
+    if t:
+        print()
+        print("training: " + ", ".join(f"{k} {v}" for k, v in t.items()))
+
+
+def training(root: Path) -> None:
+    out = []
+    for name in TRAINING:
+        d = root / name
+        cfg = json.loads((d / "config.json").read_text(encoding="utf-8"))
+        lines = [json.loads(x) for x in (d / "metrics.jsonl").read_text(encoding="utf-8").splitlines() if x]
+        kind = cfg.get("kind", "train")
+        if kind == "imitate":
+            last = lines[-1]
+            what = f"{last['iteration'] + 1} DAgger iterations, {last['samples']:,} labelled states"
+            end = f"agreement {last['agreement_before']:.3f}, loss {last['loss']:.3f}"
+        else:
+            eps = [x for x in lines if x.get("kind") == "episode"]
+            what = f"double DQN, {eps[-1]['step']:,} env steps, {eps[-1]['episode'] + 1} episodes"
+            tail = [x["return"] for x in eps[-10:]]
+            end = f"mean return of the last {len(tail)} episodes {sum(tail) / len(tail):.1f}"
+        out.append([f"[`{name}`](results/{name}/)", what, end, f"[curve](results/{name}/learning_curve.png)"])
+    _print(["run folder", "what", "last logged", "figure"], out)
+
+
+def main(argv: list[str]) -> None:
+    root = Path(__file__).resolve().parent
+    if "--root" in argv:
+        i = argv.index("--root")
+        root, argv = Path(argv[i + 1]), argv[:i] + argv[i + 2 :]
+    if len(argv) != 1:
+        sys.exit(__doc__)
+    section = argv[0]
+    if section in EVALUATIONS:
+        evaluation(root, section)
+    elif section.startswith("permap:"):
+        permap(root, section.split(":", 1)[1])
+    elif section in ("readme", "timing", "bench", "training"):
+        {"readme": readme, "timing": timing, "bench": bench, "training": training}[section](root)
+    else:
+        sys.exit(f"tables.py: unknown section {section!r}\n\n{__doc__}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
