@@ -28,6 +28,13 @@ def _find_data_dir() -> Path | None:
     return None
 
 
+def pytest_collection_modifyitems(config, items):
+    """A test that uses the ``data_dir`` fixture is a ``data`` test (``-m "not data"`` deselects them all)."""
+    for item in items:
+        if "data_dir" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.data)
+
+
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
     d = _find_data_dir()

@@ -236,6 +236,7 @@ def test_privileged_teacher_episode_is_the_ptour_episode(init_weights) -> None:
     assert len(path) == ep.decisions and path[-1] == ep.path_m
 
 
+@pytest.mark.ray
 def test_rollouts_on_ray_equal_local_rollouts(tmp_path, init_weights) -> None:
     pytest.importorskip("ray")
     maps = ["generated:3:small", "generated:4:small"]

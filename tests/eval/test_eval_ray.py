@@ -25,6 +25,7 @@ def _rows(out):
     )
 
 
+@pytest.mark.ray
 def test_ray_actors_give_the_rows_and_traces_of_a_local_run(tmp_path):
     pytest.importorskip("ray")
     kw = dict(env_config=CFG, progress=False, trace_trials=1)
@@ -60,10 +61,15 @@ def test_without_ray_installed_one_clear_error_and_no_files(tmp_path, monkeypatc
     assert not (tmp_path / "y").exists()
 
 
+@pytest.mark.parametrize("ray_installed", [True, False], ids=["ray", "no-ray"])
 @pytest.mark.parametrize("address", ["", "   ", 3])
-def test_a_bad_ray_address_is_refused(tmp_path, address):
+def test_a_bad_ray_address_is_refused(tmp_path, monkeypatch, address, ray_installed):
+    # a malformed address is the user's mistake whether or not the extra is installed
+    if not ray_installed:
+        monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(ConfigError, match="Ray address"):
-        evaluate(SMALL, ["greedy"], 1, 0, out_dir=tmp_path, ray_address=address, progress=False)
+        evaluate(SMALL, ["greedy"], 1, 0, out_dir=tmp_path / "x", ray_address=address, progress=False)
+    assert not (tmp_path / "x").exists()
 
 
 def test_reproduce_without_ray_fails_before_any_step(tmp_path, monkeypatch):
@@ -75,6 +81,7 @@ def test_reproduce_without_ray_fails_before_any_step(tmp_path, monkeypatch):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.ray
 def test_an_unreachable_cluster_is_one_clear_error_and_no_files(tmp_path):
     pytest.importorskip("ray")
     from frontier4d.eval import EvaluationError

@@ -106,3 +106,53 @@ def test_cli_without_data_fails_in_one_line(tmp_path, monkeypatch, capsys):
     assert main(["reproduce", "--out", str(tmp_path), "--quick", "--no-progress"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "map data folder" in err[0]
+
+
+def test_the_quick_plan_is_one_map_one_trial_short_episodes():
+    from frontier4d.eval.reproduce import quick_plan
+
+    plan = quick_plan()
+    assert plan.maps_per_step == 1 and plan.max_decisions is not None and plan.max_decisions <= 50
+    trials = (plan.trials_houseexpo4, plan.trials_test37, plan.trials_scalability, plan.trials_kth)
+    assert max(trials) == 1 and plan.trials_dungeon == 1
+
+
+def test_quick_caps_every_step_but_keeps_each_one(tmp_path):
+    sets = MapSets(
+        houseexpo4=("generated:1:small", "generated:6:small"),
+        test37=("generated:2:small", "generated:7:small"),
+        scalability=("generated:3:small",),
+        kth=("generated:4:small",),
+        dungeon=("generated:5:small",),
+    )
+    plan = Plan(1, 1, 1, 1, (64,), 1, 1, trials_dungeon=1, maps_per_step=1, max_decisions=3)
+    rep = reproduce(tmp_path, quick=True, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
+    assert [s["step"] for s in rep.steps] == list(SUBFOLDERS)
+    for name in ("houseexpo4", "houseexpo_test37", "scalability_kth"):
+        eps = read_episodes(tmp_path / name / "episodes.csv")
+        assert len({e["map"] for e in eps}) == 1 and all(int(e["decisions"]) <= 3 for e in eps)
+        run = json.loads((tmp_path / name / "run.json").read_text())
+        assert run["env_config"]["max_decisions"] == 3
+    kth_run = json.loads((tmp_path / "scalability_kth" / "run.json").read_text())
+    assert kth_run["env_config"]["max_points"] == KTH_ENV_LIMITS["max_points"]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_reproduce_quick_on_the_data_takes_at_most_five_minutes(tmp_path, data_dir):
+    """The issue's check: ``frontier4d reproduce --quick`` on the real map sets, every step, <= 5 minutes
+    on a 2-core machine (a new process, as a user runs it)."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "FRONTIER4D_DATA": str(data_dir)}
+    cmd = [sys.executable, "-m", "frontier4d.cli", "reproduce", "--out", str(tmp_path / "q"), "--quick"]
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd + ["--no-progress"], env=env, capture_output=True, text=True, timeout=900)
+    wall = time.perf_counter() - t0
+    assert done.returncode == 0, done.stderr[-2000:]
+    steps = [s["step"] for s in json.loads((tmp_path / "q" / "reproduce.json").read_text())["steps"]]
+    assert steps[: len(SUBFOLDERS) - 1] == list(SUBFOLDERS[:-1]) and steps[-1] == "scalability_timing"
+    assert wall <= 300, f"reproduce --quick took {wall:.0f} s"

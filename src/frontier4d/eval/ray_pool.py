@@ -84,8 +84,8 @@ class RaySession:
     a Ray session the caller already opened is used as it is and left open."""
 
     def __init__(self, address: str, n_cpus: int) -> None:
-        self.ray = import_ray()
         self.address = check_address(address)
+        self.ray = import_ray()
         self.n_cpus = n_cpus
         self.opened = False
 
@@ -127,10 +127,11 @@ def session(address: str | None, n_cpus: int) -> contextlib.AbstractContextManag
 
 
 def checked_address(address: Any) -> str:
-    """:func:`check_address`, once the ``ray`` module is known to import (:func:`import_ray`): what a
-    run checks before it writes anything."""
+    """:func:`check_address`, then whether the ``ray`` module imports (:func:`import_ray`): what a run
+    checks before it writes anything. A malformed address is refused first, with or without Ray."""
+    checked = check_address(address)
     import_ray()
-    return check_address(address)
+    return checked
 
 
 class _Actor:

@@ -28,8 +28,9 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
 ``frontier4d/weights/<name>.safetensors``); a learned policy without shipped weights is skipped and said
 so (in the log and in ``OUT/reproduce.json``). Each step is resumable
 (finished episodes, tours and sizes are skipped), so re-running the command continues an interrupted run.
-``--quick`` runs the same steps with 2 / 1 / 1 trials and small timing sizes, for checking; its numbers
-are not the results. Map sets are injectable (:class:`MapSets`, ``--maps-override``) for tests.
+``--quick`` runs every step on the first map of each set, one trial, episodes cut at 30 decisions,
+and small timing sizes: a check that takes a few minutes, whose numbers are not the results. Map sets
+are injectable (:class:`MapSets`, ``--maps-override``) for tests.
 """
 
 from __future__ import annotations
@@ -124,6 +125,10 @@ class Plan:
     seed: int = 0
     trace_trials: int = 1
     trials_dungeon: int = 3
+    maps_per_step: int | None = None
+    """Run only the first this many maps of each step's set (None: all of them)."""
+    max_decisions: int | None = None
+    """Cap every evaluation's ``EnvConfig.max_decisions`` at this (None: the step's own limit)."""
 
 
 def full_plan() -> Plan:
@@ -131,7 +136,9 @@ def full_plan() -> Plan:
 
 
 def quick_plan() -> Plan:
-    return Plan(2, 1, 1, 1, (64, 128), 1, 2, trials_dungeon=1)
+    """A check that every step runs (each step's first map, one trial, episodes cut at 30 decisions):
+    a few minutes on two cores. Its numbers are not the results."""
+    return Plan(1, 1, 1, 1, (64, 128), 1, 2, trials_dungeon=1, maps_per_step=1, max_decisions=30)
 
 
 def default_map_sets(data: Path | None = None) -> MapSets:
@@ -296,6 +303,11 @@ def reproduce(
         ("scalability_kth", sets.kth, plan.trials_kth, large, kth_env),
         ("dungeon_test", sets.dungeon, plan.trials_dungeon, large, EnvConfig()),
     )
+    if plan.maps_per_step is not None or plan.max_decisions is not None:
+        evals = tuple(
+            (name, maps[: plan.maps_per_step], trials, step_pols, _capped(env_cfg, plan.max_decisions))
+            for name, maps, trials, step_pols, env_cfg in evals
+        )
     for name, maps, trials, step_pols, env_cfg in evals:
         if not maps or not step_pols:
             log(f"{name}: nothing to run (no maps or policies)", progress)
@@ -351,6 +363,12 @@ def reproduce(
             sizes=list(plan.timing_sizes),
         )
     return report
+
+
+def _capped(env_cfg: EnvConfig, max_decisions: int | None) -> EnvConfig:
+    if max_decisions is None or env_cfg.max_decisions <= max_decisions:
+        return env_cfg
+    return dataclasses.replace(env_cfg, max_decisions=max_decisions)
 
 
 def _checked_policies(policies: Sequence[str]) -> list[str]:
