@@ -49,7 +49,6 @@ from frontier4d.config import EnvConfig, StateConfig, is_real
 from frontier4d.env.common import DEFAULT_MAPS, SimEnvBase, as_int_action
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.mapping import FrontierState, build_state
-from frontier4d.mapping.blacklist import FrontierBlacklist
 from frontier4d.maps import OccupancyMap
 from frontier4d.planning.follower import execute_decision
 
@@ -184,15 +183,8 @@ class ExploreEnv(SimEnvBase):
         self._start_episode(options)
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
-        cfg = self.config
-        self._blacklist = FrontierBlacklist(
-            self.sim.belief.shape,
-            self.sim.resolution_m,
-            cfg.blacklist_radius_m,
-            cfg.blacklist_watch_m,
-            cfg.blacklist_retry,
-        )
-        self._n_blacklisted = 0  # cells the blacklist covers (counted when it changes, not per step)
+        self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
+        self._n_blacklisted = 0  # cells marked in _blacklist (counted when it changes, not per step)
         self._last_goal: tuple[int, int] | None = None
         self._update_state()
         self._check_goal()
@@ -228,7 +220,9 @@ class ExploreEnv(SimEnvBase):
         if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
             group = state.frontier_group_of_point[a]
             cells = state.frontier_cells[state.frontier_groups == group]
-            self._blacklist.add(goal_rc, self.sim.belief, cells)
+            self._blacklist[cells[:, 0], cells[:, 1]] = True
+            self._blacklist[goal_rc] = True
+            self._n_blacklisted = int(self._blacklist.sum())
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
         rc = self.config.reward
@@ -269,8 +263,6 @@ class ExploreEnv(SimEnvBase):
     def _update_state(self) -> None:
         sim = self.sim
         self.state = None  # until the new state fits: an env whose state overflowed needs a reset
-        self._blacklist.refresh(sim.belief)
-        self._n_blacklisted = self._blacklist.n_cells
         state = build_state(
             sim.belief,
             sim.robot_cell,
@@ -278,7 +270,7 @@ class ExploreEnv(SimEnvBase):
             sim.resolution_m,
             self.config.state,
             self.config.sim.robot_radius_m,
-            excluded_frontier=self._blacklist.mask,
+            excluded_frontier=self._blacklist if self._n_blacklisted else None,
         )
         n = len(state.points)
         if n > self.config.max_points:
