@@ -329,6 +329,7 @@ def decision_commands(
     *,
     robot_radius_m: float | None = None,
     max_start_offset_cells: int = 4,
+    frontier_goal: bool = True,
 ) -> Generator[str, Any, DecisionResult]:
     """:func:`execute_decision` one command at a time: a generator that yields each primitive command
     (``"F"`` = forward, ``"+"`` / ``"-"`` = rotate(+1 / -1)) and expects the caller to carry it out on
@@ -337,7 +338,8 @@ def decision_commands(
     :func:`execute_decision`, bit for bit; a team of robots (:mod:`frontier4d.team`) interleaves several
     decisions, one command per robot and tick. ``sim`` needs ``pose``, ``robot_cell``, ``belief``,
     ``resolution_m``, ``config``, ``explored_ratio()``, ``path_length_m`` and ``collisions`` only.
-    Arguments as :func:`execute_decision`; a bad goal or path is an ActionError at the first ``next``."""
+    Arguments as :func:`execute_decision`; a bad goal or path is an ActionError at the first ``next``.
+    ``frontier_goal=False``: the goal is a plain pose (a navigation stack's), never ``"not_frontier"``."""
     nav = nav_cfg if nav_cfg is not None else NavConfig()
     scfg = state_cfg if state_cfg is not None else StateConfig()
     if not isinstance(nav, NavConfig):
@@ -388,7 +390,7 @@ def decision_commands(
             return "explored"
         if tr.goal_distance() <= nav.goal_tolerance_m:
             return "reached"
-        if not tr.goal_is_frontier():
+        if frontier_goal and not tr.goal_is_frontier():
             return "not_frontier"
         if new_known * res2 >= nav.map_change_stop_m2:
             return "map_changed"
@@ -407,7 +409,7 @@ def decision_commands(
             if first == 0 or tr.goal_distance() < 1e-9:
                 break
             yield from issue("+" if first > 0 else "-")
-            if not tr.goal_is_frontier() or sim.explored_ratio() >= explored_goal:
+            if (frontier_goal and not tr.goal_is_frontier()) or sim.explored_ratio() >= explored_goal:
                 break
         return result("reached")
 
