@@ -1,11 +1,19 @@
-"""Print the tables of ``docs/results.md`` from the committed result folders.
+"""Print the tables of ``docs/results.md`` (and the README's) from the committed result folders.
 
-Usage (from the repository root, with the venv's Python): ``python docs/results/tables.py SECTION``, SECTION
-one of ``houseexpo4``, ``houseexpo_test37``, ``scalability_maps``, ``scalability_kth``, ``dungeon_test``
-(an evaluation: one row per policy), ``permap:FOLDER`` (mean path per map and policy), ``readme`` (the
-README's table: ``houseexpo4``'s mean path per map, successes and paired ratio to greedy), ``timing``
-(``scalability_timing/scalability.csv``), ``bench`` (``bench_net.json``) or ``training`` (the shipped
-weights' run folders). ``--root DIR`` reads another results folder (default: this file's folder).
+Usage, from the repository root with the venv's Python: ``python docs/results/tables.py SECTION`` where
+SECTION is
+
+- ``houseexpo4``, ``houseexpo_test37``, ``scalability_maps``, ``scalability_kth``, ``dungeon_test``: one
+  evaluation, one row per policy;
+- ``permap:FOLDER``: the mean path (+- std) per map and policy of an evaluation folder;
+- ``readme``: the README's table (``houseexpo4``: mean path per map, successes, paired ratio to greedy);
+- ``overview``: the paired ratio to greedy of the main policies in every evaluation;
+- ``teacher``: the shipped dgcnn paired with its teacher stour in every evaluation;
+- ``oracle``: the mean path / oracle of every policy in every evaluation;
+- ``timing`` (``scalability_timing/scalability.csv``), ``bench`` (``bench_net.json``), ``training`` (the
+  run folders of the shipped weights).
+
+``--root DIR`` reads another results folder (default: this file's folder).
 
 An evaluation's row holds: successes over all starts (``summary.csv``), the mean over the maps of the
 per-map mean path, the path relative to greedy's paired by start (``frontier4d compare FOLDER --policies
@@ -25,13 +33,13 @@ from pathlib import Path
 ORDER = ("dgcnn", "stour", "ctour", "dtour", "tour", "greedy", "weight", "cost", "cnn", "random")
 EVALUATIONS = ("houseexpo4", "houseexpo_test37", "scalability_maps", "scalability_kth", "dungeon_test")
 TRAINING = (
-    "training_dgcnn",
-    "training_imitate3",
-    "training_imitate7",
-    "training_imitate8",
-    "training_imitate11",
-    "training_imitate12",
-    "training_imitate13",
+    "training_dgcnn/1_dqn",
+    "training_dgcnn/2_tour",
+    "training_dgcnn/3_houses_and_plans",
+    "training_dgcnn/4_dead_ends",
+    "training_dgcnn/5_tour_channel",
+    "training_dgcnn/6_ctour",
+    "training_dgcnn/7_stour",
     "training_weight",
     "training_cnn",
 )
@@ -147,6 +155,55 @@ def readme(root: Path, name: str = "houseexpo4") -> None:
     _print(["method", *(f"`{m[:8]}`" for m in maps), "reached 95%", "path / greedy's"], out)
 
 
+LABELS = {
+    "houseexpo4": "4 HouseExpo test maps x 100 starts (paper protocol)",
+    "houseexpo_test37": "37 HouseExpo test maps x 10",
+    "scalability_maps": "2 larger HouseExpo maps x 10",
+    "scalability_kth": "3 KTH campus floors x 3",
+    "dungeon_test": "20 DungeonMaps x 3 (never trained on)",
+}
+OVERVIEW = ("dgcnn", "stour", "ctour", "dtour", "tour", "cost")
+
+
+def overview(root: Path) -> None:
+    out = []
+    for name in EVALUATIONS:
+        c = _paired(root / name, list(OVERVIEW))
+        best = min(c[p]["mean_ratio"] for p in OVERVIEW)
+        cells = [f"{c[p]['mean_ratio']:.3f}" for p in OVERVIEW]
+        marked = zip(cells, OVERVIEW, strict=True)
+        cells = [f"**{x}**" if c[p]["mean_ratio"] == best else x for x, p in marked]
+        out.append([f"[{LABELS[name]}](#{name})", *cells])
+    _print(["evaluation", *(f"`{p}`" for p in OVERVIEW)], out)
+
+
+def teacher(root: Path) -> None:
+    out = []
+    for name in EVALUATIONS:
+        cmd = [_frontier4d(), "compare", str(root / name), "--policies", "dgcnn", "--reference", "stour"]
+        c = json.loads(subprocess.run([*cmd, "--json"], check=True, capture_output=True, text=True).stdout)[0]
+        n = f"{c['n_pairs']} of {c['n_starts']}"
+        ratio = f"{c['mean_ratio']:.3f} (± {c['se_ratio']:.3f})"
+        out.append([LABELS[name], n, ratio, f"{c['maps_shorter']} of {c['n_maps']}"])
+    _print(["evaluation", "paired starts", "dgcnn's path / stour's", "dgcnn shorter on (maps)"], out)
+
+
+def oracle(root: Path) -> None:
+    tables = {}
+    for name in EVALUATIONS:
+        rows = _csv(root / f"oracle_{name}" / "oracle_ratio.csv")
+        tables[name] = {r["policy"]: r for r in rows if r["map"] == "ALL"}
+    pols = [p for p in ORDER if any(p in t for t in tables.values())]
+    out = []
+    for p in pols:
+        cells = []
+        for name in EVALUATIONS:
+            r = tables[name].get(p)
+            cells.append(f"{float(r['mean']):.2f} ({r['n']})" if r else "—")
+        out.append([f"`{p}`", *cells])
+    _print(["policy", *(f"`{n}`" for n in EVALUATIONS)], out)
+
+
 def timing(root: Path) -> None:
     rows = _csv(root / "scalability_timing" / "scalability.csv")
     sizes = sorted({int(r["size"]) for r in rows})
@@ -196,6 +253,17 @@ def training(root: Path) -> None:
     _print(["run folder", "what", "last logged", "figure"], out)
 
 
+SECTIONS = {
+    "readme": readme,
+    "overview": overview,
+    "teacher": teacher,
+    "oracle": oracle,
+    "timing": timing,
+    "bench": bench,
+    "training": training,
+}
+
+
 def main(argv: list[str]) -> None:
     root = Path(__file__).resolve().parent
     if "--root" in argv:
@@ -208,8 +276,8 @@ def main(argv: list[str]) -> None:
         evaluation(root, section)
     elif section.startswith("permap:"):
         permap(root, section.split(":", 1)[1])
-    elif section in ("readme", "timing", "bench", "training"):
-        {"readme": readme, "timing": timing, "bench": bench, "training": training}[section](root)
+    elif section in SECTIONS:
+        SECTIONS[section](root)
     else:
         sys.exit(f"tables.py: unknown section {section!r}\n\n{__doc__}")
 
