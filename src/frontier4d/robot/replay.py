@@ -1,0 +1,177 @@
+"""``frontier4d replay BAG --out DIR``: the explorer on every map update of a recorded ROS 1 or ROS 2 bag.
+
+Each ``nav_msgs/OccupancyGrid`` on the map topic, with the latest pose before it (a pose topic, or
+``/tf``), is one :meth:`~frontier4d.robot.Explorer.update`; the answers go to ``DIR/goals.csv`` (one row
+per update: ``stamp`` (the map's header stamp, s), ``goal_x``, ``goal_y``, ``goal_yaw`` (map frame; empty
+without a goal), ``reason``, ``done``, ``ms`` (compute time), ``explored_area_m2``, ``n_frontier_cells``,
+``error``) and to a picture per update (``DIR/frames/update_NNNN.png``) or one ``DIR/replay.gif``. A map
+before any pose is skipped (counted); an update the explorer refuses (a pose outside that map, say) is a
+row with ``reason`` ``error`` and the message, as the ROS node logs it and waits for the next map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frontier4d.errors import Frontier4DError, MapError
+
+CSV_FIELDS = (
+    "stamp",
+    "goal_x",
+    "goal_y",
+    "goal_yaw",
+    "reason",
+    "done",
+    "ms",
+    "explored_area_m2",
+    "n_frontier_cells",
+    "error",
+)
+
+MAX_GIF_FRAMES = 200
+
+
+@dataclass
+class ReplaySummary:
+    """What a replay did: map updates run, skipped (no pose yet), refused (an error row), files written."""
+
+    updates: int
+    skipped: int
+    errors: int
+    csv_path: Path
+    pictures: list[Path]
+
+
+def replay_bag(
+    bag: str | Path,
+    out: str | Path,
+    explorer: Any,
+    *,
+    map_topic: str = "/map",
+    pose_topic: str | None = None,
+    global_frame: str = "map",
+    robot_frame: str = "base_link",
+    gif: bool = False,
+    pictures: bool = True,
+) -> ReplaySummary:
+    """Run ``explorer`` (an :class:`~frontier4d.robot.Explorer`) on the bag's map updates (module
+    docstring) and write ``goals.csv`` and the pictures into ``out``."""
+    from frontier4d.robot.bags import read_map_updates
+    from frontier4d.viz.robot import common_canvas, goal_frame, write_png
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "goals.csv"
+    rows: list[dict[str, Any]] = []
+    written: list[Path] = []
+    frames: list[tuple[np.ndarray, tuple[float, float], float]] = []
+    skipped = errors = 0
+    scale = 2
+    for u in read_map_updates(bag, map_topic, pose_topic, global_frame, robot_frame):
+        if u.pose is None:
+            skipped += 1
+            continue
+        row: dict[str, Any] = {"stamp": f"{u.stamp_s:.9f}", "error": ""}
+        result = None
+        try:
+            result = explorer.update(u.grid, u.resolution_m, u.origin, u.pose)
+        except Frontier4DError as exc:
+            errors += 1
+            row.update(reason="error", done="", ms="", error=str(exc))
+        if result is not None:
+            g = result.goal
+            row.update(
+                goal_x="" if g is None else f"{g[0]:.4f}",
+                goal_y="" if g is None else f"{g[1]:.4f}",
+                goal_yaw="" if g is None else f"{g[2]:.4f}",
+                reason=result.reason,
+                done=int(result.done),
+                ms=f"{result.compute_ms:.1f}",
+                explored_area_m2=f"{result.explored_area_m2:.3f}",
+                n_frontier_cells=result.n_frontier_cells,
+            )
+        rows.append(row)
+        if pictures:
+            img = goal_frame(u.grid, u.resolution_m, u.origin, u.pose, result, scale=scale)
+            if gif:
+                frames.append((img, (u.origin[0], u.origin[1]), u.resolution_m / scale))
+            else:
+                written.append(write_png(img, out / "frames" / f"update_{len(rows):04d}.png"))
+    if not rows:
+        raise MapError(f"{bag}: no map update with a pose before it (skipped {skipped} maps without one)")
+    with csv_path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, restval="")
+        w.writeheader()
+        w.writerows(rows)
+    if frames:
+        from frontier4d.viz.cloud import write_gif
+
+        if len(frames) > MAX_GIF_FRAMES:
+            keep = np.unique(np.linspace(0, len(frames) - 1, MAX_GIF_FRAMES).round().astype(int))
+            frames = [frames[i] for i in keep]
+        if len({f[2] for f in frames}) > 1:  # maps of several resolutions: one scale per picture
+            frames = [f for f in frames if f[2] == frames[-1][2]]
+        written.append(write_gif(common_canvas(frames), out / "replay.gif", fps=4.0))
+    return ReplaySummary(len(rows), skipped, errors, csv_path, written)
+
+
+def register_replay(sub: argparse._SubParsersAction) -> None:
+    from frontier4d.cli import path_arg
+    from frontier4d.robot.cli import add_explorer_args
+
+    p = sub.add_parser(
+        "replay",
+        help="run the explorer on every map update of a recorded ROS 1 / ROS 2 bag",
+        description="Read a ROS 1 (.bag) or ROS 2 (folder) bag with rosbags, run the explorer on every "
+        "map message with the latest pose before it, and write goals.csv and a picture per update "
+        "(or one GIF) into --out.",
+    )
+    p.add_argument("bag", type=path_arg, metavar="BAG", help="a ROS 1 .bag file or a ROS 2 bag folder")
+    p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="output folder")
+    p.add_argument("--map-topic", default="/map", help="nav_msgs/OccupancyGrid topic (default /map)")
+    p.add_argument(
+        "--pose-topic",
+        default=None,
+        help="PoseStamped / PoseWithCovarianceStamped / Odometry topic of the robot's pose in the map "
+        "frame (default: /tf, --global-frame -> --robot-frame)",
+    )
+    p.add_argument("--global-frame", default="map", help="map frame for /tf (default map)")
+    p.add_argument("--robot-frame", default="base_link", help="robot frame for /tf (default base_link)")
+    p.add_argument("--gif", action="store_true", help="one replay.gif instead of a PNG per update")
+    p.add_argument("--no-pictures", action="store_true", help="goals.csv only")
+    p.add_argument("--return-to-init", action="store_true", help="when done, drive back to the first pose")
+    add_explorer_args(p)
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from frontier4d.eval.records import output_folder
+    from frontier4d.robot.cli import explorer_from_args
+
+    explorer = explorer_from_args(args, return_to_init=bool(args.return_to_init))
+    if not args.bag.exists():
+        raise MapError(f"{args.bag}: bag not found")
+    out = output_folder(args.out, "replay output folder")
+    s = replay_bag(
+        args.bag,
+        out,
+        explorer,
+        map_topic=args.map_topic,
+        pose_topic=args.pose_topic,
+        global_frame=args.global_frame,
+        robot_frame=args.robot_frame,
+        gif=args.gif,
+        pictures=not args.no_pictures,
+    )
+    extra = f", {s.skipped} maps before the first pose skipped" if s.skipped else ""
+    refused = f", {s.errors} refused (reason 'error')" if s.errors else ""
+    print(f"replayed {s.updates} map updates{extra}{refused} -> {s.csv_path}")
+    if s.pictures:
+        print(f"pictures: {s.pictures[0].parent if not args.gif else s.pictures[0]}")
+    return 0
