@@ -30,6 +30,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "frontier4d.eval.oracle",
     "frontier4d.eval.scalability",
     "frontier4d.eval.reproduce",
+    "frontier4d.robot.cli",
 )
 
 
