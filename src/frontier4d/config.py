@@ -141,9 +141,22 @@ class EnvConfig:
     max_points: int = 8192
     """N_max: size of the padded point array in the observation; exceeding it is an error."""
     blacklist_failed_goals: bool = True
-    """After a decision ends "stuck" or "unreachable", the goal's frontier group is blacklisted: its cells
-    are moved from the frontier set to the obstacle set (b = 0) for the rest of the episode, so no policy
-    can pick a frontier the path tracker has just failed to reach (explore_lite-style)."""
+    """After a decision ends "stuck" or "unreachable", the frontier cells around its goal are blacklisted
+    (:mod:`frontier4d.mapping.blacklist`): moved from the frontier set to the obstacle set (b = 0), so no
+    policy picks a frontier the path tracker has just failed to reach (explore_lite-style)."""
+    blacklist_radius_m: float | None = 0.3
+    """A failed goal blacklists the cells within this distance of it (explore_lite: a few cells around a
+    failed goal); None = the goal's whole frontier group, for good (the rule before, which can end an
+    episode on a real map after one stuck decision)."""
+    blacklist_block_m: float | None = 0.15
+    """After a "stuck" decision, paths may not cross the disc of this radius around the path point one
+    linear step beyond where the robot stopped (the passage it could not get through), until the entry
+    is retried; None = block nothing."""
+    blacklist_watch_m: float = 1.0
+    """Half-size (m) of the square around a blacklisted goal watched for newly known cells."""
+    blacklist_retry: bool = True
+    """Retry a blacklisted goal (drop its entry) once new cells became known within
+    ``blacklist_watch_m`` of it: the map there has changed, so it may be reachable now."""
 
     def validate(self) -> EnvConfig:
         """``self``, or a ConfigError naming the first field that no environment can run with."""
@@ -170,6 +183,15 @@ class EnvConfig:
         goal = self.explored_ratio_goal
         if not is_positive_number(goal) or goal > 1:
             raise ConfigError(f"EnvConfig.explored_ratio_goal must be in (0, 1], got {goal!r}")
+        radius = self.blacklist_radius_m
+        if radius is not None and not (is_positive_number(radius) or (is_real(radius) and radius == 0)):
+            raise ConfigError(f"EnvConfig.blacklist_radius_m must be a number >= 0 or None, got {radius!r}")
+        block = self.blacklist_block_m
+        if block is not None and not (is_positive_number(block) or (is_real(block) and block == 0)):
+            raise ConfigError(f"EnvConfig.blacklist_block_m must be a number >= 0 or None, got {block!r}")
+        watch = self.blacklist_watch_m
+        if not (is_positive_number(watch) or (is_real(watch) and watch == 0)):
+            raise ConfigError(f"EnvConfig.blacklist_watch_m must be a number >= 0, got {watch!r}")
         check_count("EnvConfig.max_decisions", self.max_decisions)
         check_count("EnvConfig.max_points", self.max_points)
         return self

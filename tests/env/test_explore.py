@@ -149,19 +149,22 @@ def test_vector_env_steps_through_episodes_of_different_lengths(two_rooms: Occup
 def test_unthreadable_passage_is_stuck_then_blacklisted(data_dir):
     """Regression (HouseExpo c4febc84, seed-0 trial 16 of the paper protocol): a 0.375 m gap the 0.3 m /
     15-degree tracker cannot thread made greedy shuttle for 1500 decisions x 400 commands. Now the decision
-    ends "stuck" (exact pose cycle), the goal's frontier group is blacklisted, and the episode finishes."""
+    ends "stuck" (exact pose cycle), the cells around the goal are blacklisted (until the map near them
+    changes), and the episode finishes."""
     from frontier4d.maps import load_map
 
     occ = load_map(str(data_dir / "houseexpo/png_100ppm/c4febc84d0497ead45859309bd66ac6a.png"))
     env = ExploreEnv(maps=[occ])
     obs, info = env.reset(seed=3091129604, options={"start_pose": (4.84375, 2.59375, -2.1441778717981785)})
     ends = []
+    blacklisted = 0
     term = trunc = False
     while not (term or trunc):
         a = int(np.argmin(obs["points"][: info["n_frontier_points"], 3]))
         obs, _, term, trunc, info = env.step(a)
         ends.append(info["decision_end"])
-    assert "stuck" in ends and info["n_blacklisted_cells"] > 0
+        blacklisted = max(blacklisted, info["n_blacklisted_cells"])
+    assert "stuck" in ends and blacklisted > 0
     assert term and info["explored_ratio"] >= 0.95
     assert info["steps"] < 2000
 

@@ -49,6 +49,7 @@ from frontier4d.config import EnvConfig, StateConfig, is_real
 from frontier4d.env.common import DEFAULT_MAPS, SimEnvBase, as_int_action
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.mapping import FrontierState, build_state
+from frontier4d.mapping.blacklist import FrontierBlacklist
 from frontier4d.maps import OccupancyMap
 from frontier4d.planning.follower import execute_decision
 
@@ -183,8 +184,15 @@ class ExploreEnv(SimEnvBase):
         self._start_episode(options)
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
-        self._blacklist = np.zeros(self.sim.belief.shape, dtype=bool)
-        self._n_blacklisted = 0  # cells marked in _blacklist (counted when it changes, not per step)
+        cfg = self.config
+        self._blacklist = FrontierBlacklist(
+            self.sim.belief.shape,
+            self.sim.resolution_m,
+            cfg.blacklist_radius_m,
+            cfg.blacklist_watch_m,
+            cfg.blacklist_retry,
+        )
+        self._n_blacklisted = 0  # cells the blacklist covers (counted when it changes, not per step)
         self._last_goal: tuple[int, int] | None = None
         self._update_state()
         self._check_goal()
@@ -209,7 +217,7 @@ class ExploreEnv(SimEnvBase):
         result = execute_decision(
             self.sim,
             goal_rc,
-            state.path_to(*goal_rc),
+            path := state.path_to(*goal_rc),
             self.config.nav,
             self.config.state,
             explored_goal=self.config.explored_ratio_goal,
@@ -220,9 +228,8 @@ class ExploreEnv(SimEnvBase):
         if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
             group = state.frontier_group_of_point[a]
             cells = state.frontier_cells[state.frontier_groups == group]
-            self._blacklist[cells[:, 0], cells[:, 1]] = True
-            self._blacklist[goal_rc] = True
-            self._n_blacklisted = int(self._blacklist.sum())
+            stuck_at = self._stuck_point(path, result) if result.reason == "stuck" else None
+            self._blacklist.add(goal_rc, self.sim.belief, cells, stuck_at)
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
         rc = self.config.reward
@@ -260,9 +267,26 @@ class ExploreEnv(SimEnvBase):
         return self._last_goal
 
     # ------------------------------------------------------------------ internals
+    def _stuck_point(self, path: np.ndarray, result) -> tuple[tuple[int, int], float, tuple[int, int]] | None:
+        """Where a "stuck" decision could not get on (:meth:`FrontierBlacklist.add`'s ``stuck_at``): the
+        path cell one linear step (along the path) beyond the path cell nearest the robot's final cell,
+        with the ``blacklist_block_m`` radius in cells; None when blocking is off."""
+        if self.config.blacklist_block_m is None or len(path) == 0:
+            return None
+        p = np.asarray(path, dtype=np.float64)
+        final = np.asarray(result.final_rc, dtype=np.float64)
+        i = int(np.argmin(((p - final) ** 2).sum(axis=1)))
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        step_cells = self.config.sim.linear_step_m / self.sim.resolution_m
+        j = min(int(np.searchsorted(arc, arc[i] + step_cells)), len(p) - 1)
+        cell = (int(path[j][0]), int(path[j][1]))
+        return cell, self.config.blacklist_block_m / self.sim.resolution_m, tuple(result.final_rc)
+
     def _update_state(self) -> None:
         sim = self.sim
         self.state = None  # until the new state fits: an env whose state overflowed needs a reset
+        self._blacklist.refresh(sim.belief)
+        self._n_blacklisted = self._blacklist.n_cells
         state = build_state(
             sim.belief,
             sim.robot_cell,
@@ -270,7 +294,8 @@ class ExploreEnv(SimEnvBase):
             sim.resolution_m,
             self.config.state,
             self.config.sim.robot_radius_m,
-            excluded_frontier=self._blacklist if self._n_blacklisted else None,
+            excluded_frontier=self._blacklist.mask,
+            blocked=self._blacklist.blocked,
         )
         n = len(state.points)
         if n > self.config.max_points:

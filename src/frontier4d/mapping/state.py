@@ -248,6 +248,7 @@ def build_state(
     robot_radius_m: float = 0.15,
     max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS,
     excluded_frontier: np.ndarray | None = None,
+    blocked: np.ndarray | None = None,
 ) -> FrontierState:
     """Belief map -> :class:`FrontierState` (paper Sec. IV-B): C-space map, Algorithm 1, the frontier /
     obstacle split, frontier groups and the 4D point cloud.
@@ -262,6 +263,9 @@ def build_state(
         max_start_offset_cells: how far to look for a walkable start if the robot cell is not walkable.
         excluded_frontier: optional ``bool [H, W]``; contour cells marked there never count as frontier
             cells (they join the obstacle set), e.g. frontiers the path tracker failed to reach.
+        blocked: optional ``bool [H, W]``; cells marked there are not walkable (no path crosses them),
+            e.g. a passage the robot got stuck in; the cells within ``max_start_offset_cells`` of the
+            robot (Chebyshev) are never blocked, so the search always has a start.
     """
     cfg = state_cfg if state_cfg is not None else StateConfig()
     if not (resolution_m > 0 and np.isfinite(resolution_m)):
@@ -275,6 +279,8 @@ def build_state(
     h, w = b.shape
     if excluded_frontier is not None and excluded_frontier.shape != b.shape:
         raise ConfigError(f"excluded_frontier has shape {excluded_frontier.shape}, expected {b.shape}")
+    if blocked is not None and blocked.shape != b.shape:
+        raise ConfigError(f"blocked has shape {blocked.shape}, expected {b.shape}")
     radius_cells = float(robot_radius_m) / float(resolution_m) if cfg.inflate_obstacles else 0.0
     try:
         rr, rc = int(robot_rc[0]), int(robot_rc[1])
@@ -284,6 +290,11 @@ def build_state(
     # a robot cell that is no (row, col) of the grid: the whole-grid search raises its own clear error
     r0, r1, c0, c1 = search_window(b, (rr, rc), max_start_offset_cells) if inside else (0, h, 0, w)
     walk = walkable_map(np.ascontiguousarray(b[r0:r1, c0:c1]), radius_cells)
+    if blocked is not None and inside:
+        block = blocked[r0:r1, c0:c1].copy()
+        k = int(max_start_offset_cells)
+        block[max(rr - r0 - k, 0) : rr - r0 + k + 1, max(rc - c0 - k, 0) : rc - c0 + k + 1] = False
+        walk &= ~block
     try:
         res: DijkstraResult = modified_dijkstra(
             walk, (rr - r0, rc - c0) if inside else robot_rc, max_start_offset_cells
