@@ -11,6 +11,7 @@ import gymnasium as gym
 ENV_IDS: dict[str, str] = {
     "frontier4d/Explore-v0": "frontier4d.env.explore:ExploreEnv",
     "frontier4d/LocalExplore-v0": "frontier4d.env.local:LocalExploreEnv",
+    "frontier4d/TeamExplore-v0": "frontier4d.team.env:TeamExploreEnv",
 }
 
 
