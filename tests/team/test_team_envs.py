@@ -1,0 +1,87 @@
+"""The team's Gymnasium and PettingZoo environments pass their API checkers and are reproducible."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from frontier4d.config import EnvConfig
+from frontier4d.errors import ActionError, ConfigError
+from frontier4d.team import TeamConfig, TeamExploreEnv
+from frontier4d.team.env import TEAM_ROWS, TEAMMATE, TEAMMATE_GOAL
+
+
+def _env(two_rooms, **kw):
+    return TeamExploreEnv(maps=[two_rooms], config=EnvConfig(max_points=2048), **kw)
+
+
+def test_gymnasium_check_env(two_rooms):
+    env = _env(two_rooms, robots=3)
+    check_env(env, skip_render_check=True)
+    made = gym.make(
+        "frontier4d/TeamExplore-v0", maps=[two_rooms], robots=2, config=EnvConfig(max_points=2048)
+    )
+    assert isinstance(made.unwrapped, TeamExploreEnv)
+
+
+@pytest.mark.filterwarnings("ignore:reset option:frontier4d.errors.Frontier4DWarning")
+def test_pettingzoo_api_test(two_rooms):
+    from pettingzoo.test import api_test
+
+    from frontier4d.team.pettingzoo_env import TeamExploreAEC
+
+    api_test(TeamExploreAEC(maps=[two_rooms], config=EnvConfig(max_points=2048), robots=3), num_cycles=60)
+
+
+def test_every_robot_decides_first_and_sees_its_teammates(two_rooms):
+    env = _env(two_rooms, robots=3)
+    obs, info = env.reset(seed=2, options={"start_pose": (1.0, 1.2, 0.3)})
+    seen = [info["robot"]]
+    for _ in range(2):
+        assert env.action_masks().sum() == obs["frontier_mask"].sum() > 0
+        obs, _, _, _, info = env.step(int(np.flatnonzero(env.action_masks())[0]))
+        seen.append(info["robot"])
+    assert seen == [0, 1, 2] and env.team.ticks == 0  # nobody moved before every robot had decided
+    kinds = obs["team_points"][obs["team_mask"] == 1, 2]
+    assert sorted(kinds.tolist()) == [TEAMMATE, TEAMMATE, TEAMMATE_GOAL, TEAMMATE_GOAL]
+    assert obs["team_points"].shape == (TEAM_ROWS, 4)
+
+
+def test_same_seed_same_episode(two_rooms):
+    runs = []
+    for _ in range(2):
+        env = _env(two_rooms, robots=2)
+        obs, info = env.reset(seed=11)
+        env.action_space.seed(5)
+        done, n = False, 0
+        while not done and n < 30:
+            obs, _, term, trunc, info = env.step(env.action_space.sample())
+            done, n = term or trunc, n + 1
+        runs.append((np.stack(env.team.positions_per_tick), info["explored_ratio"]))
+    assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
+
+
+def test_communication_range_episode(two_rooms):
+    env = _env(two_rooms, team=TeamConfig(robots=2, comm_range_m=1.0))
+    obs, info = env.reset(seed=0, options={"start_pose": (1.0, 1.2, 0.3)})
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(0)
+        done = term or trunc
+    assert info["makespan_m"] is not None and info["contacts"] == 0
+    assert env.team.sims[0].belief is not env.team.sims[1].belief
+
+
+def test_bad_inputs_are_one_error(two_rooms):
+    with pytest.raises(ConfigError, match="robots must be 1 to 8"):
+        _env(two_rooms, robots=9)
+    with pytest.raises(ConfigError, match="comm_range_m"):
+        TeamConfig(comm_range_m=-1.0).validate()
+    env = _env(two_rooms, robots=2)
+    with pytest.raises(ConfigError, match="unknown reset option"):
+        env.reset(options={"starts": []})
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match="not a frontier index"):
+        env.step(2047)
