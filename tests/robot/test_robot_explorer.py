@@ -156,6 +156,14 @@ def test_free_cell_on_the_map_edge_is_a_frontier():
     check_goal(r, g, 0.05, (0.0, 0.0, 0.0))
 
 
+def test_a_float32_resolution_gives_the_same_goal(snapshots):
+    """nav_msgs/MapMetaData carries the resolution as float32 (0.05 -> 0.0500000007)."""
+    s = snapshots[1]
+    a = Explorer(ExplorerConfig(policy="greedy")).update(s.grid, 0.05, s.origin, s.pose)
+    b = Explorer(ExplorerConfig(policy="greedy")).update(s.grid, float(np.float32(0.05)), s.origin, s.pose)
+    assert a.goal == pytest.approx(b.goal, abs=1e-6)
+
+
 def test_resample_is_conservative():
     occ = np.zeros((5, 5), dtype=bool)
     free = np.ones((5, 5), dtype=bool)

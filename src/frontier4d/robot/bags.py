@@ -168,7 +168,12 @@ def _typestore(ros: int):
 
     if ros not in (1, 2):
         raise MapError(f"a bag is ROS 1 or ROS 2, got {ros!r}")
-    return get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.ROS2_HUMBLE)
+    ts = get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.ROS2_HUMBLE)
+    if TF_TYPE not in ts.types:  # rosbags' ROS 1 store has no tf2_msgs: its one-line definition
+        from rosbags.typesys import get_types_from_msg
+
+        ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF_TYPE))
+    return ts
 
 
 def write_bag(

@@ -128,10 +128,16 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+SPAN_EPS = 1e-4
+"""Fraction of a source cell below which an overlap is rounding, not an overlap (:func:`_spans`)."""
+
+
 def _spans(n_out: int, n_in: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """For each of ``n_out`` target cells along an axis, the half-open range ``[lo, hi)`` of the ``n_in``
-    source cells it overlaps (``scale`` = target size / source size)."""
-    eps = 1e-9
+    source cells it overlaps (``scale`` = target size / source size). Overlaps under :data:`SPAN_EPS` of
+    a source cell do not count, so a resolution rounded to float32 (as ``nav_msgs/MapMetaData`` carries
+    it: 0.05 is 0.0500000007) gives the spans of the exact one."""
+    eps = SPAN_EPS
     i = np.arange(n_out, dtype=np.float64)
     lo = np.clip(np.floor(i * scale + eps).astype(np.int64), 0, n_in - 1)
     hi = np.clip(np.ceil((i + 1) * scale - eps).astype(np.int64), 1, n_in)
@@ -164,8 +170,8 @@ def resample_belief(
         core[occupied] = OCCUPIED
     else:
         scale = dst_res_m / src_res_m
-        oh = max(1, math.ceil(h / scale - 1e-9))
-        ow = max(1, math.ceil(w / scale - 1e-9))
+        oh = max(1, math.ceil(h / scale - SPAN_EPS))
+        ow = max(1, math.ceil(w / scale - SPAN_EPS))
         rows, cols = _spans(oh, h, scale), _spans(ow, w, scale)
         n_occ = _window_sums(occupied, rows, cols)
         n_free = _window_sums(free, rows, cols)
