@@ -132,6 +132,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run the episodes on --workers Ray actors (the optional extra frontier4d[ray]): `local` "
         "starts Ray on this machine; `auto`, HOST:PORT or ray://HOST:PORT join a running cluster",
     )
+    p.add_argument(
+        "--robots",
+        default=None,
+        metavar="K[,K...]",
+        help="evaluate teams of K robots instead (frontier4d.team: episodes.csv with makespan_m, "
+        "team_summary.md; docs/team.md)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=_run_evaluate)
@@ -291,6 +298,10 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         if value < 1:
             raise ConfigError(f"--{field.replace('_', '-')} must be >= 1, got {value}")
     env_config = override(dataclasses.replace(EnvConfig(), **limits), args.env)
+    if args.robots is not None:
+        from frontier4d.team.evaluate import run_team_command
+
+        return run_team_command(args, policies, env_config)
     t0 = time.perf_counter()
     out = evaluate(
         args.maps,
