@@ -71,6 +71,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also draw the 4D point cloud at decision N (0: after the start scan) with the policy's "
         "scores when it has them (dgcnn: Q-values) to cloud_NNNN.png; repeatable",
     )
+    p.add_argument(
+        "--robots",
+        default=None,
+        metavar="K",
+        help="explore with a team of K robots (frontier4d.team; default policy team_tour): team.png, and "
+        "team.gif with --gif, the robots in colours (docs/team.md)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -83,6 +90,10 @@ def _run(args: argparse.Namespace) -> int:
     from frontier4d.viz.cloud import EpisodeRecorder, write_gif
     from frontier4d.viz.sim import draw_belief
 
+    if args.robots is not None:
+        from frontier4d.team.demo import run_team_demo
+
+        return run_team_demo(args)
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)
     for n in args.cloud_at:
