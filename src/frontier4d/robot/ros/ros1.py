@@ -69,7 +69,11 @@ class Ros1Explorer:
             tf2_ros.ConnectivityException,
             tf2_ros.ExtrapolationException,
         )
-        self._client = actionlib.SimpleActionClient("move_base", MoveBaseAction)
+        # a plain ActionClient (not the Simple one): each goal keeps its own handle, so the results of a
+        # preempted goal arriving after its successor was sent are recognised as such, not logged as errors
+        self._client = actionlib.ActionClient("move_base", MoveBaseAction)
+        self._handle: Any = None
+        self._done_state = actionlib.CommState.DONE
         self._status_pub = rospy.Publisher("~status", String, queue_size=10, latch=True)
         self._subs = [
             rospy.Subscriber(params.map_topic, rospy.AnyMsg, self._on_map, queue_size=1, buff_size=1 << 24),
@@ -132,12 +136,15 @@ class Ros1Explorer:
                 ctl.error(f"planning step failed: {exc}")
             self._publish_status()
 
-    def _on_done(self, goal: tuple[float, float, float], state: int, _result: Any) -> None:
-        self._results.put((goal, _OUTCOMES.get(int(state), ABORTED), self._client.get_goal_status_text()))
+    def _on_transition(self, goal: tuple[float, float, float], handle: Any) -> None:
+        if handle.get_comm_state() != self._done_state:
+            return
+        state = int(handle.get_goal_status())
+        self._results.put((goal, _OUTCOMES.get(state, ABORTED), handle.get_goal_status_text()))
 
     def _on_shutdown(self) -> None:
-        if self.controller.active is not None:
-            self._client.cancel_goal()
+        if self._handle is not None:
+            self._handle.cancel()
 
     # ------------------------------------------------------------------ helpers
     def _pose(self) -> tuple[float, float, float] | None:
@@ -157,15 +164,17 @@ class Ros1Explorer:
 
         for cmd in commands:
             if cmd.kind == "cancel":
-                self._client.cancel_goal()
+                if self._handle is not None:
+                    self._handle.cancel()
+                    self._handle = None
             else:
                 goal = MoveBaseGoal()
                 goal.target_pose.header.frame_id = self.params.global_frame
                 goal.target_pose.header.stamp = self._rospy.Time.now()
                 fill_pose(goal.target_pose, *cmd.goal)
                 g = cmd.goal
-                self._client.send_goal(
-                    goal, done_cb=lambda state, result, g=g: self._on_done(g, state, result)
+                self._handle = self._client.send_goal(
+                    goal, transition_cb=lambda h, g=g: self._on_transition(g, h)
                 )
 
     def _publish_status(self) -> None:
