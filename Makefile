@@ -10,7 +10,7 @@ TORCH_SPEC ?= torch==2.13.0
 # Optional extras to install with the package, e.g. `make setup EXTRAS=dev,ray` (Ray: evaluate --ray).
 EXTRAS ?= dev
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test test-ros lint bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,19 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# ROS 1 from Debian's packages (Debian 12 / Ubuntu): a real rosmaster for the live node tests
+ROS1_DEBS  ?= ros-core python3-rospy python3-actionlib python3-move-base-msgs python3-nav-msgs \
+              python3-geometry-msgs python3-tf2-ros python3-tf2-msgs python3-std-msgs python3-std-srvs
+ROS1_CHECK := import shutil, sys; from frontier4d.robot.ros import import_rospy; import_rospy(); import actionlib, move_base_msgs.msg, tf2_ros, std_srvs.srv; sys.exit(shutil.which('rosmaster') is None)
+SUDO       := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+# the ros-marked tests (live ROS 1 nodes, the closed loop); installs ROS 1 first when it is missing
+test-ros: setup
+	@$(PY) -c "$(ROS1_CHECK)" 2>/dev/null || { echo "test-ros: installing $(ROS1_DEBS)"; \
+	  ($(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq $(ROS1_DEBS)) || \
+	  echo "test-ros: ROS 1 could not be installed here; the ros tests skip, saying why"; }
+	$(PY) -m pytest -q -p no:cacheprovider -m ros tests/robot
 
 lint: setup
 	$(VENV)/bin/ruff check src tests
