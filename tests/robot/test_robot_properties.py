@@ -73,3 +73,44 @@ def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy):
     gx, gy = r.goal[0] - origin[0], r.goal[1] - origin[1]
     d = np.hypot((unknown[:, 1] + 0.5) * res - gx, (unknown[:, 0] + 0.5) * res - gy).min()
     assert d <= 0.5 + 2 * 0.0625 + res
+
+
+def _resample_reference(grid, src, dst, free_t, occ_t):
+    """Per target cell, the source cells whose square overlaps it by more than 1e-4 of a cell (loops)."""
+    h, w = grid.shape
+    oh, ow = int(np.ceil(h * src / dst - 1e-4)), int(np.ceil(w * src / dst - 1e-4))
+    out = np.full((oh, ow), 2, dtype=np.uint8)
+    for i in range(oh):
+        for j in range(ow):
+            rs = [
+                r for r in range(h) if min((r + 1) * src, (i + 1) * dst) - max(r * src, i * dst) > 1e-4 * src
+            ]
+            cs = [
+                c for c in range(w) if min((c + 1) * src, (j + 1) * dst) - max(c * src, j * dst) > 1e-4 * src
+            ]
+            v = grid[np.ix_(rs, cs)]
+            if (v >= occ_t).any():
+                out[i, j] = 1
+            elif 2 * ((v >= 0) & (v <= free_t)).sum() > v.size:
+                out[i, j] = 0
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    src=st.sampled_from([0.05, 0.03, 0.0625, 0.1, 0.025, float(np.float32(0.05))]),
+    shape=st.tuples(st.integers(1, 23), st.integers(1, 23)),
+)
+def test_resample_grid_matches_the_reference(seed, src, shape):
+    from frontier4d.robot.grid import count_cells, resample_grid
+
+    rng = np.random.default_rng(seed)
+    grid = rng.choice(np.array([-1, 0, 0, 0, 10, 50, 100], dtype=np.int8), size=shape)
+    grid[:, : int(rng.integers(0, shape[1] + 1))] = -1  # an unknown side, as beyond a frontier
+    got, n_free, n_occ = resample_grid(grid, src, 0.0625, 25, 65, 1, with_counts=True)
+    want = _resample_reference(grid, src, 0.0625, 25, 65)
+    assert np.array_equal(got[1:-1, 1:-1], want)
+    assert (got[[0, -1], :] == 2).all() and (got[:, [0, -1]] == 2).all()
+    assert (n_free, n_occ) == (int(((grid >= 0) & (grid <= 25)).sum()), int((grid >= 65).sum()))
+    assert count_cells(grid, 25, 65) == (n_free, n_occ)

@@ -42,15 +42,14 @@ from scipy import ndimage
 
 from frontier4d.config import EnvConfig, SimConfig
 from frontier4d.errors import ConfigError, MapError, PoseError
-from frontier4d.grid import UNKNOWN
+from frontier4d.grid import FREE, UNKNOWN, mask_bbox
 from frontier4d.mapping import build_state
 from frontier4d.robot.grid import (
     GridGeometry,
     check_finite,
     check_grid,
     check_thresholds,
-    classify,
-    resample_belief,
+    resample_grid,
 )
 from frontier4d.robot.livemap import LiveMap
 from frontier4d.sim.frames import Frame2D
@@ -360,11 +359,10 @@ class Explorer:
         geo = GridGeometry(float(resolution_m), check_finite("origin", origin, 3), grid.shape)
         pose = check_finite("robot_pose", robot_pose, 3)
         cfg = self.config
-        occupied, free = classify(grid, cfg.free_thresh, cfg.occupied_thresh)
-        geo.check_pose(pose, occupied)
+        geo.check_pose(pose, grid, cfg.occupied_thresh)
         if self._init_pose is None:
             self._init_pose = pose
-        view = _MapView(grid, occupied, free, geo, self.resolution_m)
+        view = _MapView(grid, geo, self.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
         self._refresh_blacklist(view)
         result = self._decide(view, pose)
         result.compute_ms = (time.perf_counter() - t0) * 1000.0
@@ -503,7 +501,7 @@ class Explorer:
             return None
         order = np.lexsort((state.dist_window[rr - r0, cc - c0], d2))
         rr, cc = rr[order], cc[order]
-        good = view.clear_goals(rr, cc, cfg.robot_radius_m, cfg.goal_search_m)
+        good = view.clear_goals(rr, cc, cfg.robot_radius_m)
         if not good.any():
             return None
         i = int(np.argmax(good))
@@ -525,18 +523,26 @@ class Explorer:
 
 
 class _MapView:
-    """One update's map: the robot's grid (``grid``, ``occupied`` / ``free`` masks, geometry) and the
+    """One update's map: the robot's grid (``grid`` and its geometry, classes by the thresholds) and the
     policy's belief grid (``belief``, padded by :data:`PAD_CELLS`), with the conversions between them."""
 
     def __init__(
-        self, grid: np.ndarray, occupied: np.ndarray, free: np.ndarray, geo: GridGeometry, policy_res_m: float
+        self, grid: np.ndarray, geo: GridGeometry, policy_res_m: float, free_thresh: int, occupied_thresh: int
     ) -> None:
-        self.grid, self.occupied, self.free, self.geo = grid, occupied, free, geo
+        self.grid, self.geo = grid, geo
+        self.free_t, self.occ_t = free_thresh, occupied_thresh
         self.res = policy_res_m
-        self.belief = resample_belief(occupied, free, geo.resolution_m, policy_res_m, PAD_CELLS)
+        self.belief, n_free, n_occ = resample_grid(
+            grid, geo.resolution_m, policy_res_m, free_thresh, occupied_thresh, PAD_CELLS, with_counts=True
+        )
         cell_m2 = geo.resolution_m**2
-        self.free_area_m2 = float(np.count_nonzero(free)) * cell_m2
-        self.known_area_m2 = self.free_area_m2 + float(np.count_nonzero(occupied)) * cell_m2
+        self.free_area_m2 = n_free * cell_m2
+        self.known_area_m2 = (n_free + n_occ) * cell_m2
+
+    def classes(self, a0: int, a1: int, b0: int, b1: int) -> tuple[np.ndarray, np.ndarray]:
+        """(occupied, free) masks of the robot's grid on rows ``a0:a1``, columns ``b0:b1``."""
+        g = self.grid[a0:a1, b0:b1]
+        return g >= self.occ_t, (g >= 0) & (g <= self.free_t)
 
     # conversions: map frame <-> grid-frame metres <-> policy cells (padded) / policy world metres
     def policy_cell(self, x: float, y: float) -> tuple[int, int]:
@@ -585,10 +591,18 @@ class _MapView:
             mask[a0:a1, b0:b1] |= disc[a0 - r + k : a1 - r + k, b0 - c + k : b1 - c + k]
 
     def _frontier_cells(self) -> np.ndarray:
-        """``bool`` policy grid: free cells with an unknown 8-neighbour (walkable or not)."""
-        unknown = self.belief == UNKNOWN
-        near = ndimage.binary_dilation(unknown, structure=np.ones((3, 3), dtype=bool))
-        return (self.belief == 0) & near
+        """``bool`` policy grid: free cells with an unknown 8-neighbour (walkable or not); computed on
+        the box of the free cells grown by one cell (none lies outside it)."""
+        out = np.zeros(self.belief.shape, dtype=bool)
+        box = mask_bbox(self.belief == FREE)
+        if box is None:
+            return out
+        h, w = self.belief.shape
+        r0, r1, c0, c1 = max(box[0] - 1, 0), min(box[1] + 1, h), max(box[2] - 1, 0), min(box[3] + 1, w)
+        b = self.belief[r0:r1, c0:c1]
+        near = ndimage.binary_dilation(b == UNKNOWN, structure=np.ones((3, 3), dtype=bool))
+        out[r0:r1, c0:c1] = (b == FREE) & near
+        return out
 
     def has_any_frontier(self) -> bool:
         return bool(self._frontier_cells().any())
@@ -610,32 +624,34 @@ class _MapView:
         map-frame point ``xy`` (what the blacklist compares to notice a change near an entry)."""
         r, c = self.geo.cell_of(*xy)
         k = int(math.ceil(half_m / self.geo.resolution_m))
-        h, w = self.occupied.shape
+        h, w = self.grid.shape
         a0, a1, b0, b1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
         if a0 >= a1 or b0 >= b1:
             return 0.0, 0.0
-        occ = float(np.count_nonzero(self.occupied[a0:a1, b0:b1]))
-        known = occ + float(np.count_nonzero(self.free[a0:a1, b0:b1]))
+        occupied, free = self.classes(a0, a1, b0, b1)
+        occ = float(np.count_nonzero(occupied))
+        known = occ + float(np.count_nonzero(free))
         m2 = self.geo.resolution_m**2
         return known * m2, occ * m2
 
-    def clear_goals(self, rows: np.ndarray, cols: np.ndarray, radius_m: float, search_m: float) -> np.ndarray:
+    def clear_goals(self, rows: np.ndarray, cols: np.ndarray, radius_m: float) -> np.ndarray:
         """``bool [N]``: the policy cells whose centre lies on a free cell of the robot's grid, at least
         ``radius_m`` from the centre of every occupied cell."""
         pts = self.geo.map_to_grid(self.cells_to_map(rows, cols))
         res = self.geo.resolution_m
         fr = np.floor(pts[:, 1] / res).astype(np.int64)
         fc = np.floor(pts[:, 0] / res).astype(np.int64)
-        h, w = self.free.shape
+        h, w = self.grid.shape
         inside = (fr >= 0) & (fr < h) & (fc >= 0) & (fc < w)
         ok = np.zeros(len(rows), dtype=bool)
-        ok[inside] = self.free[fr[inside], fc[inside]]
+        v = self.grid[fr[inside], fc[inside]]
+        ok[inside] = (v >= 0) & (v <= self.free_t)
         if not ok.any():
             return ok
-        k = int(math.ceil((radius_m + search_m) / res)) + 2
+        k = int(math.ceil(radius_m / res)) + 2
         a0, a1 = max(int(fr[ok].min()) - k, 0), min(int(fr[ok].max()) + k + 1, h)
         b0, b1 = max(int(fc[ok].min()) - k, 0), min(int(fc[ok].max()) + k + 1, w)
-        orr, occ = np.nonzero(self.occupied[a0:a1, b0:b1])
+        orr, occ = np.nonzero(self.grid[a0:a1, b0:b1] >= self.occ_t)
         if orr.size:
             oxy = np.stack([(occ + b0 + 0.5) * res, (orr + a0 + 0.5) * res], axis=1)
             idx = np.flatnonzero(ok)

@@ -7,7 +7,7 @@ An OccupancyGrid is ``int8 [H, W]``, row-major from its origin, row 0 at the low
 (:mod:`frontier4d.grid`: x along columns, y along rows), so no row is flipped anywhere.
 
 :func:`classify` reads the occupancy with the thresholds (``<= free_thresh`` free, ``>= occupied_thresh``
-occupied, the rest and ``-1`` unknown); :func:`resample_belief` brings the three classes to the policy's
+occupied, the rest and ``-1`` unknown); :func:`resample_grid` brings the three classes to the policy's
 resolution (the simulator's 1/16 m) conservatively: a policy cell is ``OCCUPIED`` when any source cell it
 overlaps is occupied, ``FREE`` when none is and more of them are free than unknown, else ``UNKNOWN``.
 """
@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+import numba
 import numpy as np
 
 from frontier4d.errors import ConfigError, MapError, PoseError
-from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.grid import UNKNOWN
 
 
 def check_grid(grid: object, where: str = "grid") -> np.ndarray:
@@ -106,7 +108,9 @@ class GridGeometry:
         gx, gy = self.map_to_grid(np.array([[x, y]]))[0]
         return int(math.floor(gy / self.resolution_m)), int(math.floor(gx / self.resolution_m))
 
-    def check_pose(self, pose: tuple[float, float, float], occupied: np.ndarray) -> tuple[int, int]:
+    def check_pose(
+        self, pose: tuple[float, float, float], grid: np.ndarray, occupied_thresh: int
+    ) -> tuple[int, int]:
         """The robot's cell; PoseError when the pose lies outside the grid or on an occupied cell."""
         x, y, _ = pose
         r, c = self.cell_of(x, y)
@@ -117,7 +121,7 @@ class GridGeometry:
                 f"robot pose ({x:g}, {y:g}) is outside the map (cells {w} x {h} of {self.resolution_m:g} m "
                 f"from ({corners[0, 0]:g}, {corners[0, 1]:g}) to ({corners[1, 0]:g}, {corners[1, 1]:g}))"
             )
-        if occupied[r, c]:
+        if grid[r, c] >= occupied_thresh:
             raise PoseError(
                 f"robot pose ({x:g}, {y:g}) is inside an obstacle (cell row {r}, col {c} is occupied)"
             )
@@ -144,43 +148,132 @@ def _spans(n_out: int, n_in: int, scale: float) -> tuple[np.ndarray, np.ndarray]
     return lo, np.maximum(hi, lo + 1)
 
 
-def _window_sums(mask: np.ndarray, rows: tuple[np.ndarray, np.ndarray], cols: tuple[np.ndarray, np.ndarray]):
-    """Sum of ``mask`` over every (row span x column span) box, by prefix sums along each axis."""
-    s = np.zeros((mask.shape[0] + 1, mask.shape[1]), dtype=np.int32)
-    np.cumsum(mask, axis=0, dtype=np.int32, out=s[1:])
-    by_rows = s[rows[1]] - s[rows[0]]
-    t = np.zeros((by_rows.shape[0], by_rows.shape[1] + 1), dtype=np.int32)
-    np.cumsum(by_rows, axis=1, out=t[:, 1:])
-    return t[:, cols[1]] - t[:, cols[0]]
+@numba.njit(cache=True)
+def _resample_kernel(grid, rlo, rhi, clo, chi, free_t, occ_t, pad, box, out):  # pragma: no cover - numba
+    """Belief codes of the target cells ``box`` = ``(i0, i1, j0, j1)`` from the OccupancyGrid values of
+    their source spans (see :func:`resample_grid`), written into ``out`` offset by ``pad``."""
+    for i in range(box[0], box[1]):
+        for j in range(box[2], box[3]):
+            n_free = 0
+            n = 0
+            occ = False
+            for r in range(rlo[i], rhi[i]):
+                for c in range(clo[j], chi[j]):
+                    v = grid[r, c]
+                    if v >= occ_t:
+                        occ = True
+                    elif v >= 0 and v <= free_t:
+                        n_free += 1
+                    n += 1
+            if occ:
+                out[i + pad, j + pad] = 1  # OCCUPIED
+            elif 2 * n_free > n:
+                out[i + pad, j + pad] = 0  # FREE
+    return out
+
+
+@numba.njit(cache=True)
+def _count_kernel(grid, free_t, occ_t):  # pragma: no cover - numba
+    """(free cells, occupied cells, r0, r1, c0, c1): the counts and the half-open box of the cells that
+    are free or occupied (r0 = r1 = 0 when there is none)."""
+    n_free = 0
+    n_occ = 0
+    h, w = grid.shape
+    r0, r1, c0, c1 = h, 0, w, 0
+    for r in range(h):
+        for c in range(w):
+            v = grid[r, c]
+            if v >= occ_t:
+                n_occ += 1
+            elif v >= 0 and v <= free_t:
+                n_free += 1
+            else:
+                continue
+            r0 = min(r0, r)
+            r1 = max(r1, r + 1)
+            c0 = min(c0, c)
+            c1 = max(c1, c + 1)
+    if r1 == 0:
+        r0 = c0 = 0
+    return n_free, n_occ, r0, r1, c0, c1
+
+
+def count_cells(grid: np.ndarray, free_thresh: int, occupied_thresh: int) -> tuple[int, int]:
+    """(free cells, occupied cells) of an OccupancyGrid array (one pass)."""
+    return tuple(
+        int(v) for v in _count_kernel(_kernel_grid(grid), int(free_thresh), int(occupied_thresh))[:2]
+    )
+
+
+def _kernel_grid(grid: np.ndarray) -> np.ndarray:
+    g = np.ascontiguousarray(grid)
+    return g if g.dtype == np.int8 else g.astype(np.int16)
+
+
+def resample_grid(
+    grid: np.ndarray,
+    src_res_m: float,
+    dst_res_m: float,
+    free_thresh: int,
+    occupied_thresh: int,
+    pad_cells: int = 0,
+    with_counts: bool = False,
+) -> Any:
+    """Belief codes ``uint8 [H', W']`` at ``dst_res_m`` of an OccupancyGrid array at ``src_res_m``;
+    ``H' = ceil(H * src / dst)`` (the last row / column may reach past the grid), plus a ring of
+    ``pad_cells`` ``UNKNOWN`` cells on every side (so a free cell on the grid's edge is a frontier: the
+    world goes on beyond it). Target cell ``(i, j)`` (before the padding) covers grid-frame metres
+    ``[j * dst, (j + 1) * dst) x [i * dst, (i + 1) * dst)``; it is ``OCCUPIED`` when any source cell it
+    overlaps is occupied (``>= occupied_thresh``), ``FREE`` when none is and more are free
+    (``0 .. free_thresh``) than not, else ``UNKNOWN``. With ``with_counts``: ``(belief, free cells,
+    occupied cells)`` of the source grid. Numba: one pass over the grid, then one over the target cells
+    within the box of its known cells."""
+    h, w = grid.shape
+    scale = dst_res_m / src_res_m
+    if math.isclose(scale, 1.0, rel_tol=1e-6):
+        oh, ow = h, w
+        rows = (np.arange(h), np.arange(1, h + 1))
+        cols = (np.arange(w), np.arange(1, w + 1))
+    else:
+        oh = max(1, math.ceil(h / scale - SPAN_EPS))
+        ow = max(1, math.ceil(w / scale - SPAN_EPS))
+        rows, cols = _spans(oh, h, scale), _spans(ow, w, scale)
+    out = np.full((oh + 2 * pad_cells, ow + 2 * pad_cells), UNKNOWN, dtype=np.uint8)
+    g = _kernel_grid(grid)
+    n_free, n_occ, r0, r1, c0, c1 = _count_kernel(g, int(free_thresh), int(occupied_thresh))
+    counts = (int(n_free), int(n_occ))
+    if r1 == 0:  # nothing known: every cell stays unknown
+        return (out, *counts) if with_counts else out
+    # only the target cells whose spans reach a known source cell can be other than unknown
+    box = np.array(
+        [
+            np.searchsorted(rows[1], r0, side="right"),
+            np.searchsorted(rows[0], r1, side="left"),
+            np.searchsorted(cols[1], c0, side="right"),
+            np.searchsorted(cols[0], c1, side="left"),
+        ],
+        dtype=np.int64,
+    )
+    _resample_kernel(
+        g,
+        rows[0],
+        rows[1],
+        cols[0],
+        cols[1],
+        int(free_thresh),
+        int(occupied_thresh),
+        int(pad_cells),
+        box,
+        out,
+    )
+    return (out, *counts) if with_counts else out
 
 
 def resample_belief(
     occupied: np.ndarray, free: np.ndarray, src_res_m: float, dst_res_m: float, pad_cells: int = 0
 ) -> np.ndarray:
-    """Belief codes ``uint8 [H', W']`` at ``dst_res_m`` of a grid given by its ``occupied`` / ``free`` masks
-    at ``src_res_m``; ``H' = ceil(H * src / dst)`` (the last row / column may reach past the grid), plus a
-    ring of ``pad_cells`` ``UNKNOWN`` cells on every side (so a free cell on the grid's edge is a frontier:
-    the world goes on beyond it). Target cell ``(i, j)`` (before the padding) covers grid-frame metres
-    ``[j * dst, (j + 1) * dst) x [i * dst, (i + 1) * dst)``; it is ``OCCUPIED`` when any source cell it
-    overlaps is occupied, ``FREE`` when none is and more are free than unknown, else ``UNKNOWN``."""
-    h, w = occupied.shape
-    if math.isclose(src_res_m, dst_res_m, rel_tol=1e-9):
-        core = np.full((h, w), UNKNOWN, dtype=np.uint8)
-        core[free] = FREE
-        core[occupied] = OCCUPIED
-    else:
-        scale = dst_res_m / src_res_m
-        oh = max(1, math.ceil(h / scale - SPAN_EPS))
-        ow = max(1, math.ceil(w / scale - SPAN_EPS))
-        rows, cols = _spans(oh, h, scale), _spans(ow, w, scale)
-        n_occ = _window_sums(occupied, rows, cols)
-        n_free = _window_sums(free, rows, cols)
-        total = np.multiply.outer(rows[1] - rows[0], cols[1] - cols[0]).astype(np.int32)
-        core = np.full((oh, ow), UNKNOWN, dtype=np.uint8)
-        core[2 * n_free > total] = FREE  # more free than unknown (no occupied cell: set below)
-        core[n_occ > 0] = OCCUPIED
-    if pad_cells <= 0:
-        return core
-    out = np.full((core.shape[0] + 2 * pad_cells, core.shape[1] + 2 * pad_cells), UNKNOWN, dtype=np.uint8)
-    out[pad_cells:-pad_cells, pad_cells:-pad_cells] = core
-    return out
+    """:func:`resample_grid` of a grid given by its ``occupied`` / ``free`` masks."""
+    grid = np.full(occupied.shape, -1, dtype=np.int8)
+    grid[free] = 0
+    grid[occupied] = 100
+    return resample_grid(grid, src_res_m, dst_res_m, 0, 100, pad_cells)

@@ -1,0 +1,159 @@
+"""``frontier4d bench robot``: time of one goal of the robot explorer (:class:`frontier4d.robot.Explorer`)
+on a 100 x 100 m map at 0.05 m (2000 x 2000 cells) saved mid-exploration, on one core.
+
+The map: a seeded generated floor plan of 1600 x 1600 cells at 1/16 m (rooms and corridors), known where
+the robot's disc can reach within ``KNOWN_GEODESIC_M`` of the start near its centre (the free cells, and
+the obstacle cells within two cells of them), unknown elsewhere, so the frontier is where that reach ends
+in rooms and corridors, as after exploring half a building; then sampled at 0.05 m as a SLAM map
+(:func:`frontier4d.robot.simmap.belief_to_occupancy`). Each case (a policy, the
+robot at the frontier or at the start) is the median over ``repeats`` calls of a new decision (the
+explorer is reset before each, so no call is a cheaper "committed" one; the first call, which compiles
+and loads, is not counted), with ``torch.set_num_threads(1)``: ``ms`` wall-clock, ``cpu_ms`` process CPU
+time (the fair one-core figure on a shared, loaded machine; ``load_average`` says how loaded it was);
+``stages_cpu_ms`` splits one decision into its parts (reading the grid and resampling it, the state,
+the policy, the goal checks and path).
+Target (issue 28): <= 200 ms for stour and dgcnn.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from frontier4d.bench.cli import machine_info
+
+SIDE_CELLS = 1600
+"""The floor plan's side at 1/16 m (100 m)."""
+KNOWN_GEODESIC_M = 45.0
+"""How far (geodesic) from the start the map is known."""
+ROS_RESOLUTION_M = 0.05
+POLICIES = ("stour", "dgcnn", "greedy")
+TARGET_MS = 200.0
+
+
+def make_map(seed: int = 0, side_cells: int = SIDE_CELLS, known_m: float = KNOWN_GEODESIC_M):
+    """``(grid int8 [H, W] at 0.05 m, origin, poses)`` of the benchmark map (module docstring); ``poses``:
+    ``"at_frontier"`` (a free cell 2 m from the end of the known part, where a robot is after driving
+    to its last goal) and ``"at_start"`` (the start near the map's centre, the frontier 45 m away all
+    round: the worst case for the tour's distances)."""
+    from scipy import ndimage
+
+    from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+    from frontier4d.mapping import geodesic_distances, walkable_map
+    from frontier4d.maps import generate_floorplan
+    from frontier4d.robot.simmap import belief_to_occupancy
+
+    occ = generate_floorplan(seed, size=(side_cells, side_cells))
+    res = occ.resolution_m
+    gt = occ.grid
+    truth = np.where(gt == 0, FREE, OCCUPIED).astype(np.uint8)
+    walk = walkable_map(truth, 0.15 / res)
+    cells = np.argwhere(walk)
+    centre = np.array(gt.shape) / 2.0
+    start = cells[int(np.argmin(((cells - centre) ** 2).sum(axis=1)))]
+    dist = geodesic_distances(walk, (int(start[0]), int(start[1]))) * res
+    seen = ndimage.binary_dilation(dist <= known_m, iterations=int(round(0.15 / res)) + 1)
+    known_free = seen & (gt == 0)
+    walls = ndimage.binary_dilation(known_free, iterations=2) & (gt != 0)
+    belief = np.full(gt.shape, UNKNOWN, dtype=np.uint8)
+    belief[known_free] = FREE
+    belief[walls] = OCCUPIED
+    grid = belief_to_occupancy(belief, res, ROS_RESOLUTION_M)
+    origin = (-50.0, -50.0, 0.0)
+    # where the robot is after driving to its last goal: near the frontier, 2 m inside the known part
+    ring = np.argwhere(walk & (np.abs(dist - (known_m - 2.0)) < 0.1))
+    edge = ring[int(np.random.default_rng(seed).integers(len(ring)))]
+    poses = {}
+    for name, (r, c) in (("at_frontier", edge), ("at_start", start)):
+        poses[name] = (origin[0] + (c + 0.5) * res, origin[1] + (r + 0.5) * res, 0.0)
+    return grid, origin, poses
+
+
+def _stages(explorer, grid, origin, pose) -> dict[str, float]:
+    """Process-CPU milliseconds of the parts of one new decision (each run once, after the timed calls)."""
+    from frontier4d.robot.explorer import _MapView
+    from frontier4d.robot.grid import GridGeometry
+
+    cfg = explorer.config
+    explorer.reset()
+    explorer._init_pose = pose
+    t = [time.process_time()]
+    geo = GridGeometry(ROS_RESOLUTION_M, origin, grid.shape)
+    view = _MapView(grid, geo, explorer.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
+    t.append(time.process_time())
+    state = explorer._state(view, pose)
+    t.append(time.process_time())
+    obs = explorer.live.set_map(view.belief, state, None)
+    row = int(explorer.policy.act(obs))
+    t.append(time.process_time())
+    f_rc = tuple(int(v) for v in state.cells[row])
+    goal = explorer._goal_cell(view, state, f_rc)
+    view.path_to(state, goal)
+    view.facing_unknown(f_rc, goal, state, pose[2])
+    t.append(time.process_time())
+    names = ("read_and_resample", "state", "policy", "goal_and_path")
+    return {n: round((b - a) * 1e3, 1) for n, a, b in zip(names, t[:-1], t[1:], strict=True)}
+
+
+def _decision_ms(explorer, grid, origin, pose, repeats: int) -> tuple[list[float], list[float], object]:
+    """Wall and process-CPU milliseconds of ``repeats`` new decisions (reset before each)."""
+    wall, cpu = [], []
+    r = None
+    for _ in range(repeats):
+        explorer.reset()
+        c0 = time.process_time()
+        r = explorer.update(grid, ROS_RESOLUTION_M, origin, pose)
+        cpu.append((time.process_time() - c0) * 1e3)
+        wall.append(r.compute_ms)
+    return wall, cpu, r
+
+
+def run(quick: bool = False) -> dict:
+    import torch
+
+    from frontier4d.robot import Explorer, ExplorerConfig
+
+    torch.set_num_threads(1)
+    repeats = 3 if quick else 7
+    grid, origin, poses = make_map()
+    known = int(np.count_nonzero(grid >= 0))
+    cases = []
+    for policy in POLICIES:
+        ex = Explorer(ExplorerConfig(policy=policy))
+        for where, pose in poses.items():
+            first = ex.update(grid, ROS_RESOLUTION_M, origin, pose)  # compiles / loads: not counted
+            wall, cpu, r = _decision_ms(ex, grid, origin, pose, repeats)
+            committed = ex.update(grid, ROS_RESOLUTION_M, origin, pose)
+            cases.append(
+                {
+                    "policy": policy,
+                    "pose": where,
+                    "map_cells": int(grid.size),
+                    "ms": round(float(np.median(wall)), 1),
+                    "cpu_ms": round(float(np.median(cpu)), 1),
+                    "committed_ms": round(committed.compute_ms, 1),
+                    "first_call_ms": round(first.compute_ms, 1),
+                    "stages_cpu_ms": _stages(ex, grid, origin, pose),
+                    "n_frontier_cells": r.n_frontier_cells,
+                    "reason": r.reason,
+                    "meets_target": bool(np.median(wall) <= TARGET_MS),
+                    "meets_target_cpu": bool(np.median(cpu) <= TARGET_MS),
+                }
+            )
+    return {
+        "benchmark": "robot",
+        "map": {
+            "shape": list(grid.shape),
+            "resolution_m": ROS_RESOLUTION_M,
+            "known_fraction": round(known / grid.size, 3),
+            "explored_area_m2": round(float(np.count_nonzero(grid == 0)) * ROS_RESOLUTION_M**2, 1),
+        },
+        "target_ms": TARGET_MS,
+        "repeats": repeats,
+        "torch_threads": torch.get_num_threads(),
+        "load_average": [round(v, 2) for v in os.getloadavg()],
+        "cases": cases,
+        "machine": machine_info(),
+    }

@@ -1,0 +1,41 @@
+"""``frontier4d bench robot``: its map is mid-exploration and its cases measure real decisions."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from frontier4d.bench import robot as bench
+from frontier4d.robot import Explorer, ExplorerConfig
+
+
+def test_bench_map_is_mid_exploration():
+    grid, origin, poses = bench.make_map(seed=1, side_cells=240, known_m=6.0)
+    assert grid.shape == (300, 300) and grid.dtype == np.int8
+    known = grid >= 0
+    assert 0.05 < known.mean() < 0.9 and set(np.unique(grid)) == {-1, 0, 100}
+    assert set(poses) == {"at_frontier", "at_start"}
+    ex = Explorer(ExplorerConfig(policy="greedy"))
+    for pose in poses.values():
+        ex.reset()
+        r = ex.update(grid, 0.05, origin, pose)
+        assert r.reason == "frontier" and r.n_frontier_cells > 10
+        stages = bench._stages(ex, grid, origin, pose)
+        assert set(stages) == {"read_and_resample", "state", "policy", "goal_and_path"}
+        assert all(v >= 0 for v in stages.values())
+
+
+@pytest.mark.slow
+def test_bench_robot_json(capsys):
+    from frontier4d.cli import main
+
+    assert main(["bench", "robot", "--json", "--quick"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert {(c["policy"], c["pose"]) for c in d["cases"]} >= {
+        ("stour", "at_frontier"),
+        ("dgcnn", "at_frontier"),
+    }
+    for c in d["cases"]:
+        assert c["map_cells"] == 4_000_000 and c["ms"] > 0 and c["cpu_ms"] > 0 and c["reason"] == "frontier"
