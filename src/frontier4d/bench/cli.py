@@ -16,6 +16,7 @@ BENCHMARKS = {
     "sim": "primitive simulator steps per second vs. the vectorised-numpy reference",
     "state": "state construction (Dijkstra + contour + cloud) time vs. the scipy reference",
     "net": "Q-network forward / decision time and batched vs. batch-1 training throughput",
+    "robot": "one goal of the robot explorer on a 100 x 100 m map at 0.05 m (stour, dgcnn, greedy)",
 }
 
 
