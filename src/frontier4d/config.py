@@ -41,6 +41,11 @@ class SimConfig:
     """Rotate 360 degrees at the start pose, scanning after every angular step (paper Sec. V-A)."""
     outer_pad_cells: int = 1
     """Obstacle ring the simulator adds around every ground-truth grid so rays and robot stay inside."""
+    explorable: str = "reachable"
+    """Which free cells the explored ratio counts (:data:`EXPLORABLE`): ``"reachable"`` = every free cell
+    of the start's ground-truth free component (the paper's definition); ``"observable"`` = those of them
+    the laser sees from some pose the robot's disc can reach (:mod:`frontier4d.mapping.visibility`; real
+    maps hold free cells seen only through gaps narrower than the robot)."""
 
     @property
     def resolution_m(self) -> float:
@@ -71,7 +76,15 @@ class SimConfig:
             raise ConfigError(f"SimConfig.outer_pad_cells must be >= 0, got {self.outer_pad_cells}")
         if self.laser_fov_deg > 360:
             raise ConfigError(f"laser_fov_deg must be <= 360, got {self.laser_fov_deg}")
+        if self.explorable not in EXPLORABLE:
+            raise ConfigError(
+                f"SimConfig.explorable must be one of {', '.join(EXPLORABLE)}, got {self.explorable!r}"
+            )
         return self
+
+
+EXPLORABLE: tuple[str, ...] = ("reachable", "observable")
+"""The explored-ratio definitions of ``SimConfig.explorable``."""
 
 
 @dataclass(frozen=True)

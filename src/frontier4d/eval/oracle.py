@@ -9,14 +9,17 @@ path it wastes: the fairest single number for comparing explorers across maps.
 How the tour is built (:func:`oracle_tour`):
 
 1. **Coverage units.** Exactly the environment's explored ratio (:meth:`Simulator.explored_ratio`): the
-   cells counted are those of the start's ground-truth free component (``Simulator.reachable_free``) on the
-   padded grid. The start pose's own 360-degree rotation scan is free of path cost, as in the env; it is
+   cells counted are ``Simulator.explorable`` on the padded grid (by default the start's ground-truth free
+   component, ``Simulator.reachable_free``; ``SimConfig.explorable = "observable"``: its cells a robot of
+   this size can observe, :mod:`frontier4d.mapping.visibility`). The start pose's own 360-degree rotation
+   scan is free of path cost, as in the env; it is
    taken by a noise-free :class:`~frontier4d.sim.Simulator` reset at the start pose.
 2. **Candidate viewpoints** are the C-space-free cells (``Simulator.cspace_free``) on a square lattice every
    ``spacing_m`` (rows and columns multiples of ``round(spacing_m / resolution)`` on the padded grid) that
    are reachable from the start cell through C-space-free cells.
-3. **Visibility set** of a viewpoint: the reachable free cells a noise-free 360-degree scan from the cell
-   centre would mark ``FREE`` (one beam every ``laser_resolution_deg``, range ``laser_range_m``), traced by
+3. **Visibility set** of a viewpoint (:func:`frontier4d.mapping.visibility.visibility_sets`): the counted
+   cells a noise-free 360-degree scan from the cell centre would mark ``FREE`` (one beam every
+   ``laser_resolution_deg``, range ``laser_range_m``), traced by
    the simulator's own ray traversal :func:`frontier4d.sim.raycast.trace_ray` with the simulator's
    marking rule (a cell entered before the true range becomes known). The robot rotates in place at no
    path cost, so a viewpoint sees all around.
@@ -84,7 +87,7 @@ from frontier4d.eval.records import (
 )
 from frontier4d.eval.starts import check_starts, normalise_starts, starts_record, trials_and_starts
 from frontier4d.grid import FREE
-from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
+from frontier4d.mapping.visibility import visibility_sets
 
 METHODS: tuple[str, ...] = ("setcover", "costaware")
 ORACLE_CSV = "oracle.csv"
@@ -130,66 +133,6 @@ class OracleTour:
     def tour_xy(self) -> np.ndarray:
         """The viewpoints in visiting order, ``[K, 2]``."""
         return self.viewpoints_xy[self.order]
-
-
-# ----------------------------------------------------------------------------------------- visibility
-
-
-@numba.njit(cache=True)
-def _visibility_pass(gt, reach_id, rows, cols, cos_a, sin_a, max_t, indptr, out, stamp):  # pragma: no cover
-    """One pass over the viewpoints: count (``out`` of size 0) or write the distinct reachable cells each
-    noise-free scan marks FREE, as compact ids (``reach_id``; -1 = not counted)."""
-    cap = int(math.ceil(1.5 * max_t)) + 4
-    buf_r = np.empty(cap, np.int64)
-    buf_c = np.empty(cap, np.int64)
-    buf_t = np.empty(cap, np.float64)
-    write = out.shape[0] > 0
-    for v in range(rows.shape[0]):
-        u0 = cols[v] + 0.5
-        v0 = rows[v] + 0.5
-        k0 = indptr[v]
-        n_set = 0
-        for i in range(cos_a.shape[0]):
-            n, kind, t_hit, _r1, _c1, _r2, _c2 = trace_ray(
-                gt, u0, v0, cos_a[i], sin_a[i], max_t, buf_r, buf_c, buf_t
-            )
-            meas = t_hit if (kind == RAY_HIT or kind == RAY_CORNER) else max_t
-            for k in range(n):
-                if not buf_t[k] < meas:
-                    break
-                cid = reach_id[buf_r[k], buf_c[k]]
-                if cid < 0 or stamp[cid] == v + 1:
-                    continue
-                stamp[cid] = v + 1
-                if write:
-                    out[k0 + n_set] = cid
-                n_set += 1
-        if not write:
-            indptr[v + 1] = indptr[v] + n_set
-
-
-def visibility_sets(
-    gt: np.ndarray, reach_id: np.ndarray, cells: np.ndarray, sim_config: SimConfig, n_ids: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """CSR ``(indptr, ids)`` of the visibility set of every viewpoint cell in ``cells`` (``int [V, 2]``,
-    padded grid): the compact ids (``reach_id``) of the cells a noise-free 360-degree scan from the cell
-    centre marks FREE (the simulator's marking rule, see :mod:`frontier4d.sim.raycast`)."""
-    res = sim_config.resolution_m
-    n_beams = max(1, int(round(360.0 / sim_config.laser_resolution_deg)))
-    ang = np.deg2rad(np.arange(n_beams) * (360.0 / n_beams))
-    cos_a, sin_a = np.cos(ang), np.sin(ang)
-    max_t = sim_config.laser_range_m / res
-    rows = np.ascontiguousarray(cells[:, 0], dtype=np.int64)
-    cols = np.ascontiguousarray(cells[:, 1], dtype=np.int64)
-    gt = np.ascontiguousarray(gt, dtype=np.uint8)
-    indptr = np.zeros(len(cells) + 1, dtype=np.int64)
-    stamp = np.zeros(n_ids, dtype=np.int64)
-    _visibility_pass(gt, reach_id, rows, cols, cos_a, sin_a, max_t, indptr, np.empty(0, np.int32), stamp)
-    ids = np.empty(int(indptr[-1]), dtype=np.int32)
-    stamp[:] = 0
-    if ids.size:
-        _visibility_pass(gt, reach_id, rows, cols, cos_a, sin_a, max_t, indptr, ids, stamp)
-    return indptr, ids
 
 
 # ------------------------------------------------------------------------------------------ set cover
@@ -470,7 +413,7 @@ def _build_problem(
     sim = Simulator(occ_map, cfg, np.random.default_rng(0))
     sim.reset(start_pose=start_pose)
     res = sim.resolution_m
-    reach = sim.reachable_free
+    reach = sim.explorable  # the env's explored-ratio cells (SimConfig.explorable)
     n_ids = int(reach.sum())
     reach_id = np.full(reach.shape, -1, dtype=np.int32)
     reach_id[reach] = np.arange(n_ids, dtype=np.int32)

@@ -18,12 +18,14 @@ import numpy as np
 from frontier4d.eval.compare import comparison_markdown, paired_comparison
 from frontier4d.eval.records import (
     EPISODES_CSV,
+    RUN_JSON,
     SUMMARY_CSV,
     SUMMARY_MD,
     EvaluationError,
     existing_folder,
     markdown_table,
     read_episodes,
+    read_run_record,
 )
 
 SUMMARY_COLUMNS: tuple[str, ...] = (
@@ -239,6 +241,26 @@ def across_maps_markdown(rows: list[AcrossMapsRow], reference: str = "greedy") -
     return markdown_table(head, cells)
 
 
+# ---------------------------------------------------------------- which cells the explored ratio counts
+EXPLORABLE_TEXT = {
+    "reachable": "the reachable free cells (the start's free component: the paper's definition)",
+    "observable": "the observable free cells (those the laser sees from a pose the robot can reach)",
+}
+
+
+def explored_goal_text(out_dir: str | Path) -> str:
+    """What a success explored, as the run's ``run.json`` says: ``"95% of the reachable free cells (...)"``
+    (``EnvConfig.explored_ratio_goal`` and ``SimConfig.explorable``; a run without the field used the
+    paper's definition, the only one then)."""
+    rec = read_run_record(Path(out_dir) / RUN_JSON, "the record of an evaluation run") or {}
+    env = rec.get("env_config") if isinstance(rec.get("env_config"), dict) else {}
+    sim = env.get("sim") if isinstance(env.get("sim"), dict) else {}
+    goal = env.get("explored_ratio_goal", 0.95)
+    kind = sim.get("explorable", "reachable")
+    goal_s = f"{100 * goal:g}%" if isinstance(goal, (int, float)) else "the goal ratio"
+    return f"{goal_s} of {EXPLORABLE_TEXT.get(kind, repr(kind))}"
+
+
 def summarize(out_dir: str | Path) -> list[SummaryRow]:
     """Read ``out_dir/episodes.csv``, write ``summary.csv`` and ``summary.md`` there, return the rows."""
     out_dir = existing_folder(out_dir, "an evaluation folder holding episodes.csv")
@@ -261,7 +283,7 @@ def summarize(out_dir: str | Path) -> list[SummaryRow]:
             )
     title = (
         "# Evaluation summary\n\n"
-        "Path length (m) when 95% of the map was explored, over successful episodes.\n\n"
+        f"Path length (m) when {explored_goal_text(out_dir)} was explored, over successful episodes.\n\n"
     )
     text = title + summary_markdown(summary)
     if len({r.map for r in summary}) > 1:

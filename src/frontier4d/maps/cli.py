@@ -47,6 +47,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     i = msub.add_parser("info", help="print size, resolution and free area")
     _add_map_args(i)
     i.set_defaults(func=_info)
+    x = msub.add_parser(
+        "explorable",
+        help="count the free cells each explored-ratio definition counts (reachable, observable)",
+        description="For each map: the free cells the explored ratio counts under the paper's definition "
+        "(reachable: the free component of a start in the largest C-space component) and under the "
+        "observable one (those the laser sees from some pose the robot's disc reaches), as a table.",
+    )
+    x.add_argument("inputs", nargs="+", metavar="MAP", help="map specs (as `frontier4d evaluate --maps`)")
+    x.add_argument("--meter2pixel", type=int, default=16, help="simulator cells per metre (default 16)")
+    x.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="sim.FIELD=VALUE",
+        help="a simulator setting (laser, robot), e.g. --env sim.laser_range_m=8; repeatable",
+    )
+    x.set_defaults(func=_explorable)
 
 
 def _load(args: argparse.Namespace):
@@ -120,4 +137,51 @@ def _info(args: argparse.Namespace) -> int:
     )
     if m.start_cell is not None:
         print(f"start cell: {m.start_cell}")
+    return 0
+
+
+def explorable_counts(spec: str, sim_config) -> dict[str, float | int | str]:
+    """Free cells of ``spec`` under both explored-ratio definitions (``SimConfig.explorable``), for a
+    start in the map's largest C-space component (where random starts are drawn)."""
+    import dataclasses
+
+    from frontier4d.sim import Simulator
+
+    m = load_map(spec, meter2pixel=sim_config.meter2pixel)
+    cfg = dataclasses.replace(sim_config, explorable="observable", start_rotation_scan=False)
+    sim = Simulator(m, cfg, np.random.default_rng(0))
+    sim.reset()
+    reach, obs = int(sim.reachable_free.sum()), int(sim.explorable.sum())
+    cell_m2 = sim.resolution_m**2
+    return {
+        "map": m.name if m.name != "map" else Path(m.source).parent.name or m.name,
+        "free": int((m.grid == 0).sum()),
+        "reachable": reach,
+        "observable": obs,
+        "observable_frac": obs / reach if reach else 0.0,
+        "reachable_m2": reach * cell_m2,
+        "observable_m2": obs * cell_m2,
+    }
+
+
+def _explorable(args: argparse.Namespace) -> int:
+    from frontier4d.config import EnvConfig, override
+    from frontier4d.maps.loaders import resolve_map_specs
+
+    bad = [e for e in args.env if not e.startswith("sim.")]
+    if bad:
+        raise MapError(f"--env {bad[0]!r}: maps explorable takes simulator settings only (sim.FIELD=VALUE)")
+    sim = override(EnvConfig(), [f"sim.meter2pixel={args.meter2pixel}", *args.env]).sim
+    print(
+        f"laser {sim.laser_range_m:g} m / {sim.laser_fov_deg:g} deg, robot radius {sim.robot_radius_m:g} m, "
+        f"{sim.meter2pixel:g} cells/m"
+    )
+    print("| map | free cells | reachable (paper) | observable | observable / reachable |")
+    print("|---|---:|---:|---:|---:|")
+    for spec in resolve_map_specs(args.inputs):
+        c = explorable_counts(spec, sim)
+        print(
+            f"| {c['map']} | {c['free']} | {c['reachable']} ({c['reachable_m2']:.1f} m^2) | "
+            f"{c['observable']} ({c['observable_m2']:.1f} m^2) | {c['observable_frac']:.3f} |"
+        )
     return 0

@@ -27,10 +27,14 @@ Choices (documented contract):
   start heading (``360 / angular_step_deg`` rotations, the last one shortened if it does not divide). These
   rotations are *not* counted in ``steps``, ``path_length_m`` or ``trajectory`` (``start_scan_count`` says
   how many scans were taken); ``trajectory[0]`` is the start pose.
-* **Explored ratio** = known FREE cells in ``reachable_free`` / cells of ``reachable_free``, where
-  ``reachable_free`` is the ground-truth free component of the start cell under 8-connectivity without
-  corner cutting between two obstacle cells (the rule rays and motion follow, so every cell the laser can
-  mark FREE lies in that component; cells seen but not reachable by the robot's disc still count).
+* **Explored ratio** = known FREE cells in ``explorable`` / cells of ``explorable``. ``reachable_free``
+  is the ground-truth free component of the start cell under 8-connectivity without corner cutting
+  between two obstacle cells (the rule rays and motion follow, so every cell the laser can mark FREE lies
+  in that component). With ``SimConfig.explorable = "reachable"`` (the paper's definition) ``explorable``
+  is ``reachable_free``: cells seen but not reachable by the robot's disc count, and so do cells no pose
+  of the robot can see. With ``"observable"`` it is the part of ``reachable_free`` the laser sees from
+  some cell of the start's C-space component (:func:`frontier4d.mapping.visibility.observable_cells`,
+  computed once per map, start component and laser).
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ _BACKENDS = {
     "numpy": (scan_numpy, segment_blocked_numpy),
 }
 _TWO_PI = 2.0 * math.pi
-_SHARED = ("gt", "_cobst", "cspace_free", "_gt_labels", "_start_cells", "_offsets")
+_SHARED = ("gt", "_cobst", "cspace_free", "_gt_labels", "_cs_labels", "_start_cells", "_offsets")
 
 
 def _wrap(theta: float) -> float:
@@ -121,6 +125,7 @@ class Simulator:
         gt_labels, _ = label_components(gt == 0)
         self._gt_labels = gt_labels
         cs_labels, cs_sizes = label_components(self.cspace_free)
+        self._cs_labels = cs_labels
         if cs_sizes.size == 0:
             raise MapError(
                 f"{occ_map.source or occ_map.name or 'map'}: no cell where the robot's disc "
@@ -142,6 +147,7 @@ class Simulator:
         self._zero_noise = np.zeros(n_beams)
         self.belief = np.full(gt.shape, UNKNOWN, dtype=np.uint8)
         self.reachable_free = np.zeros(gt.shape, dtype=bool)
+        self.explorable = self.reachable_free
         self._reachable_count = 0
         self._pose: tuple[float, float, float] | None = None
         self.start_pose: tuple[float, float, float] | None = None
@@ -213,7 +219,7 @@ class Simulator:
         return self._known_free
 
     def explored_ratio(self) -> float:
-        """Known free cells of the start's reachable free component / its size (module docstring)."""
+        """Known free cells of ``explorable`` / its size (module docstring)."""
         self._require_reset()
         return self._known_free_reach / self._reachable_count
 
@@ -245,7 +251,8 @@ class Simulator:
         self.belief[...] = UNKNOWN
         r, c = world_to_grid(pose[0], pose[1], res)
         self.reachable_free = self._gt_labels == self._gt_labels[r, c]
-        self._reachable_count = int(self.reachable_free.sum())
+        self.explorable = self._explorable_cells(r, c)
+        self._reachable_count = int(self.explorable.sum())
         self._pose = pose
         self.start_pose = pose
         self.start_frame = Frame2D.from_pose(pose)
@@ -268,6 +275,15 @@ class Simulator:
         self._pose = pose
         self.start_scan_count = n_scans
         return pose
+
+    def _explorable_cells(self, r: int, c: int) -> np.ndarray:
+        """The cells the explored ratio counts for a start in cell ``(r, c)`` (module docstring)."""
+        if self.config.explorable == "reachable":
+            return self.reachable_free
+        from frontier4d.mapping.visibility import cached_observable_cells
+
+        cspace = self._cs_labels == self._cs_labels[r, c]
+        return cached_observable_cells(self.gt, self.reachable_free, cspace, self.config)
 
     def check_start_pose(self, start_pose) -> tuple[float, float, float]:
         """The simulator-frame pose of ``start_pose`` (``(x_m, y_m, theta_rad)`` in the map frame), or
@@ -355,7 +371,7 @@ class Simulator:
         new_free, new_occ, new_reach = _BACKENDS[self.backend][0](
             self.gt,
             self.belief,
-            self.reachable_free,
+            self.explorable,
             x * inv,
             y * inv,
             np.cos(ang),
