@@ -14,12 +14,13 @@ to.
   path a fully overlapped target costs).
 * ``team_tour`` (:class:`TeamTourPolicy`): ``stour`` carried to K robots. The stops are ``stour``'s (the
   deciding robot's ``k`` nearest 2 m pieces of the frontier groups the dead-end rules keep, its
-  commitment to its previous goal); every robot's cost to each stop comes from one Dijkstra per teammate
-  (from its current goal, plus its straight-line distance to that goal; from its position if it has no
-  goal), the stop-to-stop distances from ``distances_between``; then the stops are split among the
-  robots so that the longest open tour is shortest (exact: Held-Karp tables per robot, then a dynamic
-  programme over subsets, O(K 3^k); ties go to the smaller total), the deciding robot taking at least
-  one stop, and the deciding robot drives to the first stop of its own tour. A team of one is ``stour``.
+  commitment to its previous goal); a teammate's cost to each stop is its geodesic distance from its
+  current goal plus its straight-line distance to that goal (from its position if it has no goal), from
+  one early-stopped search per stop and per teammate (``distances_between``, which gives the stop-to-stop
+  distances too); then the stops are split among the robots so that the longest open tour is shortest
+  (exact: Held-Karp tables per robot, then a dynamic programme over subsets, O(K 3^k); ties go to the
+  smaller total), the deciding robot taking at least one stop, and the deciding robot drives to the
+  first stop of its own tour. A team of one is ``stour``.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from frontier4d.agents.tour import (
 )
 from frontier4d.config import check_field_types
 from frontier4d.errors import ConfigError, PoseError
-from frontier4d.mapping import distances_between, geodesic_distances
+from frontier4d.mapping import distances_between, nearest_walkable
 
 TEAM_START_SEARCH_CELLS = 10
 """How far (cells) a teammate's Dijkstra may move its start to a walkable cell (its own disc is marked
@@ -187,16 +188,18 @@ class TeamTourPolicy:
         reps = tour_stops(state, cfg, closed=closed, prev_goal=prev)
         if len(reps) == 1:
             return int(reps[0])
-        origin = state.origin
-        stops = state.cells[reps] - origin
-        dd = distances_between(state.walkable_window, stops)
-        dd = np.minimum(dd, dd.T) * state.resolution_m
-        d0 = [row_costs(state, cfg, prev)[reps]]
-        goals = u.team_goals()
-        cells = u.robot_cells()
         res = state.resolution_m
+        stops = state.cells[reps] - state.origin
+        starts, offsets, whose = self._mate_starts(state, u.robot_cells(), u.team_goals(), mates)
+        # one early-stopped search per stop and per teammate start: stop-to-stop and teammate-to-stop
+        d = distances_between(state.walkable_window, np.concatenate([stops, starts]).astype(np.int64))
+        d = np.minimum(d, d.T) * res
+        n = len(reps)
+        dd = np.ascontiguousarray(d[:n, :n])
+        d0 = [row_costs(state, cfg, prev)[reps]]
         for j in mates:
-            d0.append(self._mate_costs(state, cells[j], goals[j], stops, res))
+            i = whose.get(j)
+            d0.append(np.full(n, np.inf) if i is None else offsets[i] + d[n + i, :n])
         hk = np.stack([subset_costs(d, dd)[0] for d in d0])
         longest, mine = minmax_split(hk)
         self.last_split = (float(longest), int(mine))
@@ -204,22 +207,30 @@ class TeamTourPolicy:
         return int(reps[lead[mine]])
 
     @staticmethod
-    def _mate_costs(
-        state: Any, cell: tuple[int, int], goal: tuple[int, int] | None, stops: np.ndarray, res: float
-    ):
-        """A teammate's cost (m) to each stop: from its goal (plus its straight-line way there), else from
-        its position; inf when its Dijkstra finds no walkable start."""
-        start = goal if goal is not None else cell
-        offset = 0.0 if goal is None else math.hypot(goal[0] - cell[0], goal[1] - cell[1]) * res
+    def _mate_starts(
+        state: Any, cells: list, goals: list, mates: list[int]
+    ) -> tuple[np.ndarray, list[float], dict[int, int]]:
+        """Where each teammate's tour starts, as walkable cells of the state's window (``int [M, 2]``):
+        its goal (its straight-line way there, m, is its offset), else its position (offset 0), moved to
+        the nearest walkable cell; ``whose`` maps a teammate to its row (a teammate with no walkable
+        start nearby has none: its costs are inf)."""
         r0, r1, c0, c1 = state.window
-        local = (int(start[0]) - r0, int(start[1]) - c0)
-        if not (0 <= local[0] < r1 - r0 and 0 <= local[1] < c1 - c0):
-            return np.full(len(stops), np.inf)
-        try:
-            dist = geodesic_distances(state.walkable_window, local, TEAM_START_SEARCH_CELLS)
-        except PoseError:
-            return np.full(len(stops), np.inf)
-        return offset + dist[stops[:, 0], stops[:, 1]] * res
+        res = state.resolution_m
+        rows, offsets, whose = [], [], {}
+        for j in mates:
+            goal, cell = goals[j], cells[j]
+            start = goal if goal is not None else cell
+            local = (int(start[0]) - r0, int(start[1]) - c0)
+            if not (0 <= local[0] < r1 - r0 and 0 <= local[1] < c1 - c0):
+                continue
+            try:
+                local = nearest_walkable(state.walkable_window, local, TEAM_START_SEARCH_CELLS)
+            except PoseError:
+                continue
+            whose[j] = len(rows)
+            rows.append(local)
+            offsets.append(0.0 if goal is None else math.hypot(goal[0] - cell[0], goal[1] - cell[1]) * res)
+        return np.asarray(rows, dtype=np.int64).reshape(-1, 2), offsets, whose
 
 
 TEAM_POLICIES: dict[str, type] = {"coord_greedy": CoordinatedGreedyPolicy, "team_tour": TeamTourPolicy}
