@@ -235,3 +235,23 @@ def test_pose_where_the_robot_fits_nowhere():
 def test_bad_config(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         Explorer(ExplorerConfig(policy="greedy", **kwargs))
+
+
+def test_live_map_says_what_only_the_simulator_has():
+    from frontier4d.robot.livemap import LiveMap
+
+    live = LiveMap(ExplorerConfig().env_config())
+    assert live.unwrapped is live and live.last_goal_rc is None
+    assert getattr(live.sim, "reachable_free", None) is None  # an AttributeError for getattr's default
+    with pytest.raises(ConfigError, match="sim.reachable_free, which only the simulator has"):
+        live.sim.reachable_free  # noqa: B018
+    with pytest.raises(ConfigError, match="env.episode_trace"):
+        live.episode_trace  # noqa: B018
+
+
+@pytest.mark.parametrize("policy", ["random", "tour", "dtour", "ctour", "weight"])
+def test_every_robot_policy_answers(snapshots, policy):
+    s = snapshots[3]
+    r = Explorer(ExplorerConfig(policy=policy)).update(s.grid, s.resolution_m, s.origin, s.pose)
+    assert r.reason == "frontier" and r.policy == policy
+    check_goal(r, s.grid, s.resolution_m, s.origin)
