@@ -639,7 +639,8 @@ def load_map(
         spec: a file path (or KTH folder), ``generated:SEED`` / ``generated:SEED:SIZE`` (SIZE =
             small | medium | large | huge | HxW), ``generated`` (uses ``seed``), or a bare 32-hex-digit
             HouseExpo id looked up in ``data_dir()/houseexpo/{json,png_100ppm}``; ``KIND:PATH`` (e.g.
-            ``image:plan.png``) names the kind of the file.
+            ``image:plan.png``) names the kind of the file; ``slamlike:[SEED:]SPEC`` is the map of
+            ``SPEC`` with seeded SLAM-like noise (:mod:`frontier4d.maps.slamlike`).
         kind: one of :data:`KINDS` (or ``generated``); inferred when None. A ``generated`` spec takes
             no other kind.
         meter2pixel: simulator resolution, cells per metre (Table 1: 16; at least
@@ -652,6 +653,12 @@ def load_map(
 
     s = _spec_str(spec)
     _check_resolution(resolution_m, s)
+    from frontier4d.maps.slamlike import parse_slamlike_spec, slamlike
+
+    noisy = parse_slamlike_spec(s)
+    if noisy is not None:  # slamlike:[SEED:]SPEC: the map of SPEC with SLAM-like noise
+        inner = load_map(noisy[1], kind=kind, meter2pixel=meter2pixel, seed=seed, resolution_m=resolution_m)
+        return slamlike(inner, noisy[0])
     if kind is not None and kind not in (*KINDS, "generated"):
         raise MapError(f"{s}: unknown map kind {kind!r} (one of {', '.join(KINDS)}, generated)")
     prefixed, s = split_kind(s)
@@ -730,7 +737,7 @@ def resolve_map_specs(specs: list[str]) -> list[str]:
             out.extend(f"{kind}:{q}" for q in resolve_map_specs([rest]))
             continue
         p = Path(s)
-        if s.startswith("generated"):
+        if s.startswith(("generated", "slamlike:")):
             out.append(s)
         elif p.is_dir():
             if _is_kth_folder(p):
