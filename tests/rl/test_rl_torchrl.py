@@ -78,9 +78,7 @@ def test_collector_with_a_masked_actor_and_ppo_updates() -> None:
     advantage = GAE(gamma=0.99, lmbda=0.95, value_network=critic)
     optim = torch.optim.Adam(loss.parameters(), lr=1e-3)
     before = torch.nn.utils.parameters_to_vector(actor.parameters()).detach().clone()
-    collector = Collector(
-        env, actor, frames_per_batch=100, total_frames=300, auto_register_policy_transforms=False
-    )
+    collector = Collector(env, actor, frames_per_batch=100, total_frames=300)
     frames = 0
     for batch in collector:
         n_frontier = batch["frontier_mask"].sum(-1)
