@@ -62,17 +62,31 @@ def _grid(rospy, width, height, data, origin_xy=(0.0, 0.0)):
 
 
 def test_explorer_node_survives_bad_input_then_explores(ros):
-    """A map of the wrong type, one whose data does not match width x height, and one the robot is not
-    on are logged and survived; the next good map is explored; pause / resume work over ROS."""
+    """A map of the wrong type, one whose data does not match width x height, no transform to the robot,
+    and a map the robot is not on are logged and survived; the next good map is explored; pause / resume
+    work over ROS."""
     rospy, graph = ros
+    import tf2_ros
+    from geometry_msgs.msg import TransformStamped
     from nav_msgs.msg import OccupancyGrid
     from std_msgs.msg import Bool, String
     from std_srvs.srv import SetBool
 
+    sim = {
+        "map": MAP,
+        "seed": 1,
+        "step_period": 0.05,
+        "offset_x": -3.0,
+        "offset_y": -2.0,
+        "base_frame": "b_footprint",
+    }
+    graph.node("sim_b", SIM, "/b", sim)
     graph.node(
-        "sim_b", SIM, "/b", {"map": MAP, "seed": 1, "step_period": 0.05, "offset_x": -3.0, "offset_y": -2.0}
+        "explore_b",
+        EXPLORER,
+        "/b",
+        {"costmap_topic": "relay_map", "planner_frequency": 4.0, "robot_base_frame": "b_base_link"},
     )
-    graph.node("explore_b", EXPLORER, "/b", {"costmap_topic": "relay_map", "planner_frequency": 4.0})
     status = Latest(rospy, "/b/explore/status", String, json_data=True)
     stats = Latest(rospy, "/b/sim_robot/stats", String, json_data=True)
     wait_for(
@@ -97,8 +111,18 @@ def test_explorer_node_survives_bad_input_then_explores(ros):
     assert status.msg["state"] == "waiting_for_map"
 
     pub.publish(_grid(rospy, 20, 20, [0] * 400, origin_xy=(50.0, 50.0)))  # the robot is not on it
+    # the robot publishes odom -> b_footprint: no transform map -> b_base_link yet (frames of this test's
+    # own, so the static link below cannot give the next test's base_link a second parent)
+    wait_for(lambda: status.msg["state"] == "waiting_for_pose", 10, "the missing-transform state", graph)
+    assert "no transform map -> b_base_link" in status.msg["last_error"]
+    link = TransformStamped()
+    link.header.stamp = rospy.Time.now()
+    link.header.frame_id, link.child_frame_id = "b_footprint", "b_base_link"
+    link.transform.rotation.w = 1.0
+    static = tf2_ros.StaticTransformBroadcaster()
+    static.sendTransform(link)
     wait_for(lambda: status.msg["state"] == "error", 10, "the pose-outside-the-map error", graph)
-    assert "no goal this time" in status.msg["last_error"]
+    assert "no goal this time" in status.msg["last_error"] and "outside the map" in status.msg["last_error"]
     assert graph.alive("explore_b") and stats.msg["goals_received"] == 0
 
     relay = rospy.Subscriber("/b/map", OccupancyGrid, pub.publish, queue_size=1)

@@ -187,3 +187,29 @@ def test_closed_loop_in_process_explores_and_returns_home(robot):
     assert "returning" in states and stats["goals_received"] == ctl.goals_sent
     home = robot.start_pose
     assert math.hypot(robot.pose()[0] - home[0], robot.pose()[1] - home[1]) <= 0.3 + 1e-9
+
+
+def test_importing_the_nodes_imports_no_ros():
+    """``import frontier4d`` and the node modules load without rospy / rclpy (imported when a node starts)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, frontier4d, frontier4d.robot.ros.ros1, frontier4d.robot.ros.ros2, "
+        "frontier4d.robot.ros.sim_robot\n"
+        "ros = sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('rospy', 'rclpy', 'actionlib', 'tf2_ros', 'genpy', 'nav_msgs'))\n"
+        "assert not ros, ros"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_ros2_node_without_rclpy_says_so(capsys):
+    import importlib.util
+
+    from frontier4d.robot.ros import ros2
+
+    if importlib.util.find_spec("rclpy") is not None:
+        pytest.skip("rclpy is installed here")
+    assert ros2.main([]) == 2
+    assert "the ROS 2 explorer needs rclpy" in capsys.readouterr().err

@@ -8,8 +8,8 @@ the belief map and the paper's path tracking), then turns to the goal's yaw, as 
 * ``map`` (``nav_msgs/OccupancyGrid``, latched, at ``~map_rate`` Hz while it changes): the belief at
   ``~map_resolution`` (default 0.05 m, resampled from the simulator's 1/16 m cells; -1 unknown, 0 free,
   100 occupied), in frame ``map`` (:func:`frontier4d.robot.simmap.simulator_map`);
-* tf ``map -> odom`` (static: odom is the start pose) and ``odom -> base_link`` (REP 105), and
-  ``odom`` (``nav_msgs/Odometry``), after every primitive command;
+* tf ``map -> odom`` (static: odom is the start pose) and ``odom -> base_link`` (REP 105; the child
+  frame is ``~base_frame``), and ``odom`` (``nav_msgs/Odometry``), after every primitive command;
 * the ``move_base`` action server (``move_base_msgs/MoveBaseAction``): one goal at a time, a new goal
   preempts the old one; SUCCEEDED when the robot got within the follower's goal tolerance (or the goal's
   surroundings became known on the way: the follower's ``not_frontier``), ABORTED when it cannot reach
@@ -17,7 +17,10 @@ the belief map and the paper's path tracking), then turns to the goal's yaw, as 
 * ``~stats`` (``std_msgs/String``, JSON, latched): the ground-truth explored ratio, path length, goals
   received and how many of them were inside an obstacle or in unknown space (what a test checks).
 
-Run: ``python -m frontier4d.robot.ros.sim_robot _map:=generated:3:small _seed:=0 _step_period:=0.02``.
+Run: ``python -m frontier4d.robot.ros.sim_robot _map:=generated:3:small _seed:=0 _step_period:=0.02``
+(parameters: ``~map``, ``~seed``, ``~start_pose`` ``"x,y,yaw"``, ``~offset_x`` / ``~offset_y`` (m),
+``~step_period`` (s of wall time per primitive command), ``~map_rate`` (Hz), ``~map_resolution`` (m),
+``~base_frame``).
 """
 
 from __future__ import annotations
@@ -184,6 +187,7 @@ class Ros1SimRobot:
             offset_xy=(float(rospy.get_param("~offset_x", 0.0)), float(rospy.get_param("~offset_y", 0.0))),
         )
         self.step_period_s = float(rospy.get_param("~step_period", 0.1))
+        self.base_frame = str(rospy.get_param("~base_frame", "base_link"))
         self.map_resolution_m = float(rospy.get_param("~map_resolution", ROS_RESOLUTION_M))
         self._map_period_s = 1.0 / float(rospy.get_param("~map_rate", 2.0))
         self._lock = threading.Lock()
@@ -226,10 +230,10 @@ class Ros1SimRobot:
         with self._lock:
             pose = self._odom_pose()
             stats = self.robot.stats()
-        self._tf.sendTransform(self._transform("odom", "base_link", pose))
+        self._tf.sendTransform(self._transform("odom", self.base_frame, pose))
         odom = self._msgs["odom"]()
         odom.header.stamp = self._rospy.Time.now()
-        odom.header.frame_id, odom.child_frame_id = "odom", "base_link"
+        odom.header.frame_id, odom.child_frame_id = "odom", self.base_frame
         fill_pose(odom, *pose)
         self._odom_pub.publish(odom)
         self._stats_pub.publish(self._msgs["str"](data=json.dumps(stats, sort_keys=True)))
