@@ -1,0 +1,40 @@
+"""The robot API in a closed loop without ROS: the simulator plays the robot and its navigation stack
+(:class:`frontier4d.robot.ros.sim_robot.SimRobot`: the belief as a 0.05 m OccupancyGrid with a SLAM-like
+origin, and a move_base-like drive to each goal), the explorer chooses every goal from that map alone,
+and a goal the robot cannot reach is reported failed."""
+
+from __future__ import annotations
+
+import pytest
+from robot_helpers import check_goal
+
+from frontier4d.robot import Explorer, ExplorerConfig
+from frontier4d.robot.ros.sim_robot import SimRobot
+
+
+def explore(map_spec: str, policy: str, seed: int = 0, max_goals: int = 200):
+    robot = SimRobot(map_spec, seed=seed, offset_xy=(-8.0, -8.0))
+    ex = Explorer(ExplorerConfig(policy=policy, return_to_init=True))
+    results = []
+    for _ in range(max_goals):
+        m = robot.occupancy()
+        r = ex.update(m.grid, m.resolution_m, m.origin, m.pose)
+        results.append(r)
+        if r.goal is None:
+            break
+        check_goal(r, m.grid, m.resolution_m, m.origin)
+        ok, _ = robot.drive(r.goal)
+        if not ok:
+            ex.report_failure(r.goal[:2])
+    return robot, results
+
+
+@pytest.mark.parametrize("policy", ["greedy", "stour"])
+def test_the_explorer_alone_explores_a_building_and_returns(policy):
+    robot, results = explore("generated:3:small", policy)
+    assert robot.sim.explored_ratio() >= 0.95
+    assert results[-1].done and results[-1].goal is None
+    assert "return_to_init" in [r.reason for r in results]
+    x, y, _ = robot.pose()
+    assert abs(x - robot.start_pose[0]) <= 0.31 and abs(y - robot.start_pose[1]) <= 0.31
+    assert robot.goals_in_obstacle == 0 and robot.goals_in_unknown == 0
