@@ -12,7 +12,7 @@ import time
 import pytest
 from ros_launch import Latest, RosGraph, ros1_missing, wait_for
 
-pytestmark = pytest.mark.ros
+pytestmark = pytest.mark.ros  # both tests are slow too (~40 s and ~2 min): make test-ros runs them
 
 MAP = "generated:3:small"
 #: the closed loop's map: a 16 m x 16 m generated floor plan (~1 min at 0.02 s per primitive command)
@@ -61,6 +61,8 @@ def _grid(rospy, width, height, data, origin_xy=(0.0, 0.0)):
     return msg
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(300)
 def test_explorer_node_survives_bad_input_then_explores(ros):
     """A map of the wrong type, one whose data does not match width x height, no transform to the robot,
     and a map the robot is not on are logged and survived; the next good map is explored; pause / resume
