@@ -1,0 +1,93 @@
+"""The team evaluation: the same starts for every policy and size, resumable, a paired summary; the CLI."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from frontier4d.config import EnvConfig
+from frontier4d.errors import ConfigError
+from frontier4d.eval.records import EvaluationError
+from frontier4d.team.evaluate import TEAM_COLUMNS, evaluate_team, robots_list, team_summary
+
+
+def test_team_evaluation_rows_starts_resume_and_summary(tmp_path, two_rooms):
+    out = tmp_path / "run"
+    cfg = EnvConfig(max_points=2048)
+    evaluate_team(
+        [two_rooms], ["greedy", "coord_greedy"], "1,2", 1, 0, out_dir=out, env_config=cfg, progress=False
+    )
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert len(rows) == 4 and tuple(rows[0]) == TEAM_COLUMNS
+    assert len({(r["start_x_m"], r["start_y_m"]) for r in rows}) == 1  # robot 0 starts alike everywhere
+    assert all(r["success"] == "1" and r["contacts"] == "0" for r in rows)
+    single = {r["policy"]: r for r in rows if r["robots"] == "1"}
+    assert single["greedy"]["makespan_m"] == single["coord_greedy"]["makespan_m"]  # one robot: no teammate
+    evaluate_team(
+        [two_rooms], ["greedy", "coord_greedy"], "1,2", 1, 0, out_dir=out, env_config=cfg, progress=False
+    )
+    assert len(list(csv.DictReader(open(out / "episodes.csv")))) == 4  # resumed: nothing run twice
+    summary = {(s["policy"], s["robots"]): s for s in team_summary(rows, reference="greedy")}
+    two = summary[("greedy", 2)]
+    m1, m2 = (
+        float(r["makespan_m"]) for r in sorted(rows, key=lambda r: r["robots"]) if r["policy"] == "greedy"
+    )
+    assert two["speedup"] == pytest.approx(m1 / m2) and two["vs_ref"] == pytest.approx(m2 / m1)
+    assert (out / "team_summary.md").read_text().count("\n") == 6
+    with pytest.raises(EvaluationError, match="another seed"):
+        evaluate_team([two_rooms], ["greedy"], 1, 1, 5, out_dir=out, env_config=cfg, progress=False)
+
+
+def test_bad_team_sizes_and_policies_are_one_error(tmp_path, two_rooms):
+    assert robots_list("3,1,3") == [1, 3]
+    for bad in ("0", "9", "two", []):
+        with pytest.raises(ConfigError, match="--robots"):
+            robots_list(bad)
+    with pytest.raises(ConfigError):
+        evaluate_team([two_rooms], ["nonsense"], 1, 1, 0, out_dir=tmp_path / "x", progress=False)
+
+
+def test_cli_evaluate_and_demo_robots(tmp_path):
+    from frontier4d.cli import main
+
+    out = tmp_path / "ev"
+    assert (
+        main(
+            [
+                "evaluate",
+                "--robots",
+                "1,2",
+                "--maps",
+                "generated:1:small",
+                "--policies",
+                "greedy",
+                "--trials",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert len(list(csv.DictReader(open(out / "episodes.csv")))) == 2
+    demo = tmp_path / "demo"
+    assert (
+        main(
+            [
+                "demo",
+                "--robots",
+                "2",
+                "--map",
+                "generated:1:small",
+                "--policy",
+                "coord_greedy",
+                "--gif",
+                "--out",
+                str(demo),
+            ]
+        )
+        == 0
+    )
+    assert (demo / "team.png").is_file() and (demo / "team.gif").is_file()
