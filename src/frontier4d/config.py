@@ -95,6 +95,17 @@ class StateConfig:
     """Walkable = belief-free and at least robot_radius_m from every belief-occupied cell (C-space)."""
     voxel_size_m: float | None = None
     """Optional voxel down-sampling of the cloud (metres per voxel); None = every contour cell (paper)."""
+    min_frontier_cells: int = 1
+    """Frontier groups of fewer cells are no frontier (they join the obstacle set; explore_lite's
+    min_frontier_size; :mod:`frontier4d.mapping.frontier_filter`). 1 = every group (paper)."""
+    sliver_max_cells: int = 0
+    """Frontier groups of at most this many cells next to a known wall are kept only with at least
+    ``sliver_min_gain_m2`` of connected unknown area behind them (the slivers real scans leave along
+    ragged walls). 0 = no such rule (paper)."""
+    sliver_gain_radius_m: float = 0.5
+    """How far around a sliver its unknown area is counted."""
+    sliver_min_gain_m2: float = 0.1
+    """The unknown area a sliver by a wall needs behind it to stay a frontier."""
 
 
 @dataclass(frozen=True)
@@ -171,6 +182,24 @@ class EnvConfig:
     """Retry a blacklisted goal (drop its entry) once new cells became known within
     ``blacklist_watch_m`` of it: the map there has changed, so it may be reachable now."""
 
+    @classmethod
+    def real_map(cls, **fields: Any) -> EnvConfig:
+        """The settings for real SLAM maps (issue 27): success counts the observable free cells
+        (``sim.explorable = "observable"``), frontier groups under 3 cells and slivers of up to 4 cells
+        by a known wall without 0.1 m^2 of unknown behind them are no frontier, and the observation and
+        episode are sized for buildings of ~1,000 m^2 (32,768 points, 4,000 decisions). The blacklist
+        is the default one. ``fields`` override any ``EnvConfig`` field (``sim`` / ``state`` replace the
+        preset's sub-configs as given). On the command line: ``--env sim.explorable=observable --env
+        state.min_frontier_cells=3 --env state.sliver_max_cells=4 --max-points 32768 --max-decisions
+        4000``."""
+        preset: dict[str, Any] = {
+            "sim": SimConfig(explorable="observable"),
+            "state": StateConfig(min_frontier_cells=3, sliver_max_cells=4),
+            "max_points": 32768,
+            "max_decisions": 4000,
+        }
+        return cls(**{**preset, **fields}).validate()
+
     def validate(self) -> EnvConfig:
         """``self``, or a ConfigError naming the first field that no environment can run with."""
         check_field_types(self)
@@ -188,6 +217,14 @@ class EnvConfig:
         voxel = self.state.voxel_size_m
         if voxel is not None and not is_positive_number(voxel):
             raise ConfigError(f"StateConfig.voxel_size_m must be > 0 or None, got {voxel!r}")
+        check_field_types(self.state)
+        check_count("StateConfig.min_frontier_cells", self.state.min_frontier_cells)
+        if self.state.sliver_max_cells < 0:
+            raise ConfigError(f"StateConfig.sliver_max_cells must be >= 0, got {self.state.sliver_max_cells}")
+        for n in ("sliver_gain_radius_m", "sliver_min_gain_m2"):
+            v = getattr(self.state, n)
+            if not (is_positive_number(v) or v == 0):
+                raise ConfigError(f"StateConfig.{n} must be a number >= 0, got {v!r}")
         self.nav.validate()
         for n in ("area_weight_per_m2", "frontier_weight", "action_penalty"):
             v = getattr(self.reward, n)

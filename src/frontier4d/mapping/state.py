@@ -40,6 +40,7 @@ from frontier4d.mapping.dijkstra import (
     modified_dijkstra,
     walk_parents,
 )
+from frontier4d.mapping.frontier_filter import filter_active, frontier_cells_to_drop
 from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_belief, walkable_map
 
 
@@ -313,6 +314,10 @@ def build_state(
     is_f = frontier_flags(b, contour)
     if excluded_frontier is not None:
         is_f &= ~excluded_frontier.reshape(-1)[contour]
+    if filter_active(cfg):  # slivers and too-small groups are no frontier (mapping.frontier_filter)
+        f_flat = contour[is_f]
+        g0, n0 = label_cells(f_flat, w)
+        is_f[np.flatnonzero(is_f)[frontier_cells_to_drop(b, f_flat, g0, n0, cfg, resolution_m)]] = False
     f_all, f_d = contour[is_f], d_contour[is_f]
     o_all, o_d = contour[~is_f], d_contour[~is_f]
     fo = _order(f_all, f_d, h * w)
