@@ -54,8 +54,8 @@ def test_four_robots_never_overlap_and_count_the_team_map(two_rooms):
     iu = np.triu_indices(4, 1)
     assert gaps[:, iu[0], iu[1]].min() >= 2 * env.config.sim.robot_radius_m - 1e-9
     team = env.team
-    known = np.count_nonzero((team.team_belief == FREE) & team.reachable_free)
-    assert team.explored_ratio() == known / np.count_nonzero(team.reachable_free)
+    known = np.count_nonzero((team.team_belief == FREE) & team.explorable)
+    assert team.explored_ratio() == known / np.count_nonzero(team.explorable)
     assert team.known_free_cells() == np.count_nonzero(team.team_belief == FREE)
     assert info["team_path_m"] >= info["makespan_m"]
     assert all(s.belief is team.team_belief for s in team.sims)  # one shared map

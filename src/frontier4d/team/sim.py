@@ -17,8 +17,9 @@ team's knowledge:
   Robots are invisible to the lasers.
 * **Knowledge.** ``team_belief`` is what the team knows together: the shared belief, or with a
   communication range the union of every robot's map (known beats unknown; a cell one robot saw free and
-  another occupied is occupied). :meth:`explored_ratio` is its known free cells of the reachable free
-  space over that space (the single robot's rule), counted incrementally in a window around each scan.
+  another occupied is occupied). :meth:`explored_ratio` is its known free cells of robot 0's
+  ``explorable`` cells (``SimConfig.explorable``; by default the start's free component) over their
+  number (the single robot's rule), counted incrementally in a window around each scan.
 * **Communication range** (``comm_range_m``): after every tick the robots closer than that (Euclidean,
   through walls) form groups, transitively, and every robot of a group gets the merged map of the
   group. ``None`` is a shared map from the start.
@@ -141,6 +142,7 @@ class TeamSimulator:
         self.gt = first.gt
         self.team_belief = np.full(first.gt.shape, UNKNOWN, dtype=np.uint8)
         self.reachable_free = np.zeros(first.gt.shape, dtype=bool)
+        self.explorable = self.reachable_free
         self._reachable_count = 1
         self._known_reach = 0
         self._known_free = 0
@@ -222,7 +224,9 @@ class TeamSimulator:
             r, c = sim.robot_cell
             if not self.reachable_free[r, c]:
                 raise PoseError(f"robot {i} starts in another free component than robot 0")
-        self._reachable_count = int(self.reachable_free.sum())
+        # the cells the explored ratio counts: robot 0's (SimConfig.explorable; the start's free component)
+        self.explorable = self.sims[0].explorable
+        self._reachable_count = int(self.explorable.sum())
         union = self.sims[0].belief.copy()
         for sim in self.sims[1:]:
             merge_beliefs(union, sim.belief, out=union)
@@ -234,7 +238,7 @@ class TeamSimulator:
             self.team_belief = union
             self._communicate()
         self._known_free = int(np.count_nonzero(union == FREE))
-        self._known_reach = int(np.count_nonzero((union == FREE) & self.reachable_free))
+        self._known_reach = int(np.count_nonzero((union == FREE) & self.explorable))
         self.frame = self.sims[0].start_frame
         self.ticks = 0
         self.contacts = 0
@@ -310,7 +314,7 @@ class TeamSimulator:
 
     def _count(self, window: tuple[slice, slice]) -> tuple[int, int]:
         free = self.team_belief[window] == FREE
-        return int(np.count_nonzero(free & self.reachable_free[window])), int(np.count_nonzero(free))
+        return int(np.count_nonzero(free & self.explorable[window])), int(np.count_nonzero(free))
 
     def _communicate(self) -> None:
         """Merge the maps of every group of robots within the communication range (transitively)."""
