@@ -41,6 +41,11 @@ class SimConfig:
     """Rotate 360 degrees at the start pose, scanning after every angular step (paper Sec. V-A)."""
     outer_pad_cells: int = 1
     """Obstacle ring the simulator adds around every ground-truth grid so rays and robot stay inside."""
+    explorable: str = "reachable"
+    """Which free cells the explored ratio counts (:data:`EXPLORABLE`): ``"reachable"`` = every free cell
+    of the start's ground-truth free component (the paper's definition); ``"observable"`` = those of them
+    the laser sees from some pose the robot's disc can reach (:mod:`frontier4d.mapping.visibility`; real
+    maps hold free cells seen only through gaps narrower than the robot)."""
 
     @property
     def resolution_m(self) -> float:
@@ -71,7 +76,15 @@ class SimConfig:
             raise ConfigError(f"SimConfig.outer_pad_cells must be >= 0, got {self.outer_pad_cells}")
         if self.laser_fov_deg > 360:
             raise ConfigError(f"laser_fov_deg must be <= 360, got {self.laser_fov_deg}")
+        if self.explorable not in EXPLORABLE:
+            raise ConfigError(
+                f"SimConfig.explorable must be one of {', '.join(EXPLORABLE)}, got {self.explorable!r}"
+            )
         return self
+
+
+EXPLORABLE: tuple[str, ...] = ("reachable", "observable")
+"""The explored-ratio definitions of ``SimConfig.explorable``."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +95,17 @@ class StateConfig:
     """Walkable = belief-free and at least robot_radius_m from every belief-occupied cell (C-space)."""
     voxel_size_m: float | None = None
     """Optional voxel down-sampling of the cloud (metres per voxel); None = every contour cell (paper)."""
+    min_frontier_cells: int = 1
+    """Frontier groups of fewer cells are no frontier (they join the obstacle set; explore_lite's
+    min_frontier_size; :mod:`frontier4d.mapping.frontier_filter`). 1 = every group (paper)."""
+    sliver_max_cells: int = 0
+    """Frontier groups of at most this many cells next to a known wall are kept only with at least
+    ``sliver_min_gain_m2`` of connected unknown area behind them (the slivers real scans leave along
+    ragged walls). 0 = no such rule (paper)."""
+    sliver_gain_radius_m: float = 0.5
+    """How far around a sliver its unknown area is counted."""
+    sliver_min_gain_m2: float = 0.1
+    """The unknown area a sliver by a wall needs behind it to stay a frontier."""
 
 
 @dataclass(frozen=True)
@@ -141,9 +165,40 @@ class EnvConfig:
     max_points: int = 8192
     """N_max: size of the padded point array in the observation; exceeding it is an error."""
     blacklist_failed_goals: bool = True
-    """After a decision ends "stuck" or "unreachable", the goal's frontier group is blacklisted: its cells
-    are moved from the frontier set to the obstacle set (b = 0) for the rest of the episode, so no policy
-    can pick a frontier the path tracker has just failed to reach (explore_lite-style)."""
+    """After a decision ends "stuck" or "unreachable", the frontier cells around its goal are blacklisted
+    (:mod:`frontier4d.mapping.blacklist`): moved from the frontier set to the obstacle set (b = 0), so no
+    policy picks a frontier the path tracker has just failed to reach (explore_lite-style)."""
+    blacklist_radius_m: float | None = 0.3
+    """A failed goal blacklists the cells within this distance of it (explore_lite: a few cells around a
+    failed goal); None = the goal's whole frontier group, for good (the rule before, which can end an
+    episode on a real map after one stuck decision)."""
+    blacklist_block_m: float | None = 0.15
+    """After a "stuck" decision, paths may not cross the disc of this radius around the path point one
+    linear step beyond where the robot stopped (the passage it could not get through), until the entry
+    is retried; None = block nothing."""
+    blacklist_watch_m: float = 1.0
+    """Half-size (m) of the square around a blacklisted goal watched for newly known cells."""
+    blacklist_retry: bool = True
+    """Retry a blacklisted goal (drop its entry) once new cells became known within
+    ``blacklist_watch_m`` of it: the map there has changed, so it may be reachable now."""
+
+    @classmethod
+    def real_map(cls, **fields: Any) -> EnvConfig:
+        """The settings for real SLAM maps (issue 27): success counts the observable free cells
+        (``sim.explorable = "observable"``), frontier groups under 3 cells and slivers of up to 4 cells
+        by a known wall without 0.1 m^2 of unknown behind them are no frontier, and the observation and
+        episode are sized for buildings of ~1,000 m^2 (32,768 points, 4,000 decisions). The blacklist
+        is the default one. ``fields`` override any ``EnvConfig`` field (``sim`` / ``state`` replace the
+        preset's sub-configs as given). On the command line: ``--env sim.explorable=observable --env
+        state.min_frontier_cells=3 --env state.sliver_max_cells=4 --max-points 32768 --max-decisions
+        4000``."""
+        preset: dict[str, Any] = {
+            "sim": SimConfig(explorable="observable"),
+            "state": StateConfig(min_frontier_cells=3, sliver_max_cells=4),
+            "max_points": 32768,
+            "max_decisions": 4000,
+        }
+        return cls(**{**preset, **fields}).validate()
 
     def validate(self) -> EnvConfig:
         """``self``, or a ConfigError naming the first field that no environment can run with."""
@@ -162,6 +217,14 @@ class EnvConfig:
         voxel = self.state.voxel_size_m
         if voxel is not None and not is_positive_number(voxel):
             raise ConfigError(f"StateConfig.voxel_size_m must be > 0 or None, got {voxel!r}")
+        check_field_types(self.state)
+        check_count("StateConfig.min_frontier_cells", self.state.min_frontier_cells)
+        if self.state.sliver_max_cells < 0:
+            raise ConfigError(f"StateConfig.sliver_max_cells must be >= 0, got {self.state.sliver_max_cells}")
+        for n in ("sliver_gain_radius_m", "sliver_min_gain_m2"):
+            v = getattr(self.state, n)
+            if not (is_positive_number(v) or v == 0):
+                raise ConfigError(f"StateConfig.{n} must be a number >= 0, got {v!r}")
         self.nav.validate()
         for n in ("area_weight_per_m2", "frontier_weight", "action_penalty"):
             v = getattr(self.reward, n)
@@ -170,6 +233,15 @@ class EnvConfig:
         goal = self.explored_ratio_goal
         if not is_positive_number(goal) or goal > 1:
             raise ConfigError(f"EnvConfig.explored_ratio_goal must be in (0, 1], got {goal!r}")
+        radius = self.blacklist_radius_m
+        if radius is not None and not (is_positive_number(radius) or (is_real(radius) and radius == 0)):
+            raise ConfigError(f"EnvConfig.blacklist_radius_m must be a number >= 0 or None, got {radius!r}")
+        block = self.blacklist_block_m
+        if block is not None and not (is_positive_number(block) or (is_real(block) and block == 0)):
+            raise ConfigError(f"EnvConfig.blacklist_block_m must be a number >= 0 or None, got {block!r}")
+        watch = self.blacklist_watch_m
+        if not (is_positive_number(watch) or (is_real(watch) and watch == 0)):
+            raise ConfigError(f"EnvConfig.blacklist_watch_m must be a number >= 0, got {watch!r}")
         check_count("EnvConfig.max_decisions", self.max_decisions)
         check_count("EnvConfig.max_points", self.max_points)
         return self

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import pickle
 import subprocess
 import sys
@@ -87,7 +88,8 @@ def test_invalid_actions_are_clear_errors(small_env):
 def test_pinned_start_pose_and_pickle(small_env):
     env = small_env()
     obs, info = env.reset(seed=0, options={"start_pose": (1.5, 1.5, 0.0)})
-    assert info["start_pose"] == pytest.approx((1.5, 1.5, 0.0), abs=1e-9)
+    assert info["start_pose"].dtype == np.float64
+    np.testing.assert_allclose(info["start_pose"], (1.5, 1.5, 0.0), atol=1e-9)
     env2 = pickle.loads(pickle.dumps(env))
     a = int(np.argmin(obs["points"][: info["n_frontier_points"], 3]))
     o1, r1, *_ = env.step(a)
@@ -107,7 +109,7 @@ def test_greedy_episode_terminates_at_goal(small_env):
         total += r
     assert term and not trunc
     assert info["explored_ratio"] >= 0.95
-    assert info["path_at_goal_m"] is not None and info["path_at_goal_m"] > 0
+    assert 0 < info["path_at_goal_m"] < math.inf
     assert info["collisions"] == 0
     assert total > 0
     trace = info["episode_trace"]
@@ -147,19 +149,22 @@ def test_vector_env_steps_through_episodes_of_different_lengths(two_rooms: Occup
 def test_unthreadable_passage_is_stuck_then_blacklisted(data_dir):
     """Regression (HouseExpo c4febc84, seed-0 trial 16 of the paper protocol): a 0.375 m gap the 0.3 m /
     15-degree tracker cannot thread made greedy shuttle for 1500 decisions x 400 commands. Now the decision
-    ends "stuck" (exact pose cycle), the goal's frontier group is blacklisted, and the episode finishes."""
+    ends "stuck" (exact pose cycle), the cells around the goal are blacklisted (until the map near them
+    changes), and the episode finishes."""
     from frontier4d.maps import load_map
 
     occ = load_map(str(data_dir / "houseexpo/png_100ppm/c4febc84d0497ead45859309bd66ac6a.png"))
     env = ExploreEnv(maps=[occ])
     obs, info = env.reset(seed=3091129604, options={"start_pose": (4.84375, 2.59375, -2.1441778717981785)})
     ends = []
+    blacklisted = 0
     term = trunc = False
     while not (term or trunc):
         a = int(np.argmin(obs["points"][: info["n_frontier_points"], 3]))
         obs, _, term, trunc, info = env.step(a)
         ends.append(info["decision_end"])
-    assert "stuck" in ends and info["n_blacklisted_cells"] > 0
+        blacklisted = max(blacklisted, info["n_blacklisted_cells"])
+    assert "stuck" in ends and blacklisted > 0
     assert term and info["explored_ratio"] >= 0.95
     assert info["steps"] < 2000
 

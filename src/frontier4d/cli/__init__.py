@@ -1,7 +1,7 @@
 """frontier4d: learned frontier-based robot exploration (simulate, evaluate, train, benchmark).
 
 The ``frontier4d`` command line.
-Each command is one module of this package (``frontier4d.cli.<name>``, listed in :data:`COMMANDS`) with a
+Each command is one module (``frontier4d.cli.<name>``, listed in :data:`COMMANDS`) with a
 ``register(subparsers)`` function; every registered subcommand sets ``func`` to a callable taking the
 parsed ``argparse.Namespace`` and returning an exit code. Errors derived from
 :class:`frontier4d.errors.Frontier4DError` are printed as one line, without a traceback.
@@ -20,19 +20,21 @@ from pathlib import Path
 from frontier4d import __version__, interrupt
 from frontier4d.errors import Frontier4DError, Frontier4DWarning
 
-COMMANDS: tuple[str, ...] = (  # one module of frontier4d.cli per command, in --help order; add one here
-    "bench",
-    "maps",
-    "evaluate",
-    "evaluate_report",
-    "compare",
-    "train",
-    "imitate",
-    "demo",
-    "oracle",
-    "oracle_ratio",
-    "scalability",
-    "reproduce",
+COMMANDS: tuple[str, ...] = (  # one module per command, in --help order; a new command is one line here
+    "frontier4d.cli.bench",
+    "frontier4d.cli.maps",
+    "frontier4d.cli.evaluate",
+    "frontier4d.cli.evaluate_report",
+    "frontier4d.cli.compare",
+    "frontier4d.cli.train",
+    "frontier4d.cli.imitate",
+    "frontier4d.cli.demo",
+    "frontier4d.cli.oracle",
+    "frontier4d.cli.oracle_ratio",
+    "frontier4d.cli.scalability",
+    "frontier4d.cli.reproduce",
+    "frontier4d.cli.next_goal",
+    "frontier4d.cli.replay",
 )
 
 
@@ -70,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"frontier4d {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:  # by name: each command's module loads its own dependencies
-        importlib.import_module(f"frontier4d.cli.{name}").register(sub)
+        importlib.import_module(name).register(sub)
     _mark_subcommands(parser)
     return parser
 

@@ -12,6 +12,7 @@ import numpy as np
 from frontier4d.cli import path_arg
 from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
 from frontier4d.config import EnvConfig, check_int, override
+from frontier4d.env import path_at_goal_or_none
 from frontier4d.env.local import make_env_from_id
 from frontier4d.errors import ConfigError, Frontier4DWarning
 from frontier4d.evaluation.records import output_folder
@@ -77,11 +78,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also draw the 4D point cloud at decision N (0: after the start scan) with the policy's "
         "scores when it has them (dgcnn: Q-values) to cloud_NNNN.png; repeatable",
     )
+    p.add_argument(
+        "--robots",
+        default=None,
+        metavar="K",
+        help="explore with a team of K robots (frontier4d.team; default policy team_tour): team.png, and "
+        "team.gif with --gif, the robots in colours (docs/team.md)",
+    )
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
 
+    if args.robots is not None:
+        from frontier4d.team.demo import run_team_demo
+
+        return run_team_demo(args)
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)
     for n in args.cloud_at:
@@ -147,7 +159,7 @@ def _run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "env": list(args.env),
         "explored_ratio": info["explored_ratio"],
-        "path_at_95_m": info["path_at_goal_m"],
+        "path_at_95_m": path_at_goal_or_none(info),
         "path_length_m": info["path_length_m"],
         "decisions": info["decisions"],
         "steps": info["steps"],

@@ -16,7 +16,7 @@ import torch
 
 from frontier4d import interrupt
 from frontier4d.config import EnvConfig, check_fields
-from frontier4d.env import ExploreEnv
+from frontier4d.env import ExploreEnv, path_at_goal_or_none
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.ray_pool import ActorPool
 from frontier4d.maps import OccupancyMap, load_map
@@ -218,7 +218,7 @@ def roll_episode(
         ep.decisions += 1
         if term or trunc:
             break
-    ep.path_at_goal_m = info.get("path_at_goal_m")
+    ep.path_at_goal_m = path_at_goal_or_none(info)
     ep.path_m = float(info["path_length_m"])
     ep.explored = float(info["explored_ratio"])
     return ep
