@@ -81,6 +81,8 @@ class Ros1Explorer:
         ]
         self._srv = rospy.Service("~pause", SetBool, self._on_pause)
         self._timer = rospy.Timer(rospy.Duration(1.0 / params.planner_frequency_hz), self._on_timer)
+        # a finished goal is replanned at once (explore_lite does too), not at the next planning tick
+        self._poll = rospy.Timer(rospy.Duration(0.1), self._on_poll)
         rospy.on_shutdown(self._on_shutdown)
         rospy.loginfo(
             f"frontier4d explorer: policy {params.policy}, map {params.map_topic}, "
@@ -135,6 +137,10 @@ class Ros1Explorer:
             except Frontier4DError as exc:  # a report_failure() the explorer refused, say
                 ctl.error(f"planning step failed: {exc}")
             self._publish_status()
+
+    def _on_poll(self, event: Any) -> None:
+        if not self._results.empty():
+            self._on_timer(event)
 
     def _on_transition(self, goal: tuple[float, float, float], handle: Any) -> None:
         if handle.get_comm_state() != self._done_state:

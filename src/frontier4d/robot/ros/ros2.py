@@ -145,6 +145,7 @@ def make_node() -> Any:
             handle = future.result()
             if not handle.accepted:
                 self.controller.on_goal_result(goal, ABORTED, "rejected by navigate_to_pose")
+                self._publish_status()
                 return
             self._handle = handle
             handle.get_result_async().add_done_callback(lambda f: self._on_result(goal, f))
@@ -152,7 +153,8 @@ def make_node() -> Any:
         def _on_result(self, goal: tuple[float, float, float], future: Any) -> None:
             status = int(future.result().status)
             self.controller.on_goal_result(goal, _OUTCOMES.get(status, ABORTED), f"status {status}")
-            self._publish_status()
+            if self.controller.active is None:  # it was the active goal: replan at once, as explore_lite
+                self._on_timer()
 
         def _publish_status(self) -> None:
             self._status_pub.publish(String(data=self.controller.status_json()))
