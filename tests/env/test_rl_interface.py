@@ -4,6 +4,7 @@ configuration (no RL library needed here; tests/rl/ trains them)."""
 
 from __future__ import annotations
 
+import csv
 import math
 
 import gymnasium as gym
@@ -165,6 +166,24 @@ def test_path_at_goal_or_none() -> None:
     assert path_at_goal_or_none({"path_at_goal_m": 3.5}) == 3.5
     for missing in ({}, {"path_at_goal_m": None}, {"path_at_goal_m": math.inf}, {"path_at_goal_m": math.nan}):
         assert path_at_goal_or_none(missing) is None
+
+
+def test_evaluation_reads_an_unreached_goal_from_inf(tmp_path) -> None:
+    # the harness turns the env's inf back into "no success, no path" (an empty path_length_m cell)
+    from frontier4d.eval import evaluate
+
+    out = evaluate(
+        ["generated:1:small"],
+        ["greedy"],
+        trials=1,
+        seed=0,
+        out_dir=tmp_path / "eval",
+        env_config=EnvConfig(max_decisions=2),
+        progress=False,
+    )
+    (row,) = list(csv.DictReader((out / "episodes.csv").open()))
+    assert row["success"] == "0" and row["path_length_m"] == "" and row["termination"] == "truncated"
+    assert float(row["total_path_m"]) > 0
 
 
 def test_local_image_observation(two_rooms: OccupancyMap) -> None:

@@ -63,6 +63,7 @@ def test_gym_env_specs(invalid_action: str) -> None:
     check_env_specs(_env(invalid_action=invalid_action), seed=0)
 
 
+@pytest.mark.filterwarnings("ignore:The env passed to Collector is missing transforms:FutureWarning")
 def test_collector_with_a_masked_actor_and_ppo_updates() -> None:
     torch.manual_seed(0)
     env = _env(categorical_action_encoding=True)
