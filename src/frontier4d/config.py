@@ -164,6 +164,9 @@ class EnvConfig:
     """Truncate an episode after this many frontier decisions."""
     max_points: int = 8192
     """N_max: size of the padded point array in the observation; exceeding it is an error."""
+    sensor_randomization: bool = False
+    """Draw the laser and the robot's radius anew for every episode (:func:`sample_sensor`; for training
+    one policy for several robots); False = ``sim`` as given (paper)."""
     blacklist_failed_goals: bool = True
     """After a decision ends "stuck" or "unreachable", the frontier cells around its goal are blacklisted
     (:mod:`frontier4d.mapping.blacklist`): moved from the frontier set to the obstacle set (b = 0), so no
@@ -245,6 +248,27 @@ class EnvConfig:
         check_count("EnvConfig.max_decisions", self.max_decisions)
         check_count("EnvConfig.max_points", self.max_points)
         return self
+
+
+SENSORS: tuple[tuple[str, float, float, float], ...] = (
+    ("paper 2 m / 180 deg", 180.0, 2.0, 2.0),
+    ("360 deg 3.5 m", 360.0, 3.5, 3.5),
+    ("360 deg 8-12 m", 360.0, 8.0, 12.0),
+)
+"""The lasers :func:`sample_sensor` draws from: (name, FOV deg, lowest range m, highest range m); the
+paper's laser, a 360-degree 3.5 m lidar (TurtleBot3's LDS) and a 360-degree 8-12 m lidar."""
+
+ROBOT_RADIUS_RANGE_M: tuple[float, float] = (0.12, 0.22)
+"""The robot radii :func:`sample_sensor` draws from (uniform, metres)."""
+
+
+def sample_sensor(sim: SimConfig, rng: np.random.Generator) -> SimConfig:
+    """``sim`` with a laser drawn uniformly from :data:`SENSORS` (its range uniform in the sensor's
+    interval) and a robot radius uniform in :data:`ROBOT_RADIUS_RANGE_M`; three draws from ``rng``."""
+    _, fov, lo, hi = SENSORS[int(rng.integers(len(SENSORS)))]
+    rng_m = float(rng.uniform(lo, hi))
+    radius = float(rng.uniform(*ROBOT_RADIUS_RANGE_M))
+    return dataclasses.replace(sim, laser_fov_deg=fov, laser_range_m=rng_m, robot_radius_m=radius)
 
 
 def _positive(cfg: Any, *names: str) -> None:

@@ -182,7 +182,7 @@ class CostPolicy:
         d2 = ((pts[None, :, :2] - centres[:, None, :]) ** 2).sum(axis=2)
         idx = np.unique(np.argmin(d2, axis=1))
         cells = env.state.cells[idx]
-        range_cells = int(round(env.config.sim.laser_range_m / env.sim.resolution_m))
+        range_cells = int(round(env.sim.config.laser_range_m / env.sim.resolution_m))
         g = information_gain(env.sim.belief, cells, range_cells, self.config.n_rays)
         return idx, pts[idx, 3], g
 

@@ -33,6 +33,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from frontier4d.config import sample_sensor
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.sim import Simulator
@@ -151,8 +152,11 @@ class SimEnvBase(gym.Env):
             self.occ_map = self._get_map(options["map"])
         else:
             self.occ_map = self._get_map(self._map_specs[int(self.np_random.integers(len(self._map_specs)))])
+        sim_config = self.config.sim
+        if getattr(self.config, "sensor_randomization", False):  # another laser and robot per episode
+            sim_config = sample_sensor(sim_config, self.np_random)
         sim_rng = np.random.default_rng(self.np_random.integers(0, 2**63 - 1))
-        sim = Simulator(self.occ_map, self.config.sim, sim_rng)
+        sim = Simulator(self.occ_map, sim_config, sim_rng)
         sim.reset(start_pose=options.get("start_pose"))
         self.sim = sim
         self._start_pose_map = self.sim.sim_to_map_pose(self.sim.start_pose)

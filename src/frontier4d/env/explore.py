@@ -293,7 +293,7 @@ class ExploreEnv(SimEnvBase):
             sim.start_frame,
             sim.resolution_m,
             self.config.state,
-            self.config.sim.robot_radius_m,
+            sim.config.robot_radius_m,  # the episode's robot (EnvConfig.sensor_randomization)
             excluded_frontier=self._blacklist.mask,
             blocked=self._blacklist.blocked,
         )
