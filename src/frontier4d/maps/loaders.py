@@ -483,11 +483,13 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
         p = v / 255.0 if negate else (255.0 - v) / 255.0
         free = p < free_t
     free = np.flipud(free)
+    # map_server's maps are mostly map.yaml, one folder per building: name them after their folder
+    name = path.parent.name if path.stem in ("map", "map_server") and path.parent.name else path.stem
     return _finish(
         ~free,
         res,
         path,
-        path.stem,
+        name,
         "ros",
         src_res_m=float(src),
         origin_m=(origin[0], origin[1]),
