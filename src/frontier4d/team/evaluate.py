@@ -357,10 +357,14 @@ def _mean_se(values: list[float]) -> tuple[float | None, float | None]:
     return float(a.mean()), se
 
 
-def team_summary(rows: list[dict[str, str]], reference: str = "stour") -> list[dict[str, Any]]:
+def team_summary(
+    rows: list[dict[str, str]], reference: str = "stour", oracle: list[dict[str, str]] | None = None
+) -> list[dict[str, Any]]:
     """One summary row per (policy, robots): episodes, successes, contacts, mean makespan, and the paired
     ``speedup`` (vs the policy's one robot) and ``vs_ref`` (vs ``reference``'s one robot), mean and
-    standard error over the (map, trial) pairs where both episodes reached the goal."""
+    standard error over the (map, trial) pairs where both episodes reached the goal; with ``oracle``
+    (the rows of ``team_oracle.csv``), ``vs_oracle``: makespan / the team oracle's for the same starts."""
+    bound = {(o["map"], int(o["robots"]), int(o["trial"])): float(o["makespan_m"]) for o in oracle or []}
 
     def makespan(r: dict[str, str]) -> float | None:
         return float(r["makespan_m"]) if r["success"] == "1" and r["makespan_m"] else None
@@ -372,10 +376,13 @@ def team_summary(rows: list[dict[str, str]], reference: str = "stour") -> list[d
     out = []
     for (policy, k), rs in sorted(groups.items()):
         spans = [makespan(r) for r in rs]
-        speed, vs_ref = [], []
+        speed, vs_ref, vs_oracle = [], [], []
         for r, m in zip(rs, spans, strict=True):
             if m is None or m <= 0:
                 continue
+            b = bound.get((r["map"], k, int(r["trial"])))
+            if b:
+                vs_oracle.append(m / b)
             own = single.get((r["map"], policy, int(r["trial"])))
             ref = single.get((r["map"], reference, int(r["trial"])))
             if own:
@@ -399,6 +406,8 @@ def team_summary(rows: list[dict[str, str]], reference: str = "stour") -> list[d
                 "vs_ref": v_mean,
                 "vs_ref_se": v_se,
                 "pairs_ref": len(vs_ref),
+                "vs_oracle": _mean_se(vs_oracle)[0],
+                "vs_oracle_se": _mean_se(vs_oracle)[1],
                 "decision_ms_mean": float(np.mean(dm)) if dm else None,
             }
         )
@@ -408,7 +417,13 @@ def team_summary(rows: list[dict[str, str]], reference: str = "stour") -> list[d
 def write_team_summary(out: Path, reference: str = "stour") -> list[dict[str, Any]]:
     """``team_summary.csv`` and ``team_summary.md`` of a team evaluation folder."""
     rows = read_team_episodes(Path(out) / TEAM_EPISODES_CSV)
-    summary = team_summary(rows, reference)
+    oracle_csv = Path(out) / "team_oracle.csv"
+    oracle = (
+        list(csv.DictReader(oracle_csv.read_text(encoding="utf-8").splitlines()))
+        if oracle_csv.exists()
+        else None
+    )
+    summary = team_summary(rows, reference, oracle)
     if not summary:
         raise MapError(f"{out}: no team episode recorded")
     head = list(summary[0])
@@ -432,6 +447,7 @@ def write_team_summary(out: Path, reference: str = "stour") -> list[dict[str, An
             num(s["makespan_m"]),
             num(s["speedup"], s["speedup_se"]),
             num(s["vs_ref"], s["vs_ref_se"]),
+            num(s["vs_oracle"], s["vs_oracle_se"]),
             num(s["decision_ms_mean"]),
         ]
         for s in summary
@@ -444,6 +460,7 @@ def write_team_summary(out: Path, reference: str = "stour") -> list[dict[str, An
         "makespan m",
         "speed-up vs 1 robot",
         f"makespan / {reference} (1 robot)",
+        "makespan / team oracle",
         "decision ms",
     ]
     (Path(out) / TEAM_SUMMARY_MD).write_text(markdown_table(head_md, table), encoding="utf-8")
