@@ -18,6 +18,7 @@ from frontier4d.errors import ConfigError, Frontier4DWarning
 from frontier4d.evaluation.records import output_folder
 from frontier4d.policies import make_policy
 from frontier4d.policies.registry import available_policies, import_policy_module, policy_options
+from frontier4d.team.demo import run_team_demo
 from frontier4d.viz.cloud import EpisodeRecorder, plot_cloud, write_gif
 from frontier4d.viz.sim import draw_belief
 
@@ -26,6 +27,7 @@ def default_policy() -> str:
     """The shipped learned policy when its weights are present, else the greedy baseline."""
 
     if "dgcnn" in available_policies():
+        # lazy: torch loads only when this command runs, not for every `frontier4d` call
         # lazy: torch loads only when this command runs, not for every `frontier4d` call
         from frontier4d.policies import dgcnn
 
@@ -91,8 +93,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
 
     if args.robots is not None:
-        from frontier4d.team.demo import run_team_demo
-
         return run_team_demo(args)
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)

@@ -20,6 +20,7 @@ from frontier4d.errors import ConfigError
 from frontier4d.evaluation import evaluate
 from frontier4d.evaluation.jobs import policy_names
 from frontier4d.policies.registry import import_policy_module
+from frontier4d.team.evaluate import run_team_command
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -124,8 +125,6 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             raise ConfigError(f"--{field.replace('_', '-')} must be >= 1, got {value}")
     env_config = override(dataclasses.replace(EnvConfig(), **limits), args.env)
     if args.robots is not None:
-        from frontier4d.team.evaluate import run_team_command
-
         return run_team_command(args, policies, env_config)
     t0 = time.perf_counter()
     out = evaluate(

@@ -75,11 +75,14 @@ def _log(msg: str) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     # lazy: torch loads only when this command runs, not for every `frontier4d` call
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.dagger import ImitateConfig
 
     # lazy: torch loads only when this command runs, not for every `frontier4d` call
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.imitate import imitate
 
+    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.policies.dgcnn import SHIPPED_WEIGHTS
 

@@ -9,9 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
+from frontier4d.config import EnvConfig, override
 from frontier4d.errors import Frontier4DWarning, MapError
 from frontier4d.maps.images import DEFAULT_RESOLUTION_M
-from frontier4d.maps.specs import KINDS, load_map
+from frontier4d.maps.specs import KINDS, load_map, resolve_map_specs
+from frontier4d.sim import Simulator
 from frontier4d.viz.maps import plot_map
 
 
@@ -146,8 +148,6 @@ def explorable_counts(spec: str, sim_config) -> dict[str, float | int | str]:
     start in the map's largest C-space component (where random starts are drawn)."""
     import dataclasses
 
-    from frontier4d.sim import Simulator
-
     m = load_map(spec, meter2pixel=sim_config.meter2pixel)
     cfg = dataclasses.replace(sim_config, explorable="observable", start_rotation_scan=False)
     sim = Simulator(m, cfg, np.random.default_rng(0))
@@ -166,8 +166,6 @@ def explorable_counts(spec: str, sim_config) -> dict[str, float | int | str]:
 
 
 def _explorable(args: argparse.Namespace) -> int:
-    from frontier4d.config import EnvConfig, override
-    from frontier4d.maps.specs import resolve_map_specs
 
     bad = [e for e in args.env if not e.startswith("sim.")]
     if bad:

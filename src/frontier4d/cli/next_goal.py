@@ -6,11 +6,12 @@ import argparse
 import json
 import math
 
+from frontier4d.cli import path_arg
 from frontier4d.cli.robot_args import add_explorer_args, explorer_from_args, pose_arg
+from frontier4d.robot.mapfile import read_map_yaml
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from frontier4d.cli import path_arg
 
     p = sub.add_parser(
         "next-goal",
@@ -32,7 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _next_goal(args: argparse.Namespace) -> int:
-    from frontier4d.robot.mapfile import read_map_yaml
 
     explorer = explorer_from_args(args)
     grid, res, origin = read_map_yaml(args.map)

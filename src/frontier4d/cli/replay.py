@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import argparse
 
+from frontier4d.cli import path_arg
+from frontier4d.cli.robot_args import add_explorer_args, explorer_from_args
 from frontier4d.errors import MapError
+from frontier4d.evaluation.records import output_folder
 from frontier4d.robot.replay import replay_bag
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from frontier4d.cli import path_arg
-    from frontier4d.cli.robot_args import add_explorer_args
 
     p = sub.add_parser(
         "replay",
@@ -39,8 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from frontier4d.cli.robot_args import explorer_from_args
-    from frontier4d.evaluation.records import output_folder
 
     explorer = explorer_from_args(args, return_to_init=bool(args.return_to_init))
     if not args.bag.exists():

@@ -7,6 +7,10 @@ import argparse
 import math
 from typing import Any
 
+from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
+from frontier4d.policies.registry import policy_options
+from frontier4d.robot import Explorer, ExplorerConfig, robot_policies
+
 
 def pose_arg(text: str) -> tuple[float, float, float]:
     """``type=`` of ``--pose X,Y,YAW``: three finite numbers (metres, metres, radians)."""
@@ -48,9 +52,6 @@ def add_explorer_args(p: argparse.ArgumentParser) -> None:
 
 def explorer_from_args(args: argparse.Namespace, **extra: Any):
     """The :class:`~frontier4d.robot.Explorer` of the command's options."""
-    from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
-    from frontier4d.policies.registry import policy_options
-    from frontier4d.robot import Explorer, ExplorerConfig, robot_policies
 
     name = args.policy
     if name not in robot_policies():
