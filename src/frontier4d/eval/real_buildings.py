@@ -1,0 +1,59 @@
+"""The real-buildings evaluation (issue 27): real robot maps, three sensors, the settings for real maps.
+
+Maps (:func:`real_building_maps`, those present in the data folder): the two real-robot SLAM maps of
+``real_slam/`` (``brsu-c069``, a 100 m^2 lab; ``wrs20-arena``), the MIT basement SLAM map of
+``mit_basement_range_libc/`` (0.05 m/px, 556 m^2 reachable) and the three KTH MapEx floors of the
+scalability step (:data:`frontier4d.eval.reproduce.SCALABILITY_KTH`). None of them is trained or tuned on.
+
+Settings: :meth:`frontier4d.config.EnvConfig.real_map` (success = 95% of the *observable* free cells,
+the sliver and minimum-size frontier rules, 32,768 points, 6,000 decisions, what a KTH floor needs), under
+each sensor of :data:`SENSORS`: the paper's 2 m / 180-degree laser, a 360-degree 3.5 m lidar and a
+360-degree 8 m lidar. Policies :data:`POLICIES` (greedy, stour, dgcnn when its weights are shipped).
+
+``OUT/real_buildings/<sensor>/`` is one evaluation folder per sensor (``episodes.csv``, ``summary.*``,
+the paired comparison with greedy in ``summary.md``), and ``OUT/real_buildings/oracle_<sensor>/`` its
+oracle tours and path / oracle ratios when the oracle is run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from frontier4d.config import EnvConfig
+
+SENSORS: tuple[tuple[str, float, float], ...] = (
+    ("paper_2m_180", 180.0, 2.0),
+    ("lidar_3.5m_360", 360.0, 3.5),
+    ("lidar_8m_360", 360.0, 8.0),
+)
+"""(folder name, laser FOV deg, laser range m) of the three sensors."""
+
+POLICIES: tuple[str, ...] = ("greedy", "stour", "dgcnn")
+"""The policies of the step (dgcnn is skipped when its weights are not shipped)."""
+
+SEED = 41
+"""The run seed (the issue's evaluations used 41)."""
+
+
+def real_building_maps(data: Path) -> tuple[str, ...]:
+    """The map specs of the step that exist under the data folder ``data`` (module docstring)."""
+    from frontier4d.eval.reproduce import SCALABILITY_KTH
+
+    specs: list[str] = []
+    for rel in ("real_slam/brsu-c069/map.yaml", "real_slam/wrs20-arena/map.yaml"):
+        if (data / rel).is_file():
+            specs.append(str(data / rel))
+    mit = data / "mit_basement_range_libc" / "basement_hallways_5cm.png"
+    if mit.is_file():
+        specs.append(f"image:{mit}")
+    specs += [str(data / "kth_mapex" / k) for k in SCALABILITY_KTH if (data / "kth_mapex" / k).is_dir()]
+    return tuple(specs)
+
+
+def sensor_env(fov_deg: float, range_m: float) -> EnvConfig:
+    """:meth:`EnvConfig.real_map` with this laser and 6,000 decisions (what a KTH floor needs; an episode
+    that ends sooner is the same)."""
+    base = EnvConfig.real_map(max_decisions=6000)
+    sim = dataclasses.replace(base.sim, laser_fov_deg=float(fov_deg), laser_range_m=float(range_m))
+    return dataclasses.replace(base, sim=sim).validate()
