@@ -122,6 +122,8 @@ class Ros1Explorer:
 
     def _on_timer(self, _event: Any) -> None:
         rospy = self._rospy
+        if rospy.is_shutdown():  # connections are closing: nothing to plan for, nothing to report
+            return
         with self._lock:
             ctl = self.controller
             if not self._client.wait_for_server(rospy.Duration(0.05)):
