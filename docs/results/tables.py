@@ -10,10 +10,12 @@ SECTION is
 - ``overview``: the paired ratio to greedy of the main policies in every evaluation;
 - ``teacher``: the shipped dgcnn paired with its teacher stour in every evaluation;
 - ``oracle``: the mean path / oracle of every policy in every evaluation;
-- ``timing`` (``scalability_timing/scalability.csv``), ``bench`` (``bench_net.json``), ``training`` (the
-  run folders of the shipped weights).
+- ``timing`` (``scalability_timing/scalability.csv``), ``bench`` and ``bench-training``
+  (``bench_net.json``), ``training`` (the run folders of the shipped weights).
 
-``--root DIR`` reads another results folder (default: this file's folder).
+``--root DIR`` reads another results folder (default: this file's folder). ``tables.py --update FILE.md
+...`` rewrites, in place, the table after every ``<!-- table: SECTION -->`` line of those files
+(``docs/results.md``, ``README.md``), so the pages follow the folders after a new run.
 
 An evaluation's row holds: successes over all starts (``summary.csv``), the mean over the maps of the
 per-map mean path, the path relative to greedy's paired by start (``frontier4d compare FOLDER --policies
@@ -23,8 +25,11 @@ oracle tour over the policy's finished starts (``oracle_FOLDER/oracle_ratio.csv`
 Standard library only; it runs ``frontier4d`` (next to this Python, or on PATH) for the paired ratios.
 """
 
+import contextlib
 import csv
+import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -227,10 +232,13 @@ def bench(root: Path) -> None:
         keys = ("decision_ms", "state_ms", "env_inputs_ms", "prepare_ms", "forward_ms")
         out.append([f"`{c['config']}`", str(c["n_points"]), *(f"{c[k]:.2f}" for k in keys)])
     _print(["case", "points", "decision (ms)", "state", "env inputs", "prepare", "forward"], out)
-    t = data.get("training")
-    if t:
-        print()
-        print("training: " + ", ".join(f"{k} {v}" for k, v in t.items()))
+
+
+def bench_training(root: Path) -> None:
+    t = json.loads((root / "bench_net.json").read_text(encoding="utf-8"))["training"]
+    row = [t["device"], str(t["batch_size"]), f"{t['batched_transitions_per_s']:.0f}"]
+    row += [f"{t['batch1_transitions_per_s']:.0f}", f"{t['ratio']:.2f}x"]
+    _print(["device", "batch", "batched (transitions/s)", "batch-1 (transitions/s)", "ratio"], [row])
 
 
 def training(root: Path) -> None:
@@ -260,18 +268,41 @@ SECTIONS = {
     "oracle": oracle,
     "timing": timing,
     "bench": bench,
+    "bench-training": bench_training,
     "training": training,
 }
 
 
-def main(argv: list[str]) -> None:
-    root = Path(__file__).resolve().parent
-    if "--root" in argv:
-        i = argv.index("--root")
-        root, argv = Path(argv[i + 1]), argv[:i] + argv[i + 2 :]
-    if len(argv) != 1:
-        sys.exit(__doc__)
-    section = argv[0]
+MARKER = re.compile(r"^<!-- table: (\S+) -->$")
+
+
+def render(root: Path, section: str) -> str:
+    """One section's table as text (what ``tables.py SECTION`` prints)."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        run(root, section)
+    return buf.getvalue()
+
+
+def update(root: Path, path: Path) -> bool:
+    """Replace the table after every ``<!-- table: SECTION -->`` line of ``path``; True when it changed."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out, i = [], 0
+    while i < len(lines):
+        out.append(lines[i])
+        m = MARKER.match(lines[i])
+        i += 1
+        if m:
+            while i < len(lines) and lines[i].startswith("|"):
+                i += 1
+            out.extend(render(root, m.group(1)).rstrip("\n").splitlines())
+    text = "\n".join(out) + "\n"
+    changed = text != path.read_text(encoding="utf-8")
+    path.write_text(text, encoding="utf-8")
+    return changed
+
+
+def run(root: Path, section: str) -> None:
     if section in EVALUATIONS:
         evaluation(root, section)
     elif section.startswith("permap:"):
@@ -280,6 +311,20 @@ def main(argv: list[str]) -> None:
         SECTIONS[section](root)
     else:
         sys.exit(f"tables.py: unknown section {section!r}\n\n{__doc__}")
+
+
+def main(argv: list[str]) -> None:
+    root = Path(__file__).resolve().parent
+    if "--root" in argv:
+        i = argv.index("--root")
+        root, argv = Path(argv[i + 1]), argv[:i] + argv[i + 2 :]
+    if argv and argv[0] == "--update":
+        for name in argv[1:]:
+            print(f"{name}: {'updated' if update(root, Path(name)) else 'unchanged'}")
+        return
+    if len(argv) != 1:
+        sys.exit(__doc__)
+    run(root, argv[0])
 
 
 if __name__ == "__main__":
