@@ -33,4 +33,5 @@ def check_goal(result, grid, resolution_m, origin, radius_m=0.15, free_thresh=25
         if 0 <= pr < grid.shape[0] and 0 <= pc < grid.shape[1]:
             assert not occupied[pr, pc], f"path point ({px}, {py}) on an obstacle"
     steps = np.hypot(*np.diff(path, axis=0).T) if len(path) > 1 else np.zeros(0)
-    assert (steps <= 1.5 * 0.0625 + 1e-9).all(), "the path jumps"
+    assert (steps[:-1] <= 1.5 * 0.0625 + 1e-9).all(), "the path jumps"
+    assert len(steps) == 0 or steps[-1] <= 3 * 0.0625, "the path's last step jumps"

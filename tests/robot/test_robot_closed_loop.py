@@ -38,3 +38,11 @@ def test_the_explorer_alone_explores_a_building_and_returns(policy):
     x, y, _ = robot.pose()
     assert abs(x - robot.start_pose[0]) <= 0.31 and abs(y - robot.start_pose[1]) <= 0.31
     assert robot.goals_in_obstacle == 0 and robot.goals_in_unknown == 0
+
+
+def test_the_explorer_alone_explores_a_real_robot_map(data_dir):
+    """The simulator on a map a real robot's SLAM wrote (its ragged walls and speckle), the explorer on
+    that map resampled back to the policy's cells: the whole arena, every goal clear."""
+    robot, results = explore(str(data_dir / "real_slam/wrs20-arena/map.yaml"), "greedy")
+    assert robot.sim.explored_ratio() >= 0.95
+    assert results[-1].done and robot.goals_in_obstacle == 0 and robot.goals_in_unknown == 0

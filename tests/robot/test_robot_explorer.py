@@ -255,3 +255,39 @@ def test_every_robot_policy_answers(snapshots, policy):
     r = Explorer(ExplorerConfig(policy=policy)).update(s.grid, s.resolution_m, s.origin, s.pose)
     assert r.reason == "frontier" and r.policy == policy
     check_goal(r, s.grid, s.resolution_m, s.origin)
+
+
+def test_a_committed_goal_is_dropped_when_an_obstacle_appears_next_to_it(snapshots):
+    s = snapshots[2]
+    ex = Explorer(ExplorerConfig(policy="greedy"))
+    first = ex.update(s.grid, s.resolution_m, s.origin, s.pose)
+    g = s.grid.copy()
+    r, c = int((first.goal[1] - s.origin[1]) / 0.05), int((first.goal[0] - s.origin[0]) / 0.05)
+    g[r + 2, c] = 100  # 0.1 m from the goal: closer than the robot's radius
+    again = ex.update(g, s.resolution_m, s.origin, s.pose)
+    assert again.reason == "frontier" and again.goal != first.goal
+    check_goal(again, g, s.resolution_m, s.origin)
+
+
+def test_a_committed_goal_survives_a_grown_map(snapshots):
+    """SLAM maps grow: a new origin (by whole 0.05 m cells) keeps the goal, its path ends at it."""
+    s = snapshots[2]
+    ex = Explorer(ExplorerConfig(policy="greedy"))
+    first = ex.update(s.grid, s.resolution_m, s.origin, s.pose)
+    grown = np.full((s.grid.shape[0] + 7, s.grid.shape[1] + 3), -1, dtype=np.int8)
+    grown[7:, 3:] = s.grid
+    origin = (s.origin[0] - 3 * 0.05, s.origin[1] - 7 * 0.05, 0.0)
+    again = ex.update(grown, s.resolution_m, origin, s.pose)
+    assert again.reason == "committed" and again.goal == first.goal
+    check_goal(again, grown, s.resolution_m, origin)
+
+
+def test_a_failed_return_to_init_ends_the_run(closed_room):
+    ex = Explorer(ExplorerConfig(policy="greedy", return_to_init=True))
+    start = (0.6, 0.6, 0.0)
+    ex.update(closed_room, 0.05, (0.0, 0.0, 0.0), start)
+    back = ex.update(closed_room, 0.05, (0.0, 0.0, 0.0), (2.4, 1.4, 1.0))
+    assert back.reason == "return_to_init"
+    ex.report_failure(back.goal[:2])
+    again = ex.update(closed_room, 0.05, (0.0, 0.0, 0.0), (2.4, 1.4, 1.0))
+    assert again.done and again.goal is None and again.reason == "explored" and ex.blacklist == []

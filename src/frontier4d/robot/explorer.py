@@ -63,6 +63,16 @@ UNSUPPORTED_POLICIES = {
 }
 """Registered policies that cannot run on a live map, with the reason."""
 
+CSPACE_MARGIN_CELLS = 0.5
+"""On a resampled grid the policy's C-space uses the robot's radius less this many policy cells: the
+conservative resampling grows every obstacle by up to one cell (half a cell on average), and with the
+full radius on top narrow passages a real SLAM map leaves (furniture speckle, ragged walls) close. Goals
+keep the full radius, checked on the robot's own grid."""
+
+COMMIT_SLACK_CELLS = 1
+"""A committed goal and its frontier are looked for this many policy cells around their old places: a
+grown map's new origin moves the policy cells by a fraction of a cell, and the resampling with them."""
+
 MAX_GOAL_TRIES = 8
 """Policy choices per update whose frontier has no clear goal cell near it before the update gives up."""
 
@@ -288,6 +298,8 @@ class Explorer:
         self._goal: _Goal | None = None
         self._blacklist: list[_BlacklistEntry] = []
         self._init_pose: tuple[float, float, float] | None = None
+        self._return_failed = False
+        self._returning = False  # the last result was a return_to_init goal
         self.policy.reset(self.live, self.config.seed)
 
     @property
@@ -313,6 +325,10 @@ class Explorer:
         except TypeError:
             raise ConfigError(f"goal_xy must be a map-frame point (x, y), got {goal_xy!r}") from None
         x, y = check_finite("goal_xy", given[:2], 2)
+        init = self._init_pose
+        if self._returning and math.hypot(x - init[0], y - init[1]) <= self.config.goal_tolerance_m:
+            self._return_failed = True  # the way back failed: done without it, no blacklist
+            return
         self._blacklist.append(_BlacklistEntry((x, y), (math.nan, math.nan)))
         if self._goal is not None and math.hypot(self._goal.xy[0] - x, self._goal.xy[1] - y) <= max(
             self.config.blacklist_radius_m, 1e-9
@@ -365,6 +381,7 @@ class Explorer:
         view = _MapView(grid, geo, self.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
         self._refresh_blacklist(view)
         result = self._decide(view, pose)
+        self._returning = result.reason == "return_to_init"
         result.compute_ms = (time.perf_counter() - t0) * 1000.0
         return result
 
@@ -386,6 +403,8 @@ class Explorer:
         cfg = self.config
         init = self._init_pose
         frame = Frame2D(*view.policy_world(init[0], init[1]), view.geo.yaw_to_grid(init[2]))
+        resampled = not math.isclose(view.geo.resolution_m, self.resolution_m, rel_tol=1e-6)
+        radius_m = cfg.robot_radius_m - (CSPACE_MARGIN_CELLS * self.resolution_m if resampled else 0.0)
         try:
             return build_state(
                 view.belief,
@@ -393,7 +412,7 @@ class Explorer:
                 frame,
                 self.resolution_m,
                 self.env_config.state,
-                cfg.robot_radius_m,
+                max(radius_m, 0.0),
                 excluded_frontier=self._excluded(view),
             )
         except PoseError:
@@ -446,18 +465,22 @@ class Explorer:
         if g is None:
             return None
         cfg = self.config
-        goal_rc = view.policy_cell(*g.xy)
+        goal_rc = view.nearest_reachable(state, view.policy_cell(*g.xy), COMMIT_SLACK_CELLS)
         f_rc = view.policy_cell(*g.frontier_xy)
         keep = (
             math.hypot(pose[0] - g.xy[0], pose[1] - g.xy[1]) > cfg.goal_tolerance_m
             and view.known_area_m2 - g.known_m2 < cfg.replan_area_m2
-            and view.reachable(state, goal_rc)
-            and view.has_unknown_neighbour(f_rc)
+            and goal_rc is not None
+            and view.has_unknown_near(f_rc, COMMIT_SLACK_CELLS + 1)
             and not self._is_blacklisted(g.frontier_xy)
+            and bool(view.clear_points(np.array([g.xy]), cfg.robot_radius_m)[0])
         )
         if not keep:
             return None
-        return (*g.xy, g.yaw), view.path_to(state, goal_rc)
+        path = view.path_to(state, goal_rc)
+        if not np.allclose(path[-1], g.xy):  # a grown map's new origin moved the cells by a fraction
+            path = np.vstack([path, [g.xy]])
+        return (*g.xy, g.yaw), path
 
     def _is_blacklisted(self, xy: tuple[float, float]) -> bool:
         r = self.config.blacklist_radius_m
@@ -514,7 +537,8 @@ class Explorer:
         cfg = self.config
         empty = np.zeros((0, 2))
         init = self._init_pose
-        if not cfg.return_to_init or math.hypot(pose[0] - init[0], pose[1] - init[1]) <= cfg.goal_tolerance_m:
+        back = math.hypot(pose[0] - init[0], pose[1] - init[1]) <= cfg.goal_tolerance_m
+        if not cfg.return_to_init or back or self._return_failed:
             return GoalResult(True, None, empty, reason, **base)
         rc = view.policy_cell(init[0], init[1])
         if not view.reachable(state, rc):
@@ -568,6 +592,16 @@ class _MapView:
         cells = state.path_to(*rc)
         return self.cells_to_map(cells[:, 0], cells[:, 1])
 
+    def nearest_reachable(self, state: Any, rc: tuple[int, int], k: int) -> tuple[int, int] | None:
+        """``rc`` when reachable, else the reachable cell nearest it within ``k`` cells, else None."""
+        best, best_d = None, math.inf
+        for dr in range(-k, k + 1):
+            for dc in range(-k, k + 1):
+                cand = (rc[0] + dr, rc[1] + dc)
+                if dr * dr + dc * dc < best_d and self.reachable(state, cand):
+                    best, best_d = cand, dr * dr + dc * dc
+        return best
+
     def reachable(self, state: Any, rc: tuple[int, int]) -> bool:
         r0, r1, c0, c1 = state.window
         return (
@@ -576,12 +610,13 @@ class _MapView:
             and bool(np.isfinite(state.dist_window[rc[0] - r0, rc[1] - c0]))
         )
 
-    def has_unknown_neighbour(self, rc: tuple[int, int]) -> bool:
+    def has_unknown_near(self, rc: tuple[int, int], k: int = 1) -> bool:
+        """Whether an unknown policy cell lies within ``k`` cells (Chebyshev) of ``rc``."""
         h, w = self.belief.shape
         r, c = rc
         if not (0 <= r < h and 0 <= c < w):
             return False
-        return bool((self.belief[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] == UNKNOWN).any())
+        return bool((self.belief[max(r - k, 0) : r + k + 1, max(c - k, 0) : c + k + 1] == UNKNOWN).any())
 
     def stamp(self, mask: np.ndarray, r: int, c: int, disc: np.ndarray, k: int) -> None:
         """``mask |= disc`` centred on ``(r, c)`` (``disc`` is ``(2k+1)^2``), clipped to the grid."""
@@ -637,13 +672,18 @@ class _MapView:
     def clear_goals(self, rows: np.ndarray, cols: np.ndarray, radius_m: float) -> np.ndarray:
         """``bool [N]``: the policy cells whose centre lies on a free cell of the robot's grid, at least
         ``radius_m`` from the centre of every occupied cell."""
-        pts = self.geo.map_to_grid(self.cells_to_map(rows, cols))
+        return self.clear_points(self.cells_to_map(rows, cols), radius_m)
+
+    def clear_points(self, xy: np.ndarray, radius_m: float) -> np.ndarray:
+        """``bool [N]``: the map-frame points ``(N, 2)`` on a free cell of the robot's grid, at least
+        ``radius_m`` from the centre of every occupied cell."""
+        pts = self.geo.map_to_grid(xy)
         res = self.geo.resolution_m
         fr = np.floor(pts[:, 1] / res).astype(np.int64)
         fc = np.floor(pts[:, 0] / res).astype(np.int64)
         h, w = self.grid.shape
         inside = (fr >= 0) & (fr < h) & (fc >= 0) & (fc < w)
-        ok = np.zeros(len(rows), dtype=bool)
+        ok = np.zeros(len(pts), dtype=bool)
         v = self.grid[fr[inside], fc[inside]]
         ok[inside] = (v >= 0) & (v <= self.free_t)
         if not ok.any():

@@ -3,7 +3,8 @@
 A policy is bound by ``policy.reset(env, seed)`` and answers ``act(obs)`` with a frontier row of
 ``obs["points"]``; some read more from ``env.unwrapped`` (:mod:`frontier4d.agents.base`): the tours and
 ``dgcnn`` read ``state`` (the :class:`~frontier4d.mapping.FrontierState`), ``sim.belief`` and
-``last_goal_rc``; the cost and weight methods also ``sim.resolution_m`` and ``config.sim.laser_range_m``.
+``last_goal_rc``; the cost and weight methods also ``sim.resolution_m`` and the laser range
+(``config.sim`` / ``sim.config``).
 :class:`LiveMap` presents exactly those, built from the robot's map at every update. What only the
 simulator has (the true map that ``ptour`` reads, the robot itself) is not there: reading it is one
 :class:`LiveMapError`, which is a ConfigError (one clear line) and an AttributeError (so
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from frontier4d.config import EnvConfig
+from frontier4d.config import EnvConfig, SimConfig
 from frontier4d.env.explore import frontier_group_sizes
 from frontier4d.errors import ConfigError
 from frontier4d.mapping import FrontierState
@@ -28,17 +29,19 @@ class LiveMapError(ConfigError, AttributeError):
 
 def _missing(owner: str, name: str) -> LiveMapError:
     return LiveMapError(
-        f"this policy reads {owner}.{name}, which only the simulator has (a robot's live map offers "
-        "state, sim.belief, sim.resolution_m, last_goal_rc and config); use another policy on a robot"
+        f"this policy reads {owner}.{name}, which only the simulator has (a robot's live map offers state, "
+        "sim.belief, sim.resolution_m, sim.config, last_goal_rc and config); use another policy on a robot"
     )
 
 
 class LiveSim:
-    """The ``sim`` of a :class:`LiveMap`: the belief grid (``uint8`` codes of :mod:`frontier4d.grid`) and its
-    resolution in metres per cell."""
+    """The ``sim`` of a :class:`LiveMap`: the belief grid (``uint8`` codes of :mod:`frontier4d.grid`), its
+    resolution in metres per cell and the :class:`~frontier4d.config.SimConfig` the policy assumes
+    (robot radius, laser)."""
 
-    def __init__(self, resolution_m: float) -> None:
-        self.resolution_m = float(resolution_m)
+    def __init__(self, config: SimConfig) -> None:
+        self.config = config
+        self.resolution_m = float(config.resolution_m)
         self.belief: np.ndarray | None = None
 
     def __getattr__(self, name: str) -> Any:
@@ -58,7 +61,7 @@ class LiveMap:
 
     def __init__(self, config: EnvConfig, seed: int = 0) -> None:
         self.config = config
-        self.sim = LiveSim(config.sim.resolution_m)
+        self.sim = LiveSim(config.sim)
         self.state: FrontierState | None = None
         self.np_random = np.random.default_rng(seed)
         self._last_goal: tuple[int, int] | None = None
