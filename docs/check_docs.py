@@ -7,10 +7,13 @@ Every ``frontier4d ...`` line of a fenced code block (continued by a trailing ba
 ```frontier4d ...``` span with arguments is parsed by the real command-line parser (nothing runs).
 Placeholders in angle brackets (``<the four maps>``) and ``MAP...`` stand for one map argument; a
 trailing ``# comment`` and a ``> file`` redirection are dropped; spans that are a command's name only or a
-usage synopsis (``[--option]``) are skipped. ``--run-python`` also runs the README's ``python`` code
-block in a temporary folder. Exit status 1 when anything fails.
+usage synopsis (``[--option]``) are skipped. Every dotted ``frontier4d.module.name`` in the text and
+every ``from frontier4d... import ...`` of a code block must resolve (import and attribute lookup).
+``--run-python`` also runs the README's ``python`` code block in a temporary folder. Exit status 1 when
+anything fails.
 """
 
+import importlib
 import re
 import shlex
 import subprocess
@@ -87,6 +90,38 @@ def check_commands(paths: list[Path]) -> int:
     return bad
 
 
+def _resolves(dotted: str) -> bool:
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for name in parts[i:]:
+                obj = getattr(obj, name)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+def check_names(paths: list[Path]) -> int:
+    bad = n = 0
+    for path in paths:
+        text = path.read_text(encoding="utf-8")
+        names = set(re.findall(r"\b(frontier4d(?:\.[A-Za-z_]\w*)+)", text))
+        for mod, what in re.findall(r"^\s*from (frontier4d[\w.]*) import ([\w, ]+)", text, flags=re.M):
+            names.update(f"{mod}.{w.strip()}" for w in what.split(","))
+        for name in sorted(names):
+            n += 1
+            if not _resolves(name):
+                bad += 1
+                print(f"FAIL {path.relative_to(ROOT)}: {name} does not resolve", file=sys.stderr)
+    print(f"check_docs: {n} frontier4d names resolved, {bad} failed")
+    return bad
+
+
 def run_readme_python() -> int:
     blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(encoding="utf-8"), flags=re.S)
     with tempfile.TemporaryDirectory() as tmp:
@@ -104,7 +139,7 @@ def main(argv: list[str]) -> int:
     run_python = "--run-python" in argv
     files = [Path(a).resolve() for a in argv if a != "--run-python"]
     files = files or [ROOT / "README.md", *(ROOT / "docs" / p for p in PAGES)]
-    bad = check_commands(files)
+    bad = check_commands(files) + check_names(files)
     if run_python:
         bad += run_readme_python()
     return 1 if bad else 0
