@@ -82,6 +82,15 @@ def test_maskable_ppo_trains_on_explore() -> None:
         assert info["invalid_action"] is False
 
 
+def test_maskable_ppo_same_seed_same_weights() -> None:
+    def train() -> np.ndarray:
+        model = MaskablePPO("MultiInputPolicy", _explore(), n_steps=64, batch_size=32, n_epochs=1, seed=7)
+        model.learn(total_timesteps=64)
+        return _params(model)
+
+    np.testing.assert_array_equal(train(), train())
+
+
 @pytest.mark.parametrize("invalid_action", ["nearest", "penalty"])
 def test_plain_ppo_runs_unmasked(invalid_action: str) -> None:
     env = _explore(invalid_action=invalid_action)
