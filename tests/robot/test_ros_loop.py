@@ -118,7 +118,8 @@ def test_bad_input_is_logged_and_the_controller_keeps_serving(robot):
     cmds = ctl.tick(5.0, robot.pose())
     assert [c.kind for c in cmds] == ["send"] and ctl.state == "exploring"
     status = json.loads(ctl.status_json())
-    assert status["state"] == "exploring" and status["goals_sent"] == 1 and status["map_errors"] == 4
+    assert status["state"] == "exploring" and status["goals_sent"] == 1
+    assert status["map_errors"] == 4 and status["maps_received"] == 5
     assert status["goal"]["x"] == pytest.approx(cmds[0].goal[0])
 
 

@@ -219,19 +219,25 @@ class ExploreController:
     def on_map(self, msg: Any, frame_id: str | None = None) -> bool:
         """Keep ``msg`` (a ``nav_msgs/OccupancyGrid``) as the current map; a bad one is logged and dropped
         (the previous good map stays). ``frame_id`` (the header's) must be ``global_frame`` when given."""
-        self.maps_received += 1
         try:
             if frame_id is not None and frame_id.lstrip("/") != self.params.global_frame.lstrip("/"):
                 raise ConfigError(
                     f"map in frame {frame_id!r}, but global_frame is {self.params.global_frame!r}; set "
                     "the global_frame parameter to the map's frame"
                 )
-            self.map = map_from_msg(msg)
+            grid = map_from_msg(msg)
         except Frontier4DError as exc:
-            self.map_errors += 1
-            self.error(f"map message ignored: {exc}")
+            self.reject_map(str(exc))
             return False
+        self.maps_received += 1
+        self.map = grid
         return True
+
+    def reject_map(self, reason: str) -> None:
+        """Count and log a map message the node could not use (``reason``: why); the last good map stays."""
+        self.maps_received += 1
+        self.map_errors += 1
+        self.error(f"map message ignored: {reason}")
 
     def set_paused(self, paused: bool) -> list[Command]:
         """Pause (cancel the active goal; no goal is sent until resumed) or resume."""

@@ -94,17 +94,13 @@ class Ros1Explorer:
         kind = raw._connection_header.get("type", "?") if raw._connection_header else "?"
         with self._lock:
             if kind != OCCUPANCY_GRID:
-                self.controller.maps_received += 1
-                self.controller.map_errors += 1
-                self.controller.error(f"map message ignored: expected a {OCCUPANCY_GRID} message, got {kind}")
+                self.controller.reject_map(f"expected a {OCCUPANCY_GRID} message, got {kind}")
                 return
             msg = self._grid_type()
             try:
                 msg.deserialize(raw._buff)
             except Exception as exc:  # genpy.DeserializationError, struct.error: a truncated message
-                self.controller.maps_received += 1
-                self.controller.map_errors += 1
-                self.controller.error(f"map message ignored: not a readable {OCCUPANCY_GRID}: {exc}")
+                self.controller.reject_map(f"not a readable {OCCUPANCY_GRID}: {exc}")
                 return
             self.controller.on_map(msg, msg.header.frame_id or None)
 
@@ -192,7 +188,11 @@ class Ros1Explorer:
 def main(argv: list[str] | None = None) -> int:
     """Start the node (``rospy.init_node("explore")``) and spin; 2 with one logged line on a bad
     parameter or policy."""
-    rospy = import_rospy()
+    try:
+        rospy = import_rospy()
+    except ImportError as exc:
+        print(f"frontier4d: error: {exc}", file=sys.stderr)
+        return 2
     rospy.init_node("explore", argv=sys.argv if argv is None else argv)
     try:
         Ros1Explorer()

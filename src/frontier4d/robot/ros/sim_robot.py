@@ -297,7 +297,11 @@ def main(argv: list[str] | None = None) -> int:
     parameter."""
     from frontier4d.robot.ros import import_rospy
 
-    rospy = import_rospy()
+    try:
+        rospy = import_rospy()
+    except ImportError as exc:
+        print(f"frontier4d: error: {exc}", file=sys.stderr)
+        return 2
     rospy.init_node("sim_robot", argv=sys.argv if argv is None else argv)
     try:
         Ros1SimRobot()
