@@ -110,3 +110,48 @@ def test_bad_bags_are_one_clear_error(tmp_path, snapshots, capsys):
     assert "bag not found" in capsys.readouterr().err
     with pytest.raises(MapError, match="not a readable"):
         list(read_map_updates(tmp_path / "o"))  # a folder that is no rosbag2
+
+
+def test_a_map_message_whose_data_does_not_match_its_size_is_an_error_row(tmp_path, snapshots):
+    import numpy as np
+    from rosbags.rosbag2 import Writer
+
+    from frontier4d.robot.bags import _typestore
+
+    ts = _typestore(2)
+    T = ts.types
+    good = write_bag(tmp_path / "good", snapshots[1:2], ros=2, pose="pose")
+    ups = list(read_map_updates(good, pose_topic="/pose"))
+    bag = tmp_path / "bad"
+    with Writer(bag, version=9) as w:
+        cm = w.add_connection("/map", "nav_msgs/msg/OccupancyGrid", typestore=ts)
+        cp = w.add_connection("/pose", "geometry_msgs/msg/PoseStamped", typestore=ts)
+        stamp = T["builtin_interfaces/msg/Time"](sec=1, nanosec=0)
+        header = T["std_msgs/msg/Header"](stamp=stamp, frame_id="map")
+        q = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        x, y, _ = ups[0].pose
+        pose = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=q
+        )
+        w.write(
+            cp, 1, ts.serialize_cdr(T["geometry_msgs/msg/PoseStamped"](header=header, pose=pose), cp.msgtype)
+        )
+        g = ups[0].grid
+        for i, width in enumerate((g.shape[1] + 1, g.shape[1])):  # the first lies about its width
+            origin = T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=ups[0].origin[0], y=ups[0].origin[1], z=0.0),
+                orientation=q,
+            )
+            info = T["nav_msgs/msg/MapMetaData"](
+                map_load_time=stamp, resolution=0.05, width=width, height=g.shape[0], origin=origin
+            )
+            m = T["nav_msgs/msg/OccupancyGrid"](
+                header=header, info=info, data=np.ascontiguousarray(g).reshape(-1)
+            )
+            w.write(cm, 2 + i, ts.serialize_cdr(m, cm.msgtype))
+    out = tmp_path / "out"
+    assert main(["replay", str(bag), "--out", str(out), "--pose-topic", "/pose", "--policy", "greedy"]) == 0
+    rows = _rows(out)
+    assert rows[0]["reason"] == "error" and "does not match its metadata" in rows[0]["error"]
+    assert rows[1]["reason"] == "frontier"
+    assert len(list((out / "frames").glob("*.png"))) == 1

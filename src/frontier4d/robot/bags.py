@@ -35,13 +35,15 @@ TF_TOPICS = ("/tf", "/tf_static")
 class MapUpdate:
     """One map message of a bag: ``stamp_s`` (its header stamp, seconds), the grid, ``resolution_m``,
     ``origin`` ``(x, y, yaw)``, and the latest robot ``pose`` ``(x, y, yaw)`` received before it in bag
-    order (None when there was none yet)."""
+    order (None when there was none yet). A message that is no usable OccupancyGrid (its data does not
+    hold width x height cells, say) has ``grid`` None and the problem in ``error``."""
 
     stamp_s: float
-    grid: np.ndarray
+    grid: np.ndarray | None
     resolution_m: float
     origin: tuple[float, float, float]
     pose: tuple[float, float, float] | None
+    error: str = ""
 
 
 def _stamp(header: Any) -> float:
@@ -151,7 +153,11 @@ def read_map_updates(
                     f"{path}: cannot decode a {conn.msgtype} message on {conn.topic} ({exc})"
                 ) from None
             if conn.topic == map_topic:
-                grid, res, origin = grid_from_msg(msg)
+                try:
+                    grid, res, origin = grid_from_msg(msg)
+                except MapError as exc:  # one bad map: said in its row, the next one is read
+                    yield MapUpdate(_stamp(msg.header), None, math.nan, (math.nan,) * 3, pose, str(exc))
+                    continue
                 yield MapUpdate(_stamp(msg.header), grid, res, origin, pose)
             elif pose_topic is not None:
                 inner = msg.pose.pose if conn.msgtype != POSE_TYPES[0] else msg.pose

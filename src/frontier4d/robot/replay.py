@@ -5,8 +5,9 @@ Each ``nav_msgs/OccupancyGrid`` on the map topic, with the latest pose before it
 per update: ``stamp`` (the map's header stamp, s), ``goal_x``, ``goal_y``, ``goal_yaw`` (map frame; empty
 without a goal), ``reason``, ``done``, ``ms`` (compute time), ``explored_area_m2``, ``n_frontier_cells``,
 ``error``) and to a picture per update (``DIR/frames/update_NNNN.png``) or one ``DIR/replay.gif``. A map
-before any pose is skipped (counted); an update the explorer refuses (a pose outside that map, say) is a
-row with ``reason`` ``error`` and the message, as the ROS node logs it and waits for the next map.
+before any pose is skipped (counted); a map message that is no usable OccupancyGrid (its data does not
+hold width x height cells) or an update the explorer refuses (a pose outside that map, say) is a row
+with ``reason`` ``error`` and the message, as the ROS node logs it and waits for the next map.
 """
 
 from __future__ import annotations
@@ -80,6 +81,8 @@ def replay_bag(
         row: dict[str, Any] = {"stamp": f"{u.stamp_s:.9f}", "error": ""}
         result = None
         try:
+            if u.grid is None:
+                raise MapError(u.error)
             result = explorer.update(u.grid, u.resolution_m, u.origin, u.pose)
         except Frontier4DError as exc:
             errors += 1
@@ -97,7 +100,7 @@ def replay_bag(
                 n_frontier_cells=result.n_frontier_cells,
             )
         rows.append(row)
-        if pictures:
+        if pictures and u.grid is not None:
             img = goal_frame(u.grid, u.resolution_m, u.origin, u.pose, result, scale=scale)
             if gif:
                 frames.append((img, (u.origin[0], u.origin[1]), u.resolution_m / scale))
