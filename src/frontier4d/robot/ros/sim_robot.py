@@ -11,9 +11,10 @@ the belief map and the paper's path tracking), then turns to the goal's yaw, as 
 * tf ``map -> odom`` (static: odom is the start pose) and ``odom -> base_link`` (REP 105; the child
   frame is ``~base_frame``), and ``odom`` (``nav_msgs/Odometry``), after every primitive command;
 * the ``move_base`` action server (``move_base_msgs/MoveBaseAction``): one goal at a time, a new goal
-  preempts the old one; SUCCEEDED when the robot got within the follower's goal tolerance (or the goal's
-  surroundings became known on the way: the follower's ``not_frontier``), ABORTED when it cannot reach
-  the goal (outside the map, unreachable, stuck, step budget);
+  preempts the old one, feedback (``base_position``) after every command; SUCCEEDED once the robot is
+  within the follower's goal tolerance (``NavConfig.goal_tolerance_m``, 0.3 m) and has turned to the
+  goal's yaw, ABORTED when it cannot get there (outside the map, unreachable on its belief, stuck, the
+  step budget);
 * ``~stats`` (``std_msgs/String``, JSON, latched): the ground-truth explored ratio, path length, goals
   received and how many of them were inside an obstacle or in unknown space (what a test checks).
 
@@ -118,7 +119,7 @@ class SimRobot:
         lock: Any = None,
     ) -> tuple[bool, str]:
         """Drive to the map-frame ``goal`` ``(x, y, yaw)``; ``(succeeded, reason)``, reason the follower's
-        (``reached``, ``not_frontier``, ``unreachable``, ``stuck``, ``max_steps``), ``outside_map`` or
+        (``reached``, ``unreachable``, ``stuck``, ``max_steps``), ``outside_map`` or
         ``preempted``. Calls ``on_step()`` after every primitive command and stops when ``preempted()``;
         each command runs under ``lock`` (a ``threading.Lock``) when given."""
         lock = lock if lock is not None else threading.Lock()
@@ -146,7 +147,7 @@ class SimRobot:
                 on_step()
         except StopIteration as stop:
             result = stop.value
-        if result.reason not in ("reached", "not_frontier"):
+        if result.reason != "reached":
             return False, result.reason
         # move_base turns to the goal's yaw at the end; a rotation step is angular_step_deg
         step = self.sim.config.angular_step_rad
@@ -172,12 +173,18 @@ class Ros1SimRobot:
         import actionlib
         import tf2_ros
         from geometry_msgs.msg import TransformStamped
-        from move_base_msgs.msg import MoveBaseAction
+        from move_base_msgs.msg import MoveBaseAction, MoveBaseFeedback
         from nav_msgs.msg import OccupancyGrid, Odometry
         from std_msgs.msg import String
 
         self._rospy = rospy
-        self._msgs = {"grid": OccupancyGrid, "odom": Odometry, "tf": TransformStamped, "str": String}
+        self._msgs = {
+            "grid": OccupancyGrid,
+            "odom": Odometry,
+            "tf": TransformStamped,
+            "str": String,
+            "feedback": MoveBaseFeedback,
+        }
         start = rospy.get_param("~start_pose", "")
         start_pose = tuple(float(v) for v in start.split(",")) if start else None
         self.robot = SimRobot(
@@ -259,7 +266,7 @@ class Ros1SimRobot:
         self._publish_state()
 
     def _execute(self, action_goal: Any) -> None:
-        from frontier4d.robot.ros.convert import pose_from_msg
+        from frontier4d.robot.ros.convert import fill_pose, pose_from_msg
 
         rospy = self._rospy
         frame = action_goal.target_pose.header.frame_id.lstrip("/")
@@ -272,8 +279,15 @@ class Ros1SimRobot:
             self._server.set_aborted(text=str(exc))
             return
 
+        feedback = self._msgs["feedback"]()
+        feedback.base_position.header.frame_id = "map"
+
         def step() -> None:
             self._publish_state()
+            feedback.base_position.header.stamp = rospy.Time.now()
+            with self._lock:
+                fill_pose(feedback.base_position, *self.robot.pose())
+            self._server.publish_feedback(feedback)  # move_base's: where the robot is
             rospy.sleep(self.step_period_s)
 
         ok, reason = self.robot.drive(
