@@ -38,4 +38,12 @@ def test_bench_robot_json(capsys):
         ("dgcnn", "at_frontier"),
     }
     for c in d["cases"]:
-        assert c["map_cells"] == 4_000_000 and c["ms"] > 0 and c["cpu_ms"] > 0 and c["reason"] == "frontier"
+        cells = 1_440_000 if c["pose"] == "real_basement" else 4_000_000
+        assert c["map_cells"] == cells and c["ms"] > 0 and c["cpu_ms"] > 0 and c["reason"] == "frontier"
+
+
+def test_bench_real_map(data_dir):
+    grid, origin, poses = bench.real_map()
+    assert grid.shape == (1200, 1200) and list(poses) == ["real_basement"]
+    r = Explorer(ExplorerConfig(policy="greedy")).update(grid, 0.05, origin, poses["real_basement"])
+    assert r.reason == "frontier"

@@ -39,3 +39,29 @@ def test_goal_on_a_real_slam_map_cut_mid_exploration(data_dir, name, policy):
     assert whole.explored_area_m2 == pytest.approx(np.count_nonzero(grid == 0) * res**2)
     if not whole.done:
         check_goal(whole, grid, res, origin)
+
+
+@pytest.mark.parametrize(
+    "res, image", [(0.05, "basement_hallways_5cm.png"), (0.1, "basement_hallways_10cm.png")]
+)
+def test_next_goal_on_a_real_basement_slam_map(data_dir, tmp_path, capsys, res, image):
+    """range_libc's basement hallways, a SLAM map (205 unknown) at 5 cm and at 10 cm (resampled up)."""
+    import json
+
+    from frontier4d.cli import main
+
+    yaml = tmp_path / "basement.yaml"
+    yaml.write_text(
+        f"image: {data_dir / 'mit_basement_range_libc' / image}\nresolution: {res}\n"
+        "origin: [-30.0, -30.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    grid, r, origin = read_map_yaml(yaml)
+    assert r == res and set(np.unique(grid)) == {-1, 0, 100}
+    pose, _ = _clear_pose(grid, r, origin)
+    assert main(["next-goal", str(yaml), f"--pose={pose[0]},{pose[1]},0", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["done"] is False and d["reason"] == "frontier"
+    result = Explorer().update(grid, r, origin, pose)
+    assert result.goal == pytest.approx((d["goal"]["x"], d["goal"]["y"], d["goal"]["yaw"]))
+    check_goal(result, grid, r, origin)
+    assert result.explored_area_m2 == pytest.approx(np.count_nonzero(grid == 0) * r * r)

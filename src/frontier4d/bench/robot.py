@@ -11,7 +11,8 @@ explorer is reset before each, so no call is a cheaper "committed" one; the firs
 and loads, is not counted), with ``torch.set_num_threads(1)``: ``ms`` wall-clock, ``cpu_ms`` process CPU
 time (the fair one-core figure on a shared, loaded machine; ``load_average`` says how loaded it was);
 ``stages_cpu_ms`` splits one decision into its parts (reading the grid and resampling it, the state,
-the policy, the goal checks and path).
+the policy, the goal checks and path). With the shared data, the same on a real SLAM map
+(:data:`REAL_MAP`, pose ``"real_basement"``).
 Target (issue 28): <= 200 ms for stour and dgcnn.
 """
 
@@ -71,6 +72,38 @@ def make_map(seed: int = 0, side_cells: int = SIDE_CELLS, known_m: float = KNOWN
     return grid, origin, poses
 
 
+REAL_MAP = ("mit_basement_range_libc", "basement_hallways_5cm.png")
+"""A real SLAM map (range_libc's basement hallways, 1200 x 1200 cells at 0.05 m, 205 unknown) in the
+shared data, timed too when present."""
+
+
+def real_map():
+    """``(grid, origin, poses)`` of :data:`REAL_MAP` (the robot on the free cell with a clear 0.45 m square
+    nearest the free space's centroid), None without the shared data."""
+    import tempfile
+    from pathlib import Path
+
+    from frontier4d.maps import data_dir
+    from frontier4d.robot.mapfile import read_map_yaml
+
+    root = data_dir()
+    image = None if root is None else Path(root, *REAL_MAP)
+    if image is None or not image.is_file():
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        yaml = Path(tmp) / "basement.yaml"
+        yaml.write_text(f"image: {image}\nresolution: {ROS_RESOLUTION_M}\norigin: [-30.0, -30.0, 0.0]\n")
+        grid, res, origin = read_map_yaml(yaml)
+    free = grid == 0
+    clear = free.copy()
+    for dr in range(-4, 5):
+        for dc in range(-4, 5):
+            clear &= np.roll(np.roll(free, dr, axis=0), dc, axis=1)
+    cells = np.argwhere(clear)
+    r, c = cells[np.argmin(((cells - np.argwhere(free).mean(axis=0)) ** 2).sum(axis=1))]
+    return grid, origin, {"real_basement": (origin[0] + (c + 0.5) * res, origin[1] + (r + 0.5) * res, 0.0)}
+
+
 def _stages(explorer, grid, origin, pose) -> dict[str, float]:
     """Process-CPU milliseconds of the parts of one new decision (each run once, after the timed calls)."""
     from frontier4d.robot.explorer import _MapView
@@ -119,37 +152,25 @@ def run(quick: bool = False) -> dict:
     repeats = 3 if quick else 7
     grid, origin, poses = make_map()
     known = int(np.count_nonzero(grid >= 0))
+    maps = [(grid, origin, poses)]
+    real = real_map()
+    if real is not None:
+        maps.append(real)
     cases = []
     for policy in POLICIES:
         ex = Explorer(ExplorerConfig(policy=policy))
-        for where, pose in poses.items():
-            first = ex.update(grid, ROS_RESOLUTION_M, origin, pose)  # compiles / loads: not counted
-            wall, cpu, r = _decision_ms(ex, grid, origin, pose, repeats)
-            committed = ex.update(grid, ROS_RESOLUTION_M, origin, pose)
-            cases.append(
-                {
-                    "policy": policy,
-                    "pose": where,
-                    "map_cells": int(grid.size),
-                    "ms": round(float(np.median(wall)), 1),
-                    "cpu_ms": round(float(np.median(cpu)), 1),
-                    "committed_ms": round(committed.compute_ms, 1),
-                    "first_call_ms": round(first.compute_ms, 1),
-                    "stages_cpu_ms": _stages(ex, grid, origin, pose),
-                    "n_frontier_cells": r.n_frontier_cells,
-                    "reason": r.reason,
-                    "meets_target": bool(np.median(wall) <= TARGET_MS),
-                    "meets_target_cpu": bool(np.median(cpu) <= TARGET_MS),
-                }
-            )
+        for m in maps:
+            cases.extend(_cases(ex, policy, *m, repeats))
+    g0 = maps[0][0]
     return {
         "benchmark": "robot",
         "map": {
-            "shape": list(grid.shape),
+            "shape": list(g0.shape),
             "resolution_m": ROS_RESOLUTION_M,
-            "known_fraction": round(known / grid.size, 3),
-            "explored_area_m2": round(float(np.count_nonzero(grid == 0)) * ROS_RESOLUTION_M**2, 1),
+            "known_fraction": round(known / g0.size, 3),
+            "explored_area_m2": round(float(np.count_nonzero(g0 == 0)) * ROS_RESOLUTION_M**2, 1),
         },
+        "real_map": None if real is None else "/".join(REAL_MAP),
         "target_ms": TARGET_MS,
         "repeats": repeats,
         "torch_threads": torch.get_num_threads(),
@@ -157,3 +178,29 @@ def run(quick: bool = False) -> dict:
         "cases": cases,
         "machine": machine_info(),
     }
+
+
+def _cases(ex, policy: str, grid, origin, poses, repeats: int) -> list[dict]:
+    """The cases of one explorer on one map, one per robot pose."""
+    cases = []
+    for where, pose in poses.items():
+        first = ex.update(grid, ROS_RESOLUTION_M, origin, pose)  # compiles / loads: not counted
+        wall, cpu, r = _decision_ms(ex, grid, origin, pose, repeats)
+        committed = ex.update(grid, ROS_RESOLUTION_M, origin, pose)
+        cases.append(
+            {
+                "policy": policy,
+                "pose": where,
+                "map_cells": int(grid.size),
+                "ms": round(float(np.median(wall)), 1),
+                "cpu_ms": round(float(np.median(cpu)), 1),
+                "committed_ms": round(committed.compute_ms, 1),
+                "first_call_ms": round(first.compute_ms, 1),
+                "stages_cpu_ms": _stages(ex, grid, origin, pose),
+                "n_frontier_cells": r.n_frontier_cells,
+                "reason": r.reason,
+                "meets_target": bool(np.median(wall) <= TARGET_MS),
+                "meets_target_cpu": bool(np.median(cpu) <= TARGET_MS),
+            }
+        )
+    return cases
