@@ -66,12 +66,14 @@ def test_params_from_ros_names():
         "policy_options": '{"discount": 0.5}',
         "costmap_topic": "/costmap",
         "policy": "tour",
+        "replan_area_m2": 4,
     }
     p = params_from(lambda name, default: given.get(name, default))
     assert p.planner_frequency_hz == 3.0 and isinstance(p.planner_frequency_hz, float)
     assert p.policy_options == {"discount": 0.5} and p.map_topic == "/costmap"
     cfg = p.explorer_config()
     assert cfg.policy == "tour" and cfg.policy_kwargs == {"discount": 0.5} and cfg.min_frontier_size_m == 0.5
+    assert cfg.replan_area_m2 == 4.0
     assert {name for name, _ in ROS_PARAMETERS} >= {
         "planner_frequency",
         "progress_timeout",

@@ -71,6 +71,9 @@ class NodeParams:
     """``min_frontier_size`` (m): shorter frontier groups are ignored (explore_lite's unit and default)."""
     return_to_init: bool = False
     """``return_to_init``: when done, drive back to the first pose seen."""
+    replan_area_m2: float = 1.0
+    """``replan_area_m2``: choose a new goal once this much new area became known since the current one
+    was chosen (the paper's stop rule; larger: fewer preempted goals)."""
     robot_base_frame: str = "base_link"
     """``robot_base_frame``: the robot's tf frame."""
     global_frame: str = "map"
@@ -109,6 +112,7 @@ class NodeParams:
             laser_fov_deg=float(self.laser_fov_deg),
             min_frontier_size_m=float(self.min_frontier_size_m),
             return_to_init=bool(self.return_to_init),
+            replan_area_m2=float(self.replan_area_m2),
         )
 
 
@@ -121,6 +125,7 @@ ROS_PARAMETERS: tuple[tuple[str, str], ...] = (
     ("progress_min_m", "progress_min_m"),
     ("min_frontier_size", "min_frontier_size_m"),
     ("return_to_init", "return_to_init"),
+    ("replan_area_m2", "replan_area_m2"),
     ("robot_base_frame", "robot_base_frame"),
     ("global_frame", "global_frame"),
     ("costmap_topic", "map_topic"),
