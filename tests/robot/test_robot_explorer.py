@@ -291,3 +291,15 @@ def test_a_failed_return_to_init_ends_the_run(closed_room):
     ex.report_failure(back.goal[:2])
     again = ex.update(closed_room, 0.05, (0.0, 0.0, 0.0), (2.4, 1.4, 1.0))
     assert again.done and again.goal is None and again.reason == "explored" and ex.blacklist == []
+
+
+def test_a_refused_first_pose_is_not_the_start(closed_room):
+    g = np.full((44, 120), 100, dtype=np.int8)
+    g[:, :64] = closed_room
+    g[20:22, 100:102] = 0  # a walled-in free pocket, 2 m from the room, too small for the robot
+    ex = Explorer(ExplorerConfig(policy="greedy", return_to_init=True))
+    with pytest.raises(PoseError):
+        ex.update(g, 0.05, (0.0, 0.0, 0.0), (5.05, 1.05, 0.0))
+    ex.update(g, 0.05, (0.0, 0.0, 0.0), (0.6, 0.6, 0.0))
+    back = ex.update(g, 0.05, (0.0, 0.0, 0.0), (1.5, 1.0, 0.0))
+    assert back.reason == "return_to_init" and back.goal == (0.6, 0.6, 0.0)

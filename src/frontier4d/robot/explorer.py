@@ -41,7 +41,7 @@ import numpy as np
 from scipy import ndimage
 
 from frontier4d.config import EnvConfig, SimConfig
-from frontier4d.errors import ConfigError, MapError, PoseError
+from frontier4d.errors import ConfigError, Frontier4DError, MapError, PoseError
 from frontier4d.grid import FREE, UNKNOWN, mask_bbox
 from frontier4d.mapping import build_state
 from frontier4d.robot.grid import (
@@ -376,11 +376,17 @@ class Explorer:
         pose = check_finite("robot_pose", robot_pose, 3)
         cfg = self.config
         geo.check_pose(pose, grid, cfg.occupied_thresh)
-        if self._init_pose is None:
+        first = self._init_pose is None
+        if first:
             self._init_pose = pose
-        view = _MapView(grid, geo, self.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
-        self._refresh_blacklist(view)
-        result = self._decide(view, pose)
+        try:
+            view = _MapView(grid, geo, self.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
+            self._refresh_blacklist(view)
+            result = self._decide(view, pose)
+        except Frontier4DError:
+            if first:  # a pose the explorer refused is not the start of the run
+                self._init_pose = None
+            raise
         self._returning = result.reason == "return_to_init"
         result.compute_ms = (time.perf_counter() - t0) * 1000.0
         return result
@@ -460,7 +466,8 @@ class Explorer:
         return self._finish(view, state, pose, base)
 
     def _committed(self, view: _MapView, state: Any, pose: tuple[float, float, float]):
-        """(goal, path) when the current goal is still worth driving to, else None (and it is dropped)."""
+        """(goal, path) when the current goal is still worth driving to, else None (the policy then chooses
+        again, reading the goal as the previous decision's)."""
         g = self._goal
         if g is None:
             return None
