@@ -121,3 +121,19 @@ def test_team_starts_are_nested_near_the_base_and_apart(two_rooms):
 def test_no_room_for_the_team_is_one_error(closet):
     with pytest.raises(PoseError, match="no room for 8 robots"):
         team_start_poses(closet, SimConfig(), (0.5, 0.5, 0.0), 8, np.random.default_rng(0))
+
+
+def test_planning_maps_mark_the_teammates_where_they_stand():
+    team = TeamSimulator(corridor(), NOISELESS, [np.random.default_rng(i) for i in range(2)])
+    team.reset([(1.0, 0.6, 0.0), (2.0, 0.6, 0.0)])
+    old = team.sims[1].robot_cell
+    assert team.planning_belief(0)[old] == OCCUPIED and team.team_belief[old] == FREE
+    assert team.planning_belief(1)[old] == FREE  # a robot's own disc is not an obstacle to it
+    for _ in range(3):
+        team.step([None, "F"])
+    new = team.sims[1].robot_cell
+    plan = team.planning_belief(0)
+    assert plan[new] == OCCUPIED and plan[old] == FREE
+    marked = plan != team.team_belief
+    assert (plan[marked] == OCCUPIED).all() and np.hypot(*(np.argwhere(marked) - new).T).max() <= 2.5
+    assert team.robot(0).belief is plan

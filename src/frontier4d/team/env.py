@@ -8,13 +8,17 @@ the next observation. At the start every robot decides in turn (robot 0 first) b
 
 * **A decision** is the single robot's (:func:`~frontier4d.planning.decision_commands`: A* / Dijkstra
   path, path tracking, the paper's 1 m^2 stop rule) run one command per tick. A forward step a teammate
-  blocks waits; after ``TeamConfig.block_wait_ticks`` waits in a row the decision ends as ``"blocked"``
-  and the robot decides again. A goal whose decision ends ``"stuck"`` or ``"unreachable"`` has its
-  frontier group blacklisted for that robot (``EnvConfig.blacklist_failed_goals``, as on one robot).
+  blocks waits; after ``TeamConfig.block_wait_ticks`` waits in a row the tracker is told the step was
+  refused, as by a wall (it replans on its planning map and tries other headings; after four refusals
+  in a row the decision ends ``"stuck"``). A goal whose decision ends ``"stuck"`` or ``"unreachable"`` has its
+  frontier group blacklisted for that robot (``EnvConfig.blacklist_failed_goals``, as on one robot),
+  unless the robot reaches it on its map without the teammates (they were in the way).
+* **Planning map.** Every robot plans, tracks its path and builds its cloud on its planning map
+  (:meth:`~frontier4d.team.sim.TeamSimulator.planning_belief`: its map with the teammates' discs
+  marked occupied, updated every tick), so paths, replans and distances go around the teammates.
 * **The cloud** of the deciding robot is the single robot's state X_t
-  (:func:`~frontier4d.mapping.build_state`) of its belief map, in the team's frame (robot 0's start
-  frame), with the other robots' discs marked occupied, so paths and distances go around teammates. A
-  robot with no frontier row waits ``TeamConfig.idle_recheck_ticks`` ticks and looks again.
+  (:func:`~frontier4d.mapping.build_state`) of its planning map, in the team's frame (robot 0's start
+  frame). A robot with no frontier row waits ``TeamConfig.idle_recheck_ticks`` ticks and looks again.
 * **Observation**: the keys of ``frontier4d/Explore-v0`` (``points``, ``frontier_mask``, ``valid_mask``,
   ``group_size``), plus ``team_points`` ``float32 [2 * (MAX_ROBOTS - 1), 4]``: two rows per teammate, in
   robot order without the deciding robot: its position ``(x, y, 2, d)`` and its current goal
@@ -53,10 +57,10 @@ from frontier4d.config import EnvConfig, check_field_types
 from frontier4d.env.common import SimEnvBase, as_int_action
 from frontier4d.env.explore import GROUP_SIZE_BOUND, OBS_BOUND, FrontierActionSpace, frontier_group_sizes
 from frontier4d.env.starts import sample_start_pose
-from frontier4d.errors import ActionError, ConfigError
-from frontier4d.grid import OCCUPIED, world_to_grid
-from frontier4d.mapping import FrontierState, build_state, disc_offsets
-from frontier4d.planning import DecisionResult, decision_commands
+from frontier4d.errors import ActionError, ConfigError, PoseError
+from frontier4d.mapping import FrontierState, build_state, walkable_map
+from frontier4d.planning import DecisionResult, astar, decision_commands
+from frontier4d.sim import StepResult
 from frontier4d.team.sim import MAX_ROBOTS, RobotView, TeamSimulator
 from frontier4d.team.starts import team_start_poses
 
@@ -67,6 +71,10 @@ TEAMMATE, TEAMMATE_GOAL = 2.0, 3.0
 """Point types (the third channel) of the ``team_points`` rows."""
 
 RESET_OPTIONS = ("map", "start_pose", "start_poses")
+
+REFUSED = StepResult(collided=True, new_known_cells=0)
+"""What a robot's path tracker is told of a forward step a teammate has blocked for
+``TeamConfig.block_wait_ticks`` ticks: a refused move (no wall collision is counted)."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +91,7 @@ class TeamConfig:
     start_gap_m: float = 0.1
     """Clearance between the discs of robots at the start."""
     block_wait_ticks: int = 5
-    """Ticks a robot waits behind a teammate before its decision ends as ``"blocked"``."""
+    """Ticks a robot waits behind a teammate before its tracker is told the step is refused."""
     idle_recheck_ticks: int = 10
     """Ticks a robot without a reachable frontier waits before it looks again."""
 
@@ -322,20 +330,17 @@ class TeamExploreEnv(SimEnvBase):
         for r, d in enumerate(self._decisions):
             if d is None:
                 continue
+            result = out.results[r]
             if out.blocked[r]:
                 d.waits += 1
-                if d.waits >= self.team_config.block_wait_ticks:
-                    d.commands.close()
-                    view = self._views[r]
-                    result = DecisionResult(
-                        "blocked", 0, 0, view.path_length_m - d.path_at_start_m, 0, goal_rc=d.goal_rc
-                    )
-                    self._finish(r, result, d.goal_rc, d.group_cells)
-                continue
-            self._commands += 1
+                if d.waits < self.team_config.block_wait_ticks:
+                    continue
+                result = REFUSED  # the tracker learns the step is refused: it replans, tries other headings
+            else:
+                self._commands += 1
             d.waits = 0
             try:
-                d.pending = d.commands.send(out.results[r])
+                d.pending = d.commands.send(result)
             except StopIteration as stop:
                 self._finish(r, stop.value, d.goal_rc, d.group_cells)
         paths = self.team.path_lengths_m()
@@ -347,10 +352,29 @@ class TeamExploreEnv(SimEnvBase):
         self._reasons[result.reason] = self._reasons.get(result.reason, 0) + 1
         if r == self.current_robot:
             self._last_end = result.reason
-        if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
+        if (
+            self.config.blacklist_failed_goals
+            and result.reason in ("stuck", "unreachable")
+            and not self._teammates_in_the_way(r, goal)
+        ):
             bl = self._blacklists[r]
             bl[cells[:, 0], cells[:, 1]] = True
             bl[goal] = True
+
+    def _teammates_in_the_way(self, r: int, goal: tuple[int, int]) -> bool:
+        """Whether robot ``r`` reaches ``goal`` on its map without the teammates' discs (then a failed
+        decision was the teammates' doing, and the goal is not blacklisted)."""
+        if self.n_robots == 1:
+            return False
+        sim = self.team.sims[r]
+        radius = (
+            self.config.sim.robot_radius_m / sim.resolution_m if self.config.state.inflate_obstacles else 0.0
+        )
+        try:
+            path, _ = astar(walkable_map(sim.belief, radius), sim.robot_cell, goal)
+        except PoseError:
+            return False
+        return path is not None
 
     def _close_decisions(self) -> None:
         for d in self._decisions:
@@ -368,19 +392,7 @@ class TeamExploreEnv(SimEnvBase):
 
     def _build_state(self, r: int) -> FrontierState:
         view = self._views[r]
-        belief = view.belief
-        if self.n_robots > 1:
-            belief = belief.copy()
-            res = self.team.resolution_m
-            offs = np.stack(disc_offsets(self.config.sim.robot_radius_m / res), axis=1)
-            h, w = belief.shape
-            for j, (x, y) in enumerate(self.team.positions()):
-                if j == r:
-                    continue
-                rr, cc = world_to_grid(x, y, res)
-                cells = offs + np.array([rr, cc])
-                ok = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
-                belief[cells[ok, 0], cells[ok, 1]] = OCCUPIED
+        belief = view.belief  # the planning map: the teammates' discs are occupied
         bl = self._blacklists[r]
         state = build_state(
             belief,

@@ -20,6 +20,11 @@ team's knowledge:
   another occupied is occupied). :meth:`explored_ratio` is its known free cells of robot 0's
   ``explorable`` cells (``SimConfig.explorable``; by default the start's free component) over their
   number (the single robot's rule), counted incrementally in a window around each scan.
+* **Planning maps.** :meth:`TeamSimulator.planning_belief` is robot ``i``'s map (the shared one, or its
+  own) with every teammate's disc marked OCCUPIED, kept up to date after every tick (in the windows the
+  tick's scans and moves can have changed): what robot ``i`` plans, tracks paths and builds its cloud
+  on, so its paths and replans go around the teammates where they stand. A team of one plans on its
+  belief itself.
 * **Communication range** (``comm_range_m``): after every tick the robots closer than that (Euclidean,
   through walls) form groups, transitively, and every robot of a group gets the merged map of the
   group. ``None`` is a shared map from the start.
@@ -35,7 +40,8 @@ import numpy as np
 
 from frontier4d.config import SimConfig
 from frontier4d.errors import ActionError, ConfigError, PoseError
-from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.grid import FREE, OCCUPIED, UNKNOWN, world_to_grid
+from frontier4d.mapping import disc_offsets
 from frontier4d.maps import OccupancyMap
 from frontier4d.sim import Simulator, StepResult
 
@@ -70,7 +76,8 @@ class TickResult:
 class RobotView:
     """Robot ``index`` of a team, seen as one robot's simulator: what the path tracker
     (:func:`~frontier4d.planning.decision_commands`) and the single-robot policies read. ``belief`` is the
-    robot's map (the shared one, or its own), ``explored_ratio()`` and ``known_free_cells()`` the team's,
+    robot's planning map (:meth:`TeamSimulator.planning_belief`: its map with the teammates' discs
+    marked occupied), ``explored_ratio()`` and ``known_free_cells()`` the team's,
     ``start_frame`` the team's frame (robot 0's start); every other attribute is the robot's own
     :class:`~frontier4d.sim.Simulator` (``pose``, ``robot_cell``, ``path_length_m``, ``collisions``,
     ``steps``, ``trajectory``, ``config``, ``resolution_m``, ``gt``, ``sim_to_map``, ...)."""
@@ -85,7 +92,7 @@ class RobotView:
 
     @property
     def belief(self) -> np.ndarray:
-        return self.sim.belief
+        return self._team.planning_belief(self.index)
 
     @property
     def start_frame(self) -> Any:
@@ -155,6 +162,9 @@ class TeamSimulator:
         # how far (cells, Chebyshev) one command with its scan can change a belief around the robot's cell
         self._reach = int(math.ceil(config.laser_range_m / self.resolution_m)) + 3 + step_cells
         self._min_gap_m = 2.0 * config.robot_radius_m
+        self._plan: list[np.ndarray] = []
+        dr, dc = disc_offsets(config.robot_radius_m / self.resolution_m)
+        self._disc = np.stack([dr, dc], axis=1)
 
     # ------------------------------------------------------------------ queries
     @property
@@ -180,6 +190,11 @@ class TeamSimulator:
     def path_lengths_m(self) -> np.ndarray:
         """``float64 [K]``: every robot's path length so far."""
         return np.array([s.path_length_m for s in self.sims], dtype=np.float64)
+
+    def planning_belief(self, index: int) -> np.ndarray:
+        """Robot ``index``'s map with every teammate's disc (radius ``robot_radius_m``) marked OCCUPIED
+        (module docstring); a team of one: its belief itself. Do not write into it."""
+        return self.sims[index].belief if self.n_robots == 1 else self._plan[index]
 
     def explored_ratio(self) -> float:
         """Known free cells of the reachable free space in :attr:`team_belief` / that space's size."""
@@ -240,6 +255,9 @@ class TeamSimulator:
         self._known_free = int(np.count_nonzero(union == FREE))
         self._known_reach = int(np.count_nonzero((union == FREE) & self.explorable))
         self.frame = self.sims[0].start_frame
+        if self.n_robots > 1:
+            self._plan = [sim.belief.copy() for sim in self.sims]
+            self._stamp_teammates()
         self.ticks = 0
         self.contacts = 0
         self.blocked_ticks = [0] * self.n_robots
@@ -260,6 +278,7 @@ class TeamSimulator:
         now = before.copy()
         moved = np.zeros(self.n_robots, dtype=bool)
         new_team = 0
+        changed: list[tuple[slice, slice]] = []
         for i, cmd in enumerate(commands):
             if cmd is None:
                 continue
@@ -271,6 +290,7 @@ class TeamSimulator:
                 self.blocked_ticks[i] += 1
                 continue
             window = self._window(sim.robot_cell)
+            changed.append(window)
             was_reach, was_free = self._count(window)
             results[i] = sim.forward() if cmd == "F" else sim.rotate(1 if cmd == "+" else -1)
             if not self.shared:
@@ -282,8 +302,9 @@ class TeamSimulator:
             self._known_free += now_free - was_free
             now[i] = sim.pose[:2]
             moved[i] = True
-        if not self.shared:
-            self._communicate()
+        merged = self._communicate() if not self.shared else []
+        if self.n_robots > 1:
+            self._refresh_plans(changed, merged)
         self.ticks += 1
         self.contacts += self._count_contacts(now)
         self.positions_per_tick.append(now)
@@ -316,8 +337,9 @@ class TeamSimulator:
         free = self.team_belief[window] == FREE
         return int(np.count_nonzero(free & self.explorable[window])), int(np.count_nonzero(free))
 
-    def _communicate(self) -> None:
-        """Merge the maps of every group of robots within the communication range (transitively)."""
+    def _communicate(self) -> list[int]:
+        """Merge the maps of every group of robots within the communication range (transitively);
+        returns the robots whose map was merged."""
         xy = self.positions()
         k = self.n_robots
         group = list(range(k))
@@ -334,6 +356,7 @@ class TeamSimulator:
         roots: dict[int, list[int]] = {}
         for i in range(k):
             roots.setdefault(find(i), []).append(i)
+        touched: list[int] = []
         for members in roots.values():
             if len(members) < 2:
                 continue
@@ -342,6 +365,34 @@ class TeamSimulator:
                 merge_beliefs(merged, self.sims[m].belief, out=merged)
             for m in members:
                 self.sims[m].belief[...] = merged
+            touched += members
+        return touched
+
+    def _refresh_plans(self, windows: list[tuple[slice, slice]], full: list[int]) -> None:
+        """Bring the planning maps up to date after a tick: copy the windows the tick's commands can
+        have changed (and the whole map of a robot whose map was merged), then mark the teammates."""
+        for i, sim in enumerate(self.sims):
+            plan = self._plan[i]
+            if i in full:
+                plan[...] = sim.belief
+                continue
+            for w in windows:
+                plan[w] = sim.belief[w]
+        self._stamp_teammates()
+
+    def _stamp_teammates(self) -> None:
+        """Mark every robot's disc OCCUPIED in its teammates' planning maps (where a robot stood before it
+        moved lies inside its command's window, which :meth:`_refresh_plans` has restored)."""
+        h, w = self.gt.shape
+        cells = []
+        for sim in self.sims:
+            rc = np.array(world_to_grid(sim.pose[0], sim.pose[1], self.resolution_m)) + self._disc
+            ok = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)
+            cells.append(rc[ok])
+        for i, plan in enumerate(self._plan):
+            for j, rc in enumerate(cells):
+                if j != i:
+                    plan[rc[:, 0], rc[:, 1]] = OCCUPIED
 
     def __repr__(self) -> str:
         mode = "shared map" if self.shared else f"comm range {self.comm_range_m:g} m"
