@@ -44,7 +44,7 @@ class SimConfig:
     explorable: str = "reachable"
     """Which free cells the explored ratio counts (:data:`EXPLORABLE`): ``"reachable"`` = every free cell
     of the start's ground-truth free component (the paper's definition); ``"observable"`` = those of them
-    the laser sees from some pose the robot's disc can reach (:mod:`frontier4d.mapping.visibility`; real
+    the laser sees from some pose the robot's disc can reach (:mod:`frontier4d.sim.visibility`; real
     maps hold free cells seen only through gaps narrower than the robot)."""
 
     @property

@@ -71,6 +71,9 @@ class NodeParams:
     """``min_frontier_size`` (m): shorter frontier groups are ignored (explore_lite's unit and default)."""
     return_to_init: bool = False
     """``return_to_init``: when done, drive back to the first pose seen."""
+    replan_area_m2: float = 1.0
+    """``replan_area_m2``: choose a new goal once this much new area became known since the current one
+    was chosen (the paper's stop rule; larger: fewer preempted goals)."""
     robot_base_frame: str = "base_link"
     """``robot_base_frame``: the robot's tf frame."""
     global_frame: str = "map"
@@ -109,6 +112,7 @@ class NodeParams:
             laser_fov_deg=float(self.laser_fov_deg),
             min_frontier_size_m=float(self.min_frontier_size_m),
             return_to_init=bool(self.return_to_init),
+            replan_area_m2=float(self.replan_area_m2),
         )
 
 
@@ -121,6 +125,7 @@ ROS_PARAMETERS: tuple[tuple[str, str], ...] = (
     ("progress_min_m", "progress_min_m"),
     ("min_frontier_size", "min_frontier_size_m"),
     ("return_to_init", "return_to_init"),
+    ("replan_area_m2", "replan_area_m2"),
     ("robot_base_frame", "robot_base_frame"),
     ("global_frame", "global_frame"),
     ("costmap_topic", "map_topic"),
@@ -219,19 +224,25 @@ class ExploreController:
     def on_map(self, msg: Any, frame_id: str | None = None) -> bool:
         """Keep ``msg`` (a ``nav_msgs/OccupancyGrid``) as the current map; a bad one is logged and dropped
         (the previous good map stays). ``frame_id`` (the header's) must be ``global_frame`` when given."""
-        self.maps_received += 1
         try:
             if frame_id is not None and frame_id.lstrip("/") != self.params.global_frame.lstrip("/"):
                 raise ConfigError(
                     f"map in frame {frame_id!r}, but global_frame is {self.params.global_frame!r}; set "
                     "the global_frame parameter to the map's frame"
                 )
-            self.map = map_from_msg(msg)
+            grid = map_from_msg(msg)
         except Frontier4DError as exc:
-            self.map_errors += 1
-            self.error(f"map message ignored: {exc}")
+            self.reject_map(str(exc))
             return False
+        self.maps_received += 1
+        self.map = grid
         return True
+
+    def reject_map(self, reason: str) -> None:
+        """Count and log a map message the node could not use (``reason``: why); the last good map stays."""
+        self.maps_received += 1
+        self.map_errors += 1
+        self.error(f"map message ignored: {reason}")
 
     def set_paused(self, paused: bool) -> list[Command]:
         """Pause (cancel the active goal; no goal is sent until resumed) or resume."""
