@@ -102,7 +102,7 @@ def test_default_map_sets_from_the_data_folder(data_dir: Path):
 def test_cli_without_data_fails_in_one_line(tmp_path, monkeypatch, capsys):
     from frontier4d.cli import main
 
-    monkeypatch.setattr("frontier4d.maps.data_dir", lambda: None)
+    monkeypatch.setattr("frontier4d.evaluation.reproduce.data_dir", lambda: None)
     assert main(["reproduce", "--out", str(tmp_path), "--quick", "--no-progress"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "map data folder" in err[0]

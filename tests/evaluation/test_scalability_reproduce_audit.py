@@ -158,7 +158,9 @@ def test_episodes_are_capped_and_help_shows_the_defaults(tmp_path, monkeypatch, 
 def test_reproduce_checks_its_arguments_before_writing_or_printing(tmp_path, monkeypatch, capsys, args, says):
     from frontier4d.cli import main
 
-    monkeypatch.setattr("frontier4d.maps.data_dir", lambda: None)  # never a full run, whatever goes wrong
+    monkeypatch.setattr(
+        "frontier4d.evaluation.reproduce.data_dir", lambda: None
+    )  # never a full run, whatever goes wrong
     bad = tmp_path / "bad.json"
     bad.write_text('{"grid": [1,', encoding="utf-8")
     args = [str(bad) if a == "BAD" else a for a in args]
