@@ -113,3 +113,41 @@ def test_bad_map_files(tmp_path, capsys, yaml_text, message):
     (tmp_path / "bad.yaml").write_text(yaml_text)
     assert main(["next-goal", str(tmp_path / "bad.yaml"), "--pose", "0.2,0.2,0"]) == 1
     assert message in capsys.readouterr().err
+
+
+def test_next_goal_with_a_policy_from_a_module(saved_map, tmp_path, capsys):
+    """A user's policy file: it reads only the observation, so it runs on a robot unchanged."""
+    mod = tmp_path / "far_policy.py"
+    mod.write_text(
+        "import numpy as np\n"
+        "from frontier4d.agents import register_policy\n\n\n"
+        "@register_policy('farthest_test')\n"
+        "class Farthest:\n"
+        "    name = 'farthest_test'\n\n"
+        "    def reset(self, env=None, seed=None):\n"
+        "        pass\n\n"
+        "    def act(self, obs):\n"
+        "        n = int(obs['frontier_mask'].sum())\n"
+        "        return int(np.argmax(obs['points'][:n, 3]))\n"
+    )
+    path, s = saved_map
+    pose = ",".join(f"{v:.6f}" for v in s.pose)
+    argv = [
+        "next-goal",
+        str(path),
+        f"--pose={pose}",
+        "--policy-module",
+        str(mod),
+        "--policy",
+        "farthest_test",
+    ]
+    from frontier4d.agents import base
+
+    try:
+        assert main([*argv, "--json"]) == 0
+    finally:  # other tests run every registered policy: leave none of ours behind
+        base._REGISTRY.pop("farthest_test", None)
+    far = json.loads(capsys.readouterr().out)
+    assert main(["next-goal", str(path), f"--pose={pose}", "--policy", "greedy", "--json"]) == 0
+    near = json.loads(capsys.readouterr().out)
+    assert far["policy"] == "farthest_test" and len(far["path"]) > len(near["path"])

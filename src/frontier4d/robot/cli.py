@@ -35,6 +35,13 @@ def add_explorer_args(p: argparse.ArgumentParser) -> None:
         metavar="POLICY.NAME=VALUE",
         help="a keyword argument for the policy, as in `frontier4d evaluate`; repeatable",
     )
+    p.add_argument(
+        "--policy-module",
+        action="append",
+        default=[],
+        metavar="MODULE|FILE.py",
+        help="import a module or .py file that registers more policies first; repeatable",
+    )
     p.add_argument("--robot-radius-m", type=float, default=0.15, help="robot radius (default 0.15)")
     p.add_argument("--laser-range-m", type=float, default=2.0, help="laser range the policy assumes (2.0)")
     p.add_argument("--laser-fov-deg", type=float, default=180.0, help="laser field of view (180)")
@@ -48,10 +55,12 @@ def add_explorer_args(p: argparse.ArgumentParser) -> None:
 
 def explorer_from_args(args: argparse.Namespace, **extra: Any):
     """The :class:`~frontier4d.robot.Explorer` of the command's options."""
-    from frontier4d.agents.base import policy_options
+    from frontier4d.agents.base import import_policy_module, policy_options
     from frontier4d.eval.cli import checkpoint_kwargs, option_kwargs
     from frontier4d.robot import Explorer, ExplorerConfig, robot_policies
 
+    for module in args.policy_module:  # before the name is checked
+        import_policy_module(module)
     name = args.policy
     if name not in robot_policies():
         Explorer(ExplorerConfig(policy=name))  # the explorer's own message: unknown, or not for robots
