@@ -100,3 +100,12 @@ def test_bad_planner_options_are_one_error():
         make_team_policy("team_tour", nonsense=1)
     with pytest.raises(ConfigError, match="needs reset"):
         make_team_policy("team_tour").act({})
+
+
+def test_team_decision_bench_reports_times():
+    from frontier4d.team.bench import bench_team_decision
+
+    out = bench_team_decision("generated:1:small", robots=2, policy="team_tour", decisions=3)
+    assert out["decisions"] == 3 and out["robots"] == 2
+    assert 0 < out["decision_ms"]["median"] <= out["decision_ms"]["max"]
+    assert out["decision_ms"]["max"] <= out["cloud_ms"]["max"] + out["planner_ms"]["max"] + 1e-6
