@@ -303,3 +303,18 @@ def test_a_refused_first_pose_is_not_the_start(closed_room):
     ex.update(g, 0.05, (0.0, 0.0, 0.0), (0.6, 0.6, 0.0))
     back = ex.update(g, 0.05, (0.0, 0.0, 0.0), (1.5, 1.0, 0.0))
     assert back.reason == "return_to_init" and back.goal == (0.6, 0.6, 0.0)
+
+
+def test_return_to_init_goal_is_clear_when_the_start_is_not(closed_room):
+    ex = Explorer(ExplorerConfig(policy="greedy", return_to_init=True))
+    start = (0.61, 0.57, 0.5)
+    ex.update(closed_room, 0.05, (0.0, 0.0, 0.0), start)
+    back = ex.update(closed_room, 0.05, (0.0, 0.0, 0.0), (2.4, 1.4, 1.0))
+    assert back.goal == start and np.allclose(back.path[-1], start[:2])
+    check_goal(back, closed_room, 0.05, (0.0, 0.0, 0.0))
+    g = closed_room.copy()
+    g[11, 12] = 100  # an obstacle where the robot started
+    moved = ex.update(g, 0.05, (0.0, 0.0, 0.0), (2.4, 1.4, 1.0))
+    assert moved.reason == "return_to_init" and moved.goal != start
+    assert math.dist(moved.goal[:2], start[:2]) <= 0.5 and moved.goal[2] == start[2]
+    check_goal(moved, g, 0.05, (0.0, 0.0, 0.0))

@@ -548,9 +548,17 @@ class Explorer:
         if not cfg.return_to_init or back or self._return_failed:
             return GoalResult(True, None, empty, reason, **base)
         rc = view.policy_cell(init[0], init[1])
-        if not view.reachable(state, rc):
-            return GoalResult(True, None, empty, reason, **base)
-        return GoalResult(True, init, view.path_to(state, rc), "return_to_init", **base)
+        if view.reachable(state, rc) and view.clear_points(np.array([init[:2]]), cfg.robot_radius_m)[0]:
+            goal = init
+        else:  # the start is no longer clear (something stands there now): the nearest clear cell
+            rc = self._goal_cell(view, state, rc)
+            if rc is None:
+                return GoalResult(True, None, empty, reason, **base)
+            goal = (*view.policy_to_map(*rc), init[2])
+        path = view.path_to(state, rc)
+        if not np.allclose(path[-1], goal[:2]):
+            path = np.vstack([path, [goal[:2]]])
+        return GoalResult(True, goal, path, "return_to_init", **base)
 
 
 class _MapView:
