@@ -109,6 +109,12 @@ class RosGraph:
             if n == name:
                 _end(p)
 
+    def stop_nodes(self) -> None:
+        """End every process but the rosmaster."""
+        for n, p in reversed(self.procs):
+            if n != "rosmaster":
+                _end(p)
+
     def close(self) -> None:
         for _, p in reversed(self.procs):
             _end(p)

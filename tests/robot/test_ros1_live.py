@@ -24,7 +24,7 @@ START_S = 90.0
 
 
 @pytest.fixture(scope="module")
-def ros(tmp_path_factory):
+def ros_master(tmp_path_factory):
     """(rospy, graph): a rosmaster, and this test process joined to it as a node."""
     reason = ros1_missing()
     if reason is not None:
@@ -46,6 +46,14 @@ def ros(tmp_path_factory):
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+@pytest.fixture
+def ros(ros_master):
+    """:func:`ros_master`, and every node the test started stopped at its end, passed or not (tf is one
+    global tree: a robot left running would give the next test's frames a second parent)."""
+    yield ros_master
+    ros_master[1].stop_nodes()
 
 
 def _grid(rospy, width, height, data, origin_xy=(0.0, 0.0)):
@@ -143,15 +151,15 @@ def test_explorer_node_survives_bad_input_then_explores(ros):
     wait_for(lambda: status.msg["goals_sent"] > sent, 20, "a goal after resume", graph)
     assert graph.alive("explore_b") and graph.alive("sim_b")
     relay.unregister()
-    graph.stop("explore_b")
-    graph.stop("sim_b")
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(420)
-def test_closed_loop_explores_95_percent_through_ros(ros):
-    """roscore + the simulator robot + the explorer node: 95% of the map explored through /map, tf and
-    move_base alone, no goal inside an obstacle, and the status topic says done."""
+@pytest.mark.parametrize("policy", ["stour", "dgcnn"])
+def test_closed_loop_explores_95_percent_through_ros(ros, policy):
+    """roscore + the simulator robot + the explorer node (a planner, and the shipped learned policy): 95%
+    of the map explored through /map, tf and move_base alone, no goal inside an obstacle, and the status
+    topic says done."""
     rospy, graph = ros
     from move_base_msgs.msg import MoveBaseActionGoal
     from std_msgs.msg import String
@@ -159,14 +167,15 @@ def test_closed_loop_explores_95_percent_through_ros(ros):
     from frontier4d.robot.ros.convert import pose_from_msg
     from frontier4d.robot.ros.sim_robot import SimRobot
 
-    status = Latest(rospy, "/c/explore/status", String, json_data=True)
-    stats = Latest(rospy, "/c/sim_robot/stats", String, json_data=True)
-    goals = Latest(rospy, "/c/move_base/goal", MoveBaseActionGoal)
+    ns, sim_name, explorer_name = f"/{policy}", f"sim_{policy}", f"explore_{policy}"
+    status = Latest(rospy, f"{ns}/explore/status", String, json_data=True)
+    stats = Latest(rospy, f"{ns}/sim_robot/stats", String, json_data=True)
+    goals = Latest(rospy, f"{ns}/move_base/goal", MoveBaseActionGoal)
     t0 = time.monotonic()
     graph.node(
-        "sim_c",
+        sim_name,
         SIM,
-        "/c",
+        ns,
         {
             "map": LOOP_MAP,
             "seed": 0,
@@ -176,7 +185,7 @@ def test_closed_loop_explores_95_percent_through_ros(ros):
             "offset_y": -2.0,
         },
     )
-    graph.node("explore_c", EXPLORER, "/c", {"planner_frequency": 2.0, "policy": "stour"})
+    graph.node(explorer_name, EXPLORER, ns, {"planner_frequency": 2.0, "policy": policy})
     wait_for(lambda: goals.msg is not None, START_S, "the first goal", graph)
     t_first = time.monotonic()
     wait_for(
@@ -198,9 +207,9 @@ def test_closed_loop_explores_95_percent_through_ros(ros):
         assert g.goal.target_pose.header.frame_id == "map"
         x, y, yaw = pose_from_msg(g.goal.target_pose)
         assert truth.sim.gt[truth.goal_cell(x, y)] == 0 and math.isfinite(yaw)
-    assert graph.alive("explore_c") and graph.alive("sim_c")
+    assert graph.alive(explorer_name) and graph.alive(sim_name)
     print(
-        f"\nclosed loop: explored {sim['explored_ratio']:.4f} with {final['goals_sent']} goals "
+        f"\nclosed loop ({policy}): explored {sim['explored_ratio']:.4f} with {final['goals_sent']} goals "
         f"({final['goals_failed']} failed and blacklisted), "
         f"{sim['path_length_m']:.1f} m, {t_95 - t_first:.1f} s from the first goal to 95%, "
         f"{t_done - t_first:.1f} s to done "
