@@ -39,7 +39,7 @@ def run_team_demo(args: argparse.Namespace) -> int:
     out = output_folder(args.out, "demo output folder")
     policy.reset(env, seed=args.seed)
     frames = TeamRecorder() if args.gif else None
-    done = env._ended
+    done = env.ended
     while not done:
         if frames is not None:
             frames.record(env)

@@ -181,6 +181,12 @@ class TeamExploreEnv(SimEnvBase):
     def n_robots(self) -> int:
         return self.team_config.robots
 
+    @property
+    def ended(self) -> bool:
+        """Whether the episode has ended (also right after a reset whose start scans reached the goal,
+        or left no robot a frontier: then there is nothing to step)."""
+        return bool(self._ended)
+
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -176,7 +176,7 @@ def run_team_episode(
         )
         policy = make_team_policy(job.policy, **dict(policy_kwargs.get(job.policy, {})))
         policy.reset(env, seed=job.policy_seed)
-        done = env._ended
+        done = env.ended
         term = trunc = False
         times = []
         while not done:

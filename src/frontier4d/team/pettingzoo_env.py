@@ -70,7 +70,7 @@ class TeamExploreAEC(AECEnv):
         blank = {k: np.zeros(s.shape, dtype=s.dtype) for k, s in self._obs_space.spaces.items()}
         self._last_obs = {a: blank for a in self.agents}
         self._take(obs, info)
-        if self.env._ended:
+        if self.env.ended:
             self._end(terminated=True)
 
     def _take(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
