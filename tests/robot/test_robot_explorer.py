@@ -318,3 +318,15 @@ def test_return_to_init_goal_is_clear_when_the_start_is_not(closed_room):
     assert moved.reason == "return_to_init" and moved.goal != start
     assert math.dist(moved.goal[:2], start[:2]) <= 0.5 and moved.goal[2] == start[2]
     check_goal(moved, g, 0.05, (0.0, 0.0, 0.0))
+
+
+def test_state_config_reaches_the_state(snapshots):
+    from frontier4d.config import StateConfig
+
+    s = snapshots[2]
+    base = Explorer(ExplorerConfig(policy="greedy")).update(s.grid, s.resolution_m, s.origin, s.pose)
+    big = StateConfig(min_frontier_cells=10_000)  # no frontier group is that large
+    r = Explorer(ExplorerConfig(policy="greedy", state=big)).update(s.grid, s.resolution_m, s.origin, s.pose)
+    assert base.n_frontier_cells > 0 and r.n_frontier_cells == 0 and r.done
+    with pytest.raises(ConfigError, match="ExplorerConfig.state must be a StateConfig"):
+        Explorer(ExplorerConfig(state={"min_frontier_cells": 3}))

@@ -40,7 +40,7 @@ from typing import Any, Protocol
 import numpy as np
 from scipy import ndimage
 
-from frontier4d.config import EnvConfig, SimConfig
+from frontier4d.config import EnvConfig, SimConfig, StateConfig
 from frontier4d.errors import ConfigError, Frontier4DError, MapError, PoseError
 from frontier4d.grid import FREE, UNKNOWN, mask_bbox
 from frontier4d.mapping import build_state
@@ -118,6 +118,9 @@ class ExplorerConfig:
     """How far from the chosen frontier cell the goal may lie (the nearest cell that passes the checks)."""
     seed: int = 0
     """Seed of the policy's own randomness (``policy.reset(env, seed)``: random, cost, weight)."""
+    state: StateConfig | None = None
+    """How the state is built (None: the paper's frontier set); ``EnvConfig.real_map().state`` drops the
+    tiny frontier groups and wall slivers real SLAM maps leave."""
 
     def validate(self) -> ExplorerConfig:
         """``self``, or a ConfigError naming the first invalid field."""
@@ -142,6 +145,8 @@ class ExplorerConfig:
             )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError(f"ExplorerConfig.seed must be an integer, got {self.seed!r}")
+        if self.state is not None and not isinstance(self.state, StateConfig):
+            raise ConfigError(f"ExplorerConfig.state must be a StateConfig or None, got {self.state!r}")
         return self
 
     def env_config(self) -> EnvConfig:
@@ -151,7 +156,8 @@ class ExplorerConfig:
             laser_range_m=float(self.laser_range_m),
             laser_fov_deg=float(self.laser_fov_deg),
         )
-        return EnvConfig(sim=sim.validate())
+        state = self.state if self.state is not None else StateConfig()
+        return EnvConfig(sim=sim.validate(), state=state).validate()
 
 
 def _check_number(name: str, v: Any, positive: bool) -> None:
