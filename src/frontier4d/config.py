@@ -188,16 +188,17 @@ class EnvConfig:
     @classmethod
     def real_map(cls, **fields: Any) -> EnvConfig:
         """The settings for real SLAM maps (issue 27): success counts the observable free cells
-        (``sim.explorable = "observable"``), frontier groups under 3 cells and slivers of up to 4 cells
-        by a known wall without 0.1 m^2 of unknown behind them are no frontier, and the observation and
+        (``sim.explorable = "observable"``), frontier groups under 8 cells (0.5 m, as the tour planners'
+        ``min_cells``) and slivers of up to 12 cells by a known wall without 0.1 m^2 of unknown behind
+        them are no frontier, and the observation and
         episode are sized for buildings of ~1,000 m^2 (32,768 points, 4,000 decisions). The blacklist
         is the default one. ``fields`` override any ``EnvConfig`` field (``sim`` / ``state`` replace the
         preset's sub-configs as given). On the command line: ``--env sim.explorable=observable --env
-        state.min_frontier_cells=3 --env state.sliver_max_cells=4 --max-points 32768 --max-decisions
+        state.min_frontier_cells=8 --env state.sliver_max_cells=12 --max-points 32768 --max-decisions
         4000``."""
         preset: dict[str, Any] = {
             "sim": SimConfig(explorable="observable"),
-            "state": StateConfig(min_frontier_cells=3, sliver_max_cells=4),
+            "state": StateConfig(min_frontier_cells=8, sliver_max_cells=12),
             "max_points": 32768,
             "max_decisions": 4000,
         }
