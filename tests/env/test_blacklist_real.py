@@ -43,3 +43,29 @@ def test_stuck_decisions_do_not_end_exploration_on_a_real_slam_map(data_dir):
     info_new, ends_new = _greedy_episode(occ, base, seed=1)
     assert "stuck" in ends_new
     assert info_new["explored_ratio"] > 0.85
+
+
+@pytest.mark.data
+@pytest.mark.slow
+def test_the_paper_protocol_failure_on_c4febc84_is_gone(data_dir):
+    """HouseExpo c4febc84, greedy, trial 29 of the committed paper-protocol run (docs/results/houseexpo4,
+    env seed 4101719112, start 5.34375, 5.21875, 0.871 rad): the rule before blacklisted the frontier of
+    the room behind a 0.375 m gap after 3 stuck decisions and ended at 40.6% explored; the cell blacklist
+    with retries reaches 95%."""
+    from frontier4d.agents import make_policy
+
+    occ = load_map(str(data_dir / "houseexpo/png_100ppm/c4febc84d0497ead45859309bd66ac6a.png"))
+    start = {"map": occ, "start_pose": (5.34375, 5.21875, 0.8711621984024509)}
+    old = EnvConfig(blacklist_radius_m=None, blacklist_retry=False, blacklist_block_m=None)
+    explored = {}
+    for name, cfg in (("old", old), ("new", EnvConfig())):
+        env = ExploreEnv(maps=[occ], config=cfg)
+        obs, info = env.reset(seed=4101719112, options=start)
+        policy = make_policy("greedy")
+        policy.reset(env, seed=2193457098)
+        term = trunc = False
+        while not (term or trunc):
+            obs, _, term, trunc, info = env.step(policy.act(obs))
+        explored[name] = info["explored_ratio"]
+    assert explored["old"] == pytest.approx(0.406, abs=0.001)
+    assert explored["new"] >= 0.95
