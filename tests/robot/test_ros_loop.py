@@ -67,6 +67,7 @@ def test_params_from_ros_names():
         "costmap_topic": "/costmap",
         "policy": "tour",
         "replan_area_m2": 4,
+        "real_map": True,
     }
     p = params_from(lambda name, default: given.get(name, default))
     assert p.planner_frequency_hz == 3.0 and isinstance(p.planner_frequency_hz, float)
@@ -74,6 +75,8 @@ def test_params_from_ros_names():
     cfg = p.explorer_config()
     assert cfg.policy == "tour" and cfg.policy_kwargs == {"discount": 0.5} and cfg.min_frontier_size_m == 0.5
     assert cfg.replan_area_m2 == 4.0
+    assert cfg.state is not None and cfg.state.min_frontier_cells == 8
+    assert NodeParams().explorer_config().state is None
     assert {name for name, _ in ROS_PARAMETERS} >= {
         "planner_frequency",
         "progress_timeout",

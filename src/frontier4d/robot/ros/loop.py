@@ -33,6 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError, Frontier4DError
 from frontier4d.robot import Explorer, ExplorerConfig, GoalResult
 from frontier4d.robot.ros.convert import map_from_msg
@@ -71,6 +72,9 @@ class NodeParams:
     """``min_frontier_size`` (m): shorter frontier groups are ignored (explore_lite's unit and default)."""
     return_to_init: bool = False
     """``return_to_init``: when done, drive back to the first pose seen."""
+    real_map: bool = False
+    """``real_map``: build the state with ``EnvConfig.real_map()``'s frontier rules (frontier groups under
+    8 cells and wall slivers of real SLAM maps are no frontier); false: the paper's frontier set."""
     replan_area_m2: float = 1.0
     """``replan_area_m2``: choose a new goal once this much new area became known since the current one
     was chosen (the paper's stop rule; larger: fewer preempted goals)."""
@@ -113,6 +117,7 @@ class NodeParams:
             min_frontier_size_m=float(self.min_frontier_size_m),
             return_to_init=bool(self.return_to_init),
             replan_area_m2=float(self.replan_area_m2),
+            state=EnvConfig.real_map().state if self.real_map else None,
         )
 
 
@@ -126,6 +131,7 @@ ROS_PARAMETERS: tuple[tuple[str, str], ...] = (
     ("min_frontier_size", "min_frontier_size_m"),
     ("return_to_init", "return_to_init"),
     ("replan_area_m2", "replan_area_m2"),
+    ("real_map", "real_map"),
     ("robot_base_frame", "robot_base_frame"),
     ("global_frame", "global_frame"),
     ("costmap_topic", "map_topic"),
