@@ -1,4 +1,4 @@
-"""--env FIELD=VALUE (config.override): the environment settings of evaluate, demo and oracle, recorded
+"""--env FIELD=VALUE (overrides.override): the environment settings of evaluate, demo and oracle, recorded
 in run.json / oracle.json and checked on resume and by oracle-ratio."""
 
 from __future__ import annotations
@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from frontier4d import cli
-from frontier4d.config import EnvConfig, override
+from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
+from frontier4d.overrides import override
 
 
 def test_override_sets_nested_fields_and_validates() -> None:

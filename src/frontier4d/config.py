@@ -7,7 +7,6 @@ with :func:`dataclasses.replace`. :func:`to_dict` / :func:`from_dict` give the J
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -369,54 +368,6 @@ def check_fields(cls: type, data: dict) -> None:
 def to_dict(cfg: Any) -> dict:
     """A JSON-serialisable dict of a (nested) config dataclass (numpy scalars as Python numbers)."""
     return dataclasses.asdict(cfg, dict_factory=lambda items: {k: _plain(v) for k, v in items})
-
-
-def override(cfg: Any, items: list[str], flag: str = "--env") -> Any:
-    """``cfg`` (a frozen config dataclass) with ``FIELD=VALUE`` items applied, then validated: ``FIELD``
-    is a dotted path into nested configs (``sim.laser_range_m=4``, ``explored_ratio_goal=0.9``); a value
-    is JSON (``4``, ``true``, ``null``; not ``NaN`` or ``Infinity``), else the text as given. A malformed
-    item, an unknown field, a nested config given a value, or a value its config rejects is a
-    ConfigError naming ``flag`` and the item."""
-    for item in items:
-        path, sep, raw = item.partition("=")
-        names = path.strip().split(".")
-        if not sep or not all(names):
-            raise ConfigError(f"{flag} {item!r}: expected FIELD=VALUE, e.g. sim.laser_range_m=4")
-        try:
-            value = json.loads(raw, parse_constant=_no_constant)
-        except ValueError:
-            value = raw
-        cfg = _replace_path(cfg, names, value, f"{flag} {item}")
-        try:
-            cfg.validate()
-        except (ConfigError, TypeError, ValueError) as exc:
-            raise ConfigError(f"{flag} {item}: {exc}") from None
-    return cfg.validate()
-
-
-def _no_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a setting")  # NaN / Infinity: kept as text, refused by the type check
-
-
-def _replace_path(cfg: Any, names: list[str], value: Any, where: str) -> Any:
-    fields = {f.name: f for f in dataclasses.fields(cfg)}
-    name = names[0]
-    if name not in fields:
-        known = ", ".join(sorted(fields))
-        raise ConfigError(f"{where}: {type(cfg).__name__} has no field {name!r} (fields: {known})")
-    current = getattr(cfg, name)
-    if len(names) > 1:
-        if not dataclasses.is_dataclass(current):
-            raise ConfigError(f"{where}: {type(cfg).__name__}.{name} is not a config with fields")
-        return dataclasses.replace(cfg, **{name: _replace_path(current, names[1:], value, where)})
-    if dataclasses.is_dataclass(current):
-        sub = ", ".join(f"{name}.{f.name}" for f in dataclasses.fields(current))
-        raise ConfigError(f"{where}: {type(cfg).__name__}.{name} is a config; set one of its fields ({sub})")
-    if isinstance(current, tuple) and isinstance(value, list):
-        value = tuple(value)
-    elif isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)  # `=3` and `=3.0` are one setting (run.json compares them)
-    return dataclasses.replace(cfg, **{name: value})
 
 
 def _plain(v: Any) -> Any:

@@ -6,6 +6,7 @@ import pytest
 
 from frontier4d.cli import main, run_args
 from frontier4d.errors import ConfigError
+from frontier4d.overrides import option_value
 
 
 def _err(capsys, argv):
@@ -249,7 +250,7 @@ def test_a_policy_of_ones_own_runs_in_every_worker(tmp_path, capsys):
 
 
 def test_option_values_as_a_shell_user_writes_them():
-    assert [run_args._option_value(v) for v in ("0.5", ".5", "+3", "05", "true", "[1, 2]", "abc")] == [
+    assert [option_value(v) for v in ("0.5", ".5", "+3", "05", "true", "[1, 2]", "abc")] == [
         0.5,
         0.5,
         3,

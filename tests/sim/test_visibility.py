@@ -108,7 +108,7 @@ def test_cache_returns_the_same_read_only_mask():
 def test_unknown_definition_is_a_config_error():
     with pytest.raises(ConfigError, match="explorable"):
         SimConfig(explorable="visible").validate()
-    from frontier4d.config import override
+    from frontier4d.overrides import override
 
     with pytest.raises(ConfigError, match="explorable"):
         override(EnvConfig(), ["sim.explorable=all"])

@@ -11,11 +11,12 @@ import numpy as np
 
 from frontier4d.cli import path_arg
 from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
-from frontier4d.config import EnvConfig, check_int, override
+from frontier4d.config import EnvConfig, check_int
 from frontier4d.env import path_at_goal_or_none
 from frontier4d.env.local import make_env_from_id
 from frontier4d.errors import ConfigError, Frontier4DWarning
 from frontier4d.evaluation.records import output_folder
+from frontier4d.overrides import override
 from frontier4d.policies import make_policy
 from frontier4d.policies.registry import available_policies, import_policy_module, policy_options
 from frontier4d.team.demo import run_team_demo

@@ -15,10 +15,11 @@ from frontier4d.cli.run_args import (
     option_kwargs,
     run_trials,
 )
-from frontier4d.config import EnvConfig, override
+from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation import evaluate
 from frontier4d.evaluation.jobs import policy_names
+from frontier4d.overrides import override
 from frontier4d.policies.registry import import_policy_module
 from frontier4d.team.evaluate import run_team_command
 

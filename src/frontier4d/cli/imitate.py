@@ -12,7 +12,6 @@ from pathlib import Path
 
 from frontier4d.cli import path_arg
 from frontier4d.cli.train import (
-    apply_overrides,
     check_maps_for_training,
     check_run_folder,
     default_train_maps,
@@ -20,6 +19,7 @@ from frontier4d.cli.train import (
 from frontier4d.config import check_int
 from frontier4d.errors import ConfigError
 from frontier4d.maps import resolve_map_specs
+from frontier4d.overrides import apply_set
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -98,11 +98,11 @@ def _run(args: argparse.Namespace) -> int:
             )
         iterations = None
         if extend:
-            iterations = apply_overrides(ImitateConfig(), extend[-1:]).iterations
+            iterations = apply_set(ImitateConfig(), extend[-1:]).iterations
         where = {"workers": args.workers, "ray_address": args.ray}
         imitate(out, [], "", resume=True, log=_log, iterations=iterations, **where)
         return 0
-    cfg = apply_overrides(ImitateConfig(), args.set)
+    cfg = apply_set(ImitateConfig(), args.set)
     maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     check_maps_for_training(maps, bool(args.maps), "imitate")
     init = Path(args.init_weights) if args.init_weights else SHIPPED_WEIGHTS

@@ -9,10 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from frontier4d.config import EnvConfig, override
+from frontier4d.config import EnvConfig
 from frontier4d.errors import Frontier4DWarning, MapError
 from frontier4d.maps.images import DEFAULT_RESOLUTION_M
 from frontier4d.maps.specs import KINDS, load_map, resolve_map_specs
+from frontier4d.overrides import override
 from frontier4d.sim import Simulator
 from frontier4d.viz.maps import plot_map
 

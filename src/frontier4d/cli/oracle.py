@@ -8,7 +8,7 @@ import sys
 
 from frontier4d.cli import path_arg
 from frontier4d.cli.run_args import add_run_arguments, run_trials
-from frontier4d.config import EnvConfig, override, to_dict
+from frontier4d.config import EnvConfig, to_dict
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.oracle import (
     ORACLE_CSV,
@@ -25,6 +25,7 @@ from frontier4d.evaluation.records import (
     read_episodes,
 )
 from frontier4d.evaluation.starts import normalise_starts, starts_record
+from frontier4d.overrides import override
 from frontier4d.planning.coverage import DEFAULT_SPACING_M
 
 # ------------------------------------------------------------------------------------------------ CLI

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import argparse
 import inspect
-import json
 from pathlib import Path
 
 from frontier4d.cli import path_arg
 from frontier4d.errors import ConfigError
+from frontier4d.overrides import option_value
 from frontier4d.policies import available_policies
 from frontier4d.policies.registry import policy_factory
 
@@ -95,28 +95,13 @@ def option_kwargs(
         if name in _NOT_OPTIONS or not (takes_any or name in allowed):
             hint = f"its options: {', '.join(allowed)}" if allowed else "it takes no options"
             raise ConfigError(f"--option {v}: policy {policy!r} has no option {name!r} ({hint})")
-        out.setdefault(policy, {})[name] = _option_value(raw)
+        out.setdefault(policy, {})[name] = option_value(raw)
     return out
 
 
 def _chosen(policies: list[str], flag: str) -> str:
     """How a message names the chosen policies: ``among --policies a,b`` or ``--policy a``."""
     return f"among {flag} {','.join(policies)}" if flag == "--policies" else f"{flag} {','.join(policies)}"
-
-
-def _option_value(raw: str):
-    """An ``--option`` value: JSON (``0.5``, ``true``, ``[1, 2]``, ``"text"``), else a number as Python
-    writes it (``.5``, ``+3``, ``05``), else the text itself."""
-    try:
-        return json.loads(raw)
-    except ValueError:
-        pass
-    for cast in (int, float):
-        try:
-            return cast(raw)
-        except ValueError:
-            pass
-    return raw
 
 
 def checkpoint_kwargs(

@@ -29,6 +29,7 @@ from frontier4d.cli import path_arg
 from frontier4d.config import EnvConfig, SimConfig, check_int
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.maps import data_dir, load_map, resolve_map_specs
+from frontier4d.overrides import apply_set, set_value
 from frontier4d.sim import Simulator
 
 _HEX = re.compile(r"[0-9a-f]{32}")
@@ -192,56 +193,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def apply_overrides(cfg, items: list[str]):
-    """``cfg`` (a config dataclass with ``validate()``) with ``--set FIELD=VALUE`` items applied (JSON
-    values, else strings), validated; a malformed item or an unknown field is a ConfigError."""
-    fields = {f.name for f in dataclasses.fields(cfg)}
-    kw = {}
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set expects FIELD=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        if k not in fields:
-            known = ", ".join(sorted(fields))
-            raise ConfigError(f"--set: unknown {type(cfg).__name__} field {k!r} (fields: {known})")
-        kw[k] = _typed(item, getattr(cfg, k), _set_value(v), v)
-    try:
-        return dataclasses.replace(cfg, **kw).validate()
-    except (TypeError, ValueError) as exc:  # e.g. a nested dict field with a bad entry
-        raise ConfigError(f"--set {' '.join(items)}: {exc}") from None
-
-
-def _set_value(raw: str):
-    """The value of ``--set FIELD=raw``: JSON, else the text as given."""
-    try:
-        return json.loads(raw)
-    except ValueError:
-        return raw
-
-
-def _typed(item: str, default, value, raw: str):
-    """``value`` of ``--set item`` checked against the type of the field's ``default`` (an integer is a
-    number too; a string field takes the text as given); fields of other types are left to
-    ``validate()``."""
-    if isinstance(default, str):
-        return value if isinstance(value, str) else raw
-    if isinstance(default, bool):
-        ok, what = isinstance(value, bool), "true or false"
-    elif isinstance(default, int):
-        ok, what = isinstance(value, int) and not isinstance(value, bool), "an integer"
-    elif isinstance(default, float):
-        ok, what = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
-        value = float(value) if ok else value
-    elif isinstance(default, dict):
-        ok, what = isinstance(value, dict), "a JSON object"
-    else:
-        return value
-    if not ok:
-        like = "" if isinstance(default, dict) else f", like the default {json.dumps(default)}"
-        raise ConfigError(f"--set {item}: expected {what}{like}")
-    return value
-
-
 def check_run_folder(out: Path, resume: bool) -> None:
     """Refuse an ``--out`` that is a file, cannot be created, or (without --resume) already holds a run,
     before anything is written there."""
@@ -294,7 +245,7 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
     changed = []
     for item in args.set:
         k, _, raw = item.partition("=")
-        if k != "total_steps" and (k not in saved_dqn or saved_dqn[k] != _set_value(raw)):
+        if k != "total_steps" and (k not in saved_dqn or saved_dqn[k] != set_value(raw)):
             changed.append(k)
     if changed:
         clashes.append(f"--set {', '.join(sorted(set(changed)))} (its config.json holds other values)")
@@ -354,7 +305,7 @@ def _run(args: argparse.Namespace) -> int:
 
         setup = {"weight": weight_learner.training_setup, "cnn": cnn_learner.training_setup}[algo]
         learner_cls, net_cfg, dqn_cfg, env_factory = setup(args.config, maps)
-    dqn_cfg = apply_overrides(dqn_cfg, args.set)
+    dqn_cfg = apply_set(dqn_cfg, args.set)
     if args.total_steps is not None:
         dqn_cfg = dataclasses.replace(dqn_cfg, total_steps=args.total_steps)
     pre = {

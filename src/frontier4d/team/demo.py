@@ -8,8 +8,9 @@ import json
 import time
 from typing import Any
 
-from frontier4d.config import EnvConfig, check_int, override
+from frontier4d.config import EnvConfig, check_int
 from frontier4d.errors import ConfigError
+from frontier4d.overrides import override
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
 from frontier4d.team.evaluate import robots_list, team_option_kwargs
 from frontier4d.team.planners import make_team_policy
