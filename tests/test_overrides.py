@@ -23,7 +23,8 @@ def test_split_item_names_the_flag_and_the_item() -> None:
 def test_the_three_value_grammars() -> None:
     # --env: JSON without NaN / Infinity, else the text
     assert parse_value("4") == 4 and parse_value("true") is True and parse_value("[1, 2]") == [1, 2]
-    assert parse_value("NaN") == "NaN" and parse_value("Infinity") == "Infinity" and parse_value("abc") == "abc"
+    assert parse_value("NaN") == "NaN" and parse_value("Infinity") == "Infinity"
+    assert parse_value("abc") == "abc"
     # --set: JSON as json reads it (NaN too), else the text
     assert math.isnan(set_value("NaN")) and set_value("3") == 3 and set_value("x") == "x"
     # --option: JSON, else a number as Python writes it, else the text

@@ -20,6 +20,12 @@ from frontier4d.errors import ConfigError
 _START, _ENV, _POLICY = 0, 1, 2
 
 
+def derived_seed(*key: int) -> int:
+    """A 32-bit seed drawn from ``SeedSequence(key)`` (non-negative integers): every seed of a run,
+    evaluation and training alike, comes from its run seed and the indices that name its use."""
+    return int(np.random.SeedSequence([int(k) for k in key]).generate_state(1, dtype=np.uint32)[0])
+
+
 def map_hash(map_name: str) -> int:
     """A stable 32-bit hash of a map name (``zlib.crc32`` of its UTF-8 bytes; Python's ``hash`` is salted)."""
     return zlib.crc32(map_name.encode("utf-8")) & 0xFFFFFFFF
@@ -43,12 +49,12 @@ class TrialSeeds:
     @property
     def env_seed(self) -> int:
         """Seed passed to ``env.reset(seed=...)`` (laser noise and any other env randomness)."""
-        return int(self._sequence(_ENV).generate_state(1, dtype=np.uint32)[0])
+        return derived_seed(self.seed, map_hash(self.map_name), self.trial, _ENV)
 
     @property
     def policy_seed(self) -> int:
         """Seed passed to ``policy.reset(env, seed=...)`` (e.g. the random policy's choices)."""
-        return int(self._sequence(_POLICY).generate_state(1, dtype=np.uint32)[0])
+        return derived_seed(self.seed, map_hash(self.map_name), self.trial, _POLICY)
 
 
 def trial_seeds(seed: int, map_name: str, trial: int) -> TrialSeeds:

@@ -19,6 +19,7 @@ from frontier4d.config import EnvConfig, check_fields
 from frontier4d.env import ExploreEnv, path_at_goal_or_none
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.ray_pool import ActorPool
+from frontier4d.evaluation.seeding import derived_seed
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.nets import FrontierQNet, obs_action
 from frontier4d.nets.weights import load_policy_weights
@@ -126,8 +127,14 @@ class ImitateConfig:
         return self
 
 
-def episode_seed(seed: int, iteration: int, episode: int) -> int:
-    return int(seed) * 1_000_003 + int(iteration) * 1_000 + int(episode)
+DAGGER_EPISODES, DAGGER_SHUFFLE, DAGGER_TORCH = 2, 3, 4
+"""The streams of :func:`episode_seed`: the episodes, the dataset's shuffling, torch's generator."""
+
+
+def episode_seed(seed: int, iteration: int, episode: int, stream: int = DAGGER_EPISODES) -> int:
+    """Seed of episode ``episode`` of DAgger iteration ``iteration`` (its reset and its mixture coin):
+    ``SeedSequence([seed, stream, iteration, episode])`` (any number of episodes per iteration)."""
+    return derived_seed(seed, stream, iteration, episode)
 
 
 def teacher_label(cloud: Any, obs_row: int, obs_points: np.ndarray) -> int:

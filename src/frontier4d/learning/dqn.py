@@ -52,7 +52,7 @@ an observation becomes a stored state (``encode``), how many actions a state has
 action index becomes an environment action (``env_action``), its network, replay buffer and weight files.
 
 Checkpoints are taken at episode boundaries (so a resumed run continues exactly, every episode being
-reset with the seed ``seed * 1_000_003 + episode``) and written atomically: a new folder
+reset with its own seed from ``SeedSequence([seed, 0, episode])``) and written atomically: a new folder
 ``checkpoints/step_XXXXXXXX`` is written under a temporary name and renamed, then ``latest.json`` is
 replaced. It holds weights (safetensors), the Adam state (torch.save of tensors, read back with
 ``weights_only=True``), the replay buffer (npz, no pickle), the python / numpy / torch RNG states and

@@ -30,7 +30,9 @@ maps, so the net is taught to copy it instead:
   iteration; with ``iterations=N`` (``--resume --set iterations=N``) it extends a finished run.
 
 Every random choice comes from ``seed``: episode ``e`` of iteration ``i`` resets with
-``seed * 1_000_003 + i * 1_000 + e`` and draws its mixture coin from the same number.
+``SeedSequence([seed, 2, i, e])`` and draws its mixture coin from the same number; the dataset's
+shuffling and torch's generator of iteration ``i`` have their own streams
+(:func:`frontier4d.learning.dagger.episode_seed`).
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ from frontier4d.evaluation import ray_pool
 from frontier4d.evaluation.records import output_folder
 from frontier4d.learning.checkpoints import file_problem
 from frontier4d.learning.dagger import (
+    DAGGER_SHUFFLE,
+    DAGGER_TORCH,
     Dataset,
     ImitateConfig,
     episode_seed,
@@ -436,8 +440,8 @@ def _imitate(
             agree = float(np.mean(hits)) if hits else None
             for ep in eps:
                 ds.add(ep)
-            rng = np.random.default_rng(episode_seed(seed, it, 999))
-            torch.manual_seed(episode_seed(seed, it, 998))
+            rng = np.random.default_rng(episode_seed(seed, it, 0, DAGGER_SHUFFLE))
+            torch.manual_seed(episode_seed(seed, it, 0, DAGGER_TORCH))
             loss = train_epochs(net, opt, ds, config, rng)
             rec = {
                 "iteration": it,

@@ -1,7 +1,7 @@
 """The double-DQN training loop (:func:`train`): run folder, reward shaping, teacher demonstrations and
 pretraining, episodes, logging and resume (the learner itself is :mod:`frontier4d.learning.dqn`).
 
-Episode ``e`` is reset with the seed ``seed * 1_000_003 + e`` (:func:`episode_seed`), so a resumed run
+Episode ``e`` is reset with the seed ``SeedSequence([seed, 0, e])`` (:func:`episode_seed`), so a resumed run
 continues exactly."""
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import torch
 from frontier4d import interrupt
 from frontier4d.errors import CheckpointError, ConfigError, Frontier4DWarning
 from frontier4d.evaluation.records import output_folder
+from frontier4d.evaluation.seeding import derived_seed
 from frontier4d.learning.checkpoints import TrainState, file_problem, load_checkpoint, save_checkpoint
 from frontier4d.learning.dqn import DQNConfig, DQNLearner, NStepAccumulator, linear_epsilon
 from frontier4d.nets import (
@@ -33,9 +34,14 @@ from frontier4d.nets.weights import resolve_device
 from frontier4d.runs import atomic_write_text, git_revision
 from frontier4d.viz.training import plot_learning_curve
 
+TRAIN_EPISODES, DEMO_EPISODES = 0, 1
+"""The streams of :func:`episode_seed`: online episodes, teacher demonstration episodes."""
 
-def episode_seed(seed: int, episode: int) -> int:
-    return (seed * 1_000_003 + episode) % (2**63)
+
+def episode_seed(seed: int, episode: int, stream: int = TRAIN_EPISODES) -> int:
+    """The reset seed of episode ``episode`` (>= 0) of a run with seed ``seed``:
+    ``SeedSequence([seed, stream, episode])`` (:func:`~frontier4d.evaluation.seeding.derived_seed`)."""
+    return derived_seed(seed, stream, episode)
 
 
 def shaped_reward(reward: float, prev_info: dict, info: dict, cfg: DQNConfig) -> float:
@@ -74,13 +80,13 @@ def collect_demonstrations(
 ) -> None:
     """Fill ``learner.demos`` with ``config.pretrain_demos`` transitions of the greedy nearest-frontier
     teacher (``learner.teacher``), n-step and reward-shaped like the online transitions. Demonstration
-    episodes use their own seeds (``episode_seed(seed, -1 - i)``), never an online episode's."""
+    episodes use their own seeds (``episode_seed(seed, i, DEMO_EPISODES)``), never an online episode's."""
     if learner.demos is None:
         learner.demos = learner.build_demo_buffer(config.pretrain_demos)
     nstep = NStepAccumulator(config.n_step, config.gamma)
     ep = 0
     while state.demo_steps < config.pretrain_demos:
-        obs, info = env.reset(seed=episode_seed(seed, -1 - ep))
+        obs, info = env.reset(seed=episode_seed(seed, ep, DEMO_EPISODES))
         cloud = learner.encode(obs, env)
         n, ret, t0 = 0, 0.0, time.perf_counter()
         while learner.n_actions(cloud) > 0:
