@@ -12,7 +12,7 @@ from frontier4d.errors import PoseError
 from frontier4d.mapping import build_state
 from frontier4d.robot import Explorer, ExplorerConfig
 from frontier4d.robot.explorer import PAD_CELLS
-from frontier4d.robot.grid import classify, resample_belief
+from frontier4d.robot.grid import GridGeometry, classify, resample_belief
 
 
 def _random_map(seed: int, res: float) -> tuple[np.ndarray, tuple[float, float, float]]:
@@ -44,11 +44,13 @@ def _random_map(seed: int, res: float) -> tuple[np.ndarray, tuple[float, float, 
     seed=st.integers(0, 2**31 - 1),
     res=st.sampled_from([0.05, 0.0625, 0.1]),
     policy=st.sampled_from(["greedy", "stour"]),
+    yaw=st.sampled_from([0.0, 0.4, -2.0]),
 )
-def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy):
+def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy, yaw):
     grid, pose = _random_map(seed, res)
-    origin = (-3.0, 1.5, 0.0)
-    pose = (pose[0] + origin[0], pose[1] + origin[1], pose[2])
+    origin = (-3.0, 1.5, yaw)  # a map frame the grid is turned in
+    geo = GridGeometry(res, origin, grid.shape)
+    pose = (*geo.grid_to_map(np.array([pose[:2]]))[0], pose[2])
     ex = Explorer(ExplorerConfig(policy=policy))
     try:
         r = ex.update(grid, res, origin, pose)
@@ -59,10 +61,8 @@ def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy):
         # done: no reachable frontier cell in the policy's C-space
         occ, free = classify(grid, 25, 65)
         belief = resample_belief(occ, free, res, 0.0625, PAD_CELLS)
-        rc = (
-            int((pose[1] - origin[1]) / 0.0625) + PAD_CELLS,
-            int((pose[0] - origin[0]) / 0.0625) + PAD_CELLS,
-        )
+        gx, gy = geo.map_to_grid(np.array([pose[:2]]))[0]
+        rc = (int(gy / 0.0625) + PAD_CELLS, int(gx / 0.0625) + PAD_CELLS)
         assert build_state(belief, rc, None, 0.0625).n_frontier == 0
         assert r.goal is None and r.reason in ("explored", "no_reachable_frontier")
         return
@@ -70,7 +70,7 @@ def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy):
     # next to the frontier: an unknown cell of the robot's grid lies within goal_search_m + 2 policy cells
     occ, free = classify(grid, 25, 65)
     unknown = np.argwhere(~occ & ~free)
-    gx, gy = r.goal[0] - origin[0], r.goal[1] - origin[1]
+    gx, gy = geo.map_to_grid(np.array([r.goal[:2]]))[0]
     d = np.hypot((unknown[:, 1] + 0.5) * res - gx, (unknown[:, 0] + 0.5) * res - gy).min()
     assert d <= 0.5 + 2 * 0.0625 + res
 
