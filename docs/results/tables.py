@@ -11,7 +11,8 @@ SECTION is
 - ``teacher``: the shipped dgcnn paired with its teacher stour in every evaluation;
 - ``oracle``: the mean path / oracle of every policy in every evaluation;
 - ``timing`` (``scalability_timing/scalability.csv``), ``bench`` and ``bench-training``
-  (``bench_net.json``), ``training`` (the run folders of the shipped weights).
+  (``bench_net.json``), ``training`` (the run folders of the shipped weights), ``team``
+  (``team_houseexpo4/team_summary.md``'s table).
 
 ``--root DIR`` reads another results folder (default: this file's folder). ``tables.py --update FILE.md
 ...`` rewrites, in place, the table after every ``<!-- table: SECTION -->`` line of those files
@@ -241,6 +242,11 @@ def bench_training(root: Path) -> None:
     _print(["device", "batch", "batched (transitions/s)", "batch-1 (transitions/s)", "ratio"], [row])
 
 
+def team(root: Path) -> None:
+    text = (root / "team_houseexpo4" / "team_summary.md").read_text(encoding="utf-8")
+    print("\n".join(line for line in text.splitlines() if line.startswith("|")))
+
+
 def training(root: Path) -> None:
     out = []
     for name in TRAINING:
@@ -270,6 +276,7 @@ SECTIONS = {
     "bench": bench,
     "bench-training": bench_training,
     "training": training,
+    "team": team,
 }
 
 
