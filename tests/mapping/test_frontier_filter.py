@@ -26,7 +26,8 @@ def _room() -> np.ndarray:
 def _groups(state) -> list[set[tuple[int, int]]]:
     cells = [tuple(map(int, rc)) for rc in state.frontier_cells]
     return [
-        {c for c, g in zip(cells, state.frontier_groups) if g == k} for k in range(state.n_frontier_groups)
+        {c for c, g in zip(cells, state.frontier_groups, strict=True) if g == k}
+        for k in range(state.n_frontier_groups)
     ]
 
 

@@ -11,8 +11,8 @@ each sensor of :data:`SENSORS`: the paper's 2 m / 180-degree laser, a 360-degree
 360-degree 8 m lidar. Policies :data:`POLICIES` (greedy, stour, dgcnn when its weights are shipped).
 
 ``OUT/real_buildings/<sensor>/`` is one evaluation folder per sensor (``episodes.csv``, ``summary.*``,
-the paired comparison with greedy in ``summary.md``), and ``OUT/real_buildings/oracle_<sensor>/`` its
-oracle tours and path / oracle ratios when the oracle is run.
+the paired comparison with greedy in ``summary.md``), and ``OUT/oracle_real_buildings/<sensor>/`` its
+oracle tours and path / oracle ratios (``frontier4d reproduce``, step 6).
 """
 
 from __future__ import annotations
@@ -31,9 +31,6 @@ SENSORS: tuple[tuple[str, float, float], ...] = (
 
 POLICIES: tuple[str, ...] = ("greedy", "stour", "dgcnn")
 """The policies of the step (dgcnn is skipped when its weights are not shipped)."""
-
-SEED = 41
-"""The run seed (the issue's evaluations used 41)."""
 
 
 def real_building_maps(data: Path) -> tuple[str, ...]:
