@@ -140,4 +140,4 @@ def test_no_private_name_is_used_from_another_module() -> None:
 
 @pytest.mark.parametrize("package", ["agents", "eval"])
 def test_the_old_packages_are_gone(package: str) -> None:
-    assert not (PKG / package).exists()
+    assert not list((PKG / package).glob("*.py"))  # a stale __pycache__ of an old checkout aside
