@@ -154,5 +154,26 @@ def test_reproduce_quick_on_the_data_takes_at_most_five_minutes(tmp_path, data_d
     wall = time.perf_counter() - t0
     assert done.returncode == 0, done.stderr[-2000:]
     steps = [s["step"] for s in json.loads((tmp_path / "q" / "reproduce.json").read_text())["steps"]]
-    assert steps[: len(SUBFOLDERS) - 1] == list(SUBFOLDERS[:-1]) and steps[-1] == "scalability_timing"
+    assert "real_buildings/paper_2m_180" in steps and "oracle_real_buildings/paper_2m_180" in steps
+    core = [s for s in steps if "real_buildings" not in s]  # the real-buildings step: its first sensor
+    assert core[: len(SUBFOLDERS) - 1] == list(SUBFOLDERS[:-1]) and core[-1] == "scalability_timing"
     assert wall <= 300, f"reproduce --quick took {wall:.0f} s"
+
+
+def test_real_buildings_step_runs_each_sensor_with_the_real_map_settings(tmp_path):
+    sets = MapSets(houseexpo4=(), test37=(), scalability=(), real=("slamlike:1:generated:1:small",))
+    plan = Plan(1, 1, 1, 1, (64,), 1, 1, trials_dungeon=1, max_decisions=3, trials_real=1)
+    rep = reproduce(tmp_path, map_sets=sets, policies=["greedy"], plan=plan, progress=False)
+    names = [s["step"] for s in rep.steps]
+    sensors = ["paper_2m_180", "lidar_3.5m_360", "lidar_8m_360"]
+    assert [n for n in names if n.startswith("real_buildings/")] == [f"real_buildings/{s}" for s in sensors]
+    assert [n for n in names if n.startswith("oracle_real")] == [
+        f"oracle_real_buildings/{s}" for s in sensors
+    ]
+    run = json.loads((tmp_path / "real_buildings" / "lidar_8m_360" / "run.json").read_text())
+    sim = run["env_config"]["sim"]
+    assert (sim["laser_fov_deg"], sim["laser_range_m"], sim["explorable"]) == (360.0, 8.0, "observable")
+    assert run["env_config"]["state"]["sliver_max_cells"] > 0
+    assert (
+        "observable free cells" in (tmp_path / "real_buildings" / "paper_2m_180" / "summary.md").read_text()
+    )

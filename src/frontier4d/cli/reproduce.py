@@ -45,7 +45,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     sets = None
     if args.maps_override:
         m = tuple(args.maps_override)
-        sets = MapSets(houseexpo4=m, test37=m, scalability=m, kth=m, dungeon=m)
+        sets = MapSets(houseexpo4=m, test37=m, scalability=m, kth=m, dungeon=m, real=m)
     # "" or "," is no policy (an error), not "every available one" (the default when --policies is absent)
     pols = [p.strip() for p in args.policies.split(",")] if args.policies is not None else None
     rep = reproduce(

@@ -22,6 +22,10 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
 5. ``OUT/scalability_timing/``: decision time and memory against generated map size
    (:mod:`frontier4d.evaluation.scalability`) for greedy, tour, dtour, ctour, stour and, when its weights are
    shipped, dgcnn.
+6. ``OUT/real_buildings/<sensor>/`` (run with the evaluations of step 3, its oracle with step 4): the real
+   robot maps of the data folder under three sensors with the settings for real maps
+   (:mod:`frontier4d.evaluation.real_buildings`), greedy, stour and dgcnn, 2 trials each; ``--quick`` runs
+   the first sensor only.
 
 "Every available policy" = the classic ``greedy``, ``tour``, ``dtour``, ``ctour``, ``stour``, ``cost`` and
 ``random``, plus each registered learned policy whose shipped weights exist (``dgcnn``, ``weight``, ``cnn``:
@@ -52,6 +56,9 @@ from frontier4d.evaluation.harness import evaluate
 from frontier4d.evaluation.jobs import Backend, load_maps, policy_names
 from frontier4d.evaluation.oracle import ratio_table, run_oracle
 from frontier4d.evaluation.ray_pool import checked_address
+from frontier4d.evaluation.real_buildings import POLICIES as REAL_POLICIES
+from frontier4d.evaluation.real_buildings import SENSORS as REAL_SENSORS
+from frontier4d.evaluation.real_buildings import real_building_maps, sensor_env
 from frontier4d.evaluation.records import output_folder
 from frontier4d.evaluation.scalability import check_resume, scalability_study
 from frontier4d.evaluation.summary import summarize
@@ -118,6 +125,8 @@ class MapSets:
     scalability: tuple[str, ...]
     kth: tuple[str, ...] = ()
     dungeon: tuple[str, ...] = ()
+    real: tuple[str, ...] = ()
+    """The real-buildings step's maps (:func:`frontier4d.evaluation.real_buildings.real_building_maps`)."""
 
 
 @dataclass(frozen=True)
@@ -138,6 +147,8 @@ class Plan:
     """Run only the first this many maps of each step's set (None: all of them)."""
     max_decisions: int | None = None
     """Cap every evaluation's ``EnvConfig.max_decisions`` at this (None: the step's own limit)."""
+    trials_real: int = 2
+    """Trials per map of the real-buildings step."""
 
 
 def full_plan() -> Plan:
@@ -147,7 +158,9 @@ def full_plan() -> Plan:
 def quick_plan() -> Plan:
     """A check that every step runs (each step's first map, one trial, episodes cut at 30 decisions):
     a few minutes on two cores. Its numbers are not the results."""
-    return Plan(1, 1, 1, 1, (64, 128), 1, 2, trials_dungeon=1, maps_per_step=1, max_decisions=30)
+    return Plan(
+        1, 1, 1, 1, (64, 128), 1, 2, trials_dungeon=1, maps_per_step=1, max_decisions=30, trials_real=1
+    )
 
 
 def default_map_sets(data: Path | None = None) -> MapSets:
@@ -185,6 +198,7 @@ def default_map_sets(data: Path | None = None) -> MapSets:
         scalability=tuple(str(png / f"{i}.png") for i in SCALABILITY_HOUSEEXPO),
         kth=tuple(str(data / "kth_mapex" / k) for k in SCALABILITY_KTH),
         dungeon=tuple(str(dungeon / f"{n}.png") for n in DUNGEON_TEST),
+        real=real_building_maps(data),
     )
     every = (*sets.houseexpo4, *sets.test37, *sets.scalability, *sets.kth, *sets.dungeon)
     absent = [s for s in every if not Path(s).exists()]
@@ -302,6 +316,12 @@ def reproduce(
         ("scalability_maps", sets.scalability, plan.trials_scalability, large, EnvConfig()),
         ("scalability_kth", sets.kth, plan.trials_kth, large, kth_env),
         ("dungeon_test", sets.dungeon, plan.trials_dungeon, large, EnvConfig()),
+    )
+    real_pols = [p for p in pols if p in REAL_POLICIES]
+    sensors = REAL_SENSORS[:1] if plan.maps_per_step is not None else REAL_SENSORS
+    evals += tuple(
+        (f"real_buildings/{sensor}", sets.real, plan.trials_real, real_pols, sensor_env(fov, rng))
+        for sensor, fov, rng in sensors
     )
     if plan.maps_per_step is not None or plan.max_decisions is not None:
         evals = tuple(
