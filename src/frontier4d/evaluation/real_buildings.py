@@ -3,7 +3,7 @@
 Maps (:func:`real_building_maps`, those present in the data folder): the two real-robot SLAM maps of
 ``real_slam/`` (``brsu-c069``, a 100 m^2 lab; ``wrs20-arena``), the MIT basement SLAM map of
 ``mit_basement_range_libc/`` (0.05 m/px, 556 m^2 reachable) and the three KTH MapEx floors of the
-scalability step (:data:`frontier4d.evaluation.reproduce.SCALABILITY_KTH`). None of them is trained or
+scalability step (:data:`SCALABILITY_KTH`). None of them is trained or
 tuned on.
 
 Settings: :meth:`frontier4d.config.EnvConfig.real_map` (success = 95% of the *observable* free cells,
@@ -34,10 +34,15 @@ POLICIES: tuple[str, ...] = ("greedy", "stour", "dgcnn")
 """The policies of the step (dgcnn is skipped when its weights are not shipped)."""
 
 
+SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748", "50052753")
+"""Three KTH MapEx floors: the two smallest distinct ones (25.6 x 78.6 m and 43.5 x 85.7 m), and a
+second floor of the first's building (25.6 x 78.6 m). The largest part of a floor that a 0.15 m
+robot can reach (where the starts are drawn) holds about 92% / 27% / 69% of its free space: the
+second floor's starts stay in one wing, so the third is the better test of a large reachable area."""
+
+
 def real_building_maps(data: Path) -> tuple[str, ...]:
     """The map specs of the step that exist under the data folder ``data`` (module docstring)."""
-    from frontier4d.evaluation.reproduce import SCALABILITY_KTH
-
     specs: list[str] = []
     for rel in ("real_slam/brsu-c069/map.yaml", "real_slam/wrs20-arena/map.yaml"):
         if (data / rel).is_file():

@@ -57,8 +57,8 @@ from frontier4d.evaluation.jobs import Backend, load_maps, policy_names
 from frontier4d.evaluation.oracle import ratio_table, run_oracle
 from frontier4d.evaluation.ray_pool import checked_address
 from frontier4d.evaluation.real_buildings import POLICIES as REAL_POLICIES
+from frontier4d.evaluation.real_buildings import SCALABILITY_KTH, real_building_maps, sensor_env
 from frontier4d.evaluation.real_buildings import SENSORS as REAL_SENSORS
-from frontier4d.evaluation.real_buildings import real_building_maps, sensor_env
 from frontier4d.evaluation.records import output_folder
 from frontier4d.evaluation.scalability import check_resume, scalability_study
 from frontier4d.evaluation.summary import summarize
@@ -77,11 +77,6 @@ SCALABILITY_HOUSEEXPO: tuple[str, ...] = (
     "4244ce9026a4eb5e1dff61d805612849",
     "c4513f5dfd084681ed2d0c24e85b9cf7",
 )
-SCALABILITY_KTH: tuple[str, ...] = ("50052751", "50052748", "50052753")
-"""Three KTH MapEx floors: the two smallest distinct ones (25.6 x 78.6 m and 43.5 x 85.7 m), and a
-second floor of the first's building (25.6 x 78.6 m). The largest part of a floor that a 0.15 m
-robot can reach (where the starts are drawn) holds about 92% / 27% / 69% of its free space: the
-second floor's starts stay in one wing, so the third is the better test of a large reachable area."""
 DUNGEON_TEST: tuple[str, ...] = (
     "img_10000",
     "img_10261",
