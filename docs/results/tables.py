@@ -3,8 +3,8 @@
 Usage, from the repository root with the venv's Python: ``python docs/results/tables.py SECTION`` where
 SECTION is
 
-- ``houseexpo4``, ``houseexpo_test37``, ``scalability_maps``, ``scalability_kth``, ``dungeon_test``: one
-  evaluation, one row per policy;
+- ``houseexpo4``, ``houseexpo_test37``, ``scalability_maps``, ``scalability_kth``, ``dungeon_test``, or
+  any other evaluation folder under the results folder (``real_buildings/<sensor>``): one row per policy;
 - ``permap:FOLDER``: the mean path (+- std) per map and policy of an evaluation folder;
 - ``readme``: the README's table (``houseexpo4``: mean path per map, successes, paired ratio to greedy);
 - ``overview``: the paired ratio to greedy of the main policies in every evaluation;
@@ -310,7 +310,7 @@ def update(root: Path, path: Path) -> bool:
 
 
 def run(root: Path, section: str) -> None:
-    if section in EVALUATIONS:
+    if section in EVALUATIONS or (root / section / "summary.csv").is_file():
         evaluation(root, section)
     elif section.startswith("permap:"):
         permap(root, section.split(":", 1)[1])
