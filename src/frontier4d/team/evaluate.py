@@ -50,6 +50,7 @@ from frontier4d.evaluation.records import (
     read_stream_csv,
 )
 from frontier4d.evaluation.seeding import trial_seeds
+from frontier4d.overrides import option_value
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
 from frontier4d.team.planners import make_team_policy
 from frontier4d.team.sim import MAX_ROBOTS
@@ -474,8 +475,9 @@ def write_team_summary(out: Path, reference: str = "stour") -> list[dict[str, An
 
 
 def team_option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
-    """``--option POLICY.NAME=VALUE`` items (JSON values, else text) as keyword arguments per policy;
-    the policies check the names when they are made."""
+    """``--option POLICY.NAME=VALUE`` items (values as the single-robot ``--option`` reads them,
+    :func:`frontier4d.overrides.option_value`) as keyword arguments per policy; the policies check the
+    names when they are made."""
     out: dict[str, dict] = {}
     for v in values:
         key, sep, raw = v.partition("=")
@@ -484,11 +486,7 @@ def team_option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict
             raise ConfigError(f"--option {v!r}: expected POLICY.NAME=VALUE, e.g. team_tour.k=8")
         if policy not in policies:
             raise ConfigError(f"--option {v}: policy {policy!r} is not among --policies {','.join(policies)}")
-        try:
-            value = json.loads(raw)
-        except ValueError:
-            value = raw
-        out.setdefault(policy, {})[name] = value
+        out.setdefault(policy, {})[name] = option_value(raw)
     return out
 
 
