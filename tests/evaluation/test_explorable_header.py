@@ -16,3 +16,8 @@ def test_header_names_the_definition(tmp_path):
     assert text.startswith("90% of the observable free cells")
     (tmp_path / "run.json").write_text(json.dumps({"env_config": to_dict(EnvConfig())}))
     assert explored_goal_text(tmp_path).startswith("95% of the reachable free cells")
+
+
+def test_an_unreadable_run_record_is_said_not_raised(tmp_path):
+    (tmp_path / "run.json").write_text("{bad")
+    assert "unreadable" in explored_goal_text(tmp_path)

@@ -251,8 +251,12 @@ EXPLORABLE_TEXT = {
 def explored_goal_text(out_dir: str | Path) -> str:
     """What a success explored, as the run's ``run.json`` says: ``"95% of the reachable free cells (...)"``
     (``EnvConfig.explored_ratio_goal`` and ``SimConfig.explorable``; a run without the field used the
-    paper's definition, the only one then)."""
-    rec = read_run_record(Path(out_dir) / RUN_JSON, "the record of an evaluation run") or {}
+    paper's definition, the only one then). An unreadable ``run.json`` says so instead (the summary of
+    the episodes does not need it)."""
+    try:
+        rec = read_run_record(Path(out_dir) / RUN_JSON, "the record of an evaluation run") or {}
+    except EvaluationError:
+        return "the run's goal ratio (its run.json is unreadable: which free cells it counted is unknown)"
     env = rec.get("env_config") if isinstance(rec.get("env_config"), dict) else {}
     sim = env.get("sim") if isinstance(env.get("sim"), dict) else {}
     goal = env.get("explored_ratio_goal", 0.95)
