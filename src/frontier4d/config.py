@@ -374,6 +374,46 @@ def _plain(v: Any) -> Any:
     return v.item() if isinstance(v, np.generic) else v
 
 
+RECORDED_BEFORE: dict[str, Any] = {
+    "sim.explorable": "reachable",
+    "state.min_frontier_cells": 1,
+    "state.sliver_max_cells": 0,
+    "state.sliver_gain_radius_m": 0.5,
+    "state.sliver_min_gain_m2": 0.1,
+    "sensor_randomization": False,
+    "blacklist_radius_m": None,
+    "blacklist_block_m": None,
+    "blacklist_watch_m": 1.0,
+    "blacklist_retry": False,
+}
+"""``EnvConfig`` fields (dotted paths) added after runs were first recorded, each with the value that
+behaves as the code did before the field existed. A run record (``run.json``, ``oracle.json``) written
+before a field existed is read as if it held this value (:func:`with_recorded_before`), so such a run
+resumes with those settings and is refused with others. A new field whose default changes episodes
+must be listed here with its old behaviour's value."""
+
+
+def with_recorded_before(record: Any, prefix: str = "") -> Any:
+    """A copy of a recorded config dict (``to_dict`` output, at dotted ``prefix``: ``""`` for an
+    ``EnvConfig``, ``"sim."`` for a ``SimConfig``) with every :data:`RECORDED_BEFORE` field it lacks
+    filled in. Anything but a dict is returned as it is."""
+    if not isinstance(record, dict):
+        return record
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in record.items()}
+    for path, value in RECORDED_BEFORE.items():
+        if not path.startswith(prefix):
+            continue
+        *parents, leaf = path[len(prefix) :].split(".")
+        node = out
+        for key in parents:
+            node = node.get(key)
+            if not isinstance(node, dict):
+                break
+        else:
+            node.setdefault(leaf, value)
+    return out
+
+
 def from_dict(cls: type, data: dict) -> Any:
     """Rebuild a (nested) config dataclass from :func:`to_dict` output; unknown keys are an error."""
     check_fields(cls, data)

@@ -88,7 +88,7 @@ def test_cost_policy_choice_moves_with_w():
     state = build_state(b, (30, 30), None, 1 / 16, StateConfig(), 0.15)
     nf = state.n_frontier
     assert nf > 0
-    sim = SimpleNamespace(belief=b, resolution_m=1 / 16)
+    sim = SimpleNamespace(belief=b, resolution_m=1 / 16, config=EnvConfig().sim)  # the episode's laser
     env = SimpleNamespace(state=state, sim=sim, config=EnvConfig())
     env.unwrapped = env
     obs = {

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d import interrupt
-from frontier4d.config import MAX_TRIALS, EnvConfig, SimConfig, check_int, to_dict
+from frontier4d.config import MAX_TRIALS, EnvConfig, SimConfig, check_int, to_dict, with_recorded_before
 from frontier4d.evaluation.jobs import Backend, build_jobs, load_maps
 from frontier4d.evaluation.records import (
     EPISODES_CSV,
@@ -158,6 +158,7 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
     path = out / ORACLE_JSON
     old = read_run_record(path, "the record of an oracle run", ("maps",))
     if old is not None:
+        old = {**old, "sim_config": with_recorded_before(old.get("sim_config"), "sim.")}
         for key in ("seed", "coverage", "spacing_m", "sim_config", "starts"):
             if old.get(key) != record[key]:
                 what = (
@@ -353,7 +354,8 @@ def check_matches_eval(eval_dir: Path, oracle: dict | None, oracle_dir: Path | s
     ev = _read_record(eval_dir, RUN_JSON)
     if ev is None or oracle is None or not isinstance(ev.get("env_config"), dict):
         return
-    env, sim = ev["env_config"], oracle.get("sim_config")
+    env = with_recorded_before(ev["env_config"])
+    sim = with_recorded_before(oracle.get("sim_config"), "sim.")
     ev_sim = env.get("sim")
     if isinstance(ev_sim, dict) and isinstance(sim, dict):
         for key in sorted(set(ev_sim) | set(sim)):

@@ -104,6 +104,16 @@ px at 0.05 m/px: 32 x 24 m), 20 maps: procedural rooms and corridors no frontier
 or tuned on."""
 KTH_ENV_LIMITS: dict[str, int] = {"max_decisions": 6000, "max_points": 32768}
 """``EnvConfig`` overrides of the KTH step (as ``evaluate --max-decisions 6000 --max-points 32768``)."""
+COMMITTED_RULES: dict[str, Any] = {
+    "blacklist_radius_m": None,
+    "blacklist_retry": False,
+    "blacklist_block_m": None,
+}
+"""``EnvConfig`` overrides of the five evaluation steps: the failed-goal rule their committed results were
+measured with (a stuck or unreachable goal blacklists its whole frontier group, for good; as
+``evaluate --env blacklist_radius_m=null --env blacklist_retry=false --env blacklist_block_m=null``). The
+library's default blacklists only the cells near the goal and retries them (``docs/real_maps.md``); on
+the paper's maps the two differ only in the episodes where a decision got stuck."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "dtour", "ctour", "stour", "cost", "random")
 PRIVILEGED_POLICIES: tuple[str, ...] = ("ptour",)
 """Policies that read the true map (teachers / references, like the oracle): never in the comparison."""
@@ -304,13 +314,14 @@ def reproduce(
         _write_report(out, report)
 
     large = [p for p in pols if p in SCALABILITY_POLICIES]
-    kth_env = dataclasses.replace(EnvConfig(), **KTH_ENV_LIMITS)
+    base = dataclasses.replace(EnvConfig(), **COMMITTED_RULES)
+    kth_env = dataclasses.replace(base, **KTH_ENV_LIMITS)
     evals = (
-        ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols, EnvConfig()),
-        ("houseexpo_test37", sets.test37, plan.trials_test37, pols, EnvConfig()),
-        ("scalability_maps", sets.scalability, plan.trials_scalability, large, EnvConfig()),
+        ("houseexpo4", sets.houseexpo4, plan.trials_houseexpo4, pols, base),
+        ("houseexpo_test37", sets.test37, plan.trials_test37, pols, base),
+        ("scalability_maps", sets.scalability, plan.trials_scalability, large, base),
         ("scalability_kth", sets.kth, plan.trials_kth, large, kth_env),
-        ("dungeon_test", sets.dungeon, plan.trials_dungeon, large, EnvConfig()),
+        ("dungeon_test", sets.dungeon, plan.trials_dungeon, large, base),
     )
     real_pols = [p for p in pols if p in REAL_POLICIES]
     sensors = REAL_SENSORS[:1] if plan.maps_per_step is not None else REAL_SENSORS

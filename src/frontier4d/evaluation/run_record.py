@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d import __version__
-from frontier4d.config import EnvConfig, to_dict
+from frontier4d.config import EnvConfig, to_dict, with_recorded_before
 from frontier4d.evaluation.jobs import MapEntry
 from frontier4d.evaluation.records import (
     EPISODES_CSV,
@@ -71,8 +71,9 @@ def check_run_json(
                 f"{out_dir} holds results from {was} ({RUN_JSON}), but this run {now}; resume with the "
                 "same starts or use another --out folder"
             )
-        if old.get("env_config") != cfg:
-            diff = first_difference(old.get("env_config"), cfg)
+        old_cfg = with_recorded_before(old.get("env_config"))  # fields added since it was written
+        if old_cfg != cfg:
+            diff = first_difference(old_cfg, cfg)
             raise EvaluationError(
                 f"{out_dir} holds results for another environment configuration ({diff}); "
                 "use another --out folder"
