@@ -28,6 +28,15 @@ def _find_data_dir() -> Path | None:
     return None
 
 
+def pytest_configure(config):
+    """The interrupt tests (and the runs they start) need Python's SIGINT handler; a shell that starts
+    pytest in the background (``pytest &``, ``nohup``) makes the process ignore SIGINT, so restore it."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def pytest_collection_modifyitems(config, items):
     """A test that uses the ``data_dir`` fixture is a ``data`` test (``-m "not data"`` deselects them all)."""
     for item in items:
