@@ -11,8 +11,10 @@ the next observation. At the start every robot decides in turn (robot 0 first) b
   blocks waits; after ``TeamConfig.block_wait_ticks`` waits in a row the tracker is told the step was
   refused, as by a wall (it replans on its planning map and tries other headings; after four refusals
   in a row the decision ends ``"stuck"``). A goal whose decision ends ``"stuck"`` or ``"unreachable"`` has its
-  frontier group blacklisted for that robot (``EnvConfig.blacklist_failed_goals``, as on one robot),
-  unless the robot reaches it on its map without the teammates (they were in the way).
+  whole frontier group blacklisted for that robot for the rest of the episode
+  (``EnvConfig.blacklist_failed_goals``; the rule of the committed single-robot results: the single
+  env's ``blacklist_radius_m`` / ``blacklist_retry`` / ``blacklist_block_m`` are not read here), unless
+  the robot reaches it on its map without the teammates (they were in the way).
 * **Planning map.** Every robot plans, tracks its path and builds its cloud on its planning map
   (:meth:`~frontier4d.team.sim.TeamSimulator.planning_belief`: its map with the teammates' discs
   marked occupied, updated every tick), so paths, replans and distances go around the teammates.
