@@ -108,4 +108,5 @@ def test_team_decision_bench_reports_times():
     out = bench_team_decision("generated:1:small", robots=2, policy="team_tour", decisions=3)
     assert out["decisions"] == 3 and out["robots"] == 2
     assert 0 < out["decision_ms"]["median"] <= out["decision_ms"]["max"]
-    assert out["decision_ms"]["max"] <= out["cloud_ms"]["max"] + out["planner_ms"]["max"] + 1e-6
+    # each figure is rounded to 0.001 ms, so the sum of two maxima may fall short by up to 0.001
+    assert out["decision_ms"]["max"] <= out["cloud_ms"]["max"] + out["planner_ms"]["max"] + 1.001e-3
