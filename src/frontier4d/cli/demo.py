@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 
 from frontier4d.cli import path_arg
-from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
+from frontier4d.cli.run_args import add_policy_arguments, checkpoint_kwargs, option_kwargs
 from frontier4d.config import EnvConfig, check_int
 from frontier4d.env import path_at_goal_or_none
 from frontier4d.env.local import make_env_from_id
@@ -43,22 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--map", default="generated:0", help="map spec (default: generated:0)")
     p.add_argument("--policy", default=None, help="policy name (default: dgcnn if shipped, else greedy)")
     p.add_argument("--seed", type=int, default=0, help="episode seed (start pose, laser noise)")
-    p.add_argument("--checkpoint", default=None, metavar="PATH", help="weights of the learned policy")
-    p.add_argument(
-        "--option",
-        action="append",
-        default=[],
-        dest="options",
-        metavar="POLICY.NAME=VALUE",
-        help="a keyword argument for the policy, as in `frontier4d evaluate`; repeatable",
-    )
-    p.add_argument(
-        "--policy-module",
-        action="append",
-        default=[],
-        metavar="MODULE|FILE.py",
-        help="import a module or .py file that registers more policies first; repeatable",
-    )
+    add_policy_arguments(p, checkpoint_help="weights of the learned policy")
     p.add_argument(
         "--env",
         action="append",

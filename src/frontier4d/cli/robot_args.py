@@ -7,7 +7,7 @@ import argparse
 import math
 from typing import Any
 
-from frontier4d.cli.run_args import checkpoint_kwargs, option_kwargs
+from frontier4d.cli.run_args import add_policy_arguments, checkpoint_kwargs, option_kwargs
 from frontier4d.policies.registry import import_policy_module, policy_options
 from frontier4d.robot import Explorer, ExplorerConfig, robot_policies
 
@@ -30,22 +30,7 @@ def pose_arg(text: str) -> tuple[float, float, float]:
 def add_explorer_args(p: argparse.ArgumentParser) -> None:
     """The options both commands pass to :class:`~frontier4d.robot.ExplorerConfig`."""
     p.add_argument("--policy", default="stour", help="policy name (default: stour)")
-    p.add_argument("--checkpoint", default=None, metavar="PATH", help="weights of a learned policy")
-    p.add_argument(
-        "--option",
-        action="append",
-        default=[],
-        dest="options",
-        metavar="POLICY.NAME=VALUE",
-        help="a keyword argument for the policy, as in `frontier4d evaluate`; repeatable",
-    )
-    p.add_argument(
-        "--policy-module",
-        action="append",
-        default=[],
-        metavar="MODULE|FILE.py",
-        help="import a module or .py file that registers more policies first; repeatable",
-    )
+    add_policy_arguments(p, checkpoint_help="weights of a learned policy")
     p.add_argument("--robot-radius-m", type=float, default=0.15, help="robot radius (default 0.15)")
     p.add_argument("--laser-range-m", type=float, default=2.0, help="laser range the policy assumes (2.0)")
     p.add_argument("--laser-fov-deg", type=float, default=180.0, help="laser field of view (180)")

@@ -50,6 +50,27 @@ def add_run_arguments(p: argparse.ArgumentParser, *, trials_help: str, seed_help
     p.add_argument("--out", required=True, type=path_arg, metavar="DIR", help="result folder (resumed)")
 
 
+def add_policy_arguments(p: argparse.ArgumentParser, *, checkpoint_help: str) -> None:
+    """``--checkpoint``, ``--option POLICY.NAME=VALUE`` and ``--policy-module``: the options of a command
+    that runs one policy (demo, next-goal, replay), read as ``evaluate`` reads its own."""
+    p.add_argument("--checkpoint", default=None, metavar="PATH", help=checkpoint_help)
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        dest="options",
+        metavar="POLICY.NAME=VALUE",
+        help="a keyword argument for the policy, as in `frontier4d evaluate`; repeatable",
+    )
+    p.add_argument(
+        "--policy-module",
+        action="append",
+        default=[],
+        metavar="MODULE|FILE.py",
+        help="import a module or .py file that registers more policies first; repeatable",
+    )
+
+
 def _policy_params(name: str) -> dict[str, inspect.Parameter] | None:
     """Keyword parameters of the registered factory of policy ``name`` (None: unknown or unreadable)."""
     factory = policy_factory(name)
