@@ -41,6 +41,25 @@ def load_kth(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     return finish_map(~free, res, folder, folder.name, "kth", src_res_m=src)
 
 
+def read_map_server_doc(path: Path) -> dict:
+    """The parsed ``map_server`` YAML document at ``path``: a mapping holding ``image`` and
+    ``resolution``, else one MapError naming the file."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError:
+        raise MapError(f"{path}: invalid YAML (not a text file)") from None
+    except yaml.YAMLError as exc:
+        raise MapError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(doc, dict):
+        raise MapError(f"{path}: not a map_server YAML (expected a mapping with image and resolution)")
+    for key in ("image", "resolution"):
+        if key not in doc:
+            raise MapError(f"{path}: missing required key {key!r}")
+    return doc
+
+
 def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float | None = None) -> OccupancyMap:
     """ROS ``map_server`` YAML + image, resampled to ``1 / meter2pixel`` m per cell.
 
@@ -54,22 +73,10 @@ def load_ros(path: Path | str, *, meter2pixel: float = 16, resolution_m: float |
     then cell ``(r, c)`` covers world ``origin + (c * res, r * res)`` and ``origin_m`` is the YAML origin
     (its yaw is kept in ``metadata``). ``resolution_m`` overrides the YAML's resolution.
     """
-    import yaml
-
     path = Path(path)
     res = target_res(meter2pixel, str(path))
     check_file(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except UnicodeDecodeError:
-        raise MapError(f"{path}: invalid YAML (not a text file)") from None
-    except yaml.YAMLError as exc:
-        raise MapError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(doc, dict):
-        raise MapError(f"{path}: not a map_server YAML (expected a mapping)")
-    for key in ("image", "resolution"):
-        if key not in doc:
-            raise MapError(f"{path}: missing required key {key!r}")
+    doc = read_map_server_doc(path)
     src = doc["resolution"] if resolution_m is None else resolution_m
     if isinstance(src, str):  # 1.0e6 or 5e-2 (no exponent sign, no dot) are strings to YAML 1.1, not to ROS
         try:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from frontier4d.errors import MapError
+from frontier4d.maps.ros import read_map_server_doc
 
 
 def _number(doc: dict, key: str, default: float, path: Path) -> float:
@@ -37,23 +38,12 @@ def read_map_yaml(path: str | Path) -> tuple[np.ndarray, float, tuple[float, flo
     or ``round(99 * (p - free_thresh) / (occupied_thresh - free_thresh))`` (``mode: scale``);
     ``mode: raw`` reads the pixel as the value (0..100; anything else -1). Every problem is one MapError
     naming the file."""
-    import yaml
     from PIL import Image, UnidentifiedImageError
 
     path = Path(path)
     if not path.is_file():
         raise MapError(f"{path}: map file not found" + (" (a folder)" if path.is_dir() else ""))
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except UnicodeDecodeError:
-        raise MapError(f"{path}: not a map_server YAML (not a text file)") from None
-    except yaml.YAMLError as exc:
-        raise MapError(f"{path}: invalid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(doc, dict):
-        raise MapError(f"{path}: not a map_server YAML (expected a mapping with image and resolution)")
-    for key in ("image", "resolution"):
-        if key not in doc:
-            raise MapError(f"{path}: missing required key {key!r}")
+    doc = read_map_server_doc(path)
     res = _number(doc, "resolution", 0.0, path)
     if not res > 0:
         raise MapError(f"{path}: resolution must be > 0 metres per pixel, got {doc['resolution']!r}")
