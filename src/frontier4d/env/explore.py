@@ -97,6 +97,17 @@ def small_observation_config(max_points: int = 1024, voxel_size_m: float = 0.5, 
     return EnvConfig(max_points=max_points, state=state, **fields).validate()
 
 
+def cloud_spaces(n: int) -> dict[str, spaces.Space]:
+    """The observation spaces of the padded 4D cloud of ``n`` rows (``points``, ``frontier_mask``,
+    ``valid_mask``, ``group_size``), as :class:`ExploreEnv` and the team env observe it."""
+    return {
+        "points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n, 4), dtype=np.float32),
+        "frontier_mask": spaces.MultiBinary(n),
+        "valid_mask": spaces.MultiBinary(n),
+        "group_size": spaces.Box(0.0, GROUP_SIZE_BOUND, shape=(n,), dtype=np.float32),
+    }
+
+
 class FrontierActionSpace(spaces.Discrete):
     """``Discrete(N_max)`` whose :meth:`sample` draws only valid actions (frontier rows) of the current
     observation; :meth:`contains` is the plain range check, validity is checked by the env.
@@ -166,14 +177,7 @@ class ExploreEnv(SimEnvBase):
         self.config = (config if config is not None else EnvConfig()).validate()
         self._init_maps(maps, render_mode, "ExploreEnv")
         n = self.config.max_points
-        self.observation_space = spaces.Dict(
-            {
-                "points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n, 4), dtype=np.float32),
-                "frontier_mask": spaces.MultiBinary(n),
-                "valid_mask": spaces.MultiBinary(n),
-                "group_size": spaces.Box(0.0, GROUP_SIZE_BOUND, shape=(n,), dtype=np.float32),
-            }
-        )
+        self.observation_space = spaces.Dict(cloud_spaces(n))
         self.action_space = FrontierActionSpace(n)
         self.state: FrontierState | None = None
 

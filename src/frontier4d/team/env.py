@@ -57,7 +57,7 @@ from gymnasium import spaces
 
 from frontier4d.config import EnvConfig, check_field_types
 from frontier4d.env.common import SimEnvBase, as_int_action
-from frontier4d.env.explore import GROUP_SIZE_BOUND, OBS_BOUND, FrontierActionSpace, frontier_group_sizes
+from frontier4d.env.explore import OBS_BOUND, FrontierActionSpace, cloud_spaces, frontier_group_sizes
 from frontier4d.env.start_sampling import sample_start_pose
 from frontier4d.errors import ActionError, ConfigError, PoseError
 from frontier4d.mapping import FrontierState, build_state, walkable_map
@@ -166,10 +166,7 @@ class TeamExploreEnv(SimEnvBase):
         n = self.config.max_points
         self.observation_space = spaces.Dict(
             {
-                "points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(n, 4), dtype=np.float32),
-                "frontier_mask": spaces.MultiBinary(n),
-                "valid_mask": spaces.MultiBinary(n),
-                "group_size": spaces.Box(0.0, GROUP_SIZE_BOUND, shape=(n,), dtype=np.float32),
+                **cloud_spaces(n),
                 "team_points": spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(TEAM_ROWS, 4), dtype=np.float32),
                 "team_mask": spaces.MultiBinary(TEAM_ROWS),
             }
