@@ -46,6 +46,20 @@ RESET_OPTIONS: tuple[str, ...] = ("map", "start_pose")
 """The keys ``reset(options=...)`` takes (both environments)."""
 
 
+def check_reset_options(options: Any, allowed: tuple[str, ...]) -> Mapping:
+    """``options`` of ``reset()`` (None: none) as a mapping holding only ``allowed`` keys; anything else
+    is a ConfigError naming the unknown keys and the allowed ones."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ConfigError(f"reset options must be a dict, got {type(options).__name__} {options!r}")
+    unknown = sorted(set(options) - set(allowed), key=str)
+    if unknown:
+        names = ", ".join(map(repr, unknown))
+        raise ConfigError(f"unknown reset option(s) {names}; available: {', '.join(allowed)}")
+    return options
+
+
 def path_at_goal_or_none(info: Mapping[str, Any]) -> float | None:
     """``info["path_at_goal_m"]`` as a float, or None when the goal has not been reached (the env reports
     ``inf``; None or NaN from a foreign env count alike) or the key is missing."""
@@ -140,14 +154,7 @@ class SimEnvBase(gym.Env):
         reset is not followed by steps of the previous one)."""
         self.sim = None
         self._ended = False
-        if options is None:
-            options = {}
-        if not isinstance(options, Mapping):
-            raise ConfigError(f"reset options must be a dict, got {type(options).__name__} {options!r}")
-        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
-        if unknown:
-            names = ", ".join(map(repr, unknown))
-            raise ConfigError(f"unknown reset option(s) {names}; available: {', '.join(RESET_OPTIONS)}")
+        options = check_reset_options(options, RESET_OPTIONS)
         if options.get("map") is not None:
             _check_map(options["map"], "reset option 'map'")
             self.occ_map = self._get_map(options["map"])

@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,7 +55,7 @@ import numpy as np
 from gymnasium import spaces
 
 from frontier4d.config import EnvConfig, check_field_types
-from frontier4d.env.common import SimEnvBase, as_int_action
+from frontier4d.env.common import SimEnvBase, as_int_action, check_reset_options
 from frontier4d.env.explore import OBS_BOUND, FrontierActionSpace, cloud_spaces, frontier_group_sizes
 from frontier4d.env.start_sampling import sample_start_pose
 from frontier4d.errors import ActionError, ConfigError, PoseError
@@ -417,14 +416,7 @@ class TeamExploreEnv(SimEnvBase):
 
     # ------------------------------------------------------------------ observation and info
     def _check_options(self, options: Any) -> dict:
-        if options is None:
-            return {}
-        if not isinstance(options, Mapping):
-            raise ConfigError(f"reset options must be a dict, got {type(options).__name__} {options!r}")
-        unknown = sorted(set(options) - set(RESET_OPTIONS), key=str)
-        if unknown:
-            names = ", ".join(map(repr, unknown))
-            raise ConfigError(f"unknown reset option(s) {names}; available: {', '.join(RESET_OPTIONS)}")
+        options = check_reset_options(options, RESET_OPTIONS)
         if options.get("start_poses") is not None and options.get("start_pose") is not None:
             raise ConfigError(
                 "give the reset option start_pose (the base) or start_poses (every robot), not both"
