@@ -63,6 +63,7 @@ __all__ = [
     "ExploreEnv",
     "FrontierActionSpace",
     "small_observation_config",
+    "stuck_point",
 ]
 
 INVALID_ACTION_MODES: tuple[str, ...] = ("error", "nearest", "penalty")
@@ -106,6 +107,25 @@ def cloud_spaces(n: int) -> dict[str, spaces.Space]:
         "valid_mask": spaces.MultiBinary(n),
         "group_size": spaces.Box(0.0, GROUP_SIZE_BOUND, shape=(n,), dtype=np.float32),
     }
+
+
+def stuck_point(
+    path: np.ndarray, final_rc: tuple[int, int], config: EnvConfig, resolution_m: float
+) -> tuple[tuple[int, int], float, tuple[int, int]] | None:
+    """Where a "stuck" decision could not get on (:meth:`FrontierBlacklist.add`'s ``stuck_at``): the
+    path cell one linear step (along the path) beyond the path cell nearest the robot's final cell
+    ``final_rc``, with the ``config.blacklist_block_m`` radius in cells; None when blocking is off or the
+    path is empty. ``path`` is ``int [P, 2]`` (padded grid), ``resolution_m`` metres per cell."""
+    if config.blacklist_block_m is None or len(path) == 0:
+        return None
+    p = np.asarray(path, dtype=np.float64)
+    final = np.asarray(final_rc, dtype=np.float64)
+    i = int(np.argmin(((p - final) ** 2).sum(axis=1)))
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    step_cells = config.sim.linear_step_m / resolution_m
+    j = min(int(np.searchsorted(arc, arc[i] + step_cells)), len(p) - 1)
+    cell = (int(path[j][0]), int(path[j][1]))
+    return cell, config.blacklist_block_m / resolution_m, tuple(final_rc)
 
 
 class FrontierActionSpace(spaces.Discrete):
@@ -272,19 +292,8 @@ class ExploreEnv(SimEnvBase):
 
     # ------------------------------------------------------------------ internals
     def _stuck_point(self, path: np.ndarray, result) -> tuple[tuple[int, int], float, tuple[int, int]] | None:
-        """Where a "stuck" decision could not get on (:meth:`FrontierBlacklist.add`'s ``stuck_at``): the
-        path cell one linear step (along the path) beyond the path cell nearest the robot's final cell,
-        with the ``blacklist_block_m`` radius in cells; None when blocking is off."""
-        if self.config.blacklist_block_m is None or len(path) == 0:
-            return None
-        p = np.asarray(path, dtype=np.float64)
-        final = np.asarray(result.final_rc, dtype=np.float64)
-        i = int(np.argmin(((p - final) ** 2).sum(axis=1)))
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-        step_cells = self.config.sim.linear_step_m / self.sim.resolution_m
-        j = min(int(np.searchsorted(arc, arc[i] + step_cells)), len(p) - 1)
-        cell = (int(path[j][0]), int(path[j][1]))
-        return cell, self.config.blacklist_block_m / self.sim.resolution_m, tuple(result.final_rc)
+        """Where a "stuck" decision could not get on (:func:`stuck_point`); None when blocking is off."""
+        return stuck_point(path, result.final_rc, self.config, self.sim.resolution_m)
 
     def _update_state(self) -> None:
         sim = self.sim
