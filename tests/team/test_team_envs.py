@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ActionError, ConfigError
+from frontier4d.planning import DecisionResult
 from frontier4d.team import TeamConfig, TeamExploreEnv
 from frontier4d.team.env import TEAM_ROWS, TEAMMATE, TEAMMATE_GOAL
 
@@ -85,3 +86,30 @@ def test_bad_inputs_are_one_error(two_rooms):
     env.reset(seed=0)
     with pytest.raises(ActionError, match="not a frontier index"):
         env.step(2047)
+
+
+@pytest.mark.parametrize("group_rule", [False, True])
+def test_a_failed_goal_is_blacklisted_by_the_single_robots_rule(two_rooms, monkeypatch, group_rule):
+    """The default blacklists the frontier cells within 0.3 m of the goal for the robot that failed (the
+    group rule: its whole group); the teammate's frontiers are untouched."""
+    rule = dict(blacklist_radius_m=None, blacklist_retry=False, blacklist_block_m=None) if group_rule else {}
+    env = TeamExploreEnv(maps=[two_rooms], config=EnvConfig(max_points=2048, **rule), robots=2)
+    env.reset(seed=0)
+    r, state = env.current_robot, env.state
+    goal = tuple(int(v) for v in state.cells[0])
+    group = state.frontier_cells[state.frontier_groups == state.frontier_group_of_point[0]]
+    assert len(group) > 20  # a frontier longer than the 0.3 m disc
+    monkeypatch.setattr(env, "_teammates_in_the_way", lambda robot, g: False)
+    failed = DecisionResult("unreachable", 0, 0, 0.0, 0, goal_rc=goal, final_rc=env.robot_cells()[r])
+    env._finish(r, failed, goal, group, state.path_to(*goal))
+    mask = env._blacklists[r].mask
+    covered = np.argwhere(mask)
+    if group_rule:
+        assert mask[group[:, 0], group[:, 1]].all()
+    else:
+        hit = mask[group[:, 0], group[:, 1]]
+        assert hit.any() and not hit.all()  # the cells near the goal, not the whole group
+        assert (np.hypot(*(covered - np.asarray(goal)).T) * two_rooms.resolution_m <= 0.3 + 1e-9).all()
+    again = {tuple(c) for c in env._build_state(r).frontier_cells}
+    assert goal not in again and not any(tuple(c) in again for c in covered)
+    assert env._blacklists[1 - r].mask is None

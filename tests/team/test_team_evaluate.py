@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import pytest
 
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.records import EvaluationError
-from frontier4d.team.evaluate import TEAM_COLUMNS, evaluate_team, robots_list, team_summary
+from frontier4d.evaluation.reproduce import COMMITTED_RULES
+from frontier4d.team.evaluate import (
+    TEAM_COLUMNS,
+    TEAM_RUN_JSON,
+    evaluate_team,
+    read_team_record,
+    robots_list,
+    team_summary,
+)
 
 
 def test_team_evaluation_rows_starts_resume_and_summary(tmp_path, two_rooms):
@@ -91,3 +100,35 @@ def test_cli_evaluate_and_demo_robots(tmp_path):
         == 0
     )
     assert (demo / "team.png").is_file() and (demo / "team.gif").is_file()
+
+
+def test_a_team_record_of_format_1_resumes_with_the_group_rule_it_ran_with(tmp_path, two_rooms):
+    """team_run.json without ``format`` was written while the team env blacklisted whole groups for good,
+    whatever its env_config said: it resumes with that rule and is refused with the new default."""
+    out = tmp_path / "run"
+    old_rule = EnvConfig(max_points=2048, **COMMITTED_RULES)
+    evaluate_team([two_rooms], ["greedy"], 1, 1, 0, out_dir=out, env_config=old_rule, progress=False)
+    rec = json.loads((out / TEAM_RUN_JSON).read_text())
+    assert rec["format"] == 2 and rec["env_config"]["blacklist_radius_m"] is None
+    del rec["format"]  # as written before: the env_config recorded the unread defaults
+    rec["env_config"].update(blacklist_radius_m=0.3, blacklist_retry=True, blacklist_block_m=0.15)
+    (out / TEAM_RUN_JSON).write_text(json.dumps(rec))
+    assert read_team_record(out / TEAM_RUN_JSON)["env_config"]["blacklist_retry"] is False
+    with pytest.raises(EvaluationError, match="another env config"):
+        evaluate_team(
+            [two_rooms],
+            ["greedy"],
+            1,
+            2,
+            0,
+            out_dir=out,
+            env_config=EnvConfig(max_points=2048),
+            progress=False,
+        )
+    evaluate_team([two_rooms], ["greedy"], 1, 2, 0, out_dir=out, env_config=old_rule, progress=False)
+    assert len(list(csv.DictReader(open(out / "episodes.csv")))) == 2  # resumed
+    rec = json.loads((out / TEAM_RUN_JSON).read_text())
+    assert rec["format"] == 2 and rec["env_config"]["blacklist_radius_m"] is None  # the record now says it
+    (out / TEAM_RUN_JSON).write_text("[1]")
+    with pytest.raises(EvaluationError, match="unreadable"):
+        read_team_record(out / TEAM_RUN_JSON)

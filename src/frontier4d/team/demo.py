@@ -10,19 +10,18 @@ from typing import Any
 
 from frontier4d.config import EnvConfig, check_int
 from frontier4d.errors import ConfigError
+from frontier4d.evaluation.records import output_folder
 from frontier4d.overrides import override
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
 from frontier4d.team.evaluate import robots_list, team_option_kwargs
 from frontier4d.team.planners import make_team_policy
+from frontier4d.viz.cloud import write_gif
+from frontier4d.viz.team import TeamRecorder, save_team_png
 
 
 def run_team_demo(args: argparse.Namespace) -> int:
     """The demo's map, seed, --env and --option with a team of ``--robots`` robots and ``--policy``
     (default ``team_tour``); writes ``team.png``, ``team.gif`` (with ``--gif``) and ``team_episode.json``."""
-    from frontier4d.evaluation.records import output_folder
-    from frontier4d.viz.cloud import write_gif
-    from frontier4d.viz.team import TeamRecorder, save_team_png
-
     check_int("--seed", args.seed, 0)
     sizes = robots_list(args.robots)
     if len(sizes) != 1:

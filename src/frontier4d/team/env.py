@@ -10,11 +10,13 @@ the next observation. At the start every robot decides in turn (robot 0 first) b
   path, path tracking, the paper's 1 m^2 stop rule) run one command per tick. A forward step a teammate
   blocks waits; after ``TeamConfig.block_wait_ticks`` waits in a row the tracker is told the step was
   refused, as by a wall (it replans on its planning map and tries other headings; after four refusals
-  in a row the decision ends ``"stuck"``). A goal whose decision ends ``"stuck"`` or ``"unreachable"`` has its
-  whole frontier group blacklisted for that robot for the rest of the episode
-  (``EnvConfig.blacklist_failed_goals``; the rule of the committed single-robot results: the single
-  env's ``blacklist_radius_m`` / ``blacklist_retry`` / ``blacklist_block_m`` are not read here), unless
-  the robot reaches it on its map without the teammates (they were in the way).
+  in a row the decision ends ``"stuck"``). A goal whose decision ends ``"stuck"`` or ``"unreachable"`` is
+  blacklisted for that robot by the single robot's rule (``EnvConfig.blacklist_failed_goals``,
+  ``blacklist_radius_m``, ``blacklist_retry``, ``blacklist_watch_m``, ``blacklist_block_m``;
+  :mod:`frontier4d.mapping.blacklist`, one blacklist per robot, retried when the robot's own map changes
+  near the goal), unless the robot reaches it on its map without the teammates (they were in the way).
+  ``blacklist_radius_m=None, blacklist_retry=False, blacklist_block_m=None`` is the whole frontier group
+  for good, the rule the team results before these fields were read were measured with.
 * **Planning map.** Every robot plans, tracks its path and builds its cloud on its planning map
   (:meth:`~frontier4d.team.sim.TeamSimulator.planning_belief`: its map with the teammates' discs
   marked occupied, updated every tick), so paths, replans and distances go around the teammates.
@@ -56,14 +58,22 @@ from gymnasium import spaces
 
 from frontier4d.config import EnvConfig, check_field_types
 from frontier4d.env.common import SimEnvBase, as_int_action, check_reset_options
-from frontier4d.env.explore import OBS_BOUND, FrontierActionSpace, cloud_spaces, frontier_group_sizes
+from frontier4d.env.explore import (
+    OBS_BOUND,
+    FrontierActionSpace,
+    cloud_spaces,
+    frontier_group_sizes,
+    stuck_point,
+)
 from frontier4d.env.start_sampling import sample_start_pose
 from frontier4d.errors import ActionError, ConfigError, PoseError
 from frontier4d.mapping import FrontierState, build_state, walkable_map
+from frontier4d.mapping.blacklist import FrontierBlacklist
 from frontier4d.planning import DecisionResult, astar, decision_commands
 from frontier4d.sim import StepResult
 from frontier4d.team.sim import MAX_ROBOTS, RobotView, TeamSimulator
 from frontier4d.team.starts import team_start_poses
+from frontier4d.viz.team import team_frame
 
 TEAM_ROWS = 2 * (MAX_ROBOTS - 1)
 """Rows of ``team_points``: a position and a goal per teammate."""
@@ -124,6 +134,7 @@ class _Decision:
     goal_rc: tuple[int, int]
     group_cells: np.ndarray
     path_at_start_m: float
+    path: np.ndarray
     waits: int = 0
 
 
@@ -225,7 +236,17 @@ class TeamExploreEnv(SimEnvBase):
         self._start_poses_map = [tuple(float(v) for v in p) for p in poses]
         self._decisions: list[_Decision | None] = [None] * k
         self._idle_until = [0] * k
-        self._blacklists = [np.zeros(team.gt.shape, dtype=bool) for _ in range(k)]
+        cfg = self.config
+        self._blacklists = [
+            FrontierBlacklist(
+                team.gt.shape,
+                team.resolution_m,
+                cfg.blacklist_radius_m,
+                cfg.blacklist_watch_m,
+                cfg.blacklist_retry,
+            )
+            for _ in range(k)
+        ]
         self._last_goal: list[tuple[int, int] | None] = [None] * k
         self._n_decisions = 0
         self._commands = 0
@@ -255,10 +276,11 @@ class TeamExploreEnv(SimEnvBase):
         commands = self._commands
         group = state.frontier_group_of_point[a]
         cells = state.frontier_cells[state.frontier_groups == group]
+        path = state.path_to(*goal)
         gen = decision_commands(
             view,
             goal,
-            state.path_to(*goal),
+            path,
             self.config.nav,
             self.config.state,
             explored_goal=self.config.explored_ratio_goal,
@@ -269,9 +291,9 @@ class TeamExploreEnv(SimEnvBase):
         try:
             first = next(gen)
         except StopIteration as stop:
-            self._finish(r, stop.value, goal, cells)
+            self._finish(r, stop.value, goal, cells, path)
         else:
-            self._decisions[r] = _Decision(gen, first, goal, cells, float(view.path_length_m))
+            self._decisions[r] = _Decision(gen, first, goal, cells, float(view.path_length_m), path)
         outcome = self._advance()
         new_m2 = (self.team.known_free_cells() - known) * self.team.resolution_m**2
         rc = self.config.reward
@@ -346,12 +368,14 @@ class TeamExploreEnv(SimEnvBase):
             try:
                 d.pending = d.commands.send(result)
             except StopIteration as stop:
-                self._finish(r, stop.value, d.goal_rc, d.group_cells)
+                self._finish(r, stop.value, d.goal_rc, d.group_cells, d.path)
         paths = self.team.path_lengths_m()
         ratio = self.team.explored_ratio()
         self._curve.append((float(paths.max()), float(paths.sum()), float(ratio)))
 
-    def _finish(self, r: int, result: DecisionResult, goal: tuple[int, int], cells: np.ndarray) -> None:
+    def _finish(
+        self, r: int, result: DecisionResult, goal: tuple[int, int], cells: np.ndarray, path: np.ndarray
+    ) -> None:
         self._decisions[r] = None
         self._reasons[result.reason] = self._reasons.get(result.reason, 0) + 1
         if r == self.current_robot:
@@ -361,9 +385,13 @@ class TeamExploreEnv(SimEnvBase):
             and result.reason in ("stuck", "unreachable")
             and not self._teammates_in_the_way(r, goal)
         ):
-            bl = self._blacklists[r]
-            bl[cells[:, 0], cells[:, 1]] = True
-            bl[goal] = True
+            own = self.team.sims[r]
+            stuck_at = (
+                stuck_point(path, result.final_rc, self.config, own.resolution_m)
+                if result.reason == "stuck"
+                else None
+            )
+            self._blacklists[r].add(goal, own.belief, cells, stuck_at)
 
     def _teammates_in_the_way(self, r: int, goal: tuple[int, int]) -> bool:
         """Whether robot ``r`` reaches ``goal`` on its map without the teammates' discs (then a failed
@@ -398,6 +426,7 @@ class TeamExploreEnv(SimEnvBase):
         view = self._views[r]
         belief = view.belief  # the planning map: the teammates' discs are occupied
         bl = self._blacklists[r]
+        bl.refresh(self.team.sims[r].belief)  # its own map: the teammates' moving discs are no change
         state = build_state(
             belief,
             view.robot_cell,
@@ -405,7 +434,8 @@ class TeamExploreEnv(SimEnvBase):
             self.team.resolution_m,
             self.config.state,
             self.config.sim.robot_radius_m,
-            excluded_frontier=bl if bl.any() else None,
+            excluded_frontier=bl.mask,
+            blocked=bl.blocked,
         )
         if len(state.points) > self.config.max_points:
             raise ConfigError(
@@ -525,8 +555,6 @@ class TeamExploreEnv(SimEnvBase):
     def render(self):
         if self.render_mode != "rgb_array" or self.team is None:
             return None
-        from frontier4d.viz.team import team_frame
-
         return team_frame(self.team)
 
 

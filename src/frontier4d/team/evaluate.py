@@ -40,8 +40,10 @@ from typing import Any
 import numpy as np
 
 from frontier4d import interrupt
-from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
+from frontier4d.config import MAX_TRIALS, RECORDED_BEFORE, EnvConfig, check_int, to_dict, with_recorded_before
+from frontier4d.env import sample_start_pose
 from frontier4d.errors import ConfigError, MapError
+from frontier4d.evaluation.jobs import Backend, load_maps, policy_names
 from frontier4d.evaluation.records import (
     EvaluationError,
     csv_cell,
@@ -50,7 +52,9 @@ from frontier4d.evaluation.records import (
     read_stream_csv,
 )
 from frontier4d.evaluation.seeding import trial_seeds
+from frontier4d.evaluation.workers import init_pool_worker
 from frontier4d.overrides import option_value
+from frontier4d.runs import git_commit
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
 from frontier4d.team.planners import make_team_policy
 from frontier4d.team.sim import MAX_ROBOTS
@@ -60,6 +64,9 @@ TEAM_EPISODES_CSV = "episodes.csv"
 TEAM_RUN_JSON = "team_run.json"
 TEAM_SUMMARY_CSV = "team_summary.csv"
 TEAM_SUMMARY_MD = "team_summary.md"
+TEAM_RECORD_FORMAT = 2
+"""``team_run.json``'s format: 2 since the team env reads the single robot's failed-goal settings
+(``EnvConfig.blacklist_*``); a record without ``format`` is 1 (:func:`read_team_record`)."""
 
 TEAM_COLUMNS: tuple[str, ...] = (
     "map",
@@ -135,8 +142,6 @@ def build_team_jobs(
     team: TeamConfig,
 ) -> list[TeamJob]:
     """All episodes, trial-major (module docstring for the starts)."""
-    from frontier4d.env import sample_start_pose
-
     jobs = []
     for t in range(trials):
         for name, occ in maps.items():
@@ -221,8 +226,6 @@ _STATE: dict[str, Any] = {}
 
 
 def _init(maps: dict, env_config: EnvConfig, team: TeamConfig, kwargs: dict, parent: int) -> None:
-    from frontier4d.evaluation.workers import init_pool_worker
-
     init_pool_worker(parent)
     _STATE.update(maps=maps, env_config=env_config, team=team, kwargs=kwargs)
 
@@ -270,8 +273,6 @@ def evaluate_team(
     """Run every (map, trial, team size, policy) episode not yet in ``out_dir/episodes.csv`` (streamed,
     resumable; ``team_run.json`` keeps the settings and a resume with others is refused), then write the
     paired summary (module docstring). Returns ``out_dir``."""
-    from frontier4d.evaluation.jobs import Backend, load_maps, policy_names
-
     policies = policy_names(list(policies))
     robots = robots_list(robots)
     check_int("trials", trials, 1, MAX_TRIALS)
@@ -286,6 +287,7 @@ def evaluate_team(
     entries = load_maps(maps, cfg, Backend())
     occ = {e.name: e.occ_map for e in entries}
     record = {
+        "format": TEAM_RECORD_FORMAT,
         "seed": seed,
         "env_config": json.loads(json.dumps(to_dict(cfg))),
         "team_config": json.loads(json.dumps(to_dict(team))),
@@ -329,12 +331,26 @@ def evaluate_team(
     return out
 
 
+def read_team_record(path: Path) -> dict:
+    """A ``team_run.json``, its ``env_config`` as the episodes were run: a field added since it was
+    written gets its :data:`~frontier4d.config.RECORDED_BEFORE` value, and a record of format 1 (no
+    ``format`` key: the team env then blacklisted a failed goal's whole group for good, whatever
+    ``env_config`` said) gets RECORDED_BEFORE's blacklist fields, the rule it ran with."""
+    try:
+        rec = json.loads(Path(path).read_text(encoding="utf-8"))
+        if not isinstance(rec, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError) as exc:
+        raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+    env = with_recorded_before(rec.get("env_config"))
+    if rec.get("format", 1) == 1 and isinstance(env, dict):
+        env.update({k: v for k, v in RECORDED_BEFORE.items() if k.startswith("blacklist_")})
+    return {**rec, "env_config": env, "format": TEAM_RECORD_FORMAT}
+
+
 def _check_record(path: Path, record: dict, policies: list[str], robots: list[int], trials: int) -> None:
     if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
+        old = read_team_record(path)
         for key in ("seed", "env_config", "team_config", "policy_kwargs"):
             if old.get(key) != record[key]:
                 raise EvaluationError(
@@ -350,8 +366,6 @@ def _check_record(path: Path, record: dict, policies: list[str], robots: list[in
         policies = sorted(set(old.get("policies", [])) | set(policies))
         robots = sorted(set(old.get("robots", [])) | set(robots))
         trials = max(int(old.get("trials", 0)), trials)
-    from frontier4d.runs import git_commit
-
     record.update(policies=policies, robots=robots, trials=trials, git_revision=git_commit())
     path.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
 

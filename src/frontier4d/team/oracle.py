@@ -21,7 +21,6 @@ import argparse
 import csv
 import dataclasses
 import itertools
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,14 @@ import numpy as np
 
 from frontier4d.config import EnvConfig, SimConfig, from_dict
 from frontier4d.errors import ConfigError
-from frontier4d.evaluation.records import EvaluationError, csv_cell
+from frontier4d.evaluation.records import csv_cell
+from frontier4d.grid import world_to_grid
+from frontier4d.mapping import distances_between
+from frontier4d.maps import load_map
+from frontier4d.planning.coverage import open_tsp, oracle_tour
+from frontier4d.sim import Simulator
+from frontier4d.team.env import TeamConfig
+from frontier4d.team.evaluate import TEAM_RUN_JSON, build_team_jobs, read_team_record, write_team_summary
 
 TEAM_ORACLE_CSV = "team_oracle.csv"
 TEAM_ORACLE_COLUMNS = ("map", "robots", "trial", "makespan_m", "single_m", "n_viewpoints", "wall_s")
@@ -82,11 +88,6 @@ def team_oracle(
     """The team reference from ``start_poses`` (map frame; robot 0's is the oracle's start): ``makespan_m``
     (the longest robot path), ``single_m`` (the oracle's own tour length), ``paths_m`` per robot and
     ``n_viewpoints``. ``tour``: the oracle's tour from robot 0's start, when already planned."""
-    from frontier4d.grid import world_to_grid
-    from frontier4d.mapping import distances_between
-    from frontier4d.planning.coverage import open_tsp, oracle_tour
-    from frontier4d.sim import Simulator
-
     t0 = time.perf_counter()
     sim_config = sim_config if sim_config is not None else SimConfig()
     if tour is None:
@@ -125,18 +126,8 @@ def team_oracle(
 def run_team_oracle(eval_dir: str | Path) -> Path:
     """``team_oracle.csv`` for every (map, trial, team size) of a team evaluation folder, from the starts
     its episodes used; then its summary is rewritten with the ``vs_oracle`` ratios."""
-    from frontier4d.maps import load_map
-    from frontier4d.planning.coverage import oracle_tour
-    from frontier4d.team.env import TeamConfig
-    from frontier4d.team.evaluate import TEAM_RUN_JSON, build_team_jobs, write_team_summary
-
     folder = Path(eval_dir)
-    try:
-        rec = json.loads((folder / TEAM_RUN_JSON).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise EvaluationError(
-            f"{folder}: no readable {TEAM_RUN_JSON} ({exc}); give a team evaluation folder"
-        ) from None
+    rec = read_team_record(folder / TEAM_RUN_JSON)
     cfg = from_dict(EnvConfig, rec["env_config"])
     team = TeamConfig(**rec["team_config"])
     maps = {}
