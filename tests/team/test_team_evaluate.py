@@ -132,3 +132,20 @@ def test_a_team_record_of_format_1_resumes_with_the_group_rule_it_ran_with(tmp_p
     (out / TEAM_RUN_JSON).write_text("[1]")
     with pytest.raises(EvaluationError, match="unreadable"):
         read_team_record(out / TEAM_RUN_JSON)
+
+
+def test_cli_comm_range(tmp_path, capsys):
+    from frontier4d.cli import main
+
+    demo = tmp_path / "demo"
+    argv = ["demo", "--robots", "2", "--map", "generated:1:small", "--policy", "greedy", "--out", str(demo)]
+    assert main([*argv, "--comm-range-m", "3"]) == 0
+    assert json.loads((demo / "team_episode.json").read_text())["team_config"]["comm_range_m"] == 3.0
+    capsys.readouterr()
+    assert main([*argv, "--comm-range-m", "0"]) == 1
+    assert "--comm-range-m must be a number of metres > 0" in capsys.readouterr().err
+    assert main(["demo", "--map", "generated:1:small", "--comm-range-m", "3", "--out", str(demo)]) == 1
+    assert "--comm-range-m needs --robots" in capsys.readouterr().err
+    ev = ["evaluate", "--maps", "generated:1:small", "--policies", "greedy", "--trials", "1", "--no-progress"]
+    assert main([*ev, "--comm-range-m", "3", "--out", str(tmp_path / "x")]) == 1
+    assert "--comm-range-m needs --robots" in capsys.readouterr().err

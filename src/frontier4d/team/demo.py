@@ -12,8 +12,8 @@ from frontier4d.config import EnvConfig, check_int
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.records import output_folder
 from frontier4d.overrides import override
-from frontier4d.team.env import TeamConfig, TeamExploreEnv
-from frontier4d.team.evaluate import robots_list, team_option_kwargs
+from frontier4d.team.env import TeamExploreEnv
+from frontier4d.team.evaluate import cli_team_config, robots_list, team_option_kwargs
 from frontier4d.team.planners import make_team_policy
 from frontier4d.viz.cloud import write_gif
 from frontier4d.viz.team import TeamRecorder, save_team_png
@@ -33,7 +33,8 @@ def run_team_demo(args: argparse.Namespace) -> int:
     kwargs = team_option_kwargs([name], args.options).get(name, {})
     policy = make_team_policy(name, **kwargs)
     config = override(EnvConfig(), args.env)
-    env = TeamExploreEnv(maps=[args.map], config=config, team=TeamConfig(robots=sizes[0]))
+    team = dataclasses.replace(cli_team_config(args), robots=sizes[0])
+    env = TeamExploreEnv(maps=[args.map], config=config, team=team)
     t0 = time.perf_counter()
     obs, info = env.reset(seed=args.seed)
     out = output_folder(args.out, "demo output folder")

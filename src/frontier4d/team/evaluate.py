@@ -504,9 +504,18 @@ def team_option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict
     return out
 
 
+def cli_team_config(args: Any) -> TeamConfig:
+    """The :class:`TeamConfig` of a command's ``--comm-range-m`` (None: one shared map)."""
+    c = getattr(args, "comm_range_m", None)
+    if c is not None and not (math.isfinite(c) and c > 0):
+        raise ConfigError(f"--comm-range-m must be a number of metres > 0, got {c}")
+    return TeamConfig(comm_range_m=c).validate()
+
+
 def run_team_command(args: Any, policies: list[str], env_config: EnvConfig) -> int:
     """``frontier4d evaluate --robots K[,K...]``: the team evaluation of the command's maps, policies,
-    trials (default 3), seed, workers, ``--option`` items and folder; prints the summary table."""
+    trials (default 3), seed, workers, ``--option`` items, ``--comm-range-m`` and folder; prints the
+    summary table."""
     for flag, given in (
         ("--starts", args.starts),
         ("--ray", args.ray),
@@ -525,6 +534,7 @@ def run_team_command(args: Any, policies: list[str], env_config: EnvConfig) -> i
         args.seed,
         out_dir=args.out,
         env_config=env_config,
+        team=cli_team_config(args),
         policy_kwargs=team_option_kwargs(policies, args.options),
         workers=args.workers,
         progress=not args.no_progress,
