@@ -73,6 +73,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="explore with a team of K robots (frontier4d.team; default policy team_tour): team.png, and "
         "team.gif with --gif, the robots in colours (docs/team.md)",
     )
+    p.add_argument(
+        "--comm-range-m",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="with --robots: every robot keeps its own map, and maps merge between robots closer than "
+        "this (default: one shared map)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -80,6 +88,8 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.robots is not None:
         return run_team_demo(args)
+    if args.comm_range_m is not None:
+        raise ConfigError("--comm-range-m needs --robots (a team)")
     # every input is checked (policy, map, start, output folder) before the episode runs
     check_int("--seed", args.seed, 0)
     for n in args.cloud_at:

@@ -111,6 +111,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="evaluate teams of K robots instead (frontier4d.team: episodes.csv with makespan_m, "
         "team_summary.md; docs/team.md)",
     )
+    p.add_argument(
+        "--comm-range-m",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="with --robots: every robot keeps its own map, and maps merge between robots closer than "
+        "this (default: one shared map)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=_run_evaluate)
@@ -127,6 +135,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     env_config = override(dataclasses.replace(EnvConfig(), **limits), args.env)
     if args.robots is not None:
         return run_team_command(args, policies, env_config)
+    if args.comm_range_m is not None:
+        raise ConfigError("--comm-range-m needs --robots (a team)")
     t0 = time.perf_counter()
     out = evaluate(
         args.maps,
