@@ -44,7 +44,9 @@ class SimConfig:
     """Which free cells the explored ratio counts (:data:`EXPLORABLE`): ``"reachable"`` = every free cell
     of the start's ground-truth free component (the paper's definition); ``"observable"`` = those of them
     the laser sees from some pose the robot's disc can reach (:mod:`frontier4d.sim.visibility`; real
-    maps hold free cells seen only through gaps narrower than the robot)."""
+    maps hold free cells seen only through gaps narrower than the robot); ``"nearby"`` = those observable
+    cells within two robot radii of such a pose (without what a long-range laser sees only through gaps
+    narrower than the robot or deep under furniture: the rooms the robot can enter)."""
 
     @property
     def resolution_m(self) -> float:
@@ -82,7 +84,7 @@ class SimConfig:
         return self
 
 
-EXPLORABLE: tuple[str, ...] = ("reachable", "observable")
+EXPLORABLE: tuple[str, ...] = ("reachable", "observable", "nearby")
 """The explored-ratio definitions of ``SimConfig.explorable``."""
 
 
@@ -121,6 +123,10 @@ class NavConfig:
     """The paper's stop rule: end a decision once this much new area (m^2) has been discovered."""
     max_steps_per_decision: int = 400
     """Primitive-command budget of one decision."""
+    lattice_escape: bool = False
+    """Before a decision ends ``"stuck"``, search the robot's motion lattice for a way through
+    (:mod:`frontier4d.planning.follower`, rule 4: C-space channels one or two cells wide); off = the
+    paper's tracker."""
 
     def validate(self) -> NavConfig:
         check_field_types(self)
@@ -186,18 +192,20 @@ class EnvConfig:
 
     @classmethod
     def real_map(cls, **fields: Any) -> EnvConfig:
-        """The settings for real SLAM maps (issue 27): success counts the observable free cells
-        (``sim.explorable = "observable"``), frontier groups under 8 cells (0.5 m, as the tour planners'
-        ``min_cells``) and slivers of up to 12 cells by a known wall without 0.1 m^2 of unknown behind
-        them are no frontier, and the observation and
-        episode are sized for buildings of ~1,000 m^2 (32,768 points, 4,000 decisions). The blacklist
-        is the default one. ``fields`` override any ``EnvConfig`` field (``sim`` / ``state`` replace the
-        preset's sub-configs as given). On the command line: ``--env sim.explorable=observable --env
-        state.min_frontier_cells=8 --env state.sliver_max_cells=12 --max-points 32768 --max-decisions
-        4000``."""
+        """The settings for real SLAM maps (issue 27): success counts the nearby observable free cells
+        (``sim.explorable = "nearby"``: what the laser sees from poses the robot can reach, within two
+        robot radii of one), frontier groups under 8 cells (0.5 m, as the tour planners' ``min_cells``)
+        and slivers of up to 12 cells by a known wall without 0.1 m^2 of unknown behind them are no
+        frontier, the path tracker searches its motion lattice before it gives up (``nav.lattice_escape``),
+        and the observation and episode are sized for buildings of ~1,000 m^2 (32,768 points, 4,000
+        decisions). The blacklist is the default one. ``fields`` override any ``EnvConfig`` field
+        (``sim`` / ``state`` / ``nav`` replace the preset's sub-configs as given). On the command line:
+        ``--env sim.explorable=nearby --env state.min_frontier_cells=8 --env state.sliver_max_cells=12
+        --env nav.lattice_escape=true --max-points 32768 --max-decisions 4000``."""
         preset: dict[str, Any] = {
-            "sim": SimConfig(explorable="observable"),
+            "sim": SimConfig(explorable="nearby"),
             "state": StateConfig(min_frontier_cells=8, sliver_max_cells=12),
+            "nav": NavConfig(lattice_escape=True),
             "max_points": 32768,
             "max_decisions": 4000,
         }
@@ -385,6 +393,7 @@ RECORDED_BEFORE: dict[str, Any] = {
     "blacklist_block_m": None,
     "blacklist_watch_m": 1.0,
     "blacklist_retry": False,
+    "nav.lattice_escape": False,
 }
 """``EnvConfig`` fields (dotted paths) added after runs were first recorded, each with the value that
 behaves as the code did before the field existed. A run record (``run.json``, ``oracle.json``) written

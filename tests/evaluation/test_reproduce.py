@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from frontier4d.errors import MapError
+from frontier4d.errors import ConfigError, MapError
 from frontier4d.evaluation.oracle import ORACLE_CSV, read_oracle
 from frontier4d.evaluation.records import read_episodes
 from frontier4d.evaluation.reproduce import (
@@ -172,8 +172,24 @@ def test_real_buildings_step_runs_each_sensor_with_the_real_map_settings(tmp_pat
     ]
     run = json.loads((tmp_path / "real_buildings" / "lidar_8m_360" / "run.json").read_text())
     sim = run["env_config"]["sim"]
-    assert (sim["laser_fov_deg"], sim["laser_range_m"], sim["explorable"]) == (360.0, 8.0, "observable")
+    assert (sim["laser_fov_deg"], sim["laser_range_m"], sim["explorable"]) == (360.0, 8.0, "nearby")
     assert run["env_config"]["state"]["sliver_max_cells"] > 0
     assert (
-        "observable free cells" in (tmp_path / "real_buildings" / "paper_2m_180" / "summary.md").read_text()
+        "nearby observable free cells"
+        in (tmp_path / "real_buildings" / "paper_2m_180" / "summary.md").read_text()
     )
+
+
+def test_steps_runs_only_the_named_steps_and_refuses_unknown_ones(tmp_path):
+    sets = MapSets(houseexpo4=("generated:1:small",), test37=(), scalability=(), real=("generated:2:small",))
+    plan = Plan(1, 1, 1, 1, (64,), 1, 1, trials_dungeon=1, max_decisions=3, trials_real=1)
+    rep = reproduce(
+        tmp_path, map_sets=sets, policies=["greedy"], plan=plan, progress=False, steps=["real_buildings"]
+    )
+    names = [s["step"] for s in rep.steps]
+    assert names and all("real_buildings/" in n for n in names)
+    assert not (tmp_path / "houseexpo4").exists() and not (tmp_path / "scalability_timing").exists()
+    with pytest.raises(ConfigError, match="unknown reproduce step 'houseexpo'"):
+        reproduce(
+            tmp_path, map_sets=sets, policies=["greedy"], plan=plan, progress=False, steps=["houseexpo"]
+        )

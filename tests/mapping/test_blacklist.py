@@ -112,3 +112,13 @@ def test_blocked_cells_reroute_the_paths():
     assert s.source_rc == robot and np.isfinite(s.dist_cells[goal])
     with pytest.raises(ConfigError, match="blocked"):
         build_state(b, robot, None, 0.1, robot_radius_m=0.0, blocked=np.zeros((3, 3), dtype=bool))
+
+
+def test_clear_blocks_lifts_the_blocks_and_keeps_the_cells():
+    bl = FrontierBlacklist((40, 40), 0.0625, radius_m=0.125)
+    bl.add((20, 19), _belief(), None, stuck_at=((20, 10), 2.0, (20, 5)))
+    assert bl.blocked is not None and bl.blocked[20, 10]
+    cells = bl.mask.copy()
+    assert bl.clear_blocks()
+    assert bl.blocked is None and np.array_equal(bl.mask, cells) and bl.n_entries == 1
+    assert not bl.clear_blocks()

@@ -72,7 +72,7 @@ def test_bad_filter_settings_are_config_errors():
 
 def test_real_map_preset_turns_the_rules_on_and_takes_overrides():
     cfg = EnvConfig.real_map()
-    assert cfg.sim.explorable == "observable" and cfg.state.sliver_max_cells > 0
+    assert cfg.sim.explorable == "nearby" and cfg.state.sliver_max_cells > 0 and cfg.nav.lattice_escape
     assert cfg.state.min_frontier_cells > 1 and cfg.max_points == 32768
     assert EnvConfig.real_map(max_decisions=10).max_decisions == 10
     assert EnvConfig().state == StateConfig() and EnvConfig().sim.explorable == "reachable"

@@ -112,3 +112,51 @@ def test_unknown_definition_is_a_config_error():
 
     with pytest.raises(ConfigError, match="explorable"):
         override(EnvConfig(), ["sim.explorable=all"])
+
+
+def test_nearby_drops_what_is_seen_only_through_a_gap_narrower_than_the_robot():
+    """An 8 m laser sees the corridor behind the slit (observable); nearby keeps the room and the slit's
+    mouth, not the corridor beyond two robot radii of any pose the robot can reach."""
+    occ = _room_with_hidden_pocket()
+    pad = 1
+    obs = Simulator(occ, SimConfig(explorable="observable", laser_range_m=8.0), np.random.default_rng(0))
+    obs.reset(start_pose=(1.5, 1.5, 0.0))
+    near = Simulator(occ, SimConfig(explorable="nearby", laser_range_m=8.0), np.random.default_rng(0))
+    near.reset(start_pose=(1.5, 1.5, 0.0))
+    assert not (near.explorable & ~obs.explorable).any()
+    assert near.explorable[5 + pad : 53 + pad, 5 + pad : 53 + pad].all()  # the room, corners included
+    assert obs.explorable[28 + pad, 125 + pad] and not near.explorable[28 + pad, 125 + pad]
+    assert not near.explorable[28 + pad, 60 + pad]  # 0.25 m into the corridor: more than 0.3 m from C-space
+    assert near.explorable.flags.writeable is False
+    # the cache keeps the two definitions apart
+    again = Simulator(occ, SimConfig(explorable="observable", laser_range_m=8.0), np.random.default_rng(0))
+    again.reset(start_pose=(1.5, 1.5, 0.0))
+    assert again.explorable is obs.explorable
+
+
+@pytest.mark.data
+@pytest.mark.slow
+def test_a_long_lidar_reaches_the_nearby_goal_on_brsu(data_dir):
+    """brsu-c069, greedy, a 360-degree 8 m lidar, EnvConfig.real_map's frontier rules, episode seed 0:
+    with success counted on the observable cells the episode ends with no frontier at 92% (a wedge of
+    the next room seen through a wall gap narrower than the robot: 7% of the observable cells, visible
+    only from the few poses on the gap's axis); counted on the nearby cells it reaches the goal."""
+    import dataclasses
+
+    from frontier4d.env.explore import ExploreEnv
+    from frontier4d.evaluation.real_buildings import sensor_env
+    from frontier4d.maps import load_map
+
+    occ = load_map(str(data_dir / "real_slam/brsu-c069/map.yaml"))
+    out = {}
+    for kind in ("observable", "nearby"):
+        cfg = sensor_env(360.0, 8.0)
+        cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, explorable=kind))
+        env = ExploreEnv(maps=[occ], config=cfg)
+        obs, info = env.reset(seed=0)
+        term = trunc = False
+        while not (term or trunc):
+            obs, _, term, trunc, info = env.step(int(obs["points"][: info["n_frontier_points"], 3].argmin()))
+        out[kind] = (info["explored_ratio"], info["n_frontier_points"])
+    assert out["observable"][0] < 0.93 and out["observable"][1] == 0
+    assert out["nearby"][0] >= 0.95

@@ -145,7 +145,7 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def explorable_counts(spec: str, sim_config) -> dict[str, float | int | str]:
-    """Free cells of ``spec`` under both explored-ratio definitions (``SimConfig.explorable``), for a
+    """Free cells of ``spec`` under each explored-ratio definition (``SimConfig.explorable``), for a
     start in the map's largest C-space component (where random starts are drawn)."""
     import dataclasses
 
@@ -154,6 +154,9 @@ def explorable_counts(spec: str, sim_config) -> dict[str, float | int | str]:
     sim = Simulator(m, cfg, np.random.default_rng(0))
     sim.reset()
     reach, obs = int(sim.reachable_free.sum()), int(sim.explorable.sum())
+    near_sim = Simulator(m, dataclasses.replace(cfg, explorable="nearby"), np.random.default_rng(0))
+    near_sim.reset()  # the same start (the same rng draws)
+    near = int(near_sim.explorable.sum())
     cell_m2 = sim.resolution_m**2
     return {
         "map": m.name if m.name != "map" else Path(m.source).parent.name or m.name,
@@ -163,6 +166,9 @@ def explorable_counts(spec: str, sim_config) -> dict[str, float | int | str]:
         "observable_frac": obs / reach if reach else 0.0,
         "reachable_m2": reach * cell_m2,
         "observable_m2": obs * cell_m2,
+        "nearby": near,
+        "nearby_frac": near / reach if reach else 0.0,
+        "nearby_m2": near * cell_m2,
     }
 
 
@@ -176,12 +182,13 @@ def _explorable(args: argparse.Namespace) -> int:
         f"laser {sim.laser_range_m:g} m / {sim.laser_fov_deg:g} deg, robot radius {sim.robot_radius_m:g} m, "
         f"{sim.meter2pixel:g} cells/m"
     )
-    print("| map | free cells | reachable (paper) | observable | observable / reachable |")
-    print("|---|---:|---:|---:|---:|")
+    print("| map | free cells | reachable (paper) | observable | nearby | observable, nearby / reachable |")
+    print("|---|---:|---:|---:|---:|---:|")
     for spec in resolve_map_specs(args.inputs):
         c = explorable_counts(spec, sim)
         print(
             f"| {c['map']} | {c['free']} | {c['reachable']} ({c['reachable_m2']:.1f} m^2) | "
-            f"{c['observable']} ({c['observable_m2']:.1f} m^2) | {c['observable_frac']:.3f} |"
+            f"{c['observable']} ({c['observable_m2']:.1f} m^2) | {c['nearby']} ({c['nearby_m2']:.1f} m^2) | "
+            f"{c['observable_frac']:.3f}, {c['nearby_frac']:.3f} |"
         )
     return 0

@@ -7,7 +7,7 @@ import argparse
 import sys
 
 from frontier4d.cli import path_arg
-from frontier4d.evaluation.reproduce import MapSets, reproduce
+from frontier4d.evaluation.reproduce import STEPS, MapSets, reproduce
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,6 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="use these maps for every evaluation step instead of the data folder's",
     )
     p.add_argument("--policies", default=None, help="comma-separated policies (default: every available one)")
+    p.add_argument(
+        "--steps",
+        default=None,
+        help=f"comma-separated steps to run, with their oracles (default: all; {', '.join(STEPS)})",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress output")
     p.set_defaults(func=_run_cli)
 
@@ -56,6 +61,7 @@ def _run_cli(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         ray_address=args.ray,
+        steps=[s.strip() for s in args.steps.split(",")] if args.steps is not None else None,
     )
     print(f"reproduce: {len(rep.steps)} steps done -> {args.out} (see reproduce.json)", file=sys.stderr)
     return 0

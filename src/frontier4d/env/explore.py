@@ -300,16 +300,20 @@ class ExploreEnv(SimEnvBase):
         self.state = None  # until the new state fits: an env whose state overflowed needs a reset
         self._blacklist.refresh(sim.belief)
         self._n_blacklisted = self._blacklist.n_cells
-        state = build_state(
-            sim.belief,
-            sim.robot_cell,
-            sim.start_frame,
-            sim.resolution_m,
-            self.config.state,
-            sim.config.robot_radius_m,  # the episode's robot (EnvConfig.sensor_randomization)
-            excluded_frontier=self._blacklist.mask,
-            blocked=self._blacklist.blocked,
-        )
+        while True:
+            state = build_state(
+                sim.belief,
+                sim.robot_cell,
+                sim.start_frame,
+                sim.resolution_m,
+                self.config.state,
+                sim.config.robot_radius_m,  # the episode's robot (EnvConfig.sensor_randomization)
+                excluded_frontier=self._blacklist.mask,
+                blocked=self._blacklist.blocked,
+            )
+            # blocks that shut the robot in are lifted (mapping.blacklist), then the state is rebuilt
+            if state.n_frontier or not self._blacklist.clear_blocks():
+                break
         n = len(state.points)
         if n > self.config.max_points:
             raise ConfigError(

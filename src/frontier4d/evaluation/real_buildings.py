@@ -2,14 +2,14 @@
 
 Maps (:func:`real_building_maps`, those present in the data folder): the two real-robot SLAM maps of
 ``real_slam/`` (``brsu-c069``, a 100 m^2 lab; ``wrs20-arena``), the MIT basement SLAM map of
-``mit_basement_range_libc/`` (0.05 m/px, 556 m^2 reachable) and the three KTH MapEx floors of the
-scalability step (:data:`SCALABILITY_KTH`). None of them is trained or
-tuned on.
+``mit_basement_range_libc/`` (0.05 m/px, 556 m^2 reachable) and the KTH MapEx floor :data:`REAL_KTH`.
+None of them is trained or tuned on.
 
-Settings: :meth:`frontier4d.config.EnvConfig.real_map` (success = 95% of the *observable* free cells,
-the sliver and minimum-size frontier rules, 32,768 points, 6,000 decisions, what a KTH floor needs), under
-each sensor of :data:`SENSORS`: the paper's 2 m / 180-degree laser, a 360-degree 3.5 m lidar and a
-360-degree 8 m lidar. Policies :data:`POLICIES` (greedy, stour, dgcnn when its weights are shipped).
+Settings: :meth:`frontier4d.config.EnvConfig.real_map` (success = 95% of the *nearby observable* free
+cells, the sliver and minimum-size frontier rules, the tracker's lattice escape, 32,768 points, 6,000
+decisions, what a KTH floor needs), under each sensor of :data:`SENSORS`: the paper's 2 m / 180-degree
+laser, a 360-degree 3.5 m lidar and a 360-degree 8 m lidar. Policies :data:`POLICIES` (greedy, stour,
+dgcnn when its weights are shipped).
 
 ``OUT/real_buildings/<sensor>/`` is one evaluation folder per sensor (``episodes.csv``, ``summary.*``,
 the paired comparison with greedy in ``summary.md``), and ``OUT/oracle_real_buildings/<sensor>/`` its
@@ -41,6 +41,13 @@ robot can reach (where the starts are drawn) holds about 92% / 27% / 69% of its 
 second floor's starts stay in one wing, so the third is the better test of a large reachable area."""
 
 
+REAL_KTH: tuple[str, ...] = ("50052748",)
+"""The KTH MapEx floor of the step: the scalability step's floor whose episodes cost least (its
+reachable wing, 43.5 x 85.7 m overall, explored in ~500-900 decisions); the other two floors of
+:data:`SCALABILITY_KTH` cost 2-4 times as much per episode each, more than the step's hour of CPU time
+(three sensors, three policies, four paired starts, the oracle) allows."""
+
+
 def real_building_maps(data: Path) -> tuple[str, ...]:
     """The map specs of the step that exist under the data folder ``data`` (module docstring)."""
     specs: list[str] = []
@@ -50,7 +57,7 @@ def real_building_maps(data: Path) -> tuple[str, ...]:
     mit = data / "mit_basement_range_libc" / "basement_hallways_5cm.png"
     if mit.is_file():
         specs.append(f"image:{mit}")
-    specs += [str(data / "kth_mapex" / k) for k in SCALABILITY_KTH if (data / "kth_mapex" / k).is_dir()]
+    specs += [str(data / "kth_mapex" / k) for k in REAL_KTH if (data / "kth_mapex" / k).is_dir()]
     return tuple(specs)
 
 

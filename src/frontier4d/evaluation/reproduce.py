@@ -24,7 +24,7 @@ In order (``OUT`` is ``--out``, e.g. ``docs/results``):
    shipped, dgcnn.
 6. ``OUT/real_buildings/<sensor>/`` (run with the evaluations of step 3, its oracle with step 4): the real
    robot maps of the data folder under three sensors with the settings for real maps
-   (:mod:`frontier4d.evaluation.real_buildings`), greedy, stour and dgcnn, 2 trials each; ``--quick`` runs
+   (:mod:`frontier4d.evaluation.real_buildings`), greedy, stour and dgcnn, 4 trials each; ``--quick`` runs
    the first sensor only.
 
 "Every available policy" = the classic ``greedy``, ``tour``, ``dtour``, ``ctour``, ``stour``, ``cost`` and
@@ -114,6 +114,16 @@ measured with (a stuck or unreachable goal blacklists its whole frontier group, 
 ``evaluate --env blacklist_radius_m=null --env blacklist_retry=false --env blacklist_block_m=null``). The
 library's default blacklists only the cells near the goal and retries them (``docs/real_maps.md``); on
 the paper's maps the two differ only in the episodes where a decision got stuck."""
+STEPS: tuple[str, ...] = (
+    "houseexpo4",
+    "houseexpo_test37",
+    "scalability_maps",
+    "scalability_kth",
+    "dungeon_test",
+    "real_buildings",
+    "scalability_timing",
+)
+"""The steps :func:`reproduce` can be limited to (``steps``); an evaluation step brings its oracle."""
 CLASSIC_POLICIES: tuple[str, ...] = ("greedy", "tour", "dtour", "ctour", "stour", "cost", "random")
 PRIVILEGED_POLICIES: tuple[str, ...] = ("ptour",)
 """Policies that read the true map (teachers / references, like the oracle): never in the comparison."""
@@ -152,7 +162,7 @@ class Plan:
     """Run only the first this many maps of each step's set (None: all of them)."""
     max_decisions: int | None = None
     """Cap every evaluation's ``EnvConfig.max_decisions`` at this (None: the step's own limit)."""
-    trials_real: int = 2
+    trials_real: int = 4
     """Trials per map of the real-buildings step."""
 
 
@@ -262,6 +272,7 @@ def reproduce(
     plan: Plan | None = None,
     ray_address: str | None = None,
     log: Callable[[str, bool], None] = _log,
+    steps: Sequence[str] | None = None,
 ) -> Report:
     """Run every step of the module docstring into ``out_dir`` (resumable); returns what was done.
 
@@ -274,11 +285,20 @@ def reproduce(
         plan: override trials / sizes (default :func:`full_plan` or :func:`quick_plan`).
         ray_address: run the evaluation steps' episodes on ``workers`` Ray actors (see
             :func:`frontier4d.evaluation.evaluate`); the oracle and the timing steps stay on this machine.
+        steps: run only these steps (:data:`STEPS`: an evaluation's name runs it and its oracle,
+            ``"real_buildings"`` every sensor of it); None = all of them.
     """
 
     # every argument is checked before the output folder is made or any progress is printed
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
+    if steps is not None:
+        unknown = [s for s in steps if s not in STEPS]
+        if unknown or isinstance(steps, str):
+            raise ConfigError(
+                f"unknown reproduce step {(unknown or [steps])[0]!r}; choose from {', '.join(STEPS)}"
+            )
+    wanted = set(STEPS if steps is None else steps)
     if policies is None:
         pols, skipped = available_policies_for_results()
     else:
@@ -291,6 +311,8 @@ def reproduce(
     plan = plan or (quick_plan() if quick else full_plan())
     cloud_pols = ("greedy", "dgcnn", "tour", "dtour", "ctour", "stour")  # the frontier-cloud policies
     timing_pols = [p for p in pols if p in cloud_pols] or pols[:1]
+    if "scalability_timing" not in wanted:
+        timing_pols = []
     for p in timing_pols:  # a timing folder of other settings is refused now, not after the evaluations
         check_resume(
             Path(out_dir) / "scalability_timing",
@@ -329,6 +351,7 @@ def reproduce(
         (f"real_buildings/{sensor}", sets.real, plan.trials_real, real_pols, sensor_env(fov, rng))
         for sensor, fov, rng in sensors
     )
+    evals = tuple(e for e in evals if e[0].split("/")[0] in wanted)
     if plan.maps_per_step is not None or plan.max_decisions is not None:
         evals = tuple(
             (name, maps[: plan.maps_per_step], trials, step_pols, _capped(env_cfg, plan.max_decisions))

@@ -245,6 +245,7 @@ def across_maps_markdown(rows: list[AcrossMapsRow], reference: str = "greedy") -
 EXPLORABLE_TEXT = {
     "reachable": "the reachable free cells (the start's free component: the paper's definition)",
     "observable": "the observable free cells (those the laser sees from a pose the robot can reach)",
+    "nearby": "the nearby observable free cells (within two robot radii of a pose the robot can reach)",
 }
 
 

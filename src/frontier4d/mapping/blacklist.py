@@ -17,6 +17,12 @@ changed, so the tracker may get there now. Known cells never become unknown agai
 grows and every entry is retried at most as often as new cells near it are discovered (laser noise that
 flips a cell between FREE and OCCUPIED does not count as a change).
 
+A block never shuts the robot in: when the state built with the blocked cells has no frontier left,
+the environment lifts every block (:meth:`FrontierBlacklist.clear_blocks`, the entries' cells stay
+blacklisted) and builds it again, so the stuck passage is tried once more rather than the episode
+ending with reachable frontiers on the map (two stuck decisions at the two ways out of a pocket among
+furniture used to end it).
+
 An episode whose every remaining frontier cell is covered by an active entry has no reachable frontier
 on its current map: each of them was the target (or a neighbour of the target) of a failed decision, and
 nothing near it has been seen since.
@@ -160,6 +166,15 @@ class FrontierBlacklist:
             self._blocked[e.blocked[:, 0], e.blocked[:, 1]] = True
         self._count = int(self._mask.sum())
         self._n_blocked = int(self._blocked.sum())
+
+    def clear_blocks(self) -> bool:
+        """Lift every entry's blocked cells (their frontier cells stay blacklisted); True if any were."""
+        if not self._n_blocked:
+            return False
+        empty = np.zeros((0, 2), dtype=np.int64)
+        self._entries = [_Entry(e.cells, empty, e.window, e.known) for e in self._entries]
+        self._rebuild()
+        return True
 
     def refresh(self, belief: np.ndarray) -> bool:
         """Drop the entries whose watch window gained known cells (when ``retry``); True if any was."""

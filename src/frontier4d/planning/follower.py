@@ -25,6 +25,18 @@ forward step (0.3 m) spans ~5 cells of 1/16 m, so it aims at a *look-ahead* poin
    1e-6 m / rad) for the ``MAX_POSE_REVISITS``-th time while the belief map has not changed (a
    deterministic tracker on an unchanged map then repeats the same cycle forever, e.g. shuttling in front
    of a passage its 0.3 m / 15-degree steps cannot thread), the decision ends as ``"stuck"``.
+4. **Lattice escape** (``NavConfig.lattice_escape``, off by default: the paper's tracker). Where rule 3
+   would end the decision ``"stuck"``, the tracker first searches the robot's motion lattice (the poses
+   its forward steps and quantised headings reach from where it stands, deduplicated to
+   :data:`ESCAPE_QUANTUM_M`) best-first for a command sequence whose every forward step is clear on the
+   belief C-space and which ends at least :data:`ESCAPE_GAIN_STEPS` forward steps nearer the goal (the
+   geodesic distance on the walkable belief map) or within the goal tolerance. A C-space channel one or
+   two cells wide (a gap exactly the robot's width, which real SLAM maps have between furniture) is
+   passable only from a few lateral offsets and headings, which the look-ahead rule never lines up;
+   the search finds them. The sequence is carried out command by command (the decision's end rules
+   still apply after each); a refused move, or no sequence within :data:`ESCAPE_MAX_NODES` lattice
+   poses and :data:`ESCAPE_RADIUS_M` of the robot, ends the decision ``"stuck"`` as before. At most
+   :data:`MAX_ESCAPES` escapes per decision.
 
 A decision ends (``DecisionResult.reason``), checked after every primitive command, when:
 ``"explored"`` — ``sim.explored_ratio() >= explored_goal``; ``"reached"`` — the robot centre is within
@@ -38,6 +50,7 @@ ends as ``"reached"`` (possibly after 0 commands).
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
@@ -47,7 +60,8 @@ import numpy as np
 
 from frontier4d.config import NavConfig, StateConfig
 from frontier4d.errors import ActionError, ConfigError, PoseError
-from frontier4d.grid import UNKNOWN, mask_bbox
+from frontier4d.grid import UNKNOWN, mask_bbox, world_to_grid
+from frontier4d.mapping.dijkstra import modified_dijkstra
 from frontier4d.mapping.walkable import walkable_map
 from frontier4d.planning.astar import astar
 from frontier4d.sim.raycast import segment_blocked_numba
@@ -57,6 +71,21 @@ MAX_CONSECUTIVE_COLLISIONS: int = 4
 
 #: Visits of one exact pose, with no belief change in between, after which a decision is ``"stuck"``.
 MAX_POSE_REVISITS: int = 3
+
+#: Lattice escapes (module docstring, rule 4) per decision.
+MAX_ESCAPES: int = 2
+
+#: Lattice poses the escape search expands at most.
+ESCAPE_MAX_NODES: int = 3000
+
+#: Lattice positions closer than this (metres, per axis) count as one in the escape search.
+ESCAPE_QUANTUM_M: float = 0.01
+
+#: The escape search stays within this distance (metres) of the robot.
+ESCAPE_RADIUS_M: float = 2.0
+
+#: An escape ends at least this many forward steps nearer the goal (geodesic).
+ESCAPE_GAIN_STEPS: float = 2.0
 
 REASONS = ("explored", "reached", "not_frontier", "map_changed", "max_steps", "unreachable", "stuck")
 
@@ -270,6 +299,84 @@ class _Tracker:
             return best
         return math.atan2(target[1] - y, target[0] - x)
 
+    def escape_commands(self) -> list[str] | None:
+        """A command sequence out of a place the look-ahead rule is stuck in (module docstring, rule 4),
+        or None when the lattice search finds none."""
+        walk = walkable_map(self.sim.belief, self.plan_radius_cells)
+        try:
+            to_goal = modified_dijkstra(walk, self.goal_rc, self.max_start_offset_cells).dist
+        except PoseError:
+            return None
+        h, w = to_goal.shape
+        res, step = self.res, self.step_m
+        x0, y0, theta = self.sim.pose
+
+        def dist(x: float, y: float) -> float:
+            r, c = world_to_grid(x, y, res)
+            return float(to_goal[r, c]) if 0 <= r < h and 0 <= c < w else math.inf
+
+        r0, c0 = world_to_grid(x0, y0, res)
+        ref = float(to_goal[max(r0 - 1, 0) : r0 + 2, max(c0 - 1, 0) : c0 + 2].min())
+        if not math.isfinite(ref):
+            return None
+        target = ref - ESCAPE_GAIN_STEPS * step / res
+        n_head = int(round(2 * math.pi / self.ang))
+        heads = [_wrap(theta + k * self.ang) for k in range(n_head)]
+        q = 1.0 / ESCAPE_QUANTUM_M
+        # nodes: (x, y, heading index of the move that reached it, parent node)
+        nodes: list[tuple[float, float, int, int]] = [(x0, y0, 0, -1)]
+        seen = {(round(x0 * q), round(y0 * q))}
+        heap = [(ref, 0)]
+        step_cells = step / res
+        while heap and len(nodes) <= ESCAPE_MAX_NODES:
+            _, i = heapq.heappop(heap)
+            x, y, _, _ = nodes[i]
+            moves = 0
+            j = i
+            while nodes[j][3] >= 0:
+                moves, j = moves + 1, nodes[j][3]
+            for k, hk in enumerate(heads):
+                if (i == 0 and not self.clear(x, y, hk)) or (
+                    i > 0
+                    and segment_blocked_numba(
+                        self.safety_blocked, x / res, y / res, math.cos(hk), math.sin(hk), step_cells
+                    )
+                ):
+                    continue
+                nx, ny = x + step * math.cos(hk), y + step * math.sin(hk)
+                key = (round(nx * q), round(ny * q))
+                if key in seen or math.hypot(nx - x0, ny - y0) > ESCAPE_RADIUS_M:
+                    continue
+                seen.add(key)
+                d = dist(nx, ny)
+                if not math.isfinite(d):
+                    continue
+                nodes.append((nx, ny, k, i))
+                near_goal = (
+                    math.hypot(nx - self.goal_xy[0], ny - self.goal_xy[1]) <= self.nav.goal_tolerance_m
+                )
+                if d <= target or near_goal:
+                    return self._lattice_commands(nodes, len(nodes) - 1, n_head)
+                heapq.heappush(heap, ((moves + 1) * step_cells + d, len(nodes) - 1))
+        return None
+
+    @staticmethod
+    def _lattice_commands(nodes: list[tuple[float, float, int, int]], last: int, n_head: int) -> list[str]:
+        """The rotations and forward steps that drive the lattice path ending at node ``last``."""
+        ks: list[int] = []
+        j = last
+        while nodes[j][3] >= 0:
+            ks.append(nodes[j][2])
+            j = nodes[j][3]
+        cmds: list[str] = []
+        cur = 0
+        for k in reversed(ks):
+            turn = (k - cur) % n_head
+            cmds += ["+"] * turn if turn <= n_head // 2 else ["-"] * (n_head - turn)
+            cmds.append("F")
+            cur = k
+        return cmds
+
 
 def execute_decision(
     sim: Any,
@@ -363,6 +470,7 @@ def decision_commands(
     turning = 0  # rotations in a row; more than a full turn plus two means the tracker is oscillating
     max_turning = int(math.ceil(2.0 * math.pi / tr.ang)) + 2
     visits: dict[tuple[float, ...], int] = {}  # poses (to 1e-6) seen since the belief last changed
+    escapes = 0  # lattice escapes so far (rule 4)
 
     def result(reason: str) -> DecisionResult:
         return DecisionResult(
@@ -462,14 +570,34 @@ def decision_commands(
             or turning > max_turning
             or visits[pose] >= MAX_POSE_REVISITS
         ):
-            return result("stuck")
+            cmds = tr.escape_commands() if nav.lattice_escape and escapes < MAX_ESCAPES else None
+            if cmds is None:
+                return result("stuck")
+            escapes += 1
+            for cmd in cmds:
+                out = yield from issue(cmd)
+                if out.new_known_cells:
+                    tr.refresh_safety()
+                reason = ended()
+                if reason is not None:
+                    return result(reason)
+                if out.collided:
+                    return result("stuck")
+            consecutive = turning = 0
+            visits.clear()
+            replan_now = True
         if replan_now and not tr.replan():
             return result("unreachable")
 
 
 __all__ = [
     "DecisionResult",
+    "ESCAPE_GAIN_STEPS",
+    "ESCAPE_MAX_NODES",
+    "ESCAPE_QUANTUM_M",
+    "ESCAPE_RADIUS_M",
     "MAX_CONSECUTIVE_COLLISIONS",
+    "MAX_ESCAPES",
     "MAX_POSE_REVISITS",
     "REASONS",
     "decision_commands",

@@ -34,7 +34,8 @@ Choices (documented contract):
   is ``reachable_free``: cells seen but not reachable by the robot's disc count, and so do cells no pose
   of the robot can see. With ``"observable"`` it is the part of ``reachable_free`` the laser sees from
   some cell of the start's C-space component (:func:`frontier4d.sim.visibility.observable_cells`,
-  computed once per map, start component and laser).
+  computed once per map, start component and laser); with ``"nearby"`` the observable cells within two
+  robot radii of a cell of that component (:func:`frontier4d.sim.visibility.nearby_cells`).
 """
 
 from __future__ import annotations

@@ -19,10 +19,20 @@ viewpoints, plus the C-space cells themselves (each is seen from itself): a segm
 C-space cell to a cell outside the C-space leaves it through a boundary cell, from which the rest of the
 segment is seen as well (up to the grid's discretisation of rays). The cost is therefore one scan per
 boundary cell, not per C-space cell.
+
+**Nearby observable cells** (``SimConfig.explorable = "nearby"``): the observable cells within
+:data:`NEARBY_RADII` robot radii of a cell of the start's C-space component (:func:`nearby_cells`). A
+long-range lidar sees, through a wall gap narrower than the robot, a wedge of the room behind it; only
+the few poses on the wedge's axis see into it, and a frontier explorer, whose frontiers all lie in the
+space the robot can enter, has no reason to visit them (on ``brsu-c069`` with a 360-degree 8 m lidar
+such a wedge is 7% of the observable cells). Without the free space the robot's body cannot come near
+(behind such gaps, deep under furniture), the explored ratio counts the rooms the robot can enter, as
+far as its laser sees them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zlib
 from collections import OrderedDict
@@ -31,7 +41,12 @@ import numba
 import numpy as np
 
 from frontier4d.config import SimConfig
-from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, trace_ray
+from frontier4d.sim.raycast import RAY_CORNER, RAY_HIT, dilate_disc, trace_ray
+
+NEARBY_RADII: float = 2.0
+"""How near (in robot radii, cell centre to cell centre) a ``"nearby"`` explorable cell lies to a pose
+the robot can reach: one radius is the robot's body, the second the corners and wall pockets next to
+it."""
 
 
 @numba.njit(cache=True)
@@ -134,6 +149,15 @@ def observable_cells(
     return free & (seen | cs)
 
 
+def nearby_cells(
+    observable: np.ndarray, cspace_component: np.ndarray, robot_radius_cells: float
+) -> np.ndarray:
+    """``bool [H, W]``: the cells of ``observable`` whose centre lies within :data:`NEARBY_RADII` robot
+    radii (``robot_radius_cells``, cells) of a cell of ``cspace_component`` (module docstring)."""
+    near = dilate_disc(np.asarray(cspace_component, dtype=bool), NEARBY_RADII * float(robot_radius_cells))
+    return np.asarray(observable, dtype=bool) & near
+
+
 _CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
 _CACHE_SIZE = 16
 
@@ -141,10 +165,14 @@ _CACHE_SIZE = 16
 def cached_observable_cells(
     gt: np.ndarray, free_component: np.ndarray, cspace_component: np.ndarray, sim_config: SimConfig
 ) -> np.ndarray:
-    """:func:`observable_cells`, remembered for the last 16 (ground truth, component, laser, robot)
+    """:func:`observable_cells` (``sim_config.explorable == "observable"``) or :func:`nearby_cells` of
+    them (``"nearby"``), remembered for the last 16 (ground truth, component, laser, robot, definition)
     combinations, so the simulators an environment builds episode after episode on one map compute it
     once. The returned array is read-only."""
+    nearby = sim_config.explorable == "nearby"
     key = (
+        nearby,
+        float(sim_config.robot_radius_m),
         gt.shape,
         zlib.crc32(np.ascontiguousarray(gt, dtype=np.uint8).tobytes()),
         zlib.crc32(np.packbits(cspace_component).tobytes()),
@@ -157,7 +185,13 @@ def cached_observable_cells(
     if hit is not None:
         _CACHE.move_to_end(key)
         return hit
-    out = observable_cells(gt, free_component, cspace_component, sim_config)
+    if nearby:
+        obs = cached_observable_cells(
+            gt, free_component, cspace_component, dataclasses.replace(sim_config, explorable="observable")
+        )
+        out = nearby_cells(obs, cspace_component, sim_config.robot_radius_m / sim_config.resolution_m)
+    else:
+        out = observable_cells(gt, free_component, cspace_component, sim_config)
     out.flags.writeable = False
     _CACHE[key] = out
     while len(_CACHE) > _CACHE_SIZE:
