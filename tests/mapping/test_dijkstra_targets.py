@@ -9,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from frontier4d.errors import PoseError
-from frontier4d.mapping.dijkstra import distances_between, geodesic_distances, modified_dijkstra
+from frontier4d.mapping.dial import distances_between, geodesic_distances
+from frontier4d.mapping.dijkstra import modified_dijkstra
 
 
 def test_distances_between_equal_full_searches() -> None:

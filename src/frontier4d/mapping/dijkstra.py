@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from frontier4d.errors import ActionError, MapError
-from frontier4d.grid import UNKNOWN, mask_bbox
+from frontier4d.grid import UNKNOWN
 from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, check_walkable, nearest_walkable
 
 SQRT2 = float(np.sqrt(2.0))
@@ -41,17 +41,20 @@ class DijkstraResult:
     Attributes:
         dist: ``float64 [H, W]`` geodesic distance in cells from the source; ``inf`` where unreachable.
         parent: ``int64 [H * W]`` flat index of each cell's predecessor on a shortest path; ``-1`` for
-            the source and for unreachable cells.
+            the source and for unreachable cells. None from the bucket-queue search
+            (:func:`~frontier4d.mapping.dial.dial_dijkstra`), whose paths descend the distances.
         contour: ``int64 [K]`` flat indices of the contour cells (``L_f``), in closing order.
         source_rc: the cell the search started from (the requested start, or the nearest walkable cell).
         requested_rc: the start cell that was asked for.
+        moves: ``uint8 [H * W]`` the graph's :func:`move_masks`, kept when ``parent`` is None.
     """
 
     dist: np.ndarray
-    parent: np.ndarray
+    parent: np.ndarray | None
     contour: np.ndarray
     source_rc: tuple[int, int]
     requested_rc: tuple[int, int]
+    moves: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -62,12 +65,15 @@ class DijkstraResult:
         return int(np.isfinite(self.dist).sum())
 
     def path_to(self, row: int, col: int) -> np.ndarray:
-        """Cells ``int64 [L, 2]`` from the source to ``(row, col)`` along the parents (source first)."""
+        """Cells ``int64 [L, 2]`` from the source to ``(row, col)`` along the parents (source first), or
+        without parents down the distance field (:func:`descend_path`)."""
         h, w = self.dist.shape
         if not (0 <= row < h and 0 <= col < w):
             raise ActionError(f"cell {(row, col)} is outside the {h}x{w} grid")
         if not np.isfinite(self.dist[row, col]):
             raise ActionError(f"cell {(row, col)} is not reachable from {self.source_rc}")
+        if self.parent is None:
+            return descend_path(self.dist.reshape(-1), self.moves, int(row) * w + int(col), w)
         return walk_parents(self.parent, int(row) * w + int(col), w)
 
 
@@ -182,77 +188,7 @@ def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
 _NO_TARGETS = np.zeros(0, dtype=np.int64)
 
 
-@numba.njit(cache=True)
-def _bucket_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
-    # Distances only (no parents, no contour), with a bucket queue instead of the heap (Dial's
-    # algorithm): bucket b holds the cells whose tentative distance lies in [b, b + 1). Every step costs
-    # at least 1, so a cell taken from bucket b can only improve cells of buckets b + 1 and b + 2 (a
-    # step costs at most sqrt(2) < 2): three buckets in a ring suffice, and every cell of the bucket
-    # being emptied is final, in whatever order the bucket is read. Each final distance is then the same
-    # float as the heap's, bit for bit: both searches relax with the same sums ``d + 1`` / ``d + sqrt(2)``
-    # and stop at the solution of ``dist[v] = min_u fl(dist[u] + step)``, which is unique because every
-    # step strictly increases a float of this size. A cell is re-filed only when its bucket changes
-    # (then it can only move to a lower one), so a bucket holds each cell at most once; the stale copy
-    # left behind is skipped by the ``done`` flag. Stops once every target is final.
-    h, w = walk.shape
-    n_cells = h * w
-    dist = np.full(n_cells, np.inf)
-    done = np.zeros(n_cells, dtype=np.bool_)
-    ring = np.empty((3, n_cells), dtype=np.int32)
-    fill = np.zeros(3, dtype=np.int64)
-    sqrt2 = np.sqrt(2.0)
-    is_target, remaining = _target_flags(targets, n_cells)
-    dist[s] = 0.0
-    ring[0, 0] = s
-    fill[0] = 1
-    queued = 1
-    b = 0
-    while queued > 0:
-        slot = b % 3
-        j = 0
-        while j < fill[slot]:  # the bucket never grows while it is read (steps land in b + 1, b + 2)
-            u = ring[slot, j]
-            j += 1
-            queued -= 1
-            if done[u]:
-                continue
-            done[u] = True
-            if remaining > 0 and is_target[u]:
-                remaining -= 1
-                if remaining == 0:
-                    return dist
-            d = dist[u]
-            r = u // w
-            c = u - r * w
-            # the graph's step rule, written out as in _dijkstra_kernel (an inlined helper for it made
-            # both kernels 1.5-4x slower)
-            for k in range(8):
-                rr = r + dr8[k]
-                cc = c + dc8[k]
-                if rr < 0 or rr >= h or cc < 0 or cc >= w or not walk[rr, cc]:
-                    continue
-                if k >= 4:
-                    if not (walk[rr, c] and walk[r, cc]):
-                        continue
-                    nd = d + sqrt2
-                else:
-                    nd = d + 1.0
-                v = rr * w + cc
-                old = dist[v]
-                if nd < old:
-                    dist[v] = nd
-                    nb = np.int64(nd)
-                    if old == np.inf or np.int64(old) != nb:
-                        ns = nb % 3
-                        ring[ns, fill[ns]] = v
-                        fill[ns] += 1
-                        queued += 1
-        fill[slot] = 0
-        b += 1
-    return dist
-
-
-def _checked_grid(walkable: np.ndarray) -> np.ndarray:
+def checked_grid(walkable: np.ndarray) -> np.ndarray:
     """:func:`~frontier4d.mapping.walkable.check_walkable`, and a grid small enough for int32 cell ids."""
     w = check_walkable(walkable)
     if w.size >= 2**31:
@@ -260,41 +196,39 @@ def _checked_grid(walkable: np.ndarray) -> np.ndarray:
     return w
 
 
-def geodesic_distances(
-    walkable: np.ndarray, start_rc: tuple[int, int], max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS
-) -> np.ndarray:
-    """``float64 [H, W]``: :func:`modified_dijkstra`'s ``dist``, bit for bit (the same start rule and
-    errors), from the bucket-queue search that keeps no parents and no contour (about 3x faster)."""
-    w = _checked_grid(walkable)
-    src = nearest_walkable(w, start_rc, max_start_offset_cells)
-    h, wd = w.shape
-    return _bucket_kernel(w, src[0] * wd + src[1], NEIGHBOUR_DR, NEIGHBOUR_DC, _NO_TARGETS).reshape(h, wd)
-
-
-def distances_between(walkable: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """``float64 [K, K]`` geodesic distances (cells) between walkable ``cells`` (``int [K, 2]``), on the
-    same graph as :func:`modified_dijkstra`, bit for bit equal to its distances; one bucket-queue search
-    per cell (distances only, about 3x faster than the heap's), each stopped once every other cell is
-    final. ``inf`` where no path exists.
-
-    The searches run on the bounding box of the walkable cells (plus the cells asked for): outside it
-    nothing is walkable, so the graph and every distance are the same, and a search on a large, mostly
-    unknown grid does not fill arrays of the whole grid."""
-    w = _checked_grid(walkable)
-    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    box = mask_bbox(w)
-    if box is not None and len(cells):
-        r0 = min(box[0], int(cells[:, 0].min()))
-        r1 = max(box[1], int(cells[:, 0].max()) + 1)
-        c0 = min(box[2], int(cells[:, 1].min()))
-        c1 = max(box[3], int(cells[:, 1].max()) + 1)
-        w = np.ascontiguousarray(w[r0:r1, c0:c1])
-        cells = cells - np.array([r0, c0], dtype=np.int64)
-    flat = (cells @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
-    out = np.empty((len(flat), len(flat)))
-    for i in range(len(flat)):
-        out[i] = _bucket_kernel(w, int(flat[i]), NEIGHBOUR_DR, NEIGHBOUR_DC, flat)[flat]
+@numba.njit(cache=True)
+def _move_masks_padded(pad, h, w):  # pragma: no cover - numba
+    # pad: uint8 [(H + 2) * (W + 2)], the walkable grid with a ring of zeros (no bounds checks needed)
+    out = np.empty(h * w, dtype=np.uint8)
+    wp = w + 2
+    for r in range(h):
+        row = (r + 1) * wp + 1
+        for c in range(w):
+            p = row + c
+            n = pad[p - wp]
+            s = pad[p + wp]
+            west = pad[p - 1]
+            e = pad[p + 1]
+            m = n | (s << 1) | (west << 2) | (e << 3)
+            m |= (pad[p - wp - 1] & n & west) << 4
+            m |= (pad[p - wp + 1] & n & e) << 5
+            m |= (pad[p + wp - 1] & s & west) << 6
+            m |= (pad[p + wp + 1] & s & e) << 7
+            out[r * w + c] = m
     return out
+
+
+def move_masks(walk: np.ndarray) -> np.ndarray:
+    """``uint8 [H * W]`` of a checked walkable grid: bit k set when the step k of the 8-neighbourhood
+    (:data:`NEIGHBOUR_DR`, :data:`NEIGHBOUR_DC`) from the cell is a step of the graph (the neighbour
+    inside the grid and walkable, and the diagonal rule); 255 exactly when all eight neighbours are
+    walkable, i.e. for a walkable cell that is no contour cell. The cell's own state is not read: no
+    step enters a non-walkable cell, so its bits matter only when a search starts there, and they are
+    then the steps :func:`modified_dijkstra` takes from such a start."""
+    h, w = walk.shape
+    pad = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    pad[1:-1, 1:-1] = walk
+    return _move_masks_padded(pad.reshape(-1), h, w)
 
 
 @numba.njit(cache=True)
@@ -314,6 +248,47 @@ def walk_parents(parent, target, w):  # pragma: no cover - numba
     return out
 
 
+@numba.njit(cache=True)
+def descend_path(dist, moves, target, w):  # pragma: no cover - numba
+    """A shortest path ``int64 [L, 2]`` (source first) to the flat cell ``target`` read off a distance
+    field alone: from each cell, the first step (in :data:`NEIGHBOUR_DR` order) to a neighbour ``u``
+    with ``dist[u] + step == dist[v]``, the relaxation that set ``dist[v]``, until distance 0. ``dist``
+    (flat) must be a search's final distances, ``moves`` the graph's :func:`move_masks`; ``target`` must
+    be reachable. Any shortest path of the graph may come out (the heap's parents may pick another)."""
+    sqrt2 = np.sqrt(2.0)
+    offs = np.array([-w, w, -1, 1, -w - 1, -w + 1, w - 1, w + 1], dtype=np.int64)
+    cells = np.empty(64, dtype=np.int64)
+    n = 0
+    v = target
+    while True:
+        if n == cells.shape[0]:
+            grown = np.empty(2 * n, dtype=np.int64)
+            grown[:n] = cells
+            cells = grown
+        cells[n] = v
+        n += 1
+        d = dist[v]
+        if d == 0.0:
+            break
+        m = moves[v]
+        nxt = -1
+        for k in range(8):
+            if (m >> k) & 1:
+                u = v + offs[k]
+                if dist[u] + (1.0 if k < 4 else sqrt2) == d:
+                    nxt = u
+                    break
+        if nxt < 0:  # not a final distance field: stop rather than loop
+            break
+        v = nxt
+    out = np.empty((n, 2), dtype=np.int64)
+    for i in range(n):
+        u = cells[n - 1 - i]
+        out[i, 0] = u // w
+        out[i, 1] = u % w
+    return out
+
+
 def modified_dijkstra(
     walkable: np.ndarray, start_rc: tuple[int, int], max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS
 ) -> DijkstraResult:
@@ -325,7 +300,7 @@ def modified_dijkstra(
     measured from that cell. Raises :class:`~frontier4d.errors.PoseError` when the start is outside the
     grid or no walkable cell is that close.
     """
-    w = _checked_grid(walkable)
+    w = checked_grid(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
     dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], NEIGHBOUR_DR, NEIGHBOUR_DC, _NO_TARGETS)

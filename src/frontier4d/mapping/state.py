@@ -33,8 +33,10 @@ import numpy as np
 from frontier4d.config import StateConfig
 from frontier4d.errors import ActionError, ConfigError, PoseError
 from frontier4d.grid import UNKNOWN, mask_bbox
+from frontier4d.mapping.dial import dial_dijkstra
 from frontier4d.mapping.dijkstra import (
     DijkstraResult,
+    descend_path,
     frontier_flags,
     label_cells,
     modified_dijkstra,
@@ -91,7 +93,14 @@ class FrontierState:
             no cell outside it is walkable or reachable.
         walkable_window: ``bool [r1 - r0, c1 - c0]`` the walkable (C-space) map on the window.
         dist_window: ``float64`` geodesic distances in cells on the window (``inf`` = unreachable).
-        parent_window: ``int64`` Dijkstra parents, flat indices of the window (-1 = source / unreachable).
+        parent_window: ``int64`` Dijkstra parents, flat indices of the window (-1 = source / unreachable);
+            None for a state built with ``exact_parents=False`` (its paths descend the distances).
+        moves_window: ``uint8`` the graph's move masks on the window
+            (:func:`~frontier4d.mapping.dijkstra.move_masks`), kept when ``parent_window`` is None.
+        stop_distances: how the tours (:mod:`frontier4d.planning.tours`) measure the geodesic distances
+            in cells between their stops, ``cells int [K, 2]`` (window cells) -> ``float64 [K, K]``; None:
+            :func:`~frontier4d.mapping.dial.distances_between` on the walkable window, exact. The robot
+            explorer may set an approximation (``ExplorerConfig.coarse_tour_distances``).
 
     The whole-grid views :attr:`walkable`, :attr:`dist_cells`, :attr:`dist` and :attr:`parent` are built
     from the window on first use.
@@ -112,7 +121,9 @@ class FrontierState:
     window: tuple[int, int, int, int]
     walkable_window: np.ndarray
     dist_window: np.ndarray
-    parent_window: np.ndarray
+    parent_window: np.ndarray | None
+    moves_window: np.ndarray | None = None
+    stop_distances: Callable[[np.ndarray], np.ndarray] | None = None
     _full: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
@@ -155,10 +166,15 @@ class FrontierState:
 
     @property
     def parent(self) -> np.ndarray:
-        """``int64 [H * W]`` Dijkstra parents (flat indices of the grid, -1 = source / unreachable)."""
+        """``int64 [H * W]`` Dijkstra parents (flat indices of the grid, -1 = source / unreachable); for a
+        state built with ``exact_parents=False``, the heap search's, run now."""
         if "parent" not in self._full:
             r0, r1, c0, c1 = self.window
-            pw = self.parent_window.reshape(r1 - r0, c1 - c0)
+            pw = self.parent_window
+            if pw is None:
+                local = (self.source_rc[0] - r0, self.source_rc[1] - c0)
+                pw = modified_dijkstra(self.walkable_window, local, 0).parent
+            pw = pw.reshape(r1 - r0, c1 - c0)
             rows, cols = np.divmod(pw, c1 - c0)
             whole = np.where(pw >= 0, (rows + r0) * self.grid_shape[1] + cols + c0, -1)
             self._full["parent"] = self._whole("parent_grid", -1, whole).reshape(-1)
@@ -170,7 +186,8 @@ class FrontierState:
 
     def path_to(self, row: int, col: int) -> np.ndarray:
         """Cells ``int64 [L, 2]`` of a shortest walkable path from :attr:`source_rc` (the robot cell, or the
-        nearest walkable cell to it) to ``(row, col)``, read back from the Dijkstra parents (no search)."""
+        nearest walkable cell to it) to ``(row, col)``, read back from the Dijkstra parents (no search);
+        without parents, down the distance field (a shortest path as long as the heap's)."""
         h, w = self.grid_shape
         row, col = int(row), int(col)
         if not (0 <= row < h and 0 <= col < w):
@@ -178,7 +195,11 @@ class FrontierState:
         r0, r1, c0, c1 = self.window
         if not (r0 <= row < r1 and c0 <= col < c1 and np.isfinite(self.dist_window[row - r0, col - c0])):
             raise ActionError(f"cell {(row, col)} is not reachable from the robot cell {self.source_rc}")
-        local = walk_parents(self.parent_window, (row - r0) * (c1 - c0) + (col - c0), c1 - c0)
+        flat = (row - r0) * (c1 - c0) + (col - c0)
+        if self.parent_window is None:
+            local = descend_path(self.dist_window.reshape(-1), self.moves_window, flat, c1 - c0)
+        else:
+            local = walk_parents(self.parent_window, flat, c1 - c0)
         return local + self.origin
 
     def point_path(self, index: int) -> np.ndarray:
@@ -250,6 +271,7 @@ def build_state(
     max_start_offset_cells: int = DEFAULT_START_SEARCH_CELLS,
     excluded_frontier: np.ndarray | None = None,
     blocked: np.ndarray | None = None,
+    exact_parents: bool = True,
 ) -> FrontierState:
     """Belief map -> :class:`FrontierState` (paper Sec. IV-B): C-space map, Algorithm 1, the frontier /
     obstacle split, frontier groups and the 4D point cloud.
@@ -267,6 +289,11 @@ def build_state(
         blocked: optional ``bool [H, W]``; cells marked there are not walkable (no path crosses them),
             e.g. a passage the robot got stuck in; the cells within ``max_start_offset_cells`` of the
             robot (Chebyshev) are never blocked, so the search always has a start.
+        exact_parents: True: Algorithm 1 as the heap search runs it (the simulator's paths). False: the
+            bucket-queue search (:func:`~frontier4d.mapping.dial.dial_dijkstra`, 3-4x faster): the same
+            points, distances, groups and cells bit for bit, no parents; :meth:`FrontierState.path_to`
+            then gives a shortest path of the same length, not always the heap's (the robot explorer's
+            setting: its navigation stack plans its own path).
     """
     cfg = state_cfg if state_cfg is not None else StateConfig()
     if not (resolution_m > 0 and np.isfinite(resolution_m)):
@@ -296,10 +323,9 @@ def build_state(
         k = int(max_start_offset_cells)
         block[max(rr - r0 - k, 0) : rr - r0 + k + 1, max(rc - c0 - k, 0) : rc - c0 + k + 1] = False
         walk &= ~block
+    search = modified_dijkstra if exact_parents else dial_dijkstra
     try:
-        res: DijkstraResult = modified_dijkstra(
-            walk, (rr - r0, rc - c0) if inside else robot_rc, max_start_offset_cells
-        )
+        res: DijkstraResult = search(walk, (rr - r0, rc - c0) if inside else robot_rc, max_start_offset_cells)
     except PoseError:
         if (r0, r1, c0, c1) == (0, h, 0, w):
             raise
@@ -371,4 +397,5 @@ def build_state(
         walkable_window=walk,
         dist_window=res.dist,
         parent_window=res.parent,
+        moves_window=res.moves,
     )

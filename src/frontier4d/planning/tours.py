@@ -12,7 +12,7 @@ the frontiers by a travelling-salesman tour and follow its first leg. This is th
   nearest frontier cell, the cell greedy would drive to.
 * Geodesic distances between the stops come from one Dijkstra pass per stop on the walkable map (the
   same C-space graph as the state; a bucket-queue search that keeps only distances), each stopped once
-  all stops are final (:func:`~frontier4d.mapping.dijkstra.distances_between`); the distance from the
+  all stops are final (:func:`~frontier4d.mapping.dial.distances_between`); the distance from the
   robot comes from the state itself.
 * The shortest open path robot -> every stop (any end) is solved exactly with Held-Karp dynamic
   programming (``O(2^k k^2)``; ``k = 10`` takes about a millisecond).
@@ -54,7 +54,7 @@ from scipy import ndimage
 from frontier4d.config import check_field_types
 from frontier4d.errors import ConfigError
 from frontier4d.grid import UNKNOWN
-from frontier4d.mapping.dijkstra import distances_between
+from frontier4d.mapping.dial import distances_between
 from frontier4d.planning.deadends import (
     check_rules,
     group_cell_counts,
@@ -300,6 +300,13 @@ def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> l
         if len(r) < 2:
             out.append(r)
             continue
+        # no axis spans more than the bounding box's diagonal: a piece within max_cells of it needs no
+        # principal axis to be kept whole (the margin dwarfs the rounding of the projection below)
+        span = c.max(axis=0) - c.min(axis=0)
+        limit = max_cells - 1e-6
+        if limit > 0 and float(span @ span) < limit * limit:
+            out.append(r)
+            continue
         centred = c - c.mean(axis=0)
         axis = np.linalg.svd(centred, full_matrices=False)[2][0]
         if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):
@@ -365,7 +372,9 @@ def _stop_distances(
     extra = ((unit, n_units),) if with_units else ()
     if len(reps) == 1:
         return (reps, d0, None, cost, *extra)
-    dd = distances_between(state.walkable_window, state.cells[reps] - state.origin)
+    between = getattr(state, "stop_distances", None)  # a robot-side approximation (FrontierState)
+    stops = state.cells[reps] - state.origin
+    dd = distances_between(state.walkable_window, stops) if between is None else between(stops)
     return (reps, d0, np.minimum(dd, dd.T) * state.resolution_m, cost, *extra)
 
 

@@ -32,6 +32,7 @@ cell the policy chose; the nearest such cell to it is the goal.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ from frontier4d.config import EnvConfig, SimConfig, StateConfig
 from frontier4d.errors import ConfigError, Frontier4DError, MapError, PoseError
 from frontier4d.grid import FREE, UNKNOWN, mask_bbox
 from frontier4d.mapping import build_state
+from frontier4d.mapping.dial import coarse_distances_between
 from frontier4d.robot.grid import (
     GridGeometry,
     check_finite,
@@ -118,6 +120,12 @@ class ExplorerConfig:
     """How far from the chosen frontier cell the goal may lie (the nearest cell that passes the checks)."""
     seed: int = 0
     """Seed of the policy's own randomness (``policy.reset(env, seed)``: random, cost, weight)."""
+    coarse_tour_distances: bool = True
+    """The tours' stop-to-stop distances (``stour``, ``dtour`` and the other tours, and dgcnn's tour
+    channel) on a 2x coarser grid (:func:`frontier4d.mapping.dial.coarse_distances_between`): each
+    off by a few cells, about 4x faster on a large map; the robot-to-stop distances, the frontier set
+    and the goal checks stay exact. False: the simulator's exact distances. Used when the C-space
+    radius is at least one policy cell (below that, exact)."""
     state: StateConfig | None = None
     """How the state is built (None: the paper's frontier set); ``EnvConfig.real_map().state`` drops the
     tiny frontier groups and wall slivers real SLAM maps leave."""
@@ -139,6 +147,11 @@ class ExplorerConfig:
         if self.laser_fov_deg > 360:
             raise ConfigError(f"ExplorerConfig.laser_fov_deg must be <= 360, got {self.laser_fov_deg!r}")
         check_thresholds(self.free_thresh, self.occupied_thresh)
+        if not isinstance(self.coarse_tour_distances, bool):
+            raise ConfigError(
+                "ExplorerConfig.coarse_tour_distances must be true or false, "
+                f"got {self.coarse_tour_distances!r}"
+            )
         if not isinstance(self.return_to_init, bool):
             raise ConfigError(
                 f"ExplorerConfig.return_to_init must be true or false, got {self.return_to_init!r}"
@@ -418,7 +431,7 @@ class Explorer:
         resampled = not math.isclose(view.geo.resolution_m, self.resolution_m, rel_tol=1e-6)
         radius_m = cfg.robot_radius_m - (CSPACE_MARGIN_CELLS * self.resolution_m if resampled else 0.0)
         try:
-            return build_state(
+            state = build_state(
                 view.belief,
                 view.policy_cell(pose[0], pose[1]),
                 frame,
@@ -426,12 +439,16 @@ class Explorer:
                 self.env_config.state,
                 max(radius_m, 0.0),
                 excluded_frontier=self._excluded(view),
+                exact_parents=False,  # the same state but the paths' tie-breaking, 3-4x faster
             )
         except PoseError:
             raise PoseError(
                 f"robot pose ({pose[0]:g}, {pose[1]:g}): the robot's {cfg.robot_radius_m:g} m disc fits on "
                 "no known free cell near it (inside an obstacle, or in unknown space?)"
             ) from None
+        if cfg.coarse_tour_distances and radius_m >= self.resolution_m:
+            state.stop_distances = functools.partial(coarse_distances_between, state.walkable_window)
+        return state
 
     def _decide(self, view: MapView, pose: tuple[float, float, float]) -> GoalResult:
         cfg = self.config

@@ -151,23 +151,32 @@ def _spans(n_out: int, n_in: int, scale: float) -> tuple[np.ndarray, np.ndarray]
 @numba.njit(cache=True)
 def _resample_kernel(grid, rlo, rhi, clo, chi, free_t, occ_t, pad, box, out):  # pragma: no cover - numba
     """Belief codes of the target cells ``box`` = ``(i0, i1, j0, j1)`` from the OccupancyGrid values of
-    their source spans (see :func:`resample_grid`), written into ``out`` offset by ``pad``."""
+    their source spans (see :func:`resample_grid`), written into ``out`` offset by ``pad``. Two passes:
+    each target row's source rows are first merged column by column (any occupied, how many free), then
+    each target cell reads its source columns of that merged row."""
+    c_lo, c_hi = clo[box[2]], chi[box[3] - 1]
+    occ_row = np.zeros(c_hi - c_lo, dtype=np.bool_)
+    free_row = np.zeros(c_hi - c_lo, dtype=np.int64)
     for i in range(box[0], box[1]):
+        occ_row[:] = False
+        free_row[:] = 0
+        for r in range(rlo[i], rhi[i]):
+            for c in range(c_lo, c_hi):
+                v = grid[r, c]
+                if v >= occ_t:
+                    occ_row[c - c_lo] = True
+                elif v >= 0 and v <= free_t:
+                    free_row[c - c_lo] += 1
+        n_rows = rhi[i] - rlo[i]
         for j in range(box[2], box[3]):
-            n_free = 0
-            n = 0
             occ = False
-            for r in range(rlo[i], rhi[i]):
-                for c in range(clo[j], chi[j]):
-                    v = grid[r, c]
-                    if v >= occ_t:
-                        occ = True
-                    elif v >= 0 and v <= free_t:
-                        n_free += 1
-                    n += 1
+            n_free = 0
+            for c in range(clo[j] - c_lo, chi[j] - c_lo):
+                occ |= occ_row[c]
+                n_free += free_row[c]
             if occ:
                 out[i + pad, j + pad] = 1  # OCCUPIED
-            elif 2 * n_free > n:
+            elif 2 * n_free > n_rows * (chi[j] - clo[j]):
                 out[i + pad, j + pad] = 0  # FREE
     return out
 
