@@ -8,7 +8,7 @@ import torch
 from experiments.ltour import LTOUR_TOUR, collect_episode, filter_loss, group_probabilities, point_groups
 
 from frontier4d.errors import CheckpointError, ConfigError
-from frontier4d.nets import FrontierQNet, NetConfig
+from frontier4d.nets import FrontierQNet, NetConfig, TourChannel
 from frontier4d.nets.weights import save_policy_weights
 from frontier4d.planning.tours import TourConfig, choose_tour_row, env_hidden_areas, tour_stops
 from frontier4d.policies import available_policies, make_policy
@@ -222,7 +222,7 @@ def test_filter_cloud_carries_the_tour_channel_of_the_env(dtour_env) -> None:
     from frontier4d.policies.dgcnn import channel_tour_config
 
     torch.manual_seed(0)
-    cfg = NetConfig(k=4, edge_widths=(8,), global_width=8, head_widths=(8,), tour_feature=True)
+    cfg = NetConfig(k=4, edge_widths=(8,), global_width=8, head_widths=(8,), tour_channel=TourChannel())
     net = FrontierQNet(cfg)
     env, obs = dtour_env("generated:0", 0, 20)
     st = env.unwrapped.state

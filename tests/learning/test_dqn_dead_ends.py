@@ -1,4 +1,4 @@
-"""Double DQN with the dead-end mask (``NetConfig.dead_ends``): the learner acts and bootstraps only over
+"""Double DQN with the dead-end mask (``NetConfig.action_mask``): the learner acts and bootstraps only over
 the frontier rows the fair dead-end rules keep, and the replay keeps each state's mask."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from frontier4d.nets import NetConfig
 from frontier4d.policies.dgcnn import decision_inputs
 
 SMALL = NetConfig(
-    k=8, edge_widths=(8, 8), global_width=16, head_widths=(8,), voxel_size_m=0.25, dead_ends=True
+    k=8, edge_widths=(8, 8), global_width=16, head_widths=(8,), voxel_size_m=0.25, action_mask="dead_ends"
 )
 
 
@@ -48,7 +48,7 @@ def test_encode_attaches_the_kept_rows_and_acting_respects_them(masked_env) -> N
     picks = {learner.act(cloud, epsilon=1.0) for _ in range(200)}
     assert picks <= set(np.flatnonzero(cloud.allowed).tolist()) and len(picks) > 1
     # a net without the mask reads every row, as before
-    plain = DQNLearner(dataclasses.replace(SMALL, dead_ends=False), DQNConfig(), seed=0)
+    plain = DQNLearner(dataclasses.replace(SMALL, action_mask=None), DQNConfig(), seed=0)
     assert plain.encode(obs, env).allowed is None
 
 
@@ -110,7 +110,7 @@ def test_train_cli_dead_ends_flag(tmp_path, capsys) -> None:
     out = tmp_path / "run"
     steps = ["--total-steps", "4", "--set", "learning_starts=2", "--set", "batch_size=2"]
     assert main(["train", "--maps", "generated:5", "--dead-ends", "--out", str(out), *steps]) == 0
-    assert load_policy_weights(out / "dgcnn.safetensors").config.dead_ends
+    assert load_policy_weights(out / "dgcnn.safetensors").config.masks_dead_ends
     capsys.readouterr()
     assert main(["train", "--out", str(out), "--resume", "--dead-ends"]) != 0
     assert "a resumed run keeps its own" in capsys.readouterr().err

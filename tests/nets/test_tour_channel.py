@@ -1,4 +1,4 @@
-"""The tour channel (``NetConfig.tour_feature``): the dtour costs per frontier row, the sixth point column,
+"""The tour channel (``NetConfig.tour_channel``): the dtour costs per frontier row, the sixth point column,
 widening a net, and the dgcnn policy and the imitation that add it from the bound environment."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError
 from frontier4d.learning.dagger import Dataset, ImitateConfig
 from frontier4d.learning.imitate import imitate, with_input_channels
-from frontier4d.nets import FrontierQNet, NetConfig, compact_from_obs
+from frontier4d.nets import FrontierQNet, NetConfig, TourChannel, compact_from_obs
 from frontier4d.nets.cloud import TOUR_CHANNEL_CAP_M, group_channel, tour_channel
 from frontier4d.nets.weights import save_policy_weights
 from frontier4d.planning.tours import choose_tour_row, tour_cost_rows
@@ -30,14 +30,14 @@ def env_obs(dtour_env):
 
 def _with_tour_cost(env, obs) -> dict:
     """The observation plus the ``tour_cost`` a tour-channel net reads (as the dgcnn policy adds it)."""
-    return {**obs, "tour_cost": decision_inputs(env, NetConfig(tour_feature=True))[1]}
+    return {**obs, "tour_cost": decision_inputs(env, NetConfig(tour_channel=TourChannel()))[1]}
 
 
 def test_tour_costs_are_zero_on_the_dtour_choice_and_inf_off_its_stops(env_obs) -> None:
     env, _ = env_obs
     u = env.unwrapped
     st = u.state
-    allowed, cost = decision_inputs(env, NetConfig(tour_feature=True, dead_ends=True))
+    allowed, cost = decision_inputs(env, NetConfig(tour_channel=TourChannel(), action_mask="dead_ends"))
     assert cost.shape == allowed.shape == (st.n_frontier,) and cost.dtype == np.float32
     from frontier4d.planning.deadends import dead_end_groups
 
@@ -59,7 +59,7 @@ def test_tour_costs_are_zero_on_the_dtour_choice_and_inf_off_its_stops(env_obs) 
 
 def test_sixth_column_follows_rows_and_maps_the_costs(env_obs) -> None:
     env, obs = env_obs
-    _, cost = decision_inputs(env, NetConfig(tour_feature=True))
+    _, cost = decision_inputs(env, NetConfig(tour_channel=TourChannel()))
     full = {**obs, "tour_cost": cost}
     c = compact_from_obs(full, voxel_size_m=0.5, k=4, group_feature=True, tour_feature=True)
     assert c.points.shape[1] == 6
@@ -115,7 +115,7 @@ def test_widening_keeps_the_outputs_and_puts_each_channel_in_its_place(env_obs) 
 def test_policy_adds_the_channel_and_needs_the_env(env_obs, tmp_path) -> None:
     env, obs = env_obs
     torch.manual_seed(2)
-    net = FrontierQNet(NetConfig(**{**SMALL.to_dict(), "tour_feature": True})).eval()
+    net = FrontierQNet(NetConfig.from_dict({**SMALL.to_dict(), "tour_channel": {"tour": "dtour"}})).eval()
     with torch.no_grad():
         net.edge_convs[0].lin.weight[:, 4] = -5.0  # a net that prefers the cheap stops
     path = tmp_path / "tour.safetensors"
@@ -187,8 +187,8 @@ def test_tour_prior_is_a_learned_skip_weight_saved_with_the_weights(env_obs, tmp
 
     back = load_policy_weights(path)
     assert back.tour_weight.item() == pytest.approx(learned) and back.config.tour_prior == 3.0
-    with pytest.raises(ConfigError, match="tour_prior must be a finite number"):
-        NetConfig(tour_feature=True, tour_prior=float("nan")).validate()
+    with pytest.raises(ConfigError, match="TourChannel.prior must be a finite number"):
+        NetConfig(tour_channel=TourChannel(prior=float("nan"))).validate()
     with pytest.raises(ConfigError, match="tour_prior must be a finite number"):
         ImitateConfig(tour_prior=float("inf")).validate()
 
@@ -254,7 +254,8 @@ def test_dagger_episode_with_one_shared_tour_pass_is_unchanged(monkeypatch, comm
     from frontier4d.policies.tour import CTOUR_CONFIG
 
     torch.manual_seed(0)
-    fields = {"group_feature": True, "tour_feature": True, "dead_ends": True, "tour_commit_m": commit}
+    channel = TourChannel("ctour" if commit else "dtour")
+    fields = {"group_feature": True, "tour_channel": channel, "action_mask": "dead_ends"}
     net = FrontierQNet(NetConfig(**{**SMALL.__dict__, **fields})).eval()
     teacher = CTOUR_CONFIG if commit else DTOUR_CONFIG
     calls = []

@@ -1,5 +1,5 @@
 """The fair dead-end rules as a mask: ``allowed_frontier_rows``, the ``dtour`` policy, a ``dgcnn`` net
-trained with ``NetConfig.dead_ends`` (acting and imitation)."""
+trained with ``NetConfig.action_mask`` (acting and imitation)."""
 
 from __future__ import annotations
 
@@ -89,14 +89,15 @@ def test_dtour_is_the_discount_half_tour_with_the_default_rules(small_env) -> No
 def _tiny_weights(tmp_path, dead_ends: bool):
     torch.manual_seed(0)
     path = tmp_path / f"tiny_dead_ends_{dead_ends}.safetensors"
-    save_policy_weights(FrontierQNet(dataclasses.replace(TINY, dead_ends=dead_ends)), path)
+    mask = "dead_ends" if dead_ends else None
+    save_policy_weights(FrontierQNet(dataclasses.replace(TINY, action_mask=mask)), path)
     return path
 
 
 def test_dgcnn_masks_dead_ends_when_its_weights_say_so(tmp_path, small_env) -> None:
     path = _tiny_weights(tmp_path, dead_ends=True)
     pol = make_policy("dgcnn", checkpoint=str(path))
-    assert pol.dead_ends and pol.net.config.dead_ends  # the sidecar carries the flag
+    assert pol.dead_ends and pol.net.config.masks_dead_ends  # the sidecar carries the flag
     env = small_env()
     obs, _ = env.reset(seed=2)
     with pytest.raises(ConfigError, match="reset\\(env\\)"):
@@ -162,7 +163,7 @@ def test_imitation_with_dead_ends_stores_masks_and_ships_the_flag(tmp_path) -> N
     for allowed, (rows, _), nf in zip(ds.allowed, ds.soft, ds.n_frontier, strict=True):
         assert allowed.shape == (nf,) and allowed[rows].all()
     pol = make_policy("dgcnn", checkpoint=str(out))
-    assert pol.net.config.dead_ends and pol.dead_ends
+    assert pol.net.config.masks_dead_ends and pol.dead_ends
 
 
 def test_the_known_window_changes_no_rule(small_env, monkeypatch) -> None:

@@ -58,16 +58,18 @@ def test_shipped_dgcnn_warm_starts_training_with_its_config(tmp_path, capsys) ->
     assert main([*base, "--out", str(tmp_path / "bad"), "--config", "default"]) == 1
     assert "their network differs: group_feature=True (this run: False)" in capsys.readouterr().err
     assert not (tmp_path / "bad" / "config.json").exists()
-    # the same shapes as "tour", but the shipped channel is the committed tour's: a clear refusal
+    # the same shapes as "tour", but the shipped channel is another tour's: a clear refusal naming both
+    # and the preset that reads the shipped one
+    shipped = load_policy_weights(weights).config.tour_channel.tour
     assert main([*base, "--out", str(tmp_path / "plain"), "--config", "tour"]) == 1
-    assert "another tour's (tour_commit_m=1.0; this run: 0.0)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"another tour's ({shipped}; this run: dtour)" in err
+    ours = {"ctour": "tour-committed", "stour": "tour-pieces"}[shipped]
+    assert f"(--config {ours} reads it)" in err
     assert not (tmp_path / "plain" / "config.json").exists()
-    # of the two presets with the shipped shapes, the one whose tour channel is not the shipped one is
-    # refused, naming the field, and the other starts
-    split = load_policy_weights(weights).config.tour_split_m
-    ours, other = ("stour", "ctour") if split > 0 else ("ctour", "stour")
+    # of the two presets with the shipped shapes and a committed channel, the other one is refused
+    other = {"tour-committed": "tour-pieces", "tour-pieces": "tour-committed"}[ours]
     assert main([*base, "--out", str(tmp_path / "other"), "--config", other]) == 1
-    theirs = f"tour_split_m={split!r}; this run: {0.0 if split > 0 else 2.0!r}"
-    assert f"another tour's ({theirs})" in capsys.readouterr().err
+    assert f"another tour's ({shipped}; this run: " in capsys.readouterr().err
     assert main([*base, "--out", str(tmp_path / "ok"), "--config", ours]) == 0
     assert (tmp_path / "ok" / "dgcnn.safetensors").is_file()

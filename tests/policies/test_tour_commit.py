@@ -10,7 +10,7 @@ import pytest
 
 from frontier4d.env import ExploreEnv
 from frontier4d.errors import ActionError, ConfigError
-from frontier4d.nets import NetConfig
+from frontier4d.nets import NetConfig, TourChannel
 from frontier4d.planning.deadends import dead_end_groups
 from frontier4d.planning.tours import (
     TourConfig,
@@ -119,16 +119,16 @@ def test_committed_channel_is_per_row_and_zero_on_the_choice(env_obs) -> None:
 def test_net_config_picks_the_channel_tour_and_reads_the_env_goal(env_obs) -> None:
     env, _ = env_obs
     u = env.unwrapped
-    assert channel_tour_config(NetConfig(tour_feature=True)) is DTOUR_CONFIG
-    assert channel_tour_config(NetConfig(tour_feature=True, tour_commit_m=1.0)) == CTOUR_CONFIG
-    _, cost = decision_inputs(env, NetConfig(tour_feature=True, tour_commit_m=1.0))
+    assert channel_tour_config(NetConfig(tour_channel=TourChannel())) is DTOUR_CONFIG
+    assert channel_tour_config(NetConfig(tour_channel=TourChannel("ctour"))) is CTOUR_CONFIG
+    _, cost = decision_inputs(env, NetConfig(tour_channel=TourChannel("ctour")))
     closed = dead_end_groups(u.sim.belief, u.state, DTOUR_CONFIG)
     np.testing.assert_array_equal(cost, tour_cost_rows(u.state, CTOUR_CONFIG, closed, u.last_goal_rc))
     assert u.last_goal_rc is not None
-    with pytest.raises(ConfigError, match="tour_commit_m"):
-        NetConfig(tour_commit_m=-1.0).validate()
-    with pytest.raises(ConfigError, match="tour_commit_m"):
-        NetConfig(tour_commit_m=float("nan")).validate()
+    with pytest.raises(ConfigError, match="names the tour 'xtour', which is none of dtour, ctour, stour"):
+        channel_tour_config(NetConfig(tour_channel=TourChannel("xtour")))
+    with pytest.raises(ConfigError, match="TourChannel.tour must name a tour planner"):
+        NetConfig(tour_channel=TourChannel("")).validate()
 
 
 def test_config_errors() -> None:
@@ -168,8 +168,8 @@ def test_dqn_learner_reads_the_committed_channel_off_its_env() -> None:
     from frontier4d.nets import get_net_config
     from frontier4d.nets.cloud import tour_channel
 
-    cfg = get_net_config("ctour")
-    assert cfg.tour_commit_m == CTOUR_CONFIG.commit_m and cfg.in_channels == 6
+    cfg = get_net_config("tour-committed")
+    assert channel_tour_config(cfg) is CTOUR_CONFIG and cfg.in_channels == 6
     learner = DQNLearner(cfg, DQNConfig(), seed=0)
     env = ExploreEnv(maps=["generated:1"])
     obs, _ = env.reset(seed=0)

@@ -177,21 +177,21 @@ def test_the_split_tour_channel_has_one_value_per_piece(deep_env) -> None:
 def test_the_stour_net_config_reads_the_stour_channel(tmp_path) -> None:
     from frontier4d.learning.dagger import ImitateConfig
     from frontier4d.learning.imitate import _start_net
-    from frontier4d.nets import FrontierQNet, NetConfig, get_net_config
+    from frontier4d.nets import FrontierQNet, get_net_config
     from frontier4d.nets.weights import save_policy_weights
     from frontier4d.policies.dgcnn import channel_tour_config
 
-    assert channel_tour_config(get_net_config("stour")) == STOUR_CONFIG
-    assert channel_tour_config(get_net_config("ctour")) == CTOUR_CONFIG
-    with pytest.raises(ConfigError, match="tour_split_m"):
-        NetConfig(tour_split_m=-1.0).validate()
+    assert channel_tour_config(get_net_config("tour-pieces")) is STOUR_CONFIG
+    assert channel_tour_config(get_net_config("tour-committed")) is CTOUR_CONFIG
     with pytest.raises(ConfigError, match="tour_split_m"):
         ImitateConfig(tour_split_m=float("nan")).validate()
     # DAgger marks a net with the split channel, and refuses one without a tour channel
     path = tmp_path / "w.safetensors"
-    save_policy_weights(FrontierQNet(get_net_config("ctour")), path)
+    save_policy_weights(FrontierQNet(get_net_config("tour-committed")), path)
     net = _start_net(path, ImitateConfig(tour_feature=True, tour_commit_m=1.0, tour_split_m=2.0))
-    assert net.config == get_net_config("stour")
+    assert net.config == get_net_config("tour-pieces")
+    with pytest.raises(ConfigError, match="no tour of a tour channel commits 0.5 m and splits at 2.0 m"):
+        _start_net(path, ImitateConfig(tour_feature=True, tour_commit_m=0.5, tour_split_m=2.0))
     save_policy_weights(FrontierQNet(get_net_config("default")), path)
     with pytest.raises(ConfigError, match="tour_split_m needs the tour channel"):
         _start_net(path, ImitateConfig(tour_split_m=2.0))

@@ -8,7 +8,7 @@ and ``state_source`` says so. Everything runs on one CPU thread.
 
 ``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
 (``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs; for a net with
-``NetConfig.dead_ends`` or ``NetConfig.tour_feature`` (cases ``group-dead-ends``,
+``NetConfig.action_mask`` or ``NetConfig.tour_channel`` (cases ``group-dead-ends``,
 ``group-tour-dead-ends``, ``group-ctour-dead-ends`` and ``group-stour-dead-ends``, the channel of the
 committed tour over 2 m pieces of the frontier groups) it includes what the policy
 reads from the environment (``env_inputs_ms``: the dead-end mask and the tour channel,
@@ -33,7 +33,7 @@ from frontier4d.learning.dqn import DQNConfig, DQNLearner
 from frontier4d.mapping import build_state
 from frontier4d.maps import generate_floorplan
 from frontier4d.nets import CompactCloud, FrontierQNet, compact_from_obs, get_net_config, spatial_knn
-from frontier4d.policies.dgcnn import state_decision_inputs
+from frontier4d.policies.dgcnn import reads_last_goal, state_decision_inputs
 
 
 def _belief_state(seed: int = 3):
@@ -163,8 +163,8 @@ def run(quick: bool = False) -> dict:
 
         def inputs_ms(cfg) -> float:
             """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs);
-            a committed channel (``tour_commit_m``) as if the last goal were the nearest frontier cell."""
-            goal = tuple(int(v) for v in st.cells[0]) if cfg.tour_commit_m > 0 and nf else None
+            a committed channel (``reads_last_goal``) as if the last goal were the nearest frontier cell."""
+            goal = tuple(int(v) for v in st.cells[0]) if reads_last_goal(cfg) and nf else None
             reps = 3 if quick else 10
             return median_ms(
                 lambda: state_decision_inputs(belief, st, cfg, prev_goal=goal), reps, warm_up=True
@@ -183,13 +183,19 @@ def run(quick: bool = False) -> dict:
     variants = [
         ("default", get_net_config("default")),
         ("group", get_net_config("group")),
-        ("group-dead-ends", dataclasses.replace(get_net_config("group"), dead_ends=True)),
+        ("group-dead-ends", dataclasses.replace(get_net_config("group"), action_mask="dead_ends")),
         # the architecture of the weights shipped in sessions 8-9 (the named "tour" config) with its mask
-        ("group-tour-dead-ends", dataclasses.replace(get_net_config("tour"), dead_ends=True)),
-        # the shipped policy since session 10: the same net reading the committed tour's channel
-        ("group-ctour-dead-ends", dataclasses.replace(get_net_config("ctour"), dead_ends=True)),
-        # the same net reading the split committed tour's channel (NetConfig.tour_split_m, "stour")
-        ("group-stour-dead-ends", dataclasses.replace(get_net_config("stour"), dead_ends=True)),
+        ("group-tour-dead-ends", dataclasses.replace(get_net_config("tour"), action_mask="dead_ends")),
+        # the same net reading the committed tour's channel (the ctour channel)
+        (
+            "group-ctour-dead-ends",
+            dataclasses.replace(get_net_config("tour-committed"), action_mask="dead_ends"),
+        ),
+        # the shipped policy: the same net reading the split committed tour's channel (the stour channel)
+        (
+            "group-stour-dead-ends",
+            dataclasses.replace(get_net_config("tour-pieces"), action_mask="dead_ends"),
+        ),
         ("paper", get_net_config("paper")),
         ("default-no-voxel", dataclasses.replace(get_net_config("default"), voxel_size_m=None)),
     ]
@@ -210,7 +216,7 @@ def run(quick: bool = False) -> dict:
 
         fwd_ms = median_ms(fwd, reps, warm_up=True)[0]
         prep_ms = median_ms(prep, reps, warm_up=True)[0]
-        reads_env = cfg.dead_ends or cfg.tour_feature
+        reads_env = cfg.masks_dead_ends or cfg.tour_feature
         extra_ms = inputs_ms(cfg) if reads_env and inputs_ms is not None else (None if reads_env else 0.0)
         cases.append(
             {

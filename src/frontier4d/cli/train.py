@@ -140,10 +140,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--config",
         default=None,
-        choices=["default", "group", "tour", "ctour", "stour", "paper"],
+        choices=["default", "group", "tour", "tour-committed", "tour-pieces", "paper"],
         help="training setup (group: the default net plus the group-size channel; tour: plus the tour "
-        "channel, the architecture of the shipped weights; ctour: the same net reading the committed "
-        "tour's channel; stour: reading the split tour's channel; default: default)",
+        "channel of whole frontier groups (dtour's), the architecture of the shipped weights; "
+        "tour-committed: the same net reading the committed tour's channel (ctour's); tour-pieces: "
+        "reading the channel over pieces of the groups (stour's, the shipped weights'); default: default)",
     )
     p.add_argument(
         "--maps",
@@ -163,7 +164,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--dead-ends",
         action="store_true",
         help="dgcnn: act and bootstrap only over the frontier rows the dead-end rules keep, as the shipped "
-        "policy acts (NetConfig.dead_ends; a new run only)",
+        "policy acts (NetConfig.action_mask; a new run only)",
     )
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
     p.add_argument("--seed", type=int, default=None, help="run seed (default 0; a resumed run keeps its own)")
@@ -297,7 +298,7 @@ def _run(args: argparse.Namespace) -> int:
 
         net_cfg, dqn_cfg = run_configs(args.config)
         if args.dead_ends:
-            net_cfg = dataclasses.replace(net_cfg, dead_ends=True)
+            net_cfg = dataclasses.replace(net_cfg, action_mask="dead_ends")
         learner_cls, env_factory = DQNLearner, make_env_factory(maps)
     else:
         # lazy: torch loads only when this command runs

@@ -77,24 +77,24 @@ class ImitateConfig:
     without it are widened by :func:`with_group_channel` (the new channel starts at weight 0, so the net
     starts out acting exactly as the initial weights do)."""
     tour_feature: bool = False
-    """Train a net with the tour input channel (``NetConfig.tour_feature``: the ``dtour`` cost of
+    """Train a net with the tour input channel (``NetConfig.tour_channel``: the ``dtour`` cost of
     visiting each point's group first). Initial weights without it are widened the same way, its
     channel at weight 0. With a privileged teacher (``hidden_min_cells``) the net learns where that
     teacher departs from the fair tour it is shown."""
     tour_prior: float = 0.0
     """When the tour channel is new to the initial weights: the starting value of its learned skip
-    weight (``NetConfig.tour_prior``); e.g. 8 starts the net out choosing the groups the fair tour
+    weight (``TourChannel.prior``); e.g. 8 starts the net out choosing the groups the fair tour
     chooses."""
     tour_commit_m: float = 0.0
     """> 0: the student's tour channel commits that many metres to the previous goal
-    (``NetConfig.tour_commit_m``; one value per row). Give the teacher the same ``tour.commit_m``, so
-    that the channel is the teacher's own tour."""
+    (the channel of the tour of that ``commit_m``, ``TourChannel.tour = "ctour"``; one value per row).
+    Give the teacher the same ``tour.commit_m``, so that the channel is the teacher's own tour."""
     tour_split_m: float = 0.0
     """> 0: the student's tour channel cuts the frontier groups into pieces of at most that many metres
-    (``NetConfig.tour_split_m``; the ``stour`` channel). Give the teacher the same ``tour.split_m``."""
+    (with ``tour_commit_m`` 1: the ``stour`` channel). Give the teacher the same ``tour.split_m``."""
     dead_ends: bool = False
     """Train a net that chooses only among the frontier rows the fair dead-end rules keep
-    (``NetConfig.dead_ends``, :func:`~frontier4d.planning.deadends.env_allowed_rows`): the student acts
+    (``NetConfig.action_mask``, :func:`~frontier4d.planning.deadends.env_allowed_rows`): the student acts
     on the masked scores and the softmax of its loss runs over the kept rows only."""
 
     def validate(self) -> ImitateConfig:
@@ -158,7 +158,7 @@ class Episode:
     """Per state, (compact frontier rows, probabilities) of the label distribution."""
     allowed: list[np.ndarray]
     """Per state, ``bool [n_frontier]``: the compact frontier rows the student may choose (all of them
-    unless ``NetConfig.dead_ends``)."""
+    unless ``NetConfig.action_mask``)."""
     path_at_goal_m: float | None
     path_m: float
     explored: float
@@ -408,7 +408,7 @@ def train_epochs(
         for s in range(0, n, cfg.batch_size):
             idx = order[s : s + cfg.batch_size]
             clouds = [(ds.points[i], ds.n_frontier[i]) for i in idx]
-            mask = [ds.allowed[i] for i in idx] if net.config.dead_ends else None
+            mask = [ds.allowed[i] for i in idx] if net.config.masks_dead_ends else None
             loss = bc_loss(net, clouds, [ds.soft[i] for i in idx], mask)
             opt.zero_grad()
             loss.backward()

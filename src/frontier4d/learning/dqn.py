@@ -271,18 +271,18 @@ class DQNLearner:
     def encode(self, obs: Any, env: Any = None) -> CompactCloud:
         """Observation -> the state stored in the replay buffer and fed to the network (with its spatial
         kNN graph for the shared-graph net: computed once here, reused by acting and every update).
-        A net with ``NetConfig.tour_feature`` also reads its tour channel off ``env``, the environment
-        that gave ``obs``, and a net with ``NetConfig.dead_ends`` the frontier rows the dead-end rules
+        A net with a ``NetConfig.tour_channel`` also reads its tour channel off ``env``, the environment
+        that gave ``obs``, and a net with ``NetConfig.action_mask`` the frontier rows the dead-end rules
         keep (:func:`frontier4d.policies.dgcnn.decision_inputs`): ``CompactCloud.allowed``, which acting
         and the bootstrap of the next state respect (None when the rules keep none of the compact rows:
         then every row, as the ``dgcnn`` policy does)."""
         cfg = self.net_config
-        if not (getattr(cfg, "tour_feature", False) or getattr(cfg, "dead_ends", False)):
+        if not (getattr(cfg, "tour_feature", False) or getattr(cfg, "masks_dead_ends", False)):
             return self.q.cloud_from_obs(obs)
         if env is None:
             raise ConfigError(
-                "a net with the tour channel (NetConfig.tour_feature) or the dead-end mask "
-                "(NetConfig.dead_ends) needs encode(obs, env)"
+                "a net with the tour channel (NetConfig.tour_channel) or the dead-end mask "
+                "(NetConfig.action_mask) needs encode(obs, env)"
             )
 
         cloud, keep = cloud_and_mask(self.q, obs, env, cfg)

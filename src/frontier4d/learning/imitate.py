@@ -67,11 +67,12 @@ from frontier4d.learning.dagger import (
     train_epochs,
     worker_roll,
 )
-from frontier4d.nets import FrontierQNet
+from frontier4d.nets import FrontierQNet, TourChannel
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
 from frontier4d.planning.tours import (
     TourConfig,
 )
+from frontier4d.policies.dgcnn import channel_tour_config, channel_tour_name
 from frontier4d.runs import atomic_write_text, git_revision
 from frontier4d.viz.training import plot_imitation_curve
 
@@ -80,9 +81,10 @@ def with_input_channels(
     net: FrontierQNet, group_feature: bool = False, tour_feature: bool = False, tour_prior: float = 0.0
 ) -> FrontierQNet:
     """A copy of ``net`` that also reads the group channel (``NetConfig.group_feature``) and/or the tour
-    channel (``NetConfig.tour_feature``) when asked: the first EdgeConv gains an input column of zero
-    weight for each new channel, at its place in the column order, and a new tour channel's skip weight
-    starts at ``tour_prior`` (``NetConfig.tour_prior``). With ``tour_prior = 0`` the copy acts exactly as
+    channel (``NetConfig.tour_channel``, of the ``dtour`` tour when new) when asked: the first EdgeConv
+    gains an input column of zero weight for each new channel, at its place in the column order, and a
+    new tour channel's skip weight starts at ``tour_prior`` (``TourChannel.prior``). With
+    ``tour_prior = 0`` the copy acts exactly as
     ``net`` does. A net that already reads what is asked is returned as is (a flag left False never
     removes a channel)."""
     cfg = net.config
@@ -90,8 +92,7 @@ def with_input_channels(
     want = replace(
         cfg,
         group_feature=cfg.group_feature or group_feature,
-        tour_feature=cfg.tour_feature or tour_feature,
-        tour_prior=float(tour_prior) if new_tour else cfg.tour_prior,
+        tour_channel=TourChannel(prior=float(tour_prior)) if new_tour else cfg.tour_channel,
     )
     if want == cfg:
         return net
@@ -127,20 +128,24 @@ def with_group_channel(net: FrontierQNet) -> FrontierQNet:
 
 def _start_net(weights: str | Path, config: ImitateConfig) -> FrontierQNet:
     """The net a run starts (or resumes) from: ``weights``, widened to the channels ``config`` asks, and
-    marked ``NetConfig.dead_ends`` / ``tour_commit_m`` / ``tour_split_m`` when ``config`` sets them."""
+    marked with the dead-end mask (``NetConfig.action_mask``) and the channel's tour
+    (``TourChannel.tour``: the tour of ``config.tour_commit_m`` / ``tour_split_m`` where they are > 0, the
+    initial weights' own commitment and split where they are 0) when ``config`` asks."""
     net = load_policy_weights(weights)
     net = with_input_channels(net, config.group_feature, config.tour_feature, config.tour_prior)
     marks = {}
-    if config.dead_ends and not net.config.dead_ends:
-        marks["dead_ends"] = True
-    if config.tour_commit_m > 0 and net.config.tour_commit_m != config.tour_commit_m:
-        if not net.config.tour_feature:
-            raise ConfigError("ImitateConfig.tour_commit_m needs the tour channel (tour_feature=true)")
-        marks["tour_commit_m"] = float(config.tour_commit_m)
-    if config.tour_split_m > 0 and net.config.tour_split_m != config.tour_split_m:
-        if not net.config.tour_feature:
-            raise ConfigError("ImitateConfig.tour_split_m needs the tour channel (tour_feature=true)")
-        marks["tour_split_m"] = float(config.tour_split_m)
+    if config.dead_ends and not net.config.masks_dead_ends:
+        marks["action_mask"] = "dead_ends"
+    for field in ("tour_commit_m", "tour_split_m"):
+        if getattr(config, field) > 0 and not net.config.tour_feature:
+            raise ConfigError(f"ImitateConfig.{field} needs the tour channel (tour_feature=true)")
+    if net.config.tour_feature:
+        own = channel_tour_config(net.config)
+        commit = config.tour_commit_m if config.tour_commit_m > 0 else own.commit_m
+        split = config.tour_split_m if config.tour_split_m > 0 else own.split_m
+        tour = channel_tour_name(commit, split)
+        if tour != net.config.tour_channel.tour:
+            marks["tour_channel"] = replace(net.config.tour_channel, tour=tour)
     if marks:
         marked = FrontierQNet(replace(net.config, **marks))
         marked.load_state_dict(net.state_dict())

@@ -200,15 +200,18 @@ def train(
                 why = str(exc).splitlines()[0]
             msg = f"{init_weights}: weights do not fit this run's network ({why})"
             raise CheckpointError(msg) from None
-        for field_name, preset in (("tour_commit_m", "ctour"), ("tour_split_m", "stour")):
-            theirs = getattr(getattr(loaded, "config", None), field_name, 0.0)
-            ours = getattr(net_config, field_name, 0.0)
-            if theirs != ours:  # same shapes, another tour channel: the start would read inputs it never saw
-                raise CheckpointError(
-                    f"{init_weights}: their tour channel is another tour's ({field_name}={theirs!r}; "
-                    f"this run: {ours!r}); start from them with the net config that matches (--config "
-                    f"{preset} has {field_name}={getattr(NET_CONFIGS[preset], field_name)!r})"
-                )
+        theirs = getattr(getattr(loaded, "config", None), "tour_channel", None)
+        ours = getattr(net_config, "tour_channel", None)
+        if theirs is not None and ours is not None and theirs.tour != ours.tour:
+            # same shapes, another tour channel: the start would read inputs it never saw
+            presets = [
+                n for n, c in NET_CONFIGS.items() if c.tour_channel and c.tour_channel.tour == theirs.tour
+            ]
+            fix = f" (--config {presets[0]} reads it)" if presets else ""
+            raise CheckpointError(
+                f"{init_weights}: their tour channel is another tour's ({theirs.tour}; this run: "
+                f"{ours.tour}); start from them with the net config that matches{fix}"
+            )
     run = Path(out_dir)
     cfg_path = run / "config.json"
     restart = False

@@ -11,7 +11,7 @@ from frontier4d.nets.cloud import (
     voxel_keep,
 )
 from frontier4d.nets.knn import gather_neighbours, knn, spatial_knn
-from frontier4d.nets.netconfig import NET_CONFIGS, NetConfig, get_net_config
+from frontier4d.nets.netconfig import NET_CONFIGS, NetConfig, TourChannel, get_net_config
 from frontier4d.nets.qnet import EdgeConv, FrontierQNet, greedy_actions, masked_max, normalise_points
 
 __all__ = [
@@ -21,6 +21,7 @@ __all__ = [
     "FrontierQNet",
     "NetConfig",
     "PackedBatch",
+    "TourChannel",
     "collate",
     "compact_from_obs",
     "pack",

@@ -26,7 +26,7 @@ from frontier4d.nets.knn import spatial_knn
 class CompactCloud:
     """One state: ``points[:n_frontier]`` are frontier points; ``rows[i]`` is row i's observation index;
     ``graph`` (``int [n, k]`` local rows, or None) its spatial kNN graph; ``allowed`` (``bool
-    [n_frontier]``, or None = every row) the frontier rows a net with ``NetConfig.dead_ends`` may choose."""
+    [n_frontier]``, or None = every row) the frontier rows a net with ``NetConfig.action_mask`` may choose."""
 
     points: np.ndarray
     n_frontier: int

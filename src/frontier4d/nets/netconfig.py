@@ -1,17 +1,17 @@
 """Named configurations of the DGCNN frontier Q-network (paper Sec. IV-C, Fig. 3).
 
-``"paper"`` is the faithful architecture: four EdgeConv layers of width 64 with a dynamic kNN graph
-recomputed in feature space in every layer (as in DGCNN, Wang et al. 2019), a 1024-wide global
-descriptor and a 256-256-128 head. ``"default"`` is the fast variant measured in
-``frontier4d bench net`` and NOTES-performance.md: 32x4 EdgeConv, global 128, head 64-32, one spatial kNN
-graph on (x, y) shared by every layer, and the observation voxel-down-sampled to 0.25 m before the
-network sees it. ``"group"`` is ``"default"`` plus the group-size input channel (``group_feature``): the
-architecture of the ``dgcnn`` weights shipped up to session 7. ``"tour"`` adds the tour channel with its
-skip weight starting at 8 (``tour_feature``, ``tour_prior``): the architecture of the shipped weights
-since session 8 (they also carry ``dead_ends``, which is how the policy reads the scores, not a part of
-the net; DQN training acts on every frontier row unless ``frontier4d train --dead-ends`` sets it).
-``"ctour"`` is ``"tour"`` whose channel is the committed tour's (``tour_commit_m``, one value per row):
-the same net, reading the inputs of the ``ctour`` teacher.
+A :class:`NetConfig` describes the net: its layers and its input channels. ``"paper"`` is the faithful
+architecture: four EdgeConv layers of width 64 with a dynamic kNN graph recomputed in feature space in
+every layer (as in DGCNN, Wang et al. 2019), a 1024-wide global descriptor and a 256-256-128 head.
+``"default"`` is the fast variant measured in ``frontier4d bench net`` and NOTES-performance.md: 32x4
+EdgeConv, global 128, head 64-32, one spatial kNN graph on (x, y) shared by every layer, and the
+observation voxel-down-sampled to 0.25 m before the network sees it. ``"group"`` is ``"default"`` plus
+the group-size input channel (``group_feature``). ``"tour"`` adds the tour channel (:class:`TourChannel`)
+of whole frontier groups, with its skip weight starting at 8; ``"tour-committed"`` is the same net whose
+channel gives every row its own value, committed to the previous goal, and ``"tour-pieces"`` the same
+over pieces of the groups (the shipped weights' channel). Which tour fills the channel is named by
+:attr:`TourChannel.tour` and its parameters are the tour planner's; how the policy reads the scores
+(:attr:`NetConfig.action_mask`, the dead-end rules) is not a part of the net's shape either.
 """
 
 from __future__ import annotations
@@ -20,8 +20,48 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from frontier4d.config import check_field_types, check_fields, number_tuple
+from frontier4d.config import check_field_types, check_fields, is_real, number_tuple
 from frontier4d.errors import ConfigError
+
+ACTION_MASKS: tuple[str | None, ...] = (None, "dead_ends")
+"""The values of :attr:`NetConfig.action_mask`."""
+
+
+@dataclass(frozen=True)
+class TourChannel:
+    """One more input channel per point: for a frontier point, how many metres longer the open tour of the
+    tour planner ``tour`` is when it visits the point's stop first than its best tour
+    (:func:`frontier4d.planning.tours.tour_cost_rows`; 0 for the tour's own choice, the cap for the stops
+    the tour does not consider), mapped by :func:`frontier4d.nets.cloud.tour_channel`; 0 for an obstacle
+    point. An extension of the paper's input: it hands the net the geodesic distances *between* frontier
+    groups (the tour order), which a max over spatial neighbours cannot see. The observation must carry
+    ``tour_cost`` (the ``dgcnn`` policy, ``frontier4d imitate`` and the DQN learner add it from the bound
+    environment; :func:`frontier4d.policies.dgcnn.decision_inputs`)."""
+
+    tour: str = "dtour"
+    """The fair tour planner whose costs the channel holds, by its policy name; its parameters are the
+    planner's (:data:`frontier4d.policies.dgcnn.CHANNEL_TOURS`): ``dtour``, one value per frontier group;
+    ``ctour``, every row its own value (the tour that starts at that very row, committed to the previous
+    decision's goal, which the policy reads off its environment); ``stour``, the ``ctour`` whose stops are
+    pieces of the groups."""
+    prior: float = 0.0
+    """The initial value of the learned weight ``w`` of a skip connection from the channel to the output,
+    ``Q_i = head_i - w * tour_channel_i``. A large value starts the net out ranking the stops as the tour
+    does, leaving the layers to learn where to depart from it; 0 leaves the channel to the EdgeConv layers
+    alone. The learned ``w`` is saved with the weights."""
+
+    def validate(self) -> TourChannel:
+        check_field_types(self)
+        if not self.tour:
+            raise ConfigError("TourChannel.tour must name a tour planner, got ''")
+        if not math.isfinite(self.prior):
+            raise ConfigError(f"TourChannel.prior must be a finite number, got {self.prior}")
+        return self
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TourChannel:
+        check_fields(cls, data)
+        return cls(**data).validate()
 
 
 @dataclass(frozen=True)
@@ -51,34 +91,30 @@ class NetConfig:
     8-connected frontier group's cell count, the observation's ``group_size``), 0 for an obstacle point.
     An extension of the paper's 4-D input: a max over neighbours cannot count, so without it the net
     cannot tell a large frontier from a sliver of a few cells."""
-    tour_feature: bool = False
-    """Add an input channel (after the group channel) to every point: for a frontier point, how much
-    longer in metres the ``dtour`` tour is when it visits the point's group first than the best tour
-    (:func:`frontier4d.planning.tours.tour_cost_rows`; 0 for the tour's own choice, the cap for groups the
-    tour does not consider), mapped by :func:`frontier4d.nets.cloud.tour_channel`; 0 for an obstacle
-    point. An extension of the paper's input: it hands the net the geodesic distances *between* frontier
-    groups (the tour order), which a max over spatial neighbours cannot see. The observation must carry
-    ``tour_cost`` (the ``dgcnn`` policy and ``frontier4d imitate`` add it from the bound environment;
-    :func:`frontier4d.policies.dgcnn.decision_inputs`)."""
-    tour_prior: float = 0.0
-    """With ``tour_feature``: the initial value of the learned weight ``w`` of a skip connection from the
-    tour channel to the output, ``Q_i = head_i - w * tour_channel_i``. A large value starts the net out
-    ranking the groups as the tour does, leaving the layers to learn where to depart from it; 0 leaves
-    the channel to the EdgeConv layers alone. The learned ``w`` is saved with the weights."""
-    tour_commit_m: float = 0.0
-    """With ``tour_feature``, how the channel is computed, not part of the net's shape: the channel's
-    tour commits this many metres to the previous decision's goal (``TourConfig.commit_m`` on the
-    ``dtour`` tour; :func:`frontier4d.policies.dgcnn.channel_tour_config`). 0 is the plain ``dtour``
-    channel, one value per frontier group; > 0 gives every row its own value (the tour that starts at
-    that very row), and the policy reads the last goal off its environment."""
-    tour_split_m: float = 0.0
-    """With ``tour_feature``, how the channel is computed, not part of the net's shape: the channel's
-    tour cuts the frontier groups into pieces of at most this many metres (``TourConfig.split_m``, the
-    ``stour`` tour); each row then reads the tour that visits its piece first. 0 = whole groups."""
-    dead_ends: bool = False
-    """How the policy reads the scores, not part of the net: True = the net was trained to choose only
-    among the frontier points that the fair dead-end rules keep (:mod:`frontier4d.planning.deadends`,
-    :func:`~frontier4d.planning.deadends.env_allowed_rows`), and the ``dgcnn`` policy masks the others."""
+    tour_channel: TourChannel | None = None
+    """The tour input channel (:class:`TourChannel`: which tour's costs it holds, its skip weight's start),
+    or None for none."""
+    action_mask: str | None = None
+    """Which frontier rows the policy may choose from the net's scores, not part of the net's shape:
+    None = every frontier row; ``"dead_ends"`` = the rows the fair dead-end rules keep (their parameters
+    are the rules', :data:`frontier4d.planning.deadends.DEFAULT_RULES`;
+    :func:`~frontier4d.planning.deadends.allowed_frontier_rows`): the net was trained choosing among
+    those only, and the ``dgcnn`` policy masks the others."""
+
+    @property
+    def tour_feature(self) -> bool:
+        """True when the net reads a tour channel (``tour_channel`` is set)."""
+        return self.tour_channel is not None
+
+    @property
+    def tour_prior(self) -> float:
+        """The tour channel's skip weight's starting value (``tour_channel.prior``; 0 without a channel)."""
+        return 0.0 if self.tour_channel is None else self.tour_channel.prior
+
+    @property
+    def masks_dead_ends(self) -> bool:
+        """True when the policy chooses only among the rows the dead-end rules keep (``action_mask``)."""
+        return self.action_mask == "dead_ends"
 
     @property
     def in_channels(self) -> int:
@@ -98,12 +134,15 @@ class NetConfig:
             raise ConfigError(f"NetConfig.coord_scale_m must be > 0, got {self.coord_scale_m}")
         if self.voxel_size_m is not None and not self.voxel_size_m > 0:
             raise ConfigError(f"NetConfig.voxel_size_m must be > 0 or None, got {self.voxel_size_m}")
-        if not math.isfinite(self.tour_prior):
-            raise ConfigError(f"NetConfig.tour_prior must be a finite number, got {self.tour_prior}")
-        if not (math.isfinite(self.tour_commit_m) and self.tour_commit_m >= 0):
-            raise ConfigError(f"NetConfig.tour_commit_m must be finite and >= 0, got {self.tour_commit_m}")
-        if not (math.isfinite(self.tour_split_m) and self.tour_split_m >= 0):
-            raise ConfigError(f"NetConfig.tour_split_m must be finite and >= 0, got {self.tour_split_m}")
+        if self.tour_channel is not None:
+            if not isinstance(self.tour_channel, TourChannel):
+                raise ConfigError(
+                    f"NetConfig.tour_channel must be a TourChannel or None, got {self.tour_channel!r}"
+                )
+            self.tour_channel.validate()
+        if self.action_mask not in ACTION_MASKS:
+            masks = ", ".join(map(repr, ACTION_MASKS))
+            raise ConfigError(f"NetConfig.action_mask must be one of {masks}, got {self.action_mask!r}")
         if not 0 <= self.negative_slope < 1:
             raise ConfigError(f"NetConfig.negative_slope must be in [0, 1), got {self.negative_slope}")
         return self
@@ -116,12 +155,53 @@ class NetConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> NetConfig:
-        check_fields(cls, data)
-        kw = dict(data)
+        """The config of a dict of :meth:`to_dict`; the keys of sidecars and run folders written before the
+        channel was a :class:`TourChannel` (``tour_feature``, ``tour_prior``, ``tour_commit_m``,
+        ``tour_split_m``, ``dead_ends``) are read as the fields they became (:func:`translate_legacy`)."""
+        kw = translate_legacy(data) if isinstance(data, dict) else data
+        check_fields(cls, kw)
+        kw = dict(kw)
         for key in ("edge_widths", "head_widths"):
             if key in kw:
                 kw[key] = number_tuple(f"{cls.__name__}.{key}", kw[key])
+        if isinstance(kw.get("tour_channel"), dict):
+            kw["tour_channel"] = TourChannel.from_dict(kw["tour_channel"])
         return cls(**kw).validate()
+
+
+LEGACY_KEYS = ("tour_feature", "tour_prior", "tour_commit_m", "tour_split_m", "dead_ends")
+"""The keys of the net configs written before :class:`TourChannel`: the channel's flag, its prior, the
+parameters of its tour, and the dead-end mask's flag."""
+
+LEGACY_CHANNEL_TOURS: dict[tuple[float, float], str] = {
+    (0.0, 0.0): "dtour",
+    (1.0, 0.0): "ctour",
+    (1.0, 2.0): "stour",
+}
+"""What the legacy ``(tour_commit_m, tour_split_m)`` of a tour channel meant: the ``dtour`` tour with that
+commitment and split, which is the tour planner of this name."""
+
+
+def translate_legacy(data: dict) -> dict:
+    """``data`` with the :data:`LEGACY_KEYS` replaced by ``tour_channel`` and ``action_mask`` (``data``
+    itself when it has none). A legacy channel whose commitment and split are no tour planner's is a
+    ConfigError."""
+    if not any(key in data for key in LEGACY_KEYS):
+        return data
+    out = {k: v for k, v in data.items() if k not in LEGACY_KEYS}
+    if data.get("tour_feature", False) is True:
+        params = (data.get("tour_commit_m", 0.0), data.get("tour_split_m", 0.0))
+        if not all(is_real(v) for v in params) or tuple(map(float, params)) not in LEGACY_CHANNEL_TOURS:
+            known = "; ".join(f"{n}: {c!r}, {s!r}" for (c, s), n in LEGACY_CHANNEL_TOURS.items())
+            raise ConfigError(
+                f"NetConfig: a tour channel with tour_commit_m={params[0]!r}, tour_split_m={params[1]!r} is "
+                f"no tour planner's (the channels with these fields were: {known})"
+            )
+        tour = LEGACY_CHANNEL_TOURS[tuple(map(float, params))]
+        out["tour_channel"] = {"tour": tour, "prior": data.get("tour_prior", 0.0)}
+    if data.get("dead_ends", False) is True:
+        out["action_mask"] = "dead_ends"
+    return out
 
 
 NET_CONFIGS: dict[str, NetConfig] = {
@@ -135,11 +215,9 @@ NET_CONFIGS: dict[str, NetConfig] = {
     ),
     "default": NetConfig(),
     "group": NetConfig(group_feature=True),
-    "tour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0),
-    "ctour": NetConfig(group_feature=True, tour_feature=True, tour_prior=8.0, tour_commit_m=1.0),
-    "stour": NetConfig(
-        group_feature=True, tour_feature=True, tour_prior=8.0, tour_commit_m=1.0, tour_split_m=2.0
-    ),
+    "tour": NetConfig(group_feature=True, tour_channel=TourChannel("dtour", prior=8.0)),
+    "tour-committed": NetConfig(group_feature=True, tour_channel=TourChannel("ctour", prior=8.0)),
+    "tour-pieces": NetConfig(group_feature=True, tour_channel=TourChannel("stour", prior=8.0)),
 }
 
 

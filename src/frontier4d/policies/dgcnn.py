@@ -7,17 +7,17 @@ latest checkpoint) or a checkpoint folder. The observation is voxel-down-sampled
 (``NetConfig.voxel_size_m``, with the same spatial kNN graph) and the chosen compact frontier index is
 mapped back to its observation row.
 
-Weights trained with ``NetConfig.dead_ends`` (the shipped ones are) choose only among the frontier rows
-the fair dead-end rules keep (:func:`frontier4d.planning.deadends.env_allowed_rows`). That reads the belief
-map of the environment bound by ``reset(env)``, like the ``tour`` and ``cost`` policies; ``dead_ends=False``
-scores every frontier row from the observation alone. Weights with ``NetConfig.tour_feature`` also read
-the tour channel (the ``dtour`` cost of visiting each frontier group first) off the same environment
-(:func:`decision_inputs`: one pass of the dead-end rules serves both).
+Weights trained with ``NetConfig.action_mask = "dead_ends"`` (the shipped ones are) choose only among the
+frontier rows the fair dead-end rules keep (:func:`frontier4d.planning.deadends.env_allowed_rows`). That
+reads the belief map of the environment bound by ``reset(env)``, like the ``tour`` and ``cost``
+policies; ``dead_ends=False`` scores every frontier row from the observation alone. Weights with a
+``NetConfig.tour_channel`` also read the tour channel (the cost of visiting each stop first in the tour
+of the planner it names, :data:`CHANNEL_TOURS`) off the same environment (:func:`decision_inputs`: one
+pass of the dead-end rules serves both).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -35,9 +35,14 @@ from frontier4d.planning.deadends import (
 )
 from frontier4d.planning.tours import tour_cost_rows
 from frontier4d.policies.registry import register_policy
-from frontier4d.policies.tour import DTOUR_CONFIG
+from frontier4d.policies.tour import CTOUR_CONFIG, DTOUR_CONFIG, STOUR_CONFIG
 
 SHIPPED_WEIGHTS = WEIGHTS_DIR / "dgcnn.safetensors"
+
+CHANNEL_TOURS: dict[str, Any] = {"dtour": DTOUR_CONFIG, "ctour": CTOUR_CONFIG, "stour": STOUR_CONFIG}
+"""The tour planners a net's :class:`~frontier4d.nets.netconfig.TourChannel` may name, with their
+:class:`~frontier4d.planning.tours.TourConfig`: the channel holds that tour's
+:func:`~frontier4d.planning.tours.tour_cost_rows`."""
 
 
 def resolve_checkpoint(checkpoint: str | Path | None) -> Path:
@@ -65,7 +70,12 @@ class DGCNNPolicy:
         self.config = self.net.config
         if dead_ends is not None and not isinstance(dead_ends, bool):
             raise ConfigError(f"dgcnn dead_ends must be true or false, got {dead_ends!r}")
-        self.dead_ends = bool(self.config.dead_ends if dead_ends is None else dead_ends)
+        self.dead_ends = bool(self.config.masks_dead_ends if dead_ends is None else dead_ends)
+        if self.config.tour_feature:
+            try:
+                channel_tour_config(self.config)
+            except ConfigError as exc:
+                raise CheckpointError(f"checkpoint {self.checkpoint}: {exc}") from None
         self._env = None
 
     def reset(self, env: Any = None, seed: int | None = None) -> None:
@@ -78,8 +88,11 @@ class DGCNNPolicy:
             reads = [
                 what
                 for what, on in (
-                    ("the dead-end mask (NetConfig.dead_ends; dead_ends=False turns it off)", self.dead_ends),
-                    ("the tour channel (NetConfig.tour_feature)", self.config.tour_feature),
+                    (
+                        "the dead-end mask (NetConfig.action_mask; dead_ends=False turns it off)",
+                        self.dead_ends,
+                    ),
+                    ("the tour channel (NetConfig.tour_channel)", self.config.tour_feature),
                 )
                 if on
             ]
@@ -139,13 +152,14 @@ def decision_inputs(
 
     * ``allowed``, ``bool [n_frontier]``: the frontier rows the rules keep
       (:func:`~frontier4d.planning.deadends.frontier_mask`), when ``mask`` (default
-      ``config.dead_ends``), else None;
+      ``config.masks_dead_ends``), else None;
     * ``tour_cost``, ``float32 [n_frontier]``: :func:`~frontier4d.planning.tours.tour_cost_rows` of the
-      ``dtour`` tour, the observation's ``tour_cost`` for ``config.tour_feature``, else None.
+      channel's tour (:func:`channel_tour_config`), the observation's ``tour_cost`` for a net with a
+      ``config.tour_channel``, else None.
 
     Frontier rows come first in the observation, so both index observation rows too."""
     u = env.unwrapped
-    prev_goal = u.last_goal_rc if getattr(config, "tour_commit_m", 0.0) > 0.0 else None
+    prev_goal = u.last_goal_rc if reads_last_goal(config) else None
     return state_decision_inputs(u.sim.belief, u.state, config, mask, prev_goal=prev_goal)
 
 
@@ -176,9 +190,9 @@ def state_decision_inputs(
     ``closed`` (:func:`~frontier4d.planning.deadends.dead_end_groups` of the default rules) and
     ``tour_cost`` (the channel tour's :func:`~frontier4d.planning.tours.tour_cost_rows`), when a caller
     has them already for this state (a teacher running that tour), are used instead of being computed
-    again. ``prev_goal``: the previous decision's goal cell, read when ``config.tour_commit_m > 0``."""
+    again. ``prev_goal``: the previous decision's goal cell, read when :func:`reads_last_goal`."""
 
-    mask = config.dead_ends if mask is None else mask
+    mask = config.masks_dead_ends if mask is None else mask
     if not (mask or config.tour_feature):
         return None, None
     if closed is None:
@@ -193,13 +207,35 @@ def state_decision_inputs(
 
 def channel_tour_config(config: Any) -> Any:
     """The :class:`~frontier4d.planning.tours.TourConfig` whose
-    :func:`~frontier4d.planning.tours.tour_cost_rows` a net of ``config`` reads as its tour channel:
-    ``dtour``'s, committed by ``config.tour_commit_m`` and cut into pieces by ``config.tour_split_m``."""
-    commit = float(getattr(config, "tour_commit_m", 0.0))
-    split = float(getattr(config, "tour_split_m", 0.0))
-    if commit == 0.0 and split == 0.0:
-        return DTOUR_CONFIG
-    return dataclasses.replace(DTOUR_CONFIG, commit_m=commit, split_m=split)
+    :func:`~frontier4d.planning.tours.tour_cost_rows` a net of ``config`` reads as its tour channel: that
+    of the planner its ``tour_channel.tour`` names (:data:`CHANNEL_TOURS`); ``dtour``'s for a net without
+    a channel. An unknown name is a ConfigError."""
+    channel = getattr(config, "tour_channel", None)
+    name = "dtour" if channel is None else channel.tour
+    if name not in CHANNEL_TOURS:
+        raise ConfigError(
+            f"the tour channel names the tour {name!r}, which is none of {', '.join(CHANNEL_TOURS)}"
+        )
+    return CHANNEL_TOURS[name]
+
+
+def reads_last_goal(config: Any) -> bool:
+    """True when a net of ``config`` reads the previous decision's goal (its channel's tour commits to it:
+    ``TourConfig.commit_m > 0``)."""
+    return bool(getattr(config, "tour_feature", False)) and channel_tour_config(config).commit_m > 0.0
+
+
+def channel_tour_name(commit_m: float, split_m: float) -> str:
+    """The name in :data:`CHANNEL_TOURS` of the tour with this commitment and split (metres); any other
+    pair is a ConfigError."""
+    for name, cfg in CHANNEL_TOURS.items():
+        if (cfg.commit_m, cfg.split_m) == (float(commit_m), float(split_m)):
+            return name
+    known = "; ".join(f"{n}: {c.commit_m!r}, {c.split_m!r}" for n, c in CHANNEL_TOURS.items())
+    raise ConfigError(
+        f"no tour of a tour channel commits {commit_m!r} m and splits at {split_m!r} m (the tours with "
+        f"their commit_m, split_m: {known})"
+    )
 
 
 def masked_scores(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
