@@ -12,10 +12,11 @@ from frontier4d.robot import Explorer, ExplorerConfig
 from frontier4d.robot.ros.sim_robot import SimRobot
 
 
-def explore(map_spec: str, policy: str, seed: int = 0, max_goals: int = 200):
+def explore(map_spec: str, policy: str, seed: int = 0, max_goals: int = 200, failures: list | None = None):
     robot = SimRobot(map_spec, seed=seed, offset_xy=(-8.0, -8.0))
     ex = Explorer(ExplorerConfig(policy=policy, return_to_init=True))
     results = []
+    failures = [] if failures is None else failures
     for _ in range(max_goals):
         m = robot.occupancy()
         r = ex.update(m.grid, m.resolution_m, m.origin, m.pose)
@@ -23,8 +24,9 @@ def explore(map_spec: str, policy: str, seed: int = 0, max_goals: int = 200):
         if r.goal is None:
             break
         check_goal(r, m.grid, m.resolution_m, m.origin)
-        ok, _ = robot.drive(r.goal)
+        ok, why = robot.drive(r.goal)
         if not ok:
+            failures.append((r.goal, why))
             ex.report_failure(r.goal[:2])
     return robot, results
 
@@ -38,6 +40,16 @@ def test_the_explorer_alone_explores_a_building_and_returns(policy):
     x, y, _ = robot.pose()
     assert abs(x - robot.start_pose[0]) <= 0.31 and abs(y - robot.start_pose[1]) <= 0.31
     assert robot.goals_in_obstacle == 0 and robot.goals_in_unknown == 0
+
+
+def test_no_goal_is_refused_by_the_robots_planner():
+    """Every goal is clear by the robot's radius on the 0.05 m map and on the 1/16 m grid, where the
+    simulator robot plans: none is aborted as unreachable (3 of 96 were, with the 0.05 m check alone,
+    on this map and start: the two grids place obstacles up to half a cell apart)."""
+    failures: list = []
+    robot, results = explore("generated:3", "stour", seed=1, max_goals=150, failures=failures)
+    assert robot.sim.explored_ratio() >= 0.95 and results[-1].done
+    assert [why for _, why in failures] == []
 
 
 def test_the_explorer_alone_explores_a_real_robot_map(data_dir):

@@ -19,11 +19,23 @@ Target (issue 28): <= 200 ms for stour and dgcnn.
 from __future__ import annotations
 
 import os
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+import torch
+from scipy import ndimage
 
 from frontier4d.bench.timing import machine_info
+from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
+from frontier4d.mapping import geodesic_distances, walkable_map
+from frontier4d.maps import data_dir, generate_floorplan
+from frontier4d.robot import Explorer, ExplorerConfig
+from frontier4d.robot.grid import GridGeometry
+from frontier4d.robot.mapfile import read_map_yaml
+from frontier4d.robot.mapview import MapView
+from frontier4d.robot.simmap import belief_to_occupancy
 
 SIDE_CELLS = 1600
 """The floor plan's side at 1/16 m (100 m)."""
@@ -39,13 +51,6 @@ def make_map(seed: int = 0, side_cells: int = SIDE_CELLS, known_m: float = KNOWN
     ``"at_frontier"`` (a free cell 2 m from the end of the known part, where a robot is after driving
     to its last goal) and ``"at_start"`` (the start near the map's centre, the frontier 45 m away all
     round: the worst case for the tour's distances)."""
-    from scipy import ndimage
-
-    from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
-    from frontier4d.mapping import geodesic_distances, walkable_map
-    from frontier4d.maps import generate_floorplan
-    from frontier4d.robot.simmap import belief_to_occupancy
-
     occ = generate_floorplan(seed, size=(side_cells, side_cells))
     res = occ.resolution_m
     gt = occ.grid
@@ -80,12 +85,6 @@ shared data, timed too when present."""
 def real_map():
     """``(grid, origin, poses)`` of :data:`REAL_MAP` (the robot on the free cell with a clear 0.45 m square
     nearest the free space's centroid), None without the shared data."""
-    import tempfile
-    from pathlib import Path
-
-    from frontier4d.maps import data_dir
-    from frontier4d.robot.mapfile import read_map_yaml
-
     root = data_dir()
     image = None if root is None else Path(root, *REAL_MAP)
     if image is None or not image.is_file():
@@ -106,9 +105,6 @@ def real_map():
 
 def _stages(explorer, grid, origin, pose) -> dict[str, float]:
     """Process-CPU milliseconds of the parts of one new decision (each run once, after the timed calls)."""
-    from frontier4d.robot.explorer import MapView
-    from frontier4d.robot.grid import GridGeometry
-
     cfg = explorer.config
     explorer.reset()
     explorer._init_pose = pose
@@ -144,10 +140,6 @@ def _decision_ms(explorer, grid, origin, pose, repeats: int) -> tuple[list[float
 
 
 def run(quick: bool = False) -> dict:
-    import torch
-
-    from frontier4d.robot import Explorer, ExplorerConfig
-
     torch.set_num_threads(1)
     repeats = 3 if quick else 7
     grid, origin, poses = make_map()
@@ -175,6 +167,11 @@ def run(quick: bool = False) -> dict:
         "repeats": repeats,
         "torch_threads": torch.get_num_threads(),
         "load_average": [round(v, 2) for v in os.getloadavg()],
+        "timing": (
+            f"ms: wall-clock, cpu_ms: process CPU time, each the median of {repeats} new decisions (the "
+            "explorer reset before each) after a first call per case that compiles or loads the numba "
+            "kernels and the policy (first_call_ms, not counted); the same map and poses for every policy"
+        ),
         "cases": cases,
         "machine": machine_info(),
     }

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d.errors import MapError
-from frontier4d.robot.explorer import grid_from_msg, quaternion_yaw
+from frontier4d.robot.messages import grid_from_msg, quaternion_yaw
 
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 POSE_TYPES = (
@@ -95,6 +95,7 @@ class TfTree:
 
 
 def _open(path: Path):
+    # rosbags is an optional dependency (the `ros` extra): imported only when a bag is read or written
     from rosbags.highlevel import AnyReader
 
     if not path.exists():
@@ -170,13 +171,13 @@ def read_map_updates(
 
 
 def _typestore(ros: int):
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_typestore  # optional dependency, as in _open
 
     if ros not in (1, 2):
         raise MapError(f"a bag is ROS 1 or ROS 2, got {ros!r}")
     ts = get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.ROS2_HUMBLE)
     if TF_TYPE not in ts.types:  # rosbags' ROS 1 store has no tf2_msgs: its one-line definition
-        from rosbags.typesys import get_types_from_msg
+        from rosbags.typesys import get_types_from_msg  # optional dependency, as in _open
 
         ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF_TYPE))
     return ts
@@ -197,6 +198,7 @@ def write_bag(
     ``pose``: ``"tf"`` (``map -> odom`` identity plus ``odom -> base_link`` on ``/tf``), ``"pose"``
     (PoseStamped on ``pose_topic``) or ``"odom"`` (Odometry on ``pose_topic``). ``ros`` 1 writes a
     ``.bag`` file, 2 a rosbag2 folder (sqlite3)."""
+    # rosbags is an optional dependency (the `ros` extra): imported only when a bag is written
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import Writer as Writer2
 

@@ -20,6 +20,9 @@ from typing import Any
 import numpy as np
 
 from frontier4d.errors import Frontier4DError, MapError
+from frontier4d.robot.bags import read_map_updates
+from frontier4d.viz.cloud import write_gif
+from frontier4d.viz.robot import common_canvas, goal_frame, write_png
 
 CSV_FIELDS = (
     "stamp",
@@ -62,9 +65,6 @@ def replay_bag(
 ) -> ReplaySummary:
     """Run ``explorer`` (an :class:`~frontier4d.robot.Explorer`) on the bag's map updates (module
     docstring) and write ``goals.csv`` and the pictures into ``out``."""
-    from frontier4d.robot.bags import read_map_updates
-    from frontier4d.viz.robot import common_canvas, goal_frame, write_png
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "goals.csv"
@@ -112,8 +112,6 @@ def replay_bag(
         w.writeheader()
         w.writerows(rows)
     if frames:
-        from frontier4d.viz.cloud import write_gif
-
         if len(frames) > MAX_GIF_FRAMES:
             keep = np.unique(np.linspace(0, len(frames) - 1, MAX_GIF_FRAMES).round().astype(int))
             frames = [frames[i] for i in keep]

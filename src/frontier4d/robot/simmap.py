@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from frontier4d.env import ExploreEnv
 from frontier4d.grid import FREE, OCCUPIED
+from frontier4d.policies import make_policy
 
 ROS_RESOLUTION_M = 0.05
 """The resolution gmapping, slam_toolbox and cartographer write by default."""
@@ -72,9 +74,6 @@ def explore_snapshots(
     """Run ``decisions`` decisions of ``policy`` on an :class:`~frontier4d.env.ExploreEnv` of one map and
     return the :class:`RobotMap` after the start scan and after every decision (fewer when the episode
     ends first): maps saved mid-exploration, with the robot where it was."""
-    from frontier4d.env import ExploreEnv
-    from frontier4d.policies import make_policy
-
     env = ExploreEnv([map_spec], config=config)
     obs, _ = env.reset(seed=seed)
     pol = make_policy(policy)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from frontier4d.robot.grid import GridGeometry, classify
+from frontier4d.occupancy import GridGeometry, classify
 
 MAP_COLOURS = {"free": (255, 255, 255), "occupied": (20, 20, 20), "unknown": (160, 160, 160)}
 

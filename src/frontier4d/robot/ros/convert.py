@@ -15,13 +15,14 @@ metres and radians, yaw about +z, the map frame's grid row 0 at the lowest y.
 
 from __future__ import annotations
 
+import array
 import math
 from typing import Any
 
 import numpy as np
 
 from frontier4d.errors import MapError, PoseError
-from frontier4d.robot import grid_from_msg, quaternion_yaw
+from frontier4d.robot.messages import grid_from_msg, quaternion_yaw
 
 OCCUPANCY_GRID = "nav_msgs/OccupancyGrid"
 
@@ -136,8 +137,6 @@ def fill_occupancy_grid(
     elif data_as == "list":
         msg.data = flat.tolist()
     elif data_as == "bytes":
-        import array
-
         msg.data = array.array("b", flat.tobytes())
     else:
         raise ValueError(f"data_as must be 'array', 'list' or 'bytes', got {data_as!r}")

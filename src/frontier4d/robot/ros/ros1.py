@@ -28,6 +28,7 @@ import threading
 from typing import Any
 
 from frontier4d.errors import Frontier4DError
+from frontier4d.robot.explorer import Explorer
 from frontier4d.robot.ros import import_rospy
 from frontier4d.robot.ros.convert import OCCUPANCY_GRID, fill_pose, pose_from_msg
 from frontier4d.robot.ros.loop import ABORTED, CANCELED, SUCCEEDED, Command, ExploreController, params_from
@@ -41,6 +42,8 @@ class Ros1Explorer:
 
     def __init__(self) -> None:
         rospy = import_rospy()
+        # ROS is no dependency of frontier4d: its packages come from the ROS install (import_rospy finds
+        # Debian's), so they are imported when the node starts, never when frontier4d is
         import actionlib
         import tf2_ros
         from move_base_msgs.msg import MoveBaseAction
@@ -48,8 +51,6 @@ class Ros1Explorer:
         from rospy.numpy_msg import numpy_msg
         from std_msgs.msg import Bool, String
         from std_srvs.srv import SetBool, SetBoolResponse
-
-        from frontier4d.robot import Explorer
 
         self._rospy = rospy
         self._SetBoolResponse = SetBoolResponse
@@ -164,7 +165,7 @@ class Ros1Explorer:
         return pose_from_msg(tf)
 
     def _run(self, commands: list[Command]) -> None:
-        from move_base_msgs.msg import MoveBaseGoal
+        from move_base_msgs.msg import MoveBaseGoal  # a ROS package, as in __init__
 
         for cmd in commands:
             if cmd.kind == "cancel":

@@ -29,6 +29,7 @@ import sys
 from typing import Any
 
 from frontier4d.errors import Frontier4DError
+from frontier4d.robot.explorer import Explorer
 from frontier4d.robot.ros.convert import fill_pose, pose_from_msg
 from frontier4d.robot.ros.loop import (
     ABORTED,
@@ -47,6 +48,8 @@ _OUTCOMES = {4: SUCCEEDED, 5: CANCELED, 6: ABORTED}
 
 def make_node() -> Any:
     """The explorer as an ``rclpy.node.Node`` (call after ``rclpy.init()``)."""
+    # ROS 2 is no dependency of frontier4d: rclpy and the message packages come from a sourced ROS 2
+    # install, so they are imported when the node is made, never when frontier4d is
     try:
         import tf2_ros
         from nav2_msgs.action import NavigateToPose
@@ -59,8 +62,6 @@ def make_node() -> Any:
         from std_srvs.srv import SetBool
     except ImportError as exc:
         raise ImportError(f"the ROS 2 explorer needs rclpy, tf2_ros, nav2_msgs and std_srvs: {exc}") from None
-
-    from frontier4d.robot import Explorer
 
     latched = QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -165,7 +166,7 @@ def make_node() -> Any:
 def main(argv: list[str] | None = None) -> int:
     """``rclpy.init``, spin the node; 2 with one logged line on a bad parameter or policy."""
     try:
-        import rclpy
+        import rclpy  # from the ROS 2 install, as in make_node
     except ImportError as exc:
         print(
             f"frontier4d: error: the ROS 2 explorer needs rclpy (source a ROS 2 setup.bash): {exc}",

@@ -40,6 +40,8 @@ from frontier4d.errors import ActionError, Frontier4DError
 from frontier4d.grid import UNKNOWN, world_to_grid
 from frontier4d.maps import load_map
 from frontier4d.planning import decision_commands
+from frontier4d.robot.ros import import_rospy
+from frontier4d.robot.ros.convert import fill_occupancy_grid, fill_pose, pose_from_msg
 from frontier4d.robot.simmap import ROS_RESOLUTION_M, RobotMap, simulator_map
 from frontier4d.sim import Simulator
 
@@ -167,9 +169,9 @@ class Ros1SimRobot:
     """:class:`SimRobot` on ROS 1 (module docstring); call after ``rospy.init_node``."""
 
     def __init__(self) -> None:
-        from frontier4d.robot.ros import import_rospy
-
         rospy = import_rospy()
+        # ROS is no dependency of frontier4d: its packages come from the ROS install (import_rospy finds
+        # Debian's), so they are imported when the node starts, never when frontier4d is
         import actionlib
         import tf2_ros
         from geometry_msgs.msg import TransformStamped
@@ -215,7 +217,6 @@ class Ros1SimRobot:
         rospy.loginfo(f"frontier4d sim robot on {self.robot.sim.map_name}, start {self.robot.start_pose}")
 
     def _transform(self, parent: str, child: str, pose: tuple[float, float, float]) -> Any:
-        from frontier4d.robot.ros.convert import fill_pose
 
         t = self._msgs["tf"]()
         t.header.stamp = self._rospy.Time.now()
@@ -232,7 +233,6 @@ class Ros1SimRobot:
         return c * dx + s * dy, -s * dx + c * dy, (th - th0 + math.pi) % (2 * math.pi) - math.pi
 
     def _publish_state(self) -> None:
-        from frontier4d.robot.ros.convert import fill_pose
 
         with self._lock:
             pose = self._odom_pose()
@@ -246,7 +246,6 @@ class Ros1SimRobot:
         self._stats_pub.publish(self._msgs["str"](data=json.dumps(stats, sort_keys=True)))
 
     def _publish_map(self) -> None:
-        from frontier4d.robot.ros.convert import fill_occupancy_grid
 
         with self._lock:
             if self.robot.sim.steps == self._published_at_step:
@@ -266,7 +265,6 @@ class Ros1SimRobot:
         self._publish_state()
 
     def _execute(self, action_goal: Any) -> None:
-        from frontier4d.robot.ros.convert import fill_pose, pose_from_msg
 
         rospy = self._rospy
         frame = action_goal.target_pose.header.frame_id.lstrip("/")
@@ -309,8 +307,6 @@ class Ros1SimRobot:
 def main(argv: list[str] | None = None) -> int:
     """Start the node (``rospy.init_node("sim_robot")``) and spin; 2 with one logged line on a bad map or
     parameter."""
-    from frontier4d.robot.ros import import_rospy
-
     try:
         rospy = import_rospy()
     except ImportError as exc:
