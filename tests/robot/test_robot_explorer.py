@@ -330,3 +330,18 @@ def test_state_config_reaches_the_state(snapshots):
     assert base.n_frontier_cells > 0 and r.n_frontier_cells == 0 and r.done
     with pytest.raises(ConfigError, match="ExplorerConfig.state must be a StateConfig"):
         Explorer(ExplorerConfig(state={"min_frontier_cells": 3}))
+
+
+def test_a_frontier_the_robot_stands_at_is_set_aside(snapshots):
+    """A robot at its goal, facing it, whose frontier is still on the map, cannot see it from there: the
+    same goal again would be driven to without end (it did on a real lab map). The explorer sets that
+    frontier aside and answers another goal (or done), never one the robot already stands at."""
+    s = snapshots[2]
+    ex = Explorer(ExplorerConfig(policy="greedy"))
+    first = ex.update(s.grid, s.resolution_m, s.origin, s.pose)
+    assert first.reason == "frontier"
+    ex.reset()
+    again = ex.update(s.grid, s.resolution_m, s.origin, first.goal)  # the same map, the robot at the goal
+    moved = None if again.goal is None else math.dist(again.goal[:2], first.goal[:2])
+    assert moved is None or moved > 0.3
+    assert again.reason in ("frontier", "no_reachable_frontier") and len(ex.blacklist) >= 1

@@ -102,6 +102,20 @@ class _BlacklistEntry:
     signature: tuple[float, float]  # (known m^2, occupied m^2) around the entry at the failure
 
 
+FACING_TOLERANCE_DEG = 45.0
+"""A robot within ``goal_tolerance_m`` of a new goal and within this angle of its yaw stands at it."""
+
+
+def _standing_at(
+    pose: tuple[float, float, float], goal_xy: tuple[float, float], yaw: float, tol_m: float
+) -> bool:
+    """Whether the robot at ``pose`` already stands at the goal ``goal_xy`` facing ``yaw`` (map frame):
+    driving there would see nothing new."""
+    turn = abs((yaw - pose[2] + math.pi) % (2.0 * math.pi) - math.pi)
+    near = math.hypot(pose[0] - goal_xy[0], pose[1] - goal_xy[1]) <= tol_m
+    return near and turn <= math.radians(FACING_TOLERANCE_DEG)
+
+
 class Explorer:
     """Choose exploration goals on a live map (see the module docstring).
 
@@ -292,9 +306,14 @@ class Explorer:
             if goal_rc is not None:
                 goal_xy = view.policy_to_map(*goal_rc)
                 yaw = view.facing_unknown(f_rc, goal_rc, state, pose[2])
-                self._goal = _Goal(goal_xy, yaw, view.policy_to_map(*f_rc), view.known_area_m2)
-                return GoalResult(False, (*goal_xy, yaw), view.path_to(state, goal_rc), "frontier", **base)
-            # no cell near it passes the checks on the robot's grid: blacklist it, choose among the rest
+                if not _standing_at(pose, goal_xy, yaw, cfg.goal_tolerance_m):
+                    self._goal = _Goal(goal_xy, yaw, view.policy_to_map(*f_rc), view.known_area_m2)
+                    return GoalResult(
+                        False, (*goal_xy, yaw), view.path_to(state, goal_rc), "frontier", **base
+                    )
+            # no cell near it passes the checks on the robot's grid, or the robot stands at its goal already,
+            # facing it, and the frontier is still there (its unknown side cannot be seen from the goal):
+            # blacklist it, choose among the rest
             self._blacklist.append(_BlacklistEntry(view.policy_to_map(*f_rc), (math.nan, math.nan)))
             self._refresh_blacklist(view)
             state = self._state(view, pose)
