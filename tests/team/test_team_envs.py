@@ -11,7 +11,7 @@ from frontier4d.config import EnvConfig
 from frontier4d.errors import ActionError, ConfigError
 from frontier4d.planning import DecisionResult
 from frontier4d.team import TeamConfig, TeamExploreEnv
-from frontier4d.team.env import TEAM_ROWS, TEAMMATE, TEAMMATE_GOAL
+from frontier4d.team.env import TEAM_ROWS, TEAMMATE, TEAMMATE_GOAL, WAIT
 
 
 def _env(two_rooms, **kw):
@@ -113,3 +113,23 @@ def test_a_failed_goal_is_blacklisted_by_the_single_robots_rule(two_rooms, monke
     again = {tuple(c) for c in env._build_state(r).frontier_cells}
     assert goal not in again and not any(tuple(c) in again for c in covered)
     assert env._blacklists[1 - r].mask is None
+
+
+def test_a_robot_that_waits_stands_still_then_decides_again(two_rooms):
+    env = _env(two_rooms, robots=2)
+    obs, info = env.reset(seed=0)
+    r = info["robot"]
+    here = env.team.positions()[r].copy()
+    env.step(WAIT)  # the other robot decides next, then the team moves while r waits
+    assert env.current_robot != r
+    ticks = env.team.ticks
+    done = False
+    while not done and env.current_robot != r:
+        obs, _, term, trunc, info = env.step(int(np.flatnonzero(obs["frontier_mask"])[0]))
+        done = term or trunc
+        if env.team.ticks <= TeamConfig().idle_recheck_ticks:
+            assert (env.team.positions()[r] == here).all()
+    assert env.episode_trace().decision_ends["wait"] == 1
+    assert done or env.team.ticks >= ticks  # r decides again once its wait is over
+    with pytest.raises(ActionError):
+        env.step(-2)

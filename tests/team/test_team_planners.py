@@ -11,6 +11,7 @@ import pytest
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 from frontier4d.team import TeamExploreEnv
+from frontier4d.team.env import WAIT
 from frontier4d.team.planners import CoordinatedGreedyPolicy, make_team_policy, minmax_split, subset_costs
 
 
@@ -110,3 +111,30 @@ def test_team_decision_bench_reports_times():
     assert 0 < out["decision_ms"]["median"] <= out["decision_ms"]["max"]
     # each figure is rounded to 0.001 ms, so the sum of two maxima may fall short by up to 0.001
     assert out["decision_ms"]["max"] <= out["cloud_ms"]["max"] + out["planner_ms"]["max"] + 1.001e-3
+
+
+def test_a_robot_behind_its_teammate_yields(two_rooms):
+    """Robot 0 by the door drives to it; robot 1 in the far corner, for which the door's every stop is
+    farther than for robot 0 on its way, waits with ``yield_m`` and drives without."""
+    env = TeamExploreEnv(maps=[two_rooms], config=EnvConfig(max_points=2048), robots=2)
+    obs, _ = env.reset(seed=0, options={"start_poses": [(2.4, 1.55, 0.0), (0.6, 0.6, 0.0)]})
+    yielding = make_team_policy("team_tour", yield_m=0.5)
+    yielding.reset(env)
+    obs, *_ = env.step(yielding.act(obs))
+    assert env.current_robot == 1 and env.team_goals()[0] is not None
+    plain = make_team_policy("team_tour")
+    plain.reset(env)
+    assert yielding.act(obs) == WAIT and 0 <= plain.act(obs) < env.state.n_frontier
+    info = _run(env, yielding, (1.0, 1.2, 0.3))
+    assert info["makespan_m"] is not None and info["contacts"] == 0
+
+
+def test_a_yield_no_teammate_can_beat_is_the_plain_tour(two_rooms):
+    runs = []
+    for kw in ({}, {"yield_m": 1e9}):
+        env = TeamExploreEnv(maps=[two_rooms], config=EnvConfig(max_points=2048), robots=3)
+        info = _run(env, make_team_policy("team_tour", **kw), (1.0, 1.2, 0.3))
+        runs.append((info["makespan_m"], [s.trajectory for s in env.team.sims]))
+    assert runs[0] == runs[1]
+    with pytest.raises(ConfigError, match="yield_m"):
+        make_team_policy("team_tour", yield_m=-1.0)

@@ -19,6 +19,7 @@ import numpy as np
 
 from frontier4d.config import EnvConfig
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
+from frontier4d.team.evaluate import team_option_kwargs
 from frontier4d.team.planners import make_team_policy
 
 
@@ -28,22 +29,25 @@ def bench_team_decision(
     policy: str = "team_tour",
     seed: int = 0,
     decisions: int = 200,
+    policy_kwargs: dict | None = None,
 ) -> dict:
     """Times (ms) of ``decisions`` team decisions (cloud + planner) of seeded episodes (module docstring)."""
     env = TeamExploreEnv(maps=[map_spec], config=EnvConfig(), team=TeamConfig(robots=robots))
-    pol = make_team_policy(policy)
-    cloud_ms, plan_ms = [], []
+    pol = make_team_policy(policy, **(policy_kwargs or {}))
+    cloud_ms, plan_ms, cpu_ms = [], [], []
     episode = 0
     obs, _ = env.reset(seed=seed)
     pol.reset(env, seed=seed)
     pol.act(obs)  # warm-up: numba compilation
     while len(plan_ms) < decisions:
         r = env.current_robot
+        c0 = time.process_time()
         t0 = time.perf_counter()
         env.state = env._build_state(r)
         t1 = time.perf_counter()
         action = pol.act(obs)
         t2 = time.perf_counter()
+        cpu_ms.append(1e3 * (time.process_time() - c0))
         cloud_ms.append(1e3 * (t1 - t0))
         plan_ms.append(1e3 * (t2 - t1))
         obs, _, term, trunc, _ = env.step(action)
@@ -75,6 +79,9 @@ def bench_team_decision(
         "decision_ms": stats(total),
         "cloud_ms": stats(cloud_ms),
         "planner_ms": stats(plan_ms),
+        "cpu_ms": stats(cpu_ms),
+        "load_average": [round(v, 2) for v in os.getloadavg()],
+        "policy_kwargs": dict(policy_kwargs or {}),
         "machine": f"{platform.machine()} ({os.cpu_count()} cpus)",
     }
 
@@ -86,9 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--policy", default="team_tour")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--decisions", type=int, default=200)
+    p.add_argument(
+        "--option", action="append", default=[], metavar="NAME=VALUE", help="a policy option; repeatable"
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     a = p.parse_args(argv)
-    out = bench_team_decision(a.map, a.robots, a.policy, a.seed, a.decisions)
+    kwargs = team_option_kwargs([a.policy], [f"{a.policy}.{o}" for o in a.option]).get(a.policy, {})
+    out = bench_team_decision(a.map, a.robots, a.policy, a.seed, a.decisions, kwargs)
     if a.json:
         print(json.dumps(out))
     else:
@@ -96,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{out['policy']}, {out['robots']} robots, {out['map']} {out['grid']}: one decision median "
             f"{d['median']} ms, mean {d['mean']}, p95 {d['p95']}, max {d['max']} "
-            f"({out['decisions']} decisions)"
+            f"(CPU median {out['cpu_ms']['median']} ms, p95 {out['cpu_ms']['p95']}; {out['decisions']} "
+            f"decisions, load average {out['load_average'][0]})"
         )
     return 0
 

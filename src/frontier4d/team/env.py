@@ -83,6 +83,12 @@ TEAMMATE, TEAMMATE_GOAL = 2.0, 3.0
 
 RESET_OPTIONS = ("map", "start_pose", "start_poses")
 
+WAIT = -1
+"""The action with which the deciding robot waits instead of choosing a frontier (a team planner's
+choice when its teammates, on their way, reach every frontier sooner): it stands still for
+``TeamConfig.idle_recheck_ticks`` ticks, or until no teammate has a running decision, and decides
+again. It is outside ``action_space`` (a learner never samples it)."""
+
 REFUSED = StepResult(collided=True, new_known_cells=0)
 """What a robot's path tracker is told of a forward step a teammate has blocked for
 ``TeamConfig.block_wait_ticks`` ticks: a refused move (no wall collision is counted)."""
@@ -236,6 +242,7 @@ class TeamExploreEnv(SimEnvBase):
         self._start_poses_map = [tuple(float(v) for v in p) for p in poses]
         self._decisions: list[_Decision | None] = [None] * k
         self._idle_until = [0] * k
+        self._waiting = [False] * k
         cfg = self.config
         self._blacklists = [
             FrontierBlacklist(
@@ -266,8 +273,11 @@ class TeamExploreEnv(SimEnvBase):
         self._check_can_step()
         if self.state is None:
             raise ActionError("call reset() before step()")
+        if isinstance(action, (int, np.integer)) and not isinstance(action, bool) and action == WAIT:
+            return self._wait_step()
         a = self._validate_action(action)
         r = self.current_robot
+        self._waiting[r] = False
         state = self.state
         goal = tuple(int(v) for v in state.cells[a])
         view = self._views[r]
@@ -294,6 +304,22 @@ class TeamExploreEnv(SimEnvBase):
             self._finish(r, stop.value, goal, cells, path)
         else:
             self._decisions[r] = _Decision(gen, first, goal, cells, float(view.path_length_m), path)
+        return self._move_on(known, commands)
+
+    def _wait_step(self):
+        """:data:`WAIT`: the deciding robot stands for ``idle_recheck_ticks`` ticks (a decision that
+        counts towards ``max_decisions``, with no goal)."""
+        r = self.current_robot
+        known, commands = self.team.known_free_cells(), self._commands
+        self._idle_until[r] = self.team.ticks + self.team_config.idle_recheck_ticks
+        self._waiting[r] = True
+        self._n_decisions += 1
+        self._reasons["wait"] = self._reasons.get("wait", 0) + 1
+        self._last_end = "wait"
+        return self._move_on(known, commands)
+
+    def _move_on(self, known: int, commands: int):
+        """The rest of a step: the team moves until the next decision; the step's reward and info."""
         outcome = self._advance()
         new_m2 = (self.team.known_free_cells() - known) * self.team.resolution_m**2
         rc = self.config.reward
@@ -347,6 +373,10 @@ class TeamExploreEnv(SimEnvBase):
                         return None
                     self._idle_until[r] = self.team.ticks + self.team_config.idle_recheck_ticks
             if all(d is None for d in self._decisions):
+                if any(self._waiting):  # a robot waited for teammates that have all stopped: decide now
+                    self._waiting = [False] * k
+                    self._idle_until = [self.team.ticks] * k
+                    continue
                 return "no_frontier"  # nobody moves, so nothing can change
             self._tick()
 
