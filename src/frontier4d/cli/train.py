@@ -18,7 +18,6 @@ import argparse
 import csv
 import dataclasses
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -30,6 +29,7 @@ from frontier4d.config import EnvConfig, SimConfig, check_int
 from frontier4d.errors import ConfigError, MapError
 from frontier4d.maps import data_dir, load_map, resolve_map_specs
 from frontier4d.overrides import apply_set, set_value
+from frontier4d.runs import CONFIG_JSON, RunFolder
 from frontier4d.sim import Simulator
 
 _HEX = re.compile(r"[0-9a-f]{32}")
@@ -197,17 +197,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def check_run_folder(out: Path, resume: bool) -> None:
     """Refuse an ``--out`` that is a file, cannot be created, or (without --resume) already holds a run,
     before anything is written there."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a folder")
-    if not resume and (out / "config.json").exists():
-        raise ConfigError(f"{out} already holds a run (config.json); use --resume or a new --out")
-    probe = out
-    while not probe.exists():  # the nearest existing ancestor must be a writable folder
-        probe = probe.parent
-    if not probe.is_dir():
-        raise ConfigError(f"--out {out}: {probe} is a file, not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out {out}: {probe} is not writable")
+    folder = RunFolder(out)
+    folder.check_can_create()
+    if not resume:
+        folder.check_new(CONFIG_JSON)
 
 
 def check_maps_for_training(maps: list[str], explicit: bool, tag: str, quiet: bool = False) -> None:
@@ -230,6 +223,17 @@ def check_train_maps(maps: list[str]) -> None:
         Simulator(load_map(spec, meter2pixel=cfg.meter2pixel), cfg, np.random.default_rng(0))
 
 
+RENAMED_SETUPS: dict[str, str] = {"ctour": "tour-committed", "stour": "tour-pieces"}
+"""The ``--config`` setups named after a tour planner before, by their names now (``frontier4d.nets``'
+presets; the ``config.json`` of an older run records the old name)."""
+
+
+def saved_setup(saved: dict) -> str:
+    """The ``--config`` a saved run was started with (``config.json``'s ``setup``), by its name now."""
+    setup = saved.get("setup") or "default"
+    return RENAMED_SETUPS.get(setup, setup)
+
+
 def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str]) -> None:
     """A resumed run goes on under its own config.json: a --maps, --config, --seed, --set (other than
     total_steps) or --init-weights that would change it is a ConfigError, never silently ignored; the
@@ -237,7 +241,7 @@ def check_resume_arguments(args: argparse.Namespace, saved: dict, maps: list[str
     clashes = []
     if args.maps and resolve_map_specs(args.maps) != maps:
         clashes.append(f"--maps (it trains on its {len(maps)} saved maps)")
-    setup = saved.get("setup") or "default"
+    setup = saved_setup(saved)
     if args.config is not None and args.config != setup:
         clashes.append(f"--config {args.config} (it is a --config {setup} run)")
     if args.seed is not None and args.seed != int(saved["seed"]):
@@ -286,7 +290,7 @@ def _run(args: argparse.Namespace) -> int:
                 f"--resume: {out} was trained with --algo {saved.get('algo', 'dgcnn')}, not {algo}"
             )
         check_resume_arguments(args, saved, maps)
-        args.config, args.seed = saved.get("setup") or "default", int(saved["seed"])
+        args.config, args.seed = saved_setup(saved), int(saved["seed"])
     else:
         maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
         args.config = args.config or "default"

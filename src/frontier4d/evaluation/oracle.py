@@ -30,7 +30,6 @@ from frontier4d.evaluation.records import (
     outcome_row_ok,
     output_folder,
     read_episodes,
-    read_run_record,
     read_stream_csv,
     safe_name,
 )
@@ -38,6 +37,7 @@ from frontier4d.evaluation.run_record import map_record
 from frontier4d.evaluation.starts import check_starts, starts_record, trials_and_starts
 from frontier4d.evaluation.workers import init_pool_worker, refuse_in_worker_bootstrap, run_pool
 from frontier4d.planning.coverage import DEFAULT_SPACING_M, check_oracle_args, oracle_tour
+from frontier4d.runs import RunFolder
 from frontier4d.viz.scalability import plot_ratio_distribution
 
 ORACLE_CSV = "oracle.csv"
@@ -155,8 +155,8 @@ def _oracle_worker(args: tuple) -> dict[str, Any]:
 
 
 def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
-    path = out / ORACLE_JSON
-    old = read_run_record(path, "the record of an oracle run", ("maps",))
+    folder = RunFolder(out, "oracle folder", EvaluationError)
+    old = folder.read_record(ORACLE_JSON, "the record of an oracle run", ("maps",))
     if old is not None:
         old = {**old, "sim_config": with_recorded_before(old.get("sim_config"), "sim.")}
         for key in ("seed", "coverage", "spacing_m", "sim_config", "starts"):
@@ -178,9 +178,7 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
             "maps": {**old.get("maps", {}), **record["maps"]},
             "trials": max(int(old.get("trials", 0)), record["trials"]),
         }
-    tmp = path.with_name(ORACLE_JSON + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    folder.write_record(ORACLE_JSON, record)
 
 
 def run_oracle(
@@ -217,7 +215,8 @@ def run_oracle(
     entries = load_maps(maps, env_config, backend)
     if starts is not None:
         starts = check_starts(starts, {e.name: e.occ_map for e in entries}, sim_config, MAX_TRIALS)
-    out = output_folder(out_dir, "oracle folder")
+    folder = RunFolder(out_dir, "oracle folder", EvaluationError).create()
+    out = folder.path
     _check_oracle_json(
         out,
         {
@@ -244,17 +243,11 @@ def run_oracle(
 
     tours = str(out / "tours")
     args = [(occ[j.map_name], j, sim_config, float(coverage), float(spacing_m), tours) for j in jobs]
-    new = not csv_path.exists() or csv_path.stat().st_size == 0
     bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, desc="oracle", unit="tour")
-    with interrupt.installed(), open(csv_path, "a", newline="", encoding="utf-8") as f:
-        w = csv.writer(f, lineterminator="\n")
-        if new:
-            w.writerow(ORACLE_COLUMNS)
+    with interrupt.installed(), folder.append_csv(ORACLE_CSV, ORACLE_COLUMNS) as rows:
 
         def record(row: dict[str, Any]) -> None:
-            w.writerow([csv_cell(row[c]) for c in ORACLE_COLUMNS])
-            f.flush()
-            os.fsync(f.fileno())
+            rows.write_cells([csv_cell(row[c]) for c in ORACLE_COLUMNS])
             bar.update(1)
             interrupt.check()  # a Ctrl-C swallowed during the tour stops the run here
 

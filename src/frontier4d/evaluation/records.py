@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 import re
@@ -27,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d.errors import Frontier4DError, Frontier4DWarning
+from frontier4d.runs import CsvStream, RunFolder
 
 EPISODES_CSV = "episodes.csv"
 SUMMARY_CSV = "summary.csv"
@@ -69,20 +69,12 @@ class EvaluationError(Frontier4DError):
 
 
 def output_folder(path: str | Path, what: str = "output folder") -> Path:
-    """``path`` as a Path, created if needed; EvaluationError naming it when it is a file or cannot be made.
+    """``path`` as a Path, created if needed; EvaluationError naming it when it is a file or cannot be made
+    (:meth:`frontier4d.runs.RunFolder.create`).
 
     Commands call this before any work, so a bad ``--out`` fails at once and never after the results.
     """
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise EvaluationError(f"{out} exists and is not a folder (--out needs a folder)")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise EvaluationError(f"{out}: cannot create the {what} ({exc.strerror or exc})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise EvaluationError(f"{out}: the {what} is not writable")
-    return out
+    return RunFolder(path, what, EvaluationError).create().path
 
 
 def existing_folder(path: str | Path, what: str) -> Path:
@@ -218,19 +210,10 @@ def read_stream_csv(
 
 def read_run_record(path: Path, what: str, dict_keys: tuple[str, ...] = ()) -> dict[str, Any] | None:
     """The JSON object a run keeps beside its results (``run.json``, ``oracle.json``,
-    ``scalability.json``), None when there is none. An unreadable file, or one that is not an object
-    whose ``dict_keys`` (when present) are objects, is an EvaluationError saying it is not ``what``
-    (e.g. ``"the record of an oracle run"``) and to use another output folder."""
+    ``scalability.json``), None when there is none; an unreadable file, or one that is not ``what``, is
+    an EvaluationError (:meth:`frontier4d.runs.RunFolder.read_record`)."""
     path = Path(path)
-    if not path.exists():
-        return None
-    try:
-        rec = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise EvaluationError(f"{path}: unreadable ({exc}); use another output folder") from None
-    if not isinstance(rec, dict) or not all(isinstance(rec.get(k, {}), dict) for k in dict_keys):
-        raise EvaluationError(f"{path}: not {what}; use another output folder")
-    return rec
+    return RunFolder(path.parent, error=EvaluationError).read_record(path.name, what, dict_keys)
 
 
 def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
@@ -252,34 +235,14 @@ def read_episodes(path: Path, *, repair: bool = False) -> list[dict[str, str]]:
     return [r for i, r in enumerate(rows) if i in keep]
 
 
-class EpisodeWriter:
+class EpisodeWriter(CsvStream):
     """Appends episode rows to ``episodes.csv``, flushing and syncing each one."""
 
     def __init__(self, path: Path) -> None:
-        self.path = Path(path)
-        new = not self.path.exists() or self.path.stat().st_size == 0
-        self._f = open(self.path, "a", newline="", encoding="utf-8")
-        self._w = csv.writer(self._f, lineterminator="\n")
-        if new:
-            self._w.writerow(COLUMNS)
-            self._sync()
-
-    def _sync(self) -> None:
-        self._f.flush()
-        os.fsync(self._f.fileno())
+        super().__init__(path, COLUMNS)
 
     def write(self, row: dict[str, Any]) -> None:
-        self._w.writerow(format_row(row))
-        self._sync()
-
-    def close(self) -> None:
-        self._f.close()
-
-    def __enter__(self) -> EpisodeWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        self.write_cells(format_row(row))
 
 
 def safe_name(name: str) -> str:

@@ -4,7 +4,6 @@ on resume (the first difference is named)."""
 from __future__ import annotations
 
 import json
-import os
 import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -23,7 +22,7 @@ from frontier4d.evaluation.records import (
     read_run_record,
 )
 from frontier4d.evaluation.starts import starts_record
-from frontier4d.runs import git_commit
+from frontier4d.runs import RunFolder, first_difference, git_commit
 
 # -------------------------------------------------------------------------------------------- run.json
 
@@ -45,7 +44,7 @@ def check_run_json(
     """Create ``run.json`` or check that this run is compatible with the one recorded there (a run
     from given ``starts`` records them; a resume must give the same)."""
 
-    path = out_dir / RUN_JSON
+    path = Path(out_dir) / RUN_JSON
     cfg = _jsonable(to_dict(env_config))
     maps = {e.name: map_record(e) for e in entries}
     kwargs = _jsonable(policy_kwargs)
@@ -106,9 +105,7 @@ def check_run_json(
         "frontier4d_version": __version__,
         "git_revision": git_commit(),
     }
-    tmp = path.with_name(RUN_JSON + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    RunFolder(out_dir, error=EvaluationError).write_record(RUN_JSON, record)
 
 
 def map_record(e: MapEntry) -> dict[str, Any]:
@@ -121,11 +118,3 @@ def map_record(e: MapEntry) -> dict[str, Any]:
         "resolution_m": float(e.occ_map.resolution_m),
         "grid_crc32": zlib.crc32(repr((grid.shape, float(e.occ_map.resolution_m))).encode() + grid.tobytes()),
     }
-
-
-def first_difference(a: Any, b: Any, prefix: str = "") -> str:
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b)):
-            if a.get(k) != b.get(k):
-                return first_difference(a.get(k), b.get(k), f"{prefix}{k}.")
-    return f"{prefix.rstrip('.')}: {a!r} then, {b!r} now"

@@ -39,10 +39,8 @@ seed) that the start scan, from some start poses, explores completely, leaving n
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
-import os
 import resource
 import sys
 import time
@@ -57,12 +55,12 @@ from frontier4d import __version__
 from frontier4d.config import MAX_TRIALS, EnvConfig, check_int, to_dict
 from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError
-from frontier4d.evaluation.records import EvaluationError, output_folder, read_run_record, read_stream_csv
-from frontier4d.evaluation.run_record import first_difference
+from frontier4d.evaluation.records import EvaluationError, read_stream_csv
 from frontier4d.mapping import build_state
 from frontier4d.maps import generate_floorplan
 from frontier4d.maps.occupancy import MAX_MAP_CELLS
 from frontier4d.policies import make_policy
+from frontier4d.runs import CsvStream, RunFolder, first_difference
 from frontier4d.viz.scalability import plot_scalability
 
 SCALABILITY_CSV = "scalability.csv"
@@ -272,7 +270,8 @@ def _check_settings(out: Path, settings: dict[str, Any], policy: str) -> dict[st
     rows = read_scalability(out / SCALABILITY_CSV, advise=True)
     if not rows:  # a record without rows (the csv deleted) binds nothing
         return None
-    old = read_run_record(out / SCALABILITY_JSON, "the record of a scalability run", ("policy_kwargs",))
+    folder = RunFolder(out, "scalability folder", EvaluationError)
+    old = folder.read_record(SCALABILITY_JSON, "the record of a scalability run", ("policy_kwargs",))
     if old is None:
         for r in rows:
             for key in ("seed", "episodes"):
@@ -306,10 +305,7 @@ def _write_record(out: Path, settings: dict[str, Any], old: dict[str, Any] | Non
     record = {**settings, "policy_kwargs": kwargs, "frontier4d_version": __version__}
     if old is not None and {k: old.get(k) for k in record} == record:
         return
-    path = out / SCALABILITY_JSON
-    tmp = path.with_name(SCALABILITY_JSON + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    RunFolder(out, "scalability folder", EvaluationError).write_record(SCALABILITY_JSON, record)
 
 
 def check_resume(
@@ -379,7 +375,7 @@ def scalability_study(
 
     make_policy(policy, **(policy_kwargs or {}))  # unknown names / missing weights fail here, once
     made = _missing_folders(Path(out_dir))
-    out = output_folder(out_dir, "scalability folder")
+    out = RunFolder(out_dir, "scalability folder", EvaluationError).create().path
     try:
         _measure_into(out, size_list, policy, policy_kwargs, progress, settings, old)
     except BaseException:
@@ -420,14 +416,8 @@ def _measure_into(
         if not recorded:  # with the first new row: a run that measured nothing leaves no record
             _write_record(out, settings, old)
             recorded = True
-        new = not path.exists() or path.stat().st_size == 0
-        with open(path, "a", newline="", encoding="utf-8") as f:
-            w = csv.writer(f, lineterminator="\n")
-            if new:
-                w.writerow(COLUMNS)
-            w.writerow([repr(row[c]) if isinstance(row[c], float) else row[c] for c in COLUMNS])
-            f.flush()
-            os.fsync(f.fileno())
+        with CsvStream(path, COLUMNS) as rows:
+            rows.write_cells([repr(row[c]) if isinstance(row[c], float) else row[c] for c in COLUMNS])
         if progress:
             print(
                 f"scalability: {policy} {size}x{size}: {row['decision_ms_median']:.1f} ms/decision "

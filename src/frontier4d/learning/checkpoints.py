@@ -20,7 +20,7 @@ from safetensors.torch import load_file, save_file
 from frontier4d.errors import CheckpointError
 from frontier4d.learning.dqn import DQNLearner
 from frontier4d.learning.replay import StateReplay
-from frontier4d.runs import atomic_write_text
+from frontier4d.runs import atomic_write_text, file_problem
 
 
 @dataclass
@@ -80,23 +80,6 @@ def save_checkpoint(run: Path, learner: DQNLearner, state: TrainState, keep: int
     for old in olds[:-keep]:
         shutil.rmtree(old, ignore_errors=True)
     return final
-
-
-def file_problem(path: Path, exc: BaseException) -> str:
-    """What is wrong with a checkpoint file ``path`` that failed to load with ``exc``, in a few words."""
-    if not path.exists():
-        return "it is missing"
-    if path.is_file() and path.stat().st_size == 0:
-        return "it is empty"
-    root = exc
-    while root.__cause__ is not None:
-        root = root.__cause__
-    # a loader's own CheckpointError already says what is wrong (and names the file)
-    text = str(exc) if isinstance(exc, CheckpointError) else f"{type(exc).__name__}: {exc}"
-    if "pickle" in text.lower() or "weights_only" in text:  # numpy's / torch's hints on loading a pickle
-        return f"it is not a file frontier4d wrote: {type(root).__name__}"  # unsafely do not apply
-    text = (text.strip().splitlines() or [type(exc).__name__])[0]
-    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def _damaged_checkpoint(ck: Path, name: str, problem: str) -> CheckpointError:

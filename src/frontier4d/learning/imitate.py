@@ -52,8 +52,6 @@ import torch
 from frontier4d.config import EnvConfig, check_int
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.evaluation import ray_pool
-from frontier4d.evaluation.records import output_folder
-from frontier4d.learning.checkpoints import file_problem
 from frontier4d.learning.dagger import (
     DAGGER_SHUFFLE,
     DAGGER_TORCH,
@@ -67,13 +65,14 @@ from frontier4d.learning.dagger import (
     train_epochs,
     worker_roll,
 )
+from frontier4d.learning.training import CONFIG_JSON
 from frontier4d.nets import FrontierQNet, TourChannel
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
 from frontier4d.planning.tours import (
     TourConfig,
 )
 from frontier4d.policies.dgcnn import channel_tour_config, channel_tour_name
-from frontier4d.runs import atomic_write_text, git_revision
+from frontier4d.runs import RunFolder, atomic_write_text, file_problem, git_revision
 from frontier4d.viz.training import plot_imitation_curve
 
 
@@ -202,26 +201,18 @@ def iterations_done(out: Path) -> int:
         ) from exc
 
 
-def _read_run_config(cfg_path: Path) -> tuple[dict, ImitateConfig]:
+def _read_run_config(out: Path) -> tuple[dict, ImitateConfig]:
     """``config.json`` of an imitation run for ``resume`` and its config; CheckpointError naming it."""
-    try:
-        meta = json.loads(cfg_path.read_text())
-    except (OSError, ValueError) as exc:
-        raise CheckpointError(f"--resume: {cfg_path} is unreadable ({file_problem(cfg_path, exc)})") from exc
-    if not isinstance(meta, dict) or meta.get("kind") != "imitate":
-        kind = meta.get("kind") if isinstance(meta, dict) else None
-        raise CheckpointError(f"--resume: {cfg_path} is not an imitation run (kind {kind!r})")
     want = {"config": dict, "seed": int, "maps": list, "init_weights": str}
-    bad = [k for k, t in want.items() if not isinstance(meta.get(k), t) or isinstance(meta.get(k), bool)]
-    if not bad and not all(isinstance(m, str) for m in meta["maps"]):
-        bad = ["maps"]
-    if bad:
-        what = ", ".join(bad)
-        raise CheckpointError(f"--resume: {cfg_path} is not an imitation run config (bad or missing {what})")
+    meta = RunFolder(out).read_resume_record(CONFIG_JSON, "an imitation run", want, kind="imitate")
+    if not all(isinstance(m, str) for m in meta["maps"]):
+        raise CheckpointError(
+            f"--resume: {out / CONFIG_JSON} is not an imitation run config (bad or missing maps)"
+        )
     try:
         config = ImitateConfig(**meta["config"]).validate()
     except (TypeError, ConfigError) as exc:
-        raise CheckpointError(f"--resume: {cfg_path} holds a bad imitation config ({exc})") from exc
+        raise CheckpointError(f"--resume: {out / CONFIG_JSON} holds a bad imitation config ({exc})") from exc
     return meta, config
 
 
@@ -354,43 +345,35 @@ def _imitate(
 ) -> Path:
     """:func:`imitate` (inside a Ray session when ``on_ray``)."""
     out = Path(out)
-    cfg_path = out / "config.json"
+    folder = RunFolder(out, "imitation run folder")
     if iterations is not None and not resume:
         raise ConfigError("iterations= extends a resumed run; a new run takes config.iterations")
     if resume:
-        if not cfg_path.is_file():
-            raise CheckpointError(f"--resume: {out} holds no config.json of an imitation run")
-        meta, config = _read_run_config(cfg_path)
+        meta, config = _read_run_config(out)
         seed, maps = int(meta["seed"]), list(meta["maps"])
         if iterations is not None and int(iterations) != config.iterations:
             config = replace(config, iterations=int(iterations)).validate()
             meta["config"] = asdict(config)
-            atomic_write_text(cfg_path, json.dumps(meta, indent=2))
+            folder.write_record(CONFIG_JSON, meta, newline=False)
     else:
         config = (config or ImitateConfig()).validate()
-        if cfg_path.exists():
-            raise ConfigError(f"{out} already holds a run (config.json); pass --resume or another --out")
+        folder.check_new(CONFIG_JSON, "pass --resume or another --out")
         if not maps:
             raise ConfigError("imitation needs at least one training map")
         net = _start_net(init_weights, config)  # a bad checkpoint fails before the folder exists
         if config.init_dataset:  # so does a bad init dataset
             init_ds = load_init_dataset(Path(config.init_dataset), net)
 
-        output_folder(out, "imitation run folder")  # a path that cannot be a folder is one clear error
-        atomic_write_text(
-            cfg_path,
-            json.dumps(
-                {
-                    "kind": "imitate",
-                    "config": asdict(config),
-                    "seed": int(seed),
-                    "maps": [str(m) for m in maps],
-                    "init_weights": str(init_weights),
-                    "git_revision": git_revision(),
-                },
-                indent=2,
-            ),
-        )
+        folder.create()  # a path that cannot be a folder is one clear error
+        record = {
+            "kind": "imitate",
+            "config": asdict(config),
+            "seed": int(seed),
+            "maps": [str(m) for m in maps],
+            "init_weights": str(init_weights),
+            "git_revision": git_revision(),
+        }
+        folder.write_record(CONFIG_JSON, record, newline=False)
     if resume:  # an iteration killed while its files were put in place: finish (or drop) it
         _finish_commit(out)
     tour = TourConfig(**config.tour)

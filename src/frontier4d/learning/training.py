@@ -7,7 +7,6 @@ continues exactly."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import random
@@ -22,16 +21,15 @@ import torch
 
 from frontier4d import interrupt
 from frontier4d.errors import CheckpointError, ConfigError, Frontier4DWarning
-from frontier4d.evaluation.records import output_folder
 from frontier4d.evaluation.seeding import derived_seed
-from frontier4d.learning.checkpoints import TrainState, file_problem, load_checkpoint, save_checkpoint
+from frontier4d.learning.checkpoints import TrainState, load_checkpoint, save_checkpoint
 from frontier4d.learning.dqn import DQNConfig, DQNLearner, NStepAccumulator, linear_epsilon
 from frontier4d.nets import (
     NET_CONFIGS,
     NetConfig,
 )
 from frontier4d.nets.weights import resolve_device
-from frontier4d.runs import atomic_write_text, git_revision
+from frontier4d.runs import CONFIG_JSON, RunFolder, git_revision
 from frontier4d.viz.training import plot_learning_curve
 
 TRAIN_EPISODES, DEMO_EPISODES = 0, 1
@@ -213,7 +211,7 @@ def train(
                 f"{ours.tour}); start from them with the net config that matches{fix}"
             )
     run = Path(out_dir)
-    cfg_path = run / "config.json"
+    folder = RunFolder(run, "run folder")
     restart = False
     if resume:
         saved = read_run_config(run)
@@ -234,11 +232,11 @@ def train(
             # killed before its first checkpoint: start it again from step 0 under its saved config (the
             # same seed gives the same run as one never killed)
             restart = True
-    elif cfg_path.exists():
-        raise ConfigError(f"{run} already holds a run (config.json); use --resume or a new --out")
+    else:
+        folder.check_new(CONFIG_JSON)
     env = env_factory()  # a bad map or env setting fails here, before a fresh run folder is written
     if not resume:
-        output_folder(run, "run folder")  # a path that cannot be a folder is one clear error
+        folder.create()  # a path that cannot be a folder is one clear error
         meta = {
             "net_config": net_config.to_dict(),
             "dqn_config": dataclasses.asdict(config.validate()),
@@ -249,7 +247,7 @@ def train(
             "init_weights": None if init_weights is None else str(init_weights),
             **(run_info or {}),
         }
-        atomic_write_text(cfg_path, json.dumps(meta, indent=2))
+        folder.write_record(CONFIG_JSON, meta, newline=False)
     config = config.validate()
     dev = resolve_device(device)
     prev = (torch.are_deterministic_algorithms_enabled(), torch.get_num_threads())
@@ -280,24 +278,12 @@ _RUN_KEYS = ("net_config", "dqn_config", "seed")
 
 
 def read_run_config(run: Path) -> dict:
-    """``run/config.json`` of a training run for ``--resume``; CheckpointError naming what is wrong."""
-    path = run / "config.json"
-    if run.exists() and not run.is_dir():
-        raise CheckpointError(f"--resume: {run} is a file, not a training run folder")
-    if not path.is_file():
-        raise CheckpointError(f"--resume: {run} is not a training run (no config.json)")
-    try:
-        saved = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise CheckpointError(f"--resume: {path} is unreadable ({file_problem(path, exc)})") from exc
-    if not isinstance(saved, dict):
-        raise CheckpointError(f"--resume: {path} is not a training run config (expected a JSON object)")
-    missing = [k for k in _RUN_KEYS if k not in saved]
-    if missing:
-        raise CheckpointError(f"--resume: {path} is not a training run config (no {', '.join(missing)})")
+    """``run/config.json`` of a training run for ``--resume``; CheckpointError naming what is wrong
+    (:meth:`frontier4d.runs.RunFolder.read_resume_record`)."""
+    saved = RunFolder(run).read_resume_record(CONFIG_JSON, "a training run", _RUN_KEYS)
     maps = saved.get("maps")
     if maps is not None and not (isinstance(maps, list) and all(isinstance(m, str) for m in maps)):
-        raise CheckpointError(f"--resume: {path}: 'maps' must be a list of map specs")
+        raise CheckpointError(f"--resume: {run / CONFIG_JSON}: 'maps' must be a list of map specs")
     return saved
 
 
@@ -355,11 +341,10 @@ def _train_loop(
 
     if config.pretrain_demos > 0 and not state.pretrained:
         # DQfD warm start (its records go to pretrain.jsonl; metrics.jsonl stays online-only)
-        with open(run / "pretrain.jsonl", "w") as pfile:
+        with RunFolder(run).append_jsonl("pretrain.jsonl", fresh=True) as pfile:
 
             def plog(rec: dict) -> None:
-                pfile.write(json.dumps(rec) + "\n")
-                pfile.flush()
+                pfile.write(rec)
                 if progress is not None:
                     progress(rec)
 
@@ -376,11 +361,10 @@ def _train_loop(
     qs: list[float] = list(window.get("mean_q", []))
     margins: list[float] = list(window.get("margin_loss", []))
     killed = False
-    with open(metrics_path, "a") as mfile:
+    with RunFolder(run).append_jsonl(metrics_path.name) as mfile:
 
         def log(rec: dict) -> None:
-            mfile.write(json.dumps(rec) + "\n")
-            mfile.flush()
+            mfile.write(rec)
             if progress is not None:
                 progress(rec)
 
@@ -464,8 +448,7 @@ def _train_loop(
             done = state.env_steps >= config.total_steps
             if done or state.env_steps - state.last_checkpoint_step >= config.checkpoint_every:
                 state.last_checkpoint_step = state.env_steps
-                mfile.flush()
-                state.metrics_bytes = metrics_path.stat().st_size
+                state.metrics_bytes = mfile.size()
                 state.log_window = {"loss": losses, "mean_q": qs, "margin_loss": margins}
                 save_checkpoint(run, learner, state, config.keep_checkpoints)
     if hasattr(env, "close"):
