@@ -133,3 +133,22 @@ def test_a_robot_that_waits_stands_still_then_decides_again(two_rooms):
     assert done or env.team.ticks >= ticks  # r decides again once its wait is over
     with pytest.raises(ActionError):
         env.step(-2)
+
+
+def test_a_waiting_robot_in_a_teammates_way_decides_again(two_rooms):
+    env = _env(two_rooms, robots=2)
+    env.reset(seed=0, options={"start_poses": [(1.0, 1.5, 0.0), (1.4, 1.5, 0.0)]})
+    assert env.current_robot == 0
+    env.step(int(np.flatnonzero(env.action_masks())[0]))
+    assert env.current_robot == 1 and not env.in_the_way(1)
+    env.step(WAIT)
+    assert not env.ended and env._waiting[1]
+    env._release_blockers([True, False])  # robot 0's step was refused, robot 1 0.4 m ahead of it
+    assert env.in_the_way(1) and not env._waiting[1] and env._idle_until[1] == env.team.ticks
+    far = _env(two_rooms, robots=2)
+    far.reset(seed=0, options={"start_poses": [(0.6, 0.6, 0.0), (2.4, 2.4, 0.0)]})
+    far.step(int(np.flatnonzero(far.action_masks())[0]))
+    far.step(WAIT)
+    assert far._waiting[1] and float(np.hypot(*np.subtract(*far.team.positions()))) > 1.0
+    far._release_blockers([True, False])  # far apart: robot 1 refused nothing
+    assert not far.in_the_way(1) and far._waiting[1]

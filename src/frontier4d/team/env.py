@@ -243,6 +243,7 @@ class TeamExploreEnv(SimEnvBase):
         self._decisions: list[_Decision | None] = [None] * k
         self._idle_until = [0] * k
         self._waiting = [False] * k
+        self._in_way = [False] * k
         cfg = self.config
         self._blacklists = [
             FrontierBlacklist(
@@ -278,6 +279,7 @@ class TeamExploreEnv(SimEnvBase):
         a = self._validate_action(action)
         r = self.current_robot
         self._waiting[r] = False
+        self._in_way[r] = False
         state = self.state
         goal = tuple(int(v) for v in state.cells[a])
         view = self._views[r]
@@ -383,6 +385,8 @@ class TeamExploreEnv(SimEnvBase):
     def _tick(self) -> None:
         commands = [None if d is None else d.pending for d in self._decisions]
         out = self.team.step(commands)
+        if any(self._waiting) and any(out.blocked):
+            self._release_blockers(out.blocked)
         for r, d in enumerate(self._decisions):
             if d is None:
                 continue
@@ -402,6 +406,24 @@ class TeamExploreEnv(SimEnvBase):
         paths = self.team.path_lengths_m()
         ratio = self.team.explored_ratio()
         self._curve.append((float(paths.max()), float(paths.sum()), float(ratio)))
+
+    def in_the_way(self, robot: int) -> bool:
+        """Whether ``robot`` stood, waiting, in a teammate's way since its last frontier decision (its
+        wait then ended at once; a planner should not let it wait again)."""
+        return bool(self._in_way[robot])
+
+    def _release_blockers(self, blocked: list[bool]) -> None:
+        """End the wait of every waiting robot close enough to have refused a blocked teammate's step."""
+        xy = self.team.positions()
+        reach = 2.0 * self.config.sim.robot_radius_m + self.config.sim.linear_step_m + 1e-6
+        for r, b in enumerate(blocked):
+            if not b:
+                continue
+            for j in range(self.n_robots):
+                if j != r and self._waiting[j] and float(np.hypot(*(xy[j] - xy[r]))) <= reach:
+                    self._waiting[j] = False
+                    self._in_way[j] = True
+                    self._idle_until[j] = self.team.ticks
 
     def _finish(
         self, r: int, result: DecisionResult, goal: tuple[int, int], cells: np.ndarray, path: np.ndarray

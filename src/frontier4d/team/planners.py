@@ -331,7 +331,10 @@ class TeamTourPolicy:
 
     def _yields(self, u: Any, mates: list[int], d0: list[np.ndarray]) -> bool:
         """``TeamTourConfig.yield_m``: whether every stop is ``yield_m`` metres cheaper for a teammate
-        on its way (with a running decision) than for the deciding robot."""
+        on its way (with a running decision) than for the deciding robot, and the robot has not stood in
+        a teammate's way while it waited (``TeamExploreEnv.in_the_way``)."""
+        if u.in_the_way(u.current_robot):
+            return False
         goals = u.team_goals()
         busy = [d0[i + 1] for i, j in enumerate(mates) if goals[j] is not None]
         return bool(busy) and bool((np.min(busy, axis=0) + self.config.yield_m < d0[0]).all())
