@@ -353,10 +353,7 @@ def _run(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
-    try:  # every input is checked; now the run folder may be made
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot create the run folder ({exc.strerror or exc})") from None
+    RunFolder(out).create()  # every input is checked; now the run folder may be made
     res = train(
         env_factory,
         out,
