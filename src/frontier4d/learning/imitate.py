@@ -65,14 +65,11 @@ from frontier4d.learning.dagger import (
     train_epochs,
     worker_roll,
 )
-from frontier4d.learning.training import CONFIG_JSON
 from frontier4d.nets import FrontierQNet, TourChannel
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
-from frontier4d.planning.tours import (
-    TourConfig,
-)
+from frontier4d.planning.tours import TourConfig
 from frontier4d.policies.dgcnn import channel_tour_config, channel_tour_name
-from frontier4d.runs import RunFolder, atomic_write_text, file_problem, git_revision
+from frontier4d.runs import CONFIG_JSON, RunFolder, atomic_write_text, file_problem, git_revision
 from frontier4d.viz.training import plot_imitation_curve
 
 
