@@ -255,10 +255,11 @@ class TeamTourPolicy:
             reps = self._own_stops(state, cfg, closed, prev, fields, offsets)
         else:
             reps = tour_stops(state, cfg, closed=closed, prev_goal=prev)
-        if len(reps) == 1 and self.config.yield_m is None:
+        may_yield = self.config.yield_m is not None and self._may_yield(u, mates, state, reps, prev)
+        if len(reps) == 1 and not may_yield:
             return int(reps[0])
         dd, d0 = self._costs(state, reps, starts, offsets, whose, mates, fields, prev)
-        if self.config.yield_m is not None and self._yields(u, mates, d0):
+        if may_yield and self._yields(u, mates, d0):
             if not self.config.yield_far:
                 return WAIT
             if fields is None:
@@ -328,6 +329,14 @@ class TeamTourPolicy:
             i = whose.get(j)
             d0.append(np.full(n, np.inf) if i is None else offsets[i] + to_stops[i])
         return dd, d0
+
+    def _may_yield(self, u: Any, mates: list[int], state: Any, reps: np.ndarray, prev: Any) -> bool:
+        """Whether :meth:`_yields` can hold before any teammate distance is known: a teammate is busy,
+        and no stop costs the deciding robot ``yield_m`` or less (a teammate's cost is >= 0)."""
+        goals = u.team_goals()
+        if not any(goals[j] is not None for j in mates):
+            return False
+        return bool((row_costs(state, self.config.tour, prev)[reps] > self.config.yield_m).all())
 
     def _yields(self, u: Any, mates: list[int], d0: list[np.ndarray]) -> bool:
         """``TeamTourConfig.yield_m``: whether every stop is ``yield_m`` metres cheaper for a teammate
