@@ -1,6 +1,6 @@
 """The bucket-queue Algorithm 1 (``dial_dijkstra``, ``build_state(exact_parents=False)``) gives the heap
 search's distances, contour and state bit for bit, with shortest paths read off the distances; the
-coarse stop-to-stop distances never join what the C-space separates."""
+coarse stop-to-stop distances never cross a wall of the C-space."""
 
 from __future__ import annotations
 
@@ -132,7 +132,7 @@ def test_build_state_without_parents_is_the_same_state(seed: int) -> None:
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_coarse_distances_join_nothing_the_cspace_separates(seed: int) -> None:
+def test_coarse_distances_never_cross_a_wall(seed: int) -> None:
     # walls one or two cells thick, inflated by the explorer's 1.9 cells: the 2x2 blocks never leak
     # across a wall, never lose a passage, and stay within a few cells of the exact distances
     belief = _floor_plan(seed)

@@ -302,8 +302,10 @@ def coarse_walkable(walkable: np.ndarray, factor: int = 2) -> np.ndarray:
     its cells is. Every path of the fine graph maps onto a path of blocks (consecutive cells lie in the
     same or in orthogonally adjacent blocks), so no fine connection is lost; a block graph can only
     join what the fine one separates across a band of non-walkable cells narrower than ``2 factor - 1``
-    cells, which a C-space inflated by at least ``factor - 1`` cells never leaves (any obstacle or
-    unknown cell blocks a band at least ``2 (factor - 1) + 1`` cells wide)."""
+    cells. A C-space inflated by at least ``factor - 1`` cells leaves no such band at an obstacle (each
+    blocks a band at least ``2 (factor - 1) + 1`` cells wide); unknown cells are not inflated
+    (:mod:`~frontier4d.mapping.walkable`), so a seam of unknown cells that thin between two free areas
+    can be crossed."""
     w = checked_grid(walkable)
     f = int(factor)
     h, wd = w.shape
@@ -322,10 +324,11 @@ def coarse_walkable(walkable: np.ndarray, factor: int = 2) -> np.ndarray:
 def coarse_distances_between(walkable: np.ndarray, cells: np.ndarray, factor: int = 2) -> np.ndarray:
     """An approximation of :func:`distances_between` (cells of ``walkable``), ``factor`` times the
     distances between the cells' blocks on :func:`coarse_walkable`: about ``factor^2`` times fewer cells
-    to search. Each distance is off by a few cells (the blocks' corners; about 1-2% of it on the robot
-    benchmark's building), ``inf`` exactly where the exact one is for a C-space inflated by at least
-    ``factor - 1`` cells (:func:`coarse_walkable`); 0 on the diagonal; symmetric (each pair's search
-    runs one way only, its other direction differing by rounding alone)."""
+    to search. Each distance is off by a few cells (the blocks' corners: on the robot benchmark's
+    building, 270 pairs of random cells, median 0.8 cells or 0.14%, at most 4.6 cells or 1.6%), ``inf``
+    where the exact one is but across a thin seam of unknown cells (:func:`coarse_walkable`); 0 on the
+    diagonal; symmetric (each pair's search runs one way only, its other direction differing by
+    rounding alone)."""
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     up = distances_between(coarse_walkable(walkable, factor), cells // int(factor), upper=True)
     out = np.minimum(up, up.T) * float(factor)  # one search per pair: the blocks' distances are symmetric
