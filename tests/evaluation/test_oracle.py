@@ -263,8 +263,10 @@ def test_run_oracle_uses_the_evaluation_starts_and_resumes(tmp_path, small_map):
     assert (out / ORACLE_CSV).read_bytes() == before
     with pytest.raises(EvaluationError, match="spacing_m"):
         run_oracle([small_map], trials=2, seed=5, out_dir=out, spacing_m=0.5, progress=False)
-    with pytest.raises(EvaluationError, match="seed"):
-        run_oracle([small_map], trials=2, seed=6, out_dir=out, progress=False)
+    with pytest.raises(
+        EvaluationError, match="other settings \\(seed: 5 then, 6 now; spacing_m: .* then, 0.5 now"
+    ):
+        run_oracle([small_map], trials=2, seed=6, out_dir=out, spacing_m=0.5, progress=False)
 
 
 def _write_csv(path, columns, rows):

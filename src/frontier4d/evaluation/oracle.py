@@ -37,7 +37,7 @@ from frontier4d.evaluation.run_record import map_record
 from frontier4d.evaluation.starts import check_starts, starts_record, trials_and_starts
 from frontier4d.evaluation.workers import init_pool_worker, refuse_in_worker_bootstrap, run_pool
 from frontier4d.planning.coverage import DEFAULT_SPACING_M, check_oracle_args, oracle_tour
-from frontier4d.runs import RunFolder
+from frontier4d.runs import RunFolder, record_differences
 from frontier4d.viz.scalability import plot_ratio_distribution
 
 ORACLE_CSV = "oracle.csv"
@@ -159,14 +159,12 @@ def _check_oracle_json(out: Path, record: dict[str, Any]) -> None:
     old = folder.read_record(ORACLE_JSON, "the record of an oracle run", ("maps",))
     if old is not None:
         old = {**old, "sim_config": with_recorded_before(old.get("sim_config"), "sim.")}
-        for key in ("seed", "coverage", "spacing_m", "sim_config", "starts"):
-            if old.get(key) != record[key]:
-                what = (
-                    "other start poses" if key == "starts" else f"{key}={old.get(key)!r}, not {record[key]!r}"
-                )
-                raise EvaluationError(
-                    f"{out} holds oracle tours for {what}; use the same settings to resume or another --out"
-                )
+        diff = record_differences(old, record, ("seed", "coverage", "spacing_m", "sim_config"))
+        if diff or old.get("starts") != record["starts"]:
+            what = f"other settings ({'; '.join(diff)})" if diff else "other start poses"
+            raise EvaluationError(
+                f"{out} holds oracle tours for {what}; use the same settings to resume or another --out"
+            )
         for name, fp in record["maps"].items():
             prev = old.get("maps", {}).get(name)
             if prev is not None and prev != fp:
