@@ -23,10 +23,16 @@ needs (explore_lite's behaviour, with the simulator's decision rules):
 The map is brought to the policy's resolution (the simulator's 1/16 m) conservatively
 (:func:`frontier4d.robot.grid.resample_belief`: any occupied source cell makes its policy cell occupied)
 with a ring of unknown cells around it (a free cell on the map's edge is a frontier), and the policy runs
-on a :class:`~frontier4d.robot.livemap.LiveMap`. The goal is then checked on the robot's own grid: it is a
-known-free cell whose centre is at least ``robot_radius_m`` from the centre of every occupied cell, reachable
-in the policy's C-space (the robot's disc on known free cells), within ``goal_search_m`` of the frontier
-cell the policy chose; the nearest such cell to it is the goal.
+on a :class:`~frontier4d.robot.livemap.LiveMap`. The goal is then checked (:mod:`frontier4d.robot.mapview`):
+it is a known-free cell of the robot's grid whose centre is at least ``robot_radius_m`` from the centre
+of every occupied cell, clear by ``robot_radius_m`` on a 1/16 m planner's grid too, reachable in the
+policy's C-space (the robot's disc on known free cells), within ``goal_search_m`` of the frontier cell
+the policy chose; the nearest such cell to it is the goal. A frontier whose goal the robot already
+stands at, facing it, is set aside (it cannot be seen from there).
+
+The settings and the answer (:class:`ExplorerConfig`, :class:`GoalResult`) live in
+:mod:`frontier4d.robot.config`, the message reading in :mod:`frontier4d.robot.messages`; their names are
+importable from here too.
 """
 
 from __future__ import annotations
