@@ -9,25 +9,20 @@ import pytest
 from robot_helpers import check_goal
 
 from frontier4d.robot import Explorer, ExplorerConfig
-from frontier4d.robot.ros.sim_robot import SimRobot
+from frontier4d.robot.ros.sim_robot import SimRobot, explore_in_process
 
 
 def explore(map_spec: str, policy: str, seed: int = 0, max_goals: int = 200, failures: list | None = None):
     robot = SimRobot(map_spec, seed=seed, offset_xy=(-8.0, -8.0))
     ex = Explorer(ExplorerConfig(policy=policy, return_to_init=True))
-    results = []
-    failures = [] if failures is None else failures
-    for _ in range(max_goals):
-        m = robot.occupancy()
-        r = ex.update(m.grid, m.resolution_m, m.origin, m.pose)
-        results.append(r)
-        if r.goal is None:
-            break
-        check_goal(r, m.grid, m.resolution_m, m.origin)
-        ok, why = robot.drive(r.goal)
-        if not ok:
-            failures.append((r.goal, why))
-            ex.report_failure(r.goal[:2])
+
+    def checked(r, m):
+        if r.goal is not None:
+            check_goal(r, m.grid, m.resolution_m, m.origin)
+
+    results, failed = explore_in_process(robot, ex, max_goals, on_result=checked)
+    if failures is not None:
+        failures.extend(failed)
     return robot, results
 
 

@@ -17,6 +17,7 @@ BENCHMARKS = {
     "state": "state construction (Dijkstra + contour + cloud) time vs. the scipy reference",
     "net": "Q-network forward / decision time and batched vs. batch-1 training throughput",
     "robot": "one goal of the robot explorer on a 100 x 100 m map at 0.05 m (stour, dgcnn, greedy)",
+    "loop": "the robot explorer with the simulator robot in one process, no ROS: goals, refusals, explored",
 }
 
 

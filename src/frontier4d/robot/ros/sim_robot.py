@@ -40,6 +40,7 @@ from frontier4d.errors import ActionError, Frontier4DError
 from frontier4d.grid import UNKNOWN, world_to_grid
 from frontier4d.maps import load_map
 from frontier4d.planning import decision_commands
+from frontier4d.robot import Explorer, GoalResult
 from frontier4d.robot.ros import import_rospy
 from frontier4d.robot.ros.convert import fill_occupancy_grid, fill_pose, pose_from_msg
 from frontier4d.robot.simmap import ROS_RESOLUTION_M, RobotMap, simulator_map
@@ -163,6 +164,37 @@ class SimRobot:
                 self.sim.rotate(1 if err > 0 else -1)
             on_step()
         return True, result.reason
+
+
+def explore_in_process(
+    robot: SimRobot,
+    explorer: Explorer,
+    max_goals: int = 300,
+    *,
+    on_result: Callable[[GoalResult, RobotMap], None] | None = None,
+) -> tuple[list[GoalResult], list[tuple[tuple[float, float, float], str]]]:
+    """The closed loop without ROS: ``explorer`` (a :class:`frontier4d.robot.Explorer`) chooses each goal
+    from ``robot``'s map alone, ``robot`` drives to it, and a goal it could not reach is reported failed
+    (``explorer.report_failure``), until the explorer has no goal left or ``max_goals`` goals were sent.
+
+    Returns ``(results, failures)``: every :class:`~frontier4d.robot.GoalResult` in order, and
+    ``(goal, reason)`` for each goal the robot did not reach. ``on_result(result, map)`` is called with
+    each result and the map it was chosen on, before the robot drives (a test's goal checks)."""
+    results: list[GoalResult] = []
+    failures: list[tuple[tuple[float, float, float], str]] = []
+    for _ in range(max_goals):
+        m = robot.occupancy()
+        r = explorer.update(m.grid, m.resolution_m, m.origin, m.pose)
+        results.append(r)
+        if on_result is not None:
+            on_result(r, m)
+        if r.goal is None:
+            break
+        ok, why = robot.drive(r.goal)
+        if not ok:
+            failures.append((r.goal, why))
+            explorer.report_failure(r.goal[:2])
+    return results, failures
 
 
 class Ros1SimRobot:
@@ -325,4 +357,4 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":
     sys.exit(main())
 
-__all__ = ["MOVE_BASE_NAV", "Ros1SimRobot", "SimRobot", "main"]
+__all__ = ["MOVE_BASE_NAV", "Ros1SimRobot", "SimRobot", "explore_in_process", "main"]
