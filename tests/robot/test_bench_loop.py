@@ -16,13 +16,14 @@ def test_a_loop_case_reports_what_the_robot_did():
 
 
 def test_the_cases_cover_the_policies_and_the_real_maps_only_with_data(monkeypatch, tmp_path):
-    assert loop.cases(quick=True) == [("generated:3", "stour", "paper", 0)]
+    assert loop.cases(quick=True) == [("generated:3", "stour", "paper", 0, "coarse")]
     monkeypatch.setenv("FRONTIER4D_DATA", str(tmp_path))
     full = loop.cases()
-    assert {p for _, p, _, _ in full} == {"stour", "dgcnn", "greedy"}
-    assert all(m == "generated:3" for m, _, _, _ in full)
+    assert {p for _, p, _, _, _ in full} == {"stour", "dgcnn", "greedy"}
+    assert all(m == "generated:3" for m, *_ in full)
+    assert {(p, d) for _, p, _, _, d in full if d == "exact"} == {("stour", "exact"), ("dgcnn", "exact")}
     (tmp_path / "real_slam/brsu-c069").mkdir(parents=True)
     (tmp_path / "real_slam/brsu-c069/map.yaml").write_text("image: map.pgm\n")
     real = [c for c in loop.cases() if c[0] != "generated:3"]
     expected = {(s, p) for s in ("paper", "real_map") for p in ("greedy", "stour")}
-    assert {(s, p) for _, p, s, _ in real} == expected
+    assert {(s, p) for _, p, s, _, _ in real} == expected

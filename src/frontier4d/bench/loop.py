@@ -9,11 +9,12 @@ explore_in_process`). The explorer sees only that map and the pose, with ``retur
 refused and why, the ground-truth explored share of the simulator's reachable free cells, the path driven
 and the done reason.
 
-Cases: ``generated:3`` (a 16 m building) for stour, dgcnn and greedy from seeds 0 and 1; with the shared
-data, the two real-robot maps of ``real_slam/`` (the ``wrs20-arena`` and the cluttered ``brsu-c069``
-lab) for greedy and stour, with the paper's frontier set (``state: "paper"``) and with
-``EnvConfig.real_map()``'s frontier rules (``state: "real_map"``). ``--quick``: stour on ``generated:3``
-from seed 0 only.
+Cases: ``generated:3`` (a 16 m building) for stour, dgcnn and greedy from seeds 0 and 1, and for stour
+and dgcnn the same with the tours' exact stop-to-stop distances (``tour_distances: "exact"``; the
+explorer's default is ``"coarse"``, ``ExplorerConfig.coarse_tour_distances``); with the shared data, the
+two real-robot maps of ``real_slam/`` (the ``wrs20-arena`` and the cluttered ``brsu-c069`` lab) for
+greedy and stour, with the paper's frontier set (``state: "paper"``) and with ``EnvConfig.real_map()``'s
+frontier rules (``state: "real_map"``). ``--quick``: stour on ``generated:3`` from seed 0 only.
 """
 
 from __future__ import annotations
@@ -35,24 +36,26 @@ MAX_GOALS = 300
 REAL_MAPS = ("real_slam/wrs20-arena/map.yaml", "real_slam/brsu-c069/map.yaml")
 
 
-def cases(quick: bool = False) -> list[tuple[str, str, str, int]]:
-    """``(map spec, policy, state, seed)`` of every case (module docstring)."""
+def cases(quick: bool = False) -> list[tuple[str, str, str, int, str]]:
+    """``(map spec, policy, state, seed, tour distances)`` of every case (module docstring)."""
     if quick:
-        return [("generated:3", "stour", "paper", 0)]
-    out = [("generated:3", p, "paper", s) for p in ("stour", "dgcnn", "greedy") for s in (0, 1)]
+        return [("generated:3", "stour", "paper", 0, "coarse")]
+    out = [("generated:3", p, "paper", s, "coarse") for p in ("stour", "dgcnn", "greedy") for s in (0, 1)]
+    out += [("generated:3", p, "paper", s, "exact") for p in ("stour", "dgcnn") for s in (0, 1)]
     root = data_dir()
     if root is not None:
         for rel in REAL_MAPS:
             if (root / rel).is_file():
                 for state in ("paper", "real_map"):
-                    out.extend((str(root / rel), p, state, 0) for p in ("greedy", "stour"))
+                    out.extend((str(root / rel), p, state, 0, "coarse") for p in ("greedy", "stour"))
     return out
 
 
-def run_case(map_spec: str, policy: str, state: str, seed: int) -> dict:
+def run_case(map_spec: str, policy: str, state: str, seed: int, tour_distances: str = "coarse") -> dict:
     """One closed loop (module docstring) and its figures."""
     robot = SimRobot(map_spec, seed=seed, offset_xy=OFFSET_XY)
     kwargs = {"state": EnvConfig.real_map().state} if state == "real_map" else {}
+    kwargs["coarse_tour_distances"] = tour_distances == "coarse"
     explorer = Explorer(ExplorerConfig(policy=policy, return_to_init=True, **kwargs))
     c0, t0 = time.process_time(), time.perf_counter()
     results, failures = explore_in_process(robot, explorer, MAX_GOALS)
@@ -63,6 +66,7 @@ def run_case(map_spec: str, policy: str, state: str, seed: int) -> dict:
         "policy": policy,
         "state": state,
         "seed": seed,
+        "tour_distances": tour_distances,
         "goals": stats["goals_received"],
         "refused": len(failures),
         "refused_reasons": dict(sorted(Counter(why for _, why in failures).items())),
