@@ -17,6 +17,10 @@ Measured on that map with K = 3 (session 2, shared 2-core VM): seed 0 greedy 71.
 (354 s); seed 1 greedy 95.4 m, rollout 71.1 m (371 s); seed 2 greedy 93.0 m, rollout 73.2 m (518 s).
 That is 0.82x greedy over the three, at 6-9 min of CPU per episode. The teacher is promising and far
 too slow as it stands.
+
+Superseded by :mod:`frontier4d.learning.rollout_teacher` (the same algorithm over ``stour``, with
+pruning, the base's total carried over, and a resumable label-collection job); kept as the record of
+the greedy-base measurement above.
 """
 
 from __future__ import annotations
