@@ -228,7 +228,7 @@ def allowed_frontier_rows(closed: np.ndarray, state: Any, min_cells: int = 0) ->
 
 
 DEFAULT_RULES = DeadEndRules()
-"""The rules of the ``dtour`` policy and of a ``dgcnn`` net trained with ``NetConfig.dead_ends``."""
+"""The rules of the ``dtour`` policy and of a ``dgcnn`` net with ``NetConfig.action_mask="dead_ends"``."""
 
 MASK_MIN_CELLS = 8
 """Frontier groups below this size are masked too (the tour's ``min_cells``), while a bigger one exists."""
