@@ -128,6 +128,7 @@ def test_resume_after_a_torn_row_gives_the_same_files(tmp_path: Path) -> None:
     _same_files(whole, cut)
     got = summarize(cut)
     assert got["episodes"] == 3 and 0 < got["mean_ratio"] <= 1.0
+    assert 0 <= got["departure_fraction"] <= 1 and (got["mean_ratio"] < 1) == (got["departure_fraction"] > 0)
     n = merge_datasets(cut, tmp_path / "dataset.npz")
     ds = Dataset.load(tmp_path / "dataset.npz")
     assert n == len(ds) > 0

@@ -424,13 +424,26 @@ def merge_datasets(folder: str | Path, dest: str | Path) -> int:
     return len(ds)
 
 
+def departures(path: str | Path) -> tuple[int, int]:
+    """(decisions where the teacher drove elsewhere than the base policy, decisions) of one episode's
+    ``NNNNN_rollouts.npz``: the states whose labels carry the teacher's gain."""
+    with np.load(path, allow_pickle=False) as z:
+        lengths, totals = z["lengths"], z["totals_m"]
+    off = np.concatenate([[0], np.cumsum(lengths)])
+    spans = zip(off[:-1], off[1:], strict=True)
+    picks = [int(np.argmin(np.nan_to_num(totals[a:b], nan=math.inf))) for a, b in spans]
+    return sum(p > 0 for p in picks), len(picks)
+
+
 def summarize(folder: str | Path) -> dict[str, float]:
     """Mean teacher / base path ratio over the episodes where both reached the goal, its standard error,
-    the episodes counted and the mean CPU seconds per episode."""
+    the episodes counted, the mean CPU seconds per episode and the fraction of decisions where the teacher
+    departed from the base."""
     folder = Path(folder)
     rows = _complete_rows(folder / "episodes.csv")[1:]
     ratios = np.array([float(r[5]) for r in rows if r[5]], dtype=np.float64)
     cpu = np.array([float(r[1]) for r in _complete_rows(folder / "timings.csv")[1:] if r[1]])
+    dep = [departures(folder / "episodes" / f"{_episode_name(int(r[0]))}_rollouts.npz") for r in rows]
     n = len(ratios)
     return {
         "episodes": float(len(rows)),
@@ -438,6 +451,7 @@ def summarize(folder: str | Path) -> dict[str, float]:
         "mean_ratio": float(ratios.mean()) if n else math.nan,
         "se": float(ratios.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan,
         "cpu_s_per_episode": float(cpu.mean()) if cpu.size else math.nan,
+        "departure_fraction": sum(d for d, _ in dep) / max(1, sum(t for _, t in dep)),
     }
 
 
@@ -468,7 +482,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             got = summarize(args.folder)
             print(
                 f"{int(got['paired'])} of {int(got['episodes'])} episodes paired: teacher / base "
-                f"{got['mean_ratio']:.4f} (s.e. {got['se']:.4f}), {got['cpu_s_per_episode']:.1f} s CPU each"
+                f"{got['mean_ratio']:.4f} (s.e. {got['se']:.4f}), {got['cpu_s_per_episode']:.1f} s CPU each, "
+                f"the teacher departs from the base in {100 * got['departure_fraction']:.1f}% of decisions"
             )
         else:
             print(f"{merge_datasets(args.folder, args.dest)} states written to {args.dest}")
