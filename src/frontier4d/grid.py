@@ -26,6 +26,11 @@ OCCUPIED: int = 1
 UNKNOWN: int = 2
 
 
+def wrap_angle(a: float) -> float:
+    """An angle in radians wrapped into ``[-pi, pi)``."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def world_to_grid(x_m, y_m, resolution_m: float):
     """Metres -> (row, col) integer cell indices (floor). Works on scalars and arrays."""
     col = np.floor(np.asarray(x_m) / resolution_m).astype(np.int64)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from frontier4d.errors import PoseError
+from frontier4d.grid import wrap_angle
 
 
 def classify(grid: np.ndarray, free_thresh: int, occupied_thresh: int) -> tuple[np.ndarray, np.ndarray]:
@@ -49,10 +50,10 @@ class GridGeometry:
         return np.stack([ox + c * p[:, 0] - s * p[:, 1], oy + s * p[:, 0] + c * p[:, 1]], axis=1)
 
     def yaw_to_grid(self, yaw: float) -> float:
-        return _wrap(yaw - self.origin[2])
+        return wrap_angle(yaw - self.origin[2])
 
     def yaw_to_map(self, yaw: float) -> float:
-        return _wrap(yaw + self.origin[2])
+        return wrap_angle(yaw + self.origin[2])
 
     def extent_m(self) -> tuple[float, float]:
         """Width and height of the grid in metres."""
@@ -81,7 +82,3 @@ class GridGeometry:
                 f"robot pose ({x:g}, {y:g}) is inside an obstacle (cell row {r}, col {c} is occupied)"
             )
         return r, c
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

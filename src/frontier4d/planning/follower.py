@@ -50,7 +50,6 @@ ends as ``"reached"`` (possibly after 0 commands).
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
@@ -60,10 +59,18 @@ import numpy as np
 
 from frontier4d.config import NavConfig, StateConfig
 from frontier4d.errors import ActionError, ConfigError, PoseError
-from frontier4d.grid import UNKNOWN, mask_bbox, world_to_grid
+from frontier4d.grid import UNKNOWN, mask_bbox, wrap_angle
 from frontier4d.mapping.dijkstra import modified_dijkstra
 from frontier4d.mapping.walkable import walkable_map
 from frontier4d.planning.astar import astar
+from frontier4d.planning.lattice import (
+    ESCAPE_GAIN_STEPS,
+    ESCAPE_MAX_NODES,
+    ESCAPE_QUANTUM_M,
+    ESCAPE_RADIUS_M,
+    MAX_ESCAPES,
+    lattice_escape,
+)
 from frontier4d.sim.raycast import segment_blocked_numba
 
 #: Refused forward moves in a row after which a decision gives up (``reason == "stuck"``).
@@ -71,21 +78,6 @@ MAX_CONSECUTIVE_COLLISIONS: int = 4
 
 #: Visits of one exact pose, with no belief change in between, after which a decision is ``"stuck"``.
 MAX_POSE_REVISITS: int = 3
-
-#: Lattice escapes (module docstring, rule 4) per decision.
-MAX_ESCAPES: int = 2
-
-#: Lattice poses the escape search expands at most.
-ESCAPE_MAX_NODES: int = 3000
-
-#: Lattice positions closer than this (metres, per axis) count as one in the escape search.
-ESCAPE_QUANTUM_M: float = 0.01
-
-#: The escape search stays within this distance (metres) of the robot.
-ESCAPE_RADIUS_M: float = 2.0
-
-#: An escape ends at least this many forward steps nearer the goal (geodesic).
-ESCAPE_GAIN_STEPS: float = 2.0
 
 REASONS = ("explored", "reached", "not_frontier", "map_changed", "max_steps", "unreachable", "stuck")
 
@@ -117,13 +109,9 @@ class DecisionResult:
     final_rc: tuple[int, int] = (0, 0)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _predict_heading(theta: float, bearing: float, tol: float, step: float) -> tuple[float, int]:
     """Heading after the rotate-until-aligned loop, and the first rotation's direction (0 = none)."""
-    err = _wrap(bearing - theta)
+    err = wrap_angle(bearing - theta)
     first = 0
     heading = theta
     for _ in range(int(math.ceil(math.pi / step)) + 2):
@@ -132,8 +120,8 @@ def _predict_heading(theta: float, bearing: float, tol: float, step: float) -> t
         d = 1 if err > 0 else -1
         if first == 0:
             first = d
-        heading = _wrap(heading + d * step)
-        err = _wrap(bearing - heading)
+        heading = wrap_angle(heading + d * step)
+        err = wrap_angle(bearing - heading)
     return heading, first
 
 
@@ -250,7 +238,7 @@ class _Tracker:
 
     def clear(self, x: float, y: float, heading: float) -> bool:
 
-        if self.refused_at == (x, y) and any(abs(_wrap(heading - r)) < 1e-6 for r in self.refused):
+        if self.refused_at == (x, y) and any(abs(wrap_angle(heading - r)) < 1e-6 for r in self.refused):
             return False
         inv = 1.0 / self.res
         return not segment_blocked_numba(
@@ -289,7 +277,7 @@ class _Tracker:
         best, best_d = None, math.inf
         n_head = int(round(2 * math.pi / self.ang))
         for k in range(n_head):
-            h = _wrap(theta + k * self.ang)
+            h = wrap_angle(theta + k * self.ang)
             if self.clear(x, y, h):
                 ex, ey = x + self.step_m * math.cos(h), y + self.step_m * math.sin(h)
                 d = math.hypot(ex - target[0], ey - target[1])
@@ -307,75 +295,17 @@ class _Tracker:
             to_goal = modified_dijkstra(walk, self.goal_rc, self.max_start_offset_cells).dist
         except PoseError:
             return None
-        h, w = to_goal.shape
-        res, step = self.res, self.step_m
-        x0, y0, theta = self.sim.pose
-
-        def dist(x: float, y: float) -> float:
-            r, c = world_to_grid(x, y, res)
-            return float(to_goal[r, c]) if 0 <= r < h and 0 <= c < w else math.inf
-
-        r0, c0 = world_to_grid(x0, y0, res)
-        ref = float(to_goal[max(r0 - 1, 0) : r0 + 2, max(c0 - 1, 0) : c0 + 2].min())
-        if not math.isfinite(ref):
-            return None
-        target = ref - ESCAPE_GAIN_STEPS * step / res
-        n_head = int(round(2 * math.pi / self.ang))
-        heads = [_wrap(theta + k * self.ang) for k in range(n_head)]
-        q = 1.0 / ESCAPE_QUANTUM_M
-        # nodes: (x, y, heading index of the move that reached it, parent node)
-        nodes: list[tuple[float, float, int, int]] = [(x0, y0, 0, -1)]
-        seen = {(round(x0 * q), round(y0 * q))}
-        heap = [(ref, 0)]
-        step_cells = step / res
-        while heap and len(nodes) <= ESCAPE_MAX_NODES:
-            _, i = heapq.heappop(heap)
-            x, y, _, _ = nodes[i]
-            moves = 0
-            j = i
-            while nodes[j][3] >= 0:
-                moves, j = moves + 1, nodes[j][3]
-            for k, hk in enumerate(heads):
-                if (i == 0 and not self.clear(x, y, hk)) or (
-                    i > 0
-                    and segment_blocked_numba(
-                        self.safety_blocked, x / res, y / res, math.cos(hk), math.sin(hk), step_cells
-                    )
-                ):
-                    continue
-                nx, ny = x + step * math.cos(hk), y + step * math.sin(hk)
-                key = (round(nx * q), round(ny * q))
-                if key in seen or math.hypot(nx - x0, ny - y0) > ESCAPE_RADIUS_M:
-                    continue
-                seen.add(key)
-                d = dist(nx, ny)
-                if not math.isfinite(d):
-                    continue
-                nodes.append((nx, ny, k, i))
-                near_goal = (
-                    math.hypot(nx - self.goal_xy[0], ny - self.goal_xy[1]) <= self.nav.goal_tolerance_m
-                )
-                if d <= target or near_goal:
-                    return self._lattice_commands(nodes, len(nodes) - 1, n_head)
-                heapq.heappush(heap, ((moves + 1) * step_cells + d, len(nodes) - 1))
-        return None
-
-    @staticmethod
-    def _lattice_commands(nodes: list[tuple[float, float, int, int]], last: int, n_head: int) -> list[str]:
-        """The rotations and forward steps that drive the lattice path ending at node ``last``."""
-        ks: list[int] = []
-        j = last
-        while nodes[j][3] >= 0:
-            ks.append(nodes[j][2])
-            j = nodes[j][3]
-        cmds: list[str] = []
-        cur = 0
-        for k in reversed(ks):
-            turn = (k - cur) % n_head
-            cmds += ["+"] * turn if turn <= n_head // 2 else ["-"] * (n_head - turn)
-            cmds.append("F")
-            cur = k
-        return cmds
+        return lattice_escape(
+            to_goal,
+            self.sim.pose,
+            self.res,
+            self.step_m,
+            self.ang,
+            self.goal_xy,
+            self.nav.goal_tolerance_m,
+            self.clear,
+            self.safety_blocked,
+        )
 
 
 def execute_decision(
@@ -538,7 +468,7 @@ def decision_commands(
             tr.nearest_unvisited()
         x, y, theta = sim.pose
         bearing = tr.choose_bearing()
-        err = _wrap(bearing - theta)
+        err = wrap_angle(bearing - theta)
         replan_now = False
         if abs(err) > tr.tol:
             out = yield from issue("+" if err > 0 else "-")

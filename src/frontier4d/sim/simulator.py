@@ -48,7 +48,7 @@ import numpy as np
 
 from frontier4d.config import SimConfig
 from frontier4d.errors import ActionError, ConfigError, MapError, PoseError
-from frontier4d.grid import UNKNOWN, world_to_grid
+from frontier4d.grid import UNKNOWN, world_to_grid, wrap_angle
 from frontier4d.maps.occupancy import OccupancyMap
 from frontier4d.sim.frames import Frame2D
 from frontier4d.sim.raycast import dilate_disc, label_components, scan_numba, segment_blocked_numba
@@ -61,10 +61,6 @@ _BACKENDS = {
 }
 _TWO_PI = 2.0 * math.pi
 _SHARED = ("gt", "_cobst", "cspace_free", "_gt_labels", "_cs_labels", "_start_cells", "_offsets")
-
-
-def _wrap(theta: float) -> float:
-    return (theta + math.pi) % _TWO_PI - math.pi
 
 
 @dataclass(frozen=True)
@@ -247,7 +243,7 @@ class Simulator:
             flat = int(self._start_cells[self.rng.integers(self._start_cells.size)])
             r, c = divmod(flat, self.gt.shape[1])
             theta = float(self.rng.uniform(-math.pi, math.pi))
-            pose = ((c + 0.5) * res, (r + 0.5) * res, _wrap(theta))
+            pose = ((c + 0.5) * res, (r + 0.5) * res, wrap_angle(theta))
         else:
             pose = self._check_start_pose(start_pose)
         self.belief[...] = UNKNOWN
@@ -271,7 +267,7 @@ class Simulator:
             n_rot = int(math.ceil(_TWO_PI / step - 1e-9))
             for k in range(1, n_rot + 1):
                 turned = min(k * step, _TWO_PI)
-                self._pose = (pose[0], pose[1], pose[2] if k == n_rot else _wrap(pose[2] + turned))
+                self._pose = (pose[0], pose[1], pose[2] if k == n_rot else wrap_angle(pose[2] + turned))
                 self._scan()
                 n_scans += 1
         self._pose = pose
@@ -322,7 +318,7 @@ class Simulator:
                 f"start pose ({x:.3f}, {y:.3f}) m puts the robot's disc (radius "
                 f"{self.config.robot_radius_m} m) into an obstacle"
             )
-        return sx, sy, _wrap(theta)
+        return sx, sy, wrap_angle(theta)
 
     def _require_reset(self) -> None:
         if self._pose is None:
@@ -350,7 +346,7 @@ class Simulator:
         if direction not in (1, -1) or isinstance(direction, bool):
             raise ActionError(f"rotate direction must be +1 or -1, got {direction!r}")
         x, y, th = self._pose  # type: ignore[misc]
-        self._pose = (x, y, _wrap(th + direction * self.config.angular_step_rad))
+        self._pose = (x, y, wrap_angle(th + direction * self.config.angular_step_rad))
         return self._finish_step(False)
 
     def _finish_step(self, collided: bool) -> StepResult:
