@@ -125,8 +125,11 @@ def test_a_robot_behind_its_teammate_yields(two_rooms):
     plain = make_team_policy("team_tour")
     plain.reset(env)
     assert yielding.act(obs) == WAIT and 0 <= plain.act(obs) < env.state.n_frontier
+    split = make_team_policy("team_tour", yield_split=True)  # robot 0 alone covers the stops as well
+    split.reset(env)
+    assert split.act(obs) == WAIT
     env._in_way[1] = True  # had it stood in robot 0's way while waiting, it would drive now
-    assert yielding.act(obs) == plain.act(obs)
+    assert yielding.act(obs) == plain.act(obs) == split.act(obs)
     env._in_way[1] = False
     info = _run(env, yielding, (1.0, 1.2, 0.3))
     assert info["makespan_m"] is not None and info["contacts"] == 0

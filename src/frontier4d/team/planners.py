@@ -161,6 +161,9 @@ class TeamTourConfig:
     with a running decision has a tour start (its goal, with its way there) this many metres nearer
     than the deciding robot is; None: it always drives (the makespan is the longest path, and a robot
     that would only follow its teammates adds to it)."""
+    yield_split: bool = False
+    """Wait when the busy teammates alone split the stops with a longest tour no longer than the whole
+    team's split (the deciding robot is needed for none of them)."""
     yield_far: bool = False
     """With ``yield_m``: before it waits, the robot looks at every piece of the frontier (not only the
     ``k`` nearest) and takes the ``k`` cheapest that no busy teammate reaches ``yield_m`` sooner, if
@@ -209,6 +212,7 @@ class TeamTourPolicy:
         mates_from_positions: bool | None = None,
         yield_m: float | None = None,
         yield_far: bool | None = None,
+        yield_split: bool | None = None,
         config: TeamTourConfig | None = None,
     ) -> None:
         cfg = config or self.default_config
@@ -223,6 +227,7 @@ class TeamTourPolicy:
             "mates_from_positions": mates_from_positions,
             "yield_m": yield_m,
             "yield_far": yield_far,
+            "yield_split": yield_split,
         }
         flags = {n: v for n, v in flags.items() if v is not None}
         if flags:
@@ -256,7 +261,7 @@ class TeamTourPolicy:
         else:
             reps = tour_stops(state, cfg, closed=closed, prev_goal=prev)
         may_yield = self.config.yield_m is not None and self._may_yield(u, mates, state, reps, prev)
-        if len(reps) == 1 and not may_yield:
+        if len(reps) == 1 and not (may_yield or self.config.yield_split):
             return int(reps[0])
         dd, d0 = self._costs(state, reps, starts, offsets, whose, mates, fields, prev)
         if may_yield and self._yields(u, mates, d0):
@@ -286,6 +291,8 @@ class TeamTourPolicy:
             hk += paths[[me, *mates]][:, None]
         longest, mine = minmax_split(hk)
         self.last_split = (float(longest), int(mine))
+        if self.config.yield_split and self._not_needed(u, mates, hk, longest):
+            return WAIT
         if self.config.lead_discount and cfg.discount < 1.0:
             own = np.flatnonzero([(mine >> i) & 1 for i in range(n)])
             if len(own) == 1:
@@ -329,6 +336,17 @@ class TeamTourPolicy:
             i = whose.get(j)
             d0.append(np.full(n, np.inf) if i is None else offsets[i] + to_stops[i])
         return dd, d0
+
+    def _not_needed(self, u: Any, mates: list[int], hk: np.ndarray, longest: float) -> bool:
+        """``TeamTourConfig.yield_split``: whether busy teammates alone split every stop with a longest
+        tour no longer than the whole team's (the deciding robot is not needed), and it has not stood
+        in a teammate's way while it waited."""
+        goals = u.team_goals()
+        busy = [i + 1 for i, j in enumerate(mates) if goals[j] is not None]
+        if not busy or u.in_the_way(u.current_robot):
+            return False
+        alone, _ = minmax_split(np.ascontiguousarray(hk[busy]))
+        return bool(alone <= longest + 1e-9)
 
     def _may_yield(self, u: Any, mates: list[int], state: Any, reps: np.ndarray, prev: Any) -> bool:
         """Whether :meth:`_yields` can hold before any teammate distance is known: a teammate is busy,
