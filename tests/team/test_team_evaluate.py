@@ -44,7 +44,7 @@ def test_team_evaluation_rows_starts_resume_and_summary(tmp_path, two_rooms):
     )
     assert two["speedup"] == pytest.approx(m1 / m2) and two["vs_ref"] == pytest.approx(m2 / m1)
     assert (out / "team_summary.md").read_text().count("\n") == 6
-    with pytest.raises(EvaluationError, match="another seed"):
+    with pytest.raises(EvaluationError, match="other settings \\(seed: 0 then, 5 now\\)"):
         evaluate_team([two_rooms], ["greedy"], 1, 1, 5, out_dir=out, env_config=cfg, progress=False)
 
 
@@ -114,7 +114,7 @@ def test_a_team_record_of_format_1_resumes_with_the_group_rule_it_ran_with(tmp_p
     rec["env_config"].update(blacklist_radius_m=0.3, blacklist_retry=True, blacklist_block_m=0.15)
     (out / TEAM_RUN_JSON).write_text(json.dumps(rec))
     assert read_team_record(out / TEAM_RUN_JSON)["env_config"]["blacklist_retry"] is False
-    with pytest.raises(EvaluationError, match="another env config"):
+    with pytest.raises(EvaluationError, match="other settings \\(env_config.blacklist_"):
         evaluate_team(
             [two_rooms],
             ["greedy"],

@@ -48,13 +48,12 @@ from frontier4d.evaluation.records import (
     EvaluationError,
     csv_cell,
     markdown_table,
-    output_folder,
     read_stream_csv,
 )
 from frontier4d.evaluation.seeding import trial_seeds
 from frontier4d.evaluation.workers import init_pool_worker
 from frontier4d.overrides import option_value
-from frontier4d.runs import git_commit
+from frontier4d.runs import RunFolder, git_commit, record_differences
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
 from frontier4d.team.planners import make_team_policy
 from frontier4d.team.sim import MAX_ROBOTS
@@ -283,7 +282,8 @@ def evaluate_team(
     kwargs = {p: dict(kw) for p, kw in (policy_kwargs or {}).items()}
     for p in policies:  # a bad name or option fails here, not in every episode
         make_team_policy(p, **kwargs.get(p, {}))
-    out = output_folder(out_dir)
+    folder = RunFolder(out_dir, "output folder", EvaluationError).create()
+    out = folder.path
     entries = load_maps(maps, cfg, Backend())
     occ = {e.name: e.occ_map for e in entries}
     record = {
@@ -294,21 +294,15 @@ def evaluate_team(
         "maps": {e.name: e.spec for e in entries},
         "policy_kwargs": json.loads(json.dumps(kwargs, default=str)),
     }
-    _check_record(out / TEAM_RUN_JSON, record, policies, robots, trials)
+    _check_record(folder, record, policies, robots, trials)
     path = out / TEAM_EPISODES_CSV
     done = {_key(r) for r in read_team_episodes(path, repair=True)}
     jobs = [j for j in build_team_jobs(occ, policies, robots, trials, seed, cfg, team) if j.key not in done]
-    new = not path.exists() or path.stat().st_size == 0
     t0 = time.perf_counter()
-    with open(path, "a", newline="", encoding="utf-8") as f:
-        w = csv.writer(f, lineterminator="\n")
-        if new:
-            w.writerow(TEAM_COLUMNS)
+    with folder.append_csv(TEAM_EPISODES_CSV, TEAM_COLUMNS) as stream:
 
         def write(row: dict[str, Any], n: int) -> None:
-            w.writerow([csv_cell(row[c]) for c in TEAM_COLUMNS])
-            f.flush()
-            os.fsync(f.fileno())
+            stream.write_cells([csv_cell(row[c]) for c in TEAM_COLUMNS])
             if progress:
                 ms = "" if row["makespan_m"] is None else f" makespan {row['makespan_m']:.1f} m"
                 print(
@@ -348,15 +342,20 @@ def read_team_record(path: Path) -> dict:
     return {**rec, "env_config": env, "format": TEAM_RECORD_FORMAT}
 
 
-def _check_record(path: Path, record: dict, policies: list[str], robots: list[int], trials: int) -> None:
+def _check_record(
+    folder: RunFolder, record: dict, policies: list[str], robots: list[int], trials: int
+) -> None:
+    """Check a resuming run's ``record`` against the folder's ``team_run.json`` (an error naming every
+    differing setting), then write the merged record atomically."""
+    path = folder.file(TEAM_RUN_JSON)
     if path.exists():
         old = read_team_record(path)
-        for key in ("seed", "env_config", "team_config", "policy_kwargs"):
-            if old.get(key) != record[key]:
-                raise EvaluationError(
-                    f"{path.parent} holds team results for another {key.replace('_', ' ')}; resume with the "
-                    "same settings or use another --out folder"
-                )
+        diff = record_differences(old, record, ("seed", "env_config", "team_config", "policy_kwargs"))
+        if diff:
+            raise EvaluationError(
+                f"{path.parent} holds team results with other settings ({'; '.join(diff)}); resume with "
+                "the same settings or use another --out folder"
+            )
         for name, spec in record["maps"].items():
             if name in old.get("maps", {}) and old["maps"][name] != spec:
                 raise EvaluationError(
@@ -367,7 +366,7 @@ def _check_record(path: Path, record: dict, policies: list[str], robots: list[in
         robots = sorted(set(old.get("robots", [])) | set(robots))
         trials = max(int(old.get("trials", 0)), trials)
     record.update(policies=policies, robots=robots, trials=trials, git_revision=git_commit())
-    path.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    folder.write_record(TEAM_RUN_JSON, record)
 
 
 def _mean_se(values: list[float]) -> tuple[float | None, float | None]:
