@@ -31,8 +31,8 @@ the policy chose; the nearest such cell to it is the goal. A frontier whose goal
 stands at, facing it, is set aside (it cannot be seen from there).
 
 The settings and the answer (:class:`ExplorerConfig`, :class:`GoalResult`) live in
-:mod:`frontier4d.robot.config`, the message reading in :mod:`frontier4d.robot.messages`; their names are
-importable from here too.
+:mod:`frontier4d.robot.explorerconfig`, the message reading in :mod:`frontier4d.robot.messages`; their
+names are importable from here too.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ from frontier4d.errors import ConfigError, Frontier4DError, MapError, PoseError
 from frontier4d.mapping import build_state
 from frontier4d.mapping.dial import coarse_distances_between
 from frontier4d.policies import available_policies, make_policy
-from frontier4d.robot.config import (
+from frontier4d.robot.explorerconfig import (
     REASONS,
     UNSUPPORTED_POLICIES,
     ExplorerConfig,
