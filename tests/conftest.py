@@ -10,6 +10,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (a test run is reproducible, like everything else);
+# HYPOTHESIS_PROFILE=explore draws new ones on each run, to look for new failures.
+settings.register_profile("frontier4d", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "frontier4d"))
 
 if TYPE_CHECKING:  # imported in the fixtures: a session that does not use them does not load them
     from frontier4d.env import ExploreEnv

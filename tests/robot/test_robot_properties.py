@@ -4,14 +4,14 @@ space, and "done" only when no frontier is reachable."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from robot_helpers import check_goal
 
 from frontier4d.errors import PoseError
 from frontier4d.mapping import build_state
 from frontier4d.robot import Explorer, ExplorerConfig
-from frontier4d.robot.explorer import PAD_CELLS
+from frontier4d.robot.explorer import CSPACE_MARGIN_CELLS, PAD_CELLS
 from frontier4d.robot.grid import GridGeometry, classify, resample_belief
 
 
@@ -46,6 +46,7 @@ def _random_map(seed: int, res: float) -> tuple[np.ndarray, tuple[float, float, 
     policy=st.sampled_from(["greedy", "stour"]),
     yaw=st.sampled_from([0.0, 0.4, -2.0]),
 )
+@example(seed=58065, res=0.05, policy="greedy", yaw=0.0)  # done where the full radius fits nowhere
 def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy, yaw):
     grid, pose = _random_map(seed, res)
     origin = (-3.0, 1.5, yaw)  # a map frame the grid is turned in
@@ -63,7 +64,9 @@ def test_goal_never_in_an_obstacle_or_unknown_space(seed, res, policy, yaw):
         belief = resample_belief(occ, free, res, 0.0625, PAD_CELLS)
         gx, gy = geo.map_to_grid(np.array([pose[:2]]))[0]
         rc = (int(gy / 0.0625) + PAD_CELLS, int(gx / 0.0625) + PAD_CELLS)
-        assert build_state(belief, rc, None, 0.0625).n_frontier == 0
+        # the policy's C-space as the explorer builds it: on a resampled grid, the radius less half a cell
+        radius_m = 0.15 - (CSPACE_MARGIN_CELLS * 0.0625 if res != 0.0625 else 0.0)
+        assert build_state(belief, rc, None, 0.0625, robot_radius_m=radius_m).n_frontier == 0
         assert r.goal is None and r.reason in ("explored", "no_reachable_frontier")
         return
     check_goal(r, grid, res, origin)
