@@ -10,7 +10,12 @@ import warnings
 import numpy as np
 
 from frontier4d.cli import path_arg
-from frontier4d.cli.run_args import add_policy_arguments, checkpoint_kwargs, option_kwargs
+from frontier4d.cli.run_args import (
+    add_comm_range_argument,
+    add_policy_arguments,
+    checkpoint_kwargs,
+    option_kwargs,
+)
 from frontier4d.config import EnvConfig, check_int
 from frontier4d.env import path_at_goal_or_none
 from frontier4d.env.local import make_env_from_id
@@ -73,14 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="explore with a team of K robots (frontier4d.team; default policy team_tour): team.png, and "
         "team.gif with --gif, the robots in colours (docs/team.md)",
     )
-    p.add_argument(
-        "--comm-range-m",
-        type=float,
-        default=None,
-        metavar="METRES",
-        help="with --robots: every robot keeps its own map, and maps merge between robots closer than "
-        "this (default: one shared map)",
-    )
+    add_comm_range_argument(p)
     p.set_defaults(func=_run)
 
 

@@ -9,6 +9,7 @@ import time
 
 from frontier4d.cli.evaluate_report import report
 from frontier4d.cli.run_args import (
+    add_comm_range_argument,
     add_run_arguments,
     checkpoint_kwargs,
     merge_kwargs,
@@ -111,14 +112,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="evaluate teams of K robots instead (frontier4d.team: episodes.csv with makespan_m, "
         "team_summary.md; docs/team.md)",
     )
-    p.add_argument(
-        "--comm-range-m",
-        type=float,
-        default=None,
-        metavar="METRES",
-        help="with --robots: every robot keeps its own map, and maps merge between robots closer than "
-        "this (default: one shared map)",
-    )
+    add_comm_range_argument(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=_run_evaluate)

@@ -71,6 +71,18 @@ def add_policy_arguments(p: argparse.ArgumentParser, *, checkpoint_help: str) ->
     )
 
 
+def add_comm_range_argument(p: argparse.ArgumentParser) -> None:
+    """``--comm-range-m METRES`` of the team commands (``demo`` and ``evaluate`` with ``--robots``)."""
+    p.add_argument(
+        "--comm-range-m",
+        type=float,
+        default=None,
+        metavar="METRES",
+        help="with --robots: every robot keeps its own map, and maps merge between robots closer than "
+        "this (default: one shared map)",
+    )
+
+
 def _policy_params(name: str) -> dict[str, inspect.Parameter] | None:
     """Keyword parameters of the registered factory of policy ``name`` (None: unknown or unreadable)."""
     factory = policy_factory(name)
