@@ -252,7 +252,11 @@ class ExploreEnv(SimEnvBase):
         if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
             group = state.frontier_group_of_point[a]
             cells = state.frontier_cells[state.frontier_groups == group]
-            stuck_at = self._stuck_point(path, result) if result.reason == "stuck" else None
+            stuck_at = (
+                stuck_point(path, result.final_rc, self.config, self.sim.resolution_m)
+                if result.reason == "stuck"
+                else None
+            )
             self._blacklist.add(goal_rc, self.sim.belief, cells, stuck_at)
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
@@ -291,10 +295,6 @@ class ExploreEnv(SimEnvBase):
         return self._last_goal
 
     # ------------------------------------------------------------------ internals
-    def _stuck_point(self, path: np.ndarray, result) -> tuple[tuple[int, int], float, tuple[int, int]] | None:
-        """Where a "stuck" decision could not get on (:func:`stuck_point`); None when blocking is off."""
-        return stuck_point(path, result.final_rc, self.config, self.sim.resolution_m)
-
     def _update_state(self) -> None:
         sim = self.sim
         self.state = None  # until the new state fits: an env whose state overflowed needs a reset
