@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
 import dataclasses
 import math
 import os
@@ -54,6 +53,7 @@ from frontier4d import interrupt
 from frontier4d.config import EnvConfig
 from frontier4d.env import ExploreEnv, path_at_goal_or_none
 from frontier4d.errors import ConfigError, Frontier4DError
+from frontier4d.evaluation.records import read_stream_csv
 from frontier4d.evaluation.seeding import derived_seed
 from frontier4d.learning.dagger import Dataset, Episode, teacher_label
 from frontier4d.maps import OccupancyMap, load_map
@@ -292,17 +292,10 @@ def _episode_name(e: int) -> str:
     return f"{e:05d}"
 
 
-def _complete_rows(path: Path) -> list[list[str]]:
-    """The complete rows of a CSV the job wrote (header first); a torn last line is cut off the file."""
-    if not path.is_file():
-        return []
-    data = path.read_bytes()
-    keep = data[: data.rfind(b"\n") + 1]
-    if keep != data:
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_bytes(keep)
-        os.replace(tmp, path)
-    return list(csv.reader(keep.decode("utf-8").splitlines()))
+def _rows(path: Path, columns: tuple[str, ...], repair: bool = False) -> list[dict[str, str]]:
+    """The complete rows of a CSV the job streamed (:func:`~frontier4d.evaluation.records.read_stream_csv`:
+    a torn last line dropped, and with ``repair`` cut off the file so appending continues cleanly)."""
+    return read_stream_csv(path, columns, repair=repair, kind="a rollout collection's CSV")
 
 
 def _fmt(v: float | None) -> str:
@@ -346,8 +339,8 @@ def collect(
     folder.resume_record(RUN_JSON, record, keys=("kind", "maps", "seed", "config", "env_config", "weights"))
     folder.write_record(RUN_JSON, {**record, "episodes": episodes, "git_revision": git_revision()})
     (folder.path / "episodes").mkdir(exist_ok=True)
-    done = max(0, len(_complete_rows(folder.file("episodes.csv"))) - 1)
-    n_timed = max(0, len(_complete_rows(folder.file("timings.csv"))) - 1)
+    done = len(_rows(folder.file("episodes.csv"), EPISODE_COLUMNS, repair=True))
+    n_timed = len(_rows(folder.file("timings.csv"), TIMING_COLUMNS, repair=True))
     if done < episodes:
         log(f"collecting episodes {done}..{episodes - 1} into {folder.path}")
     teacher = RolloutTeacher(config)
@@ -412,7 +405,7 @@ def merge_datasets(folder: str | Path, dest: str | Path) -> int:
     """Join the labelled states of every episode ``folder/episodes.csv`` records into one DAgger
     ``dataset.npz`` at ``dest`` (for ``frontier4d imitate --set init_dataset=DEST``); returns the states."""
     folder = Path(folder)
-    done = max(0, len(_complete_rows(folder / "episodes.csv")) - 1)
+    done = len(_rows(folder / "episodes.csv", EPISODE_COLUMNS))
     if done == 0:
         raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
     ds = Dataset()
@@ -440,10 +433,10 @@ def summarize(folder: str | Path) -> dict[str, float]:
     the episodes counted, the mean CPU seconds per episode and the fraction of decisions where the teacher
     departed from the base."""
     folder = Path(folder)
-    rows = _complete_rows(folder / "episodes.csv")[1:]
-    ratios = np.array([float(r[5]) for r in rows if r[5]], dtype=np.float64)
-    cpu = np.array([float(r[1]) for r in _complete_rows(folder / "timings.csv")[1:] if r[1]])
-    dep = [departures(folder / "episodes" / f"{_episode_name(int(r[0]))}_rollouts.npz") for r in rows]
+    rows = _rows(folder / "episodes.csv", EPISODE_COLUMNS)
+    ratios = np.array([float(r["ratio"]) for r in rows if r["ratio"]], dtype=np.float64)
+    cpu = np.array([float(r["cpu_s"]) for r in _rows(folder / "timings.csv", TIMING_COLUMNS) if r["cpu_s"]])
+    dep = [departures(folder / "episodes" / f"{_episode_name(int(r['episode']))}_rollouts.npz") for r in rows]
     n = len(ratios)
     return {
         "episodes": float(len(rows)),
