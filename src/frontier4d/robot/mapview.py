@@ -145,6 +145,16 @@ class MapView:
         ``radius_m`` from the centre of every occupied cell."""
         return self.clear_points(self.cells_to_map(rows, cols), radius_m)
 
+    def _robot_cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(points, rows, cols, inside)``: the map-frame points ``(N, 2)`` in the robot grid's metric
+        frame, their cells, and which of those lie on the grid."""
+        pts = self.geo.map_to_grid(xy)
+        res = self.geo.resolution_m
+        r = np.floor(pts[:, 1] / res).astype(np.int64)
+        c = np.floor(pts[:, 0] / res).astype(np.int64)
+        h, w = self.grid.shape
+        return pts, r, c, (r >= 0) & (r < h) & (c >= 0) & (c < w)
+
     def clear_policy_cells(self, rows: np.ndarray, cols: np.ndarray, radius_m: float) -> np.ndarray:
         """``bool [N]``: the policy cells with no obstacle within ``radius_m`` on a 1/16 m planner's grid:
         no policy cell whose centre lies on an occupied cell of the robot's grid has its centre within
@@ -161,12 +171,7 @@ class MapView:
         dr, dc = disc_offsets(radius_m / self.res)
         rr = (rows[:, None] + dr[None, :]).ravel()
         cc = (cols[:, None] + dc[None, :]).ravel()
-        pts = self.geo.map_to_grid(self.cells_to_map(rr, cc))
-        res = self.geo.resolution_m
-        gr = np.floor(pts[:, 1] / res).astype(np.int64)
-        gc = np.floor(pts[:, 0] / res).astype(np.int64)
-        h, w = self.grid.shape
-        inside = (gr >= 0) & (gr < h) & (gc >= 0) & (gc < w)
+        _, gr, gc, inside = self._robot_cells(self.cells_to_map(rr, cc))
         occ = np.zeros(rr.size, dtype=bool)
         occ[inside] = self.grid[gr[inside], gc[inside]] >= self.occ_t
         return ~occ.reshape(rows.size, -1).any(axis=1)
@@ -174,12 +179,9 @@ class MapView:
     def clear_points(self, xy: np.ndarray, radius_m: float) -> np.ndarray:
         """``bool [N]``: the map-frame points ``(N, 2)`` on a free cell of the robot's grid, at least
         ``radius_m`` from the centre of every occupied cell."""
-        pts = self.geo.map_to_grid(xy)
+        pts, fr, fc, inside = self._robot_cells(xy)
         res = self.geo.resolution_m
-        fr = np.floor(pts[:, 1] / res).astype(np.int64)
-        fc = np.floor(pts[:, 0] / res).astype(np.int64)
         h, w = self.grid.shape
-        inside = (fr >= 0) & (fr < h) & (fc >= 0) & (fc < w)
         ok = np.zeros(len(pts), dtype=bool)
         v = self.grid[fr[inside], fc[inside]]
         ok[inside] = (v >= 0) & (v <= self.free_t)
