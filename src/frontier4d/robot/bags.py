@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d.errors import MapError
+from frontier4d.grid import wrap_angle
 from frontier4d.robot.messages import grid_from_msg, quaternion_yaw
 
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
@@ -58,7 +59,7 @@ def _pose2d(p: Any) -> tuple[float, float, float]:
 def _compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
     """Pose ``b`` given in frame ``a`` -> the frame ``a`` is given in."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    yaw = (a[2] + b[2] + math.pi) % (2 * math.pi) - math.pi
+    yaw = wrap_angle(a[2] + b[2])
     return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], yaw
 
 

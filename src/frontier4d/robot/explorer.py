@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d.errors import ConfigError, Frontier4DError, MapError, PoseError
+from frontier4d.grid import wrap_angle
 from frontier4d.mapping import build_state
 from frontier4d.mapping.dial import coarse_distances_between
 from frontier4d.policies import available_policies, make_policy
@@ -117,7 +118,7 @@ def _standing_at(
 ) -> bool:
     """Whether the robot at ``pose`` already stands at the goal ``goal_xy`` facing ``yaw`` (map frame):
     driving there would see nothing new."""
-    turn = abs((yaw - pose[2] + math.pi) % (2.0 * math.pi) - math.pi)
+    turn = abs(wrap_angle(yaw - pose[2]))
     near = math.hypot(pose[0] - goal_xy[0], pose[1] - goal_xy[1]) <= tol_m
     return near and turn <= math.radians(FACING_TOLERANCE_DEG)
 

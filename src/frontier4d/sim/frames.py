@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from frontier4d.errors import PoseError
+from frontier4d.grid import wrap_angle
 
 
 def _as_points(xy) -> tuple[np.ndarray, bool]:
@@ -84,4 +85,4 @@ class Frame2D:
 
     def heading_to_start(self, theta: float) -> float:
         """A world heading -> the start frame, wrapped to ``[-pi, pi)``."""
-        return (theta - self.theta0 + math.pi) % (2 * math.pi) - math.pi
+        return wrap_angle(theta - self.theta0)

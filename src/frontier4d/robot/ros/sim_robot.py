@@ -37,7 +37,7 @@ import numpy as np
 
 from frontier4d.config import NavConfig, SimConfig
 from frontier4d.errors import ActionError, Frontier4DError
-from frontier4d.grid import UNKNOWN, world_to_grid
+from frontier4d.grid import UNKNOWN, world_to_grid, wrap_angle
 from frontier4d.maps import load_map
 from frontier4d.planning import decision_commands
 from frontier4d.robot import Explorer, GoalResult
@@ -157,7 +157,7 @@ class SimRobot:
         for _ in range(int(math.ceil(math.pi / step)) + 1):
             if preempted():
                 return False, "preempted"
-            err = (goal[2] - self.pose()[2] + math.pi) % (2 * math.pi) - math.pi
+            err = wrap_angle(goal[2] - self.pose()[2])
             if abs(err) <= 0.5 * step + 1e-9:
                 break
             with lock:
@@ -262,7 +262,7 @@ class Ros1SimRobot:
         x, y, th = self.robot.pose()
         c, s = math.cos(th0), math.sin(th0)
         dx, dy = x - x0, y - y0
-        return c * dx + s * dy, -s * dx + c * dy, (th - th0 + math.pi) % (2 * math.pi) - math.pi
+        return c * dx + s * dy, -s * dx + c * dy, wrap_angle(th - th0)
 
     def _publish_state(self) -> None:
 
