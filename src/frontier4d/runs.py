@@ -32,6 +32,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from frontier4d.errors import CheckpointError, ConfigError
 
 _HERE = Path(__file__).resolve().parent
@@ -76,6 +78,14 @@ def atomic_write_text(path: Path, text: str) -> None:
     """Write ``path`` through a temporary file and a rename: a reader sees the old text or the new."""
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def atomic_savez(path: Path, compressed: bool = False, **arrays: Any) -> None:
+    """``numpy.savez`` (``savez_compressed`` when ``compressed``) of ``arrays`` to ``path`` through a
+    temporary file and a rename: a reader sees the old file or the whole new one."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
     os.replace(tmp, path)
 
 

@@ -34,7 +34,6 @@ def default_policy() -> str:
 
     if "dgcnn" in available_policies():
         # lazy: torch loads only when this command runs, not for every `frontier4d` call
-        # lazy: torch loads only when this command runs, not for every `frontier4d` call
         from frontier4d.policies import dgcnn
 
         if dgcnn.SHIPPED_WEIGHTS.is_file():

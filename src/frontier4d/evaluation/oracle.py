@@ -37,7 +37,7 @@ from frontier4d.evaluation.run_record import map_record
 from frontier4d.evaluation.starts import check_starts, starts_record, trials_and_starts
 from frontier4d.evaluation.workers import init_pool_worker, refuse_in_worker_bootstrap, run_pool
 from frontier4d.planning.coverage import DEFAULT_SPACING_M, check_oracle_args, oracle_tour
-from frontier4d.runs import RunFolder, record_differences
+from frontier4d.runs import RunFolder, atomic_savez, record_differences
 from frontier4d.viz.scalability import plot_ratio_distribution
 
 ORACLE_CSV = "oracle.csv"
@@ -136,13 +136,12 @@ def _oracle_row(
         if tours_dir is not None:
             path = Path(tours_dir) / f"{safe_name(job.map_name)}__{job.trial}.npz"
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(path.name + ".tmp.npz")
-            np.savez_compressed(
-                tmp,
+            atomic_savez(
+                path,
+                compressed=True,
                 tour_xy=tour.tour_xy.astype(np.float32),
                 start_pose=np.asarray(job.start_pose, dtype=np.float64),
             )
-            os.replace(tmp, path)
     except Exception as exc:  # one failing start is a recorded failure, never a crash of the batch
         interrupt.check()  # ... unless it is a Ctrl-C in disguise: then the run stops, unrecorded
         row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:400])

@@ -15,7 +15,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 import re
 import warnings
 import zipfile
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from frontier4d.errors import Frontier4DError, Frontier4DWarning
-from frontier4d.runs import CsvStream, RunFolder
+from frontier4d.runs import CsvStream, RunFolder, atomic_savez
 
 EPISODES_CSV = "episodes.csv"
 SUMMARY_CSV = "summary.csv"
@@ -272,15 +271,14 @@ def save_trace(
     """Write one episode's trace atomically (temporary file + rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(
-        tmp,
+    atomic_savez(
+        path,
+        compressed=True,
         trajectory=_as_array(trajectory, 3),
         decision_points=_as_array(decision_points, 2),
         explored_curve=_as_array(explored_curve, 2),
         start_pose=np.asarray(start_pose, dtype=np.float64),
     )
-    os.replace(tmp, path)
 
 
 TRACE_KEYS: tuple[str, ...] = ("trajectory", "decision_points", "explored_curve", "start_pose")
@@ -314,9 +312,9 @@ def save_map_grid(out_dir: Path, name: str, grid: np.ndarray, resolution_m: floa
             path.unlink()
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, grid=np.asarray(grid, dtype=np.uint8), resolution_m=float(resolution_m))
-        os.replace(tmp, path)
+        atomic_savez(
+            path, compressed=True, grid=np.asarray(grid, dtype=np.uint8), resolution_m=float(resolution_m)
+        )
     return path
 
 

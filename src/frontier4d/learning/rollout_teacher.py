@@ -39,7 +39,6 @@ import argparse
 import copy
 import dataclasses
 import math
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -63,7 +62,7 @@ from frontier4d.planning.deadends import dead_end_groups
 from frontier4d.planning.tours import tour_first_costs
 from frontier4d.policies.dgcnn import cloud_and_mask, resolve_checkpoint
 from frontier4d.policies.tour import SplitTourPolicy
-from frontier4d.runs import RunFolder, git_revision
+from frontier4d.runs import RunFolder, atomic_savez, git_revision
 
 ROLLOUT_EPISODES = 7
 """The :func:`~frontier4d.evaluation.seeding.derived_seed` stream of the collection's episode seeds."""
@@ -390,15 +389,13 @@ def collect(
 
 def _save_rollouts(path: Path, got: TeacherEpisode) -> None:
     lengths = np.array([len(c) for c in got.totals_m], dtype=np.int64)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(
-        tmp,
+    atomic_savez(
+        path,
         lengths=lengths,
         candidates=np.concatenate(got.candidates) if got.candidates else np.zeros(0, np.int64),
         totals_m=np.concatenate(got.totals_m) if got.totals_m else np.zeros(0),
         path_before_m=np.array(got.path_before_m, dtype=np.float64),
     )
-    os.replace(tmp, path)
 
 
 def merge_datasets(folder: str | Path, dest: str | Path) -> int:
