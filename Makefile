@@ -43,6 +43,7 @@ test-ros: setup
 lint: setup
 	$(VENV)/bin/ruff check src tests
 	$(VENV)/bin/ruff format --check src tests
+	$(PY) docs/check_docs.py
 
 bench: setup
 	$(VENV)/bin/frontier4d bench sim --json

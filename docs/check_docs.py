@@ -22,7 +22,8 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = ("cli.md", "python.md", "evaluation.md", "results.md", "history.md")
+PAGES = tuple(sorted(p.name for p in (ROOT / "docs").glob("*.md")))
+"""Every page of docs/."""
 
 
 def _synopsis(command: str) -> bool:

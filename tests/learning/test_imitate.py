@@ -297,3 +297,47 @@ def test_a_swallowed_interrupt_stops_a_rollout_at_the_next_decision(init_weights
     with interrupt.installed(), pytest.raises(KeyboardInterrupt):
         dagger.roll_episode(MAPS, EnvConfig(), net, TourConfig(), beta=1.0, seed=11, max_decisions=40)
     assert len(labels) == 2
+
+
+def test_env_settings_are_the_collection_episodes_and_resume_with_the_run(
+    tmp_path, init_weights, monkeypatch
+) -> None:
+    import frontier4d.learning.imitate as im
+    from frontier4d.config import EnvConfig
+
+    settings = {"sensor_randomization": True, "sim.laser_noise_sigma_m": 0.03}
+    cfg = _cfg(iterations=1, real_map=True, env=settings)
+    env = cfg.env_config()
+    assert env.sim.explorable == "nearby" and env.nav.lattice_escape  # EnvConfig.real_map()'s rules
+    assert env.sensor_randomization and env.sim.laser_noise_sigma_m == 0.03
+    assert env.max_points == cfg.max_points  # this config's cap, not the preset's
+    assert _cfg().env_config() == EnvConfig(max_points=ImitateConfig().max_points)  # default: unchanged
+
+    seen = []
+    real_roll = im.roll_episode
+
+    def roll(maps, env_config, *a, **k):
+        seen.append(env_config)
+        return real_roll(maps, env_config, *a, **k)
+
+    monkeypatch.setattr(im, "roll_episode", roll)
+    imitate(tmp_path / "a", MAPS, init_weights, cfg, seed=0, log=lambda s: None)
+    imitate(tmp_path / "a", [], "", resume=True, iterations=2, log=lambda s: None)
+    assert len(seen) == 2 and seen[0] == seen[1] == env  # the resumed iteration rolls in the same env
+    rec = json.loads((tmp_path / "a" / "config.json").read_text())["config"]
+    assert rec["real_map"] is True and rec["env"] == settings
+
+
+def test_bad_env_settings_are_named(tmp_path, capsys) -> None:
+    with pytest.raises(ConfigError, match="ImitateConfig.env sim.nope=1: SimConfig has no field 'nope'"):
+        _cfg(env={"sim.nope": 1}).validate()
+    with pytest.raises(ConfigError, match="ImitateConfig.env sim.laser_range_m=-1"):
+        _cfg(env={"sim.laser_range_m": -1}).validate()
+    assert main(["imitate", "--out", str(tmp_path / "x"), "--env", "sim.laser_range_m"]) == 1
+    assert "--env 'sim.laser_range_m': expected FIELD=VALUE" in capsys.readouterr().err
+    assert main(["imitate", "--out", str(tmp_path / "x"), "--env", "max_points=0"]) == 1
+    assert "ImitateConfig.env max_points=0" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    args = ["imitate", "--out", str(tmp_path / "x"), "--resume", "--env", "sensor_randomization=true"]
+    assert main(args) == 1
+    assert "--resume continues the run" in capsys.readouterr().err

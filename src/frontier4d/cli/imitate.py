@@ -7,6 +7,7 @@ See :mod:`frontier4d.learning.imitate`. The run folder's ``dgcnn.safetensors`` i
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from frontier4d.cli.train import (
 from frontier4d.config import check_int
 from frontier4d.errors import ConfigError
 from frontier4d.maps import resolve_map_specs
-from frontier4d.overrides import apply_set
+from frontier4d.overrides import apply_set, parse_value, split_item
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -52,6 +53,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="override an ImitateConfig field, e.g. --set iterations=8 (JSON values)",
     )
     p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="an EnvConfig setting of the collection episodes, as evaluate --env takes it, e.g. "
+        "--env sensor_randomization=true (recorded in the run's config as ImitateConfig.env)",
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=None,
@@ -75,15 +84,8 @@ def _log(msg: str) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     # lazy: torch loads only when this command runs, not for every `frontier4d` call
-    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.dagger import ImitateConfig
-
-    # lazy: torch loads only when this command runs, not for every `frontier4d` call
-    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.learning.imitate import imitate
-
-    # lazy: torch loads only when this command runs, not for every `frontier4d` call
-    # lazy: torch loads only when this command runs, not for every `frontier4d` call
     from frontier4d.policies.dgcnn import SHIPPED_WEIGHTS
 
     out = Path(args.out)
@@ -91,10 +93,10 @@ def _run(args: argparse.Namespace) -> int:
     check_run_folder(out, args.resume)  # a file, or a folder that cannot be made, fails before any work
     if args.resume:
         extend = [s for s in (args.set or []) if s.split("=", 1)[0].strip() == "iterations"]
-        if args.maps or args.init_weights or len(extend) != len(args.set or []):
+        if args.maps or args.init_weights or args.env or len(extend) != len(args.set or []):
             raise ConfigError(
-                "--resume continues the run as configured; drop --maps, --init-weights and every --set "
-                "but --set iterations=N (which extends the run)"
+                "--resume continues the run as configured; drop --maps, --init-weights, --env and every "
+                "--set but --set iterations=N (which extends the run)"
             )
         iterations = None
         if extend:
@@ -103,6 +105,12 @@ def _run(args: argparse.Namespace) -> int:
         imitate(out, [], "", resume=True, log=_log, iterations=iterations, **where)
         return 0
     cfg = apply_set(ImitateConfig(), args.set)
+    if args.env:
+        env = dict(cfg.env)
+        for item in args.env:
+            names, raw = split_item(item, "--env", "FIELD=VALUE, e.g. sensor_randomization=true")
+            env[".".join(names)] = parse_value(raw)
+        cfg = dataclasses.replace(cfg, env=env).validate()
     maps = resolve_map_specs(args.maps) if args.maps else default_train_maps()
     check_maps_for_training(maps, bool(args.maps), "imitate")
     init = Path(args.init_weights) if args.init_weights else SHIPPED_WEIGHTS

@@ -6,8 +6,8 @@ behaviour-cloning loss and epochs
 from __future__ import annotations
 
 import copy
-import os
-from dataclasses import asdict, dataclass, field
+import json
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ from frontier4d.evaluation.seeding import derived_seed
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.nets import FrontierQNet, obs_action
 from frontier4d.nets.weights import load_policy_weights
+from frontier4d.overrides import replace_path
 from frontier4d.planning.deadends import dead_end_groups
 from frontier4d.planning.tours import (
     TourConfig,
@@ -37,6 +38,7 @@ from frontier4d.policies.dgcnn import (
     masked_scores,
     state_decision_inputs,
 )
+from frontier4d.runs import atomic_savez
 
 
 @dataclass
@@ -96,6 +98,14 @@ class ImitateConfig:
     """Train a net that chooses only among the frontier rows the fair dead-end rules keep
     (``NetConfig.action_mask``, :func:`~frontier4d.planning.deadends.env_allowed_rows`): the student acts
     on the masked scores and the softmax of its loss runs over the kept rows only."""
+    real_map: bool = False
+    """Collect on :meth:`EnvConfig.real_map() <frontier4d.config.EnvConfig.real_map>`'s settings (the
+    success, frontier and tracker rules for real SLAM maps) instead of ``EnvConfig()``'s; this config's
+    ``max_points`` (and ``max_decisions`` per episode) still apply."""
+    env: dict = field(default_factory=dict)
+    """More ``EnvConfig`` settings of the collection episodes, applied last: dotted field names as
+    ``frontier4d evaluate --env`` takes them, e.g. ``{"sensor_randomization": true,
+    "sim.laser_noise_sigma_m": 0.03}`` (``frontier4d imitate --env FIELD=VALUE``)."""
 
     def validate(self) -> ImitateConfig:
         for name in (
@@ -124,7 +134,23 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig.soft_tau_m must be >= 0, got {self.soft_tau_m}")
         check_fields(TourConfig, self.tour)  # an unknown key is named, not a TypeError of __init__
         TourConfig(**self.tour).validate()
+        self.env_config()  # a bad env setting is named before any work
         return self
+
+    def env_config(self) -> EnvConfig:
+        """The ``EnvConfig`` of the collection episodes (``real_map``, ``max_points``, then ``env``)."""
+        base = EnvConfig.real_map() if self.real_map else EnvConfig()
+        cfg = replace(base, max_points=int(self.max_points))
+        if not isinstance(self.env, dict):
+            raise ConfigError(f"ImitateConfig.env must be a JSON object of EnvConfig fields: {self.env!r}")
+        for name, value in self.env.items():
+            where = f"ImitateConfig.env {name}={json.dumps(value)}"
+            cfg = replace_path(cfg, str(name).split("."), value, where)
+            try:
+                cfg.validate()
+            except (ConfigError, TypeError, ValueError) as exc:
+                raise ConfigError(f"{where}: {exc}") from None
+        return cfg
 
 
 DAGGER_EPISODES, DAGGER_SHUFFLE, DAGGER_TORCH = 2, 3, 4
@@ -312,9 +338,8 @@ class Dataset:
 
     def save(self, path: Path) -> None:
         lengths = np.array([len(p) for p in self.points], dtype=np.int64)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(
-            tmp,
+        atomic_savez(
+            path,
             points=np.concatenate(self.points) if self.points else np.zeros((0, 4), np.float32),
             lengths=lengths,
             n_frontier=np.array(self.n_frontier, dtype=np.int64),
@@ -324,7 +349,6 @@ class Dataset:
             soft_probs=np.concatenate([p for _, p in self.soft]) if self.soft else np.zeros(0),
             allowed=np.concatenate(self.allowed) if self.allowed else np.zeros(0, bool),
         )
-        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: Path) -> Dataset:

@@ -374,7 +374,7 @@ def _imitate(
     if resume:  # an iteration killed while its files were put in place: finish (or drop) it
         _finish_commit(out)
     tour = TourConfig(**config.tour)
-    env_config = env_config or replace(EnvConfig(), max_points=int(config.max_points))
+    env_config = env_config or config.env_config()
     weights = out / "dgcnn.safetensors"
     done = iterations_done(out)
     if resume:
