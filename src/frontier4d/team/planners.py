@@ -26,6 +26,7 @@ to.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 from typing import Any
 
@@ -443,12 +444,30 @@ TEAM_POLICIES: dict[str, type] = {
 }
 """The team planners; any other name is a single-robot policy run by every robot on its own."""
 
+LEARNED_TEAM_POLICIES: dict[str, tuple[str, str]] = {
+    "team_dgcnn": ("frontier4d.team.learned", "make_team_dgcnn"),
+}
+"""The learned team policies, as (module, factory): imported when one is made (they need torch)."""
+
+
+def team_policy_factory(name: str) -> Any:
+    """The factory of the team policy ``name`` (:data:`TEAM_POLICIES`, :data:`LEARNED_TEAM_POLICIES`);
+    None for a single-robot policy's name."""
+    if name in TEAM_POLICIES:
+        return TEAM_POLICIES[name]
+    if name in LEARNED_TEAM_POLICIES:
+        module, factory = LEARNED_TEAM_POLICIES[name]
+        return getattr(importlib.import_module(module), factory)
+    return None
+
 
 def make_team_policy(name: str, **kwargs: Any) -> Any:
-    """A team planner of :data:`TEAM_POLICIES`, else the single-robot policy ``name`` (uncoordinated)."""
-    if name in TEAM_POLICIES:
+    """A team policy (:func:`team_policy_factory`), else the single-robot policy ``name``
+    (uncoordinated)."""
+    factory = team_policy_factory(name)
+    if factory is not None:
         try:
-            return TEAM_POLICIES[name](**kwargs)
+            return factory(**kwargs)
         except TypeError as exc:
             raise ConfigError(f"policy {name}: {exc}") from None
     return make_policy(name, **kwargs)
@@ -456,6 +475,7 @@ def make_team_policy(name: str, **kwargs: Any) -> Any:
 
 __all__ = [
     "CoordinatedGreedyPolicy",
+    "LEARNED_TEAM_POLICIES",
     "TEAM_POLICIES",
     "TeamTourConfig",
     "TeamTourPolicy",
@@ -463,5 +483,6 @@ __all__ = [
     "YieldTourPolicy",
     "make_team_policy",
     "minmax_split",
+    "team_policy_factory",
     "subset_costs",
 ]
