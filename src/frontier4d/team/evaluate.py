@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
+import inspect
 import json
 import math
 import multiprocessing as mp
@@ -53,9 +54,10 @@ from frontier4d.evaluation.records import (
 from frontier4d.evaluation.seeding import trial_seeds
 from frontier4d.evaluation.workers import init_pool_worker
 from frontier4d.overrides import option_value
+from frontier4d.policies.registry import policy_factory
 from frontier4d.runs import RunFolder, git_commit, record_differences
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
-from frontier4d.team.planners import make_team_policy
+from frontier4d.team.planners import make_team_policy, team_policy_factory
 from frontier4d.team.sim import MAX_ROBOTS
 from frontier4d.team.starts import team_start_poses, team_start_rng
 
@@ -350,7 +352,14 @@ def _check_record(
     path = folder.file(TEAM_RUN_JSON)
     if path.exists():
         old = read_team_record(path)
-        diff = record_differences(old, record, ("seed", "env_config", "team_config", "policy_kwargs"))
+        diff = record_differences(old, record, ("seed", "env_config", "team_config"))
+        shared = set(old.get("policies", [])) & set(policies)  # a new policy may bring its options
+        old_kw, new_kw = old.get("policy_kwargs", {}), record["policy_kwargs"]
+        diff += record_differences(
+            {"policy_kwargs": {p: old_kw.get(p, {}) for p in shared}},
+            {"policy_kwargs": {p: new_kw.get(p, {}) for p in shared}},
+            ["policy_kwargs"],
+        )
         if diff:
             raise EvaluationError(
                 f"{path.parent} holds team results with other settings ({'; '.join(diff)}); resume with "
@@ -361,7 +370,8 @@ def _check_record(
                 raise EvaluationError(
                     f"{path.parent}: map {name!r} was recorded from another file; use another --out"
                 )
-        record = {**old, "maps": {**old.get("maps", {}), **record["maps"]}}
+        kwargs = {**old.get("policy_kwargs", {}), **record["policy_kwargs"]}
+        record = {**old, "maps": {**old.get("maps", {}), **record["maps"]}, "policy_kwargs": kwargs}
         policies = sorted(set(old.get("policies", [])) | set(policies))
         robots = sorted(set(old.get("robots", [])) | set(robots))
         trials = max(int(old.get("trials", 0)), trials)
@@ -487,11 +497,44 @@ def write_team_summary(out: Path, reference: str = "stour") -> list[dict[str, An
     return summary
 
 
-def team_option_kwargs(policies: list[str], values: list[str]) -> dict[str, dict]:
-    """``--option POLICY.NAME=VALUE`` items (values as the single-robot ``--option`` reads them,
-    :func:`frontier4d.overrides.option_value`) as keyword arguments per policy; the policies check the
-    names when they are made."""
+def takes_checkpoint(name: str) -> bool:
+    """Whether the team or single-robot policy ``name`` takes a ``checkpoint`` (its weights)."""
+    factory = team_policy_factory(name) or policy_factory(name)
+    return factory is not None and "checkpoint" in inspect.signature(factory).parameters
+
+
+def team_checkpoint_kwargs(policies: list[str], values: Sequence[str]) -> dict[str, dict]:
+    """``--checkpoint PATH`` (the one policy among ``policies`` that takes weights) or ``--checkpoint
+    POLICY=PATH`` items as ``checkpoint`` keyword arguments per policy."""
     out: dict[str, dict] = {}
+    takers = [p for p in policies if takes_checkpoint(p)]
+    for v in values:
+        name, sep, path = v.partition("=")
+        if sep and name in policies:
+            if name not in takers:
+                raise ConfigError(f"--checkpoint {v}: policy {name!r} takes no checkpoint")
+            targets = [name]
+        elif len(takers) == 1:
+            targets, path = takers, v
+        else:
+            which = ", ".join(takers) if takers else "none of them takes one"
+            raise ConfigError(
+                f"--checkpoint {v}: name the policy (--checkpoint POLICY=PATH) among --policies "
+                f"{','.join(policies)} ({which})"
+            )
+        if not path.strip() or targets[0] in out:
+            raise ConfigError(f"--checkpoint {v!r}: an empty path, or a second checkpoint for {targets[0]}")
+        out[targets[0]] = {"checkpoint": path}
+    return out
+
+
+def team_option_kwargs(
+    policies: list[str], values: list[str], checkpoints: Sequence[str] | None = None
+) -> dict[str, dict]:
+    """``--option POLICY.NAME=VALUE`` items (values as the single-robot ``--option`` reads them,
+    :func:`frontier4d.overrides.option_value`) as keyword arguments per policy, with the ``--checkpoint``
+    items (:func:`team_checkpoint_kwargs`); the policies check the names when they are made."""
+    out: dict[str, dict] = team_checkpoint_kwargs(policies, checkpoints or [])
     for v in values:
         key, sep, raw = v.partition("=")
         policy, dot, name = key.strip().partition(".")
@@ -518,7 +561,6 @@ def run_team_command(args: Any, policies: list[str], env_config: EnvConfig) -> i
     for flag, given in (
         ("--starts", args.starts),
         ("--ray", args.ray),
-        ("--checkpoint", args.checkpoint),
         ("--trace-trials", args.trace_trials),
         ("--policy-module", args.policy_module),
     ):
@@ -534,7 +576,7 @@ def run_team_command(args: Any, policies: list[str], env_config: EnvConfig) -> i
         out_dir=args.out,
         env_config=env_config,
         team=cli_team_config(args),
-        policy_kwargs=team_option_kwargs(policies, args.options),
+        policy_kwargs=team_option_kwargs(policies, args.options, args.checkpoint),
         workers=args.workers,
         progress=not args.no_progress,
     )
