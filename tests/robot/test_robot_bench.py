@@ -22,7 +22,7 @@ def test_bench_map_is_mid_exploration():
         ex.reset()
         r = ex.update(grid, 0.05, origin, pose)
         assert r.reason == "frontier" and r.n_frontier_cells > 10
-        stages = bench._stages(ex, grid, origin, pose)
+        stages = ex.stage_times(grid, 0.05, origin, pose)
         assert set(stages) == {"read_and_resample", "state", "policy", "goal_and_path"}
         assert all(v >= 0 for v in stages.values())
 

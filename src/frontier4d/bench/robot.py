@@ -32,9 +32,7 @@ from frontier4d.grid import FREE, OCCUPIED, UNKNOWN
 from frontier4d.mapping import geodesic_distances, walkable_map
 from frontier4d.maps import data_dir, generate_floorplan
 from frontier4d.robot import Explorer, ExplorerConfig
-from frontier4d.robot.grid import GridGeometry
 from frontier4d.robot.mapfile import read_map_yaml
-from frontier4d.robot.mapview import MapView
 from frontier4d.robot.simmap import belief_to_occupancy
 
 SIDE_CELLS = 1600
@@ -101,29 +99,6 @@ def real_map():
     cells = np.argwhere(clear)
     r, c = cells[np.argmin(((cells - np.argwhere(free).mean(axis=0)) ** 2).sum(axis=1))]
     return grid, origin, {"real_basement": (origin[0] + (c + 0.5) * res, origin[1] + (r + 0.5) * res, 0.0)}
-
-
-def _stages(explorer, grid, origin, pose) -> dict[str, float]:
-    """Process-CPU milliseconds of the parts of one new decision (each run once, after the timed calls)."""
-    cfg = explorer.config
-    explorer.reset()
-    explorer._init_pose = pose
-    t = [time.process_time()]
-    geo = GridGeometry(ROS_RESOLUTION_M, origin, grid.shape)
-    view = MapView(grid, geo, explorer.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
-    t.append(time.process_time())
-    state = explorer._state(view, pose)
-    t.append(time.process_time())
-    obs = explorer.live.set_map(view.belief, state, None)
-    row = int(explorer.policy.act(obs))
-    t.append(time.process_time())
-    f_rc = tuple(int(v) for v in state.cells[row])
-    goal = explorer._goal_cell(view, state, f_rc)
-    view.path_to(state, goal)
-    view.facing_unknown(f_rc, goal, state, pose[2])
-    t.append(time.process_time())
-    names = ("read_and_resample", "state", "policy", "goal_and_path")
-    return {n: round((b - a) * 1e3, 1) for n, a, b in zip(names, t[:-1], t[1:], strict=True)}
 
 
 def _decision_ms(explorer, grid, origin, pose, repeats: int) -> tuple[list[float], list[float], object]:
@@ -193,7 +168,7 @@ def _cases(ex, policy: str, grid, origin, poses, repeats: int) -> list[dict]:
                 "cpu_ms": round(float(np.median(cpu)), 1),
                 "committed_ms": round(committed.compute_ms, 1),
                 "first_call_ms": round(first.compute_ms, 1),
-                "stages_cpu_ms": _stages(ex, grid, origin, pose),
+                "stages_cpu_ms": ex.stage_times(grid, ROS_RESOLUTION_M, origin, pose),
                 "n_frontier_cells": r.n_frontier_cells,
                 "reason": r.reason,
                 "meets_target": bool(np.median(wall) <= TARGET_MS),

@@ -246,6 +246,31 @@ class Explorer:
         result.compute_ms = (time.perf_counter() - t0) * 1000.0
         return result
 
+    def stage_times(
+        self, grid: np.ndarray, resolution_m: float, origin: tuple[float, float, float], pose: tuple
+    ) -> dict[str, float]:
+        """Process-CPU milliseconds of the parts of one new decision from ``pose`` (after a
+        :meth:`reset`; each part run once): reading and resampling the grid, the policy's state, the
+        policy's choice, and the goal cell with its path (``frontier4d bench robot``'s stages)."""
+        cfg = self.config
+        self.reset()
+        self._init_pose = tuple(float(v) for v in pose)
+        t = [time.process_time()]
+        geo = GridGeometry(float(resolution_m), origin, grid.shape)
+        view = MapView(grid, geo, self.resolution_m, cfg.free_thresh, cfg.occupied_thresh)
+        t.append(time.process_time())
+        state = self._state(view, pose)
+        t.append(time.process_time())
+        row = int(self.policy.act(self.live.set_map(view.belief, state, None)))
+        t.append(time.process_time())
+        f_rc = tuple(int(v) for v in state.cells[row])
+        goal = self._goal_cell(view, state, f_rc)
+        view.path_to(state, goal)
+        view.facing_unknown(f_rc, goal, state, pose[2])
+        t.append(time.process_time())
+        names = ("read_and_resample", "state", "policy", "goal_and_path")
+        return {n: round((b - a) * 1e3, 1) for n, a, b in zip(names, t[:-1], t[1:], strict=True)}
+
     # ------------------------------------------------------------------ internals
     def _refresh_blacklist(self, view: MapView) -> None:
         keep = []
