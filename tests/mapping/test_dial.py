@@ -75,7 +75,8 @@ def test_distances_between_from_a_blocked_cell_equals_the_heap() -> None:
     cells = np.vstack([[20, 25], free[rng.choice(len(free), size=4, replace=False)]])
     dd = distances_between(walk, cells)
     s = 20 * 50 + 25  # the heap kernel itself, started on the blocked cell
-    full = dijkstra._dijkstra_kernel(walk, s, NEIGHBOUR_DR, NEIGHBOUR_DC, np.zeros(0, dtype=np.int64))[0]
+    moves = dijkstra.move_masks(walk)
+    full = dijkstra._dijkstra_kernel(moves, 40, 50, s, np.zeros(0, dtype=np.int64))[0]
     assert np.array_equal(dd[0], full.reshape(walk.shape)[cells[:, 0], cells[:, 1]])
     assert np.isfinite(dd[0, 1:]).any()
 

@@ -6,10 +6,12 @@ is in :func:`_dial_search`), about 3-7x faster since it keeps no heap and no par
 
 * :func:`geodesic_distances` (a whole distance field), :func:`distances_between` (the distances between
   a few cells, one early-stopped search from each: the tours' stop-to-stop matrix);
-* :func:`dial_dijkstra`, Algorithm 1's distances and contour without the heap's parents: paths are read
-  back off the distance field (:func:`~frontier4d.mapping.dijkstra.descend_path`), a shortest path of
-  the same length that may differ from the heap's choice among equally short ones. The robot explorer
-  builds its states with it (``build_state(..., exact_parents=False)``); the simulator keeps the heap.
+* :func:`dial_dijkstra`, Algorithm 1's distances and contour without the heap's parents: every state
+  is built from it (:func:`~frontier4d.mapping.build_state`). The robot explorer's paths are read back
+  off the distance field (:func:`~frontier4d.mapping.dijkstra.descend_path`, ``exact_parents=False``), a
+  shortest path of the same length that may differ from the heap's choice among equally short ones;
+  the simulator's come from the heap search, run for the path to the chosen goal only
+  (:func:`~frontier4d.mapping.dijkstra.heap_path`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from frontier4d.errors import MapError
 from frontier4d.grid import mask_bbox
 from frontier4d.mapping.dijkstra import DijkstraResult, checked_grid, move_masks
 from frontier4d.mapping.walkable import DEFAULT_START_SEARCH_CELLS, nearest_walkable
@@ -246,7 +249,9 @@ def geodesic_distances(
     return _search(move_masks(w), wd, src[0] * wd + src[1], False)[0].reshape(h, wd)
 
 
-def distances_between(walkable: np.ndarray, cells: np.ndarray, upper: bool = False) -> np.ndarray:
+def distances_between(
+    walkable: np.ndarray, cells: np.ndarray, upper: bool = False, moves: np.ndarray | None = None
+) -> np.ndarray:
     """``float64 [K, K]`` geodesic distances (cells) between walkable ``cells`` (``int [K, 2]``), on the
     same graph as :func:`modified_dijkstra`, bit for bit equal to its distances; one bucket-queue search
     per cell (distances only, about 3x faster than the heap's), each stopped once every other cell is
@@ -255,21 +260,27 @@ def distances_between(walkable: np.ndarray, cells: np.ndarray, upper: bool = Fal
 
     The searches run on the bounding box of the walkable cells (plus the cells asked for): outside it
     nothing is walkable, so the graph and every distance are the same, and a search on a large, mostly
-    unknown grid does not fill arrays of the whole grid."""
+    unknown grid does not fill arrays of the whole grid. ``moves``: the grid's
+    :func:`~frontier4d.mapping.dijkstra.move_masks` when the caller has them (a state's
+    ``moves_window``); the box's are the same bits, since no cell beyond the box is walkable."""
     w = checked_grid(walkable)
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if moves is not None and moves.shape != (w.size,):
+        raise MapError(f"moves of shape {moves.shape} for a walkable grid of {w.shape[0]}x{w.shape[1]} cells")
     box = mask_bbox(w)
     if box is not None and len(cells):
         r0 = min(box[0], int(cells[:, 0].min()))
         r1 = max(box[1], int(cells[:, 0].max()) + 1)
         c0 = min(box[2], int(cells[:, 1].min()))
         c1 = max(box[3], int(cells[:, 1].max()) + 1)
+        if moves is not None:
+            moves = moves.reshape(w.shape)[r0:r1, c0:c1]
         w = np.ascontiguousarray(w[r0:r1, c0:c1])
         cells = cells - np.array([r0, c0], dtype=np.int64)
     flat = (cells @ np.array([w.shape[1], 1], dtype=np.int64)).astype(np.int64)
     if len(flat) == 0:
         return np.empty((0, 0))
-    moves = move_masks(w)
+    moves = move_masks(w) if moves is None else np.ascontiguousarray(moves).reshape(-1)
     return _distances_between_kernel(moves, w.shape[1], np.ascontiguousarray(flat), upper)
 
 

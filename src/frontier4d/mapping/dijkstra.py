@@ -90,15 +90,18 @@ def _target_flags(targets, n_cells):  # pragma: no cover - numba
 
 
 @numba.njit(cache=True)
-def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
-    # ``targets`` (flat indices): when non-empty, stop as soon as all of them are closed (their distances
-    # are final then, and equal to a full run's; the contour and the other cells are left incomplete).
+def _dijkstra_kernel(moves, h, w, s, targets):  # pragma: no cover - numba
+    # ``moves``: the graph's move_masks (the steps of each cell, in NEIGHBOUR_DR / NEIGHBOUR_DC order,
+    # tried in that order; 255 exactly for a cell with no non-walkable or outside neighbour, i.e. no
+    # contour cell). ``targets`` (flat indices): when non-empty, stop as soon as all of them are closed
+    # (their distances are final then, and equal to a full run's; the contour and the other cells are
+    # left incomplete).
     # Indexed binary heap with decrease-key, written inline: each cell is in the heap at most once, so the
     # heap arrays never grow (re-allocating arrays inside the loop costs numba ~2x here). ``pos`` is read
     # only for cells with a finite tentative distance, so it needs no initialisation; a closed cell has
     # dist <= the current key, so it is never relaxed (nor looked up) again.
-    h, w = walk.shape
     n_cells = h * w
+    offs = np.array([-w, w, -1, 1, -w - 1, -w + 1, w - 1, w + 1], dtype=np.int64)
     dist = np.full(n_cells, np.inf)
     parent = np.full(n_cells, -1, dtype=np.int64)
     keys = np.empty(n_cells, dtype=np.float64)
@@ -142,25 +145,12 @@ def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
             remaining -= 1
             if remaining == 0:
                 break
-        r = u // w
-        c = u - r * w
-        on_contour = False
+        m = moves[u]
         for k in range(8):
-            rr = r + dr8[k]
-            cc = c + dc8[k]
-            if rr < 0 or rr >= h or cc < 0 or cc >= w:
-                on_contour = True
+            if not (m >> k) & 1:
                 continue
-            if not walk[rr, cc]:
-                on_contour = True
-                continue
-            if k >= 4:
-                if not (walk[rr, c] and walk[r, cc]):
-                    continue
-                nd = d + sqrt2
-            else:
-                nd = d + 1.0
-            v = rr * w + cc
+            nd = d + sqrt2 if k >= 4 else d + 1.0
+            v = u + offs[k]
             if nd < dist[v]:
                 # push (first time) or decrease-key, then sift up
                 i = n if dist[v] == np.inf else pos[v]
@@ -179,7 +169,7 @@ def _dijkstra_kernel(walk, s, dr8, dc8, targets):  # pragma: no cover - numba
                 keys[i] = nd
                 vals[i] = v
                 pos[v] = i
-        if on_contour:
+        if m != 255:
             contour[n_contour] = u
             n_contour += 1
     return dist, parent, contour[:n_contour].copy()
@@ -303,7 +293,7 @@ def modified_dijkstra(
     w = checked_grid(walkable)
     src = nearest_walkable(w, start_rc, max_start_offset_cells)
     h, wd = w.shape
-    dist, parent, contour = _dijkstra_kernel(w, src[0] * wd + src[1], NEIGHBOUR_DR, NEIGHBOUR_DC, _NO_TARGETS)
+    dist, parent, contour = _dijkstra_kernel(move_masks(w), h, wd, src[0] * wd + src[1], _NO_TARGETS)
     return DijkstraResult(
         dist=dist.reshape(h, wd),
         parent=parent,
@@ -311,6 +301,31 @@ def modified_dijkstra(
         source_rc=src,
         requested_rc=(int(start_rc[0]), int(start_rc[1])),
     )
+
+
+def heap_path(
+    walkable: np.ndarray,
+    source_rc: tuple[int, int],
+    target_rc: tuple[int, int],
+    moves: np.ndarray | None = None,
+) -> np.ndarray:
+    """The path ``modified_dijkstra(walkable, source_rc).path_to(*target_rc)`` (cells ``int64 [L, 2]``,
+    source first), from a heap search stopped once the target is closed: the search runs the same
+    steps as the full one up to that point, and every cell of the path is closed before the target,
+    so its parents are already final. ``source_rc`` must be walkable; ``moves`` (the grid's
+    :func:`move_masks`) saves computing them again."""
+    w = checked_grid(walkable)
+    h, wd = w.shape
+    src = nearest_walkable(w, source_rc, 0)
+    tr, tc = int(target_rc[0]), int(target_rc[1])
+    if not (0 <= tr < h and 0 <= tc < wd):
+        raise ActionError(f"cell {(tr, tc)} is outside the {h}x{wd} grid")
+    target = tr * wd + tc
+    m = move_masks(w) if moves is None else moves
+    dist, parent, _ = _dijkstra_kernel(m, h, wd, src[0] * wd + src[1], np.array([target], dtype=np.int64))
+    if not np.isfinite(dist[target]):
+        raise ActionError(f"cell {(tr, tc)} is not reachable from {src}")
+    return walk_parents(parent, target, wd)
 
 
 @numba.njit(cache=True)

@@ -38,6 +38,7 @@ from frontier4d.mapping.dijkstra import (
     DijkstraResult,
     descend_path,
     frontier_flags,
+    heap_path,
     label_cells,
     modified_dijkstra,
     walk_parents,
@@ -93,14 +94,17 @@ class FrontierState:
             no cell outside it is walkable or reachable.
         walkable_window: ``bool [r1 - r0, c1 - c0]`` the walkable (C-space) map on the window.
         dist_window: ``float64`` geodesic distances in cells on the window (``inf`` = unreachable).
-        parent_window: ``int64`` Dijkstra parents, flat indices of the window (-1 = source / unreachable);
-            None for a state built with ``exact_parents=False`` (its paths descend the distances).
+        parent_window: ``int64`` Dijkstra parents, flat indices of the window (-1 = source / unreachable),
+            or None: :func:`build_state` leaves them to :meth:`path_to` (with ``exact_paths``) or to the
+            distance field (without).
         moves_window: ``uint8`` the graph's move masks on the window
             (:func:`~frontier4d.mapping.dijkstra.move_masks`), kept when ``parent_window`` is None.
         stop_distances: how the tours (:mod:`frontier4d.planning.tours`) measure the geodesic distances
             in cells between their stops, ``cells int [K, 2]`` (window cells) -> ``float64 [K, K]``; None:
             :func:`~frontier4d.mapping.dial.distances_between` on the walkable window, exact. The robot
             explorer may set an approximation (``ExplorerConfig.coarse_tour_distances``).
+        exact_paths: True for a state built with ``exact_parents=True``: :meth:`path_to` gives the paths
+            of Algorithm 1's heap search (its parents), the simulator's paths.
 
     The whole-grid views :attr:`walkable`, :attr:`dist_cells`, :attr:`dist` and :attr:`parent` are built
     from the window on first use.
@@ -124,7 +128,9 @@ class FrontierState:
     parent_window: np.ndarray | None
     moves_window: np.ndarray | None = None
     stop_distances: Callable[[np.ndarray], np.ndarray] | None = None
+    exact_paths: bool = False
     _full: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    _paths_asked: bool = field(default=False, repr=False)
 
     @property
     def n_points(self) -> int:
@@ -164,17 +170,24 @@ class FrontierState:
             self._full["dist"] = self.dist_cells * self.resolution_m
         return self._full["dist"]
 
+    def _heap_parents(self) -> np.ndarray:
+        """The heap search's parents on the window (flat window indices): ``parent_window``, else that
+        search run now (once)."""
+        if self.parent_window is not None:
+            return self.parent_window
+        if "parent_window" not in self._full:
+            r0, _, c0, _ = self.window
+            local = (self.source_rc[0] - r0, self.source_rc[1] - c0)
+            self._full["parent_window"] = modified_dijkstra(self.walkable_window, local, 0).parent
+        return self._full["parent_window"]
+
     @property
     def parent(self) -> np.ndarray:
-        """``int64 [H * W]`` Dijkstra parents (flat indices of the grid, -1 = source / unreachable); for a
-        state built with ``exact_parents=False``, the heap search's, run now."""
+        """``int64 [H * W]`` Dijkstra parents (flat indices of the grid, -1 = source / unreachable): the
+        heap search's, run now when the state holds none (``parent_window`` None)."""
         if "parent" not in self._full:
             r0, r1, c0, c1 = self.window
-            pw = self.parent_window
-            if pw is None:
-                local = (self.source_rc[0] - r0, self.source_rc[1] - c0)
-                pw = modified_dijkstra(self.walkable_window, local, 0).parent
-            pw = pw.reshape(r1 - r0, c1 - c0)
+            pw = self._heap_parents().reshape(r1 - r0, c1 - c0)
             rows, cols = np.divmod(pw, c1 - c0)
             whole = np.where(pw >= 0, (rows + r0) * self.grid_shape[1] + cols + c0, -1)
             self._full["parent"] = self._whole("parent_grid", -1, whole).reshape(-1)
@@ -186,8 +199,11 @@ class FrontierState:
 
     def path_to(self, row: int, col: int) -> np.ndarray:
         """Cells ``int64 [L, 2]`` of a shortest walkable path from :attr:`source_rc` (the robot cell, or the
-        nearest walkable cell to it) to ``(row, col)``, read back from the Dijkstra parents (no search);
-        without parents, down the distance field (a shortest path as long as the heap's)."""
+        nearest walkable cell to it) to ``(row, col)``: with :attr:`exact_paths`, the heap search's path
+        (Algorithm 1's parents; the first call runs that search only until the cell is closed,
+        :func:`~frontier4d.mapping.dijkstra.heap_path`, a later one runs it whole, once); with
+        ``parent_window``, read back from those parents; else down the distance field (a shortest path
+        as long as the heap's)."""
         h, w = self.grid_shape
         row, col = int(row), int(col)
         if not (0 <= row < h and 0 <= col < w):
@@ -196,10 +212,14 @@ class FrontierState:
         if not (r0 <= row < r1 and c0 <= col < c1 and np.isfinite(self.dist_window[row - r0, col - c0])):
             raise ActionError(f"cell {(row, col)} is not reachable from the robot cell {self.source_rc}")
         flat = (row - r0) * (c1 - c0) + (col - c0)
-        if self.parent_window is None:
+        if self.parent_window is None and not self.exact_paths:
             local = descend_path(self.dist_window.reshape(-1), self.moves_window, flat, c1 - c0)
+        elif self.parent_window is None and "parent_window" not in self._full and not self._paths_asked:
+            self._paths_asked = True
+            source = (self.source_rc[0] - r0, self.source_rc[1] - c0)
+            local = heap_path(self.walkable_window, source, (row - r0, col - c0), self.moves_window)
         else:
-            local = walk_parents(self.parent_window, flat, c1 - c0)
+            local = walk_parents(self._heap_parents(), flat, c1 - c0)
         return local + self.origin
 
     def point_path(self, index: int) -> np.ndarray:
@@ -289,11 +309,13 @@ def build_state(
         blocked: optional ``bool [H, W]``; cells marked there are not walkable (no path crosses them),
             e.g. a passage the robot got stuck in; the cells within ``max_start_offset_cells`` of the
             robot (Chebyshev) are never blocked, so the search always has a start.
-        exact_parents: True: Algorithm 1 as the heap search runs it (the simulator's paths). False: the
-            bucket-queue search (:func:`~frontier4d.mapping.dial.dial_dijkstra`, 3-4x faster): the same
-            points, distances, groups and cells bit for bit, no parents; :meth:`FrontierState.path_to`
-            then gives a shortest path of the same length, not always the heap's (the robot explorer's
-            setting: its navigation stack plans its own path).
+        exact_parents: The state itself comes from the bucket-queue search either way
+            (:func:`~frontier4d.mapping.dial.dial_dijkstra`, 3-4x faster than the heap: the same points,
+            distances, groups and cells bit for bit, no parents). True: :meth:`FrontierState.path_to`
+            gives the paths of Algorithm 1 as the heap search runs it (the simulator's paths), from that
+            search run when a path is asked for (``exact_paths``). False: a shortest path of the same
+            length down the distance field, not always the heap's (the robot explorer's setting: its
+            navigation stack plans its own path).
     """
     cfg = state_cfg if state_cfg is not None else StateConfig()
     if not (resolution_m > 0 and np.isfinite(resolution_m)):
@@ -323,9 +345,12 @@ def build_state(
         k = int(max_start_offset_cells)
         block[max(rr - r0 - k, 0) : rr - r0 + k + 1, max(rc - c0 - k, 0) : rc - c0 + k + 1] = False
         walk &= ~block
-    search = modified_dijkstra if exact_parents else dial_dijkstra
     try:
-        res: DijkstraResult = search(walk, (rr - r0, rc - c0) if inside else robot_rc, max_start_offset_cells)
+        # the bucket-queue search gives the heap's distances and contour, bit for bit; the heap's parents
+        # are only needed for a path (FrontierState.path_to), so that search waits for one
+        res: DijkstraResult = dial_dijkstra(
+            walk, (rr - r0, rc - c0) if inside else robot_rc, max_start_offset_cells
+        )
     except PoseError:
         if (r0, r1, c0, c1) == (0, h, 0, w):
             raise
@@ -398,4 +423,5 @@ def build_state(
         dist_window=res.dist,
         parent_window=res.parent,
         moves_window=res.moves,
+        exact_paths=bool(exact_parents),
     )

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
+import numba
 import numpy as np
 from scipy import ndimage
 
@@ -126,6 +127,41 @@ def erode_disc(mask: np.ndarray, radius_cells: int) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True)
+def _pocket_totals(labels, n, cells, groups, n_groups, reach, open_size):  # pragma: no cover - numba
+    # group_component_totals of the pockets ``labels`` (1..n) with the pockets touching the grid's border
+    # counted as ``open_size``: ``cells`` / ``groups`` are the frontier cells and their groups, sorted by
+    # group, so a pocket seen again by the same group is recognised by its stamp; int64 sums wrap
+    # alike in any order, as numpy's do
+    h, w = labels.shape
+    size = np.zeros(n + 1, dtype=np.int64)
+    for r in range(h):
+        for c in range(w):
+            size[labels[r, c]] += 1
+    for c in range(w):
+        size[labels[0, c]] = -1
+        size[labels[h - 1, c]] = -1
+    for r in range(h):
+        size[labels[r, 0]] = -1
+        size[labels[r, w - 1]] = -1
+    for lab in range(1, n + 1):
+        if size[lab] == -1:
+            size[lab] = open_size
+    total = np.zeros(n_groups, dtype=np.int64)
+    stamp = np.full(n + 1, -1, dtype=np.int64)
+    for i in range(cells.shape[0]):
+        g = groups[i]
+        for dr in range(-reach, reach + 1):
+            rr = min(max(cells[i, 0] + dr, 0), h - 1)
+            for dc in range(-reach, reach + 1):
+                cc = min(max(cells[i, 1] + dc, 0), w - 1)
+                lab = labels[rr, cc]
+                if lab > 0 and stamp[lab] != g:
+                    stamp[lab] = g
+                    total[g] += size[lab]
+    return total
+
+
 def group_pocket_bounds(belief: np.ndarray, state: Any, erode_cells: int = 0) -> np.ndarray:
     """Fair: for every frontier group of ``state``, an upper bound on the unknown cells it can still
     reveal, read off the belief alone (``int64 [n_frontier_groups]``).
@@ -137,6 +173,9 @@ def group_pocket_bounds(belief: np.ndarray, state: Any, erode_cells: int = 0) ->
     of that radius and a group touches the eroded pockets within ``erode_cells + 1`` cells, so a thin
     strip of unknown cells that opens onto the rest of the unknown space only through a wall's unseen
     cells no longer counts.
+
+    The totals come from one compiled pass (:func:`_pocket_totals`): the same integers as
+    :func:`group_component_totals` of the labelled pockets (tested).
     """
     bound = np.zeros(int(state.n_frontier_groups), dtype=np.int64)
     if len(bound) == 0 or len(state.frontier_cells) == 0:
@@ -147,10 +186,11 @@ def group_pocket_bounds(belief: np.ndarray, state: Any, erode_cells: int = 0) ->
         unknown = erode_disc(unknown, int(erode_cells))
         reach = int(erode_cells) + 1
     labels, n = ndimage.label(unknown, structure=np.ones((3, 3), dtype=bool))
-    sizes = np.bincount(labels.ravel(), minlength=n + 1).astype(np.int64)
-    edge = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-    sizes[edge[edge > 0]] = OPEN_POCKET
-    return np.minimum(group_component_totals(labels, sizes, state, reach), OPEN_POCKET)
+    by_group = np.argsort(state.frontier_groups, kind="stable")
+    cells = np.ascontiguousarray(state.frontier_cells[by_group], dtype=np.int64)
+    groups = np.ascontiguousarray(state.frontier_groups[by_group], dtype=np.int64)
+    total = _pocket_totals(labels, int(n), cells, groups, len(bound), reach, OPEN_POCKET)
+    return np.minimum(total, OPEN_POCKET)
 
 
 def group_unknown_fractions(belief: np.ndarray, state: Any, radius_cells: int = 16) -> np.ndarray:
@@ -168,6 +208,60 @@ def group_unknown_fractions(belief: np.ndarray, state: Any, radius_cells: int = 
     return sums / np.maximum(group_cell_counts(state), 1)
 
 
+@numba.njit(cache=True)
+def _window_counts(unknown, cells, r):  # pragma: no cover - numba
+    # for every cell, the number of unknown cells in the (2 r + 1)-cell square around it, clipped to
+    # the grid (a summed-area table: exact integers)
+    h, w = unknown.shape
+    table = np.zeros((h + 1, w + 1), dtype=np.int64)
+    for i in range(h):
+        run = 0
+        for j in range(w):
+            run += unknown[i, j]
+            table[i + 1, j + 1] = table[i, j + 1] + run
+    out = np.empty(cells.shape[0], dtype=np.int64)
+    for k in range(cells.shape[0]):
+        r0 = max(cells[k, 0] - r, 0)
+        r1 = min(cells[k, 0] + r + 1, h)
+        c0 = max(cells[k, 1] - r, 0)
+        c1 = min(cells[k, 1] + r + 1, w)
+        out[k] = table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0]
+    return out
+
+
+SPARSE_TIE = 1e-9
+"""How close to ``sparse_frac`` a group's exact unknown fraction must come for :func:`sparse_groups` to
+decide it with :func:`group_unknown_fractions` itself (its rounding is below 1e-12)."""
+
+
+def sparse_groups(belief: np.ndarray, state: Any, config: Any) -> np.ndarray:
+    """``bool [n_frontier_groups]``: the groups the sparse-surroundings rule of ``config`` closes: fewer
+    cells than ``sparse_max_cells`` and :func:`group_unknown_fractions` below ``sparse_frac``.
+
+    Only the small groups' windows are counted, as exact integers (a summed-area table): the fraction of
+    a group is then a ratio of integers, and its comparison with ``sparse_frac`` that of the float
+    filter unless the two lie within :data:`SPARSE_TIE` (the filter's sums round below 1e-12); then
+    the filter itself decides, so the groups are always those of the filter."""
+    n_groups = int(state.n_frontier_groups)
+    counts = group_cell_counts(state)
+    small = counts < config.sparse_max_cells
+    if not small.any() or len(state.frontier_cells) == 0:
+        return np.zeros(n_groups, dtype=bool)
+    r = int(config.sparse_radius_cells)
+    fc, fg = state.frontier_cells, state.frontier_groups
+    pick = small[fg]
+    cells = np.ascontiguousarray(fc[pick], dtype=np.int64)
+    unknown = (belief == UNKNOWN).view(np.uint8)
+    seen = _window_counts(unknown, cells, r)
+    sums = np.bincount(fg[pick], weights=seen, minlength=n_groups)  # integers, exact in float64
+    frac = sums[small] / (float((2 * r + 1) ** 2) * np.maximum(counts[small], 1))
+    if np.any(np.abs(frac - config.sparse_frac) <= SPARSE_TIE):
+        return small & (group_unknown_fractions(belief, state, r) < config.sparse_frac)
+    out = np.zeros(n_groups, dtype=bool)
+    out[small] = frac < config.sparse_frac
+    return out
+
+
 def dead_end_groups(belief: np.ndarray, state: Any, config: DeadEndRules) -> np.ndarray:
     """``bool [n_frontier_groups]``: the groups ``config``'s rules close (see the module docstring).
 
@@ -180,9 +274,7 @@ def dead_end_groups(belief: np.ndarray, state: Any, config: DeadEndRules) -> np.
     if config.pocket_min_cells > 0:
         closed |= group_pocket_bounds(belief, state, config.pocket_erode_cells) < config.pocket_min_cells
     if config.sparse_max_cells > 0:
-        small = group_cell_counts(state) < config.sparse_max_cells
-        frac = group_unknown_fractions(belief, state, config.sparse_radius_cells)
-        closed |= small & (frac < config.sparse_frac)
+        closed |= sparse_groups(belief, state, config)
     return closed
 
 

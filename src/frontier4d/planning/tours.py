@@ -312,10 +312,13 @@ def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> l
         if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):
             axis = -axis
         proj = centred @ axis
-        if proj.max() - proj.min() <= max_cells:
+        ranked = np.sort(proj)
+        if ranked[-1] - ranked[0] <= max_cells:
             out.append(r)
             continue
-        median = np.median(proj)
+        # np.median's value: the middle element, or the mean of the two middle ones
+        half = len(r) // 2
+        median = ranked[half] if len(r) % 2 else (ranked[half - 1] + ranked[half]) / 2
         low = proj <= median
         if low.all():  # more than half the cells share the highest projection: cut below them
             low = proj < median
@@ -342,9 +345,16 @@ def _piece_rows(
     sorted_groups = group_of_row[by_group]
     starts = np.searchsorted(sorted_groups, groups, side="left")
     ends = np.searchsorted(sorted_groups, groups, side="right")
-    for lo, hi in zip(starts, ends, strict=True):
+    # a group whose bounding box is shorter than max_cells is one piece (split_group_rows' first test)
+    limit = max_cells - 1e-6
+    for lo, hi in zip(starts.tolist(), ends.tolist(), strict=True):
         rows = by_group[lo:hi]
-        for piece in split_group_rows(rows, cells[rows], max_cells):
+        span = cells[rows].max(axis=0) - cells[rows].min(axis=0) if hi > lo else None
+        if hi - lo < 2 or (limit > 0 and float(span @ span) < limit * limit):
+            pieces = [rows]
+        else:
+            pieces = split_group_rows(rows, cells[rows], max_cells)
+        for piece in pieces:
             piece_of_row[piece] = len(reps)
             reps.append(piece[np.argmin(cost[piece])])
     return np.asarray(reps, dtype=np.int64), piece_of_row
@@ -374,7 +384,10 @@ def _stop_distances(
         return (reps, d0, None, cost, *extra)
     between = getattr(state, "stop_distances", None)  # a robot-side approximation (FrontierState)
     stops = state.cells[reps] - state.origin
-    dd = distances_between(state.walkable_window, stops) if between is None else between(stops)
+    if between is None:  # the state's move masks, when it keeps them, are the search's graph
+        dd = distances_between(state.walkable_window, stops, moves=getattr(state, "moves_window", None))
+    else:
+        dd = between(stops)
     return (reps, d0, np.minimum(dd, dd.T) * state.resolution_m, cost, *extra)
 
 
