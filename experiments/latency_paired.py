@@ -16,6 +16,10 @@ and overall, and the paired ratio new / old.
 
     .venv/bin/python experiments/latency_paired.py --base-src /tmp/lat_base/src \\
         --maps generated:0 generated:1 --trials 2 --seed 0
+
+``--bench-reps N`` first times ``frontier4d bench net``'s state (a generated 256x256 plan, half known)
+the same way, N alternating repetitions of each version's whole decision: build_state, then ``act`` with
+that state bound (the previous goal: the nearest frontier cell, as the bench has it).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -66,15 +71,51 @@ def timed(fn, *args):
     return out, (time.thread_time() - t0) * 1e3
 
 
+def bench_state_pairs(reps: int) -> dict[str, list[float]]:
+    """Paired CPU times of one whole decision of either version on the bench net state (module doc)."""
+    out: dict[str, list[float]] = {"old": [], "new": []}
+    sides = []
+    for pkg in (BASE, "frontier4d"):
+        bench = importlib.import_module(f"{pkg}.bench.net")
+        sizes = importlib.import_module(f"{pkg}.env.explore").frontier_group_sizes
+        policy = importlib.import_module(f"{pkg}.policies").make_policy("dgcnn")
+        build, _, belief = bench._belief_state()
+        st = build()
+        obs = bench._obs(np.asarray(st.points, np.float32), int(st.n_frontier), sizes(st))
+        goal = tuple(int(v) for v in st.cells[0])
+
+        def decide(build=build, belief=belief, obs=obs, goal=goal, policy=policy):
+            state = build()
+            env = SimpleNamespace(belief=belief, state=state, last_goal_rc=goal)
+            env.unwrapped, env.sim = env, env
+            policy.reset(env)
+            return policy.act(obs)
+
+        sides.append(decide)
+    old, new = sides
+    assert old() == new(), "the two versions chose different actions on the bench state"
+    for i in range(reps):
+        order = ((old, "old"), (new, "new")) if i % 2 == 0 else ((new, "new"), (old, "old"))
+        for fn, key in order:
+            out[key].append(timed(fn)[1])
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base-src", type=Path, required=True, help="the frozen copy's src folder")
     ap.add_argument("--maps", nargs="+", default=["generated:0", "generated:1"])
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--bench-reps", type=int, default=0, help="paired decisions on the bench net state")
     args = ap.parse_args()
     torch.set_num_threads(1)
     base = import_base(args.base_src)
+    if args.bench_reps:
+        pairs = bench_state_pairs(args.bench_reps)
+        o, n = np.asarray(pairs["old"]), np.asarray(pairs["new"])
+        print("bench net state, thread CPU ms per decision (build_state + act): median [p10, p90]")
+        print(f"old {_q(o)}  new {_q(n)}  new/old (paired) {_q(n / o)}  ({len(o)} pairs)", flush=True)
     base_state = importlib.import_module(f"{BASE}.mapping.state").build_state
     base_policy = importlib.import_module(f"{BASE}.policies").make_policy("dgcnn")
     new_policy = make_policy("dgcnn")
@@ -165,10 +206,14 @@ def main() -> None:
     report(per_map)
 
 
+def _q(x) -> str:
+    """Median [10th, 90th percentile]."""
+    x = np.asarray(x)
+    return f"{np.median(x):6.2f} [{np.percentile(x, 10):6.2f}, {np.percentile(x, 90):6.2f}]"
+
+
 def report(per_map: dict[str, dict[str, list[float]]]) -> None:
-    def q(x):
-        x = np.asarray(x)
-        return f"{np.median(x):6.2f} [{np.percentile(x, 10):6.2f}, {np.percentile(x, 90):6.2f}]"
+    q = _q
 
     rows = list(per_map.items())
     if len(rows) > 1:

@@ -231,8 +231,13 @@ def bench(root: Path) -> None:
     out = []
     for c in data["cases"]:
         keys = ("decision_ms", "state_ms", "env_inputs_ms", "prepare_ms", "forward_ms")
-        out.append([f"`{c['config']}`", str(c["n_points"]), *(f"{c[k]:.2f}" for k in keys)])
-    _print(["case", "points", "decision (ms)", "state", "env inputs", "prepare", "forward"], out)
+        cpu = ("decision_cpu_ms", "state_cpu_ms", "env_inputs_cpu_ms", "prepare_cpu_ms", "forward_cpu_ms")
+        row = [f"`{c['config']}`", str(c["n_points"]), *(f"{c[k]:.2f}" for k in keys)]
+        out.append(row + [f"{c[k]:.2f}" for k in cpu] if "decision_cpu_ms" in c else row)
+    head = ["case", "points", "decision (ms)", "state", "env inputs", "prepare", "forward"]
+    if "decision_cpu_ms" in data["cases"][0]:
+        head += ["decision CPU (ms)", "state", "env inputs", "prepare", "forward"]
+    _print(head, out)
 
 
 def bench_training(root: Path) -> None:

@@ -7,7 +7,10 @@ the environment runs). If the mapping / maps packages are missing, a contour-lik
 and ``state_source`` says so. Everything runs on one CPU thread.
 
 ``decision_ms`` = build_state + observation -> compact (voxel) cloud and its spatial kNN graph
-(``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs; for a net with
+(``prepare_ms``) + forward pass, i.e. what one decision of the ``dgcnn`` policy costs (medians of wall
+time; every ``*_cpu_ms`` is the process CPU time of the same calls, what a shared machine does not
+inflate); ``build_state`` leaves the path to the chosen goal to the step that drives it
+(:meth:`~frontier4d.mapping.FrontierState.path_to`); for a net with
 ``NetConfig.action_mask`` or ``NetConfig.tour_channel`` (cases ``group-dead-ends``,
 ``group-tour-dead-ends``, ``group-ctour-dead-ends`` and ``group-stour-dead-ends``, the channel of the
 committed tour over 2 m pieces of the frontier groups) it includes what the policy
@@ -159,16 +162,16 @@ def run(quick: bool = False) -> dict:
 
         groups = frontier_group_sizes(st)
         source = f"generate_floorplan(3, (256, 256)) + build_state, {explored:.0%} of the free space known"
-        state_ms = median_ms(build, 3 if quick else 10, warm_up=True)[0]
+        state_ms = median_ms(build, 3 if quick else 10, warm_up=True)
 
-        def inputs_ms(cfg) -> float:
+        def inputs_ms(cfg) -> tuple[float, float]:
             """The dead-end mask and / or tour channel of a net of ``cfg`` (agents.dgcnn.decision_inputs);
             a committed channel (``reads_last_goal``) as if the last goal were the nearest frontier cell."""
             goal = tuple(int(v) for v in st.cells[0]) if reads_last_goal(cfg) and nf else None
             reps = 3 if quick else 10
             return median_ms(
                 lambda: state_decision_inputs(belief, st, cfg, prev_goal=goal), reps, warm_up=True
-            )[0]
+            )
 
         tour_cost = state_decision_inputs(belief, st, get_net_config("tour"))[1]
     except ImportError as exc:
@@ -214,22 +217,23 @@ def run(quick: bool = False) -> dict:
         def prep(net=net):
             net.cloud_from_obs(obs)
 
-        fwd_ms = median_ms(fwd, reps, warm_up=True)[0]
-        prep_ms = median_ms(prep, reps, warm_up=True)[0]
+        fwd_ms = median_ms(fwd, reps, warm_up=True)
+        prep_ms = median_ms(prep, reps, warm_up=True)
         reads_env = cfg.masks_dead_ends or cfg.tour_feature
-        extra_ms = inputs_ms(cfg) if reads_env and inputs_ms is not None else (None if reads_env else 0.0)
-        cases.append(
-            {
-                "config": name,
-                "n_points": cloud.n_points,
-                "n_frontier": cloud.n_frontier,
-                "forward_ms": round(fwd_ms, 3),
-                "prepare_ms": round(prep_ms, 3),
-                "state_ms": None if state_ms is None else round(state_ms, 3),
-                "env_inputs_ms": None if extra_ms is None else round(extra_ms, 3),
-                "decision_ms": None if state_ms is None else round(state_ms + extra_ms + prep_ms + fwd_ms, 3),
-            }
+        extra_ms = (
+            inputs_ms(cfg) if reads_env and inputs_ms is not None else (None if reads_env else (0.0, 0.0))
         )
+        case = {"config": name, "n_points": cloud.n_points, "n_frontier": cloud.n_frontier}
+        # wall-clock medians, then the same calls' process CPU medians (a shared machine inflates wall time)
+        for i, suffix in ((0, "ms"), (1, "cpu_ms")):
+            case[f"forward_{suffix}"] = round(fwd_ms[i], 3)
+            case[f"prepare_{suffix}"] = round(prep_ms[i], 3)
+            case[f"state_{suffix}"] = None if state_ms is None else round(state_ms[i], 3)
+            case[f"env_inputs_{suffix}"] = None if extra_ms is None else round(extra_ms[i], 3)
+            case[f"decision_{suffix}"] = (
+                None if state_ms is None else round(state_ms[i] + extra_ms[i] + prep_ms[i] + fwd_ms[i], 3)
+            )
+        cases.append(case)
 
     # training throughput: same net, same replayed clouds, batched vs batch-1
     cfg = get_net_config("default")

@@ -26,20 +26,24 @@ import torch
 
 @numba.njit(cache=True)
 def _gather_max_fwd(proj, graph, out, arg):
+    # ``arg`` empty (0 rows): no winners kept (inference, no backward), the same values about twice as fast
     m, k = graph.shape
     d = proj.shape[1]
+    keep = arg.shape[0] > 0
     for i in range(m):
         j = graph[i, 0]
         for c in range(d):
             out[i, c] = proj[j, c]
-            arg[i, c] = j
+            if keep:
+                arg[i, c] = j
         for s in range(1, k):
             j = graph[i, s]
             for c in range(d):
                 v = proj[j, c]
                 if v > out[i, c]:
                     out[i, c] = v
-                    arg[i, c] = j
+                    if keep:
+                        arg[i, c] = j
 
 
 @numba.njit(cache=True)
@@ -126,7 +130,13 @@ def gather_max(
     device) the torch fallback.
     """
     if use_numba and proj.device.type == "cpu":
-        return _GatherMax.apply(proj, graph_np)
+        if torch.is_grad_enabled() and proj.requires_grad:
+            return _GatherMax.apply(proj, graph_np)
+        p = _np(proj)  # no gradient wanted: no winners to remember
+        out = np.empty((graph_np.shape[0], p.shape[1]), dtype=p.dtype)
+        if graph_np.shape[0]:
+            _gather_max_fwd(p, graph_np, out, np.empty((0, 0), dtype=np.int32))
+        return torch.from_numpy(out)
     m, k = graph_t.shape
     return proj.index_select(0, graph_t.reshape(-1)).view(m, k, proj.shape[1]).amax(dim=1)
 
