@@ -290,11 +290,33 @@ def split_group_rows(rows: np.ndarray, cells: np.ndarray, max_cells: float) -> l
     linear-algebra library). The cut puts the cells at or below the median on one side; when that is
     every cell (more than half of them share the highest projection), the cells below the median.
     Every piece but a single cell spans at most ``max_cells`` or cannot be split further (all its
-    cells project to one median)."""
+    cells project to one median).
+
+    The pieces depend on the cells (in their order) and ``max_cells`` alone, so the positions they
+    give are remembered for the last :data:`PIECE_CACHE_SIZE` groups: most groups come back unchanged
+    at the next decision."""
     rows = np.asarray(rows)
     xy = np.asarray(cells, dtype=np.float64)
+    key = (xy.shape, xy.tobytes(), float(max_cells))
+    positions = _PIECES.get(key)
+    if positions is None:
+        positions = tuple(_split_positions(xy, float(max_cells)))
+        if len(_PIECES) >= PIECE_CACHE_SIZE:
+            del _PIECES[next(iter(_PIECES))]  # the oldest entry
+        _PIECES[key] = positions
+    return [rows[p] for p in positions]
+
+
+PIECE_CACHE_SIZE = 512
+"""How many groups' pieces :func:`split_group_rows` remembers."""
+
+_PIECES: dict[tuple, tuple[np.ndarray, ...]] = {}
+
+
+def _split_positions(xy: np.ndarray, max_cells: float) -> list[np.ndarray]:
+    """:func:`split_group_rows` of the rows ``0 .. len(xy) - 1``: the pieces as positions."""
     out: list[np.ndarray] = []
-    todo = [(rows, xy)]
+    todo = [(np.arange(len(xy)), xy)]
     while todo:
         r, c = todo.pop()
         if len(r) < 2:
