@@ -78,15 +78,26 @@ def held_karp_tables(start: np.ndarray, dd: np.ndarray):  # pragma: no cover - n
     for i in range(k):
         cost[1 << i, i] = start[i]
         first[1 << i, i] = i
+    # the members j of each set (cost[s, j] is inf for every other j) and the stops n outside it, both
+    # in increasing order: the updates of the loops over every j and n, in their order, minus no-ops
+    bit = np.empty(full, dtype=np.int64)
+    for i in range(k):
+        bit[1 << i] = i
     for s in range(1, full):
-        for j in range(k):
+        members = s
+        while members:
+            low = members & -members
+            members ^= low
+            j = bit[low]
             c = cost[s, j]
             if c == np.inf:
                 continue
-            for n in range(k):
-                if s & (1 << n):
-                    continue
-                t = s | (1 << n)
+            outside = (full - 1) & ~s
+            while outside:
+                nb = outside & -outside
+                outside ^= nb
+                n = bit[nb]
+                t = s | nb
                 nc = c + dd[j, n]
                 if nc < cost[t, n]:
                     cost[t, n] = nc
