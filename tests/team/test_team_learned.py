@@ -106,6 +106,8 @@ def test_bad_checkpoint_and_options(tmp_path) -> None:
     with pytest.raises(ConfigError, match="reset"):
         make_team_policy("team_dgcnn").cloud({"points": np.zeros((1, 4))})
     assert team_option_kwargs(["team_dgcnn", "stour"], [], ["RUN"]) == {"team_dgcnn": {"checkpoint": "RUN"}}
+    with pytest.raises(ConfigError, match="none of team_tour takes"):
+        team_option_kwargs(["team_tour"], [], ["RUN"])
     with pytest.raises(ConfigError, match="name the policy"):
         team_option_kwargs(["team_dgcnn", "dgcnn"], [], ["RUN"])
     with pytest.raises(ConfigError, match="takes no checkpoint"):

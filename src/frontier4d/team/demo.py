@@ -26,11 +26,11 @@ def run_team_demo(args: argparse.Namespace) -> int:
     sizes = robots_list(args.robots)
     if len(sizes) != 1:
         raise ConfigError(f"demo --robots takes one team size, got {args.robots!r}")
-    for flag, given in (("--checkpoint", args.checkpoint), ("--cloud-at", args.cloud_at)):
-        if given:
-            raise ConfigError(f"{flag} is not available with --robots")
+    if args.cloud_at:
+        raise ConfigError("--cloud-at is not available with --robots")
     name = args.policy if args.policy is not None else "team_tour"
-    kwargs = team_option_kwargs([name], args.options).get(name, {})
+    ckpt = [args.checkpoint] if args.checkpoint is not None else []
+    kwargs = team_option_kwargs([name], args.options, ckpt).get(name, {})
     policy = make_team_policy(name, **kwargs)
     config = override(EnvConfig(), args.env)
     team = dataclasses.replace(cli_team_config(args), robots=sizes[0])

@@ -516,11 +516,12 @@ def team_checkpoint_kwargs(policies: list[str], values: Sequence[str]) -> dict[s
             targets = [name]
         elif len(takers) == 1:
             targets, path = takers, v
+        elif not takers:
+            raise ConfigError(f"--checkpoint {v}: none of {','.join(policies)} takes a checkpoint")
         else:
-            which = ", ".join(takers) if takers else "none of them takes one"
             raise ConfigError(
-                f"--checkpoint {v}: name the policy (--checkpoint POLICY=PATH) among --policies "
-                f"{','.join(policies)} ({which})"
+                f"--checkpoint {v}: {', '.join(takers)} each take a checkpoint; name the policy, e.g. "
+                f"--checkpoint {takers[0]}={v}"
             )
         if not path.strip() or targets[0] in out:
             raise ConfigError(f"--checkpoint {v!r}: an empty path, or a second checkpoint for {targets[0]}")
