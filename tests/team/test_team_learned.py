@@ -14,17 +14,23 @@ import pytest
 from frontier4d.config import EnvConfig
 from frontier4d.errors import CheckpointError, ConfigError
 from frontier4d.evaluation.records import EvaluationError
-from frontier4d.learning.team_imitate import TeamImitateConfig, committed_iterations, main, team_imitate
+from frontier4d.learning.team_imitate import (
+    TeamImitateConfig,
+    committed_iterations,
+    main,
+    roll_team_episode,
+    team_imitate,
+)
 from frontier4d.nets.cloud import CompactCloud
 from frontier4d.policies import make_policy
 from frontier4d.policies.dgcnn import SHIPPED_WEIGHTS
 from frontier4d.team import TeamExploreEnv
 from frontier4d.team.compare import compare
 from frontier4d.team.compare import main as compare_main
-from frontier4d.team.env import TEAMMATE, TEAMMATE_GOAL
+from frontier4d.team.env import TEAMMATE, TEAMMATE_GOAL, WAIT
 from frontier4d.team.evaluate import evaluate_team, read_team_episodes, team_option_kwargs
 from frontier4d.team.learned import TEAM_POINT_ROW, team_points_of, with_team_points
-from frontier4d.team.planners import make_team_policy
+from frontier4d.team.planners import TEAM_POLICIES, TeamTourPolicy, make_team_policy
 
 MAP = "generated:3"
 SMALL = EnvConfig(max_decisions=6)
@@ -182,3 +188,21 @@ def test_evaluate_team_dgcnn_beside_a_planner(tmp_path, capsys) -> None:
     assert (table["pairs"], table["ratio"], table["shorter"]) == (1, 0.8, 1)
     assert compare_main([str(tmp_path), "--policy", "team_dgcnn", "--versus", "greedy"]) == 2
     assert "no episode of policy 'greedy'" in capsys.readouterr().err
+
+
+def test_a_teachers_wait_labels_nothing(monkeypatch) -> None:
+    """A teacher's WAIT (yield_tour's) stores no state; with beta 1 the robot then waits."""
+
+    class EveryOtherWait(TeamTourPolicy):
+        calls = 0
+
+        def act(self, obs):
+            EveryOtherWait.calls += 1
+            return WAIT if EveryOtherWait.calls % 2 else super().act(obs)
+
+    monkeypatch.setitem(TEAM_POLICIES, "team_tour", EveryOtherWait)
+    cfg = TeamImitateConfig(robots=[2], max_decisions=3)
+    net = make_team_policy("team_dgcnn").net
+    ep = roll_team_episode([MAP], cfg.env_config(), net, cfg, 1.0, seed=4)
+    assert ep.decisions == 6 and len(ep.labels) == 3  # three waits, three labelled frontiers
+    assert all(0 <= lab < nf for lab, nf in zip(ep.labels, ep.n_frontier, strict=True))
