@@ -38,7 +38,7 @@ from frontier4d.policies.dgcnn import (
     masked_scores,
     state_decision_inputs,
 )
-from frontier4d.runs import atomic_savez
+from frontier4d.runs import atomic_savez, git_revision
 
 
 @dataclass
@@ -161,6 +161,40 @@ def episode_seed(seed: int, iteration: int, episode: int, stream: int = DAGGER_E
     """Seed of episode ``episode`` of DAgger iteration ``iteration`` (its reset and its mixture coin):
     ``SeedSequence([seed, stream, iteration, episode])`` (any number of episodes per iteration)."""
     return derived_seed(seed, stream, iteration, episode)
+
+
+def run_record(kind: str, config: Any, seed: int, maps: list, init_weights: Any) -> dict[str, Any]:
+    """The ``config.json`` record of a DAgger run (single-robot or team): its kind, config, seed, maps,
+    initial weights and the code's git revision."""
+    return {
+        "kind": kind,
+        "config": asdict(config),
+        "seed": int(seed),
+        "maps": [str(m) for m in maps],
+        "init_weights": str(init_weights),
+        "git_revision": git_revision(),
+    }
+
+
+def iteration_line(
+    it: int,
+    beta: float,
+    samples: int,
+    agree: float | None,
+    loss: float,
+    goal: list,
+    episodes: int,
+    what: str,
+    total_s: float,
+) -> str:
+    """The log line of one finished DAgger iteration; ``goal`` the path (or makespan, ``what``) of each
+    episode that reached the goal."""
+    mean = f", mean {what} {np.mean(goal):.1f} m" if goal else ""
+    return (
+        f"iteration {it}: beta {beta:.3f}, {samples} samples, agreement "
+        f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {len(goal)}/{episodes} "
+        f"episodes reached the goal{mean}, {total_s:.0f} s"
+    )
 
 
 def teacher_label(cloud: Any, obs_row: int, obs_points: np.ndarray) -> int:

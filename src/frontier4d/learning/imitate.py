@@ -58,10 +58,12 @@ from frontier4d.learning.dagger import (
     Dataset,
     ImitateConfig,
     episode_seed,
+    iteration_line,
     load_init_dataset,
     ray_rollout_pool,
     roll_episode,
     rollouts_on_ray,
+    run_record,
     train_epochs,
     worker_roll,
 )
@@ -69,7 +71,7 @@ from frontier4d.nets import FrontierQNet, TourChannel
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
 from frontier4d.planning.tours import TourConfig
 from frontier4d.policies.dgcnn import channel_tour_config, channel_tour_name
-from frontier4d.runs import CONFIG_JSON, RunFolder, atomic_write_text, file_problem, git_revision
+from frontier4d.runs import CONFIG_JSON, RunFolder, atomic_write_text, file_problem
 from frontier4d.viz.training import plot_imitation_curve
 
 
@@ -362,14 +364,7 @@ def _imitate(
             init_ds = load_init_dataset(Path(config.init_dataset), net)
 
         folder.create()  # a path that cannot be a folder is one clear error
-        record = {
-            "kind": "imitate",
-            "config": asdict(config),
-            "seed": int(seed),
-            "maps": [str(m) for m in maps],
-            "init_weights": str(init_weights),
-            "git_revision": git_revision(),
-        }
+        record = run_record("imitate", config, seed, maps, init_weights)
         folder.write_record(CONFIG_JSON, record, newline=False)
     if resume:  # an iteration killed while its files were put in place: finish (or drop) it
         _finish_commit(out)
@@ -444,12 +439,7 @@ def _imitate(
 
             plot_imitation_curve(out / "metrics.jsonl", out / "learning_curve.png")
             goal = [e.path_at_goal_m for e in eps if e.path_at_goal_m is not None]
-            paths = f", mean path {np.mean(goal):.1f} m" if goal else ""
-            log(
-                f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
-                f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {len(goal)}/{len(eps)} "
-                f"episodes reached the goal{paths}, {rec['total_s']:.0f} s"
-            )
+            log(iteration_line(it, beta, len(ds), agree, loss, goal, len(eps), "path", rec["total_s"]))
     finally:
         if pool is not None:
             pool.close()

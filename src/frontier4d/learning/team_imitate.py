@@ -60,13 +60,15 @@ from frontier4d.learning.dagger import (
     Dataset,
     Episode,
     episode_seed,
+    iteration_line,
+    run_record,
     teacher_label,
     train_epochs,
 )
 from frontier4d.nets import FrontierQNet, obs_action
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
 from frontier4d.policies.dgcnn import decision_inputs, masked_scores, resolve_checkpoint
-from frontier4d.runs import CONFIG_JSON, RunFolder, atomic_write_text, file_problem, git_revision
+from frontier4d.runs import CONFIG_JSON, RunFolder, atomic_write_text, file_problem
 from frontier4d.team.env import WAIT, TeamExploreEnv
 from frontier4d.team.learned import team_cloud
 from frontier4d.team.planners import TEAM_POLICIES, make_team_policy
@@ -340,14 +342,7 @@ def team_imitate(
         init = resolve_checkpoint(init_weights)
         load_policy_weights(init)  # a bad checkpoint fails before the folder exists
         folder.create()
-        record = {
-            "kind": "team_imitate",
-            "config": asdict(config),
-            "seed": int(seed),
-            "maps": [str(m) for m in maps],
-            "init_weights": str(init),
-            "git_revision": git_revision(),
-        }
+        record = run_record("team_imitate", config, seed, maps, init)
         folder.write_record(CONFIG_JSON, record, newline=False)
     stale = out / ITERATIONS_DIR
     for tmp in stale.glob("*.tmp") if stale.is_dir() else ():
@@ -388,12 +383,7 @@ def team_imitate(
         }
         _commit(out, it, net, opt, new, rec)
         goal = [e.path_at_goal_m for e in eps if e.path_at_goal_m is not None]
-        span = f", mean makespan {np.mean(goal):.1f} m" if goal else ""
-        log(
-            f"iteration {it}: beta {beta:.3f}, {len(ds)} samples, agreement "
-            f"{'-' if agree is None else f'{agree:.3f}'}, loss {loss:.4f}, {len(goal)}/{len(eps)} "
-            f"episodes reached the goal{span}, {rec['total_s']:.0f} s"
-        )
+        log(iteration_line(it, beta, len(ds), agree, loss, goal, len(eps), "makespan", rec["total_s"]))
     return out / FINAL_WEIGHTS
 
 
