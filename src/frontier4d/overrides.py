@@ -95,12 +95,20 @@ def override(cfg: Any, items: list[str], flag: str = "--env") -> Any:
     value, or a value its config rejects is a ConfigError naming ``flag`` and the item."""
     for item in items:
         names, raw = split_item(item, flag, "FIELD=VALUE, e.g. sim.laser_range_m=4")
-        cfg = replace_path(cfg, names, parse_value(raw), f"{flag} {item}")
-        try:
-            cfg.validate()
-        except (ConfigError, TypeError, ValueError) as exc:
-            raise ConfigError(f"{flag} {item}: {exc}") from None
+        cfg = apply_value(cfg, names, parse_value(raw), f"{flag} {item}")
     return cfg.validate()
+
+
+def apply_value(cfg: Any, names: list[str], value: Any, where: str) -> Any:
+    """``cfg`` with the field at the dotted path ``names`` set to ``value`` (:func:`replace_path`) and
+    validated; a value its config rejects is a ConfigError naming ``where``. One ``--env`` item of
+    :func:`override`, or one setting of ``ImitateConfig.env``."""
+    cfg = replace_path(cfg, names, value, where)
+    try:
+        cfg.validate()
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return cfg
 
 
 def typed_value(item: str, default: Any, value: Any, raw: str, flag: str = "--set") -> Any:

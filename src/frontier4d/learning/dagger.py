@@ -23,7 +23,7 @@ from frontier4d.evaluation.seeding import derived_seed
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.nets import FrontierQNet, obs_action
 from frontier4d.nets.weights import load_policy_weights
-from frontier4d.overrides import replace_path
+from frontier4d.overrides import apply_value
 from frontier4d.planning.deadends import dead_end_groups
 from frontier4d.planning.tours import (
     TourConfig,
@@ -145,11 +145,7 @@ class ImitateConfig:
             raise ConfigError(f"ImitateConfig.env must be a JSON object of EnvConfig fields: {self.env!r}")
         for name, value in self.env.items():
             where = f"ImitateConfig.env {name}={json.dumps(value)}"
-            cfg = replace_path(cfg, str(name).split("."), value, where)
-            try:
-                cfg.validate()
-            except (ConfigError, TypeError, ValueError) as exc:
-                raise ConfigError(f"{where}: {exc}") from None
+            cfg = apply_value(cfg, str(name).split("."), value, where)
         return cfg
 
 
