@@ -11,16 +11,13 @@ Both evaluations must have run the same starts: the start poses of every pair ar
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from frontier4d.errors import ConfigError, Frontier4DError
 from frontier4d.evaluation.records import markdown_table
-from frontier4d.team.evaluate import TEAM_EPISODES_CSV, read_team_episodes
+from frontier4d.team.evaluate import TEAM_EPISODES_CSV, mean_se, read_team_episodes
 
 Key = tuple[str, int, int]
 """(map, robots, trial)."""
@@ -35,13 +32,6 @@ def _makespans(rows: list[dict[str, str]], policy: str) -> dict[Key, tuple[float
         start = tuple(round(float(r[c]), 6) for c in ("start_x_m", "start_y_m", "start_theta_rad"))
         out[(r["map"], int(r["robots"]), int(r["trial"]))] = (float(r["makespan_m"]) if ok else None, start)
     return out
-
-
-def _mean_se(values: list[float]) -> tuple[float | None, float | None]:
-    if not values:
-        return None, None
-    a = np.asarray(values, dtype=np.float64)
-    return float(a.mean()), float(a.std(ddof=1) / math.sqrt(len(a))) if len(a) > 1 else None
 
 
 def compare(
@@ -73,8 +63,8 @@ def compare(
         ratio = [a[key][0] / b[key][0] for key in both]
         single = {key: ref.get((key[0], 1, key[2]), (None,))[0] for key in both}
         diff = [(a[key][0] - b[key][0]) / single[key] for key in both if single[key]]
-        r_mean, r_se = _mean_se(ratio)
-        d_mean, d_se = _mean_se(diff)
+        r_mean, r_se = mean_se(ratio)
+        d_mean, d_se = mean_se(diff)
         out.append(
             {
                 "robots": k,

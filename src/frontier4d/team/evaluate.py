@@ -379,7 +379,9 @@ def _check_record(
     folder.write_record(TEAM_RUN_JSON, record)
 
 
-def _mean_se(values: list[float]) -> tuple[float | None, float | None]:
+def mean_se(values: list[float]) -> tuple[float | None, float | None]:
+    """The mean of ``values`` and its standard error (None when there are fewer than 2; both None when
+    there are none)."""
     if not values:
         return None, None
     a = np.asarray(values, dtype=np.float64)
@@ -420,8 +422,9 @@ def team_summary(
             if ref:
                 vs_ref.append(m / ref)
         ok = [m for m in spans if m is not None]
-        s_mean, s_se = _mean_se(speed)
-        v_mean, v_se = _mean_se(vs_ref)
+        s_mean, s_se = mean_se(speed)
+        v_mean, v_se = mean_se(vs_ref)
+        o_mean, o_se = mean_se(vs_oracle)
         dm = [float(r["decision_ms_mean"]) for r in rs if r["decision_ms_mean"]]
         out.append(
             {
@@ -436,8 +439,8 @@ def team_summary(
                 "vs_ref": v_mean,
                 "vs_ref_se": v_se,
                 "pairs_ref": len(vs_ref),
-                "vs_oracle": _mean_se(vs_oracle)[0],
-                "vs_oracle_se": _mean_se(vs_oracle)[1],
+                "vs_oracle": o_mean,
+                "vs_oracle_se": o_se,
                 "decision_ms_mean": float(np.mean(dm)) if dm else None,
             }
         )
