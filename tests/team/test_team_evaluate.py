@@ -57,6 +57,16 @@ def test_bad_team_sizes_and_policies_are_one_error(tmp_path, two_rooms):
         evaluate_team([two_rooms], ["nonsense"], 1, 1, 0, out_dir=tmp_path / "x", progress=False)
 
 
+def test_cli_a_removed_team_tour_option_is_one_error(tmp_path, capsys):
+    from frontier4d.cli import main
+
+    out = tmp_path / "run"
+    argv = ["evaluate", "--robots", "2", "--maps", "generated:1:small", "--policies", "yield_tour"]
+    assert main([*argv, "--option", "yield_tour.voronoi=true", "--out", str(out), "--no-progress"]) == 1
+    assert "policy yield_tour: the option 'voronoi' was removed" in capsys.readouterr().err
+    assert not out.exists()  # refused before any work
+
+
 def test_cli_evaluate_and_demo_robots(tmp_path):
     from frontier4d.cli import main
 

@@ -155,6 +155,7 @@ def test_dagger_bad_args(tmp_path, capsys) -> None:
         ({"beta0": 2.0}, "beta0"),
         ({"episodes_per_iter": 0}, "episodes_per_iter"),
         ({"teacher_options": {"nonsense": 1}}, "team_tour"),
+        ({"teacher_options": {"mate_fields": True}}, "'mate_fields' was removed"),
     ):
         with pytest.raises(ConfigError, match=match):
             TeamImitateConfig(**bad).validate()

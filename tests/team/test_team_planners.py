@@ -12,7 +12,13 @@ from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 from frontier4d.team import TeamExploreEnv
 from frontier4d.team.env import WAIT
-from frontier4d.team.planners import CoordinatedGreedyPolicy, make_team_policy, minmax_split, subset_costs
+from frontier4d.team.planners import (
+    REMOVED_TEAM_TOUR_OPTIONS,
+    CoordinatedGreedyPolicy,
+    make_team_policy,
+    minmax_split,
+    subset_costs,
+)
 
 
 def _brute_force(d0: np.ndarray, dd: np.ndarray) -> float:
@@ -125,11 +131,8 @@ def test_a_robot_behind_its_teammate_yields(two_rooms):
     plain = make_team_policy("team_tour")
     plain.reset(env)
     assert yielding.act(obs) == WAIT and 0 <= plain.act(obs) < env.state.n_frontier
-    split = make_team_policy("team_tour", yield_split=True)  # robot 0 alone covers the stops as well
-    split.reset(env)
-    assert split.act(obs) == WAIT
     env._in_way[1] = True  # had it stood in robot 0's way while waiting, it would drive now
-    assert yielding.act(obs) == plain.act(obs) == split.act(obs)
+    assert yielding.act(obs) == plain.act(obs)
     env._in_way[1] = False
     info = _run(env, yielding, (1.0, 1.2, 0.3))
     assert info["makespan_m"] is not None and info["contacts"] == 0
@@ -144,3 +147,10 @@ def test_a_yield_no_teammate_can_beat_is_the_plain_tour(two_rooms):
     assert runs[0] == runs[1]
     with pytest.raises(ConfigError, match="yield_m"):
         make_team_policy("team_tour", yield_m=-1.0)
+
+
+@pytest.mark.parametrize("name", ["team_tour", "yield_tour"])
+def test_a_removed_team_tour_option_is_one_error_naming_it(name):
+    for key in REMOVED_TEAM_TOUR_OPTIONS:
+        with pytest.raises(ConfigError, match=f"policy {name}: the option '{key}' was removed"):
+            make_team_policy(name, **{key: False})

@@ -35,13 +35,12 @@ import numpy as np
 
 from frontier4d.config import check_field_types
 from frontier4d.errors import ConfigError, PoseError
-from frontier4d.mapping import distances_between, geodesic_distances, nearest_walkable
+from frontier4d.mapping import distances_between, nearest_walkable
 from frontier4d.planning.deadends import dead_end_groups
 from frontier4d.planning.tours import (
     TourConfig,
     choose_tour_row,
     held_karp_tables,
-    open_tour_costs,
     row_costs,
     tour_stops,
 )
@@ -154,37 +153,11 @@ class TeamTourConfig:
 
     tour: TourConfig = STOUR_CONFIG
     """The single robot's tour settings (the stops: ``k``, size and dead-end filters, pieces, commitment)."""
-    path_offsets: bool = False
-    """Split so that the longest *whole* robot path (its path so far plus its tour) is shortest, the
-    makespan, instead of the longest remaining tour (False: the remaining tours alone)."""
     yield_m: float | None = None
     """The deciding robot waits (:data:`~frontier4d.team.env.WAIT`) when, for every stop, a teammate
     with a running decision has a tour start (its goal, with its way there) this many metres nearer
     than the deciding robot is; None: it always drives (the makespan is the longest path, and a robot
     that would only follow its teammates adds to it)."""
-    yield_split: bool = False
-    """Wait when the busy teammates alone split the stops with a longest tour no longer than the whole
-    team's split (the deciding robot is needed for none of them)."""
-    yield_far: bool = False
-    """With ``yield_m``: before it waits, the robot looks at every piece of the frontier (not only the
-    ``k`` nearest) and takes the ``k`` cheapest that no busy teammate reaches ``yield_m`` sooner, if
-    there are any (one search per teammate over the known space)."""
-    lead_discount: bool = False
-    """The deciding robot drives to the stop of its share that ``stour`` would take first (least
-    ``d0 + discount * tail`` over its share, ``tour.discount``) instead of the first stop of its
-    share's shortest open tour."""
-    mates_from_positions: bool = False
-    """A teammate's tour starts where it stands (False: at its current goal, with its way there)."""
-    voronoi: bool = False
-    """The stops are the ``k`` cheapest of the pieces no teammate reaches more cheaply (its cost from its
-    goal, with its way there, as in the split) than the deciding robot, its share of the frontier (a
-    Voronoi partition on path costs); the cheapest ``k`` of all when it has none. Needs one search per
-    teammate over the known space (as ``mate_fields``, whose distances it then uses)."""
-    mate_fields: bool = False
-    """Teammate-to-stop distances from one search per teammate over the known space, and stop-to-stop
-    distances from searches that stop once the stops are final (False: one search per stop and teammate,
-    each stopped once every stop and teammate is final; the same distances up to rounding, slower
-    when a teammate is far from the stops)."""
 
     def validate(self) -> TeamTourConfig:
         check_field_types(self)
@@ -193,6 +166,19 @@ class TeamTourConfig:
         if y is not None and not (math.isfinite(y) and y >= 0):
             raise ConfigError(f"team_tour yield_m must be a finite number of metres >= 0 or None, got {y!r}")
         return self
+
+
+REMOVED_TEAM_TOUR_OPTIONS = (
+    "path_offsets",
+    "yield_split",
+    "yield_far",
+    "lead_discount",
+    "mates_from_positions",
+    "voronoi",
+    "mate_fields",
+)
+"""``team_tour`` / ``yield_tour`` options that were removed: none measured better than the planners as
+they are (``docs/history.md``, "Team tour options"); naming one is a ConfigError that says so."""
 
 
 class TeamTourPolicy:
@@ -206,33 +192,15 @@ class TeamTourPolicy:
         self,
         k: int | None = None,
         split_m: float | None = None,
-        path_offsets: bool | None = None,
-        mate_fields: bool | None = None,
-        voronoi: bool | None = None,
-        lead_discount: bool | None = None,
-        mates_from_positions: bool | None = None,
         yield_m: float | None = None,
-        yield_far: bool | None = None,
-        yield_split: bool | None = None,
         config: TeamTourConfig | None = None,
     ) -> None:
         cfg = config or self.default_config
         tour = {n: v for n, v in (("k", k), ("split_m", split_m)) if v is not None}
         if tour:
             cfg = dataclasses.replace(cfg, tour=dataclasses.replace(cfg.tour, **tour))
-        flags = {
-            "path_offsets": path_offsets,
-            "mate_fields": mate_fields,
-            "voronoi": voronoi,
-            "lead_discount": lead_discount,
-            "mates_from_positions": mates_from_positions,
-            "yield_m": yield_m,
-            "yield_far": yield_far,
-            "yield_split": yield_split,
-        }
-        flags = {n: v for n, v in flags.items() if v is not None}
-        if flags:
-            cfg = dataclasses.replace(cfg, **flags)
+        if yield_m is not None:
+            cfg = dataclasses.replace(cfg, yield_m=yield_m)
         self.config = cfg.validate()
         self._env = None
         self.last_split: tuple[float, int] | None = None
@@ -251,56 +219,17 @@ class TeamTourPolicy:
         mates = [j for j in range(u.n_robots) if j != me]
         if not mates:
             return choose_tour_row(state, cfg, closed=closed, prev_goal=prev)
-        walk = state.walkable_window
-        goals = [None] * u.n_robots if self.config.mates_from_positions else u.team_goals()
-        starts, offsets, whose = self._mate_starts(state, u.robot_cells(), goals, mates)
-        fields = None
-        if self.config.mate_fields or self.config.voronoi:
-            fields = [geodesic_distances(walk, tuple(s), 0) for s in starts]
-        if self.config.voronoi and len(starts):
-            reps = self._own_stops(state, cfg, closed, prev, fields, offsets)
-        else:
-            reps = tour_stops(state, cfg, closed=closed, prev_goal=prev)
+        starts, offsets, whose = self._mate_starts(state, u.robot_cells(), u.team_goals(), mates)
+        reps = tour_stops(state, cfg, closed=closed, prev_goal=prev)
         may_yield = self.config.yield_m is not None and self._may_yield(u, mates, state, reps, prev)
-        if len(reps) == 1 and not (may_yield or self.config.yield_split):
+        if len(reps) == 1 and not may_yield:
             return int(reps[0])
-        dd, d0 = self._costs(state, reps, starts, offsets, whose, mates, fields, prev)
+        dd, d0 = self._costs(state, reps, starts, offsets, whose, mates, prev)
         if may_yield and self._yields(u, mates, d0):
-            if not self.config.yield_far:
-                return WAIT
-            if fields is None:
-                fields = [geodesic_distances(walk, tuple(s), 0) for s in starts]
-            busy = [whose[j] for j in mates if goals[j] is not None and j in whose]
-            reps = self._own_stops(
-                state,
-                cfg,
-                closed,
-                prev,
-                [fields[i] for i in busy],
-                [offsets[i] for i in busy],
-                self.config.yield_m,
-            )
-            if len(reps) == 0:
-                return WAIT
-            if len(reps) == 1:
-                return int(reps[0])
-            dd, d0 = self._costs(state, reps, starts, offsets, whose, mates, fields, prev)
-        n = len(reps)
+            return WAIT
         hk = np.stack([subset_costs(d, dd)[0] for d in d0])
-        if self.config.path_offsets:
-            paths = u.team.path_lengths_m()
-            hk += paths[[me, *mates]][:, None]
         longest, mine = minmax_split(hk)
         self.last_split = (float(longest), int(mine))
-        if self.config.yield_split and self._not_needed(u, mates, hk, longest):
-            return WAIT
-        if self.config.lead_discount and cfg.discount < 1.0:
-            own = np.flatnonzero([(mine >> i) & 1 for i in range(n)])
-            if len(own) == 1:
-                return int(reps[own[0]])
-            sub0 = d0[0][own]
-            whole = open_tour_costs(sub0, np.ascontiguousarray(dd[np.ix_(own, own)]))
-            return int(reps[own[np.argmin(sub0 + cfg.discount * (whole - sub0))]])
         _, lead = subset_costs(d0[0], dd)
         return int(reps[lead[mine]])
 
@@ -312,42 +241,21 @@ class TeamTourPolicy:
         offsets: list[float],
         whose: dict[int, int],
         mates: list[int],
-        fields: list | None,
         prev: Any,
     ) -> tuple[np.ndarray, list[np.ndarray]]:
         """(stop-to-stop metres ``[S, S]``, every robot's cost to each stop, the deciding robot first
-        (:func:`~frontier4d.planning.tours.row_costs`), then the teammates' (inf without a start))."""
-        res = state.resolution_m
-        walk = state.walkable_window
+        (:func:`~frontier4d.planning.tours.row_costs`), then the teammates' (inf without a start)), from
+        one early-stopped search per stop and per teammate start."""
         stops = state.cells[reps] - state.origin
         n = len(reps)
-        if fields is not None:
-            # the stops' searches stop among the stops; one search per teammate over the known space
-            dd = distances_between(walk, stops.astype(np.int64))
-            dd = np.ascontiguousarray(np.minimum(dd, dd.T) * res)
-            to_stops = [f[stops[:, 0], stops[:, 1]] * res for f in fields]
-        else:
-            # one early-stopped search per stop and per teammate start: stop-to-stop and teammate-to-stop
-            d = distances_between(walk, np.concatenate([stops, starts]).astype(np.int64))
-            d = np.minimum(d, d.T) * res
-            dd = np.ascontiguousarray(d[:n, :n])
-            to_stops = [d[n + i, :n] for i in range(len(starts))]
+        d = distances_between(state.walkable_window, np.concatenate([stops, starts]).astype(np.int64))
+        d = np.minimum(d, d.T) * state.resolution_m
+        dd = np.ascontiguousarray(d[:n, :n])
         d0 = [row_costs(state, self.config.tour, prev)[reps]]
         for j in mates:
             i = whose.get(j)
-            d0.append(np.full(n, np.inf) if i is None else offsets[i] + to_stops[i])
+            d0.append(np.full(n, np.inf) if i is None else offsets[i] + d[n + i, :n])
         return dd, d0
-
-    def _not_needed(self, u: Any, mates: list[int], hk: np.ndarray, longest: float) -> bool:
-        """``TeamTourConfig.yield_split``: whether busy teammates alone split every stop with a longest
-        tour no longer than the whole team's (the deciding robot is not needed), and it has not stood
-        in a teammate's way while it waited."""
-        goals = u.team_goals()
-        busy = [i + 1 for i, j in enumerate(mates) if goals[j] is not None]
-        if not busy or u.in_the_way(u.current_robot):
-            return False
-        alone, _ = minmax_split(np.ascontiguousarray(hk[busy]))
-        return bool(alone <= longest + 1e-9)
 
     def _may_yield(self, u: Any, mates: list[int], state: Any, reps: np.ndarray, prev: Any) -> bool:
         """Whether :meth:`_yields` can hold before any teammate distance is known: a teammate is busy,
@@ -366,37 +274,6 @@ class TeamTourPolicy:
         goals = u.team_goals()
         busy = [d0[i + 1] for i, j in enumerate(mates) if goals[j] is not None]
         return bool(busy) and bool((np.min(busy, axis=0) + self.config.yield_m < d0[0]).all())
-
-    @staticmethod
-    def _own_stops(
-        state: Any,
-        cfg: TourConfig,
-        closed: Any,
-        prev: Any,
-        fields: list,
-        offsets: list[float],
-        margin_m: float | None = None,
-    ) -> np.ndarray:
-        """``TeamTourConfig.voronoi``: the ``cfg.k`` cheapest stops of all (every piece the filters keep)
-        that no teammate reaches more cheaply than the deciding robot (its offset plus its distance
-        ``fields``, cells, from its start); all the cheapest when there is none. With ``margin_m``
-        (``yield_far``): those no teammate reaches ``margin_m`` more cheaply, none when there is none."""
-        every = tour_stops(
-            state, dataclasses.replace(cfg, k=max(1, int(state.n_frontier))), closed=closed, prev_goal=prev
-        )
-        cells = state.cells[every] - state.origin
-        own = row_costs(state, cfg, prev)[every]
-        theirs = np.min(
-            [
-                o + f[cells[:, 0], cells[:, 1]] * state.resolution_m
-                for f, o in zip(fields, offsets, strict=True)
-            ],
-            0,
-        )
-        if margin_m is not None:
-            return every[own <= theirs + margin_m][: cfg.k]
-        mine = own <= theirs
-        return every[mine][: cfg.k] if mine.any() else every[: cfg.k]
 
     @staticmethod
     def _mate_starts(
@@ -465,6 +342,13 @@ def make_team_policy(name: str, **kwargs: Any) -> Any:
     """A team policy (:func:`team_policy_factory`), else the single-robot policy ``name``
     (uncoordinated)."""
     factory = team_policy_factory(name)
+    if isinstance(factory, type) and issubclass(factory, TeamTourPolicy):
+        for key in REMOVED_TEAM_TOUR_OPTIONS:
+            if key in kwargs:
+                raise ConfigError(
+                    f"policy {name}: the option {key!r} was removed (it measured no better than the "
+                    "planner without it; docs/history.md, 'Team tour options')"
+                )
     if factory is not None:
         try:
             return factory(**kwargs)
@@ -476,6 +360,7 @@ def make_team_policy(name: str, **kwargs: Any) -> Any:
 __all__ = [
     "CoordinatedGreedyPolicy",
     "LEARNED_TEAM_POLICIES",
+    "REMOVED_TEAM_TOUR_OPTIONS",
     "TEAM_POLICIES",
     "TeamTourConfig",
     "TeamTourPolicy",
