@@ -26,9 +26,11 @@ from frontier4d.learning.rollout_teacher import (
     candidate_rows,
     collect,
     env_copy,
+    finish_with_base,
     merge_datasets,
     summarize,
     teacher_episode,
+    tour_to_go,
 )
 
 MAPS = ["generated:2:64x80", "generated:3:80x90"]
@@ -88,8 +90,59 @@ def test_one_candidate_is_the_base_policy() -> None:
     assert got.path_at_goal_m == base_episode(env, 3)
 
 
+def test_a_rollout_longer_than_the_episode_is_the_untruncated_one() -> None:
+    env = _env()
+    whole = teacher_episode(env, 2, RolloutTeacher(RolloutConfig(k=3, reuse_base=False)))
+    long = teacher_episode(env, 2, RolloutTeacher(RolloutConfig(k=3, reuse_base=False, horizon=10_000)))
+    assert long.path_at_goal_m == whole.path_at_goal_m
+    for a, b in zip(whole.totals_m, long.totals_m, strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_a_truncated_rollout_adds_the_tours_cost_to_go() -> None:
+    env = _env()
+    obs, _ = env.reset(seed=1)
+    base = base_policy()
+    for _ in range(3):  # a few decisions in, with frontier left
+        base.reset(env)
+        obs, *_ = env.step(base.act(obs))
+    driven, to_go = env.unwrapped.sim.path_length_m, tour_to_go(env, base)
+    assert 0.0 < to_go < math.inf
+    assert finish_with_base(env_copy(env), obs, base, math.inf, decisions=0) == driven + to_go
+    assert (
+        finish_with_base(env_copy(env), obs, base, driven + to_go - 1e-6, decisions=0) == math.inf
+    )  # pruned
+    one = env_copy(env)
+    after = finish_with_base(one, obs, base, math.inf, decisions=1)
+    assert after == one.unwrapped.sim.path_length_m + tour_to_go(one, base) and after > driven
+    got = teacher_episode(env, 1, RolloutTeacher(RolloutConfig(k=3, reuse_base=False, horizon=4)))
+    assert got.path_at_goal_m is not None and got.rollouts > 0
+
+
+def test_the_gate_keeps_only_near_best_candidates() -> None:
+    env = _env()
+    obs, _ = env.reset(seed=4)
+    every = candidate_rows(env, obs, base_policy(), 5)
+    assert candidate_rows(env, obs, base_policy(), 5, gate=1e9) == every
+    tight = candidate_rows(env, obs, base_policy(), 5, gate=0.0)
+    assert tight[0] == every[0] and set(tight) <= set(every) and len(tight) < len(every)
+    gated = teacher_episode(env, 4, RolloutTeacher(RolloutConfig(k=3, gate=0.0)))
+    assert gated.path_at_goal_m is not None
+    assert gated.rollouts < teacher_episode(env, 4, RolloutTeacher(RolloutConfig(k=3))).rollouts
+
+
 @pytest.mark.parametrize(
-    "cfg, word", [(RolloutConfig(k=0), "k"), (RolloutConfig(k=True), "k"), (RolloutConfig(prune=1), "prune")]
+    "cfg, word",
+    [
+        (RolloutConfig(k=0), "k"),
+        (RolloutConfig(k=True), "k"),
+        (RolloutConfig(prune=1), "prune"),
+        (RolloutConfig(reuse_base=False, horizon=-1), "horizon"),
+        (RolloutConfig(horizon=5), "reuse_base"),
+        (RolloutConfig(gate=-0.1), "gate"),
+        (RolloutConfig(gate=math.inf), "gate"),
+        (RolloutConfig(gate=True), "gate"),
+    ],
 )
 def test_bad_config_is_one_clear_error(cfg: RolloutConfig, word: str) -> None:
     with pytest.raises(ConfigError, match=f"RolloutConfig.{word}"):
@@ -133,6 +186,11 @@ def test_resume_after_a_torn_row_gives_the_same_files(tmp_path: Path) -> None:
     ds = Dataset.load(tmp_path / "dataset.npz")
     assert n == len(ds) > 0
     assert all(0 <= lab < nf for lab, nf in zip(ds.labels, ds.n_frontier, strict=True))
+    two = merge_datasets([cut, whole], tmp_path / "two.npz")  # several collections, in order
+    both = Dataset.load(tmp_path / "two.npz")
+    assert two == 2 * n and all(np.array_equal(a, b) for a, b in zip(both.points[n:], ds.points, strict=True))
+    with pytest.raises(ConfigError, match="no collected episode"):
+        merge_datasets([cut, tmp_path / "nothing"], tmp_path / "bad.npz")
 
 
 @pytest.mark.slow

@@ -90,7 +90,17 @@ class RolloutConfig:
     """Abandon a rollout once its path exceeds the best candidate's total so far."""
     reuse_base: bool = True
     """Carry the winning rollout's total over as the base candidate's total at the next decision
-    (exact: the simulator is deterministic given its noise stream) instead of rolling it again."""
+    (exact: the simulator is deterministic given its noise stream) instead of rolling it again. Only
+    for rollouts to the end (``horizon`` 0): a truncated rollout's estimate is not carried."""
+    horizon: int = 0
+    """0: each rollout runs to the exploration goal. ``H > 0``: it runs ``H`` decisions (the
+    candidate's and ``H - 1`` of the base's), and its total is the path driven plus the length of the
+    base's open tour over the stops left then (:func:`tour_to_go`): the cost-to-go of the tour's own
+    view, so one decision costs about ``k H`` decision-steps rather than ``k D / 2``."""
+    gate: float | None = None
+    """Roll out only the candidates whose first-visit tour length is at most ``(1 + gate)`` times the
+    least (:func:`candidate_rows`); when that leaves the base's choice alone, the teacher takes it with no
+    rollout. None: every one of the ``k`` candidates."""
 
     def validate(self) -> RolloutConfig:
         if isinstance(self.k, bool) or not isinstance(self.k, int) or self.k < 1:
@@ -98,6 +108,13 @@ class RolloutConfig:
         for name in ("prune", "reuse_base"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"RolloutConfig.{name} must be true or false, got {getattr(self, name)!r}")
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 0:
+            raise ConfigError(f"RolloutConfig.horizon must be an integer >= 0, got {self.horizon!r}")
+        if self.horizon > 0 and self.reuse_base:
+            raise ConfigError("RolloutConfig.reuse_base needs horizon 0 (a truncated total is not carried)")
+        g = self.gate
+        if g is not None and (isinstance(g, bool) or not isinstance(g, int | float) or not 0 <= g < math.inf):
+            raise ConfigError(f"RolloutConfig.gate must be a finite number >= 0 or None (no gate), got {g!r}")
         return self
 
 
@@ -122,40 +139,68 @@ def base_policy() -> SplitTourPolicy:
     return SplitTourPolicy()
 
 
-def candidate_rows(env: ExploreEnv, obs: dict[str, np.ndarray], base: SplitTourPolicy, k: int) -> list[int]:
-    """Observation rows of the ``k`` candidates: ``base``'s choice, then the other stops of its tour by
-    increasing first-visit tour length (:func:`~frontier4d.planning.tours.tour_first_costs`, stable)."""
-    base.reset(env)
-    first = int(base.act(obs))
-    if k == 1:
-        return [first]
+def _first_costs_of(env: ExploreEnv, base: SplitTourPolicy) -> tuple[np.ndarray, np.ndarray]:
+    """``base``'s (stop rows, first-visit tour lengths in m) at the current state of ``env``."""
     u = env.unwrapped
     cfg = base.config
     closed = dead_end_groups(u.sim.belief, u.state, cfg) if cfg.filters_dead_ends else None
     prev_goal = u.last_goal_rc if cfg.commit_m > 0.0 else None
-    reps, costs = tour_first_costs(u.state, cfg, None, closed, prev_goal)
+    return tour_first_costs(u.state, cfg, None, closed, prev_goal)
+
+
+def candidate_rows(
+    env: ExploreEnv, obs: dict[str, np.ndarray], base: SplitTourPolicy, k: int, gate: float | None = None
+) -> list[int]:
+    """Observation rows of the ``k`` candidates: ``base``'s choice, then the other stops of its tour by
+    increasing first-visit tour length (:func:`~frontier4d.planning.tours.tour_first_costs`, stable),
+    keeping only those within ``(1 + gate)`` times the least length (:attr:`RolloutConfig.gate`)."""
+    base.reset(env)
+    first = int(base.act(obs))
+    if k == 1:
+        return [first]
+    reps, costs = _first_costs_of(env, base)
+    limit = costs.min() * (1.0 + gate) if costs.size and gate is not None else math.inf
     rows = [first]
     for i in np.argsort(costs, kind="stable"):
+        if len(rows) == k or costs[i] > limit:
+            break
         if int(reps[i]) not in rows:
             rows.append(int(reps[i]))
-        if len(rows) == k:
-            break
     return rows
 
 
+def tour_to_go(env: ExploreEnv, base: SplitTourPolicy) -> float:
+    """The cost-to-go of a truncated rollout (m): the length of ``base``'s shortest open tour over the
+    stops of the current state (0 with no frontier left; ``inf`` when no stop is reachable)."""
+    if env.unwrapped.state.n_frontier == 0:
+        return 0.0
+    _, costs = _first_costs_of(env, base)
+    return float(costs.min()) if costs.size else math.inf
+
+
 def finish_with_base(
-    env: ExploreEnv, obs: dict[str, np.ndarray], base: SplitTourPolicy, cap_m: float
+    env: ExploreEnv,
+    obs: dict[str, np.ndarray],
+    base: SplitTourPolicy,
+    cap_m: float,
+    decisions: int | None = None,
 ) -> float:
     """Path (m) at the exploration goal when ``base`` finishes the episode of ``env`` from here (a state
     that has not ended); ``inf`` when the episode ends without reaching it or the path exceeds ``cap_m``
-    (pruned)."""
+    (pruned). With ``decisions``: after that many of the base's decisions, the path driven plus
+    :func:`tour_to_go` instead (a truncated rollout)."""
     u = env.unwrapped
     base.reset(env)
     if u.state.n_frontier == 0:
         return math.inf
+    done = 0
     while True:
         if u.sim.path_length_m > cap_m:
             return math.inf
+        if decisions is not None and done == decisions:
+            total = float(u.sim.path_length_m) + tour_to_go(env, base)
+            return math.inf if total > cap_m else total
+        done += 1
         obs, _, terminated, truncated, info = env.step(base.act(obs))
         if terminated or truncated:
             got = path_at_goal_or_none(info)
@@ -183,12 +228,13 @@ class RolloutTeacher:
 
     def decide(self, env: ExploreEnv, obs: dict[str, np.ndarray]) -> Decision:
         """The teacher's decision at the current state of ``env`` (which it does not step)."""
-        rows = candidate_rows(env, obs, self.base, self.config.k)
+        cfg = self.config
+        rows = candidate_rows(env, obs, self.base, cfg.k, cfg.gate)
         totals: list[float] = []
         best = math.inf
         run = 0
         for i, row in enumerate(rows):
-            if i == 0 and self._carried is not None and self.config.reuse_base:
+            if i == 0 and self._carried is not None and cfg.reuse_base:
                 total = self._carried
             elif i == 0 and len(rows) == 1:
                 total = math.nan  # nothing to compare: no rollout
@@ -199,14 +245,18 @@ class RolloutTeacher:
                     got = path_at_goal_or_none(info)
                     total = math.inf if got is None else float(got)
                 else:
-                    total = finish_with_base(trial, o, self.base, best if self.config.prune else math.inf)
+                    cap = best if cfg.prune else math.inf
+                    total = finish_with_base(
+                        trial, o, self.base, cap, cfg.horizon - 1 if cfg.horizon else None
+                    )
                 run += 1
             totals.append(total)
             if total < best:
                 best = total
         pick = int(np.argmin([math.inf if math.isnan(t) else t for t in totals])) if len(rows) > 1 else 0
         # the winner's rollout is the base's continuation from the state the teacher drives to
-        self._carried = None if math.isnan(totals[pick]) or math.isinf(totals[pick]) else totals[pick]
+        exact = cfg.horizon == 0 and math.isfinite(totals[pick])
+        self._carried = totals[pick] if exact else None
         return Decision(rows, totals, rows[pick], run)
 
 
@@ -398,18 +448,20 @@ def _save_rollouts(path: Path, got: TeacherEpisode) -> None:
     )
 
 
-def merge_datasets(folder: str | Path, dest: str | Path) -> int:
-    """Join the labelled states of every episode ``folder/episodes.csv`` records into one DAgger
-    ``dataset.npz`` at ``dest`` (for ``frontier4d imitate --set init_dataset=DEST``); returns the states."""
-    folder = Path(folder)
-    done = len(_rows(folder / "episodes.csv", EPISODE_COLUMNS))
-    if done == 0:
-        raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
+def merge_datasets(folders: str | Path | Sequence[str | Path], dest: str | Path) -> int:
+    """Join the labelled states of every episode the ``episodes.csv`` of each of ``folders`` records
+    (in that order) into one DAgger ``dataset.npz`` at ``dest`` (for ``frontier4d imitate --set
+    init_dataset=DEST``); returns the states."""
+    folders = [Path(folders)] if isinstance(folders, str | Path) else [Path(f) for f in folders]
     ds = Dataset()
-    for e in range(done):
-        part = Dataset.load(folder / "episodes" / f"{_episode_name(e)}.npz")
-        for name in ("points", "n_frontier", "labels", "soft", "allowed"):
-            getattr(ds, name).extend(getattr(part, name))
+    for folder in folders:
+        done = len(_rows(folder / "episodes.csv", EPISODE_COLUMNS))
+        if done == 0:
+            raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
+        for e in range(done):
+            part = Dataset.load(folder / "episodes" / f"{_episode_name(e)}.npz")
+            for name in ("points", "n_frontier", "labels", "soft", "allowed"):
+                getattr(ds, name).extend(getattr(part, name))
     ds.save(Path(dest))
     return len(ds)
 
@@ -457,16 +509,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--k", type=int, default=RolloutConfig.k, help="candidates per decision")
     c.add_argument("--no-prune", action="store_true", help="roll every candidate to the end")
+    c.add_argument(
+        "--horizon",
+        type=int,
+        default=0,
+        help="decisions per rollout, then the tour's cost-to-go (0: to the end)",
+    )
+    c.add_argument(
+        "--gate", type=float, default=None, help="roll only candidates within (1 + GATE) x the least tour"
+    )
     c.add_argument("--weights", default=None, help="the net whose inputs the labelled clouds carry")
     s = sub.add_parser("summary", help="paired teacher / base ratio of a collection folder")
     s.add_argument("folder")
-    m = sub.add_parser("merge", help="join a collection's labelled states into one DAgger dataset.npz")
-    m.add_argument("folder")
-    m.add_argument("dest")
+    m = sub.add_parser("merge", help="join collections' labelled states into one DAgger dataset.npz")
+    m.add_argument("folder", nargs="+", help="collection folders, then the dataset.npz to write")
     args = parser.parse_args(argv)
     try:
         if args.command == "collect":
-            cfg = RolloutConfig(k=args.k, prune=not args.no_prune)
+            cfg = RolloutConfig(
+                k=args.k,
+                prune=not args.no_prune,
+                reuse_base=args.horizon == 0,
+                horizon=args.horizon,
+                gate=args.gate,
+            )
             collect(args.out, args.maps, args.episodes, args.seed, cfg, args.weights)
         elif args.command == "summary":
             got = summarize(args.folder)
@@ -476,7 +542,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"the teacher departs from the base in {100 * got['departure_fraction']:.1f}% of decisions"
             )
         else:
-            print(f"{merge_datasets(args.folder, args.dest)} states written to {args.dest}")
+            if len(args.folder) < 2:
+                raise ConfigError(
+                    "merge takes one or more collection folders and then the dataset.npz to write"
+                )
+            *folders, dest = args.folder
+            print(f"{merge_datasets(folders, dest)} states written to {dest}")
     except Frontier4DError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
