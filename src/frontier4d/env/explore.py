@@ -51,7 +51,7 @@ from frontier4d.errors import ActionError, ConfigError
 from frontier4d.mapping import FrontierState, build_state
 from frontier4d.mapping.blacklist import FrontierBlacklist
 from frontier4d.maps import OccupancyMap
-from frontier4d.planning.follower import execute_decision
+from frontier4d.planning.follower import DecisionResult, execute_decision
 
 OBS_BOUND = 1.0e5
 """Bound of the point coordinates in the observation space (metres; far beyond any real building)."""
@@ -61,7 +61,11 @@ __all__ = [
     "INVALID_ACTION_MODES",
     "OBS_BOUND",
     "ExploreEnv",
+    "FAILED_ENDS",
     "FrontierActionSpace",
+    "blacklist_failed_goal",
+    "failed_goal_blacklist",
+    "goal_failed",
     "small_observation_config",
     "stuck_point",
 ]
@@ -126,6 +130,43 @@ def stuck_point(
     j = min(int(np.searchsorted(arc, arc[i] + step_cells)), len(p) - 1)
     cell = (int(path[j][0]), int(path[j][1]))
     return cell, config.blacklist_block_m / resolution_m, tuple(final_rc)
+
+
+FAILED_ENDS = ("stuck", "unreachable")
+"""The decision ends whose goal is blacklisted (with ``EnvConfig.blacklist_failed_goals``)."""
+
+
+def failed_goal_blacklist(
+    config: EnvConfig, shape: tuple[int, int], resolution_m: float
+) -> FrontierBlacklist:
+    """An empty blacklist of failed goals for a belief grid of ``shape`` with ``config``'s
+    ``blacklist_radius_m``, ``blacklist_watch_m`` and ``blacklist_retry``."""
+    return FrontierBlacklist(
+        shape, resolution_m, config.blacklist_radius_m, config.blacklist_watch_m, config.blacklist_retry
+    )
+
+
+def goal_failed(config: EnvConfig, reason: str) -> bool:
+    """Whether a decision that ended with ``reason`` blacklists its goal (:data:`FAILED_ENDS`, with
+    ``config.blacklist_failed_goals``)."""
+    return config.blacklist_failed_goals and reason in FAILED_ENDS
+
+
+def blacklist_failed_goal(
+    blacklist: FrontierBlacklist,
+    config: EnvConfig,
+    result: DecisionResult,
+    goal_rc: tuple[int, int],
+    cells: np.ndarray,
+    path: np.ndarray,
+    belief: np.ndarray,
+    resolution_m: float,
+) -> None:
+    """Add the goal of a failed decision (:func:`goal_failed`) to ``blacklist``: ``cells`` its
+    frontier group's cells, blocking where it got stuck on ``path`` (:func:`stuck_point`) when it ended
+    ``"stuck"``."""
+    stuck_at = stuck_point(path, result.final_rc, config, resolution_m) if result.reason == "stuck" else None
+    blacklist.add(goal_rc, belief, cells, stuck_at)
 
 
 class FrontierActionSpace(spaces.Discrete):
@@ -208,14 +249,7 @@ class ExploreEnv(SimEnvBase):
         self._start_episode(options)
         self._decisions = 0
         self._decision_points: list[tuple[float, float]] = []
-        cfg = self.config
-        self._blacklist = FrontierBlacklist(
-            self.sim.belief.shape,
-            self.sim.resolution_m,
-            cfg.blacklist_radius_m,
-            cfg.blacklist_watch_m,
-            cfg.blacklist_retry,
-        )
+        self._blacklist = failed_goal_blacklist(self.config, self.sim.belief.shape, self.sim.resolution_m)
         self._n_blacklisted = 0  # cells the blacklist covers (counted when it changes, not per step)
         self._last_goal: tuple[int, int] | None = None
         self._update_state()
@@ -249,15 +283,12 @@ class ExploreEnv(SimEnvBase):
         )
         self._decisions += 1
         self._last_goal = goal_rc
-        if self.config.blacklist_failed_goals and result.reason in ("stuck", "unreachable"):
-            group = state.frontier_group_of_point[a]
-            cells = state.frontier_cells[state.frontier_groups == group]
-            stuck_at = (
-                stuck_point(path, result.final_rc, self.config, self.sim.resolution_m)
-                if result.reason == "stuck"
-                else None
+        if goal_failed(self.config, result.reason):
+            cells = state.frontier_cells[state.frontier_groups == state.frontier_group_of_point[a]]
+            sim = self.sim
+            blacklist_failed_goal(
+                self._blacklist, self.config, result, goal_rc, cells, path, sim.belief, sim.resolution_m
             )
-            self._blacklist.add(goal_rc, self.sim.belief, cells, stuck_at)
         self._update_state()
         new_free_m2 = (self.sim.known_free_cells() - known_before) * self.sim.resolution_m**2
         rc = self.config.reward

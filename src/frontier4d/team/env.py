@@ -60,14 +60,15 @@ from frontier4d.env.common import SimEnvBase, as_int_action, check_reset_options
 from frontier4d.env.explore import (
     OBS_BOUND,
     FrontierActionSpace,
+    blacklist_failed_goal,
     cloud_spaces,
+    failed_goal_blacklist,
     frontier_group_sizes,
-    stuck_point,
+    goal_failed,
 )
 from frontier4d.env.start_sampling import sample_start_pose
 from frontier4d.errors import ActionError, ConfigError, PoseError
 from frontier4d.mapping import FrontierState, build_state, walkable_map
-from frontier4d.mapping.blacklist import FrontierBlacklist
 from frontier4d.planning import DecisionResult, astar, decision_commands
 from frontier4d.sim import StepResult
 from frontier4d.team.sim import MAX_ROBOTS, RobotView, TeamSimulator
@@ -207,16 +208,8 @@ class TeamExploreEnv(SimEnvBase):
         self._idle_until = [0] * k
         self._waiting = [False] * k
         self._in_way = [False] * k
-        cfg = self.config
         self._blacklists = [
-            FrontierBlacklist(
-                team.gt.shape,
-                team.resolution_m,
-                cfg.blacklist_radius_m,
-                cfg.blacklist_watch_m,
-                cfg.blacklist_retry,
-            )
-            for _ in range(k)
+            failed_goal_blacklist(self.config, team.gt.shape, team.resolution_m) for _ in range(k)
         ]
         self._last_goal: list[tuple[int, int] | None] = [None] * k
         self._n_decisions = 0
@@ -395,18 +388,11 @@ class TeamExploreEnv(SimEnvBase):
         self._reasons[result.reason] = self._reasons.get(result.reason, 0) + 1
         if r == self.current_robot:
             self._last_end = result.reason
-        if (
-            self.config.blacklist_failed_goals
-            and result.reason in ("stuck", "unreachable")
-            and not self._teammates_in_the_way(r, goal)
-        ):
+        if goal_failed(self.config, result.reason) and not self._teammates_in_the_way(r, goal):
             own = self.team.sims[r]
-            stuck_at = (
-                stuck_point(path, result.final_rc, self.config, own.resolution_m)
-                if result.reason == "stuck"
-                else None
+            blacklist_failed_goal(
+                self._blacklists[r], self.config, result, goal, cells, path, own.belief, own.resolution_m
             )
-            self._blacklists[r].add(goal, own.belief, cells, stuck_at)
 
     def _teammates_in_the_way(self, r: int, goal: tuple[int, int]) -> bool:
         """Whether robot ``r`` reaches ``goal`` on its map without the teammates' discs (then a failed
