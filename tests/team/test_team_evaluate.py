@@ -6,11 +6,14 @@ import csv
 import json
 
 import pytest
+import torch
 
 from frontier4d.config import EnvConfig
 from frontier4d.errors import ConfigError
 from frontier4d.evaluation.records import EvaluationError
 from frontier4d.evaluation.reproduce import COMMITTED_RULES
+from frontier4d.policies.classic import GreedyPolicy
+from frontier4d.policies.registry import register_policy
 from frontier4d.team.evaluate import (
     TEAM_COLUMNS,
     TEAM_RUN_JSON,
@@ -159,3 +162,35 @@ def test_cli_comm_range(tmp_path, capsys):
     ev = ["evaluate", "--maps", "generated:1:small", "--policies", "greedy", "--trials", "1", "--no-progress"]
     assert main([*ev, "--comm-range-m", "3", "--out", str(tmp_path / "x")]) == 1
     assert "--comm-range-m needs --robots" in capsys.readouterr().err
+
+
+class _ThreadProbe(GreedyPolicy):
+    """Greedy, noting torch's intra-op thread count at every decision."""
+
+    name = "thread_probe_test"
+    seen: list[int] = []
+
+    def act(self, obs):
+        self.seen.append(torch.get_num_threads())
+        return super().act(obs)
+
+
+def test_team_episodes_and_the_team_bench_run_one_torch_thread(tmp_path, two_rooms):
+    """A learned policy's batch-1 forward gains nothing from more threads and on a loaded machine loses
+    several-fold: the serial team evaluation and the team bench run one, as the evaluation's workers do,
+    and give the caller's setting back."""
+    from frontier4d.team.bench import bench_team_decision
+
+    register_policy(_ThreadProbe.name)(_ThreadProbe)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        evaluate_team([two_rooms], [_ThreadProbe.name], 2, 1, 0, out_dir=tmp_path / "run", progress=False)
+        assert _ThreadProbe.seen and set(_ThreadProbe.seen) == {1}
+        assert torch.get_num_threads() == 2
+        _ThreadProbe.seen.clear()
+        bench_team_decision("generated:1:small", robots=2, policy=_ThreadProbe.name, decisions=3)
+        assert set(_ThreadProbe.seen) == {1} and len(_ThreadProbe.seen) == 4  # the warm-up decision too
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

@@ -4,7 +4,9 @@ planner's choice, over the decisions of seeded episodes.
 ``python -m frontier4d.team.bench --robots 4 --map generated:0 --policy team_tour --json`` (a 256 x 256
 generated floor plan): each decision's cloud is built again outside the episode and timed with the
 planner's ``act`` on it (the same computation the episode does), after a warm-up decision that compiles
-the numba kernels. Prints the median, mean, 95th percentile and maximum in milliseconds.
+the numba kernels, with one torch thread (as ``frontier4d evaluate`` runs episodes: a learned policy's
+batch-1 forward gains nothing from more, and on a loaded machine their waiting costs several times the
+work). Prints the median, mean, 95th percentile and maximum in milliseconds.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ import json
 import os
 import platform
 import time
+from typing import Any
 
 import numpy as np
 
 from frontier4d.config import EnvConfig
+from frontier4d.evaluation.workers import one_torch_thread
 from frontier4d.team.env import TeamConfig, TeamExploreEnv
 from frontier4d.team.evaluate import team_option_kwargs
 from frontier4d.team.planners import make_team_policy
@@ -34,27 +38,8 @@ def bench_team_decision(
     """Times (ms) of ``decisions`` team decisions (cloud + planner) of seeded episodes (module docstring)."""
     env = TeamExploreEnv(maps=[map_spec], config=EnvConfig(), team=TeamConfig(robots=robots))
     pol = make_team_policy(policy, **(policy_kwargs or {}))
-    cloud_ms, plan_ms, cpu_ms = [], [], []
-    episode = 0
-    obs, _ = env.reset(seed=seed)
-    pol.reset(env, seed=seed)
-    pol.act(obs)  # warm-up: numba compilation
-    while len(plan_ms) < decisions:
-        r = env.current_robot
-        c0 = time.process_time()
-        t0 = time.perf_counter()
-        env.state = env._build_state(r)
-        t1 = time.perf_counter()
-        action = pol.act(obs)
-        t2 = time.perf_counter()
-        cpu_ms.append(1e3 * (time.process_time() - c0))
-        cloud_ms.append(1e3 * (t1 - t0))
-        plan_ms.append(1e3 * (t2 - t1))
-        obs, _, term, trunc, _ = env.step(action)
-        if term or trunc:
-            episode += 1
-            obs, _ = env.reset(seed=seed + episode)
-            pol.reset(env, seed=seed + episode)
+    with one_torch_thread():
+        cloud_ms, plan_ms, cpu_ms, episode = _timed_decisions(env, pol, seed, decisions)
     total = np.asarray(cloud_ms) + np.asarray(plan_ms)
 
     def stats(a) -> dict:
@@ -84,6 +69,33 @@ def bench_team_decision(
         "policy_kwargs": dict(policy_kwargs or {}),
         "machine": f"{platform.machine()} ({os.cpu_count()} cpus)",
     }
+
+
+def _timed_decisions(env: TeamExploreEnv, pol: Any, seed: int, decisions: int) -> tuple:
+    """(cloud ms, planner ms, process CPU ms of both, per decision; episodes ended) of ``decisions``
+    decisions of seeded episodes, after a warm-up decision."""
+    cloud_ms, plan_ms, cpu_ms = [], [], []
+    episode = 0
+    obs, _ = env.reset(seed=seed)
+    pol.reset(env, seed=seed)
+    pol.act(obs)  # warm-up: numba compilation
+    while len(plan_ms) < decisions:
+        r = env.current_robot
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        env.state = env._build_state(r)
+        t1 = time.perf_counter()
+        action = pol.act(obs)
+        t2 = time.perf_counter()
+        cpu_ms.append(1e3 * (time.process_time() - c0))
+        cloud_ms.append(1e3 * (t1 - t0))
+        plan_ms.append(1e3 * (t2 - t1))
+        obs, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            episode += 1
+            obs, _ = env.reset(seed=seed + episode)
+            pol.reset(env, seed=seed + episode)
+    return cloud_ms, plan_ms, cpu_ms, episode
 
 
 def main(argv: list[str] | None = None) -> int:

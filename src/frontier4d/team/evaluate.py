@@ -52,7 +52,7 @@ from frontier4d.evaluation.records import (
     read_stream_csv,
 )
 from frontier4d.evaluation.seeding import trial_seeds
-from frontier4d.evaluation.workers import init_pool_worker
+from frontier4d.evaluation.workers import init_pool_worker, one_torch_thread
 from frontier4d.overrides import option_value
 from frontier4d.policies.registry import policy_factory
 from frontier4d.runs import RunFolder, git_commit, record_differences
@@ -314,9 +314,10 @@ def evaluate_team(
                 )
 
         if workers == 1:
-            for n, job in enumerate(jobs, 1):
-                write(run_team_episode(job, occ[job.map_name], cfg, team, kwargs), n)
-                interrupt.check()
+            with one_torch_thread():  # as in a worker process: the same speed at any --workers
+                for n, job in enumerate(jobs, 1):
+                    write(run_team_episode(job, occ[job.map_name], cfg, team, kwargs), n)
+                    interrupt.check()
         elif jobs:
             ctx = mp.get_context("spawn")
             init = (occ, cfg, team, kwargs, os.getpid())
