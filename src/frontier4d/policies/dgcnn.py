@@ -102,14 +102,15 @@ class DGCNNPolicy:
             )
         return self._env
 
-    def _encode(self, obs: dict) -> tuple[Any, np.ndarray | None]:
-        """(the compact cloud, the allowed compact frontier points or None)."""
+    def cloud(self, obs: dict) -> tuple[Any, np.ndarray | None]:
+        """(the compact cloud the net scores, the dead-end mask on its frontier rows or None)."""
         if not (self.dead_ends or self.config.tour_feature):
             return self.net.cloud_from_obs(obs), None
         return cloud_and_mask(self.net, obs, self._bound_env(), self.config, self.dead_ends)
 
     @torch.no_grad()
-    def _q(self, cloud) -> np.ndarray:
+    def scores(self, cloud: Any) -> np.ndarray:
+        """The net's Q-value of every frontier row of ``cloud``."""
         return self.net.forward_packed(self.net.pack([cloud], self.device)).cpu().numpy()
 
     def allowed_rows(self, obs: dict) -> np.ndarray | None:
@@ -118,7 +119,7 @@ class DGCNNPolicy:
         None without the mask."""
         if not self.dead_ends:
             return None
-        cloud, allowed = self._encode(obs)
+        cloud, allowed = self.cloud(obs)
         out = np.zeros(len(np.asarray(obs["valid_mask"])), dtype=bool)
         rows = cloud.rows[: cloud.n_frontier]
         out[rows] = allowed if allowed is not None and allowed.any() else True  # none kept: no mask
@@ -127,18 +128,18 @@ class DGCNNPolicy:
     def q_values(self, obs: dict) -> np.ndarray:
         """Q-value of every observation row (``-inf`` for non-frontier rows and voxel-dropped rows; not
         masked by the dead-end rules)."""
-        cloud, _ = self._encode(obs)
+        cloud, _ = self.cloud(obs)
         out = np.full(len(np.asarray(obs["valid_mask"])), -np.inf, dtype=np.float32)
         if cloud.n_frontier == 0:
             return out
-        out[cloud.rows[: cloud.n_frontier]] = self._q(cloud)
+        out[cloud.rows[: cloud.n_frontier]] = self.scores(cloud)
         return out
 
     def act(self, obs: dict) -> int:
         if not np.asarray(obs["frontier_mask"]).any():
-            raise ActionError("dgcnn: the observation has no frontier point to choose")
-        cloud, allowed = self._encode(obs)
-        q = self._q(cloud)
+            raise ActionError(f"{self.name}: the observation has no frontier point to choose")
+        cloud, allowed = self.cloud(obs)
+        q = self.scores(cloud)
         if allowed is not None:
             q = masked_scores(q, allowed)
         return obs_action(cloud, int(np.argmax(q)))

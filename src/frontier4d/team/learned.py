@@ -24,17 +24,14 @@ team point.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
-from frontier4d.errors import ActionError, ConfigError
-from frontier4d.nets import obs_action
+from frontier4d.errors import ConfigError
 from frontier4d.nets.cloud import CompactCloud, compact_from_obs
 from frontier4d.nets.knn import spatial_knn
-from frontier4d.policies.dgcnn import DGCNNPolicy, decision_inputs, masked_scores
+from frontier4d.policies.dgcnn import DGCNNPolicy, decision_inputs
 
 TEAM_POINT_ROW = -1
 """The observation row a team point's entry in ``CompactCloud.rows`` holds (it is no observation row)."""
@@ -92,27 +89,13 @@ def team_cloud(
     return cloud, None if allowed is None else allowed[cloud.rows[: cloud.n_frontier]]
 
 
-class TeamDGCNNPolicy:
+class TeamDGCNNPolicy(DGCNNPolicy):
     """``argmax_f Q(X_t, f)`` over the deciding robot's frontier rows, ``X_t`` its cloud with its
     teammates' positions and goals as points of types 2 and 3 (module docstring). The weights, the
-    device and the dead-end mask are read as the ``dgcnn`` policy reads them."""
+    device, the dead-end mask, the scores and the choice are the ``dgcnn`` policy's
+    (:class:`~frontier4d.policies.dgcnn.DGCNNPolicy`); only the cloud is the team's."""
 
     name = "team_dgcnn"
-
-    def __init__(
-        self, checkpoint: str | Path | None = None, device: str = "cpu", dead_ends: bool | None = None
-    ) -> None:
-        single = DGCNNPolicy(checkpoint=checkpoint, device=device, dead_ends=dead_ends)
-        self.checkpoint = single.checkpoint
-        self.device = single.device
-        self.net = single.net
-        self.config = single.config
-        self.dead_ends = single.dead_ends
-        self._env = None
-
-    def reset(self, env: Any = None, seed: int | None = None) -> None:
-        """Bind the team environment (read for the dead-end mask and the tour channel); deterministic."""
-        self._env = env
 
     def cloud(self, obs: dict) -> tuple[CompactCloud, np.ndarray | None]:
         """(the compact cloud the net scores, the dead-end mask on its frontier rows or None)."""
@@ -125,20 +108,6 @@ class TeamDGCNNPolicy:
                 )
             allowed, tour_cost = decision_inputs(self._env, self.config, self.dead_ends)
         return team_cloud(self.net, obs, tour_cost, allowed)
-
-    @torch.no_grad()
-    def scores(self, cloud: CompactCloud) -> np.ndarray:
-        """The net's Q-value of every frontier row of ``cloud``."""
-        return self.net.forward_packed(self.net.pack([cloud], self.device)).cpu().numpy()
-
-    def act(self, obs: dict) -> int:
-        if not np.asarray(obs["frontier_mask"]).any():
-            raise ActionError("team_dgcnn: the observation has no frontier point to choose")
-        cloud, allowed = self.cloud(obs)
-        q = self.scores(cloud)
-        if allowed is not None:
-            q = masked_scores(q, allowed)
-        return obs_action(cloud, int(np.argmax(q)))
 
 
 def make_team_dgcnn(
