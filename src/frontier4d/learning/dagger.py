@@ -220,6 +220,32 @@ class Episode:
     explored: float
     decisions: int
 
+    def add_state(
+        self,
+        cloud: Any,
+        label: int,
+        allowed: np.ndarray,
+        student: int,
+        soft: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        """Store one labelled state: ``cloud``'s points (a copy) and frontier count, the teacher's
+        compact frontier row ``label`` (``soft``: its distribution; None: one-hot), the rows the student
+        may choose and the student's choice."""
+        self.points.append(cloud.points.copy())
+        self.n_frontier.append(cloud.n_frontier)
+        self.labels.append(label)
+        self.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
+        self.allowed.append(allowed)
+        self.student.append(student)
+
+
+def student_choice(net: FrontierQNet, cloud: Any, allowed: np.ndarray) -> int:
+    """The compact frontier row of ``net``'s best score on ``cloud`` among the ``allowed`` rows
+    (:func:`~frontier4d.policies.dgcnn.masked_scores`)."""
+    with torch.no_grad():
+        q = net.forward_packed(net.pack([cloud])).numpy()
+    return int(np.argmax(masked_scores(q, allowed)))
+
 
 def roll_episode(
     maps: list[str],
@@ -263,19 +289,12 @@ def roll_episode(
         elif not shared:
             t_row = choose_tour_row(state, tour, hidden, closed, prev_goal)
         label = teacher_label(cloud, t_row, obs_pts)
-        ep.soft.append(soft if soft is not None else (np.array([label]), np.array([1.0])))
         allowed = np.ones(cloud.n_frontier, dtype=bool)
         if rows_allowed is not None:
             allowed = rows_allowed[cloud.rows[: cloud.n_frontier]]
-            allowed[ep.soft[-1][0]] = True  # the teacher's points are always choosable
-        with torch.no_grad():
-            q = net.forward_packed(net.pack([cloud])).numpy()
-        s_act = int(np.argmax(masked_scores(q, allowed)))
-        ep.allowed.append(allowed)
-        ep.points.append(cloud.points.copy())
-        ep.n_frontier.append(cloud.n_frontier)
-        ep.labels.append(label)
-        ep.student.append(s_act)
+            allowed[label if soft is None else soft[0]] = True  # the teacher's points are always choosable
+        s_act = student_choice(net, cloud, allowed)
+        ep.add_state(cloud, label, allowed, s_act, soft)
         action = t_row if rng.random() < beta else obs_action(cloud, s_act)
         obs, _, term, trunc, info = env.step(action)
         ep.decisions += 1

@@ -62,12 +62,13 @@ from frontier4d.learning.dagger import (
     episode_seed,
     iteration_line,
     run_record,
+    student_choice,
     teacher_label,
     train_epochs,
 )
 from frontier4d.nets import FrontierQNet, obs_action
 from frontier4d.nets.weights import load_policy_weights, save_policy_weights
-from frontier4d.policies.dgcnn import decision_inputs, masked_scores, resolve_checkpoint
+from frontier4d.policies.dgcnn import decision_inputs, resolve_checkpoint
 from frontier4d.runs import CONFIG_JSON, RunFolder, atomic_write_text, file_problem
 from frontier4d.team.env import WAIT, TeamExploreEnv
 from frontier4d.team.learned import team_cloud
@@ -182,19 +183,12 @@ def roll_team_episode(
         rows_allowed, tour_cost = decision_inputs(env, net.config)
         cloud, allowed = team_cloud(net, obs, tour_cost, rows_allowed)
         allowed = np.ones(cloud.n_frontier, dtype=bool) if allowed is None else allowed.copy()
-        with torch.no_grad():
-            q = net.forward_packed(net.pack([cloud])).numpy()
         if t_row != WAIT:
             label = teacher_label(cloud, int(t_row), np.asarray(obs["points"]))
             allowed[label] = True  # the teacher's point is always choosable
-        s_act = int(np.argmax(masked_scores(q, allowed)))
+        s_act = student_choice(net, cloud, allowed)
         if t_row != WAIT:
-            ep.points.append(cloud.points.copy())
-            ep.n_frontier.append(cloud.n_frontier)
-            ep.labels.append(label)
-            ep.soft.append((np.array([label]), np.array([1.0])))
-            ep.allowed.append(allowed)
-            ep.student.append(s_act)
+            ep.add_state(cloud, label, allowed, s_act)
         action = t_row if teacher_acts else obs_action(cloud, s_act)
         obs, _, term, trunc, info = env.step(action)
         ep.decisions += 1
