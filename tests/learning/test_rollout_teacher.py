@@ -25,6 +25,7 @@ from frontier4d.learning.rollout_teacher import (
     base_policy,
     candidate_rows,
     collect,
+    departures,
     env_copy,
     finish_with_base,
     merge_datasets,
@@ -191,6 +192,10 @@ def test_resume_after_a_torn_row_gives_the_same_files(tmp_path: Path) -> None:
     assert two == 2 * n and all(np.array_equal(a, b) for a, b in zip(both.points[n:], ds.points, strict=True))
     with pytest.raises(ConfigError, match="no collected episode"):
         merge_datasets([cut, tmp_path / "nothing"], tmp_path / "bad.npz")
+    dep = sum(departures(cut / "episodes" / f"{e:05d}_rollouts.npz")[0] for e in range(3))
+    assert dep > 0 and merge_datasets(cut, tmp_path / "up.npz", departures_times=3) == n + 2 * dep
+    with pytest.raises(ConfigError, match="departures_times"):
+        merge_datasets(cut, tmp_path / "bad.npz", departures_times=0)
 
 
 @pytest.mark.slow

@@ -448,10 +448,15 @@ def _save_rollouts(path: Path, got: TeacherEpisode) -> None:
     )
 
 
-def merge_datasets(folders: str | Path | Sequence[str | Path], dest: str | Path) -> int:
+def merge_datasets(
+    folders: str | Path | Sequence[str | Path], dest: str | Path, departures_times: int = 1
+) -> int:
     """Join the labelled states of every episode the ``episodes.csv`` of each of ``folders`` records
     (in that order) into one DAgger ``dataset.npz`` at ``dest`` (for ``frontier4d imitate --set
-    init_dataset=DEST``); returns the states."""
+    init_dataset=DEST``); returns the states written. ``departures_times > 1`` writes each state where the
+    teacher departed from the base policy that many times (oversampling the states that carry its gain)."""
+    if isinstance(departures_times, bool) or not isinstance(departures_times, int) or departures_times < 1:
+        raise ConfigError(f"departures_times must be an integer >= 1, got {departures_times!r}")
     folders = [Path(folders)] if isinstance(folders, str | Path) else [Path(f) for f in folders]
     ds = Dataset()
     for folder in folders:
@@ -460,20 +465,29 @@ def merge_datasets(folders: str | Path | Sequence[str | Path], dest: str | Path)
             raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
         for e in range(done):
             part = Dataset.load(folder / "episodes" / f"{_episode_name(e)}.npz")
-            for name in ("points", "n_frontier", "labels", "soft", "allowed"):
-                getattr(ds, name).extend(getattr(part, name))
+            picks = teacher_picks(folder / "episodes" / f"{_episode_name(e)}_rollouts.npz")
+            for i, pick in enumerate(picks):
+                for _ in range(departures_times if pick > 0 else 1):
+                    for name in ("points", "n_frontier", "labels", "soft", "allowed"):
+                        getattr(ds, name).append(getattr(part, name)[i])
     ds.save(Path(dest))
     return len(ds)
+
+
+def teacher_picks(path: str | Path) -> list[int]:
+    """Per decision of one episode's ``NNNNN_rollouts.npz``, the index of the candidate the teacher drove
+    to (0: the base policy's choice)."""
+    with np.load(path, allow_pickle=False) as z:
+        lengths, totals = z["lengths"], z["totals_m"]
+    off = np.concatenate([[0], np.cumsum(lengths)])
+    spans = zip(off[:-1], off[1:], strict=True)
+    return [int(np.argmin(np.nan_to_num(totals[a:b], nan=math.inf))) for a, b in spans]
 
 
 def departures(path: str | Path) -> tuple[int, int]:
     """(decisions where the teacher drove elsewhere than the base policy, decisions) of one episode's
     ``NNNNN_rollouts.npz``: the states whose labels carry the teacher's gain."""
-    with np.load(path, allow_pickle=False) as z:
-        lengths, totals = z["lengths"], z["totals_m"]
-    off = np.concatenate([[0], np.cumsum(lengths)])
-    spans = zip(off[:-1], off[1:], strict=True)
-    picks = [int(np.argmin(np.nan_to_num(totals[a:b], nan=math.inf))) for a, b in spans]
+    picks = teacher_picks(path)
     return sum(p > 0 for p in picks), len(picks)
 
 
@@ -523,6 +537,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     s.add_argument("folder")
     m = sub.add_parser("merge", help="join collections' labelled states into one DAgger dataset.npz")
     m.add_argument("folder", nargs="+", help="collection folders, then the dataset.npz to write")
+    m.add_argument(
+        "--departures-times", type=int, default=1, help="write each state where the teacher departed N times"
+    )
     args = parser.parse_args(argv)
     try:
         if args.command == "collect":
@@ -547,7 +564,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "merge takes one or more collection folders and then the dataset.npz to write"
                 )
             *folders, dest = args.folder
-            print(f"{merge_datasets(folders, dest)} states written to {dest}")
+            print(f"{merge_datasets(folders, dest, args.departures_times)} states written to {dest}")
     except Frontier4DError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
