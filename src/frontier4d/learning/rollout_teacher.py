@@ -308,12 +308,7 @@ def teacher_episode(
             if allowed is None:
                 allowed = np.ones(cloud.n_frontier, dtype=bool)
             allowed[label] = True  # the teacher's point is always choosable
-            ep.points.append(cloud.points.copy())
-            ep.n_frontier.append(cloud.n_frontier)
-            ep.labels.append(label)
-            ep.student.append(label)
-            ep.soft.append((np.array([label]), np.array([1.0])))
-            ep.allowed.append(allowed)
+            ep.add_state(cloud, label, allowed, label)
             out.candidates.append(labels)
         out.totals_m.append(np.array(d.totals_m, dtype=np.float64))
         out.path_before_m.append(float(u.sim.path_length_m))
