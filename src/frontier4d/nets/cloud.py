@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import torch
 
@@ -40,19 +41,52 @@ class CompactCloud:
 
 
 def voxel_keep(points: np.ndarray, voxel_size_m: float) -> np.ndarray:
-    """Indices (sorted) of one point per occupied voxel: the one of least ``d`` (ties: lowest index).
+    """Indices (sorted) of one point per occupied voxel: the one of least ``d`` (ties: lowest index; a NaN
+    ``d`` only where the voxel has no other).
 
     The voxel grid is anchored at the frame origin, so a cloud that already holds one point per voxel is
-    kept whole (down-sampling twice with the same size changes nothing).
+    kept whole (down-sampling twice with the same size changes nothing). One pass over the points into a
+    dense array of the voxels their bounding box spans, or, when that box is much larger than the cloud,
+    a sort by (voxel, d, index): the same indices either way.
     """
-    if points.shape[0] == 0:
+    n = points.shape[0]
+    if n == 0:
         return np.zeros(0, dtype=np.int64)
     keys = np.floor(points[:, :2].astype(np.float64) / voxel_size_m).astype(np.int64)
-    order = np.lexsort((np.arange(points.shape[0]), points[:, 3], keys[:, 1], keys[:, 0]))
+    lo = keys.min(axis=0)
+    span = keys.max(axis=0) - lo + 1
+    d = np.ascontiguousarray(points[:, 3])
+    if float(span[0]) * float(span[1]) <= VOXEL_DENSE_FACTOR * n + VOXEL_DENSE_MIN:
+        cell = (keys[:, 0] - lo[0]) * span[1] + (keys[:, 1] - lo[1])
+        return _least_per_voxel(cell, d, int(span[0] * span[1]))
+    order = np.lexsort((np.arange(n), d, keys[:, 1], keys[:, 0]))
     ks = keys[order]
     first = np.ones(len(order), dtype=bool)
     first[1:] = np.any(ks[1:] != ks[:-1], axis=1)
     return np.sort(order[first])
+
+
+VOXEL_DENSE_FACTOR = 8
+VOXEL_DENSE_MIN = 1 << 16
+""":func:`voxel_keep` counts voxels in a dense array when the points' box spans at most
+``VOXEL_DENSE_FACTOR * n + VOXEL_DENSE_MIN`` voxels (a sort otherwise)."""
+
+
+@numba.njit(cache=True)
+def _least_per_voxel(cell, d, n_cells):  # pragma: no cover - numba
+    # per voxel the point of least d, the first of equals, a NaN only where nothing else is (the order
+    # np.lexsort gives): the points in index order, each replacing the voxel's best only when smaller
+    best = np.full(n_cells, -1, dtype=np.int64)
+    for i in range(cell.shape[0]):
+        g = cell[i]
+        b = best[g]
+        if b < 0 or d[i] < d[b] or (np.isnan(d[b]) and not np.isnan(d[i])):
+            best[g] = i
+    keep = np.zeros(cell.shape[0], dtype=np.bool_)
+    for g in range(n_cells):
+        if best[g] >= 0:
+            keep[best[g]] = True
+    return np.flatnonzero(keep)
 
 
 def group_channel(group_size: np.ndarray) -> np.ndarray:

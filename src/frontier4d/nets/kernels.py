@@ -11,7 +11,9 @@ backward builds an equality mask of that size, counts ties and divides: at batch
 ~170 ms per layer on one CPU thread. The numba kernels here fuse the gather with the max, remember the
 winning source row of each output element (``arg``) and scatter the gradient back to it: ~40x faster,
 forward and backward. Ties send the whole gradient to one winner (the first slot in graph order), which is
-a valid subgradient of the max, as is PyTorch's even split; forward values are identical.
+a valid subgradient of the max, as is PyTorch's even split; forward values are identical. Without a
+gradient (acting) no winners are kept, and a feature width that is a multiple of :data:`LANES` runs through
+kernels that hold eight channels in registers: the same values bit for bit, about twice as fast.
 
 The torch fallback (``index_select`` + ``amax``, ``scatter_reduce``) runs wherever the tensors are not on
 the CPU (CUDA) or when ``use_numba=False``; tests check both give the same values and gradients.
@@ -44,6 +46,55 @@ def _gather_max_fwd(proj, graph, out, arg):
                     out[i, c] = v
                     if keep:
                         arg[i, c] = j
+
+
+LANES = 8
+"""Channels the inference kernels (:func:`_gather_max_lanes`, :func:`_segment_max_lanes`) take at a time:
+a feature width that is a multiple of it runs through them."""
+
+
+@numba.njit(cache=True, inline="always")
+def _gt(v, best):  # pragma: no cover - numba
+    return v if v > best else best
+
+
+@numba.njit(cache=True, inline="always")
+def _max_rows_lanes(x, rows, c, out, o):  # pragma: no cover - numba
+    # out[o, c:c + 8] = the max over r in rows of x[r, c:c + 8] as _gather_max_fwd takes it (the first
+    # of equals, ``v > best``), in eight scalars that stay in registers (the compiler cannot keep a row
+    # of ``out`` there: it might alias ``x``)
+    j = rows[0]
+    a0, a1, a2, a3 = x[j, c], x[j, c + 1], x[j, c + 2], x[j, c + 3]
+    a4, a5, a6, a7 = x[j, c + 4], x[j, c + 5], x[j, c + 6], x[j, c + 7]
+    for s in range(1, rows.shape[0]):
+        r = x[rows[s]]
+        a0, a1, a2, a3 = _gt(r[c], a0), _gt(r[c + 1], a1), _gt(r[c + 2], a2), _gt(r[c + 3], a3)
+        a4, a5, a6, a7 = _gt(r[c + 4], a4), _gt(r[c + 5], a5), _gt(r[c + 6], a6), _gt(r[c + 7], a7)
+    out[o, c], out[o, c + 1], out[o, c + 2], out[o, c + 3] = a0, a1, a2, a3
+    out[o, c + 4], out[o, c + 5], out[o, c + 6], out[o, c + 7] = a4, a5, a6, a7
+
+
+@numba.njit(cache=True)
+def _gather_max_lanes(proj, graph, out):  # pragma: no cover - numba
+    # _gather_max_fwd without winners, eight channels at a time: the same comparisons in the same order,
+    # so the same values bit for bit (signed zeros and NaN included), about twice as fast. The feature
+    # width must be a multiple of LANES.
+    for i in range(graph.shape[0]):
+        for c in range(0, proj.shape[1], LANES):
+            _max_rows_lanes(proj, graph[i], c, out, i)
+
+
+@numba.njit(cache=True)
+def _segment_max_lanes(x, offsets, out):  # pragma: no cover - numba
+    # _segment_max_fwd without winners, eight channels at a time (see _gather_max_lanes): the same values
+    for s in range(offsets.shape[0] - 1):
+        lo, hi = offsets[s], offsets[s + 1]
+        if hi <= lo:
+            out[s, :] = 0.0
+            continue
+        rows = np.arange(lo, hi)
+        for c in range(0, x.shape[1], LANES):
+            _max_rows_lanes(x, rows, c, out, s)
 
 
 @numba.njit(cache=True)
@@ -135,7 +186,10 @@ def gather_max(
         p = _np(proj)  # no gradient wanted: no winners to remember
         out = np.empty((graph_np.shape[0], p.shape[1]), dtype=p.dtype)
         if graph_np.shape[0]:
-            _gather_max_fwd(p, graph_np, out, np.empty((0, 0), dtype=np.int32))
+            if p.shape[1] % LANES == 0:
+                _gather_max_lanes(p, graph_np, out)
+            else:
+                _gather_max_fwd(p, graph_np, out, np.empty((0, 0), dtype=np.int32))
         return torch.from_numpy(out)
     m, k = graph_t.shape
     return proj.index_select(0, graph_t.reshape(-1)).view(m, k, proj.shape[1]).amax(dim=1)
@@ -149,6 +203,11 @@ def segment_max(
     ``seg_t`` (long ``[M]``, the segment of each row) is used by the torch fallback only.
     """
     if use_numba and x.device.type == "cpu":
+        if not (torch.is_grad_enabled() and x.requires_grad) and x.shape[1] % LANES == 0:
+            xn = _np(x)  # no gradient wanted: no winners to remember
+            out = np.empty((offsets_np.shape[0] - 1, xn.shape[1]), dtype=xn.dtype)
+            _segment_max_lanes(xn, offsets_np, out)
+            return torch.from_numpy(out)
         return _SegmentMax.apply(x, offsets_np)
     b = offsets_np.shape[0] - 1
     out = torch.full((b, x.shape[1]), float("-inf"), dtype=x.dtype, device=x.device)
