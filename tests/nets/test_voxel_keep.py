@@ -47,7 +47,7 @@ def test_voxel_keep_equals_the_sorted_reference(seed, n, cells, nan_frac, voxel)
     np.testing.assert_array_equal(voxel_keep(pts, voxel), _reference(pts, voxel))
 
 
-def test_a_cloud_spread_wider_than_the_dense_array_takes_the_sort() -> None:
+def test_a_cloud_spread_wider_than_the_dense_array_or_unbounded_takes_the_sort() -> None:
     rng = np.random.default_rng(1)
     pts = _cloud(rng, 300, 50, 0.1)
     pts[:2, :2] = [[-1e4, -1e4], [1e4, 1e4]]  # a box of 1.6e9 voxels at 0.25 m
@@ -55,3 +55,7 @@ def test_a_cloud_spread_wider_than_the_dense_array_takes_the_sort() -> None:
     keep = voxel_keep(pts, 0.25)
     np.testing.assert_array_equal(keep, _reference(pts, 0.25))
     np.testing.assert_array_equal(voxel_keep(pts[keep], 0.25), np.arange(len(keep)))  # idempotent
+    pts = _cloud(rng, 50, 20, 0.0)
+    pts[3, 0] = np.inf  # no dense array for a cloud with a point at infinity: the sort, as before
+    with np.errstate(invalid="ignore"):  # its voxel key is no integer, in either
+        np.testing.assert_array_equal(voxel_keep(pts, 0.25), _reference(pts, 0.25))

@@ -52,11 +52,13 @@ def voxel_keep(points: np.ndarray, voxel_size_m: float) -> np.ndarray:
     n = points.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    keys = np.floor(points[:, :2].astype(np.float64) / voxel_size_m).astype(np.int64)
+    xy = points[:, :2].astype(np.float64)
+    keys = np.floor(xy / voxel_size_m).astype(np.int64)
     lo = keys.min(axis=0)
-    span = keys.max(axis=0) - lo + 1
+    span = keys.max(axis=0).astype(np.float64) - lo + 1.0
     d = np.ascontiguousarray(points[:, 3])
-    if float(span[0]) * float(span[1]) <= VOXEL_DENSE_FACTOR * n + VOXEL_DENSE_MIN:
+    if np.isfinite(xy).all() and span[0] * span[1] <= VOXEL_DENSE_FACTOR * n + VOXEL_DENSE_MIN:
+        span = span.astype(np.int64)
         cell = (keys[:, 0] - lo[0]) * span[1] + (keys[:, 1] - lo[1])
         return _least_per_voxel(cell, d, int(span[0] * span[1]))
     order = np.lexsort((np.arange(n), d, keys[:, 1], keys[:, 0]))
