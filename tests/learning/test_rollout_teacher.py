@@ -16,7 +16,7 @@ import pytest
 
 from frontier4d.config import EnvConfig
 from frontier4d.env import ExploreEnv
-from frontier4d.errors import ConfigError
+from frontier4d.errors import ConfigError, Frontier4DError
 from frontier4d.learning.dagger import Dataset
 from frontier4d.learning.rollout_teacher import (
     RolloutConfig,
@@ -153,6 +153,11 @@ def test_bad_config_is_one_clear_error(cfg: RolloutConfig, word: str) -> None:
 def test_collect_rejects_bad_episodes_and_other_settings_on_resume(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="--episodes"):
         collect(tmp_path / "a", MAPS, 0)
+    with pytest.raises(Frontier4DError, match="no-such-map.png"):
+        collect(tmp_path / "m", [MAPS[0], str(tmp_path / "no-such-map.png")], 1, log=lambda s: None)
+    assert not (tmp_path / "m").exists()  # refused before the folder is made
+    with pytest.raises(ConfigError, match="no collected episode"):
+        summarize(tmp_path)
     collect(tmp_path / "b", MAPS[:1], 1, seed=1, log=lambda s: None)
     with pytest.raises(ConfigError, match="seed: 1 then, 2 now"):
         collect(tmp_path / "b", MAPS[:1], 2, seed=2, log=lambda s: None)
@@ -196,6 +201,8 @@ def test_resume_after_a_torn_row_gives_the_same_files(tmp_path: Path) -> None:
     assert dep > 0 and merge_datasets(cut, tmp_path / "up.npz", departures_times=3) == n + 2 * dep
     with pytest.raises(ConfigError, match="departures_times"):
         merge_datasets(cut, tmp_path / "bad.npz", departures_times=0)
+    with pytest.raises(ConfigError, match="does not exist"):
+        merge_datasets(cut, tmp_path / "no" / "such" / "dataset.npz")
 
 
 @pytest.mark.slow

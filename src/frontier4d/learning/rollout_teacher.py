@@ -368,8 +368,10 @@ def collect(
     env_config = env_config or dataclasses.replace(EnvConfig(), max_points=32768)
     wpath = resolve_checkpoint(weights)
     net = load_policy_weights(wpath)  # a bad checkpoint fails before the folder is made
-    ExploreEnv(maps=list(maps), config=env_config)  # so does a bad map spec
-    loaded: dict[str, OccupancyMap] = {}
+    # so does a bad map spec: every map is loaded (once) before the folder is made
+    loaded: dict[str, OccupancyMap] = {
+        str(m): load_map(str(m), meter2pixel=env_config.sim.meter2pixel) for m in dict.fromkeys(maps)
+    }
     folder = RunFolder(out, "rollout collection folder").create()
     record = {
         "kind": "rollout_teacher",
@@ -395,8 +397,6 @@ def collect(
         for e in range(done, episodes):
             s = derived_seed(seed, ROLLOUT_EPISODES, e)
             spec = str(maps[int(np.random.default_rng(s).integers(len(maps)))])
-            if spec not in loaded:
-                loaded[spec] = load_map(spec, meter2pixel=env_config.sim.meter2pixel)
             env = ExploreEnv(maps=[loaded[spec]], config=env_config)  # one map: cheap copies
             c0, w0 = time.process_time(), time.perf_counter()
             base_m = base_episode(env, s)
@@ -465,7 +465,10 @@ def merge_datasets(
                 for _ in range(departures_times if pick > 0 else 1):
                     for name in ("points", "n_frontier", "labels", "soft", "allowed"):
                         getattr(ds, name).append(getattr(part, name)[i])
-    ds.save(Path(dest))
+    dest = Path(dest)
+    if not dest.parent.is_dir():
+        raise ConfigError(f"cannot write {dest}: the folder {dest.parent} does not exist")
+    ds.save(dest)
     return len(ds)
 
 
@@ -492,6 +495,8 @@ def summarize(folder: str | Path) -> dict[str, float]:
     departed from the base."""
     folder = Path(folder)
     rows = _rows(folder / "episodes.csv", EPISODE_COLUMNS)
+    if not rows:
+        raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
     ratios = np.array([float(r["ratio"]) for r in rows if r["ratio"]], dtype=np.float64)
     cpu = np.array([float(r["cpu_s"]) for r in _rows(folder / "timings.csv", TIMING_COLUMNS) if r["cpu_s"]])
     dep = [departures(folder / "episodes" / f"{_episode_name(int(r['episode']))}_rollouts.npz") for r in rows]
