@@ -18,6 +18,7 @@ from frontier4d.config import EnvConfig
 from frontier4d.env import ExploreEnv
 from frontier4d.errors import ConfigError, Frontier4DError
 from frontier4d.learning.dagger import Dataset
+from frontier4d.learning.rollout_data import departures, merge_datasets, summarize, teacher_picks
 from frontier4d.learning.rollout_teacher import (
     RolloutConfig,
     RolloutTeacher,
@@ -25,11 +26,8 @@ from frontier4d.learning.rollout_teacher import (
     base_policy,
     candidate_rows,
     collect,
-    departures,
     env_copy,
     finish_with_base,
-    merge_datasets,
-    summarize,
     teacher_episode,
     tour_to_go,
 )
@@ -203,6 +201,18 @@ def test_resume_after_a_torn_row_gives_the_same_files(tmp_path: Path) -> None:
         merge_datasets(cut, tmp_path / "bad.npz", departures_times=0)
     with pytest.raises(ConfigError, match="does not exist"):
         merge_datasets(cut, tmp_path / "no" / "such" / "dataset.npz")
+    # soft labels from the rollout totals: the winner most likely, every rolled candidate choosable
+    assert merge_datasets(cut, tmp_path / "soft.npz", soft_tau_m=2.0) == n
+    soft = Dataset.load(tmp_path / "soft.npz")
+    picks = [p for e in range(3) for p in teacher_picks(cut / "episodes" / f"{e:05d}_rollouts.npz")]
+    spread = 0
+    for (rows, p), lab, ok in zip(soft.soft, soft.labels, soft.allowed, strict=True):
+        assert p.sum() == pytest.approx(1.0) and ok[rows].all()
+        assert p[rows == lab].sum() == pytest.approx(p.max())  # the teacher's pick: a shortest total
+        spread += len(rows) > 1
+    assert spread > 0 and len(picks) == n
+    with pytest.raises(ConfigError, match="soft_tau_m"):
+        merge_datasets(cut, tmp_path / "bad.npz", soft_tau_m=-1.0)
 
 
 @pytest.mark.slow

@@ -29,8 +29,8 @@ The collection job (``python -m frontier4d.learning.rollout_teacher collect --ma
   targets of a cost-to-go;
 * ``timings.csv``: CPU and wall seconds per episode (the only file a resume does not reproduce).
 
-:func:`merge_datasets` joins the episodes into one ``dataset.npz`` that ``frontier4d imitate`` reads as
-``--set init_dataset=...``.
+:func:`~frontier4d.learning.rollout_data.merge_datasets` joins the episodes into one ``dataset.npz``
+that ``frontier4d imitate`` reads as ``--set init_dataset=...``.
 """
 
 from __future__ import annotations
@@ -52,9 +52,16 @@ from frontier4d import interrupt
 from frontier4d.config import EnvConfig
 from frontier4d.env import ExploreEnv, path_at_goal_or_none
 from frontier4d.errors import ConfigError, Frontier4DError
-from frontier4d.evaluation.records import read_stream_csv
 from frontier4d.evaluation.seeding import derived_seed
 from frontier4d.learning.dagger import Dataset, Episode, teacher_label
+from frontier4d.learning.rollout_data import (
+    EPISODE_COLUMNS,
+    TIMING_COLUMNS,
+    episode_name,
+    merge_datasets,
+    stream_rows,
+    summarize,
+)
 from frontier4d.maps import OccupancyMap, load_map
 from frontier4d.nets import FrontierQNet
 from frontier4d.nets.weights import load_policy_weights
@@ -68,18 +75,6 @@ ROLLOUT_EPISODES = 7
 """The :func:`~frontier4d.evaluation.seeding.derived_seed` stream of the collection's episode seeds."""
 
 RUN_JSON = "rollout_run.json"
-EPISODE_COLUMNS = (
-    "episode",
-    "seed",
-    "map",
-    "teacher_path_m",
-    "base_path_m",
-    "ratio",
-    "decisions",
-    "rollouts",
-    "base_predicted_m",
-)
-TIMING_COLUMNS = ("episode", "cpu_s", "wall_s", "base_cpu_s")
 
 
 @dataclass(frozen=True)
@@ -332,16 +327,6 @@ def base_episode(env: ExploreEnv, seed: int) -> float | None:
 # ---------------------------------------------------------------------------------------- collection
 
 
-def _episode_name(e: int) -> str:
-    return f"{e:05d}"
-
-
-def _rows(path: Path, columns: tuple[str, ...], repair: bool = False) -> list[dict[str, str]]:
-    """The complete rows of a CSV the job streamed (:func:`~frontier4d.evaluation.records.read_stream_csv`:
-    a torn last line dropped, and with ``repair`` cut off the file so appending continues cleanly)."""
-    return read_stream_csv(path, columns, repair=repair, kind="a rollout collection's CSV")
-
-
 def _fmt(v: float | None) -> str:
     return "" if v is None or not math.isfinite(v) else repr(round(float(v), 6))
 
@@ -385,8 +370,8 @@ def collect(
     folder.resume_record(RUN_JSON, record, keys=("kind", "maps", "seed", "config", "env_config", "weights"))
     folder.write_record(RUN_JSON, {**record, "episodes": episodes, "git_revision": git_revision()})
     (folder.path / "episodes").mkdir(exist_ok=True)
-    done = len(_rows(folder.file("episodes.csv"), EPISODE_COLUMNS, repair=True))
-    n_timed = len(_rows(folder.file("timings.csv"), TIMING_COLUMNS, repair=True))
+    done = len(stream_rows(folder.file("episodes.csv"), EPISODE_COLUMNS, repair=True))
+    n_timed = len(stream_rows(folder.file("timings.csv"), TIMING_COLUMNS, repair=True))
     if done < episodes:
         log(f"collecting episodes {done}..{episodes - 1} into {folder.path}")
     teacher = RolloutTeacher(config)
@@ -403,7 +388,7 @@ def collect(
             c1 = time.process_time()
             got = teacher_episode(env, s, teacher, net, max_decisions=env_config.max_decisions)
             cpu, wall = time.process_time() - c1, time.perf_counter() - w0
-            name = _episode_name(e)
+            name = episode_name(e)
             ds = Dataset()
             ds.add(got.episode)
             ds.save(folder.path / "episodes" / f"{name}.npz")
@@ -443,74 +428,6 @@ def _save_rollouts(path: Path, got: TeacherEpisode) -> None:
     )
 
 
-def merge_datasets(
-    folders: str | Path | Sequence[str | Path], dest: str | Path, departures_times: int = 1
-) -> int:
-    """Join the labelled states of every episode the ``episodes.csv`` of each of ``folders`` records
-    (in that order) into one DAgger ``dataset.npz`` at ``dest`` (for ``frontier4d imitate --set
-    init_dataset=DEST``); returns the states written. ``departures_times > 1`` writes each state where the
-    teacher departed from the base policy that many times (oversampling the states that carry its gain)."""
-    if isinstance(departures_times, bool) or not isinstance(departures_times, int) or departures_times < 1:
-        raise ConfigError(f"departures_times must be an integer >= 1, got {departures_times!r}")
-    folders = [Path(folders)] if isinstance(folders, str | Path) else [Path(f) for f in folders]
-    ds = Dataset()
-    for folder in folders:
-        done = len(_rows(folder / "episodes.csv", EPISODE_COLUMNS))
-        if done == 0:
-            raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
-        for e in range(done):
-            part = Dataset.load(folder / "episodes" / f"{_episode_name(e)}.npz")
-            picks = teacher_picks(folder / "episodes" / f"{_episode_name(e)}_rollouts.npz")
-            for i, pick in enumerate(picks):
-                for _ in range(departures_times if pick > 0 else 1):
-                    for name in ("points", "n_frontier", "labels", "soft", "allowed"):
-                        getattr(ds, name).append(getattr(part, name)[i])
-    dest = Path(dest)
-    if not dest.parent.is_dir():
-        raise ConfigError(f"cannot write {dest}: the folder {dest.parent} does not exist")
-    ds.save(dest)
-    return len(ds)
-
-
-def teacher_picks(path: str | Path) -> list[int]:
-    """Per decision of one episode's ``NNNNN_rollouts.npz``, the index of the candidate the teacher drove
-    to (0: the base policy's choice)."""
-    with np.load(path, allow_pickle=False) as z:
-        lengths, totals = z["lengths"], z["totals_m"]
-    off = np.concatenate([[0], np.cumsum(lengths)])
-    spans = zip(off[:-1], off[1:], strict=True)
-    return [int(np.argmin(np.nan_to_num(totals[a:b], nan=math.inf))) for a, b in spans]
-
-
-def departures(path: str | Path) -> tuple[int, int]:
-    """(decisions where the teacher drove elsewhere than the base policy, decisions) of one episode's
-    ``NNNNN_rollouts.npz``: the states whose labels carry the teacher's gain."""
-    picks = teacher_picks(path)
-    return sum(p > 0 for p in picks), len(picks)
-
-
-def summarize(folder: str | Path) -> dict[str, float]:
-    """Mean teacher / base path ratio over the episodes where both reached the goal, its standard error,
-    the episodes counted, the mean CPU seconds per episode and the fraction of decisions where the teacher
-    departed from the base."""
-    folder = Path(folder)
-    rows = _rows(folder / "episodes.csv", EPISODE_COLUMNS)
-    if not rows:
-        raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
-    ratios = np.array([float(r["ratio"]) for r in rows if r["ratio"]], dtype=np.float64)
-    cpu = np.array([float(r["cpu_s"]) for r in _rows(folder / "timings.csv", TIMING_COLUMNS) if r["cpu_s"]])
-    dep = [departures(folder / "episodes" / f"{_episode_name(int(r['episode']))}_rollouts.npz") for r in rows]
-    n = len(ratios)
-    return {
-        "episodes": float(len(rows)),
-        "paired": float(n),
-        "mean_ratio": float(ratios.mean()) if n else math.nan,
-        "se": float(ratios.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan,
-        "cpu_s_per_episode": float(cpu.mean()) if cpu.size else math.nan,
-        "departure_fraction": sum(d for d, _ in dep) / max(1, sum(t for _, t in dep)),
-    }
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m frontier4d.learning.rollout_teacher", description=__doc__
@@ -540,6 +457,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     m.add_argument(
         "--departures-times", type=int, default=1, help="write each state where the teacher departed N times"
     )
+    m.add_argument(
+        "--soft-tau-m",
+        type=float,
+        default=0.0,
+        help="label with exp(-(T - min T) / TAU) over the rollout totals",
+    )
     args = parser.parse_args(argv)
     try:
         if args.command == "collect":
@@ -564,7 +487,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "merge takes one or more collection folders and then the dataset.npz to write"
                 )
             *folders, dest = args.folder
-            print(f"{merge_datasets(folders, dest, args.departures_times)} states written to {dest}")
+            n = merge_datasets(folders, dest, args.departures_times, args.soft_tau_m)
+            print(f"{n} states written to {dest}")
     except Frontier4DError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
