@@ -38,7 +38,10 @@ def test_split_matches_brute_force(seed):
 
 def test_more_robots_shorter_makespan(two_rooms):
     poses = team_start_poses(two_rooms, SimConfig(), (1.0, 1.2, 0.3), 3, np.random.default_rng(0))
-    spans = [team_oracle(two_rooms, poses[:k])["makespan_m"] for k in (1, 2, 3)]
+    got = [team_oracle(two_rooms, poses[:k]) for k in (1, 2, 3)]
+    spans = [g["makespan_m"] for g in got]
+    # a robot's reordered run is kept only when shorter: never longer than the split's own runs
+    assert all(g["makespan_m"] <= g["split_m"] + 1e-9 for g in got)
     one = team_oracle(two_rooms, poses[:1])
     assert one["makespan_m"] <= one["single_m"] + 1e-9
     assert spans[0] >= spans[1] >= spans[2] > 0

@@ -6,7 +6,8 @@ the same viewpoints are split among the robots, each robot driving from its own 
 consecutive viewpoints of that tour (Frederickson, Hecht and Kim 1978's tour splitting, for open paths
 and K depots): for every order of the robots, a dynamic programme over the cut points minimises the
 longest robot path (each run may be driven in either direction), then every robot's run is reordered
-by the oracle's own 2-opt + or-opt from its start (:func:`~frontier4d.planning.coverage.open_tsp`).
+by the oracle's own 2-opt + or-opt from its start (:func:`~frontier4d.planning.coverage.open_tsp`), kept
+only where that is shorter than the run in the tour's order.
 Geodesic distances are on the ground-truth C-space, as the oracle's.
 
 Like the single oracle it is a heuristic solution of an offline problem (an upper bound on the best
@@ -112,7 +113,10 @@ def team_oracle(
             continue
         nodes = [r] + [k + v for v in range(i, j)]
         _, length = open_tsp(d[np.ix_(nodes, nodes)])
-        paths[r] = float(length)
+        # the run in the tour's own order (the better direction) when the reordering is no shorter
+        along = float(sum(d[k + v, k + v + 1] for v in range(i, j - 1)))
+        in_order = min(d[r, k + i], d[r, k + j - 1]) + along
+        paths[r] = float(min(length, in_order))
     return {
         "makespan_m": max(paths),
         "split_m": longest,
