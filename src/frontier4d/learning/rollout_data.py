@@ -64,10 +64,10 @@ def merge_datasets(
             raise ConfigError(f"{folder} holds no collected episode (episodes.csv)")
         for e in range(done):
             part = Dataset.load(folder / "episodes" / f"{episode_name(e)}.npz")
-            rollouts = folder / "episodes" / f"{episode_name(e)}_rollouts.npz"
-            picks = teacher_picks(rollouts)
+            spans = rollout_spans(folder / "episodes" / f"{episode_name(e)}_rollouts.npz")
+            picks = [_pick(totals) for _, totals in spans]
             if soft_tau_m > 0:
-                part.soft, part.allowed = _soft_labels(rollouts, part, soft_tau_m)
+                part.soft, part.allowed = _soft_labels(spans, part, soft_tau_m)
             for i, pick in enumerate(picks):
                 for _ in range(departures_times if pick > 0 else 1):
                     for name in ("points", "n_frontier", "labels", "soft", "allowed"):
@@ -80,39 +80,46 @@ def merge_datasets(
 
 
 def _soft_labels(
-    rollouts: Path, part: Dataset, tau_m: float
+    spans: list[tuple[np.ndarray, np.ndarray]], part: Dataset, tau_m: float
 ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[np.ndarray]]:
     """Per state of ``part``: (compact rows, probabilities) over its candidates with a finite rollout
-    total (the teacher's pick alone when fewer than two have one), and its allowed rows with them."""
-    with np.load(rollouts, allow_pickle=False) as z:
-        lengths, cand, totals = z["lengths"], z["candidates"], z["totals_m"]
-    off = np.concatenate([[0], np.cumsum(lengths)])
+    total (``spans``: :func:`rollout_spans`; the teacher's pick alone when fewer than two have one), and
+    its allowed rows with them."""
     soft, allowed = [], []
-    for i, label in enumerate(part.labels):
-        rows, t = cand[off[i] : off[i + 1]], totals[off[i] : off[i + 1]]
+    for (rows, t), label, ok in zip(spans, part.labels, part.allowed, strict=True):
         keep = np.isfinite(t)
         if keep.sum() < 2:
             soft.append((np.array([label]), np.array([1.0])))
-            allowed.append(part.allowed[i])
+            allowed.append(ok)
             continue
         w = np.exp(-(t[keep] - t[keep].min()) / tau_m)
         uniq, inv = np.unique(rows[keep], return_inverse=True)  # two candidates may share a cloud row
         p = np.bincount(inv, weights=w, minlength=len(uniq))
         soft.append((uniq.astype(np.int64), p / p.sum()))
-        ok = np.array(part.allowed[i], dtype=bool)
+        ok = np.array(ok, dtype=bool)
         ok[uniq] = True
         allowed.append(ok)
     return soft, allowed
 
 
+def rollout_spans(path: str | Path) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per decision of one episode's ``NNNNN_rollouts.npz``: its candidates' compact labels and their
+    rollout totals (m; ``inf`` abandoned, ``nan`` not rolled)."""
+    with np.load(path, allow_pickle=False) as z:
+        lengths, cand, totals = z["lengths"], z["candidates"], z["totals_m"]
+    off = np.concatenate([[0], np.cumsum(lengths)])
+    return [(cand[a:b], totals[a:b]) for a, b in zip(off[:-1], off[1:], strict=True)]
+
+
+def _pick(totals: np.ndarray) -> int:
+    """The candidate the teacher drove to: the least total, ties to the earlier (0: the base's choice)."""
+    return int(np.argmin(np.nan_to_num(totals, nan=math.inf)))
+
+
 def teacher_picks(path: str | Path) -> list[int]:
     """Per decision of one episode's ``NNNNN_rollouts.npz``, the index of the candidate the teacher drove
     to (0: the base policy's choice)."""
-    with np.load(path, allow_pickle=False) as z:
-        lengths, totals = z["lengths"], z["totals_m"]
-    off = np.concatenate([[0], np.cumsum(lengths)])
-    spans = zip(off[:-1], off[1:], strict=True)
-    return [int(np.argmin(np.nan_to_num(totals[a:b], nan=math.inf))) for a, b in spans]
+    return [_pick(totals) for _, totals in rollout_spans(path)]
 
 
 def departures(path: str | Path) -> tuple[int, int]:
